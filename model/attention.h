@@ -1,0 +1,27 @@
+/* attention.h -- additive attention of docs/model.md §3 (paper eq. 2-3),
+ * one decoder step for B rows at once.
+ *
+ * keys[s][b] = W_h h_s + b_a is computed once per sequence; at step t the
+ * query is q[b] = W_d ĥ_{t-1}.  score(s) = v · tanh(keys[s][b] + q[b]),
+ * alpha = softmax over s < S (S = T offline, t + 1 causal), r = Σ alpha h_s. */
+#ifndef RG_ATTENTION_H
+#define RG_ATTENTION_H
+
+#include "react.h"
+
+typedef struct att_dims {
+    int T, B, S, Ha, E;
+} att_dims;
+
+/* alpha [B][T] (zero for s >= S), r [B][E] with row stride ldr. */
+void att_step_forward(const att_dims *d, const rg_real *keys, const rg_real *henc,
+                      const rg_real *q, const rg_real *v, rg_real *alpha, rg_real *r, int ldr);
+
+/* Given dr [B][E] (stride ldr): accumulates dkeys [T][B][Ha], dhenc
+ * [T][B][E] and dv [Ha]; overwrites dq [B][Ha].  dalpha: scratch of T. */
+void att_step_backward(const att_dims *d, const rg_real *keys, const rg_real *henc,
+                       const rg_real *q, const rg_real *v, const rg_real *alpha,
+                       const rg_real *dr, int ldr, rg_real *dkeys, rg_real *dhenc, rg_real *dq,
+                       rg_real *dv, rg_real *dalpha);
+
+#endif

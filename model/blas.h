@@ -1,0 +1,31 @@
+/* blas.h -- matrix products through CBLAS, in rg_real precision.
+ * All matrices are row-major. */
+#ifndef RG_BLAS_H
+#define RG_BLAS_H
+
+#include "react.h"
+
+#include <cblas.h>
+
+/* C[M][N] = alpha * op(A) op(B) + beta * C, op chosen by ta / tb. */
+static inline void rg_gemm(int ta, int tb, int M, int N, int K, rg_real alpha, const rg_real *A,
+                           int lda, const rg_real *B, int ldb, rg_real beta, rg_real *C, int ldc)
+{
+#ifdef RG_DOUBLE
+    cblas_dgemm(CblasRowMajor, ta ? CblasTrans : CblasNoTrans, tb ? CblasTrans : CblasNoTrans, M,
+                N, K, alpha, A, lda, B, ldb, beta, C, ldc);
+#else
+    cblas_sgemm(CblasRowMajor, ta ? CblasTrans : CblasNoTrans, tb ? CblasTrans : CblasNoTrans, M,
+                N, K, alpha, A, lda, B, ldb, beta, C, ldc);
+#endif
+}
+
+/* Y[M][N] (+)= X[M][K] W[N][K]^T: the product of a batch of inputs with a
+ * weight matrix stored [out][in], as every layer of the model does. */
+static inline void rg_matmul_xwt(int M, int N, int K, const rg_real *X, int ldx,
+                                 const rg_real *W, rg_real beta, rg_real *Y, int ldy)
+{
+    rg_gemm(0, 1, M, N, K, 1, X, ldx, W, K, beta, Y, ldy);
+}
+
+#endif

@@ -1,0 +1,75 @@
+/* discriminator.c -- D forward (and, in discriminator_backward.c, backward). */
+#include "discriminator.h"
+#include "blas.h"
+#include "lstm.h"
+
+#include <string.h>
+
+static size_t disc_acts_walk(disc_acts *a, const rg_dims *d, int B, int T, rg_real *mem)
+{
+    size_t n = 0, tb = (size_t)T * B, H = (size_t)d->hdisc;
+#define SLOT(ptr, count)                                                                 \
+    do {                                                                                 \
+        if (mem)                                                                         \
+            (ptr) = mem + n;                                                             \
+        n += (count);                                                                    \
+    } while (0)
+    SLOT(a->gates_f, tb * 4 * H);
+    SLOT(a->gates_b, tb * 4 * H);
+    SLOT(a->c_f, tb * H);
+    SLOT(a->c_b, tb * H);
+    SLOT(a->h_f, tb * H);
+    SLOT(a->h_b, tb * H);
+    SLOT(a->phi, (size_t)B * 2 * H);
+    SLOT(a->logit_b, (size_t)B);
+    SLOT(a->logit_m, (size_t)B * (d->N + 1));
+#undef SLOT
+    return n;
+}
+
+size_t disc_acts_size(const rg_dims *d, int max_b, int max_t)
+{
+    disc_acts a;
+    return disc_acts_walk(&a, d, max_b, max_t, NULL);
+}
+
+void disc_acts_bind(disc_acts *a, const rg_dims *d, int max_b, int max_t, rg_real *mem)
+{
+    memset(a, 0, sizeof *a);
+    a->max_b = max_b;
+    a->max_t = max_t;
+    disc_acts_walk(a, d, max_b, max_t, mem);
+}
+
+/* One direction of the BiLSTM; dir = +1 reads x_1..x_T, -1 reads x_T..x_1. */
+static void disc_lstm_forward(const rg_lstm_w *w, const rg_dims *d, int B, int T,
+                              const rg_real *x, rg_real *gates, rg_real *c, rg_real *h, int dir)
+{
+    int H = d->hdisc, G = 4 * H;
+    lstm_input_forward(w, d->D, H, T * B, x, d->D, gates);
+    for (int i = 0; i < T; i++) {
+        int t = dir > 0 ? i : T - 1 - i, tp = t - dir;
+        size_t row = (size_t)t * B, prow = (size_t)tp * B;
+        lstm_step_forward(w, H, B, gates + row * G, i ? h + prow * H : NULL, H,
+                          i ? c + prow * H : NULL, c + row * H, h + row * H, H);
+    }
+}
+
+void disc_forward(const rg_weights *w, const rg_dims *d, disc_acts *a, int B, int T,
+                  const rg_real *x)
+{
+    int H = d->hdisc, N1 = d->N + 1;
+    a->x = x;
+    disc_lstm_forward(&w->disc_fwd, d, B, T, x, a->gates_f, a->c_f, a->h_f, +1);
+    disc_lstm_forward(&w->disc_bwd, d, B, T, x, a->gates_b, a->c_b, a->h_b, -1);
+    for (int b = 0; b < B; b++) {
+        rg_real *phi = a->phi + (size_t)b * 2 * H;
+        memcpy(phi, a->h_f + ((size_t)(T - 1) * B + b) * H, (size_t)H * sizeof *phi);
+        memcpy(phi + H, a->h_b + (size_t)b * H, (size_t)H * sizeof *phi);
+        a->logit_b[b] = w->db_b[0];
+        for (int j = 0; j < 2 * H; j++)
+            a->logit_b[b] += w->db_w[j] * phi[j];
+        memcpy(a->logit_m + (size_t)b * N1, w->dm_b, (size_t)N1 * sizeof *a->logit_m);
+    }
+    rg_matmul_xwt(B, N1, 2 * H, a->phi, 2 * H, w->dm_w, 1, a->logit_m, N1);
+}

@@ -1,0 +1,25 @@
+/* discriminator.h -- D of docs/model.md §4: a BiLSTM over B's features and
+ * two heads, Db (real/fake logit) and Dm (N+1 class logits). */
+#ifndef RG_DISCRIMINATOR_H
+#define RG_DISCRIMINATOR_H
+
+#include "model.h"
+
+typedef struct disc_acts {
+    int max_b, max_t;
+    const rg_real *x;              /* [T][B][D] the input, not owned */
+    rg_real *gates_f, *gates_b;    /* [T][B][4Hdisc] */
+    rg_real *c_f, *c_b, *h_f, *h_b; /* [T][B][Hdisc] */
+    rg_real *phi;                  /* [B][2Hdisc] h_fwd_T ⊕ h_bwd_1 */
+    rg_real *logit_b;              /* [B] */
+    rg_real *logit_m;              /* [B][N+1] */
+} disc_acts;
+
+size_t disc_acts_size(const rg_dims *d, int max_b, int max_t);
+void disc_acts_bind(disc_acts *a, const rg_dims *d, int max_b, int max_t, rg_real *mem);
+
+/* Runs D on x [T][B][D]; x must stay alive for the backward pass. */
+void disc_forward(const rg_weights *w, const rg_dims *d, disc_acts *a, int B, int T,
+                  const rg_real *x);
+
+#endif

@@ -1,0 +1,37 @@
+/* generator.h -- G of docs/model.md §3: part-based LSTM encoder, additive
+ * attention, attentive LSTM decoder that feeds back its own output, and the
+ * output layer.  Batched and time-major: every [T][B][n] buffer holds frame
+ * t of window b at row t * B + b. */
+#ifndef RG_GENERATOR_H
+#define RG_GENERATOR_H
+
+#include "model.h"
+
+/* Activations of one forward pass, kept for the backward pass. */
+typedef struct gen_acts {
+    int max_b, max_t;
+    rg_real *part_x[RG_MAX_PARTS];    /* [T][B][3|P_k|] actor features of part k */
+    rg_real *enc_gates[RG_MAX_PARTS]; /* [T][B][4He] activated gates */
+    rg_real *enc_c[RG_MAX_PARTS];     /* [T][B][He] */
+    rg_real *henc;                    /* [T][B][E] encoder states, parts concatenated */
+    rg_real *keys;                    /* [T][B][Ha] W_h h_s + b_a */
+    rg_real *q;                       /* [T][B][Ha] W_d ĥ_{t-1} */
+    rg_real *alpha;                   /* [T][B][T] alpha(s, t) at row t * B + b */
+    rg_real *u;                       /* [T][B][D+E] decoder inputs [x̂_{t-1} ; r_t] */
+    rg_real *dec_gates;               /* [T][B][4Hd] */
+    rg_real *dec_c, *dec_h;           /* [T][B][Hd] */
+    rg_real *xhat;                    /* [T][B][D] generated, standardized */
+    rg_real *x0;                      /* [B][D] x̂_0 */
+} gen_acts;
+
+/* Sizes of a gen_acts for one model and batch shape, in the order of the
+ * struct, for the workspace's single allocation. */
+size_t gen_acts_size(const rg_dims *d, int max_b, int max_t);
+void gen_acts_bind(gen_acts *a, const rg_dims *d, int max_b, int max_t, rg_real *mem);
+
+/* x̂ = G(xa): xa [T][B][D] standardized canonical actor features, x0 [B][D]
+ * the seeded start (NULL: zero start).  causal selects the attention range. */
+void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
+                 const rg_real *xa, const rg_real *x0, int causal);
+
+#endif

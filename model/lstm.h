@@ -1,0 +1,35 @@
+/* lstm.h -- the LSTM cell of docs/model.md §3 (gate order i, f, g, o),
+ * batched: B rows advance one step together. */
+#ifndef RG_LSTM_H
+#define RG_LSTM_H
+
+#include "params.h"
+
+/* z[n][4H] = x[n][in] W_ih^T + b: the input half of the gates, for n rows
+ * at once (all frames of a sequence when the input is known in advance). */
+void lstm_input_forward(const rg_lstm_w *w, int in, int H, int n, const rg_real *x, int ldx,
+                        rg_real *z);
+
+/* One step for B rows.  z [B][4H] holds the input half of the gates and is
+ * turned into the activated gates i, f, g, o in place.  h_prev / c_prev may
+ * be NULL for the zero state.  Writes c [B][H] and h (row stride ldh). */
+void lstm_step_forward(const rg_lstm_w *w, int H, int B, rg_real *z, const rg_real *h_prev,
+                       int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh);
+
+/* Backward of lstm_step_forward.  dh [B][H] (stride ldh) and dc [B][H] are
+ * the gradients reaching h and c of this step; dc is overwritten with the
+ * gradient reaching c_prev.  dz [B][4H] receives the gradient of the
+ * pre-activation gates.  Accumulates dW_hh, and dh_prev (stride ldh_prev)
+ * when h_prev is not NULL.  gates and c are the forward's outputs. */
+void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg_real *gates,
+                        const rg_real *c_prev, const rg_real *c, const rg_real *h_prev,
+                        int ldh_prev, const rg_real *dh, int ldh, rg_real *dc, rg_real *dz,
+                        rg_real *dh_prev);
+
+/* Backward of lstm_input_forward: dW_ih += dz^T x, db += sum dz, and
+ * dx (+)= dz W_ih when dx is not NULL (beta 0 overwrites, 1 accumulates). */
+void lstm_input_backward(const rg_lstm_w *w, rg_lstm_w *g, int in, int H, int n,
+                         const rg_real *x, int ldx, const rg_real *dz, rg_real *dx, int lddx,
+                         rg_real beta);
+
+#endif

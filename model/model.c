@@ -1,0 +1,138 @@
+/* model.c -- allocation, random initialization and accessors of rg_model. */
+#include "model.h"
+#include "rng.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+int rg_fail(char *err, size_t errlen, const char *fmt, ...)
+{
+    if (err && errlen) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(err, errlen, fmt, ap);
+        va_end(ap);
+    }
+    return -1;
+}
+
+rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const rg_config *c,
+                         char *err, size_t errlen)
+{
+    rg_dims d;
+    if (rg_skeleton_check(s, err, errlen) < 0 || rg_dims_make(s, c, &d, err, errlen) < 0)
+        return NULL;
+    if (c->attention != RG_ATT_OFFLINE && c->attention != RG_ATT_CAUSAL) {
+        rg_fail(err, errlen, "attention: expected offline or causal");
+        return NULL;
+    }
+    if (c->start != RG_START_ZERO && c->start != RG_START_SEEDED) {
+        rg_fail(err, errlen, "start: expected zero or seeded");
+        return NULL;
+    }
+    if (!(c->fps > 0 && c->fps <= 1000)) {
+        rg_fail(err, errlen, "fps: %g, expected a number in (0, 1000]", c->fps);
+        return NULL;
+    }
+    for (int k = 0; k < c->n_classes; k++) {
+        size_t n = classes[k] ? strlen(classes[k]) : 0;
+        if (n == 0 || n >= RG_NAME_LEN) {
+            rg_fail(err, errlen, "classes[%d]: expected a name of 1..%d characters", k,
+                    RG_NAME_LEN - 1);
+            return NULL;
+        }
+        for (int j = 0; j < k; j++)
+            if (strcmp(classes[j], classes[k]) == 0) {
+                rg_fail(err, errlen, "classes[%d]: \"%s\" appears twice", k, classes[k]);
+                return NULL;
+            }
+    }
+    rg_model *m = calloc(1, sizeof *m);
+    if (!m) {
+        rg_fail(err, errlen, "out of memory");
+        return NULL;
+    }
+    m->skel = *s;
+    m->cfg = *c;
+    for (int k = 0; k < c->n_classes; k++)
+        snprintf(m->classes[k], RG_NAME_LEN, "%s", classes[k]);
+    rg_layout_make(&d, &m->lay);
+    m->buf = calloc(m->lay.total, sizeof *m->buf);
+    if (!m->buf) {
+        rg_fail(err, errlen, "out of memory for %zu parameters", m->lay.total);
+        free(m);
+        return NULL;
+    }
+    rg_weights_bind(&m->lay, m->buf, &m->w);
+    return m;
+}
+
+/* PyTorch's defaults: U(-1/sqrt(fan), 1/sqrt(fan)), fan the hidden size for
+ * LSTM tensors and the input size for linear layers; bias vectors take the
+ * fan of their weight.  Normalization starts as the identity. */
+static double init_fan(const rg_tensor_spec *t, const rg_dims *d)
+{
+    static const char *lstm[] = {"enc.", "dec.", "disc.fwd.", "disc.bwd."};
+    for (int i = 0; i < 4; i++)
+        if (strncmp(t->name, lstm[i], strlen(lstm[i])) == 0)
+            return t->rows / 4.0;
+    if (t->cols)
+        return t->cols;
+    if (strcmp(t->name, "att.b") == 0)
+        return d->E;
+    if (strcmp(t->name, "att.v") == 0)
+        return d->ha;
+    if (strcmp(t->name, "out.bias") == 0)
+        return d->hd;
+    return 2.0 * d->hdisc; /* disc.b.bias, disc.m.bias */
+}
+
+static void init_tensor(const rg_tensor_spec *t, const rg_dims *d, rg_real *p, rg_rng *r)
+{
+    size_t n = (size_t)t->rows * (size_t)(t->cols ? t->cols : 1);
+    double a = 1.0 / sqrt(init_fan(t, d));
+    for (size_t i = 0; i < n; i++)
+        p[i] = (rg_real)rg_rng_range(r, -a, a);
+}
+
+rg_model *rg_model_init(const rg_skeleton *s, const char *const *classes, const rg_config *c,
+                        unsigned long long seed, char *err, size_t errlen)
+{
+    rg_model *m = rg_model_alloc(s, classes, c, err, errlen);
+    if (!m)
+        return NULL;
+    rg_rng r = {seed};
+    for (int i = 0; i < m->lay.n_tensors; i++) {
+        const rg_tensor_spec *t = &m->lay.t[i];
+        if (t->group != RG_GROUP_NORM)
+            init_tensor(t, &m->lay.d, m->buf + t->offset, &r);
+    }
+    for (int i = 0; i < m->lay.d.D; i++) {
+        m->w.a_std[i] = 1;
+        m->w.b_std[i] = 1;
+    }
+    return m;
+}
+
+void rg_model_free(rg_model *m)
+{
+    if (!m)
+        return;
+    free(m->buf);
+    free(m);
+}
+
+const rg_skeleton *rg_model_skeleton(const rg_model *m) { return &m->skel; }
+const rg_config *rg_model_config(const rg_model *m) { return &m->cfg; }
+
+const char *rg_model_class(const rg_model *m, int k)
+{
+    if (k >= 0 && k < m->cfg.n_classes)
+        return m->classes[k];
+    return k == m->cfg.n_classes ? "synthesized" : NULL;
+}
+
+size_t rg_model_param_count(const rg_model *m) { return m->lay.norm_begin; }

@@ -1,0 +1,29 @@
+/* model.h -- the rg_model struct, shared by the library's own files. */
+#ifndef RG_MODEL_H
+#define RG_MODEL_H
+
+#include "params.h"
+
+/* Upper bounds that keep allocation from a model file bounded. */
+#define RG_MAX_HIDDEN 4096
+
+struct rg_model {
+    rg_skeleton skel;
+    rg_config cfg;
+    char classes[RG_MAX_CLASSES][RG_NAME_LEN];
+    rg_layout lay;
+    rg_real *buf; /* lay.total values */
+    rg_weights w;
+};
+
+/* An empty model with the layout for s and c and a zeroed buffer. */
+rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const rg_config *c,
+                         char *err, size_t errlen);
+
+/* printf into err when it is usable; always returns -1. */
+int rg_fail(char *err, size_t errlen, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+
+/* Joint, bone, part and facing indices in range; -1 with a message if not. */
+int rg_skeleton_check(const rg_skeleton *s, char *err, size_t errlen);
+#endif

@@ -1,0 +1,142 @@
+/* params.c -- the parameter table of docs/model.md §7. */
+#include "params.h"
+#include "model.h"
+
+#include <stdio.h>
+#include <string.h>
+
+int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err, size_t errlen)
+{
+    memset(d, 0, sizeof *d);
+    if (c->n_classes < 1 || c->n_classes > RG_MAX_CLASSES - 1)
+        return rg_fail(err, errlen, "classes: %d classes, expected 1..%d", c->n_classes,
+                       RG_MAX_CLASSES - 1);
+    const int h[4] = {c->he, c->ha, c->hd, c->hdisc};
+    const char *hn[4] = {"he", "ha", "hd", "hdisc"};
+    for (int i = 0; i < 4; i++)
+        if (h[i] < 1 || h[i] > RG_MAX_HIDDEN)
+            return rg_fail(err, errlen, "%s = %d, expected 1..%d", hn[i], h[i], RG_MAX_HIDDEN);
+    d->J = s->n_joints;
+    d->D = 3 * s->n_joints;
+    d->K = s->n_parts;
+    d->E = s->n_parts * c->he;
+    d->N = c->n_classes;
+    d->n_bones = s->n_bones;
+    d->he = c->he;
+    d->ha = c->ha;
+    d->hd = c->hd;
+    d->hdisc = c->hdisc;
+    for (int k = 0; k < s->n_parts; k++) {
+        d->part_in[k] = 3 * s->part_len[k];
+        memcpy(d->part_joint[k], s->parts[k], sizeof d->part_joint[k]);
+    }
+    memcpy(d->bones, s->bones, sizeof d->bones);
+    return 0;
+}
+
+static void add(rg_layout *l, const char *name, int rows, int cols, int group)
+{
+    rg_tensor_spec *t = &l->t[l->n_tensors++];
+    snprintf(t->name, sizeof t->name, "%s", name);
+    t->rows = rows;
+    t->cols = cols;
+    t->group = group;
+    t->offset = l->total;
+    l->total += (size_t)rows * (size_t)(cols ? cols : 1);
+}
+
+static void add_lstm(rg_layout *l, const char *prefix, int in, int H, int group)
+{
+    char name[64];
+    snprintf(name, sizeof name, "%s.weight_ih", prefix);
+    add(l, name, 4 * H, in, group);
+    snprintf(name, sizeof name, "%s.weight_hh", prefix);
+    add(l, name, 4 * H, H, group);
+    snprintf(name, sizeof name, "%s.bias", prefix);
+    add(l, name, 4 * H, 0, group);
+}
+
+void rg_layout_make(const rg_dims *d, rg_layout *l)
+{
+    memset(l, 0, sizeof *l);
+    l->d = *d;
+    l->g_begin = 0;
+    for (int k = 0; k < d->K; k++) {
+        char prefix[32];
+        snprintf(prefix, sizeof prefix, "enc.part%d", k);
+        add_lstm(l, prefix, d->part_in[k], d->he, RG_GROUP_G);
+    }
+    add(l, "att.w_h", d->ha, d->E, RG_GROUP_G);
+    add(l, "att.w_d", d->ha, d->hd, RG_GROUP_G);
+    add(l, "att.b", d->ha, 0, RG_GROUP_G);
+    add(l, "att.v", d->ha, 0, RG_GROUP_G);
+    add_lstm(l, "dec", d->D + d->E, d->hd, RG_GROUP_G);
+    add(l, "out.weight", d->D, d->hd, RG_GROUP_G);
+    add(l, "out.bias", d->D, 0, RG_GROUP_G);
+    l->g_end = l->d_begin = l->total;
+    add_lstm(l, "disc.fwd", d->D, d->hdisc, RG_GROUP_D);
+    add_lstm(l, "disc.bwd", d->D, d->hdisc, RG_GROUP_D);
+    add(l, "disc.b.weight", 1, 2 * d->hdisc, RG_GROUP_D);
+    add(l, "disc.b.bias", 1, 0, RG_GROUP_D);
+    add(l, "disc.m.weight", d->N + 1, 2 * d->hdisc, RG_GROUP_D);
+    add(l, "disc.m.bias", d->N + 1, 0, RG_GROUP_D);
+    l->d_end = l->norm_begin = l->total;
+    add(l, "norm.a_mean", d->D, 0, RG_GROUP_NORM);
+    add(l, "norm.a_std", d->D, 0, RG_GROUP_NORM);
+    add(l, "norm.b_mean", d->D, 0, RG_GROUP_NORM);
+    add(l, "norm.b_std", d->D, 0, RG_GROUP_NORM);
+    add(l, "norm.bone_ref", d->n_bones, 0, RG_GROUP_NORM);
+}
+
+const rg_tensor_spec *rg_layout_find(const rg_layout *l, const char *name)
+{
+    for (int i = 0; i < l->n_tensors; i++)
+        if (strcmp(l->t[i].name, name) == 0)
+            return &l->t[i];
+    return NULL;
+}
+
+static rg_real *at(const rg_layout *l, rg_real *buf, const char *name)
+{
+    const rg_tensor_spec *t = rg_layout_find(l, name);
+    return t ? buf + t->offset : NULL;
+}
+
+static void bind_lstm(const rg_layout *l, rg_real *buf, const char *prefix, rg_lstm_w *w)
+{
+    char name[64];
+    snprintf(name, sizeof name, "%s.weight_ih", prefix);
+    w->w_ih = at(l, buf, name);
+    snprintf(name, sizeof name, "%s.weight_hh", prefix);
+    w->w_hh = at(l, buf, name);
+    snprintf(name, sizeof name, "%s.bias", prefix);
+    w->b = at(l, buf, name);
+}
+
+void rg_weights_bind(const rg_layout *l, rg_real *buf, rg_weights *w)
+{
+    memset(w, 0, sizeof *w);
+    for (int k = 0; k < l->d.K; k++) {
+        char prefix[32];
+        snprintf(prefix, sizeof prefix, "enc.part%d", k);
+        bind_lstm(l, buf, prefix, &w->enc[k]);
+    }
+    w->att_wh = at(l, buf, "att.w_h");
+    w->att_wd = at(l, buf, "att.w_d");
+    w->att_b = at(l, buf, "att.b");
+    w->att_v = at(l, buf, "att.v");
+    bind_lstm(l, buf, "dec", &w->dec);
+    w->out_w = at(l, buf, "out.weight");
+    w->out_b = at(l, buf, "out.bias");
+    bind_lstm(l, buf, "disc.fwd", &w->disc_fwd);
+    bind_lstm(l, buf, "disc.bwd", &w->disc_bwd);
+    w->db_w = at(l, buf, "disc.b.weight");
+    w->db_b = at(l, buf, "disc.b.bias");
+    w->dm_w = at(l, buf, "disc.m.weight");
+    w->dm_b = at(l, buf, "disc.m.bias");
+    w->a_mean = at(l, buf, "norm.a_mean");
+    w->a_std = at(l, buf, "norm.a_std");
+    w->b_mean = at(l, buf, "norm.b_mean");
+    w->b_std = at(l, buf, "norm.b_std");
+    w->bone_ref = at(l, buf, "norm.bone_ref");
+}

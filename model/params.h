@@ -1,0 +1,64 @@
+/* params.h -- the parameter table: every tensor of docs/model.md §7, its
+ * shape, and where it lives in the model's one contiguous buffer.
+ *
+ * The buffer is ordered generator tensors, then discriminator tensors, then
+ * the normalization tensors, so that the trainable parts of G and D are each
+ * one contiguous range (gradients and optimizer state reuse the layout). */
+#ifndef RG_PARAMS_H
+#define RG_PARAMS_H
+
+#include "react.h"
+
+#define RG_MAX_TENSORS (3 * RG_MAX_PARTS + 40)
+
+enum { RG_GROUP_G = 0, RG_GROUP_D = 1, RG_GROUP_NORM = 2 };
+
+typedef struct rg_tensor_spec {
+    char name[64];
+    int rows, cols; /* cols == 0: a vector of rows values */
+    size_t offset;  /* in rg_real values */
+    int group;      /* RG_GROUP_* */
+} rg_tensor_spec;
+
+/* Dimensions derived from a skeleton and a config. */
+typedef struct rg_dims {
+    int J, D, K, E, N, n_bones;
+    int he, ha, hd, hdisc;
+    int part_in[RG_MAX_PARTS]; /* 3 |P_k| */
+    int part_joint[RG_MAX_PARTS][RG_MAX_JOINTS];
+    int bones[RG_MAX_BONES][2];
+} rg_dims;
+
+/* Pointers into the parameter buffer (or into a gradient buffer of the
+ * same layout). */
+typedef struct rg_lstm_w {
+    rg_real *w_ih, *w_hh, *b; /* [4H][in], [4H][H], [4H] */
+} rg_lstm_w;
+
+typedef struct rg_weights {
+    rg_lstm_w enc[RG_MAX_PARTS];
+    rg_real *att_wh, *att_wd, *att_b, *att_v; /* [Ha][E], [Ha][Hd], [Ha], [Ha] */
+    rg_lstm_w dec;                            /* input D+E: [x_prev ; r] */
+    rg_real *out_w, *out_b;                   /* [D][Hd], [D] */
+    rg_lstm_w disc_fwd, disc_bwd;
+    rg_real *db_w, *db_b; /* [1][2Hdisc], [1] */
+    rg_real *dm_w, *dm_b; /* [N+1][2Hdisc], [N+1] */
+    rg_real *a_mean, *a_std, *b_mean, *b_std; /* [D] */
+    rg_real *bone_ref;                        /* [n_bones] */
+} rg_weights;
+
+typedef struct rg_layout {
+    rg_dims d;
+    int n_tensors;
+    rg_tensor_spec t[RG_MAX_TENSORS];
+    size_t g_begin, g_end, d_begin, d_end, norm_begin, total; /* ranges in values */
+} rg_layout;
+
+/* Fill dims from a skeleton and config; -1 when sizes are out of range. */
+int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err, size_t errlen);
+void rg_layout_make(const rg_dims *d, rg_layout *l);
+/* Point w at the tensors of buf, a buffer of l->total values. */
+void rg_weights_bind(const rg_layout *l, rg_real *buf, rg_weights *w);
+const rg_tensor_spec *rg_layout_find(const rg_layout *l, const char *name);
+
+#endif

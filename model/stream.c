@@ -1,0 +1,228 @@
+/* stream.c -- the step API: one actor frame in, one reactor frame out, with
+ * causal attention.  Frame by frame it computes what gen_forward computes for
+ * the whole sequence; a session owns only its state, never the model. */
+#include "attention.h"
+#include "blas.h"
+#include "lstm.h"
+#include "mathx.h"
+#include "model.h"
+#include "norm.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+struct rg_stream {
+    const rg_model *m;
+    int max_t, t;
+    rg_frame frame;
+    rg_real *henc;     /* [max_t][E] encoder states */
+    rg_real *keys;     /* [max_t][Ha] */
+    rg_real *xhat;     /* [max_t][D] generated, standardized */
+    rg_real *enc_c[2]; /* [E] cell states, ping-pong by frame parity */
+    rg_real *dec_h[2], *dec_c[2]; /* [Hd] */
+    rg_real *disc_h[2], *disc_c[2]; /* [Hdisc] forward direction of D, run as we go */
+    rg_real *x0;       /* [D] x̂_0 */
+    rg_real *z;        /* [4 max(He, Hd, Hdisc)] gates scratch */
+    rg_real *u;        /* [D+E] decoder input */
+    rg_real *q;        /* [Ha] */
+    rg_real *alpha;    /* [max_t] */
+    rg_real *pose;     /* [D] */
+    rg_real *mem;
+};
+
+static size_t stream_walk(rg_stream *st, const rg_dims *d, int T, rg_real *mem)
+{
+    size_t n = 0;
+    int G = 4 * (d->he > d->hd ? d->he : d->hd);
+    if (4 * d->hdisc > G)
+        G = 4 * d->hdisc;
+#define SLOT(ptr, count)                                                                 \
+    do {                                                                                 \
+        if (mem)                                                                         \
+            (ptr) = mem + n;                                                             \
+        n += (count);                                                                    \
+    } while (0)
+    SLOT(st->henc, (size_t)T * d->E);
+    SLOT(st->keys, (size_t)T * d->ha);
+    SLOT(st->xhat, (size_t)T * d->D);
+    for (int i = 0; i < 2; i++) {
+        SLOT(st->enc_c[i], (size_t)d->E);
+        SLOT(st->dec_h[i], (size_t)d->hd);
+        SLOT(st->dec_c[i], (size_t)d->hd);
+        SLOT(st->disc_h[i], (size_t)d->hdisc);
+        SLOT(st->disc_c[i], (size_t)d->hdisc);
+    }
+    SLOT(st->x0, (size_t)d->D);
+    SLOT(st->z, (size_t)G);
+    SLOT(st->u, (size_t)d->D + d->E);
+    SLOT(st->q, (size_t)d->ha);
+    SLOT(st->alpha, (size_t)T);
+    SLOT(st->pose, (size_t)d->D);
+#undef SLOT
+    return n;
+}
+
+rg_stream *rg_stream_new(const rg_model *m, int max_frames, const rg_real *reactor_start,
+                         char *err, size_t errlen)
+{
+    const rg_dims *d = &m->lay.d;
+    if (max_frames < 1) {
+        rg_fail(err, errlen, "max_frames: %d, expected at least 1", max_frames);
+        return NULL;
+    }
+    if (m->cfg.start == RG_START_SEEDED && !reactor_start) {
+        rg_fail(err, errlen, "reactor_start: required by this seeded model");
+        return NULL;
+    }
+    if (m->cfg.start == RG_START_ZERO && reactor_start) {
+        rg_fail(err, errlen, "reactor_start: not accepted by this model (zero start)");
+        return NULL;
+    }
+    if (reactor_start &&
+        rg_check_finite(reactor_start, (size_t)d->D, "reactor_start", d->J, err, errlen) < 0)
+        return NULL;
+    rg_stream *st = calloc(1, sizeof *st);
+    if (!st)
+        goto oom;
+    size_t n = stream_walk(st, d, max_frames, NULL);
+    if (!(st->mem = calloc(n, sizeof *st->mem)))
+        goto oom;
+    stream_walk(st, d, max_frames, st->mem);
+    st->m = m;
+    st->max_t = max_frames;
+    if (reactor_start) /* standardized once the first actor frame fixes the frame */
+        memcpy(st->x0, reactor_start, (size_t)d->D * sizeof *st->x0);
+    return st;
+oom:
+    free(st);
+    rg_fail(err, errlen, "out of memory for a stream of %d frames", max_frames);
+    return NULL;
+}
+
+void rg_stream_free(rg_stream *st)
+{
+    if (!st)
+        return;
+    free(st->mem);
+    free(st);
+}
+
+int rg_stream_frames(const rg_stream *st) { return st->t; }
+
+/* Encoder step: every part's LSTM reads this frame's features x [D]. */
+static void stream_encode(rg_stream *st, const rg_real *x)
+{
+    const rg_dims *d = &st->m->lay.d;
+    const rg_weights *w = &st->m->w;
+    int t = st->t, E = d->E, H = d->he, cur = t & 1;
+    rg_real px[3 * RG_MAX_JOINTS];
+    for (int k = 0; k < d->K; k++) {
+        for (int i = 0; i < d->part_in[k] / 3; i++)
+            memcpy(px + 3 * i, x + 3 * d->part_joint[k][i], 3 * sizeof *px);
+        lstm_input_forward(&w->enc[k], d->part_in[k], H, 1, px, d->part_in[k], st->z);
+        lstm_step_forward(&w->enc[k], H, 1, st->z,
+                          t ? st->henc + (size_t)(t - 1) * E + k * H : NULL, E,
+                          t ? st->enc_c[!cur] + k * H : NULL, st->enc_c[cur] + k * H,
+                          st->henc + (size_t)t * E + k * H, E);
+    }
+    memcpy(st->keys + (size_t)t * d->ha, w->att_b, (size_t)d->ha * sizeof *st->keys);
+    rg_matmul_xwt(1, d->ha, E, st->henc + (size_t)t * E, E, w->att_wh, 1,
+                  st->keys + (size_t)t * d->ha, d->ha);
+}
+
+/* Decoder step t over encoder states 0..t; writes x̂_t. */
+static void stream_decode(rg_stream *st)
+{
+    const rg_dims *d = &st->m->lay.d;
+    const rg_weights *w = &st->m->w;
+    int t = st->t, D = d->D, U = D + d->E, Hd = d->hd, cur = t & 1;
+    const rg_real *h_prev = t ? st->dec_h[!cur] : NULL;
+    if (h_prev)
+        rg_matmul_xwt(1, d->ha, Hd, h_prev, Hd, w->att_wd, 0, st->q, d->ha);
+    else
+        memset(st->q, 0, (size_t)d->ha * sizeof *st->q);
+    att_dims ad = {t + 1, 1, t + 1, d->ha, d->E};
+    att_step_forward(&ad, st->keys, st->henc, st->q, w->att_v, st->alpha, st->u + D, U);
+    memcpy(st->u, t ? st->xhat + (size_t)(t - 1) * D : st->x0, (size_t)D * sizeof *st->u);
+    lstm_input_forward(&w->dec, U, Hd, 1, st->u, U, st->z);
+    lstm_step_forward(&w->dec, Hd, 1, st->z, h_prev, Hd, t ? st->dec_c[!cur] : NULL,
+                      st->dec_c[cur], st->dec_h[cur], Hd);
+    rg_real *x = st->xhat + (size_t)t * D;
+    memcpy(x, w->out_b, (size_t)D * sizeof *x);
+    rg_matmul_xwt(1, D, Hd, st->dec_h[cur], Hd, w->out_w, 1, x, D);
+}
+
+/* One step of D's forward LSTM over x [D]; state slot by parity of t. */
+static void disc_step(const rg_model *m, const rg_lstm_w *lw, rg_real *const h[2],
+                      rg_real *const c[2], int i, const rg_real *x, rg_real *z)
+{
+    const rg_dims *d = &m->lay.d;
+    int cur = i & 1;
+    lstm_input_forward(lw, d->D, d->hdisc, 1, x, d->D, z);
+    lstm_step_forward(lw, d->hdisc, 1, z, i ? h[!cur] : NULL, d->hdisc, i ? c[!cur] : NULL,
+                      c[cur], h[cur], d->hdisc);
+}
+
+int rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reactor_pose,
+                   rg_real *attn, char *err, size_t errlen)
+{
+    const rg_model *m = st->m;
+    const rg_dims *d = &m->lay.d;
+    const rg_weights *w = &m->w;
+    if (st->t >= st->max_t)
+        return rg_fail(err, errlen, "stream: the session's limit of %d frames is reached",
+                       st->max_t);
+    if (rg_check_finite(actor_pose, (size_t)d->D, "pose", d->J, err, errlen) < 0)
+        return -1;
+    if (st->t == 0) {
+        if (rg_frame_from_pose(&m->skel, actor_pose, &st->frame, err, errlen) < 0)
+            return -1;
+        if (m->cfg.start == RG_START_SEEDED) {
+            rg_frame_apply(&st->frame, d->J, st->x0, st->x0);
+            rg_standardize(1, d->D, w->b_mean, w->b_std, st->x0, st->x0);
+        }
+    }
+    rg_frame_apply(&st->frame, d->J, actor_pose, st->pose);
+    rg_standardize(1, d->D, w->a_mean, w->a_std, st->pose, st->pose);
+    stream_encode(st, st->pose);
+    stream_decode(st);
+    const rg_real *x = st->xhat + (size_t)st->t * d->D;
+    disc_step(m, &w->disc_fwd, st->disc_h, st->disc_c, st->t, x, st->z);
+    rg_destandardize(1, d->D, w->b_mean, w->b_std, x, reactor_pose);
+    rg_frame_invert(&st->frame, d->J, reactor_pose, reactor_pose);
+    if (attn)
+        memcpy(attn, st->alpha, (size_t)(st->t + 1) * sizeof *attn);
+    st->t++;
+    return 0;
+}
+
+int rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *realism, char *err,
+                      size_t errlen)
+{
+    const rg_model *m = st->m;
+    const rg_dims *d = &m->lay.d;
+    const rg_weights *w = &m->w;
+    int T = st->t, H = d->hdisc, N1 = d->N + 1;
+    if (T == 0)
+        return rg_fail(err, errlen, "stream: no frames yet");
+    /* D's backward LSTM reads x̂_T..x̂_1 from a zero state; scratch states
+     * are the slots of the forward one not holding its final state. */
+    rg_real hb[RG_MAX_HIDDEN], cb[RG_MAX_HIDDEN], hb2[RG_MAX_HIDDEN], cb2[RG_MAX_HIDDEN];
+    rg_real *h2[2] = {hb, hb2}, *c2[2] = {cb, cb2};
+    for (int i = 0; i < T; i++)
+        disc_step(m, &w->disc_bwd, h2, c2, i, st->xhat + (size_t)(T - 1 - i) * d->D, st->z);
+    const rg_real *hf = st->disc_h[(T - 1) & 1], *hbk = h2[(T - 1) & 1];
+    rg_real logits[RG_MAX_CLASSES];
+    rg_real lb = w->db_b[0];
+    for (int j = 0; j < H; j++)
+        lb += w->db_w[j] * hf[j] + w->db_w[H + j] * hbk[j];
+    for (int k = 0; k < N1; k++) {
+        const rg_real *row = w->dm_w + (size_t)k * 2 * H;
+        logits[k] = w->dm_b[k];
+        for (int j = 0; j < H; j++)
+            logits[k] += row[j] * hf[j] + row[H + j] * hbk[j];
+    }
+    rg_softmax(logits, N1, probabilities);
+    *realism = rg_sigmoid(lb);
+    return 0;
+}

@@ -1,0 +1,434 @@
+/* test_forward.c -- known-answer tests: every layer of the forward pass
+ * against a plain scalar reference written here from docs/model.md, in
+ * double precision, in both attention modes; batching; the world-frame
+ * API; and the step API against the whole-sequence causal pass. */
+#include "discriminator.h"
+#include "generator.h"
+#include "model.h"
+#include "rng.h"
+#include "test.h"
+
+#include <stdlib.h>
+
+static const char *hh_classes[] = {"waving", "shaking", "rocket", "parachute"};
+
+static rg_model *small_model(int attention, int start, unsigned seed)
+{
+    rg_config c = {.n_classes = 4, .he = 5, .ha = 6, .hd = 7, .hdisc = 4,
+                   .attention = attention, .start = start, .fps = 30};
+    char err[256];
+    rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), hh_classes, &c, seed, err, sizeof err);
+    if (!m) {
+        fprintf(stderr, "%s\n", err);
+        exit(1);
+    }
+    /* non-trivial normalization, so that the world-frame path is exercised */
+    rg_rng r = {seed * 7 + 1};
+    for (int i = 0; i < m->lay.d.D; i++) {
+        m->w.a_mean[i] = (rg_real)rg_rng_range(&r, -0.3, 0.3);
+        m->w.a_std[i] = (rg_real)rg_rng_range(&r, 0.5, 1.5);
+        m->w.b_mean[i] = (rg_real)rg_rng_range(&r, -0.3, 0.3);
+        m->w.b_std[i] = (rg_real)rg_rng_range(&r, 0.5, 1.5);
+    }
+    return m;
+}
+
+/* ---- the scalar reference ---------------------------------------------- */
+
+static double sig(double x) { return 1 / (1 + exp(-x)); }
+
+/* One LSTM cell: W_ih [4H][in], W_hh [4H][H], b [4H]; h, c updated in place. */
+static void ref_cell(const rg_lstm_w *w, int in, int H, const double *x, double *h, double *c)
+{
+    double z[4 * RG_MAX_HIDDEN / 64];
+    for (int r = 0; r < 4 * H; r++) {
+        z[r] = w->b[r];
+        for (int i = 0; i < in; i++)
+            z[r] += w->w_ih[r * in + i] * x[i];
+        for (int i = 0; i < H; i++)
+            z[r] += w->w_hh[r * H + i] * h[i];
+    }
+    for (int j = 0; j < H; j++) {
+        double ig = sig(z[j]), fg = sig(z[H + j]), gg = tanh(z[2 * H + j]), og = sig(z[3 * H + j]);
+        c[j] = fg * c[j] + ig * gg;
+        h[j] = og * tanh(c[j]);
+    }
+}
+
+#define MAXT 48
+#define MAXE 64
+
+/* xa [T][D] standardized actor; x0 [D] or NULL; out xhat [T][D], alpha [T][T]. */
+static void ref_generate(const rg_model *m, int T, const double *xa, const double *x0, int causal,
+                         double *xhat, double *alpha)
+{
+    const rg_dims *d = &m->lay.d;
+    const rg_weights *w = &m->w;
+    int D = d->D, E = d->E, He = d->he, Ha = d->ha, Hd = d->hd;
+    static double henc[MAXT][MAXE];
+    for (int k = 0; k < d->K; k++) {
+        double h[MAXE] = {0}, c[MAXE] = {0}, x[3 * RG_MAX_JOINTS];
+        for (int t = 0; t < T; t++) {
+            for (int i = 0; i < d->part_in[k] / 3; i++)
+                for (int a = 0; a < 3; a++)
+                    x[3 * i + a] = xa[t * D + 3 * m->skel.parts[k][i] + a];
+            ref_cell(&w->enc[k], d->part_in[k], He, x, h, c);
+            for (int j = 0; j < He; j++)
+                henc[t][k * He + j] = h[j];
+        }
+    }
+    double h[MAXE] = {0}, c[MAXE] = {0}, prev[3 * RG_MAX_JOINTS] = {0}, u[MAXE + 96];
+    if (x0)
+        for (int i = 0; i < D; i++)
+            prev[i] = x0[i];
+    for (int t = 0; t < T; t++) {
+        int S = causal ? t + 1 : T;
+        double score[MAXT], mx = -1e300, sum = 0;
+        for (int s = 0; s < S; s++) {
+            score[s] = 0;
+            for (int a = 0; a < Ha; a++) {
+                double pre = w->att_b[a];
+                for (int e = 0; e < E; e++)
+                    pre += w->att_wh[a * E + e] * henc[s][e];
+                for (int i = 0; i < Hd; i++)
+                    pre += w->att_wd[a * Hd + i] * h[i];
+                score[s] += w->att_v[a] * tanh(pre);
+            }
+            mx = fmax(mx, score[s]);
+        }
+        for (int s = 0; s < S; s++)
+            sum += exp(score[s] - mx);
+        for (int s = 0; s < T; s++)
+            alpha[t * T + s] = s < S ? exp(score[s] - mx) / sum : 0;
+        for (int i = 0; i < D; i++)
+            u[i] = prev[i];
+        for (int e = 0; e < E; e++) {
+            u[D + e] = 0;
+            for (int s = 0; s < S; s++)
+                u[D + e] += alpha[t * T + s] * henc[s][e];
+        }
+        ref_cell(&w->dec, D + E, Hd, u, h, c);
+        for (int i = 0; i < D; i++) {
+            double v = w->out_b[i];
+            for (int j = 0; j < Hd; j++)
+                v += w->out_w[i * Hd + j] * h[j];
+            xhat[t * D + i] = prev[i] = v;
+        }
+    }
+}
+
+/* D on x [T][D]: logit_b and logit_m [N+1]. */
+static void ref_disc(const rg_model *m, int T, const double *x, double *lb, double *lm)
+{
+    const rg_dims *d = &m->lay.d;
+    const rg_weights *w = &m->w;
+    int H = d->hdisc;
+    double hf[MAXE] = {0}, cf[MAXE] = {0}, hb[MAXE] = {0}, cb[MAXE] = {0};
+    for (int t = 0; t < T; t++)
+        ref_cell(&w->disc_fwd, d->D, H, x + t * d->D, hf, cf);
+    for (int t = T - 1; t >= 0; t--)
+        ref_cell(&w->disc_bwd, d->D, H, x + t * d->D, hb, cb);
+    *lb = w->db_b[0];
+    for (int j = 0; j < H; j++)
+        *lb += w->db_w[j] * hf[j] + w->db_w[H + j] * hb[j];
+    for (int k = 0; k <= d->N; k++) {
+        lm[k] = w->dm_b[k];
+        for (int j = 0; j < H; j++)
+            lm[k] += w->dm_w[k * 2 * H + j] * hf[j] + w->dm_w[k * 2 * H + H + j] * hb[j];
+    }
+}
+
+/* ---- tests ------------------------------------------------------------- */
+
+static void random_features(rg_rng *r, int n, double *x)
+{
+    for (int i = 0; i < n; i++)
+        x[i] = rg_rng_normal(r);
+}
+
+/* gen_forward with B windows at once equals the reference for each window. */
+static void check_generator(int causal, int seeded)
+{
+    rg_model *m = small_model(causal, seeded, 3 + causal + 2 * seeded);
+    const rg_dims *d = &m->lay.d;
+    enum { T = 11, B = 3 };
+    int D = d->D;
+    rg_rng r = {42};
+    static double xa[B][T * 24], x0[B][24], xhat[T * 24], alpha[T * T];
+    rg_real *fa = malloc(sizeof(rg_real) * T * B * D), *f0 = malloc(sizeof(rg_real) * B * D);
+    for (int b = 0; b < B; b++) {
+        random_features(&r, T * D, xa[b]);
+        random_features(&r, D, x0[b]);
+        for (int t = 0; t < T; t++)
+            for (int i = 0; i < D; i++)
+                fa[((size_t)t * B + b) * D + i] = (rg_real)xa[b][t * D + i];
+        for (int i = 0; i < D; i++)
+            f0[b * D + i] = (rg_real)x0[b][i];
+    }
+    gen_acts a;
+    rg_real *mem = malloc(sizeof(rg_real) * gen_acts_size(d, B, T));
+    gen_acts_bind(&a, d, B, T, mem);
+    gen_forward(&m->w, d, &a, B, T, fa, seeded ? f0 : NULL, causal);
+    for (int b = 0; b < B; b++) {
+        ref_generate(m, T, xa[b], seeded ? x0[b] : NULL, causal, xhat, alpha);
+        for (int t = 0; t < T; t++) {
+            for (int i = 0; i < D; i++)
+                CHECK_NEAR(a.xhat[((size_t)t * B + b) * D + i], xhat[t * D + i], 1e-5);
+            for (int s = 0; s < T; s++)
+                CHECK_NEAR(a.alpha[((size_t)t * B + b) * T + s], alpha[t * T + s], 1e-5);
+        }
+    }
+    free(mem);
+    free(fa);
+    free(f0);
+    rg_model_free(m);
+}
+
+static void test_generator_offline(void) { check_generator(0, 0); }
+static void test_generator_causal(void) { check_generator(1, 0); }
+static void test_generator_offline_seeded(void) { check_generator(0, 1); }
+static void test_generator_causal_seeded(void) { check_generator(1, 1); }
+
+static void test_discriminator(void)
+{
+    rg_model *m = small_model(0, 0, 9);
+    const rg_dims *d = &m->lay.d;
+    enum { T = 9, B = 2 };
+    int D = d->D;
+    rg_rng r = {5};
+    static double x[B][T * 24];
+    rg_real *fx = malloc(sizeof(rg_real) * T * B * D);
+    for (int b = 0; b < B; b++) {
+        random_features(&r, T * D, x[b]);
+        for (int t = 0; t < T; t++)
+            for (int i = 0; i < D; i++)
+                fx[((size_t)t * B + b) * D + i] = (rg_real)x[b][t * D + i];
+    }
+    disc_acts a;
+    rg_real *mem = malloc(sizeof(rg_real) * disc_acts_size(d, B, T));
+    disc_acts_bind(&a, d, B, T, mem);
+    disc_forward(&m->w, d, &a, B, T, fx);
+    for (int b = 0; b < B; b++) {
+        double lb, lm[RG_MAX_CLASSES];
+        ref_disc(m, T, x[b], &lb, lm);
+        CHECK_NEAR(a.logit_b[b], lb, 1e-5);
+        for (int k = 0; k <= d->N; k++)
+            CHECK_NEAR(a.logit_m[b * (d->N + 1) + k], lm[k], 1e-5);
+    }
+    free(mem);
+    free(fx);
+    rg_model_free(m);
+}
+
+/* A standing hh8 figure at (px, pz) facing yaw radians from +z, arms moving. */
+static void make_pose(double px, double pz, double yaw, double phase, rg_real *p)
+{
+    static const double body[8][3] = {{0, 1.2, 0},      {0, 1.65, 0},     {0.18, 1.45, 0},
+                                      {-0.18, 1.45, 0}, {0.25, 1.2, 0.1}, {-0.25, 1.2, 0.1},
+                                      {0.3, 1.0, 0.3},  {-0.3, 1.0, 0.3}};
+    double cy = cos(yaw), sy = sin(yaw);
+    for (int j = 0; j < 8; j++) {
+        double x = body[j][0], y = body[j][1], z = body[j][2];
+        if (j >= 4)
+            y += 0.2 * sin(phase + j);
+        p[3 * j] = (rg_real)(px + cy * x + sy * z);
+        p[3 * j + 1] = (rg_real)y;
+        p[3 * j + 2] = (rg_real)(pz - sy * x + cy * z);
+    }
+}
+
+/* rg_react in world coordinates: the frame is computed here independently
+ * (from the yaw the pose was built with), then the reference runs. */
+static void check_react(int causal_model, int seeded)
+{
+    rg_model *m = small_model(causal_model, seeded, 21 + seeded);
+    enum { T = 13 };
+    const int D = 24;
+    rg_real actor[T * 24], start[24];
+    double yaw = 0.7, px = 1.5, pz = -0.4;
+    for (int t = 0; t < T; t++)
+        make_pose(px + 0.01 * t, pz, yaw, 0.3 * t, actor + t * D);
+    make_pose(px + 1.0, pz + 0.2, yaw + 3.0, 0.0, start);
+    char err[256];
+    rg_workspace *ws = rg_workspace_new(m, 1, 64);
+    rg_reaction out;
+    int rc = rg_react(m, ws, T, actor, seeded ? start : NULL, -1,
+                      RG_WANT_CLASSES | RG_WANT_ATTENTION, &out, err, sizeof err);
+    CHECK(rc == 0, "%s", err);
+    /* The shoulders (2 left, 3 right) of the body above: across = (0.36 cy, -0.36 sy),
+     * forward = (-az, ax)/|.| = (sy, cy): the facing direction is the yaw. */
+    double c = cos(-yaw), s = sin(-yaw); /* rotate by -yaw about y */
+    double o[3] = {actor[0], actor[1], actor[2]};
+    static double xa[T * 24], x0[24], xhat[T * 24], alpha[T * T];
+    for (int t = 0; t < T; t++)
+        for (int j = 0; j < 8; j++) {
+            double x = actor[t * D + 3 * j] - o[0], y = actor[t * D + 3 * j + 1] - o[1],
+                   z = actor[t * D + 3 * j + 2] - o[2];
+            double cx = c * x + s * z, cz = -s * x + c * z, cyv = y;
+            double v[3] = {cx, cyv, cz};
+            for (int a = 0; a < 3; a++)
+                xa[t * D + 3 * j + a] =
+                    (v[a] - m->w.a_mean[3 * j + a]) / m->w.a_std[3 * j + a];
+        }
+    for (int j = 0; j < 8; j++) {
+        double x = start[3 * j] - o[0], y = start[3 * j + 1] - o[1], z = start[3 * j + 2] - o[2];
+        double v[3] = {c * x + s * z, y, -s * x + c * z};
+        for (int a = 0; a < 3; a++)
+            x0[3 * j + a] = (v[a] - m->w.b_mean[3 * j + a]) / m->w.b_std[3 * j + a];
+    }
+    ref_generate(m, T, xa, seeded ? x0 : NULL, causal_model, xhat, alpha);
+    double lb, lm[RG_MAX_CLASSES];
+    ref_disc(m, T, xhat, &lb, lm);
+    if (rc == 0) {
+        for (int t = 0; t < T; t++)
+            for (int j = 0; j < 8; j++) {
+                double v[3];
+                for (int a = 0; a < 3; a++)
+                    v[a] = xhat[t * D + 3 * j + a] * m->w.b_std[3 * j + a] + m->w.b_mean[3 * j + a];
+                double w[3] = {c * v[0] - s * v[2] + o[0], v[1] + o[1], s * v[0] + c * v[2] + o[2]};
+                for (int a = 0; a < 3; a++)
+                    CHECK_NEAR(out.reaction[t * D + 3 * j + a], w[a], 2e-5);
+            }
+        double mx = lm[0], sum = 0, rowsum;
+        for (int k = 1; k <= 4; k++)
+            mx = fmax(mx, lm[k]);
+        for (int k = 0; k <= 4; k++)
+            sum += exp(lm[k] - mx);
+        for (int k = 0; k <= 4; k++)
+            CHECK_NEAR(out.probabilities[k], exp(lm[k] - mx) / sum, 1e-5);
+        CHECK_NEAR(out.realism, sig(lb), 1e-5);
+        for (int t = 0; t < T; t++) {
+            rowsum = 0;
+            for (int s2 = 0; s2 < T; s2++) {
+                CHECK_NEAR(out.attention[t * T + s2], alpha[t * T + s2], 1e-5);
+                rowsum += out.attention[t * T + s2];
+            }
+            CHECK_NEAR(rowsum, 1.0, 1e-5);
+        }
+    }
+    rg_reaction_free(&out);
+    rg_workspace_free(ws);
+    rg_model_free(m);
+}
+
+static void test_react_offline(void) { check_react(0, 0); }
+static void test_react_causal_seeded(void) { check_react(1, 1); }
+
+/* Streaming frame by frame gives what the whole-sequence causal pass gives. */
+static void check_stream(int seeded)
+{
+    rg_model *m = small_model(0, seeded, 31 + seeded);
+    enum { T = 40 };
+    const int D = 24;
+    rg_real actor[T * 24], start[24], pose[24], attn[T];
+    for (int t = 0; t < T; t++)
+        make_pose(-0.5 + 0.02 * t, 2.0, -1.1, 0.25 * t, actor + t * D);
+    make_pose(0.4, 2.3, 2.0, 0.0, start);
+    char err[256];
+    rg_workspace *ws = rg_workspace_new(m, 1, T);
+    rg_reaction whole;
+    CHECK(rg_react(m, ws, T, actor, seeded ? start : NULL, 1,
+                   RG_WANT_CLASSES | RG_WANT_ATTENTION, &whole, err, sizeof err) == 0,
+          "%s", err);
+    rg_stream *st = rg_stream_new(m, T, seeded ? start : NULL, err, sizeof err);
+    CHECK(st != NULL, "%s", err);
+    for (int t = 0; st && t < T; t++) {
+        CHECK(rg_stream_step(st, actor + t * D, pose, attn, err, sizeof err) == 0, "%s", err);
+        for (int i = 0; i < D; i++)
+            CHECK_NEAR(pose[i], whole.reaction[t * D + i], 1e-5);
+        for (int s = 0; s <= t; s++)
+            CHECK_NEAR(attn[s], whole.attention[t * T + s], 1e-5);
+    }
+    rg_real p[RG_MAX_CLASSES], realism;
+    CHECK(st && rg_stream_summary(st, p, &realism, err, sizeof err) == 0, "%s", err);
+    for (int k = 0; k <= 4; k++)
+        CHECK_NEAR(p[k], whole.probabilities[k], 1e-5);
+    CHECK_NEAR(realism, whole.realism, 1e-5);
+    CHECK(st && rg_stream_step(st, actor, pose, NULL, err, sizeof err) < 0 &&
+              strstr(err, "limit of 40 frames"),
+          "past the limit: %s", err);
+    rg_stream_free(st);
+    rg_reaction_free(&whole);
+    rg_workspace_free(ws);
+    rg_model_free(m);
+}
+
+static void test_stream_zero(void) { check_stream(0); }
+static void test_stream_seeded(void) { check_stream(1); }
+
+/* Bad inputs are refused with a message naming them. */
+static void test_bad_inputs(void)
+{
+    rg_model *m = small_model(0, 0, 1), *ms = small_model(0, 1, 2);
+    rg_workspace *ws = rg_workspace_new(m, 1, 8), *wss = rg_workspace_new(ms, 1, 8);
+    rg_real actor[10 * 24];
+    for (int t = 0; t < 10; t++)
+        make_pose(0, 0, 0, t, actor + 24 * t);
+    char err[256];
+    rg_reaction out;
+    CHECK(rg_react(m, ws, 10, actor, NULL, -1, 0, &out, err, sizeof err) < 0 &&
+              strstr(err, "more than the workspace"),
+          "%s", err);
+    actor[3 * 24 + 5] = NAN;
+    CHECK(rg_react(m, ws, 5, actor, NULL, -1, 0, &out, err, sizeof err) < 0 &&
+              strstr(err, "actor[3][1][2]: not a finite number"),
+          "%s", err);
+    make_pose(0, 0, 0, 3, actor + 3 * 24);
+    CHECK(rg_react(ms, wss, 5, actor, NULL, -1, 0, &out, err, sizeof err) < 0 &&
+              strstr(err, "reactor_start: required"),
+          "%s", err);
+    CHECK(rg_react(m, ws, 5, actor, actor, -1, 0, &out, err, sizeof err) < 0 &&
+              strstr(err, "reactor_start: not accepted"),
+          "%s", err);
+    CHECK(rg_react(m, wss, 5, actor, NULL, -1, 0, &out, err, sizeof err) < 0 &&
+              strstr(err, "another model"),
+          "%s", err);
+    /* both shoulders at the same place seen from above */
+    for (int a = 0; a < 3; a += 2)
+        actor[3 * 3 + a] = actor[3 * 2 + a];
+    CHECK(rg_react(m, ws, 5, actor, NULL, -1, 0, &out, err, sizeof err) < 0 &&
+              strstr(err, "degenerate pose"),
+          "%s", err);
+    rg_workspace_free(ws);
+    rg_workspace_free(wss);
+    rg_model_free(m);
+    rg_model_free(ms);
+}
+
+/* The frame maps the actor's first root to the origin and its facing to +z;
+ * invert undoes apply. */
+static void test_frame(void)
+{
+    const rg_skeleton *s = rg_skeleton_builtin("hh8");
+    rg_real p[24], q[24], back[24];
+    make_pose(2.0, -1.0, 1.2, 0.4, p);
+    rg_frame f;
+    char err[128];
+    CHECK(rg_frame_from_pose(s, p, &f, err, sizeof err) == 0, "%s", err);
+    rg_frame_apply(&f, 8, p, q);
+    for (int a = 0; a < 3; a++)
+        CHECK_NEAR(q[a], 0.0, 1e-6);
+    /* the body's +z (its front, where the hands reach) now points to +z */
+    CHECK_NEAR(q[3 * 6 + 2] - q[3 * 4 + 2], 0.2, 1e-5);
+    CHECK_NEAR(q[3 * 2 + 2], q[3 * 3 + 2], 1e-6); /* shoulders level across x */
+    CHECK(q[3 * 2] > q[3 * 3], "left shoulder at +x: %g %g", q[6], q[9]);
+    rg_frame_invert(&f, 8, q, back);
+    for (int i = 0; i < 24; i++)
+        CHECK_NEAR(back[i], p[i], 1e-5);
+}
+
+int main(void)
+{
+    RUN(test_generator_offline);
+    RUN(test_generator_causal);
+    RUN(test_generator_offline_seeded);
+    RUN(test_generator_causal_seeded);
+    RUN(test_discriminator);
+    RUN(test_react_offline);
+    RUN(test_react_causal_seeded);
+    RUN(test_stream_zero);
+    RUN(test_stream_seeded);
+    RUN(test_bad_inputs);
+    RUN(test_frame);
+    TEST_END();
+}
