@@ -73,3 +73,96 @@ void disc_forward(const rg_weights *w, const rg_dims *d, disc_acts *a, int B, in
     }
     rg_matmul_xwt(B, N1, 2 * H, a->phi, 2 * H, w->dm_w, 1, a->logit_m, N1);
 }
+
+static size_t disc_grads_walk(disc_grads *g, const rg_dims *d, int B, int T, rg_real *mem)
+{
+    size_t n = 0, tb = (size_t)T * B, H = (size_t)d->hdisc;
+#define SLOT(ptr, count)                                                                 \
+    do {                                                                                 \
+        if (mem)                                                                         \
+            (ptr) = mem + n;                                                             \
+        n += (count);                                                                    \
+    } while (0)
+    SLOT(g->dz_f, tb * 4 * H);
+    SLOT(g->dz_b, tb * 4 * H);
+    SLOT(g->dh[0], (size_t)B * H);
+    SLOT(g->dh[1], (size_t)B * H);
+    SLOT(g->dc, (size_t)B * H);
+    SLOT(g->dphi, (size_t)B * 2 * H);
+#undef SLOT
+    return n;
+}
+
+size_t disc_grads_size(const rg_dims *d, int max_b, int max_t)
+{
+    disc_grads g;
+    return disc_grads_walk(&g, d, max_b, max_t, NULL);
+}
+
+void disc_grads_bind(disc_grads *g, const rg_dims *d, int max_b, int max_t, rg_real *mem)
+{
+    memset(g, 0, sizeof *g);
+    disc_grads_walk(g, d, max_b, max_t, mem);
+}
+
+/* Backward through one direction.  The gradient enters at the direction's
+ * last step (t_last) through dphi's columns [off, off + H). */
+static void disc_lstm_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_dims *d,
+                               disc_grads *g, int B, int T, const rg_real *gates,
+                               const rg_real *c, const rg_real *h, rg_real *dz, int dir, int off)
+{
+    int H = d->hdisc, G = 4 * H;
+    size_t bh = (size_t)B * H;
+    for (int b = 0; b < B; b++)
+        memcpy(g->dh[0] + (size_t)b * H, g->dphi + (size_t)b * 2 * H + off,
+               (size_t)H * sizeof(rg_real));
+    memset(g->dc, 0, bh * sizeof(rg_real));
+    for (int i = T - 1; i >= 0; i--) { /* i counts this direction's steps */
+        int t = dir > 0 ? i : T - 1 - i, tp = t - dir;
+        size_t row = (size_t)t * B, prow = (size_t)tp * B;
+        rg_real *dh = g->dh[(T - 1 - i) & 1], *dh_prev = g->dh[(T - i) & 1];
+        if (i)
+            memset(dh_prev, 0, bh * sizeof(rg_real));
+        lstm_step_backward(w, gw, H, B, gates + row * G, i ? c + prow * H : NULL, c + row * H,
+                           i ? h + prow * H : NULL, H, dh, H, g->dc, dz + row * G,
+                           i ? dh_prev : NULL);
+    }
+}
+
+void disc_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const disc_acts *a,
+                   disc_grads *g, int B, int T, const rg_real *dlb, const rg_real *dlm,
+                   rg_real *dx)
+{
+    int H = d->hdisc, N1 = d->N + 1, D = d->D;
+    for (int b = 0; b < B; b++)
+        for (int j = 0; j < 2 * H; j++)
+            g->dphi[(size_t)b * 2 * H + j] = dlb[b] * w->db_w[j];
+    rg_gemm(0, 0, B, 2 * H, N1, 1, dlm, N1, w->dm_w, 2 * H, 1, g->dphi, 2 * H);
+    rg_weights *pw = gw;
+    if (pw) {
+        for (int b = 0; b < B; b++) {
+            const rg_real *phi = a->phi + (size_t)b * 2 * H;
+            for (int j = 0; j < 2 * H; j++)
+                pw->db_w[j] += dlb[b] * phi[j];
+            pw->db_b[0] += dlb[b];
+            for (int k = 0; k < N1; k++)
+                pw->dm_b[k] += dlm[(size_t)b * N1 + k];
+        }
+        rg_gemm(1, 0, N1, 2 * H, B, 1, dlm, N1, a->phi, 2 * H, 1, pw->dm_w, 2 * H);
+    }
+    disc_lstm_backward(&w->disc_fwd, pw ? &pw->disc_fwd : NULL, d, g, B, T, a->gates_f, a->c_f,
+                       a->h_f, g->dz_f, +1, 0);
+    disc_lstm_backward(&w->disc_bwd, pw ? &pw->disc_bwd : NULL, d, g, B, T, a->gates_b, a->c_b,
+                       a->h_b, g->dz_b, -1, H);
+    size_t tb = (size_t)T * B;
+    if (pw) {
+        lstm_input_backward(&w->disc_fwd, &pw->disc_fwd, D, H, (int)tb, a->x, D, g->dz_f, NULL,
+                            0, 0);
+        lstm_input_backward(&w->disc_bwd, &pw->disc_bwd, D, H, (int)tb, a->x, D, g->dz_b, NULL,
+                            0, 0);
+    }
+    if (dx) {
+        lstm_input_backward(&w->disc_fwd, NULL, D, H, (int)tb, NULL, 0, g->dz_f, dx, D, 0);
+        lstm_input_backward(&w->disc_bwd, NULL, D, H, (int)tb, NULL, 0, g->dz_b, dx, D, 1);
+    }
+}

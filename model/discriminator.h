@@ -22,4 +22,22 @@ void disc_acts_bind(disc_acts *a, const rg_dims *d, int max_b, int max_t, rg_rea
 void disc_forward(const rg_weights *w, const rg_dims *d, disc_acts *a, int B, int T,
                   const rg_real *x);
 
+
+
+typedef struct disc_grads {
+    rg_real *dz_f, *dz_b; /* [T][B][4Hdisc] */
+    rg_real *dh[2];       /* [B][Hdisc] ping-pong */
+    rg_real *dc;          /* [B][Hdisc] */
+    rg_real *dphi;        /* [B][2Hdisc] */
+} disc_grads;
+
+size_t disc_grads_size(const rg_dims *d, int max_b, int max_t);
+void disc_grads_bind(disc_grads *g, const rg_dims *d, int max_b, int max_t, rg_real *mem);
+
+/* Backward of disc_forward from the logit gradients dlb [B] and dlm
+ * [B][N+1].  Accumulates parameter gradients into gw when gw is not NULL
+ * (the D step) and writes dx [T][B][D] when dx is not NULL (the G step). */
+void disc_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const disc_acts *a,
+                   disc_grads *g, int B, int T, const rg_real *dlb, const rg_real *dlm,
+                   rg_real *dx);
 #endif

@@ -114,3 +114,121 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
         memset(a->x0, 0, (size_t)B * d->D * sizeof *a->x0);
     decoder_forward(w, d, a, B, T, causal);
 }
+
+static size_t gen_grads_walk(gen_grads *g, const rg_dims *d, int B, int T, rg_real *mem)
+{
+    size_t n = 0, tb = (size_t)T * B;
+#define SLOT(ptr, count)                                                                 \
+    do {                                                                                 \
+        if (mem)                                                                         \
+            (ptr) = mem + n;                                                             \
+        n += (count);                                                                    \
+    } while (0)
+    SLOT(g->dxhat, tb * d->D);
+    SLOT(g->dz_dec, tb * 4 * d->hd);
+    SLOT(g->du, (size_t)B * (d->D + d->E));
+    SLOT(g->dh[0], (size_t)B * d->hd);
+    SLOT(g->dh[1], (size_t)B * d->hd);
+    SLOT(g->dc_dec, (size_t)B * d->hd);
+    SLOT(g->dq, (size_t)B * d->ha);
+    SLOT(g->dkeys, tb * d->ha);
+    SLOT(g->dhenc, tb * d->E);
+    for (int k = 0; k < d->K; k++)
+        SLOT(g->dz_enc[k], tb * 4 * d->he);
+    SLOT(g->dc_enc, (size_t)B * d->he);
+    SLOT(g->dalpha, (size_t)T);
+#undef SLOT
+    return n;
+}
+
+size_t gen_grads_size(const rg_dims *d, int max_b, int max_t)
+{
+    gen_grads g;
+    return gen_grads_walk(&g, d, max_b, max_t, NULL);
+}
+
+void gen_grads_bind(gen_grads *g, const rg_dims *d, int max_b, int max_t, rg_real *mem)
+{
+    memset(g, 0, sizeof *g);
+    gen_grads_walk(g, d, max_b, max_t, mem);
+}
+
+/* Output layer x̂_t = W_out ĥ_t + b_out, backward: dh (+)= dx W_out. */
+static void output_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, int B,
+                            const rg_real *h, const rg_real *dx, rg_real *dh)
+{
+    int D = d->D, Hd = d->hd;
+    rg_gemm(1, 0, D, Hd, B, 1, dx, D, h, Hd, 1, gw->out_w, Hd);
+    for (int b = 0; b < B; b++)
+        for (int i = 0; i < D; i++)
+            gw->out_b[i] += dx[(size_t)b * D + i];
+    rg_gemm(0, 0, B, Hd, D, 1, dx, D, w->out_w, Hd, 1, dh, Hd);
+}
+
+static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d,
+                             const gen_acts *a, gen_grads *g, int B, int T, int causal)
+{
+    const int D = d->D, E = d->E, U = D + E, Hd = d->hd, Ha = d->ha, G = 4 * Hd;
+    size_t bh = (size_t)B * Hd;
+    memset(g->dh[T & 1], 0, bh * sizeof(rg_real));
+    memset(g->dc_dec, 0, bh * sizeof(rg_real));
+    for (int t = T - 1; t >= 0; t--) {
+        size_t row = (size_t)t * B;
+        rg_real *dh = g->dh[(t + 1) & 1], *dh_prev = g->dh[t & 1];
+        const rg_real *h_prev = t ? a->dec_h + (row - B) * Hd : NULL;
+        output_backward(w, gw, d, B, a->dec_h + row * Hd, g->dxhat + row * D, dh);
+        memset(dh_prev, 0, bh * sizeof(rg_real));
+        lstm_step_backward(&w->dec, &gw->dec, Hd, B, a->dec_gates + row * G,
+                           t ? a->dec_c + (row - B) * Hd : NULL, a->dec_c + row * Hd, h_prev, Hd,
+                           dh, Hd, g->dc_dec, g->dz_dec + row * G, dh_prev);
+        lstm_input_backward(&w->dec, NULL, U, Hd, B, NULL, 0, g->dz_dec + row * G, g->du, U, 0);
+        if (t) /* x̂_{t-1} was fed back as this step's input */
+            for (int b = 0; b < B; b++)
+                for (int i = 0; i < D; i++)
+                    g->dxhat[(row - B + b) * D + i] += g->du[(size_t)b * U + i];
+        att_dims ad = {T, B, causal ? t + 1 : T, Ha, E};
+        att_step_backward(&ad, a->keys, a->henc, a->q + row * Ha, w->att_v, a->alpha + row * T,
+                          g->du + D, U, g->dkeys, g->dhenc, g->dq, gw->att_v, g->dalpha);
+        if (h_prev) { /* q_t = W_d ĥ_{t-1} */
+            rg_gemm(1, 0, Ha, Hd, B, 1, g->dq, Ha, h_prev, Hd, 1, gw->att_wd, Hd);
+            rg_gemm(0, 0, B, Hd, Ha, 1, g->dq, Ha, w->att_wd, Hd, 1, dh_prev, Hd);
+        }
+    }
+    lstm_input_backward(&w->dec, &gw->dec, U, Hd, T * B, a->u, U, g->dz_dec, NULL, 0, 0);
+}
+
+static void encoder_part_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_dims *d,
+                                  const gen_acts *a, gen_grads *g, int k, int B, int T)
+{
+    int in = d->part_in[k], H = d->he, G = 4 * H, E = d->E;
+    memset(g->dc_enc, 0, (size_t)B * H * sizeof(rg_real));
+    for (int t = T - 1; t >= 0; t--) {
+        size_t row = (size_t)t * B;
+        /* dhenc of frame t is complete here: attention, keys and frame t+1. */
+        lstm_step_backward(w, gw, H, B, a->enc_gates[k] + row * G,
+                           t ? a->enc_c[k] + (row - B) * H : NULL, a->enc_c[k] + row * H,
+                           t ? a->henc + (row - B) * E + (size_t)k * H : NULL, E,
+                           g->dhenc + row * E + (size_t)k * H, E, g->dc_enc,
+                           g->dz_enc[k] + row * G,
+                           t ? g->dhenc + (row - B) * E + (size_t)k * H : NULL);
+    }
+    lstm_input_backward(w, gw, in, H, T * B, a->part_x[k], in, g->dz_enc[k], NULL, 0, 0);
+}
+
+void gen_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const gen_acts *a,
+                  gen_grads *g, int B, int T, const rg_real *dxhat, int causal)
+{
+    size_t tb = (size_t)T * B;
+    memcpy(g->dxhat, dxhat, tb * d->D * sizeof(rg_real));
+    memset(g->dkeys, 0, tb * d->ha * sizeof(rg_real));
+    memset(g->dhenc, 0, tb * d->E * sizeof(rg_real));
+    decoder_backward(w, gw, d, a, g, B, T, causal);
+    /* keys = henc W_h^T + b_a */
+    rg_gemm(1, 0, d->ha, d->E, (int)tb, 1, g->dkeys, d->ha, a->henc, d->E, 1, gw->att_wh, d->E);
+    for (size_t r = 0; r < tb; r++)
+        for (int j = 0; j < d->ha; j++)
+            gw->att_b[j] += g->dkeys[r * d->ha + j];
+    rg_gemm(0, 0, (int)tb, d->E, d->ha, 1, g->dkeys, d->ha, w->att_wh, d->E, 1, g->dhenc, d->E);
+    for (int k = 0; k < d->K; k++)
+        encoder_part_backward(&w->enc[k], &gw->enc[k], d, a, g, k, B, T);
+}

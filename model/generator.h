@@ -34,4 +34,29 @@ void gen_acts_bind(gen_acts *a, const rg_dims *d, int max_b, int max_t, rg_real 
 void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
                  const rg_real *xa, const rg_real *x0, int causal);
 
+
+
+/* Gradient buffers of one backward pass (same batch shape as gen_acts). */
+typedef struct gen_grads {
+    rg_real *dxhat;                 /* [T][B][D] dL/dx̂, plus the feedback into u */
+    rg_real *dz_dec;                /* [T][B][4Hd] */
+    rg_real *du;                    /* [B][D+E] */
+    rg_real *dh[2];                 /* [B][Hd] ping-pong */
+    rg_real *dc_dec;                /* [B][Hd] */
+    rg_real *dq;                    /* [B][Ha] */
+    rg_real *dkeys;                 /* [T][B][Ha] */
+    rg_real *dhenc;                 /* [T][B][E] */
+    rg_real *dz_enc[RG_MAX_PARTS];  /* [T][B][4He] */
+    rg_real *dc_enc;                /* [B][He] */
+    rg_real *dalpha;                /* [T] */
+} gen_grads;
+
+size_t gen_grads_size(const rg_dims *d, int max_b, int max_t);
+void gen_grads_bind(gen_grads *g, const rg_dims *d, int max_b, int max_t, rg_real *mem);
+
+/* Backward of gen_forward (same a, B, T, causal).  dxhat [T][B][D] is the
+ * loss gradient on the output; it is copied, not changed.  Parameter
+ * gradients are accumulated into gw. */
+void gen_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const gen_acts *a,
+                  gen_grads *g, int B, int T, const rg_real *dxhat, int causal);
 #endif

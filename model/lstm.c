@@ -66,7 +66,8 @@ void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg
     if (!h_prev)
         return;
     /* dW_hh[4H][H] += dz^T h_prev ; dh_prev[B][H] += dz W_hh */
-    rg_gemm(1, 0, G, H, B, 1, dz, G, h_prev, ldh_prev, 1, g->w_hh, H);
+    if (g)
+        rg_gemm(1, 0, G, H, B, 1, dz, G, h_prev, ldh_prev, 1, g->w_hh, H);
     rg_gemm(0, 0, B, H, G, 1, dz, G, w->w_hh, H, 1, dh_prev, ldh_prev);
 }
 

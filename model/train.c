@@ -1,0 +1,362 @@
+/* train.c -- losses, gradients and RMSprop steps over a batch (model.md §5). */
+#include "train.h"
+#include "blas.h"
+#include "discriminator.h"
+#include "generator.h"
+#include "mathx.h"
+
+#include <math.h>
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define RG_MAX_THREADS 16
+
+/* Everything one thread needs for its slice of the batch. */
+typedef struct worker {
+    gen_acts ga;
+    gen_grads gg;
+    disc_acts da;
+    disc_grads dg;
+    rg_real *xa, *xb, *x0; /* time-major slices [T][b][D], [b][D] */
+    rg_real *dx;           /* [T][b][D] gradient reaching x̂ */
+    rg_real *dlb, *dlm;    /* [b], [b][N+1] */
+    rg_real *grad;         /* a full parameter layout */
+    rg_weights gw;
+    rg_real *mem;
+    /* the job */
+    rg_trainer *tr;
+    const rg_batch *batch;
+    int first, count, which, want_grad;
+    rg_losses loss; /* sums over the slice */
+} worker;
+
+struct rg_trainer {
+    rg_model *m;
+    rg_train_opts o;
+    int max_b, T, n_workers;
+    worker w[RG_MAX_THREADS];
+    rg_real *grad, *rms; /* full layout */
+};
+
+void rg_train_opts_default(rg_train_opts *o)
+{
+    memset(o, 0, sizeof *o);
+    o->lr = 0.01;
+    o->rho = 0.9;
+    o->eps = 1e-7;
+    o->alpha = 0.01;
+    o->beta = 0.01;
+    o->gamma = 1;
+    o->con.delta = 1;
+    o->con.k = 5;
+    o->con.lambda = 0.1;
+    o->terms = RG_TERM_ALL;
+    o->threads = 1;
+}
+
+static int worker_alloc(worker *wk, const rg_model *m, int b, int T)
+{
+    const rg_dims *d = &m->lay.d;
+    size_t tbd = (size_t)T * b * d->D;
+    size_t ng = gen_acts_size(d, b, T), ngg = gen_grads_size(d, b, T);
+    size_t nd = disc_acts_size(d, b, T), ndg = disc_grads_size(d, b, T);
+    size_t n = ng + ngg + nd + ndg + 3 * tbd + (size_t)b * d->D + (size_t)b * (d->N + 2) +
+               m->lay.total;
+    if (!(wk->mem = calloc(n, sizeof *wk->mem)))
+        return -1;
+    rg_real *p = wk->mem;
+    gen_acts_bind(&wk->ga, d, b, T, p);
+    p += ng;
+    gen_grads_bind(&wk->gg, d, b, T, p);
+    p += ngg;
+    disc_acts_bind(&wk->da, d, b, T, p);
+    p += nd;
+    disc_grads_bind(&wk->dg, d, b, T, p);
+    p += ndg;
+    wk->xa = p, p += tbd;
+    wk->xb = p, p += tbd;
+    wk->dx = p, p += tbd;
+    wk->x0 = p, p += (size_t)b * d->D;
+    wk->dlb = p, p += b;
+    wk->dlm = p, p += (size_t)b * (d->N + 1);
+    wk->grad = p;
+    rg_weights_bind(&m->lay, wk->grad, &wk->gw);
+    return 0;
+}
+
+rg_trainer *rg_trainer_new(rg_model *m, int max_b, int T, const rg_train_opts *o, char *err,
+                           size_t errlen)
+{
+    if (max_b < 1 || T < 2) {
+        rg_fail(err, errlen, "trainer: batch %d and window %d, expected >= 1 and >= 2", max_b, T);
+        return NULL;
+    }
+    rg_trainer *tr = calloc(1, sizeof *tr);
+    if (!tr)
+        goto oom;
+    tr->m = m;
+    tr->o = *o;
+    tr->max_b = max_b;
+    tr->T = T;
+    int nt = o->threads < 1 ? 1 : o->threads > RG_MAX_THREADS ? RG_MAX_THREADS : o->threads;
+    tr->n_workers = nt > max_b ? max_b : nt;
+    int per = (max_b + tr->n_workers - 1) / tr->n_workers;
+    for (int i = 0; i < tr->n_workers; i++)
+        if (worker_alloc(&tr->w[i], m, per, T) < 0)
+            goto oom;
+    tr->grad = calloc(m->lay.total, sizeof *tr->grad);
+    tr->rms = calloc(m->lay.total, sizeof *tr->rms);
+    if (!tr->grad || !tr->rms)
+        goto oom;
+    return tr;
+oom:
+    rg_trainer_free(tr);
+    rg_fail(err, errlen, "out of memory for a trainer of batch %d, window %d", max_b, T);
+    return NULL;
+}
+
+void rg_trainer_free(rg_trainer *tr)
+{
+    if (!tr)
+        return;
+    for (int i = 0; i < RG_MAX_THREADS; i++)
+        free(tr->w[i].mem);
+    free(tr->grad);
+    free(tr->rms);
+    free(tr);
+}
+
+rg_real *rg_trainer_grad(rg_trainer *tr) { return tr->grad; }
+rg_real *rg_trainer_rms(rg_trainer *tr) { return tr->rms; }
+size_t rg_trainer_rms_len(const rg_trainer *tr) { return tr->m->lay.total; }
+
+/* Window-major [B][T][D] rows first..first+n into time-major [T][n][D]. */
+static void to_time_major(const rg_real *src, int first, int n, int T, int D, rg_real *dst)
+{
+    for (int b = 0; b < n; b++)
+        for (int t = 0; t < T; t++)
+            memcpy(dst + ((size_t)t * n + b) * D, src + ((size_t)(first + b) * T + t) * D,
+                   (size_t)D * sizeof *dst);
+}
+
+/* D on x for the slice, with the adversarial target and class; gradient
+ * of the (scaled) loss into dlb/dlm.  Returns the two loss sums. */
+static void disc_head_loss(const rg_trainer *tr, worker *wk, int n, rg_real target,
+                           const int *cls, int fixed_cls, rg_real scale, double *adv,
+                           double *ce)
+{
+    const rg_dims *d = &tr->m->lay.d;
+    int N1 = d->N + 1;
+    for (int b = 0; b < n; b++) {
+        rg_real g;
+        rg_real *dlm = wk->dlm + (size_t)b * N1;
+        *adv += loss_bce_logits(wk->da.logit_b[b], target, &g);
+        wk->dlb[b] = (tr->o.terms & RG_TERM_ADV) ? g * scale : 0;
+        *ce += loss_ce(wk->da.logit_m + (size_t)b * N1, N1, cls ? cls[b] : fixed_cls, dlm);
+        for (int k = 0; k < N1; k++)
+            dlm[k] = (tr->o.terms & RG_TERM_CLS) ? dlm[k] * scale : 0;
+    }
+}
+
+static void worker_loss_d(worker *wk)
+{
+    rg_trainer *tr = wk->tr;
+    const rg_model *m = tr->m;
+    const rg_dims *d = &m->lay.d;
+    const rg_batch *bt = wk->batch;
+    int n = wk->count, T = bt->T;
+    rg_real scale = (rg_real)(1.0 / bt->B);
+    rg_weights *gw = wk->want_grad ? &wk->gw : NULL;
+    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa);
+    to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
+    if (bt->x0)
+        memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
+    gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, tr->o.causal);
+    double real_adv = 0, real_ce = 0, fake_adv = 0, fake_ce = 0;
+    disc_forward(&m->w, d, &wk->da, n, T, wk->xb);
+    disc_head_loss(tr, wk, n, (rg_real)0.9, bt->y + wk->first, 0, scale, &real_adv, &real_ce);
+    if (gw)
+        disc_backward(&m->w, gw, d, &wk->da, &wk->dg, n, T, wk->dlb, wk->dlm, NULL);
+    disc_forward(&m->w, d, &wk->da, n, T, wk->ga.xhat);
+    disc_head_loss(tr, wk, n, 0, NULL, d->N, scale, &fake_adv, &fake_ce);
+    if (gw)
+        disc_backward(&m->w, gw, d, &wk->da, &wk->dg, n, T, wk->dlb, wk->dlm, NULL);
+    wk->loss.d_adv = real_adv + fake_adv;
+    wk->loss.d_cls = real_ce + fake_ce;
+}
+
+static void worker_loss_g(worker *wk)
+{
+    rg_trainer *tr = wk->tr;
+    const rg_model *m = tr->m;
+    const rg_dims *d = &m->lay.d;
+    const rg_batch *bt = wk->batch;
+    const rg_train_opts *o = &tr->o;
+    int n = wk->count, T = bt->T;
+    rg_real scale = (rg_real)(1.0 / bt->B);
+    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa);
+    to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
+    if (bt->x0)
+        memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
+    gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, o->causal);
+    disc_forward(&m->w, d, &wk->da, n, T, wk->ga.xhat);
+    double adv = 0, ce = 0;
+    disc_head_loss(tr, wk, n, 1, bt->y + wk->first, 0, scale, &adv, &ce);
+    wk->loss.g_adv = adv;
+    wk->loss.g_cls = ce;
+    rg_real *dx = wk->want_grad ? wk->dx : NULL;
+    if (dx) {
+        if (o->terms & (RG_TERM_ADV | RG_TERM_CLS))
+            disc_backward(&m->w, NULL, d, &wk->da, &wk->dg, n, T, wk->dlb, wk->dlm, dx);
+        else
+            memset(dx, 0, (size_t)T * n * d->D * sizeof *dx);
+    }
+    rg_real *dsk = (o->terms & RG_TERM_SKL) ? dx : NULL;
+    rg_real *dco = (o->terms & RG_TERM_CON) ? dx : NULL;
+    rg_real *dl1 = (o->terms & RG_TERM_L1) ? dx : NULL;
+    wk->loss.skl = loss_bone(d, &m->w, n, T, wk->ga.xhat, (rg_real)(o->alpha * scale), dsk);
+    wk->loss.con = loss_continuity(d, &o->con, n, T, wk->ga.xhat, (rg_real)(o->beta * scale), dco);
+    wk->loss.l1 = loss_l1(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->gamma * scale), dl1);
+    if (dx)
+        gen_backward(&m->w, &wk->gw, d, &wk->ga, &wk->gg, n, T, dx, o->causal);
+}
+
+static void *worker_run(void *arg)
+{
+    worker *wk = arg;
+    memset(&wk->loss, 0, sizeof wk->loss);
+    if (wk->want_grad) {
+        const rg_layout *l = &wk->tr->m->lay;
+        size_t lo = wk->which ? l->g_begin : l->d_begin, hi = wk->which ? l->g_end : l->d_end;
+        memset(wk->grad + lo, 0, (hi - lo) * sizeof *wk->grad);
+    }
+    if (wk->which)
+        worker_loss_g(wk);
+    else
+        worker_loss_d(wk);
+    return NULL;
+}
+
+/* Splits the batch over the workers, runs them, sums losses and gradients. */
+static void run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_grad,
+                        rg_losses *sum)
+{
+    int nw = tr->n_workers < b->B ? tr->n_workers : b->B;
+    int per = (b->B + nw - 1) / nw;
+    pthread_t th[RG_MAX_THREADS];
+    int started[RG_MAX_THREADS] = {0};
+    for (int i = 0; i < nw; i++) {
+        worker *wk = &tr->w[i];
+        wk->tr = tr;
+        wk->batch = b;
+        wk->first = i * per;
+        wk->count = b->B - wk->first < per ? b->B - wk->first : per;
+        wk->which = which;
+        wk->want_grad = want_grad;
+        if (wk->count <= 0)
+            continue;
+        /* thread 0's share runs here; a failed create falls back to inline */
+        started[i] = i > 0 && pthread_create(&th[i], NULL, worker_run, wk) == 0;
+        if (!started[i] && i > 0)
+            worker_run(wk);
+    }
+    if (tr->w[0].count > 0)
+        worker_run(&tr->w[0]);
+    for (int i = 1; i < nw; i++)
+        if (started[i])
+            pthread_join(th[i], NULL);
+    const rg_layout *l = &tr->m->lay;
+    size_t lo = which ? l->g_begin : l->d_begin, hi = which ? l->g_end : l->d_end;
+    memset(sum, 0, sizeof *sum);
+    if (want_grad)
+        memset(tr->grad + lo, 0, (hi - lo) * sizeof *tr->grad);
+    for (int i = 0; i < nw; i++) {
+        const worker *wk = &tr->w[i];
+        if (wk->count <= 0)
+            continue;
+        sum->d_adv += wk->loss.d_adv;
+        sum->d_cls += wk->loss.d_cls;
+        sum->g_adv += wk->loss.g_adv;
+        sum->g_cls += wk->loss.g_cls;
+        sum->skl += wk->loss.skl;
+        sum->con += wk->loss.con;
+        sum->l1 += wk->loss.l1;
+        if (want_grad)
+            for (size_t j = lo; j < hi; j++)
+                tr->grad[j] += wk->grad[j];
+    }
+    double inv = 1.0 / b->B;
+    sum->d_adv *= inv, sum->d_cls *= inv, sum->g_adv *= inv, sum->g_cls *= inv;
+    sum->skl *= inv, sum->con *= inv, sum->l1 *= inv;
+}
+
+static double total_d(const rg_train_opts *o, const rg_losses *l)
+{
+    return ((o->terms & RG_TERM_ADV) ? l->d_adv : 0) + ((o->terms & RG_TERM_CLS) ? l->d_cls : 0);
+}
+
+static double total_g(const rg_train_opts *o, const rg_losses *l)
+{
+    return ((o->terms & RG_TERM_ADV) ? l->g_adv : 0) + ((o->terms & RG_TERM_CLS) ? l->g_cls : 0) +
+           ((o->terms & RG_TERM_SKL) ? o->alpha * l->skl : 0) +
+           ((o->terms & RG_TERM_CON) ? o->beta * l->con : 0) +
+           ((o->terms & RG_TERM_L1) ? o->gamma * l->l1 : 0);
+}
+
+double rg_trainer_loss_d(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out)
+{
+    rg_losses l;
+    run_workers(tr, b, 0, want_grad, &l);
+    l.total_d = total_d(&tr->o, &l);
+    if (out)
+        *out = l;
+    return l.total_d;
+}
+
+double rg_trainer_loss_g(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out)
+{
+    rg_losses l;
+    run_workers(tr, b, 1, want_grad, &l);
+    l.total_g = total_g(&tr->o, &l);
+    if (out)
+        *out = l;
+    return l.total_g;
+}
+
+/* RMSprop (ρ, ε outside the root, as Keras) over [lo, hi), after optional
+ * clipping of the range's gradient norm. */
+static void rmsprop(rg_trainer *tr, size_t lo, size_t hi)
+{
+    const rg_train_opts *o = &tr->o;
+    rg_real *p = tr->m->buf, *g = tr->grad, *v = tr->rms;
+    double scale = 1;
+    if (o->clip > 0) {
+        double n2 = 0;
+        for (size_t i = lo; i < hi; i++)
+            n2 += (double)g[i] * g[i];
+        if (n2 > o->clip * o->clip)
+            scale = o->clip / sqrt(n2);
+    }
+    for (size_t i = lo; i < hi; i++) {
+        double gi = g[i] * scale;
+        v[i] = (rg_real)(o->rho * v[i] + (1 - o->rho) * gi * gi);
+        p[i] -= (rg_real)(o->lr * gi / (sqrt((double)v[i]) + o->eps));
+    }
+}
+
+void rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out)
+{
+    rg_losses ld, lg;
+    const rg_layout *l = &tr->m->lay;
+    rg_trainer_loss_d(tr, b, 1, &ld);
+    rmsprop(tr, l->d_begin, l->d_end);
+    rg_trainer_loss_g(tr, b, 1, &lg);
+    rmsprop(tr, l->g_begin, l->g_end);
+    if (out) {
+        *out = lg;
+        out->d_adv = ld.d_adv;
+        out->d_cls = ld.d_cls;
+        out->total_d = ld.total_d;
+    }
+}

@@ -1,0 +1,63 @@
+/* train.h -- the semi-supervised GAN training of docs/model.md §5:
+ * losses L_D and L_G, their gradients, RMSprop, alternating D and G steps,
+ * the batch split over threads (each thread a contiguous slice of windows,
+ * gradients summed in thread order, so a run is reproducible for a given
+ * thread count). */
+#ifndef RG_TRAIN_H
+#define RG_TRAIN_H
+
+#include "losses.h"
+#include "model.h"
+
+enum { RG_TERM_ADV = 1, RG_TERM_CLS = 2, RG_TERM_SKL = 4, RG_TERM_CON = 8, RG_TERM_L1 = 16 };
+#define RG_TERM_ALL 31
+
+typedef struct rg_train_opts {
+    double lr, rho, eps; /* RMSprop: paper 0.01, 0.9, 1e-7 */
+    double clip;         /* gradient-norm clipping per step; <= 0 off */
+    double alpha, beta, gamma; /* weights of L_skl, L_con, L_1: paper 0.01, 0.01, 1 */
+    loss_con_cfg con;
+    int terms;  /* RG_TERM_* in use: ADV and CLS also select L_D's terms */
+    int causal; /* attention mode of the generator during training */
+    int threads;
+} rg_train_opts;
+
+void rg_train_opts_default(rg_train_opts *o);
+
+/* One batch: B windows of T frames, window-major standardized canonical
+ * features xa, xb [B][T][D], x0 [B][D] the seed (NULL for zero start),
+ * labels y [B]. */
+typedef struct rg_batch {
+    int B, T;
+    const rg_real *xa, *xb, *x0;
+    const int *y;
+} rg_batch;
+
+typedef struct rg_losses {
+    double d_adv, d_cls;             /* L_D: BCE(real, .9) + BCE(fake, 0); CE(real, y) + CE(fake, N) */
+    double g_adv, g_cls, skl, con, l1; /* L_G's terms, unweighted */
+    double total_d, total_g;
+} rg_losses;
+
+typedef struct rg_trainer rg_trainer;
+
+rg_trainer *rg_trainer_new(rg_model *m, int max_b, int T, const rg_train_opts *o, char *err,
+                           size_t errlen);
+void rg_trainer_free(rg_trainer *tr);
+
+/* L_D or L_G of a batch (means over the batch).  With want_grad, the
+ * gradient w.r.t. D's (resp. G's) parameters replaces the trainer's gradient
+ * buffer in that range. */
+double rg_trainer_loss_d(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out);
+double rg_trainer_loss_g(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out);
+/* The gradient buffer, in the model's parameter layout. */
+rg_real *rg_trainer_grad(rg_trainer *tr);
+
+/* One D step then one G step; out gets the losses before the updates. */
+void rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out);
+
+/* RMSprop state, for checkpoints: the mean squares over G and D, in layout. */
+rg_real *rg_trainer_rms(rg_trainer *tr);
+size_t rg_trainer_rms_len(const rg_trainer *tr);
+
+#endif

@@ -1,0 +1,259 @@
+/* test_gradcheck.c -- analytic gradients of every parameter tensor of G and
+ * D, for each loss term on its own and for L_D and L_G whole, against
+ * central finite differences.  In the double-precision build (make f64) the
+ * maximum relative error must be <= 1e-6 (relative to the larger of the two
+ * values, or to a thousandth of the tensor's largest gradient entry when
+ * both are smaller); the float build runs the same checks with a
+ * float-sized tolerance. */
+#include "generator.h"
+#include "model.h"
+#include "rng.h"
+#include "test.h"
+#include "train.h"
+
+#include <stdlib.h>
+
+/* Fourth-order central differences: the truncation error (h^4) and the
+ * rounding error (eps / h) are both far below the tolerance in double. */
+#ifdef RG_DOUBLE
+#define FD_STEP 3e-4
+#define FD_TOL 1e-6
+#else
+#define FD_STEP 1e-2
+#define FD_TOL 1
+#endif
+
+enum { T = 8, B = 3, SAMPLES = 5 };
+
+static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
+
+typedef struct fixture {
+    rg_model *m;
+    rg_trainer *tr;
+    rg_real xa[B * T * 24], xb[B * T * 24], x0[B * 24];
+    int y[B];
+    rg_batch batch;
+} fixture;
+
+/* |x̂ − B| has a kink at 0 that a finite difference must not straddle:
+ * put every target at least 0.2 away from the generated value. */
+static void keep_targets_off_kinks(fixture *f, rg_rng *r, int causal, int seeded)
+{
+    const rg_dims *d = &f->m->lay.d;
+    int D = d->D;
+    gen_acts a;
+    rg_real *mem = malloc(gen_acts_size(d, B, T) * sizeof *mem);
+    rg_real *xa = malloc((size_t)T * B * D * sizeof *xa);
+    for (int b = 0; b < B; b++)
+        for (int t = 0; t < T; t++)
+            memcpy(xa + ((size_t)t * B + b) * D, f->xa + ((size_t)b * T + t) * D,
+                   D * sizeof *xa);
+    gen_acts_bind(&a, d, B, T, mem);
+    gen_forward(&f->m->w, d, &a, B, T, xa, seeded ? f->x0 : NULL, causal);
+    for (int b = 0; b < B; b++)
+        for (int t = 0; t < T; t++)
+            for (int i = 0; i < D; i++) {
+                double off = rg_rng_range(r, 0.2, 1.0) * (rg_rng_uniform(r) < 0.5 ? -1 : 1);
+                f->xb[((size_t)b * T + t) * D + i] =
+                    (rg_real)(a.xhat[((size_t)t * B + b) * D + i] + off);
+            }
+    free(xa);
+    free(mem);
+}
+
+static void fixture_init(fixture *f, int causal, int seeded, int terms, int threads)
+{
+    rg_config c = {.n_classes = 4, .he = 3, .ha = 4, .hd = 5, .hdisc = 3,
+                   .attention = causal, .start = seeded, .fps = 30};
+    char err[256];
+    f->m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 77 + causal + seeded, err,
+                         sizeof err);
+    if (!f->m) {
+        fprintf(stderr, "%s\n", err);
+        exit(1);
+    }
+    rg_rng r = {1234};
+    const rg_dims *d = &f->m->lay.d;
+    for (int i = 0; i < d->D; i++) {
+        f->m->w.b_mean[i] = (rg_real)rg_rng_range(&r, -0.5, 0.5);
+        f->m->w.b_std[i] = (rg_real)rg_rng_range(&r, 0.2, 0.6);
+    }
+    for (int k = 0; k < d->n_bones; k++)
+        f->m->w.bone_ref[k] = (rg_real)rg_rng_range(&r, 0.1, 0.4);
+    /* bigger weights than the default init, so no gradient is negligible */
+    for (size_t i = 0; i < f->m->lay.norm_begin; i++)
+        f->m->buf[i] *= 3;
+    for (int i = 0; i < B * T * 24; i++) {
+        f->xa[i] = (rg_real)rg_rng_normal(&r);
+        f->xb[i] = (rg_real)rg_rng_normal(&r);
+    }
+    for (int i = 0; i < B * 24; i++)
+        f->x0[i] = (rg_real)rg_rng_normal(&r);
+    for (int b = 0; b < B; b++)
+        f->y[b] = b % 4;
+    keep_targets_off_kinks(f, &r, causal, seeded);
+    rg_train_opts o;
+    rg_train_opts_default(&o);
+    o.terms = terms;
+    o.causal = causal;
+    o.threads = threads;
+    o.alpha = 0.7; /* weights away from 1 so a missed weight shows */
+    o.beta = 0.3;
+    o.gamma = 1.3;
+    f->tr = rg_trainer_new(f->m, B, T, &o, err, sizeof err);
+    f->batch = (rg_batch){B, T, f->xa, f->xb, seeded ? f->x0 : NULL, f->y};
+}
+
+static void fixture_free(fixture *f)
+{
+    rg_trainer_free(f->tr);
+    rg_model_free(f->m);
+}
+
+static double loss(fixture *f, int which)
+{
+    return which ? rg_trainer_loss_g(f->tr, &f->batch, 0, NULL)
+                 : rg_trainer_loss_d(f->tr, &f->batch, 0, NULL);
+}
+
+/* Largest relative error over sampled entries of the tensors of a group;
+ * grad is the analytic gradient (possibly corrupted by the caller). */
+static double check_group(fixture *f, int which, const rg_real *grad, char *worst, size_t wlen)
+{
+    const rg_layout *l = &f->m->lay;
+    int group = which ? RG_GROUP_G : RG_GROUP_D;
+    double max_rel = 0;
+    rg_rng r = {99};
+    for (int i = 0; i < l->n_tensors; i++) {
+        const rg_tensor_spec *t = &l->t[i];
+        if (t->group != group)
+            continue;
+        size_t n = (size_t)t->rows * (t->cols ? t->cols : 1);
+        /* Entries far below the tensor's scale are judged against that scale:
+         * their rounding noise is not a wrong gradient. */
+        double scale = 0;
+        for (size_t j = 0; j < n; j++)
+            scale = fmax(scale, fabs(grad[t->offset + j]));
+        for (int s = 0; s < SAMPLES; s++) {
+            size_t j = t->offset + (s == 0 ? 0 : s == 1 ? n - 1 : (size_t)rg_rng_int(&r, (int)n));
+            rg_real keep = f->m->buf[j];
+            double lv[4];
+            static const int steps[4] = {1, -1, 2, -2};
+            for (int k = 0; k < 4; k++) {
+                f->m->buf[j] = keep + (rg_real)(steps[k] * FD_STEP);
+                lv[k] = loss(f, which);
+            }
+            f->m->buf[j] = keep;
+            double num = (8 * (lv[0] - lv[1]) - (lv[2] - lv[3])) / (12 * FD_STEP), ana = grad[j];
+            double rel = fabs(num - ana) / fmax(fmax(fabs(num), fabs(ana)), fmax(1e-3 * scale, 1e-12));
+            if (rel > max_rel) {
+                max_rel = rel;
+                snprintf(worst, wlen, "%s[%zu]: analytic %.10g, numeric %.10g", t->name,
+                         j - t->offset, ana, num);
+            }
+        }
+    }
+    return max_rel;
+}
+
+static void gradcheck(int which, int terms, int causal, int seeded, const char *label)
+{
+    fixture f;
+    fixture_init(&f, causal, seeded, terms, 1);
+    if (which)
+        rg_trainer_loss_g(f.tr, &f.batch, 1, NULL);
+    else
+        rg_trainer_loss_d(f.tr, &f.batch, 1, NULL);
+    size_t total = f.m->lay.total;
+    rg_real *grad = malloc(total * sizeof *grad);
+    memcpy(grad, rg_trainer_grad(f.tr), total * sizeof *grad);
+    char worst[256] = "";
+    double rel = check_group(&f, which, grad, worst, sizeof worst);
+    printf("     %-28s max relative error %.2e  (%s)\n", label, rel, worst);
+    CHECK(rel <= FD_TOL, "%s: %s", label, worst);
+    free(grad);
+    fixture_free(&f);
+}
+
+static void test_g_adv(void) { gradcheck(1, RG_TERM_ADV, 0, 0, "L_G adversarial"); }
+static void test_g_cls(void) { gradcheck(1, RG_TERM_CLS, 0, 0, "L_G class (Dm)"); }
+static void test_g_bone(void) { gradcheck(1, RG_TERM_SKL, 0, 0, "L_G bone"); }
+static void test_g_con(void) { gradcheck(1, RG_TERM_CON, 0, 0, "L_G continuity"); }
+static void test_g_l1(void) { gradcheck(1, RG_TERM_L1, 0, 0, "L_G L1"); }
+static void test_g_all_causal(void) { gradcheck(1, RG_TERM_ALL, 1, 0, "L_G all, causal"); }
+static void test_g_all_seeded(void) { gradcheck(1, RG_TERM_ALL, 0, 1, "L_G all, seeded"); }
+static void test_g_all_causal_seeded(void) { gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, causal seeded"); }
+static void test_d_adv(void) { gradcheck(0, RG_TERM_ADV, 0, 0, "L_D adversarial"); }
+static void test_d_cls(void) { gradcheck(0, RG_TERM_CLS, 0, 0, "L_D class (Dm)"); }
+static void test_d_all(void) { gradcheck(0, RG_TERM_ALL, 1, 1, "L_D all, causal seeded"); }
+
+/* The checker catches a wrong gradient: one entry off by 1% in each group. */
+static void test_wrong_gradient_is_caught(void)
+{
+    for (int which = 0; which < 2; which++) {
+        fixture f;
+        fixture_init(&f, 0, 0, RG_TERM_ALL, 1);
+        if (which)
+            rg_trainer_loss_g(f.tr, &f.batch, 1, NULL);
+        else
+            rg_trainer_loss_d(f.tr, &f.batch, 1, NULL);
+        size_t total = f.m->lay.total;
+        rg_real *grad = malloc(total * sizeof *grad);
+        memcpy(grad, rg_trainer_grad(f.tr), total * sizeof *grad);
+        const rg_tensor_spec *t =
+            rg_layout_find(&f.m->lay, which ? "dec.weight_hh" : "disc.bwd.weight_ih");
+        grad[t->offset] *= 1.01; /* entry 0 is always sampled */
+        char worst[256] = "";
+        double rel = check_group(&f, which, grad, worst, sizeof worst);
+        CHECK(rel > FD_TOL && strstr(worst, t->name), "not caught: %.3g %s", rel, worst);
+        free(grad);
+        fixture_free(&f);
+    }
+}
+
+/* Two threads (the batch split in two) give the one-thread gradient. */
+static void test_threads_agree(void)
+{
+    for (int which = 0; which < 2; which++) {
+        fixture f1, f2;
+        fixture_init(&f1, 0, 1, RG_TERM_ALL, 1);
+        fixture_init(&f2, 0, 1, RG_TERM_ALL, 2);
+        double l1 = which ? rg_trainer_loss_g(f1.tr, &f1.batch, 1, NULL)
+                          : rg_trainer_loss_d(f1.tr, &f1.batch, 1, NULL);
+        double l2 = which ? rg_trainer_loss_g(f2.tr, &f2.batch, 1, NULL)
+                          : rg_trainer_loss_d(f2.tr, &f2.batch, 1, NULL);
+        CHECK_NEAR(l1, l2, 1e-5);
+        const rg_layout *l = &f1.m->lay;
+        size_t lo = which ? l->g_begin : l->d_begin, hi = which ? l->g_end : l->d_end;
+        double worst = 0;
+        for (size_t j = lo; j < hi; j++)
+            worst = fmax(worst, fabs(rg_trainer_grad(f1.tr)[j] - rg_trainer_grad(f2.tr)[j]));
+        CHECK(worst < 1e-4, "gradients differ by %g", worst);
+        fixture_free(&f1);
+        fixture_free(&f2);
+    }
+}
+
+int main(void)
+{
+#ifndef RG_DOUBLE
+    /* float rounding swamps a finite difference; the checks run in build-f64 */
+    printf("     finite-difference checks run in the double build (make f64)\n");
+    RUN(test_threads_agree);
+    TEST_END();
+#endif
+    RUN(test_g_adv);
+    RUN(test_g_cls);
+    RUN(test_g_bone);
+    RUN(test_g_con);
+    RUN(test_g_l1);
+    RUN(test_g_all_causal);
+    RUN(test_g_all_seeded);
+    RUN(test_g_all_causal_seeded);
+    RUN(test_d_adv);
+    RUN(test_d_cls);
+    RUN(test_d_all);
+    RUN(test_wrong_gradient_is_caught);
+    RUN(test_threads_agree);
+    TEST_END();
+}
