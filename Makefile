@@ -57,3 +57,24 @@ clean:
 	rm -rf build build-asan build-f64
 
 .PHONY: all test unit asan f64 clean
+
+# libFuzzer target for the model loader, built by clang straight from the
+# library sources (every object instrumented), in build-fuzz/.  `make
+# fuzz-model` runs it for FUZZ_TIME seconds from the seeds in
+# tests/fuzz/corpus/model/; what it learns goes to tests/fuzz/corpus-model/.
+FUZZ_B    ?= build-fuzz
+FUZZ_TIME ?= 60
+
+fuzz: $(FUZZ_B)/fuzz_model
+
+$(FUZZ_B)/fuzz_model: tests/fuzz/fuzz_model.c $(LIB_SRC) $(PROTO_SRC) $(HDRS)
+	@mkdir -p $(dir $@)
+	clang $(CFLAGS) -O1 -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined \
+	    -fno-sanitize-recover=all -o $@ tests/fuzz/fuzz_model.c $(LIB_SRC) $(PROTO_SRC) $(LDLIBS)
+
+fuzz-model: $(FUZZ_B)/fuzz_model
+	@mkdir -p tests/fuzz/corpus-model
+	$(FUZZ_B)/fuzz_model -max_total_time=$(FUZZ_TIME) -max_len=65536 \
+	    tests/fuzz/corpus-model tests/fuzz/corpus/model
+
+.PHONY: fuzz fuzz-model

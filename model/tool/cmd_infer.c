@@ -1,0 +1,84 @@
+/* cmd_infer.c -- reactgan infer: a POST /v1/react request in, its response out. */
+#include "model.h"
+#include "opts.h"
+#include "pose_json.h"
+#include "tool.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+int cmd_infer(int argc, char **argv)
+{
+    tool_opt o[] = {
+        {"--model", "-m", "FILE", NULL, "the model (.safetensors)", NULL},
+        {"--input", "-i", "FILE", "-", "the request JSON (docs/api.md POST /v1/react)", NULL},
+        {"--output", "-o", "FILE", "-", "where the response JSON goes", NULL},
+        {"--causal", NULL, NULL, NULL, "causal attention even if the model is offline", NULL},
+        {"--max-frames", NULL, "N", "4096", "longest actor sequence accepted", NULL},
+        {0},
+    };
+    int rc = opts_parse("usage: reactgan infer -m MODEL -i request.json [-o response.json]", o,
+                        argc, argv);
+    if (rc)
+        return rc > 0 ? 0 : 2;
+    const char *mpath = opts_get(o, "--model"), *in = opts_get(o, "--input");
+    int max_frames;
+    if (!mpath) {
+        fprintf(stderr, "reactgan: -m MODEL is required\n");
+        return 2;
+    }
+    if (opts_int(o, "--max-frames", 1, 1 << 16, &max_frames))
+        return 2;
+    char err[512], name[256];
+    size_t len = 0;
+    rg_model *m = NULL;
+    rg_workspace *ws = NULL;
+    char *body = NULL, *resp = NULL;
+    pj_request rq = {0};
+    pj_error e;
+    rg_reaction r = {0};
+    int status = 1;
+    if (!(m = rg_model_load(mpath, err, sizeof err)))
+        goto fail;
+    body = tool_read_file(strcmp(in, "-") == 0 ? "/dev/stdin" : in, 256u << 20, &len, err,
+                          sizeof err);
+    if (!body)
+        goto fail;
+    pj_limits lim = {.max_frames = max_frames};
+    const rg_config *c = rg_model_config(m);
+    if (pj_parse_react_request(body, len, &lim, &rq, &e) < 0 ||
+        pj_request_decode(&rq, rg_model_skeleton(m)->n_joints, c->start == RG_START_SEEDED, &lim,
+                          &e) < 0) {
+        snprintf(err, sizeof err, "%s: %s", in, e.message);
+        goto fail;
+    }
+    if (!(ws = rg_workspace_new(m, 1, rq.frames))) {
+        snprintf(err, sizeof err, "out of memory for %d frames", rq.frames);
+        goto fail;
+    }
+    if (rg_react(m, ws, rq.frames, rq.actor, rq.reactor_start, opts_get(o, "--causal") ? 1 : -1,
+                 rq.want, &r, err, sizeof err) < 0)
+        goto fail;
+    const char *labels[RG_MAX_CLASSES + 1];
+    for (int k = 0; k <= c->n_classes; k++)
+        labels[k] = rg_model_class(m, k);
+    tool_model_name(mpath, name, sizeof name);
+    if (!(resp = pj_encode_react_response(rq.model ? rq.model : name, &r, labels, rq.want, &len))) {
+        snprintf(err, sizeof err, "out of memory encoding the response");
+        goto fail;
+    }
+    if (tool_write_file(opts_get(o, "--output"), resp, len, err, sizeof err) < 0)
+        goto fail;
+    status = 0;
+fail:
+    if (status)
+        fprintf(stderr, "reactgan: %s\n", err);
+    free(resp);
+    rg_reaction_free(&r);
+    rg_workspace_free(ws);
+    pj_request_free(&rq);
+    free(body);
+    rg_model_free(m);
+    return status;
+}

@@ -1,0 +1,137 @@
+/* cmd_model.c -- reactgan init and reactgan info. */
+#include "model.h"
+#include "opts.h"
+#include "tool.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Split "a,b,c" into at most max names; -1 on an empty name or too many. */
+static int split_classes(char *list, char **names, int max)
+{
+    int n = 0;
+    for (char *save = NULL, *tok = strtok_r(list, ",", &save); tok;
+         tok = strtok_r(NULL, ",", &save)) {
+        if (n == max)
+            return -1;
+        names[n++] = tok;
+    }
+    return n;
+}
+
+static const char *default_classes(const char *skeleton)
+{
+    if (strcmp(skeleton, "sbu15") == 0)
+        return "kicking,pushing,shaking_hands,hugging,exchanging,punching";
+    return "waving,shaking,rocket,parachute";
+}
+
+int cmd_init(int argc, char **argv)
+{
+    tool_opt o[] = {
+        {"--skeleton", NULL, "NAME", "hh8", "hh8 or sbu15", NULL},
+        {"--classes", NULL, "A,B,...", NULL,
+         "interaction classes (default: the dataset's, e.g. waving,shaking,rocket,parachute)", NULL},
+        {"--he", NULL, "N", "60", "encoder LSTM size per body part", NULL},
+        {"--ha", NULL, "N", "300", "attention size", NULL},
+        {"--hd", NULL, "N", "300", "decoder LSTM size", NULL},
+        {"--hdisc", NULL, "N", "64", "discriminator LSTM size", NULL},
+        {"--causal", NULL, NULL, NULL, "causal attention (streaming) instead of offline", NULL},
+        {"--start", NULL, "zero|seeded", "zero", "x̂_0: zero (the paper's) or B's first pose", NULL},
+        {"--fps", NULL, "F", NULL, "frames per second (default: 30 for hh8, 15 for sbu15)", NULL},
+        {"--seed", NULL, "S", "1", "random seed of the weights", NULL},
+        {"--out", "-o", "FILE", NULL, "the model file to write", NULL},
+        {0},
+    };
+    int rc = opts_parse("usage: reactgan init --skeleton hh8 [options] -o model.safetensors", o,
+                        argc, argv);
+    if (rc)
+        return rc > 0 ? 0 : 2;
+    const char *skel_name = opts_get(o, "--skeleton"), *out = opts_get(o, "--out");
+    const rg_skeleton *s = rg_skeleton_builtin(skel_name);
+    if (!s) {
+        fprintf(stderr, "reactgan: --skeleton %s: expected hh8 or sbu15\n", skel_name);
+        return 2;
+    }
+    if (!out) {
+        fprintf(stderr, "reactgan: -o FILE is required\n");
+        return 2;
+    }
+    rg_config c = {0};
+    unsigned long long seed;
+    const char *start = opts_get(o, "--start");
+    if (opts_int(o, "--he", 1, RG_MAX_HIDDEN, &c.he) || opts_int(o, "--ha", 1, RG_MAX_HIDDEN, &c.ha) ||
+        opts_int(o, "--hd", 1, RG_MAX_HIDDEN, &c.hd) ||
+        opts_int(o, "--hdisc", 1, RG_MAX_HIDDEN, &c.hdisc) || opts_u64(o, "--seed", &seed))
+        return 2;
+    c.fps = strcmp(skel_name, "sbu15") == 0 ? 15 : 30;
+    if (opts_get(o, "--fps") && opts_double(o, "--fps", 0.1, 1000, &c.fps))
+        return 2;
+    if (strcmp(start, "zero") && strcmp(start, "seeded")) {
+        fprintf(stderr, "reactgan: --start %s: expected zero or seeded\n", start);
+        return 2;
+    }
+    c.start = strcmp(start, "seeded") == 0 ? RG_START_SEEDED : RG_START_ZERO;
+    c.attention = opts_get(o, "--causal") ? RG_ATT_CAUSAL : RG_ATT_OFFLINE;
+    char list[RG_MAX_CLASSES * RG_NAME_LEN];
+    const char *classes = opts_get(o, "--classes");
+    snprintf(list, sizeof list, "%s", classes ? classes : default_classes(skel_name));
+    char *names[RG_MAX_CLASSES];
+    c.n_classes = split_classes(list, names, RG_MAX_CLASSES - 1);
+    if (c.n_classes < 1) {
+        fprintf(stderr, "reactgan: --classes: expected 1..%d comma-separated names\n",
+                RG_MAX_CLASSES - 1);
+        return 2;
+    }
+    char err[512];
+    rg_model *m = rg_model_init(s, (const char *const *)names, &c, seed, err, sizeof err);
+    if (!m || rg_model_save(m, out, err, sizeof err) < 0) {
+        fprintf(stderr, "reactgan: %s\n", err);
+        rg_model_free(m);
+        return 1;
+    }
+    fprintf(stderr, "reactgan: wrote %s (%zu parameters)\n", out, rg_model_param_count(m));
+    rg_model_free(m);
+    return 0;
+}
+
+int cmd_info(int argc, char **argv)
+{
+    tool_opt o[] = {{0}};
+    if (argc >= 1 && (strcmp(argv[0], "--help") == 0 || strcmp(argv[0], "-h") == 0)) {
+        printf("usage: reactgan info MODEL.safetensors\n");
+        return 0;
+    }
+    (void)o;
+    if (argc != 1) {
+        fprintf(stderr, "usage: reactgan info MODEL.safetensors\n");
+        return 2;
+    }
+    char err[512];
+    rg_model *m = rg_model_load(argv[0], err, sizeof err);
+    if (!m) {
+        fprintf(stderr, "reactgan: %s\n", err);
+        return 1;
+    }
+    const rg_skeleton *s = rg_model_skeleton(m);
+    const rg_config *c = rg_model_config(m);
+    const rg_layout *l = &m->lay;
+    printf("model      %s\n", argv[0]);
+    printf("skeleton   %s: %d joints, %d bones, %d parts\n", s->name, s->n_joints, s->n_bones,
+           s->n_parts);
+    printf("joints    ");
+    for (int j = 0; j < s->n_joints; j++)
+        printf(" %s", s->joints[j]);
+    printf("\nclasses   ");
+    for (int k = 0; k < c->n_classes; k++)
+        printf(" %s", m->classes[k]);
+    printf("\nsizes      He %d, Ha %d, Hd %d, Hdisc %d\n", c->he, c->ha, c->hd, c->hdisc);
+    printf("attention  %s\n", c->attention == RG_ATT_CAUSAL ? "causal" : "offline");
+    printf("start      %s\n", c->start == RG_START_SEEDED ? "seeded" : "zero");
+    printf("fps        %g\n", c->fps);
+    printf("parameters %zu (generator %zu, discriminator %zu)\n", rg_model_param_count(m),
+           l->g_end - l->g_begin, l->d_end - l->d_begin);
+    rg_model_free(m);
+    return 0;
+}

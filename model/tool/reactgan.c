@@ -1,0 +1,116 @@
+/* reactgan -- the command-line tool of libreact: make, inspect, train and
+ * run reactive-motion models (docs/model.md). */
+#include "tool.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const struct {
+    const char *name;
+    int (*run)(int, char **);
+    const char *help;
+} commands[] = {
+    {"init", cmd_init, "write a randomly initialized model"},
+    {"info", cmd_info, "print a model's skeleton, classes and sizes"},
+    {"infer", cmd_infer, "generate the reaction to a POST /v1/react request"},
+    {"synth", cmd_synth, "write synthetic two-person interactions in a dataset's layout"},
+    {"train", cmd_train, "train a model on a dataset"},
+};
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: reactgan COMMAND [options]   (reactgan COMMAND --help for its options)\n\n");
+    for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
+        fprintf(f, "  %-8s %s\n", commands[i].name, commands[i].help);
+}
+
+char *tool_read_file(const char *path, size_t max, size_t *len, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    char *buf = NULL;
+    size_t cap = 0, n = 0;
+    if (!f) {
+        snprintf(err, errlen, "%s: %s", path, strerror(errno));
+        return NULL;
+    }
+    for (;;) {
+        if (n + 1 >= cap) {
+            size_t ncap = cap ? 2 * cap : 65536;
+            char *nb = ncap > max + 1 ? NULL : realloc(buf, ncap);
+            if (!nb && cap < max + 1) {
+                ncap = max + 1;
+                nb = realloc(buf, ncap);
+            }
+            if (!nb) {
+                snprintf(err, errlen, "%s: larger than %zu bytes", path, max);
+                goto fail;
+            }
+            buf = nb;
+            cap = ncap;
+        }
+        size_t r = fread(buf + n, 1, cap - 1 - n, f);
+        n += r;
+        if (r == 0)
+            break;
+        if (n > max) {
+            snprintf(err, errlen, "%s: larger than %zu bytes", path, max);
+            goto fail;
+        }
+    }
+    if (ferror(f)) {
+        snprintf(err, errlen, "%s: read error", path);
+        goto fail;
+    }
+    fclose(f);
+    buf[n] = 0;
+    *len = n;
+    return buf;
+fail:
+    fclose(f);
+    free(buf);
+    return NULL;
+}
+
+int tool_write_file(const char *path, const char *buf, size_t len, char *err, size_t errlen)
+{
+    int to_stdout = !path || strcmp(path, "-") == 0;
+    FILE *f = to_stdout ? stdout : fopen(path, "wb");
+    if (!f) {
+        snprintf(err, errlen, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    int bad = fwrite(buf, 1, len, f) != len;
+    bad |= to_stdout ? fflush(f) != 0 : fclose(f) != 0;
+    if (bad) {
+        snprintf(err, errlen, "%s: write failed", to_stdout ? "stdout" : path);
+        return -1;
+    }
+    return 0;
+}
+
+void tool_model_name(const char *path, char *out, size_t outlen)
+{
+    const char *base = strrchr(path, '/');
+    base = base ? base + 1 : path;
+    size_t n = strlen(base);
+    const char *ext = ".safetensors";
+    if (n > strlen(ext) && strcmp(base + n - strlen(ext), ext) == 0)
+        n -= strlen(ext);
+    snprintf(out, outlen, "%.*s", (int)n, base);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2 || strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0) {
+        usage(argc < 2 ? stderr : stdout);
+        return argc < 2 ? 2 : 0;
+    }
+    for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
+        if (strcmp(argv[1], commands[i].name) == 0)
+            return commands[i].run(argc - 2, argv + 2);
+    fprintf(stderr, "reactgan: unknown command %s\n", argv[1]);
+    usage(stderr);
+    return 2;
+}
