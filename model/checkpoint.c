@@ -1,0 +1,95 @@
+/* checkpoint.c -- training checkpoints on top of the model file. */
+#include "checkpoint.h"
+#include "model_io.h"
+#include "safetensors.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+int rg_ckpt_save(const rg_model *m, const rg_ckpt *ck, const char *path, char *err,
+                 size_t errlen)
+{
+    char epoch[32], shuffle[32];
+    snprintf(epoch, sizeof epoch, "%d", ck->epoch);
+    snprintf(shuffle, sizeof shuffle, "%llu", ck->shuffle);
+    float *rms = malloc((ck->n_rms ? ck->n_rms : 1) * sizeof *rms);
+    if (!rms)
+        return rg_fail(err, errlen, "out of memory for the optimizer state");
+    for (size_t i = 0; i < ck->n_rms; i++)
+        rms[i] = (float)ck->rms[i];
+    st_meta meta[] = {{"train.epoch", epoch}, {"train.shuffle", shuffle}};
+    st_out_tensor t = {.name = "optim.rms", .ndim = 1, .shape = {ck->n_rms}, .data = rms};
+    rg_save_extra x = {meta, 2, &t, 1};
+    int rc = rg_model_save_ex(m, &x, path, err, errlen);
+    free(rms);
+    return rc;
+}
+
+void rg_ckpt_free(rg_ckpt *ck)
+{
+    free(ck->rms);
+    memset(ck, 0, sizeof *ck);
+}
+
+static int read_state(const st_file *f, const rg_model *m, rg_ckpt *ck, char *err, size_t errlen)
+{
+    const char *e = st_meta_get(f, "train.epoch"), *s = st_meta_get(f, "train.shuffle");
+    const st_tensor *t = st_find(f, "optim.rms");
+    char *end;
+    if (!e || !s || !t)
+        return rg_fail(err, errlen, "not a checkpoint: train.epoch, train.shuffle or optim.rms missing");
+    errno = 0;
+    long ep = strtol(e, &end, 10);
+    if (errno || *end || ep < 0 || ep > 100000000)
+        return rg_fail(err, errlen, "train.epoch: %s is not an epoch count", e);
+    ck->epoch = (int)ep;
+    ck->shuffle = strtoull(s, &end, 10);
+    if (errno || *end)
+        return rg_fail(err, errlen, "train.shuffle: %s is not a number", s);
+    if (t->ndim != 1 || t->shape[0] != m->lay.total)
+        return rg_fail(err, errlen, "tensor optim.rms: expected [%zu] values", m->lay.total);
+    if (!(ck->rms = malloc((m->lay.total ? m->lay.total : 1) * sizeof *ck->rms)))
+        return rg_fail(err, errlen, "out of memory for the optimizer state");
+    ck->n_rms = m->lay.total;
+    for (size_t i = 0; i < ck->n_rms; i++)
+        ck->rms[i] = st_f32_at(t, i);
+    return 0;
+}
+
+rg_model *rg_ckpt_load(const char *path, rg_ckpt *ck, char *err, size_t errlen)
+{
+    memset(ck, 0, sizeof *ck);
+    rg_model *m = rg_model_load(path, err, errlen);
+    if (!m)
+        return NULL;
+    FILE *fp = fopen(path, "rb");
+    unsigned char *buf = NULL;
+    st_file f;
+    int ok = 0;
+    memset(&f, 0, sizeof f);
+    if (fp && fseek(fp, 0, SEEK_END) == 0) {
+        long n = ftell(fp);
+        if (n > 0 && fseek(fp, 0, SEEK_SET) == 0 && (buf = malloc((size_t)n)) &&
+            fread(buf, 1, (size_t)n, fp) == (size_t)n &&
+            st_parse(buf, (size_t)n, &f, err, errlen) == 0) {
+            char why[256];
+            ok = read_state(&f, m, ck, why, sizeof why) == 0;
+            if (!ok)
+                rg_fail(err, errlen, "%s: %s", path, why);
+            st_free(&f);
+        }
+    }
+    if (fp)
+        fclose(fp);
+    free(buf);
+    if (!ok) {
+        if (err && !err[0])
+            rg_fail(err, errlen, "%s: cannot read", path);
+        rg_model_free(m);
+        rg_ckpt_free(ck);
+        return NULL;
+    }
+    return m;
+}

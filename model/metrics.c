@@ -1,0 +1,114 @@
+/* metrics.c -- AFD and MPJPE (docs/model.md §6) over windows. */
+#include "metrics.h"
+#include "generator.h"
+#include "norm.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+void rg_metrics_add(rg_metrics *acc, int T, int J, const rg_real *pred, const rg_real *truth)
+{
+    double afd = 0, mpjpe = 0;
+    for (int t = 0; t < T; t++) {
+        double frame = 0;
+        for (int j = 0; j < J; j++) {
+            double e2 = 0;
+            for (int a = 0; a < 3; a++) {
+                double e = (double)pred[(t * J + j) * 3 + a] - truth[(t * J + j) * 3 + a];
+                e2 += e * e;
+            }
+            frame += e2;
+            mpjpe += sqrt(e2);
+        }
+        afd += sqrt(frame);
+    }
+    acc->afd += afd / T;
+    acc->mpjpe += 1000.0 * mpjpe / ((double)T * J);
+    acc->n++;
+}
+
+void rg_metrics_finish(rg_metrics *acc)
+{
+    if (acc->n) {
+        acc->afd /= acc->n;
+        acc->mpjpe /= acc->n;
+    }
+}
+
+static void add_both(rg_metrics *all, rg_metrics *per_class, int label, int T, int J,
+                     const rg_real *pred, const rg_real *truth)
+{
+    rg_metrics_add(all, T, J, pred, truth);
+    if (per_class && label >= 0)
+        rg_metrics_add(&per_class[label], T, J, pred, truth);
+}
+
+static void finish_all(rg_metrics *all, rg_metrics *per_class, int n_classes)
+{
+    rg_metrics_finish(all);
+    for (int k = 0; per_class && k < n_classes; k++)
+        rg_metrics_finish(&per_class[k]);
+}
+
+int rg_eval_windows(const rg_model *m, const rg_windows *w, int causal, rg_metrics *all,
+                    rg_metrics *per_class, char *err, size_t errlen)
+{
+    const rg_dims *d = &m->lay.d;
+    const int T = w->T, D = d->D, BMAX = 32;
+    memset(all, 0, sizeof *all);
+    if (per_class)
+        memset(per_class, 0, (size_t)d->N * sizeof *per_class);
+    size_t na = gen_acts_size(d, BMAX, T);
+    rg_real *mem = malloc((na + 3 * (size_t)BMAX * T * D + (size_t)BMAX * D) * sizeof *mem);
+    if (!mem)
+        return rg_fail(err, errlen, "out of memory evaluating %d windows", w->n);
+    gen_acts a;
+    gen_acts_bind(&a, d, BMAX, T, mem);
+    rg_real *xa = mem + na, *pred = xa + (size_t)BMAX * T * D, *truth = pred + (size_t)T * D,
+            *x0 = truth + (size_t)T * D;
+    for (int first = 0; first < w->n; first += BMAX) {
+        int B = w->n - first < BMAX ? w->n - first : BMAX;
+        for (int b = 0; b < B; b++) {
+            const rg_real *wa = w->a + (size_t)(first + b) * T * D;
+            for (int t = 0; t < T; t++)
+                memcpy(xa + ((size_t)t * B + b) * D, wa + (size_t)t * D, D * sizeof *xa);
+            memcpy(x0 + (size_t)b * D, w->b + (size_t)(first + b) * T * D, D * sizeof *x0);
+        }
+        gen_forward(&m->w, d, &a, B, T, xa, m->cfg.start == RG_START_SEEDED ? x0 : NULL, causal);
+        for (int b = 0; b < B; b++) {
+            for (int t = 0; t < T; t++)
+                memcpy(pred + (size_t)t * D, a.xhat + ((size_t)t * B + b) * D, D * sizeof *pred);
+            rg_destandardize(T, D, m->w.b_mean, m->w.b_std, pred, pred);
+            rg_destandardize(T, D, m->w.b_mean, m->w.b_std, w->b + (size_t)(first + b) * T * D,
+                             truth);
+            add_both(all, per_class, w->label[first + b], T, d->J, pred, truth);
+        }
+    }
+    free(mem);
+    finish_all(all, per_class, d->N);
+    return 0;
+}
+
+int rg_eval_mean_pose(const rg_model *m, const rg_windows *w, rg_metrics *all,
+                      rg_metrics *per_class, char *err, size_t errlen)
+{
+    const rg_dims *d = &m->lay.d;
+    const int T = w->T, D = d->D;
+    memset(all, 0, sizeof *all);
+    if (per_class)
+        memset(per_class, 0, (size_t)d->N * sizeof *per_class);
+    rg_real *pred = malloc(2 * (size_t)T * D * sizeof *pred);
+    if (!pred)
+        return rg_fail(err, errlen, "out of memory evaluating %d windows", w->n);
+    rg_real *truth = pred + (size_t)T * D;
+    for (int t = 0; t < T; t++)
+        memcpy(pred + (size_t)t * D, m->w.b_mean, D * sizeof *pred);
+    for (int i = 0; i < w->n; i++) {
+        rg_destandardize(T, D, m->w.b_mean, m->w.b_std, w->b + (size_t)i * T * D, truth);
+        add_both(all, per_class, w->label[i], T, d->J, pred, truth);
+    }
+    free(pred);
+    finish_all(all, per_class, d->N);
+    return 0;
+}

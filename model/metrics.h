@@ -1,0 +1,27 @@
+/* metrics.h -- the measures of docs/model.md §6 on canonical poses. */
+#ifndef RG_METRICS_H
+#define RG_METRICS_H
+
+#include "windows.h"
+
+typedef struct rg_metrics {
+    double afd;   /* (1/T) Σ_t ‖x̂_t − x_t‖ over the pose vector, metres, averaged over windows */
+    double mpjpe; /* mean per-joint position error, millimetres */
+    int n;        /* windows measured */
+} rg_metrics;
+
+/* Accumulate one window: pred and truth [T][D] canonical metres. */
+void rg_metrics_add(rg_metrics *acc, int T, int J, const rg_real *pred, const rg_real *truth);
+/* Turn sums into means. */
+void rg_metrics_finish(rg_metrics *acc);
+
+/* Generate every window of w (standardized) with m and measure against B;
+ * causal as in gen_forward; seeded models take B's first frame.  per_class
+ * (may be NULL) receives one rg_metrics per class label. */
+int rg_eval_windows(const rg_model *m, const rg_windows *w, int causal, rg_metrics *all,
+                    rg_metrics *per_class, char *err, size_t errlen);
+/* The mean-pose baseline: B's training mean (norm.b_mean) at every frame. */
+int rg_eval_mean_pose(const rg_model *m, const rg_windows *w, rg_metrics *all,
+                      rg_metrics *per_class, char *err, size_t errlen);
+
+#endif

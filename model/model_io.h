@@ -1,0 +1,21 @@
+/* model_io.h -- saving a model with additions to the §7 layout (new
+ * metadata keys and tensors, as docs/model.md allows), e.g. checkpoints. */
+#ifndef RG_MODEL_IO_H
+#define RG_MODEL_IO_H
+
+#include "model.h"
+#include "safetensors.h"
+
+#define RG_SAVE_MAX_EXTRA 8
+
+typedef struct rg_save_extra {
+    const st_meta *meta;
+    int n_meta;
+    const st_out_tensor *tensors;
+    int n_tensors;
+} rg_save_extra;
+
+int rg_model_save_ex(const rg_model *m, const rg_save_extra *extra, const char *path, char *err,
+                     size_t errlen);
+
+#endif
