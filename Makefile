@@ -5,7 +5,7 @@ CFLAGS  ?= $(OPT) -g
 CFLAGS  += -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -mavx2 -mfma \
            -Wall -Wextra -Werror -Wshadow -Wno-unused-function -fPIC \
            -Imodel -Iproto -I/usr/include/x86_64-linux-gnu
-LDLIBS  += -lcjson -lopenblas -lpng -lm -lpthread
+LDLIBS  += -lcjson -lnettle -lopenblas -lpng -lm -lpthread
 B       ?= build
 
 LIB_SRC   := $(wildcard model/*.c)
@@ -14,9 +14,12 @@ LIB_OBJ   := $(LIB_SRC:%.c=$(B)/%.o) $(PROTO_SRC:%.c=$(B)/%.o)
 TOOL_SRC  := $(wildcard model/tool/*.c)
 TEST_SRC  := $(wildcard tests/unit/test_*.c)
 TESTS     := $(TEST_SRC:tests/unit/%.c=$(B)/tests/%)
-HDRS      := $(wildcard model/*.h proto/*.h model/tool/*.h tests/unit/*.h)
+HDRS      := $(wildcard model/*.h proto/*.h model/tool/*.h server/*.h tests/unit/*.h)
 
-all: $(B)/libreact.a $(B)/libreact.so $(B)/reactgan $(TESTS)
+SERVER_SRC := $(wildcard server/*.c)
+SERVER     := $(if $(SERVER_SRC),$(B)/reactd)
+
+all: $(B)/libreact.a $(B)/libreact.so $(B)/reactgan $(SERVER) $(TESTS)
 
 $(B)/%.o: %.c $(HDRS)
 	@mkdir -p $(dir $@)
@@ -32,9 +35,13 @@ $(B)/libreact.so: $(LIB_OBJ)
 $(B)/reactgan: $(TOOL_SRC:%.c=$(B)/%.o) $(B)/libreact.a
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
 
+# The daemon: server/*.c over libreact and libmicrohttpd.
+$(B)/reactd: $(SERVER_SRC:%.c=$(B)/%.o) $(B)/libreact.a
+	$(CC) $(LDFLAGS) -o $@ $^ -lmicrohttpd $(LDLIBS)
+
 $(B)/tests/%: tests/unit/%.c $(B)/libreact.a $(HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -Itests/unit -o $@ $< $(B)/libreact.a $(LDFLAGS) $(LDLIBS)
+	$(CC) $(CFLAGS) -Itests/unit -Iserver -o $@ $< $(B)/libreact.a $(LDFLAGS) $(LDLIBS)
 
 # Unit tests in the normal build, the double-precision build, the sanitizer
 # build, then the integration tests.  tests/run adds up "N passed, M failed".
@@ -54,27 +61,36 @@ f64:
 	$(MAKE) B=build-f64 OPT="-O2 -DRG_DOUBLE" all
 
 clean:
-	rm -rf build build-asan build-f64
+	rm -rf build build-asan build-f64 build-fuzz
 
 .PHONY: all test unit asan f64 clean
 
-# libFuzzer target for the model loader, built by clang straight from the
-# library sources (every object instrumented), in build-fuzz/.  `make
-# fuzz-model` runs it for FUZZ_TIME seconds from the seeds in
-# tests/fuzz/corpus/model/; what it learns goes to tests/fuzz/corpus-model/.
+# libFuzzer targets: every tests/fuzz/fuzz_NAME.c, built by clang straight
+# from the sources (every object instrumented) in build-fuzz/.  `make
+# fuzz-run` runs each for FUZZ_TIME seconds from the seeds in
+# tests/fuzz/corpus/NAME/; what they learn goes to tests/fuzz/corpus-NAME/.
 FUZZ_B    ?= build-fuzz
 FUZZ_TIME ?= 60
+FUZZ_SRC  := $(wildcard tests/fuzz/fuzz_*.c)
+FUZZERS   := $(FUZZ_SRC:tests/fuzz/%.c=$(FUZZ_B)/%)
+FUZZ_LIBS := $(LDLIBS) $(if $(wildcard server/*.c),-lmicrohttpd)
 
-fuzz: $(FUZZ_B)/fuzz_model
+fuzz: $(FUZZERS)
 
-$(FUZZ_B)/fuzz_model: tests/fuzz/fuzz_model.c $(LIB_SRC) $(PROTO_SRC) $(HDRS)
+$(FUZZ_B)/fuzz_%: tests/fuzz/fuzz_%.c $(LIB_SRC) $(PROTO_SRC) $(HDRS)
 	@mkdir -p $(dir $@)
-	clang $(CFLAGS) -O1 -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined \
-	    -fno-sanitize-recover=all -o $@ tests/fuzz/fuzz_model.c $(LIB_SRC) $(PROTO_SRC) $(LDLIBS)
+	clang $(CFLAGS) -Iserver -O1 -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined \
+	    -fno-sanitize-recover=all -o $@ $< $(LIB_SRC) $(PROTO_SRC) $(FUZZ_LIBS)
+
+fuzz-run: $(FUZZERS)
+	@for f in $(FUZZERS); do n=$${f##*/fuzz_}; mkdir -p tests/fuzz/corpus-$$n; \
+	    echo "fuzz: $$n for $(FUZZ_TIME) s"; \
+	    $$f -max_total_time=$(FUZZ_TIME) -max_len=65536 -print_final_stats=0 \
+	        tests/fuzz/corpus-$$n tests/fuzz/corpus/$$n 2>&1 | tail -2 || exit 1; done
 
 fuzz-model: $(FUZZ_B)/fuzz_model
 	@mkdir -p tests/fuzz/corpus-model
 	$(FUZZ_B)/fuzz_model -max_total_time=$(FUZZ_TIME) -max_len=65536 \
 	    tests/fuzz/corpus-model tests/fuzz/corpus/model
 
-.PHONY: fuzz fuzz-model
+.PHONY: fuzz fuzz-run fuzz-model

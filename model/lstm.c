@@ -1,5 +1,6 @@
 /* lstm.c -- LSTM cell forward and backward (docs/model.md §3). */
 #include "lstm.h"
+#include "model.h"
 #include "blas.h"
 #include "mathx.h"
 
@@ -52,9 +53,12 @@ void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg
         const rg_real *dhb = dh + (size_t)b * ldh;
         rg_real *dcb = dc + (size_t)b * H;
         rg_real *dzb = dz + (size_t)b * G;
+        rg_real tcv[RG_MAX_HIDDEN];
+        memcpy(tcv, cb, (size_t)H * sizeof *tcv);
+        rg_tanh_v(tcv, H);
         for (int j = 0; j < H; j++) {
             rg_real i = gb[j], f = gb[H + j], gg = gb[2 * H + j], o = gb[3 * H + j];
-            rg_real tc = rg_tanh(cb[j]);
+            rg_real tc = tcv[j];
             rg_real dct = dcb[j] + dhb[j] * o * (1 - tc * tc);
             dzb[j] = dct * gg * i * (1 - i);
             dzb[H + j] = cp ? dct * cp[j] * f * (1 - f) : 0;

@@ -22,15 +22,70 @@
 
 static inline rg_real rg_sigmoid(rg_real x) { return 1 / (1 + rg_exp(-x)); }
 
+#if defined(__AVX2__) && defined(__FMA__) && !defined(RG_DOUBLE)
+#include <immintrin.h>
+#define RG_FAST_VECTOR_MATH 1
+
+/* e^x for 8 floats: Cephes' range reduction and polynomial, relative error
+ * about 2e-7 over the clamped range [-87, 88]. */
+static inline __m256 rg_exp8(__m256 x)
+{
+    x = _mm256_min_ps(_mm256_max_ps(x, _mm256_set1_ps(-87.0f)), _mm256_set1_ps(88.0f));
+    __m256 n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
+                               _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    x = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), x);
+    x = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.12194440e-4f), x);
+    __m256 y = _mm256_set1_ps(1.9875691500e-4f);
+    y = _mm256_fmadd_ps(y, x, _mm256_set1_ps(1.3981999507e-3f));
+    y = _mm256_fmadd_ps(y, x, _mm256_set1_ps(8.3334519073e-3f));
+    y = _mm256_fmadd_ps(y, x, _mm256_set1_ps(4.1665795894e-2f));
+    y = _mm256_fmadd_ps(y, x, _mm256_set1_ps(1.6666665459e-1f));
+    y = _mm256_fmadd_ps(y, x, _mm256_set1_ps(5.0000001201e-1f));
+    y = _mm256_fmadd_ps(y, _mm256_mul_ps(x, x), _mm256_add_ps(x, _mm256_set1_ps(1.0f)));
+    __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+    return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
+}
+
+/* 1 / (1 + e^-x) */
+static inline __m256 rg_sigmoid8(__m256 x)
+{
+    __m256 one = _mm256_set1_ps(1.0f);
+    return _mm256_div_ps(one, _mm256_add_ps(one, rg_exp8(_mm256_sub_ps(_mm256_setzero_ps(), x))));
+}
+
+/* tanh x = sign(x) (1 − 2 / (e^{2|x|} + 1)): absolute error about 1e-7. */
+static inline __m256 rg_tanh8(__m256 x)
+{
+    __m256 sign = _mm256_and_ps(x, _mm256_set1_ps(-0.0f));
+    __m256 ax = _mm256_andnot_ps(_mm256_set1_ps(-0.0f), x);
+    __m256 e = rg_exp8(_mm256_add_ps(ax, ax));
+    __m256 t = _mm256_sub_ps(_mm256_set1_ps(1.0f),
+                             _mm256_div_ps(_mm256_set1_ps(2.0f), _mm256_add_ps(e, _mm256_set1_ps(1.0f))));
+    return _mm256_or_ps(t, sign);
+}
+#endif
+
+/* In place over n values: 8 at a time where AVX2 is there (float build),
+ * libm otherwise (and always in the double build, for the gradient checks). */
 static inline void rg_sigmoid_v(rg_real *x, int n)
 {
-    for (int i = 0; i < n; i++)
+    int i = 0;
+#ifdef RG_FAST_VECTOR_MATH
+    for (; i + 8 <= n; i += 8)
+        _mm256_storeu_ps(x + i, rg_sigmoid8(_mm256_loadu_ps(x + i)));
+#endif
+    for (; i < n; i++)
         x[i] = rg_sigmoid(x[i]);
 }
 
 static inline void rg_tanh_v(rg_real *x, int n)
 {
-    for (int i = 0; i < n; i++)
+    int i = 0;
+#ifdef RG_FAST_VECTOR_MATH
+    for (; i + 8 <= n; i += 8)
+        _mm256_storeu_ps(x + i, rg_tanh8(_mm256_loadu_ps(x + i)));
+#endif
+    for (; i < n; i++)
         x[i] = rg_tanh(x[i]);
 }
 

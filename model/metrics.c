@@ -112,3 +112,26 @@ int rg_eval_mean_pose(const rg_model *m, const rg_windows *w, rg_metrics *all,
     finish_all(all, per_class, d->N);
     return 0;
 }
+
+int rg_eval_zero_velocity(const rg_model *m, const rg_windows *w, rg_metrics *all,
+                          rg_metrics *per_class, char *err, size_t errlen)
+{
+    const rg_dims *d = &m->lay.d;
+    const int T = w->T, D = d->D;
+    memset(all, 0, sizeof *all);
+    if (per_class)
+        memset(per_class, 0, (size_t)d->N * sizeof *per_class);
+    rg_real *pred = malloc(2 * (size_t)T * D * sizeof *pred);
+    if (!pred)
+        return rg_fail(err, errlen, "out of memory evaluating %d windows", w->n);
+    rg_real *truth = pred + (size_t)T * D;
+    for (int i = 0; i < w->n; i++) {
+        rg_destandardize(T, D, m->w.b_mean, m->w.b_std, w->b + (size_t)i * T * D, truth);
+        for (int t = 0; t < T; t++)
+            memcpy(pred + (size_t)t * D, truth, D * sizeof *pred);
+        add_both(all, per_class, w->label[i], T, d->J, pred, truth);
+    }
+    free(pred);
+    finish_all(all, per_class, d->N);
+    return 0;
+}

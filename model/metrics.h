@@ -23,5 +23,8 @@ int rg_eval_windows(const rg_model *m, const rg_windows *w, int causal, rg_metri
 /* The mean-pose baseline: B's training mean (norm.b_mean) at every frame. */
 int rg_eval_mean_pose(const rg_model *m, const rg_windows *w, rg_metrics *all,
                       rg_metrics *per_class, char *err, size_t errlen);
+/* The zero-velocity baseline of seeded models: B's first pose held still. */
+int rg_eval_zero_velocity(const rg_model *m, const rg_windows *w, rg_metrics *all,
+                          rg_metrics *per_class, char *err, size_t errlen);
 
 #endif

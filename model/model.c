@@ -1,6 +1,9 @@
 /* model.c -- allocation, random initialization and accessors of rg_model. */
+#include "blas.h"
 #include "model.h"
 #include "rng.h"
+
+#include <pthread.h>
 
 #include <math.h>
 #include <stdarg.h>
@@ -19,9 +22,16 @@ int rg_fail(char *err, size_t errlen, const char *fmt, ...)
     return -1;
 }
 
+/* The model's matrices are small: OpenBLAS's own threads only spin and
+ * yield around them.  Parallelism is the caller's (batch split, one
+ * request per server thread), so BLAS runs on the calling thread. */
+static void blas_single_thread(void) { openblas_set_num_threads(1); }
+
 rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const rg_config *c,
                          char *err, size_t errlen)
 {
+    static pthread_once_t once = PTHREAD_ONCE_INIT;
+    pthread_once(&once, blas_single_thread);
     rg_dims d;
     if (rg_skeleton_check(s, err, errlen) < 0 || rg_dims_make(s, c, &d, err, errlen) < 0)
         return NULL;

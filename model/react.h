@@ -5,6 +5,11 @@
  * mutable buffer lives in an rg_workspace (whole sequences) or an rg_stream
  * (one streaming session) that its caller owns and uses from one thread.
  *
+ * The library runs OpenBLAS on the calling thread (it sets OpenBLAS's
+ * thread count to 1 when the first model is made): its matrices are too
+ * small for BLAS threads to pay, and callers parallelize over requests or
+ * batch slices instead.
+ *
  * Poses handed to the rg_react / rg_stream functions are metres, y up, in the
  * caller's world frame, laid out [T][J][3].  Functions that can fail return 0
  * on success and -1 on failure with a one-line message in err (when err is

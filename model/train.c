@@ -28,6 +28,7 @@ typedef struct worker {
     rg_trainer *tr;
     const rg_batch *batch;
     int first, count, which, want_grad;
+    int g_fresh; /* ga holds G's forward pass of this very slice and weights */
     rg_losses loss; /* sums over the slice */
 } worker;
 
@@ -199,7 +200,8 @@ static void worker_loss_g(worker *wk)
     to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
     if (bt->x0)
         memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
-    gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, o->causal);
+    if (!wk->g_fresh) /* the D step before this G step left the same pass */
+        gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, o->causal);
     disc_forward(&m->w, d, &wk->da, n, T, wk->ga.xhat);
     double adv = 0, ce = 0;
     disc_head_loss(tr, wk, n, 1, bt->y + wk->first, 0, scale, &adv, &ce);
@@ -240,7 +242,7 @@ static void *worker_run(void *arg)
 
 /* Splits the batch over the workers, runs them, sums losses and gradients. */
 static void run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_grad,
-                        rg_losses *sum)
+                        int g_fresh, rg_losses *sum)
 {
     int nw = tr->n_workers < b->B ? tr->n_workers : b->B;
     int per = (b->B + nw - 1) / nw;
@@ -254,6 +256,7 @@ static void run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_g
         wk->count = b->B - wk->first < per ? b->B - wk->first : per;
         wk->which = which;
         wk->want_grad = want_grad;
+        wk->g_fresh = g_fresh;
         if (wk->count <= 0)
             continue;
         /* thread 0's share runs here; a failed create falls back to inline */
@@ -307,21 +310,27 @@ static double total_g(const rg_train_opts *o, const rg_losses *l)
 double rg_trainer_loss_d(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out)
 {
     rg_losses l;
-    run_workers(tr, b, 0, want_grad, &l);
+    run_workers(tr, b, 0, want_grad, 0, &l);
     l.total_d = total_d(&tr->o, &l);
     if (out)
         *out = l;
     return l.total_d;
 }
 
-double rg_trainer_loss_g(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out)
+static double loss_g(rg_trainer *tr, const rg_batch *b, int want_grad, int g_fresh,
+                     rg_losses *out)
 {
     rg_losses l;
-    run_workers(tr, b, 1, want_grad, &l);
+    run_workers(tr, b, 1, want_grad, g_fresh, &l);
     l.total_g = total_g(&tr->o, &l);
     if (out)
         *out = l;
     return l.total_g;
+}
+
+double rg_trainer_loss_g(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out)
+{
+    return loss_g(tr, b, want_grad, 0, out);
 }
 
 /* RMSprop (ρ, ε outside the root, as Keras) over [lo, hi), after optional
@@ -351,7 +360,7 @@ void rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out)
     const rg_layout *l = &tr->m->lay;
     rg_trainer_loss_d(tr, b, 1, &ld);
     rmsprop(tr, l->d_begin, l->d_end);
-    rg_trainer_loss_g(tr, b, 1, &lg);
+    loss_g(tr, b, 1, 1, &lg); /* G is unchanged since the D step's forward pass */
     rmsprop(tr, l->g_begin, l->g_end);
     if (out) {
         *out = lg;

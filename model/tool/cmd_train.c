@@ -247,13 +247,14 @@ static void report_baseline(const train_run *r)
 {
     if (!r->val.n)
         return;
-    rg_metrics mp, gm;
+    rg_metrics mp, gm, zv;
     char err[256];
     if (rg_eval_mean_pose(r->m, &r->val, &mp, NULL, err, sizeof err) == 0 &&
+        rg_eval_zero_velocity(r->m, &r->val, &zv, NULL, err, sizeof err) == 0 &&
         rg_eval_windows(r->m, &r->val, r->to.causal, &gm, NULL, err, sizeof err) == 0)
         fprintf(stderr, "validation (%d windows): AFD %.4f m, MPJPE %.1f mm; mean-pose baseline "
-                        "AFD %.4f m, MPJPE %.1f mm\n",
-                r->val.n, gm.afd, gm.mpjpe, mp.afd, mp.mpjpe);
+                        "AFD %.4f m, MPJPE %.1f mm; zero-velocity AFD %.4f m\n",
+                r->val.n, gm.afd, gm.mpjpe, mp.afd, mp.mpjpe, zv.afd);
 }
 
 static void run_free(train_run *r)

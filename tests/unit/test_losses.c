@@ -1,0 +1,97 @@
+/* test_losses.c -- the loss terms of docs/model.md §5 against values
+ * worked out by hand here. */
+#include "losses.h"
+#include "model.h"
+#include "test.h"
+
+static void test_bce(void)
+{
+    rg_real dz;
+    /* z = 0: sigmoid 1/2; loss = -(y log .5 + (1-y) log .5) = log 2 */
+    CHECK_NEAR(loss_bce_logits(0, (rg_real)0.9, &dz), log(2.0), 1e-6);
+    CHECK_NEAR(dz, 0.5 - 0.9, 1e-6);
+    /* z = 2, y = 1: -log sigmoid(2) = log(1 + e^-2) */
+    CHECK_NEAR(loss_bce_logits(2, 1, &dz), log1p(exp(-2.0)), 1e-6);
+    /* large |z| does not overflow: z = -100, y = 1 -> 100 */
+    CHECK_NEAR(loss_bce_logits(-100, 1, &dz), 100.0, 1e-5);
+    CHECK_NEAR(dz, -1.0, 1e-6);
+}
+
+static void test_ce(void)
+{
+    rg_real logits[5] = {1, 1, 1, 1, 1}, d[5];
+    CHECK_NEAR(loss_ce(logits, 5, 2, d), log(5.0), 1e-6);
+    CHECK_NEAR(d[2], 0.2 - 1, 1e-6);
+    CHECK_NEAR(d[0], 0.2, 1e-6);
+    rg_real l2[3] = {0, (rg_real)log(3.0), 0};
+    /* p = (1/5, 3/5, 1/5) */
+    CHECK_NEAR(loss_ce(l2, 3, 1, NULL), -log(0.6), 1e-6);
+}
+
+static rg_dims hh_dims(void)
+{
+    rg_dims d;
+    rg_config c = {.n_classes = 4, .he = 2, .ha = 2, .hd = 2, .hdisc = 2, .fps = 30};
+    rg_dims_make(rg_skeleton_builtin("hh8"), &c, &d, NULL, 0);
+    return d;
+}
+
+/* One window, T = 2 frames of an hh8 pose with known bone lengths. */
+static void test_bone(void)
+{
+    rg_dims d = hh_dims();
+    rg_real mean[24] = {0}, std[24], ref[7];
+    for (int i = 0; i < 24; i++)
+        std[i] = 2; /* features are half the metres */
+    rg_weights w = {.b_mean = mean, .b_std = std, .bone_ref = ref};
+    rg_real x[2 * 24] = {0};
+    /* every joint at the origin except the head 0.5 m up (features 0.25) */
+    x[3 * 1 + 1] = (rg_real)0.25;
+    x[24 + 3 * 1 + 1] = (rg_real)0.25;
+    for (int k = 0; k < 7; k++)
+        ref[k] = (rg_real)0.1;
+    /* torso-head: |0.5 - 0.1| = 0.4; six zero-length bones: 0.1 each; two frames */
+    CHECK_NEAR(loss_bone(&d, &w, 1, 2, x, 0, NULL), 2 * (0.4 + 6 * 0.1), 1e-6);
+    rg_real dx[48] = {0};
+    loss_bone(&d, &w, 1, 2, x, 1, dx);
+    /* d/d(head y feature) = sign(0.4) * 1 * std = 2 */
+    CHECK_NEAR(dx[3 * 1 + 1], 2.0, 1e-6);
+    CHECK_NEAR(dx[1], -2.0, 1e-6); /* the torso, the bone's parent */
+}
+
+/* A ramp x_t = t (every value): ‖x_{t+1} − x_t‖² = D, ‖x_{t+5} − x_t‖² = 25 D. */
+static void test_continuity(void)
+{
+    rg_dims d = hh_dims();
+    enum { T = 8 };
+    rg_real x[T * 24];
+    for (int t = 0; t < T; t++)
+        for (int i = 0; i < 24; i++)
+            x[t * 24 + i] = (rg_real)t;
+    loss_con_cfg c = {1, 5, 0.1};
+    /* t + 5 < 8: t = 0, 1, 2 -> 3 terms of |24 - 600 + 0.1| */
+    CHECK_NEAR(loss_continuity(&d, &c, 1, T, x, 0, NULL), 3 * (600 - 24 - 0.1), 1e-4);
+}
+
+static void test_l1(void)
+{
+    rg_dims d = hh_dims();
+    rg_real x[24], y[24], dx[24] = {0};
+    for (int i = 0; i < 24; i++) {
+        x[i] = (rg_real)i;
+        y[i] = (rg_real)(i % 2 ? i + 1 : i - 0.5);
+    }
+    CHECK_NEAR(loss_l1(&d, 1, 1, x, y, (rg_real)0.5, dx), 12 * 1.0 + 12 * 0.5, 1e-6);
+    CHECK_NEAR(dx[1], -0.5, 1e-6);
+    CHECK_NEAR(dx[2], 0.5, 1e-6);
+}
+
+int main(void)
+{
+    RUN(test_bce);
+    RUN(test_ce);
+    RUN(test_bone);
+    RUN(test_continuity);
+    RUN(test_l1);
+    TEST_END();
+}
