@@ -51,22 +51,18 @@ static void finish_all(rg_metrics *all, rg_metrics *per_class, int n_classes)
         rg_metrics_finish(&per_class[k]);
 }
 
-int rg_eval_windows(const rg_model *m, const rg_windows *w, int causal, rg_metrics *all,
-                    rg_metrics *per_class, char *err, size_t errlen)
+int rg_generate_windows(const rg_model *m, const rg_windows *w, int causal, rg_real *pred,
+                        char *err, size_t errlen)
 {
     const rg_dims *d = &m->lay.d;
     const int T = w->T, D = d->D, BMAX = 32;
-    memset(all, 0, sizeof *all);
-    if (per_class)
-        memset(per_class, 0, (size_t)d->N * sizeof *per_class);
     size_t na = gen_acts_size(d, BMAX, T);
-    rg_real *mem = malloc((na + 3 * (size_t)BMAX * T * D + (size_t)BMAX * D) * sizeof *mem);
+    rg_real *mem = malloc((na + (size_t)BMAX * T * D + (size_t)BMAX * D) * sizeof *mem);
     if (!mem)
-        return rg_fail(err, errlen, "out of memory evaluating %d windows", w->n);
+        return rg_fail(err, errlen, "out of memory generating %d windows", w->n);
     gen_acts a;
     gen_acts_bind(&a, d, BMAX, T, mem);
-    rg_real *xa = mem + na, *pred = xa + (size_t)BMAX * T * D, *truth = pred + (size_t)T * D,
-            *x0 = truth + (size_t)T * D;
+    rg_real *xa = mem + na, *x0 = xa + (size_t)BMAX * T * D;
     for (int first = 0; first < w->n; first += BMAX) {
         int B = w->n - first < BMAX ? w->n - first : BMAX;
         for (int b = 0; b < B; b++) {
@@ -77,17 +73,71 @@ int rg_eval_windows(const rg_model *m, const rg_windows *w, int causal, rg_metri
         }
         gen_forward(&m->w, d, &a, B, T, xa, m->cfg.start == RG_START_SEEDED ? x0 : NULL, causal);
         for (int b = 0; b < B; b++) {
+            rg_real *p = pred + (size_t)(first + b) * T * D;
             for (int t = 0; t < T; t++)
-                memcpy(pred + (size_t)t * D, a.xhat + ((size_t)t * B + b) * D, D * sizeof *pred);
-            rg_destandardize(T, D, m->w.b_mean, m->w.b_std, pred, pred);
-            rg_destandardize(T, D, m->w.b_mean, m->w.b_std, w->b + (size_t)(first + b) * T * D,
-                             truth);
-            add_both(all, per_class, w->label[first + b], T, d->J, pred, truth);
+                memcpy(p + (size_t)t * D, a.xhat + ((size_t)t * B + b) * D, D * sizeof *pred);
+            rg_destandardize(T, D, m->w.b_mean, m->w.b_std, p, p);
         }
     }
     free(mem);
+    return 0;
+}
+
+int rg_eval_windows(const rg_model *m, const rg_windows *w, int causal, rg_metrics *all,
+                    rg_metrics *per_class, char *err, size_t errlen)
+{
+    const rg_dims *d = &m->lay.d;
+    const int T = w->T, D = d->D;
+    memset(all, 0, sizeof *all);
+    if (per_class)
+        memset(per_class, 0, (size_t)d->N * sizeof *per_class);
+    rg_real *pred = malloc(((size_t)w->n + 1) * T * D * sizeof *pred);
+    if (!pred)
+        return rg_fail(err, errlen, "out of memory evaluating %d windows", w->n);
+    rg_real *truth = pred + (size_t)w->n * T * D;
+    if (rg_generate_windows(m, w, causal, pred, err, errlen) < 0) {
+        free(pred);
+        return -1;
+    }
+    for (int i = 0; i < w->n; i++) {
+        rg_destandardize(T, D, m->w.b_mean, m->w.b_std, w->b + (size_t)i * T * D, truth);
+        add_both(all, per_class, w->label[i], T, d->J, pred + (size_t)i * T * D, truth);
+    }
+    free(pred);
     finish_all(all, per_class, d->N);
     return 0;
+}
+
+double rg_bone_error(const rg_skeleton *s, int T, const rg_real *pose, const rg_real *ref)
+{
+    double sum = 0;
+    int J = s->n_joints;
+    for (int t = 0; t < T; t++)
+        for (int k = 0; k < s->n_bones; k++) {
+            const rg_real *p = pose + ((size_t)t * J + s->bones[k][0]) * 3,
+                          *c = pose + ((size_t)t * J + s->bones[k][1]) * 3;
+            double dx = c[0] - p[0], dy = c[1] - p[1], dz = c[2] - p[2];
+            sum += fabs(sqrt(dx * dx + dy * dy + dz * dz) - ref[k]);
+        }
+    return s->n_bones ? sum / ((double)T * s->n_bones) : 0;
+}
+
+double rg_jitter(int T, int J, const rg_real *pose)
+{
+    if (T < 3)
+        return 0;
+    double sum = 0;
+    for (int t = 1; t + 1 < T; t++)
+        for (int j = 0; j < J; j++) {
+            double a2 = 0;
+            for (int c = 0; c < 3; c++) {
+                size_t i = ((size_t)t * J + j) * 3 + c;
+                double acc = pose[i + 3 * J] - 2.0 * pose[i] + pose[i - 3 * J];
+                a2 += acc * acc;
+            }
+            sum += sqrt(a2);
+        }
+    return sum / ((double)(T - 2) * J);
 }
 
 int rg_eval_mean_pose(const rg_model *m, const rg_windows *w, rg_metrics *all,

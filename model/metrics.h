@@ -15,6 +15,15 @@ void rg_metrics_add(rg_metrics *acc, int T, int J, const rg_real *pred, const rg
 /* Turn sums into means. */
 void rg_metrics_finish(rg_metrics *acc);
 
+/* Generate every window of w (standardized with m's statistics) into pred
+ * [n][T][D], canonical metres; seeded models take B's first frame. */
+int rg_generate_windows(const rg_model *m, const rg_windows *w, int causal, rg_real *pred,
+                        char *err, size_t errlen);
+/* Mean |bone length − ref| over the frames and bones of pose [T][J][3], metres. */
+double rg_bone_error(const rg_skeleton *s, int T, const rg_real *pose, const rg_real *ref);
+/* Jitter: mean acceleration magnitude ‖p_{t+1} − 2 p_t + p_{t−1}‖ per joint, metres/frame². */
+double rg_jitter(int T, int J, const rg_real *pose);
+
 /* Generate every window of w (standardized) with m and measure against B;
  * causal as in gen_forward; seeded models take B's first frame.  per_class
  * (may be NULL) receives one rg_metrics per class label. */
