@@ -96,6 +96,9 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         for (int b = 0; b < B; b++)
             memcpy(x + (size_t)b * D, w->out_b, (size_t)D * sizeof *x);
         rg_matmul_xwt(B, D, Hd, a->dec_h + row * Hd, Hd, w->out_w, 1, x, D);
+        if (d->residual)
+            for (size_t i = 0; i < (size_t)B * D; i++)
+                x[i] += x_prev[i];
     }
 }
 
@@ -177,6 +180,9 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
         rg_real *dh = g->dh[(t + 1) & 1], *dh_prev = g->dh[t & 1];
         const rg_real *h_prev = t ? a->dec_h + (row - B) * Hd : NULL;
         output_backward(w, gw, d, B, a->dec_h + row * Hd, g->dxhat + row * D, dh);
+        if (d->residual && t) /* x̂_t = x̂_{t-1} + ... */
+            for (size_t i = 0; i < (size_t)B * D; i++)
+                g->dxhat[(row - B) * D + i] += g->dxhat[row * D + i];
         memset(dh_prev, 0, bh * sizeof(rg_real));
         lstm_step_backward(&w->dec, &gw->dec, Hd, B, a->dec_gates + row * G,
                            t ? a->dec_c + (row - B) * Hd : NULL, a->dec_c + row * Hd, h_prev, Hd,

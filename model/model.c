@@ -43,6 +43,10 @@ rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const
         rg_fail(err, errlen, "start: expected zero or seeded");
         return NULL;
     }
+    if (c->output != RG_OUTPUT_ABSOLUTE && c->output != RG_OUTPUT_RESIDUAL) {
+        rg_fail(err, errlen, "output: expected absolute or residual");
+        return NULL;
+    }
     if (!(c->fps > 0 && c->fps <= 1000)) {
         rg_fail(err, errlen, "fps: %g, expected a number in (0, 1000]", c->fps);
         return NULL;

@@ -120,7 +120,9 @@ static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
     if (parse_choice(f, "attention", "offline", "causal", -1, &mm->cfg.attention, err, errlen) <
             0 ||
         parse_choice(f, "start", "zero", "seeded", RG_START_ZERO, &mm->cfg.start, err, errlen) <
-            0)
+            0 ||
+        parse_choice(f, "output", "absolute", "residual", RG_OUTPUT_ABSOLUTE, &mm->cfg.output, err,
+                     errlen) < 0)
         return -1;
     return parse_fps(f, &mm->cfg.fps, err, errlen);
 }
@@ -356,15 +358,18 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
 {
     char fps[40];
     fmt_double(fps, sizeof fps, m->cfg.fps);
-    st_meta meta[6 + RG_SAVE_MAX_EXTRA] = {
+    st_meta meta[7 + RG_SAVE_MAX_EXTRA] = {
         {"format", RG_FORMAT},
         {"skeleton", skel},
         {"classes", classes},
         {"attention", m->cfg.attention == RG_ATT_CAUSAL ? "causal" : "offline"},
         {"fps", fps},
         {"start", m->cfg.start == RG_START_SEEDED ? "seeded" : "zero"},
+        {"output", m->cfg.output == RG_OUTPUT_RESIDUAL ? "residual" : "absolute"},
     };
-    int n_meta = 6, n_t = m->lay.n_tensors;
+    /* "output" is written only for the extension, so that files of the
+     * model.md layout stay exactly that */
+    int n_meta = m->cfg.output == RG_OUTPUT_RESIDUAL ? 7 : 6, n_t = m->lay.n_tensors;
     st_out_tensor t[RG_MAX_TENSORS + RG_SAVE_MAX_EXTRA];
     for (int i = 0; x && i < x->n_meta && i < RG_SAVE_MAX_EXTRA; i++)
         meta[n_meta++] = x->meta[i];

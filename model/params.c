@@ -26,6 +26,7 @@ int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err
     d->ha = c->ha;
     d->hd = c->hd;
     d->hdisc = c->hdisc;
+    d->residual = c->output == RG_OUTPUT_RESIDUAL;
     for (int k = 0; k < s->n_parts; k++) {
         d->part_in[k] = 3 * s->part_len[k];
         memcpy(d->part_joint[k], s->parts[k], sizeof d->part_joint[k]);

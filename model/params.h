@@ -24,6 +24,7 @@ typedef struct rg_tensor_spec {
 typedef struct rg_dims {
     int J, D, K, E, N, n_bones;
     int he, ha, hd, hdisc;
+    int residual; /* RG_OUTPUT_RESIDUAL */
     int part_in[RG_MAX_PARTS]; /* 3 |P_k| */
     int part_joint[RG_MAX_PARTS][RG_MAX_JOINTS];
     int bones[RG_MAX_BONES][2];

@@ -150,6 +150,9 @@ static void stream_decode(rg_stream *st)
     rg_real *x = st->xhat + (size_t)t * D;
     memcpy(x, w->out_b, (size_t)D * sizeof *x);
     rg_matmul_xwt(1, D, Hd, st->dec_h[cur], Hd, w->out_w, 1, x, D);
+    if (d->residual)
+        for (int i = 0; i < D; i++)
+            x[i] += st->u[i]; /* u starts with x̂_{t-1} */
 }
 
 /* One step of D's forward LSTM over x [D]; state slot by parity of t. */

@@ -39,6 +39,8 @@ int cmd_init(int argc, char **argv)
         {"--hdisc", NULL, "N", "64", "discriminator LSTM size", NULL},
         {"--causal", NULL, NULL, NULL, "causal attention (streaming) instead of offline", NULL},
         {"--start", NULL, "zero|seeded", "zero", "x̂_0: zero (the paper's) or B's first pose", NULL},
+        {"--output", NULL, "absolute|residual", "absolute",
+         "output layer: model.md's absolute pose or the residual extension", NULL},
         {"--fps", NULL, "F", NULL, "frames per second (default: 30 for hh8, 15 for sbu15)", NULL},
         {"--seed", NULL, "S", "1", "random seed of the weights", NULL},
         {"--out", "-o", "FILE", NULL, "the model file to write", NULL},
@@ -74,6 +76,8 @@ int cmd_init(int argc, char **argv)
     }
     c.start = strcmp(start, "seeded") == 0 ? RG_START_SEEDED : RG_START_ZERO;
     c.attention = opts_get(o, "--causal") ? RG_ATT_CAUSAL : RG_ATT_OFFLINE;
+    if (tool_parse_output(opts_get(o, "--output"), &c.output) < 0)
+        return 2;
     char list[RG_MAX_CLASSES * RG_NAME_LEN];
     const char *classes = opts_get(o, "--classes");
     snprintf(list, sizeof list, "%s", classes ? classes : default_classes(skel_name));
@@ -129,6 +133,7 @@ int cmd_info(int argc, char **argv)
     printf("\nsizes      He %d, Ha %d, Hd %d, Hdisc %d\n", c->he, c->ha, c->hd, c->hdisc);
     printf("attention  %s\n", c->attention == RG_ATT_CAUSAL ? "causal" : "offline");
     printf("start      %s\n", c->start == RG_START_SEEDED ? "seeded" : "zero");
+    printf("output     %s\n", c->output == RG_OUTPUT_RESIDUAL ? "residual" : "absolute");
     printf("fps        %g\n", c->fps);
     printf("parameters %zu (generator %zu, discriminator %zu)\n", rg_model_param_count(m),
            l->g_end - l->g_begin, l->d_end - l->d_begin);

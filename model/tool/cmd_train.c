@@ -100,6 +100,10 @@ static rg_model *make_model(const tool_opt *o, const rg_dataset *ds, unsigned lo
     }
     c.start = strcmp(start, "seeded") == 0 ? RG_START_SEEDED : RG_START_ZERO;
     c.attention = opts_get(o, "--causal") ? RG_ATT_CAUSAL : RG_ATT_OFFLINE;
+    if (tool_parse_output(opts_get(o, "--output"), &c.output) < 0) {
+        snprintf(err, errlen, "bad --output");
+        return NULL;
+    }
     const char *names[RG_MAX_CLASSES];
     for (int k = 0; k < ds->n_classes; k++)
         names[k] = ds->classes[k];
@@ -338,6 +342,8 @@ int cmd_train(int argc, char **argv)
         {"--causal", NULL, NULL, NULL, "new model: causal attention (streaming)", NULL},
         {"--start", NULL, "zero|seeded", "zero", "new model: x̂_0 zero or B's first pose", NULL},
         {"--skeleton", NULL, "NAME", NULL, "new model: checked against the data's skeleton", NULL},
+        {"--output", NULL, "absolute|residual", "absolute",
+         "new model: absolute pose (model.md) or residual x̂_t = x̂_{t-1} + W ĥ_t + b", NULL},
         {"--he", NULL, "N", "60", "new model: encoder size per part", NULL},
         {"--ha", NULL, "N", "300", "new model: attention size", NULL},
         {"--hd", NULL, "N", "300", "new model: decoder size", NULL},

@@ -17,6 +17,7 @@ static const struct {
     {"infer", cmd_infer, "generate the reaction to a POST /v1/react request"},
     {"synth", cmd_synth, "write synthetic two-person interactions in a dataset's layout"},
     {"train", cmd_train, "train a model on a dataset"},
+    {"eval", cmd_eval, "cross-validated evaluation of model sets against baselines"},
 };
 
 static void usage(FILE *f)
@@ -99,6 +100,19 @@ void tool_model_name(const char *path, char *out, size_t outlen)
     if (n > strlen(ext) && strcmp(base + n - strlen(ext), ext) == 0)
         n -= strlen(ext);
     snprintf(out, outlen, "%.*s", (int)n, base);
+}
+
+int tool_parse_output(const char *s, int *out)
+{
+    if (s && strcmp(s, "absolute") == 0)
+        *out = 0;
+    else if (s && strcmp(s, "residual") == 0)
+        *out = 1;
+    else {
+        fprintf(stderr, "reactgan: --output %s: expected absolute or residual\n", s ? s : "");
+        return -1;
+    }
+    return 0;
 }
 
 int main(int argc, char **argv)

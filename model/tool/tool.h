@@ -12,10 +12,14 @@ int tool_write_file(const char *path, const char *buf, size_t len, char *err, si
 /* "dir/hh8.safetensors" -> "hh8" into out. */
 void tool_model_name(const char *path, char *out, size_t outlen);
 
+/* "absolute" or "residual" into RG_OUTPUT_*; -1 with a message otherwise. */
+int tool_parse_output(const char *s, int *out);
+
 int cmd_init(int argc, char **argv);
 int cmd_info(int argc, char **argv);
 int cmd_infer(int argc, char **argv);
 int cmd_synth(int argc, char **argv);
 int cmd_train(int argc, char **argv);
+int cmd_eval(int argc, char **argv);
 
 #endif

@@ -198,9 +198,10 @@ def part_columns(skel):
 class Generator(nn.Module):
     """Part-based LSTM encoder, additive attention, autoregressive decoder."""
 
-    def __init__(self, skel, he, ha, hd):
+    def __init__(self, skel, he, ha, hd, residual=False):
         super().__init__()
         self.skel = skel
+        self.residual = residual  # the project's "output": "residual" extension
         self.D = 3 * skel.n_joints
         self.E = len(skel.parts) * he
         self.cols = part_columns(skel)
@@ -240,7 +241,7 @@ class Generator(nn.Module):
         for t in range(a.shape[1]):
             alpha, r = self.attend(hs, keys, h, t, causal)
             h, c = self.dec.cell(torch.cat([x, r], dim=1), h, c)
-            x = h @ self.out_weight.T + self.out_bias
+            x = h @ self.out_weight.T + self.out_bias + (x if self.residual else 0)
             poses.append(x)
             alphas.append(alpha)
         return torch.stack(poses, dim=1), torch.stack(alphas, dim=1)
@@ -295,12 +296,13 @@ class Model(nn.Module):
     """Generator, discriminator, normalization and metadata of one model file."""
 
     def __init__(self, skel, classes, he, ha, hd, hdisc,
-                 attention="offline", start="zero", fps=30):
+                 attention="offline", start="zero", fps=30, output="absolute"):
         super().__init__()
         assert attention in ("offline", "causal") and start in ("zero", "seeded")
+        assert output in ("absolute", "residual")
         self.skel, self.classes = skel, list(classes)
-        self.attention, self.start, self.fps = attention, start, fps
-        self.gen = Generator(skel, he, ha, hd)
+        self.attention, self.start, self.fps, self.output = attention, start, fps, output
+        self.gen = Generator(skel, he, ha, hd, output == "residual")
         self.disc = Discriminator(self.gen.D, hdisc, len(classes))
         D, nb = self.gen.D, len(skel.bones)
         for name, shape in zip(NORM_NAMES, [D, D, D, D, nb]):
@@ -337,9 +339,12 @@ class Model(nn.Module):
         return {name: self._get(path) for name, path in self.names()}
 
     def metadata(self):
-        return {"format": "reactgan-1", "skeleton": self.skel.to_json(),
+        meta = {"format": "reactgan-1", "skeleton": self.skel.to_json(),
                 "classes": json.dumps(self.classes), "attention": self.attention,
                 "fps": str(self.fps), "start": self.start}
+        if self.output != "absolute":
+            meta["output"] = self.output
+        return meta
 
     def save(self, path):
         save_safetensors(path, {k: v.detach() for k, v in self.tensors().items()},
@@ -363,7 +368,7 @@ class Model(nn.Module):
         fps = float(meta.get("fps", 30))
         m = Model(skel, json.loads(meta["classes"]), he, ha, hd, hdisc,
                   meta.get("attention", "offline"), meta.get("start", "zero"),
-                  int(fps) if fps.is_integer() else fps)
+                  int(fps) if fps.is_integer() else fps, meta.get("output", "absolute"))
         with torch.no_grad():
             for name, t in m.tensors().items():
                 if name not in tensors:
@@ -620,13 +625,13 @@ def make_request(skel_name, frames, fps, rng, seeded):
 
 
 def make_case(out_dir, skeleton="hh8", he=6, ha=5, hd=7, hdisc=4,
-              attention="offline", start="zero", frames=40, seed=1):
+              attention="offline", start="zero", frames=40, seed=1, output="absolute"):
     """Write model.safetensors, request.json and expected.json (float64)
     into out_dir; returns the model as read back from the file."""
     os.makedirs(out_dir, exist_ok=True)
     skel = SKELETONS[skeleton]
     model = Model(skel, DEFAULT_CLASSES[skeleton], he, ha, hd, hdisc,
-                  attention, start, DEFAULT_FPS[skeleton]).randomize(seed)
+                  attention, start, DEFAULT_FPS[skeleton], output).randomize(seed)
     path = os.path.join(out_dir, "model.safetensors")
     model.save(path)
     model = Model.load(path)  # the F32-rounded weights the C tool sees
@@ -678,6 +683,7 @@ def main(argv=None):
     mc.add_argument("--hdisc", type=int, default=4)
     mc.add_argument("--attention", choices=["offline", "causal"], default="offline")
     mc.add_argument("--start", choices=["zero", "seeded"], default="zero")
+    mc.add_argument("--output", choices=["absolute", "residual"], default="absolute")
     mc.add_argument("--frames", type=int, default=40)
     mc.add_argument("--seed", type=int, default=1)
     mc.add_argument("--out", required=True)
@@ -693,7 +699,7 @@ def main(argv=None):
                    torch.float32 if args.float32 else torch.float64)
         return 0
     make_case(args.out, args.skeleton, args.he, args.ha, args.hd, args.hdisc,
-              args.attention, args.start, args.frames, args.seed)
+              args.attention, args.start, args.frames, args.seed, args.output)
     return 0
 
 

@@ -14,8 +14,9 @@ static const char *hh_classes[] = {"waving", "shaking", "rocket", "parachute"};
 
 static rg_model *small_model(int attention, int start, unsigned seed)
 {
+    /* odd seeds make a residual-output model, so both output layers are checked */
     rg_config c = {.n_classes = 4, .he = 5, .ha = 6, .hd = 7, .hdisc = 4,
-                   .attention = attention, .start = start, .fps = 30};
+                   .attention = attention, .start = start, .fps = 30, .output = (int)(seed & 1)};
     char err[256];
     rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), hh_classes, &c, seed, err, sizeof err);
     if (!m) {
@@ -112,7 +113,7 @@ static void ref_generate(const rg_model *m, int T, const double *xa, const doubl
             double v = w->out_b[i];
             for (int j = 0; j < Hd; j++)
                 v += w->out_w[i * Hd + j] * h[j];
-            xhat[t * D + i] = prev[i] = v;
+            xhat[t * D + i] = prev[i] = v + (m->cfg.output == RG_OUTPUT_RESIDUAL ? prev[i] : 0);
         }
     }
 }

@@ -63,8 +63,9 @@ static void keep_targets_off_kinks(fixture *f, rg_rng *r, int causal, int seeded
 
 static void fixture_init(fixture *f, int causal, int seeded, int terms, int threads)
 {
+    /* seeded fixtures use the residual output layer, so both are checked */
     rg_config c = {.n_classes = 4, .he = 3, .ha = 4, .hd = 5, .hdisc = 3,
-                   .attention = causal, .start = seeded, .fps = 30};
+                   .attention = causal, .start = seeded, .fps = 30, .output = seeded};
     char err[256];
     f->m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 77 + causal + seeded, err,
                          sizeof err);

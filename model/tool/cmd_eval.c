@@ -1,0 +1,344 @@
+/* cmd_eval.c -- reactgan eval: the paper's evaluation (docs/model.md §6)
+ * over leave-one-subject-out folds, for trained model sets and baselines. */
+#include "baselines.h"
+#include "data.h"
+#include "metrics.h"
+#include "opts.h"
+#include "tool.h"
+#include "windows.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define EV_MAX_ROWS 16
+
+typedef struct ev_acc {
+    double afd, mpjpe, bone, jitter; /* sums over windows */
+    long n, correct, scored;
+} ev_acc;
+
+typedef struct ev_row {
+    char name[64];
+    char pattern[512]; /* model path with {k} for the fold; empty for a baseline */
+    ev_acc acc[RG_MAX_CLASSES + 1]; /* per class, then overall */
+} ev_row;
+
+typedef struct ev_run {
+    rg_dataset ds;
+    int n_rows, window, stride, causal;
+    ev_row rows[EV_MAX_ROWS];
+    int folds[64], n_folds;
+} ev_run;
+
+enum { ROW_MEAN, ROW_NN, ROW_STILL, ROW_REAL, N_BASE };
+static const char *base_names[N_BASE] = {"mean pose", "nearest neighbour", "zero velocity",
+                                         "real B"};
+
+static void fold_path(const char *pattern, int k, char *out, size_t n)
+{
+    const char *p = strstr(pattern, "{k}");
+    if (p)
+        snprintf(out, n, "%.*s%d%s", (int)(p - pattern), pattern, k, p + 3);
+    else
+        snprintf(out, n, "%s", pattern);
+}
+
+static int keep_not(int s, void *k) { return s != *(int *)k; }
+static int keep_is(int s, void *k) { return s == *(int *)k; }
+
+/* B's mean bone lengths over the training windows. */
+static void bone_ref(const rg_windows *w, const rg_skeleton *s, rg_real *ref)
+{
+    size_t rows = (size_t)w->n * w->T;
+    for (int k = 0; k < s->n_bones; k++) {
+        double sum = 0;
+        for (size_t r = 0; r < rows; r++) {
+            const rg_real *p = w->b + r * w->D + 3 * s->bones[k][0],
+                          *c = w->b + r * w->D + 3 * s->bones[k][1];
+            sum += sqrt((c[0] - p[0]) * (c[0] - p[0]) + (c[1] - p[1]) * (c[1] - p[1]) +
+                        (c[2] - p[2]) * (c[2] - p[2]));
+        }
+        ref[k] = (rg_real)(sum / rows);
+    }
+}
+
+static void acc_add(ev_acc *a, const rg_metrics *m, double bone, double jitter)
+{
+    a->afd += m->afd;
+    a->mpjpe += m->mpjpe;
+    a->bone += bone;
+    a->jitter += jitter;
+    a->n++;
+}
+
+/* Measure pred [n][T][D] against the test windows into a row. */
+static void score(ev_row *row, const rg_windows *test, const rg_skeleton *s, const rg_real *pred,
+                  const rg_real *ref, int n_classes)
+{
+    const size_t per = (size_t)test->T * test->D;
+    for (int i = 0; i < test->n; i++) {
+        rg_metrics m = {0};
+        const rg_real *p = pred + i * per;
+        rg_metrics_add(&m, test->T, s->n_joints, p, test->b + i * per);
+        double bone = 1000 * rg_bone_error(s, test->T, p, ref);
+        double jit = 1000 * rg_jitter(test->T, s->n_joints, p);
+        acc_add(&row->acc[n_classes], &m, bone, jit);
+        if (test->label[i] >= 0 && test->label[i] < n_classes)
+            acc_add(&row->acc[test->label[i]], &m, bone, jit);
+    }
+}
+
+static int eval_model(ev_row *row, int k, const rg_windows *test, const rg_skeleton *s,
+                      const rg_real *ref, int causal_flag, rg_real *pred, int n_classes, char *err,
+                      size_t errlen)
+{
+    char path[600];
+    fold_path(row->pattern, k, path, sizeof path);
+    rg_model *m = rg_model_load(path, err, errlen);
+    if (!m)
+        return -1;
+    rg_windows w = *test;
+    size_t bytes = (size_t)test->n * test->T * test->D * sizeof(rg_real);
+    w.a = malloc(bytes);
+    w.b = malloc(bytes);
+    int rc = -1;
+    if (!w.a || !w.b) {
+        rg_fail(err, errlen, "out of memory");
+        goto done;
+    }
+    memcpy(w.a, test->a, bytes);
+    memcpy(w.b, test->b, bytes);
+    rg_windows_standardize(&w, m);
+    int causal = causal_flag || rg_model_config(m)->attention == RG_ATT_CAUSAL;
+    if (rg_generate_windows(m, &w, causal, pred, err, errlen) < 0)
+        goto done;
+    score(row, test, s, pred, ref, n_classes);
+    rc = 0;
+done:
+    free(w.a);
+    free(w.b);
+    rg_model_free(m);
+    return rc;
+}
+
+static int eval_fold(ev_run *r, int k, char *err, size_t errlen)
+{
+    const rg_skeleton *s = rg_skeleton_builtin(r->ds.skeleton);
+    rg_windows train, test;
+    rg_real ref[RG_MAX_BONES], *pred = NULL;
+    int rc = -1, N = r->ds.n_classes;
+    memset(&train, 0, sizeof train);
+    memset(&test, 0, sizeof test);
+    if (rg_windows_make(&r->ds, r->window, r->stride, keep_not, &k, &train, err, errlen) < 0 ||
+        rg_windows_make(&r->ds, r->window, r->stride, keep_is, &k, &test, err, errlen) < 0)
+        goto done;
+    if (!(pred = malloc((size_t)test.n * test.T * test.D * sizeof *pred))) {
+        rg_fail(err, errlen, "out of memory");
+        goto done;
+    }
+    bone_ref(&train, s, ref);
+    if (rg_baseline_mean(&train, &test, pred, err, errlen) < 0)
+        goto done;
+    score(&r->rows[ROW_MEAN], &test, s, pred, ref, N);
+    if (rg_baseline_nn(&train, &test, pred, err, errlen) < 0)
+        goto done;
+    score(&r->rows[ROW_NN], &test, s, pred, ref, N);
+    rg_baseline_still(&test, pred);
+    score(&r->rows[ROW_STILL], &test, s, pred, ref, N);
+    score(&r->rows[ROW_REAL], &test, s, test.b, ref, N);
+    for (int i = N_BASE; i < r->n_rows; i++) {
+        fprintf(stderr, "eval: fold %d: %s\n", k, r->rows[i].name);
+        if (eval_model(&r->rows[i], k, &test, s, ref, r->causal, pred, N, err, errlen) < 0)
+            goto done;
+    }
+    fprintf(stderr, "eval: fold %d: %d test windows, %d training windows\n", k, test.n, train.n);
+    rc = 0;
+done:
+    free(pred);
+    rg_windows_free(&train);
+    rg_windows_free(&test);
+    return rc;
+}
+
+typedef double (*ev_get)(const ev_acc *);
+static double get_afd(const ev_acc *a) { return a->n ? a->afd / a->n : NAN; }
+static double get_mpjpe(const ev_acc *a) { return a->n ? a->mpjpe / a->n : NAN; }
+static double get_bone(const ev_acc *a) { return a->n ? a->bone / a->n : NAN; }
+static double get_jitter(const ev_acc *a) { return a->n ? a->jitter / a->n : NAN; }
+
+static void print_table(const ev_run *r, const char *title, ev_get get, int skip_real)
+{
+    int N = r->ds.n_classes;
+    printf("\n%s\n%-22s", title, "method");
+    for (int k = 0; k < N; k++)
+        printf(" %10.10s", r->ds.classes[k]);
+    printf(" %10s\n", "overall");
+    for (int i = 0; i < r->n_rows; i++) {
+        if (skip_real && i == ROW_REAL)
+            continue;
+        printf("%-22.22s", r->rows[i].name);
+        for (int k = 0; k <= N; k++)
+            printf(" %10.4f", get(&r->rows[i].acc[k]));
+        printf("\n");
+    }
+}
+
+static void json_num(FILE *f, double v)
+{
+    if (isfinite(v))
+        fprintf(f, "%.6g", v);
+    else
+        fprintf(f, "null");
+}
+
+static void json_acc(FILE *f, const ev_acc *a)
+{
+    fprintf(f, "{\"windows\": %ld, \"afd_m\": ", a->n);
+    json_num(f, get_afd(a));
+    fprintf(f, ", \"mpjpe_mm\": ");
+    json_num(f, get_mpjpe(a));
+    fprintf(f, ", \"bone_error_mm\": ");
+    json_num(f, get_bone(a));
+    fprintf(f, ", \"jitter_mm\": ");
+    json_num(f, get_jitter(a));
+    fprintf(f, "}");
+}
+
+static int write_json(const ev_run *r, const char *path, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "w");
+    if (!f)
+        return rg_fail(err, errlen, "%s: cannot write", path);
+    int N = r->ds.n_classes;
+    fprintf(f, "{\"skeleton\": \"%s\", \"window\": %d, \"stride\": %d, \"folds\": [", r->ds.skeleton,
+            r->window, r->stride);
+    for (int i = 0; i < r->n_folds; i++)
+        fprintf(f, "%s%d", i ? ", " : "", r->folds[i]);
+    fprintf(f, "],\n \"rows\": [");
+    for (int i = 0; i < r->n_rows; i++) {
+        fprintf(f, "%s\n  {\"name\": \"%s\", \"model\": \"%s\", \"overall\": ", i ? "," : "",
+                r->rows[i].name, r->rows[i].pattern);
+        json_acc(f, &r->rows[i].acc[N]);
+        fprintf(f, ", \"classes\": {");
+        for (int k = 0; k < N; k++) {
+            fprintf(f, "%s\"%s\": ", k ? ", " : "", r->ds.classes[k]);
+            json_acc(f, &r->rows[i].acc[k]);
+        }
+        fprintf(f, "}}");
+    }
+    fprintf(f, "\n]}\n");
+    return fclose(f) == 0 ? 0 : rg_fail(err, errlen, "%s: write failed", path);
+}
+
+/* "gen=runs/gen/fold{k}.safetensors,l1=..." into rows after the baselines. */
+static int parse_models(ev_run *r, const char *list, char *err, size_t errlen)
+{
+    char buf[4096];
+    snprintf(buf, sizeof buf, "%s", list);
+    for (char *save = NULL, *tok = strtok_r(buf, ",", &save); tok;
+         tok = strtok_r(NULL, ",", &save)) {
+        char *eq = strchr(tok, '=');
+        if (!eq || eq == tok || !eq[1])
+            return rg_fail(err, errlen, "--models: %s: expected NAME=PATH with {k} for the fold",
+                           tok);
+        if (r->n_rows == EV_MAX_ROWS)
+            return rg_fail(err, errlen, "--models: at most %d model sets", EV_MAX_ROWS - N_BASE);
+        ev_row *row = &r->rows[r->n_rows++];
+        snprintf(row->name, sizeof row->name, "%.*s", (int)(eq - tok), tok);
+        snprintf(row->pattern, sizeof row->pattern, "%s", eq + 1);
+    }
+    return 0;
+}
+
+static int parse_folds(ev_run *r, const char *list, char *err, size_t errlen)
+{
+    if (!list) { /* every subject present */
+        for (int i = 0; i < r->ds.n; i++) {
+            int s = r->ds.seq[i].subject, seen = 0;
+            for (int j = 0; j < r->n_folds; j++)
+                seen |= r->folds[j] == s;
+            if (!seen && r->n_folds < 64)
+                r->folds[r->n_folds++] = s;
+        }
+        for (int i = 1; i < r->n_folds; i++) /* insertion sort, few folds */
+            for (int j = i; j > 0 && r->folds[j - 1] > r->folds[j]; j--) {
+                int t = r->folds[j];
+                r->folds[j] = r->folds[j - 1];
+                r->folds[j - 1] = t;
+            }
+        return 0;
+    }
+    char buf[256];
+    snprintf(buf, sizeof buf, "%s", list);
+    for (char *save = NULL, *tok = strtok_r(buf, ",", &save); tok;
+         tok = strtok_r(NULL, ",", &save)) {
+        char *end;
+        long k = strtol(tok, &end, 10);
+        if (*end || k < 1 || k > 1000 || r->n_folds == 64)
+            return rg_fail(err, errlen, "--folds: %s is not a subject number", tok);
+        r->folds[r->n_folds++] = (int)k;
+    }
+    return 0;
+}
+
+int cmd_eval(int argc, char **argv)
+{
+    tool_opt o[] = {
+        {"--data", NULL, "DIR", NULL, "dataset directory", NULL},
+        {"--format", NULL, "hh|sbu", "hh", "dataset layout", NULL},
+        {"--models", NULL, "NAME=PATH,...", NULL,
+         "model sets to evaluate; {k} in PATH is the held-out subject", NULL},
+        {"--folds", NULL, "K,...", NULL, "held-out subjects (default: every subject)", NULL},
+        {"--window", NULL, "T", "40", "frames per test window", NULL},
+        {"--stride", NULL, "S", "20", "frames between test windows", NULL},
+        {"--causal", NULL, NULL, NULL, "run every model with causal attention", NULL},
+        {"--json", NULL, "FILE", NULL, "also write the results as JSON", NULL},
+        {0},
+    };
+    int rc = opts_parse("usage: reactgan eval --data DIR --format hh|sbu --models "
+                        "gen='fold{k}.safetensors' [options]",
+                        o, argc, argv);
+    if (rc)
+        return rc > 0 ? 0 : 2;
+    if (!opts_get(o, "--data")) {
+        fprintf(stderr, "reactgan: --data DIR is required\n");
+        return 2;
+    }
+    ev_run *r = calloc(1, sizeof *r);
+    char err[512];
+    int status = 1;
+    if (!r) {
+        fprintf(stderr, "reactgan: out of memory\n");
+        return 1;
+    }
+    r->n_rows = N_BASE;
+    for (int i = 0; i < N_BASE; i++)
+        snprintf(r->rows[i].name, sizeof r->rows[i].name, "%s", base_names[i]);
+    r->causal = opts_get(o, "--causal") != NULL;
+    if (opts_int(o, "--window", 2, 4096, &r->window) || opts_int(o, "--stride", 1, 4096, &r->stride))
+        goto done_quiet;
+    if (rg_data_load(opts_get(o, "--data"), opts_get(o, "--format"), NULL, &r->ds, err, sizeof err) <
+            0 ||
+        (opts_get(o, "--models") && parse_models(r, opts_get(o, "--models"), err, sizeof err) < 0) ||
+        parse_folds(r, opts_get(o, "--folds"), err, sizeof err) < 0)
+        goto done;
+    for (int i = 0; i < r->n_folds; i++)
+        if (eval_fold(r, r->folds[i], err, sizeof err) < 0)
+            goto done;
+    print_table(r, "AFD (m, lower is better)", get_afd, 1);
+    print_table(r, "MPJPE (mm)", get_mpjpe, 1);
+    print_table(r, "bone-length error (mm, vs the training mean bone lengths)", get_bone, 0);
+    print_table(r, "jitter (mm/frame^2, mean acceleration)", get_jitter, 0);
+    if (opts_get(o, "--json") && write_json(r, opts_get(o, "--json"), err, sizeof err) < 0)
+        goto done;
+    status = 0;
+done:
+    if (status)
+        fprintf(stderr, "reactgan: %s\n", err);
+done_quiet:
+    rg_dataset_free(&r->ds);
+    free(r);
+    return status;
+}
