@@ -96,9 +96,11 @@ int rg_react(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
     const int D = d->D, N1 = d->N + 1;
     rg_frame f;
     memset(out, 0, sizeof *out);
-    if (check_inputs(m, ws, T, actor, reactor_start, err, errlen) < 0 ||
-        rg_frame_from_pose(&m->skel, actor, &f, err, errlen) < 0)
+    if (check_inputs(m, ws, T, actor, reactor_start, err, errlen) < 0)
         return -1;
+    char why[200];
+    if (rg_frame_from_pose(&m->skel, actor, &f, why, sizeof why) < 0)
+        return rg_fail(err, errlen, "actor[0]: %s", why);
     if (causal < 0)
         causal = m->cfg.attention == RG_ATT_CAUSAL;
     rg_frame_apply(&f, T * d->J, actor, ws->xa);

@@ -17,6 +17,8 @@ static const struct {
     {"infer", cmd_infer, "generate the reaction to a POST /v1/react request"},
     {"synth", cmd_synth, "write synthetic two-person interactions in a dataset's layout"},
     {"train", cmd_train, "train a model on a dataset"},
+    {"classifier", cmd_classifier, "train or score the recognition classifier"},
+    {"attention", cmd_attention, "render an attention map to a PNG"},
     {"eval", cmd_eval, "cross-validated evaluation of model sets against baselines"},
 };
 

@@ -20,6 +20,8 @@ int cmd_info(int argc, char **argv);
 int cmd_infer(int argc, char **argv);
 int cmd_synth(int argc, char **argv);
 int cmd_train(int argc, char **argv);
+int cmd_classifier(int argc, char **argv);
 int cmd_eval(int argc, char **argv);
+int cmd_attention(int argc, char **argv);
 
 #endif

@@ -1,0 +1,528 @@
+/* kserve.c -- the KServe v2 infer codec of kserve.h. */
+#include "kserve.h"
+
+#include <float.h>
+#include <limits.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *const out_names[KS_N_OUTPUTS] = {"reaction", "class_probabilities",
+                                                    "realism", "attention"};
+
+/* Largest magnitude that converts to a finite rg_real (as in pose_json.c). */
+#ifdef RG_DOUBLE
+#define REAL_OK(d) (fabs(d) <= DBL_MAX)
+#else
+#define REAL_OK(d) (fabs(d) < 0x1.ffffffp127)
+#endif
+
+#define KS_MAX_DIMS 8 /* deeper shapes are refused before anything walks them */
+
+const char *ks_output_name(int k)
+{
+    return k >= 0 && k < KS_N_OUTPUTS ? out_names[k] : NULL;
+}
+
+static int bad(pj_error *e, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static int bad(pj_error *e, const char *fmt, ...)
+{
+    va_list ap;
+    if (e) {
+        e->status = 400;
+        snprintf(e->type, sizeof e->type, "invalid_request");
+        va_start(ap, fmt);
+        vsnprintf(e->message, sizeof e->message, fmt, ap);
+        va_end(ap);
+    }
+    return -1;
+}
+
+static const char *type_name(const cJSON *n)
+{
+    if (!n)
+        return "nothing";
+    if (cJSON_IsNumber(n))
+        return "a number";
+    if (cJSON_IsString(n))
+        return "a string";
+    if (cJSON_IsArray(n))
+        return "a list";
+    if (cJSON_IsObject(n))
+        return "an object";
+    if (cJSON_IsBool(n))
+        return "a boolean";
+    if (cJSON_IsNull(n))
+        return "null";
+    return "something else";
+}
+
+/* User text in a message: at most 40 bytes of printable ASCII, the rest as
+ * \xNN, quotes escaped -- one short printable line whatever came in. */
+static void quote(char *out, size_t cap, const char *s)
+{
+    size_t o = 0;
+    for (size_t i = 0; s[i] && o + 8 < cap; i++) {
+        unsigned char c = (unsigned char)s[i];
+        if (i >= 40) {
+            memcpy(out + o, "...", 3);
+            o += 3;
+            break;
+        }
+        if (c == '"' || c == '\\') {
+            out[o++] = '\\';
+            out[o++] = (char)c;
+        } else if (c >= 0x20 && c < 0x7f) {
+            out[o++] = (char)c;
+        } else {
+            o += (size_t)snprintf(out + o, cap - o, "\\x%02x", c);
+        }
+    }
+    out[o] = '\0';
+}
+
+/* obj[key], refusing a key given twice (so no two readers disagree). */
+static int get1(const cJSON *obj, const char *key, const char *field, const cJSON **out,
+                pj_error *e)
+{
+    const cJSON *it, *found = NULL;
+    *out = NULL;
+    cJSON_ArrayForEach(it, obj) {
+        if (it->string && strcmp(it->string, key) == 0) {
+            if (found) {
+                if (*field)
+                    return bad(e, "%s.%s: duplicate key", field, key);
+                return bad(e, "%s: duplicate key", key);
+            }
+            found = it;
+        }
+    }
+    *out = found;
+    return 0;
+}
+
+void ks_request_free(ks_request *rq)
+{
+    if (!rq)
+        return;
+    cJSON_Delete(rq->root);
+    free(rq->actor);
+    free(rq->reactor_start);
+    memset(rq, 0, sizeof *rq);
+}
+
+static int parse_outputs(ks_request *rq, const cJSON *node, pj_error *e)
+{
+    const cJSON *it;
+    int i = 0;
+    if (!node) { /* absent: every output */
+        for (int k = 0; k < KS_N_OUTPUTS; k++)
+            rq->outputs[k] = k;
+        rq->n_outputs = KS_N_OUTPUTS;
+        return 0;
+    }
+    if (!cJSON_IsArray(node))
+        return bad(e, "outputs: expected a list of {\"name\": ...}, got %s", type_name(node));
+    cJSON_ArrayForEach(it, node) {
+        const cJSON *name;
+        char f[48], q[400];
+        int k;
+        snprintf(f, sizeof f, "outputs[%d]", i);
+        if (!cJSON_IsObject(it))
+            return bad(e, "%s: expected an object, got %s", f, type_name(it));
+        if (get1(it, "name", f, &name, e) < 0)
+            return -1;
+        if (!cJSON_IsString(name))
+            return bad(e, "%s.name: expected a string, got %s", f, type_name(name));
+        for (k = 0; k < KS_N_OUTPUTS; k++)
+            if (strcmp(name->valuestring, out_names[k]) == 0)
+                break;
+        if (k == KS_N_OUTPUTS) {
+            quote(q, sizeof q, name->valuestring);
+            return bad(e,
+                       "%s.name: unknown output \"%s\" (expected reaction, "
+                       "class_probabilities, realism or attention)",
+                       f, q);
+        }
+        int dup = 0;
+        for (int j = 0; j < rq->n_outputs; j++)
+            dup |= rq->outputs[j] == k;
+        if (!dup) /* asking twice is harmless: answered once */
+            rq->outputs[rq->n_outputs++] = k;
+        i++;
+    }
+    if (rq->n_outputs == 0) /* an empty list means every output, as when absent */
+        return parse_outputs(rq, NULL, e);
+    return 0;
+}
+
+int ks_parse_infer(const char *body, size_t len, const pj_limits *lim, ks_request *out,
+                   pj_error *e)
+{
+    const cJSON *id, *inputs, *outputs, *it;
+    int i = 0;
+    memset(out, 0, sizeof *out);
+    out->actor_index = out->reactor_start_index = -1;
+    if (pj_parse_json(body, len, lim, &out->root, e) < 0)
+        return -1;
+    if (get1(out->root, "id", "", &id, e) < 0 || get1(out->root, "inputs", "", &inputs, e) < 0 ||
+        get1(out->root, "outputs", "", &outputs, e) < 0)
+        goto fail;
+    if (id) {
+        if (!cJSON_IsString(id)) {
+            bad(e, "id: expected a string, got %s", type_name(id));
+            goto fail;
+        }
+        out->id = id->valuestring;
+    }
+    if (!inputs) {
+        bad(e, "inputs: missing, expected a list of tensors");
+        goto fail;
+    }
+    if (!cJSON_IsArray(inputs)) {
+        bad(e, "inputs: expected a list of tensors, got %s", type_name(inputs));
+        goto fail;
+    }
+    cJSON_ArrayForEach(it, inputs) {
+        const cJSON *name, *dt;
+        char f[48], q[400];
+        snprintf(f, sizeof f, "inputs[%d]", i);
+        if (!cJSON_IsObject(it)) {
+            bad(e, "%s: expected an object, got %s", f, type_name(it));
+            goto fail;
+        }
+        if (get1(it, "name", f, &name, e) < 0 || get1(it, "datatype", f, &dt, e) < 0)
+            goto fail;
+        if (!cJSON_IsString(name)) {
+            bad(e, "%s.name: expected a string, got %s", f, type_name(name));
+            goto fail;
+        }
+        if (!cJSON_IsString(dt)) {
+            bad(e, "%s.datatype: expected \"FP32\", got %s", f, type_name(dt));
+            goto fail;
+        }
+        if (strcmp(dt->valuestring, "FP32") != 0) {
+            quote(q, sizeof q, dt->valuestring);
+            bad(e, "%s.datatype: expected \"FP32\", got \"%s\"", f, q);
+            goto fail;
+        }
+        const cJSON **slot;
+        int *slot_i;
+        if (strcmp(name->valuestring, "actor") == 0) {
+            slot = &out->actor_json;
+            slot_i = &out->actor_index;
+        } else if (strcmp(name->valuestring, "reactor_start") == 0) {
+            slot = &out->reactor_start_json;
+            slot_i = &out->reactor_start_index;
+        } else {
+            quote(q, sizeof q, name->valuestring);
+            bad(e, "%s.name: unknown input \"%s\" (expected actor or reactor_start)", f, q);
+            goto fail;
+        }
+        if (*slot) {
+            bad(e, "%s.name: duplicate input \"%s\"", f, name->valuestring);
+            goto fail;
+        }
+        *slot = it;
+        *slot_i = i;
+        i++;
+    }
+    if (!out->actor_json) {
+        bad(e, "inputs: missing the \"actor\" tensor");
+        goto fail;
+    }
+    if (parse_outputs(out, outputs, e) < 0)
+        goto fail;
+    return 0;
+fail:
+    ks_request_free(out);
+    out->actor_index = out->reactor_start_index = -1;
+    return -1;
+}
+
+/* The shape of a tensor: a list of at most KS_MAX_DIMS integers >= 0. */
+static int parse_shape(const cJSON *t, const char *f, long long *dims, int *nd, pj_error *e)
+{
+    const cJSON *shape, *it;
+    int n = 0;
+    if (get1(t, "shape", f, &shape, e) < 0)
+        return -1;
+    if (!shape)
+        return bad(e, "%s.shape: missing, expected a list of integers", f);
+    if (!cJSON_IsArray(shape))
+        return bad(e, "%s.shape: expected a list of integers, got %s", f, type_name(shape));
+    cJSON_ArrayForEach(it, shape) {
+        double d = it->valuedouble;
+        if (n == KS_MAX_DIMS)
+            return bad(e, "%s.shape: more than %d dimensions", f, KS_MAX_DIMS);
+        if (!cJSON_IsNumber(it) || !isfinite(d) || d < 0 || d != floor(d) || d > (1 << 30))
+            return bad(e, "%s.shape[%d]: expected an integer >= 0, got %s", f, n,
+                       cJSON_IsNumber(it) ? "another number" : type_name(it));
+        dims[n++] = (long long)d;
+    }
+    *nd = n;
+    return 0;
+}
+
+static void shape_text(char *out, size_t cap, const long long *dims, int nd)
+{
+    size_t o = 0;
+    o += (size_t)snprintf(out, cap, "[");
+    for (int i = 0; i < nd && o < cap; i++)
+        o += (size_t)snprintf(out + o, cap - o, "%s%lld", i ? ", " : "", dims[i]);
+    if (o < cap)
+        snprintf(out + o, cap - o, "]");
+}
+
+/* One number into out[*pos]; field names it. */
+static int number(const cJSON *n, const char *field, const pj_limits *lim, rg_real *out,
+                  size_t *pos, pj_error *e)
+{
+    if (!cJSON_IsNumber(n))
+        return bad(e, "%s: expected a number, got %s", field, type_name(n));
+    double d = n->valuedouble;
+    if (!isfinite(d) || !REAL_OK(d))
+        return bad(e, "%s: not a finite number", field);
+    if (lim && lim->max_coord > 0 && fabs(d) > lim->max_coord)
+        return bad(e, "%s: %.9g is out of range, |x| <= %g", field, d, lim->max_coord);
+    out[(*pos)++] = (rg_real)d;
+    return 0;
+}
+
+/* Nested data: at depth k a list of exactly dims[k] items; numbers at the
+ * bottom.  Depth is bounded by KS_MAX_DIMS, so the recursion is too. */
+static int nested(const cJSON *node, const long long *dims, int nd, int k, char *field,
+                  size_t flen, const pj_limits *lim, rg_real *out, size_t *pos, pj_error *e)
+{
+    const cJSON *it;
+    long long n = 0;
+    if (k == nd)
+        return number(node, field, lim, out, pos, e);
+    if (!cJSON_IsArray(node))
+        return bad(e, "%s: expected a list of %lld items, got %s", field, dims[k],
+                   type_name(node));
+    cJSON_ArrayForEach(it, node)
+        n++;
+    if (n != dims[k])
+        return bad(e, "%s: expected %lld items, got %lld", field, dims[k], n);
+    n = 0;
+    cJSON_ArrayForEach(it, node) {
+        size_t len = strlen(field);
+        snprintf(field + len, flen - len, "[%lld]", n);
+        if (nested(it, dims, nd, k + 1, field, flen, lim, out, pos, e) < 0)
+            return -1;
+        field[len] = '\0';
+        n++;
+    }
+    return 0;
+}
+
+/* A tensor of the expected shape (want[i] < 0: any size >= 1 there) into a
+ * malloc'd buffer. */
+static int tensor(const cJSON *t, int index, const long long *want, int nd_want,
+                  const char *want_text, const pj_limits *lim, rg_real **out,
+                  long long *dims, pj_error *e)
+{
+    char f[48], got[160], field[160];
+    const cJSON *data, *it;
+    int nd = 0;
+    size_t count = 1, pos = 0;
+    rg_real *buf = NULL;
+    *out = NULL;
+    snprintf(f, sizeof f, "inputs[%d]", index);
+    if (parse_shape(t, f, dims, &nd, e) < 0)
+        return -1;
+    int ok = nd == nd_want;
+    for (int i = 0; ok && i < nd; i++)
+        ok = want[i] < 0 ? dims[i] >= 1 : dims[i] == want[i];
+    if (!ok) {
+        shape_text(got, sizeof got, dims, nd);
+        if (nd == nd_want && want[0] < 0 && dims[0] == 0 && nd_want > 1) {
+            int rest = 1;
+            for (int i = 1; i < nd; i++)
+                rest &= dims[i] == want[i];
+            if (rest)
+                return bad(e, "%s.shape: empty sequence, expected at least 1 frame", f);
+        }
+        return bad(e, "%s.shape: expected %s, got %s", f, want_text, got);
+    }
+    if (want[0] < 0 && lim && lim->max_frames > 0 && dims[0] > lim->max_frames) {
+        pj_errorf(e, 413, "too_large", "%s.shape: %lld frames, more than the limit of %d", f,
+                  dims[0], lim->max_frames);
+        return -1;
+    }
+    for (int i = 0; i < nd; i++)
+        count *= (size_t)dims[i]; /* bounded: T <= max_frames or 2^30, J <= 32 */
+    if (get1(t, "data", f, &data, e) < 0)
+        return -1;
+    if (!data)
+        return bad(e, "%s.data: missing, expected a list of %zu numbers", f, count);
+    if (!cJSON_IsArray(data))
+        return bad(e, "%s.data: expected a list of numbers, got %s", f, type_name(data));
+    int flat = !cJSON_IsArray(data->child);
+    if (flat) {
+        size_t n = 0;
+        cJSON_ArrayForEach(it, data)
+            n++;
+        if (n != count)
+            return bad(e, "%s.data: expected %zu numbers, got %zu", f, count, n);
+    }
+    if (!(buf = malloc(count * sizeof *buf))) {
+        pj_errorf(e, 500, "internal_error", "%s.data: out of memory", f);
+        return -1;
+    }
+    snprintf(field, sizeof field, "%s.data", f);
+    if (flat) {
+        size_t i = 0;
+        cJSON_ArrayForEach(it, data) {
+            snprintf(field, sizeof field, "%s.data[%zu]", f, i++);
+            if (number(it, field, lim, buf, &pos, e) < 0)
+                goto err;
+        }
+    } else if (nested(data, dims, nd, 0, field, sizeof field, lim, buf, &pos, e) < 0) {
+        goto err;
+    }
+    *out = buf;
+    return 0;
+err:
+    free(buf);
+    return -1;
+}
+
+int ks_request_decode(ks_request *rq, int joints, int seeded, const pj_limits *lim,
+                      pj_error *e)
+{
+    long long dims[KS_MAX_DIMS];
+    char want_text[64];
+    free(rq->actor);
+    free(rq->reactor_start);
+    rq->actor = rq->reactor_start = NULL;
+    rq->frames = rq->joints = 0;
+    if (joints < 1 || joints > RG_MAX_JOINTS) {
+        pj_errorf(e, 500, "internal_error", "model: bad joint count %d", joints);
+        return -1;
+    }
+    if (!rq->actor_json)
+        return bad(e, "inputs: missing the \"actor\" tensor");
+    long long want_a[3] = {-1, joints, 3}, want_r[2] = {joints, 3};
+    snprintf(want_text, sizeof want_text, "[T, %d, 3]", joints);
+    if (tensor(rq->actor_json, rq->actor_index, want_a, 3, want_text, lim, &rq->actor, dims,
+               e) < 0)
+        return -1;
+    rq->frames = (int)dims[0];
+    if (rq->reactor_start_json) {
+        if (seeded == 0) {
+            bad(e, "inputs[%d]: \"reactor_start\" is not accepted by this model",
+                rq->reactor_start_index);
+            goto fail;
+        }
+        snprintf(want_text, sizeof want_text, "[%d, 3]", joints);
+        if (tensor(rq->reactor_start_json, rq->reactor_start_index, want_r, 2, want_text, lim,
+                   &rq->reactor_start, dims, e) < 0)
+            goto fail;
+    } else if (seeded == 1) {
+        bad(e, "inputs: \"reactor_start\" [%d, 3] is required by this model", joints);
+        goto fail;
+    }
+    rq->joints = joints;
+    return 0;
+fail:
+    free(rq->actor);
+    free(rq->reactor_start);
+    rq->actor = rq->reactor_start = NULL;
+    rq->frames = 0;
+    return -1;
+}
+
+int ks_want(const ks_request *rq)
+{
+    int w = 0;
+    for (int i = 0; i < rq->n_outputs; i++) {
+        if (rq->outputs[i] == KS_OUT_PROBABILITIES || rq->outputs[i] == KS_OUT_REALISM)
+            w |= RG_WANT_CLASSES;
+        if (rq->outputs[i] == KS_OUT_ATTENTION)
+            w |= RG_WANT_ATTENTION;
+    }
+    return w;
+}
+
+static void tensor_out(pj_buf *b, const char *name, const long long *dims, int nd,
+                       const rg_real *v, size_t n)
+{
+    pj_buf_puts(b, "{\"name\":");
+    pj_buf_string(b, name);
+    pj_buf_puts(b, ",\"datatype\":\"FP32\",\"shape\":[");
+    for (int i = 0; i < nd; i++) {
+        if (i)
+            pj_buf_char(b, ',');
+        pj_buf_int(b, dims[i]);
+    }
+    pj_buf_puts(b, "],\"data\":");
+    if (n > INT_MAX) {
+        b->failed = 1;
+        return;
+    }
+    pj_buf_reals(b, v, (int)n);
+    pj_buf_char(b, '}');
+}
+
+char *ks_encode_infer_response(const char *model_name, const char *version,
+                               const ks_request *rq, const rg_reaction *r, size_t *len)
+{
+    pj_buf b;
+    if (!r || !r->reaction || r->frames < 1 || r->joints < 1)
+        return NULL;
+    long long T = r->frames, J = r->joints;
+    pj_buf_init(&b);
+    pj_buf_puts(&b, "{\"model_name\":");
+    pj_buf_string(&b, model_name);
+    pj_buf_puts(&b, ",\"model_version\":");
+    pj_buf_string(&b, version ? version : "1");
+    if (rq->id) {
+        pj_buf_puts(&b, ",\"id\":");
+        pj_buf_string(&b, rq->id);
+    }
+    pj_buf_puts(&b, ",\"outputs\":[");
+    for (int i = 0; i < rq->n_outputs; i++) {
+        if (i)
+            pj_buf_char(&b, ',');
+        switch (rq->outputs[i]) {
+        case KS_OUT_REACTION: {
+            long long d[3] = {T, J, 3};
+            tensor_out(&b, "reaction", d, 3, r->reaction, (size_t)(T * J * 3));
+            break;
+        }
+        case KS_OUT_PROBABILITIES: {
+            long long d[1] = {r->n_labels};
+            if (!r->probabilities || r->n_labels < 1)
+                goto fail;
+            tensor_out(&b, "class_probabilities", d, 1, r->probabilities, (size_t)r->n_labels);
+            break;
+        }
+        case KS_OUT_REALISM: {
+            long long d[1] = {1};
+            if (!r->probabilities)
+                goto fail;
+            tensor_out(&b, "realism", d, 1, &r->realism, 1);
+            break;
+        }
+        case KS_OUT_ATTENTION: {
+            long long d[2] = {T, T};
+            if (!r->attention)
+                goto fail;
+            tensor_out(&b, "attention", d, 2, r->attention, (size_t)(T * T));
+            break;
+        }
+        default:
+            goto fail;
+        }
+    }
+    pj_buf_puts(&b, "]}");
+    return pj_buf_finish(&b, len);
+fail:
+    pj_buf_free(&b);
+    return NULL;
+}

@@ -1,0 +1,374 @@
+openapi: 3.0.3
+info:
+  title: reactd -- the reaction service
+  version: 0.1.0
+  description: |
+    Character A (the actor) goes in, character B's reaction comes out
+    (docs/api.md is the contract; this file documents the whole HTTP API).
+    Poses are metres, y up, in the caller's world frame; a pose is a list of
+    J [x, y, z] triples in the model's joint order, a sequence a list of poses.
+
+    Every error is JSON, `{"error": {"code", "type", "message"}}`, the message
+    naming the offending field and index ("actor[3][2]: expected 3 numbers,
+    got 2").  When the daemon runs with --api-key, every endpoint but the
+    health probes (/healthz, /v2/health/*) and CORS preflights needs
+    `Authorization: Bearer KEY`.  Every response carries `X-Request-Id` (the
+    client's, when it sent a sane one: 1-64 of [A-Za-z0-9._:-]).
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - bearer: []
+paths:
+  /v1/react:
+    post:
+      summary: Generate the reaction to a whole actor sequence
+      operationId: react
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: {$ref: '#/components/schemas/ReactRequest'}
+      responses:
+        '200':
+          description: 'The reaction (and what `return` asked for)'
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/ReactResponse'}
+        '400': {$ref: '#/components/responses/Invalid'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '404': {$ref: '#/components/responses/NotFound'}
+        '405': {$ref: '#/components/responses/MethodNotAllowed'}
+        '413': {$ref: '#/components/responses/TooLarge'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+  /v1/models:
+    get:
+      summary: The loaded models
+      operationId: listModels
+      responses:
+        '200':
+          description: 'Every model, in name order'
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [default, models]
+                properties:
+                  default: {type: string, description: the model used when a request names none}
+                  models:
+                    type: array
+                    items: {$ref: '#/components/schemas/Model'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+  /v1/models/{name}:
+    get:
+      summary: One model
+      operationId: getModel
+      parameters:
+        - {name: name, in: path, required: true, schema: {type: string}}
+      responses:
+        '200':
+          description: 'The model'
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Model'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '404': {$ref: '#/components/responses/NotFound'}
+  /healthz:
+    get:
+      summary: Liveness and readiness in one
+      security: []
+      responses:
+        '200':
+          description: 'Models are loaded and the daemon takes requests'
+          content:
+            application/json:
+              schema: {type: object, properties: {status: {type: string, enum: [ok]}}}
+        '503':
+          description: 'Shutting down (draining)'
+          content:
+            application/json:
+              schema: {type: object, properties: {status: {type: string, enum: [draining]}}}
+  /metrics:
+    get:
+      summary: Prometheus metrics
+      description: |
+        reactd_requests_total{endpoint,status} (counter),
+        reactd_request_duration_seconds{endpoint} (histogram),
+        reactd_inference_duration_seconds (histogram), reactd_inflight_requests
+        (gauge), reactd_models_loaded (gauge), reactd_reloads_total{result} (counter).
+        `endpoint` is the route pattern (/v1/models/{name}), never the raw path.
+      responses:
+        '200':
+          description: 'Prometheus text exposition format 0.0.4'
+          content:
+            text/plain: {schema: {type: string}}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+  /:
+    get:
+      summary: The web viewer (for now a page saying reactd is running)
+      responses:
+        '200':
+          description: 'HTML'
+          content:
+            text/html: {schema: {type: string}}
+  /v2:
+    get:
+      summary: KServe v2 server metadata
+      responses:
+        '200':
+          description: 'Server metadata'
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  name: {type: string, example: reactd}
+                  version: {type: string}
+                  extensions: {type: array, items: {type: string}}
+  /v2/health/live:
+    get:
+      summary: KServe v2 liveness
+      security: []
+      responses:
+        '200':
+          description: 'The process is up'
+          content:
+            application/json:
+              schema: {type: object, properties: {live: {type: boolean}}}
+  /v2/health/ready:
+    get:
+      summary: KServe v2 readiness
+      security: []
+      responses:
+        '200':
+          description: 'Ready'
+          content:
+            application/json:
+              schema: {type: object, properties: {ready: {type: boolean}}}
+        '503':
+          description: 'Draining; {"ready": false}'
+  /v2/models/{name}:
+    get:
+      summary: KServe v2 model metadata
+      parameters:
+        - {name: name, in: path, required: true, schema: {type: string}}
+      responses:
+        '200':
+          description: 'Inputs actor [-1, J, 3] (and reactor_start [J, 3] for seeded models); outputs reaction [-1, J, 3], class_probabilities [N+1], realism [1], attention [-1, -1]'
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  name: {type: string}
+                  versions: {type: array, items: {type: string}, description: the load generation}
+                  platform: {type: string, example: reactd}
+                  inputs: {type: array, items: {$ref: '#/components/schemas/TensorMetadata'}}
+                  outputs: {type: array, items: {$ref: '#/components/schemas/TensorMetadata'}}
+        '404': {$ref: '#/components/responses/NotFound'}
+  /v2/models/{name}/ready:
+    get:
+      summary: KServe v2 model readiness
+      parameters:
+        - {name: name, in: path, required: true, schema: {type: string}}
+      responses:
+        '200':
+          description: 'Ready'
+          content:
+            application/json:
+              schema: {type: object, properties: {name: {type: string}, ready: {type: boolean}}}
+        '404': {$ref: '#/components/responses/NotFound'}
+        '503': {description: 'Draining; {"name": ..., "ready": false}'}
+  /v2/models/{name}/infer:
+    post:
+      summary: KServe v2 inference
+      parameters:
+        - {name: name, in: path, required: true, schema: {type: string}}
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: {$ref: '#/components/schemas/InferRequest'}
+      responses:
+        '200':
+          description: 'The requested outputs, in the order asked for (all four when `outputs` is absent or empty); `id` echoed'
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/InferResponse'}
+        '400': {$ref: '#/components/responses/Invalid'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '404': {$ref: '#/components/responses/NotFound'}
+        '413': {$ref: '#/components/responses/TooLarge'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+components:
+  securitySchemes:
+    bearer: {type: http, scheme: bearer}
+  schemas:
+    Point:
+      type: array
+      items: {type: number}
+      minItems: 3
+      maxItems: 3
+    Pose:
+      type: array
+      description: 'J points in the model''s joint order'
+      items: {$ref: '#/components/schemas/Point'}
+    ReactRequest:
+      type: object
+      required: [actor]
+      description: 'Unknown keys are ignored; a known key given twice is an error.'
+      properties:
+        model: {type: string, description: 'default: the default model'}
+        actor:
+          type: array
+          description: 'T poses, 1 <= T <= --max-frames (413 above)'
+          minItems: 1
+          items: {$ref: '#/components/schemas/Pose'}
+        reactor_start:
+          $ref: '#/components/schemas/Pose'
+        return:
+          type: array
+          items: {type: string, enum: [classes, attention]}
+      example: {model: hh8, actor: [[[0, 1, 0], [0, 1.5, 0]]], return: [classes]}
+    ReactResponse:
+      type: object
+      required: [model, frames, joints, reaction]
+      properties:
+        model: {type: string}
+        frames: {type: integer}
+        joints: {type: integer}
+        reaction:
+          type: array
+          items: {$ref: '#/components/schemas/Pose'}
+        classes:
+          type: object
+          properties:
+            labels: {type: array, items: {type: string}, description: 'N classes, then "synthesized"'}
+            probabilities: {type: array, items: {type: number}, description: softmax of Dm, N+1}
+            predicted: {type: string, description: the most probable of the N real classes}
+        realism: {type: number, description: sigmoid of Db}
+        attention:
+          type: array
+          description: 'attention[t][s] = alpha(s, t); each row sums to 1'
+          items: {type: array, items: {type: number}}
+    Model:
+      type: object
+      properties:
+        name: {type: string}
+        default: {type: boolean}
+        version: {type: integer, description: load generation; grows on each reload of a changed file}
+        joints: {type: integer}
+        skeleton:
+          type: object
+          properties:
+            name: {type: string}
+            joints: {type: array, items: {type: string}}
+            bones: {type: array, items: {type: array, items: {type: integer}}}
+            parts: {type: array, items: {type: array, items: {type: integer}}}
+            root: {type: integer}
+            facing: {type: array, items: {type: integer}}
+        classes: {type: array, items: {type: string}, description: the N real classes}
+        labels: {type: array, items: {type: string}, description: the N+1 labels of the probabilities}
+        attention: {type: string, enum: [offline, causal]}
+        start: {type: string, enum: [zero, seeded], description: seeded models need reactor_start}
+        fps: {type: number}
+        sizes:
+          type: object
+          properties:
+            he: {type: integer}
+            ha: {type: integer}
+            hd: {type: integer}
+            hdisc: {type: integer}
+        parameters: {type: integer}
+        max_frames: {type: integer}
+    TensorMetadata:
+      type: object
+      properties:
+        name: {type: string}
+        datatype: {type: string, enum: [FP32]}
+        shape: {type: array, items: {type: integer}, description: -1 is any size}
+    InferInput:
+      type: object
+      required: [name, datatype, shape, data]
+      properties:
+        name: {type: string, enum: [actor, reactor_start]}
+        datatype: {type: string, enum: [FP32]}
+        shape: {type: array, items: {type: integer}, description: 'actor: [T, J, 3]; reactor_start: [J, 3]'}
+        data:
+          type: array
+          description: 'flat in row-major order, or nested exactly as the shape says'
+          items: {}
+    InferRequest:
+      type: object
+      required: [inputs]
+      properties:
+        id: {type: string}
+        parameters: {type: object}
+        inputs: {type: array, items: {$ref: '#/components/schemas/InferInput'}}
+        outputs:
+          type: array
+          items:
+            type: object
+            required: [name]
+            properties:
+              name: {type: string, enum: [reaction, class_probabilities, realism, attention]}
+    InferOutput:
+      type: object
+      properties:
+        name: {type: string}
+        datatype: {type: string, enum: [FP32]}
+        shape: {type: array, items: {type: integer}}
+        data: {type: array, items: {type: number}, description: flat, row-major}
+    InferResponse:
+      type: object
+      properties:
+        model_name: {type: string}
+        model_version: {type: string}
+        id: {type: string}
+        outputs: {type: array, items: {$ref: '#/components/schemas/InferOutput'}}
+    Error:
+      type: object
+      required: [error]
+      properties:
+        error:
+          type: object
+          required: [code, type, message]
+          properties:
+            code: {type: integer}
+            type:
+              type: string
+              enum: [invalid_request, unauthorized, forbidden, not_found, method_not_allowed,
+                     too_large, overloaded, internal_error]
+            message: {type: string, description: 'one line naming the field and index'}
+  responses:
+    Invalid:
+      description: 'Malformed or invalid input (bad JSON, nesting, joint counts, non-finite numbers, empty or degenerate sequences, reactor_start required/refused)'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+          example: {error: {code: 400, type: invalid_request, message: 'actor[3][2]: expected 3 numbers, got 2'}}
+    Unauthorized:
+      description: 'Missing or wrong API key (WWW-Authenticate Bearer)'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    NotFound:
+      description: 'Unknown model or path'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+          example: {error: {code: 404, type: not_found, message: 'model: unknown model "x"'}}
+    MethodNotAllowed:
+      description: 'Wrong method; the Allow header lists the right ones'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    TooLarge:
+      description: 'Body over --max-body (answered before the body is read when Content-Length says so) or sequence over --max-frames'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    Unavailable:
+      description: 'More than --max-inflight inferences at once (type overloaded; not queued)'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}

@@ -1,0 +1,198 @@
+/* config.c -- flags, environment twins and --help, in the llama.cpp-server
+ * style: one table drives parsing, the environment and the help text, so the
+ * three can never disagree. */
+#include "config.h"
+
+#include <errno.h>
+#include <limits.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "log.h"
+
+enum { T_STR, T_INT, T_SIZE, T_LOGFMT, T_KEYFILE };
+
+typedef struct opt {
+    const char *flag, *env, *arg, *def, *help;
+    int type;
+    size_t off, cap; /* T_STR: buffer size; T_INT: upper bound */
+    long min;
+} opt;
+
+#define STR(f, cap_) offsetof(cfg, f), cap_
+static const opt opts[] = {
+    {"--host", "REACTD_HOST", "ADDR", "127.0.0.1", "address to listen on (IPv4 or IPv6)", T_STR,
+     STR(host, sizeof ((cfg *)0)->host), 0},
+    {"--port", "REACTD_PORT", "N", "8080", "port; 0 picks a free one (printed at startup)", T_INT,
+     offsetof(cfg, port), 65535, 0},
+    {"--threads", "REACTD_THREADS", "N", "2", "HTTP worker threads (each runs inferences)", T_INT,
+     offsetof(cfg, threads), 256, 1},
+    {"--models", "REACTD_MODELS", "DIR", "model/weights", "directory of *.safetensors models",
+     T_STR, STR(models, sizeof ((cfg *)0)->models), 0},
+    {"--default-model", "REACTD_DEFAULT_MODEL", "NAME", "hh8 or the first",
+     "model used when a request names none", T_STR,
+     STR(default_model, sizeof ((cfg *)0)->default_model), 0},
+    {"--api-key", "REACTD_API_KEY", "KEY", "none",
+     "require \"Authorization: Bearer KEY\" (health endpoints exempt)", T_STR,
+     STR(api_key, sizeof ((cfg *)0)->api_key), 0},
+    {"--api-key-file", "REACTD_API_KEY_FILE", "FILE", "none", "read the API key from FILE",
+     T_KEYFILE, STR(api_key, sizeof ((cfg *)0)->api_key), 0},
+    {"--max-body", "REACTD_MAX_BODY", "BYTES", "8388608", "largest request body (413 above)",
+     T_SIZE, offsetof(cfg, max_body), 0, 1},
+    {"--max-frames", "REACTD_MAX_FRAMES", "N", "1024", "longest actor sequence (413 above)",
+     T_INT, offsetof(cfg, max_frames), 1 << 16, 1},
+    {"--max-inflight", "REACTD_MAX_INFLIGHT", "N", "2 x threads",
+     "concurrent inferences; more get 503 at once", T_INT, offsetof(cfg, max_inflight), 4096, 1},
+    {"--timeout", "REACTD_TIMEOUT", "SECONDS", "30", "idle timeout of a connection", T_INT,
+     offsetof(cfg, timeout), 86400, 1},
+    {"--max-connections", "REACTD_MAX_CONNECTIONS", "N", "256", "open connections at most",
+     T_INT, offsetof(cfg, max_connections), 65536, 1},
+    {"--cors-origin", "REACTD_CORS_ORIGIN", "LIST", "off",
+     "comma-separated origins allowed by CORS", T_STR,
+     STR(cors_origin, sizeof ((cfg *)0)->cors_origin), 0},
+    {"--log-format", "REACTD_LOG_FORMAT", "text|json", "text", "stderr log format", T_LOGFMT,
+     offsetof(cfg, log_format), 0, 0},
+    {"--drain-timeout", "REACTD_DRAIN_TIMEOUT", "SECONDS", "10",
+     "on SIGTERM, how long requests in flight may take to finish", T_INT,
+     offsetof(cfg, drain_timeout), 3600, 0},
+};
+#define N_OPTS (sizeof opts / sizeof opts[0])
+
+static void help(void)
+{
+    printf("usage: reactd [options]\n\n"
+           "The HTTP/JSON reaction service (docs/api.md).  Every flag has an environment\n"
+           "variable twin; the flag wins.  SIGHUP reloads the models; SIGTERM drains.\n\n");
+    for (size_t i = 0; i < N_OPTS; i++) {
+        char left[64];
+        snprintf(left, sizeof left, "%s %s", opts[i].flag, opts[i].arg);
+        printf("  %-28s %s\n  %-28s env %s, default %s\n", left, opts[i].help, "", opts[i].env,
+               opts[i].def);
+    }
+    printf("  %-28s this text\n", "--help, -h");
+}
+
+/* Read a key file: its first line, without trailing whitespace. */
+static int read_key_file(const char *path, char *out, size_t cap)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        fprintf(stderr, "reactd: --api-key-file %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    if (!fgets(out, (int)cap, f))
+        out[0] = '\0';
+    fclose(f);
+    size_t n = strlen(out);
+    while (n > 0 && (out[n - 1] == '\n' || out[n - 1] == '\r' || out[n - 1] == ' ' ||
+                     out[n - 1] == '\t'))
+        out[--n] = '\0';
+    if (n == 0) {
+        fprintf(stderr, "reactd: --api-key-file %s: empty\n", path);
+        return -1;
+    }
+    return 0;
+}
+
+static int set(cfg *c, const opt *o, const char *v, const char *from)
+{
+    char *p = (char *)c + o->off, *end;
+    switch (o->type) {
+    case T_STR:
+        if (strlen(v) >= o->cap) {
+            fprintf(stderr, "reactd: %s: too long\n", from);
+            return -1;
+        }
+        memcpy(p, v, strlen(v) + 1);
+        return 0;
+    case T_KEYFILE:
+        return read_key_file(v, p, o->cap);
+    case T_LOGFMT:
+        if (strcmp(v, "text") == 0)
+            *(int *)p = LOG_TEXT;
+        else if (strcmp(v, "json") == 0)
+            *(int *)p = LOG_JSON;
+        else {
+            fprintf(stderr, "reactd: %s: expected text or json, got \"%s\"\n", from, v);
+            return -1;
+        }
+        return 0;
+    case T_INT: {
+        errno = 0;
+        long n = strtol(v, &end, 10);
+        if (errno || end == v || *end || n < o->min || n > (long)o->cap) {
+            fprintf(stderr, "reactd: %s: expected an integer in [%ld, %zu], got \"%s\"\n", from,
+                    o->min, o->cap, v);
+            return -1;
+        }
+        *(int *)p = (int)n;
+        return 0;
+    }
+    case T_SIZE: {
+        errno = 0;
+        unsigned long long n = strtoull(v, &end, 10);
+        if (errno || end == v || *end || v[0] == '-' || n < 1 || n > (1ull << 32)) {
+            fprintf(stderr, "reactd: %s: expected a byte count in [1, 4 GiB], got \"%s\"\n",
+                    from, v);
+            return -1;
+        }
+        *(size_t *)p = (size_t)n;
+        return 0;
+    }
+    }
+    return -1;
+}
+
+int cfg_parse(cfg *c, int argc, char **argv)
+{
+    memset(c, 0, sizeof *c);
+    snprintf(c->host, sizeof c->host, "127.0.0.1");
+    c->port = 8080;
+    c->threads = 2;
+    snprintf(c->models, sizeof c->models, "model/weights");
+    c->max_body = 8u << 20;
+    c->max_frames = 1024;
+    c->max_inflight = 0; /* 2 x threads, once threads is known */
+    c->timeout = 30;
+    c->max_connections = 256;
+    c->log_format = LOG_TEXT;
+    c->drain_timeout = 10;
+
+    for (int i = 1; i < argc; i++)
+        if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+            help();
+            return 1;
+        }
+    /* The environment first, so that flags override it.  --api-key and
+     * --api-key-file write the same field; the file comes second. */
+    for (size_t k = 0; k < N_OPTS; k++) {
+        const char *v = getenv(opts[k].env);
+        if (v && *v && set(c, &opts[k], v, opts[k].env) < 0)
+            return -1;
+    }
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i], *v = NULL, *eq = strchr(a, '=');
+        size_t k, n = eq ? (size_t)(eq - a) : strlen(a);
+        for (k = 0; k < N_OPTS; k++)
+            if (strlen(opts[k].flag) == n && strncmp(opts[k].flag, a, n) == 0)
+                break;
+        if (k == N_OPTS) {
+            fprintf(stderr, "reactd: unknown option \"%s\" (see --help)\n", a);
+            return -1;
+        }
+        if (eq)
+            v = eq + 1;
+        else if (i + 1 < argc)
+            v = argv[++i];
+        else {
+            fprintf(stderr, "reactd: %s needs a value\n", opts[k].flag);
+            return -1;
+        }
+        if (set(c, &opts[k], v, opts[k].flag) < 0)
+            return -1;
+    }
+    if (c->max_inflight == 0)
+        c->max_inflight = 2 * c->threads;
+    return 0;
+}

@@ -1,0 +1,31 @@
+/* config.h -- reactd's settings: command-line flags, each with an
+ * environment-variable twin (REACTD_PORT for --port; the flag wins).
+ * Prefix cfg_. */
+#ifndef RD_CONFIG_H
+#define RD_CONFIG_H
+
+#include <stddef.h>
+
+typedef struct cfg {
+    char host[256];
+    int port;           /* 0: any free port */
+    int threads;        /* HTTP worker threads (MHD thread pool) */
+    char models[4096];  /* directory of *.safetensors */
+    char default_model[256]; /* "" : hh8 if present, else the first by name */
+    char api_key[512];  /* "" : no authentication */
+    size_t max_body;    /* bytes */
+    int max_frames;
+    int max_inflight;   /* concurrent inferences */
+    int timeout;        /* seconds of connection inactivity */
+    int max_connections;
+    char cors_origin[2048]; /* "" : no CORS; else comma-separated origins */
+    int log_format;     /* LOG_TEXT / LOG_JSON */
+    int drain_timeout;  /* seconds */
+} cfg;
+
+/* Fill c from defaults, then the environment, then argv.  Returns 0 to
+ * run, 1 when --help was printed (exit 0), -1 on a bad setting (message on
+ * stderr, exit 2). */
+int cfg_parse(cfg *c, int argc, char **argv);
+
+#endif

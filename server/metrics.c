@@ -1,0 +1,155 @@
+/* metrics.c -- the /metrics numbers, kept in fixed arrays of atomics. */
+#include "metrics.h"
+
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "pose_json.h"
+
+static const char *const ep_names[EP_COUNT] = {
+    "/", "/v1/react", "/v1/models", "/v1/models/{name}", "/healthz", "/metrics", "/v2",
+    "/v2/health/live", "/v2/health/ready", "/v2/models/{m}", "/v2/models/{m}/ready",
+    "/v2/models/{m}/infer", "other",
+};
+
+/* Status codes the daemon answers with; anything else counts as "other". */
+static const int statuses[] = {200, 204, 400, 401, 404, 405, 413, 500, 503};
+#define N_STATUS (sizeof statuses / sizeof statuses[0] + 1)
+
+static const double lat_buckets[] = {0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05,
+                                     0.1,    0.25,  0.5,    1,     2.5,  5,     10};
+#define N_BUCKETS (sizeof lat_buckets / sizeof lat_buckets[0])
+
+typedef struct hist {
+    atomic_ullong bucket[N_BUCKETS]; /* non-cumulative; summed when rendered */
+    atomic_ullong count;
+    atomic_ullong sum_ns;
+} hist;
+
+static atomic_ullong requests[EP_COUNT][N_STATUS];
+static hist req_hist[EP_COUNT], inf_hist;
+static atomic_llong inflight;
+static atomic_int models;
+static atomic_ullong reloads_ok, reloads_failed;
+
+const char *met_endpoint_name(int ep)
+{
+    return ep >= 0 && ep < EP_COUNT ? ep_names[ep] : "other";
+}
+
+static void observe(hist *h, double s)
+{
+    size_t i = 0;
+    while (i < N_BUCKETS && s > lat_buckets[i])
+        i++;
+    if (i < N_BUCKETS)
+        atomic_fetch_add(&h->bucket[i], 1);
+    atomic_fetch_add(&h->count, 1);
+    atomic_fetch_add(&h->sum_ns, (unsigned long long)(s * 1e9));
+}
+
+void met_request(int ep, int status, double seconds)
+{
+    size_t k = 0;
+    if (ep < 0 || ep >= EP_COUNT)
+        ep = EP_OTHER;
+    while (k < N_STATUS - 1 && statuses[k] != status)
+        k++;
+    atomic_fetch_add(&requests[ep][k], 1);
+    observe(&req_hist[ep], seconds);
+}
+
+void met_inference(double seconds)
+{
+    observe(&inf_hist, seconds);
+}
+
+void met_inflight_add(int delta)
+{
+    atomic_fetch_add(&inflight, delta);
+}
+
+void met_set_models(int n)
+{
+    atomic_store(&models, n);
+}
+
+void met_reload(int ok)
+{
+    atomic_fetch_add(ok ? &reloads_ok : &reloads_failed, 1);
+}
+
+static void render_hist(pj_buf *b, const char *name, const char *labels, hist *h)
+{
+    char line[256];
+    unsigned long long cum = 0;
+    for (size_t i = 0; i < N_BUCKETS; i++) {
+        cum += atomic_load(&h->bucket[i]);
+        snprintf(line, sizeof line, "%s_bucket{%s%sle=\"%g\"} %llu\n", name, labels,
+                 *labels ? "," : "", lat_buckets[i], cum);
+        pj_buf_puts(b, line);
+    }
+    unsigned long long n = atomic_load(&h->count);
+    snprintf(line, sizeof line, "%s_bucket{%s%sle=\"+Inf\"} %llu\n", name, labels,
+             *labels ? "," : "", n);
+    pj_buf_puts(b, line);
+    snprintf(line, sizeof line, "%s_sum%s%s%s %.9f\n%s_count%s%s%s %llu\n", name,
+             *labels ? "{" : "", labels, *labels ? "}" : "",
+             (double)atomic_load(&h->sum_ns) / 1e9, name, *labels ? "{" : "", labels,
+             *labels ? "}" : "", n);
+    pj_buf_puts(b, line);
+}
+
+char *met_render(size_t *len)
+{
+    pj_buf b;
+    char line[256];
+    pj_buf_init(&b);
+    pj_buf_puts(&b, "# HELP reactd_requests_total HTTP requests by endpoint and status.\n"
+                    "# TYPE reactd_requests_total counter\n");
+    for (int ep = 0; ep < EP_COUNT; ep++)
+        for (size_t k = 0; k < N_STATUS; k++) {
+            unsigned long long n = atomic_load(&requests[ep][k]);
+            if (!n)
+                continue;
+            char st[16];
+            if (k < N_STATUS - 1)
+                snprintf(st, sizeof st, "%d", statuses[k]);
+            else
+                snprintf(st, sizeof st, "other");
+            snprintf(line, sizeof line, "reactd_requests_total{endpoint=\"%s\",status=\"%s\"} %llu\n",
+                     ep_names[ep], st, n);
+            pj_buf_puts(&b, line);
+        }
+    pj_buf_puts(&b, "# HELP reactd_request_duration_seconds Time from request headers to "
+                    "response completion.\n"
+                    "# TYPE reactd_request_duration_seconds histogram\n");
+    for (int ep = 0; ep < EP_COUNT; ep++) {
+        if (!atomic_load(&req_hist[ep].count))
+            continue;
+        snprintf(line, sizeof line, "endpoint=\"%s\"", ep_names[ep]);
+        render_hist(&b, "reactd_request_duration_seconds", line, &req_hist[ep]);
+    }
+    pj_buf_puts(&b, "# HELP reactd_inference_duration_seconds Time spent in rg_react.\n"
+                    "# TYPE reactd_inference_duration_seconds histogram\n");
+    render_hist(&b, "reactd_inference_duration_seconds", "", &inf_hist);
+    snprintf(line, sizeof line,
+             "# HELP reactd_inflight_requests Requests being handled now.\n"
+             "# TYPE reactd_inflight_requests gauge\nreactd_inflight_requests %lld\n",
+             (long long)atomic_load(&inflight));
+    pj_buf_puts(&b, line);
+    snprintf(line, sizeof line,
+             "# HELP reactd_models_loaded Models being served.\n"
+             "# TYPE reactd_models_loaded gauge\nreactd_models_loaded %d\n",
+             atomic_load(&models));
+    pj_buf_puts(&b, line);
+    snprintf(line, sizeof line,
+             "# HELP reactd_reloads_total Model reloads (SIGHUP) by result.\n"
+             "# TYPE reactd_reloads_total counter\n"
+             "reactd_reloads_total{result=\"ok\"} %llu\n"
+             "reactd_reloads_total{result=\"failed\"} %llu\n",
+             atomic_load(&reloads_ok), atomic_load(&reloads_failed));
+    pj_buf_puts(&b, line);
+    return pj_buf_finish(&b, len);
+}

@@ -1,0 +1,24 @@
+/* metrics.h -- Prometheus counters, gauges and histograms of the daemon.
+ * Prefix met_.  Lock-free (C11 atomics): updated from every HTTP thread. */
+#ifndef RD_METRICS_H
+#define RD_METRICS_H
+
+#include <stddef.h>
+
+/* The endpoints requests are counted by: route patterns, not raw paths, so
+ * a client cannot grow the label set. */
+enum {
+    EP_ROOT, EP_V1_REACT, EP_V1_MODELS, EP_V1_MODEL, EP_HEALTHZ, EP_METRICS, EP_V2,
+    EP_V2_LIVE, EP_V2_READY, EP_V2_MODEL, EP_V2_MODEL_READY, EP_V2_INFER, EP_OTHER, EP_COUNT
+};
+
+const char *met_endpoint_name(int ep);
+void met_request(int ep, int status, double seconds);
+void met_inference(double seconds);
+void met_inflight_add(int delta); /* requests being handled */
+void met_set_models(int n);
+void met_reload(int ok);
+/* The /metrics text, malloc'd; NULL on allocation failure. */
+char *met_render(size_t *len);
+
+#endif

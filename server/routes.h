@@ -1,0 +1,29 @@
+/* routes.h -- the endpoint handlers (routes_v1.c: native API, routes_v2.c:
+ * KServe v2).  Each answers through http_reply / http_error. */
+#ifndef RD_ROUTES_H
+#define RD_ROUTES_H
+
+#include "http.h"
+
+void v1_root(http_req *rq); /* GET /: the web viewer's place */
+void v1_react(http_req *rq);
+void v1_models(http_req *rq);
+void v1_model(http_req *rq);
+void v1_healthz(http_req *rq);
+void v1_metrics(http_req *rq);
+
+void v2_server(http_req *rq);
+void v2_live(http_req *rq);
+void v2_ready(http_req *rq);
+void v2_model(http_req *rq);
+void v2_model_ready(http_req *rq);
+void v2_infer(http_req *rq);
+
+/* Run rg_react on version v with an inference slot and a pooled workspace;
+ * -1 with e filled (503 when no slot is free). */
+int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
+             const rg_real *reactor_start, int want, rg_reaction *out, pj_error *e);
+/* The 404 of an unknown model name. */
+void rd_unknown_model(http_req *rq, const char *name);
+
+#endif

@@ -1,0 +1,214 @@
+/* routes_v1.c -- the native endpoints of docs/api.md: POST /v1/react, the
+ * model list, health, metrics, and the page at /. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "metrics.h"
+#include "routes.h"
+
+static const char JSON[] = "application/json";
+
+void rd_unknown_model(http_req *rq, const char *name)
+{
+    char q[400];
+    http_quote(q, sizeof q, name);
+    http_error(rq, 404, "not_found", "model: unknown model \"%s\"", q);
+}
+
+int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
+             const rg_real *reactor_start, int want, rg_reaction *out, pj_error *e)
+{
+    char err[256];
+    struct timespec t0, t1;
+    if (!http_inference_begin(s)) {
+        pj_errorf(e, 503, "overloaded", "server: %d inferences in flight, the limit; retry later",
+                  s->cfg->max_inflight);
+        return -1;
+    }
+    rg_workspace *ws = reg_ws_get(v);
+    if (!ws) {
+        http_inference_end(s);
+        pj_errorf(e, 500, "internal_error", "server: out of memory for a workspace");
+        return -1;
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    int rc = rg_react(v->m, ws, frames, actor, reactor_start, -1, want, out, err, sizeof err);
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    reg_ws_put(v, ws);
+    http_inference_end(s);
+    met_inference((double)(t1.tv_sec - t0.tv_sec) + (double)(t1.tv_nsec - t0.tv_nsec) / 1e9);
+    if (rc < 0) {
+        /* the codec checked shapes and numbers; what is left is the model's
+         * own verdict on the poses (a degenerate first frame) or memory */
+        if (strstr(err, "out of memory"))
+            pj_errorf(e, 500, "internal_error", "%s", err);
+        else
+            pj_errorf(e, 400, "invalid_request", "%s", err);
+        return -1;
+    }
+    return 0;
+}
+
+void v1_react(http_req *rq)
+{
+    server *s = rq->srv;
+    pj_limits lim = {.max_body = s->cfg->max_body, .max_frames = s->cfg->max_frames};
+    pj_request pr;
+    pj_error e;
+    reg_model *v = NULL;
+    rg_reaction r = {0};
+    size_t len;
+    if (pj_parse_react_request(rq->body, rq->body_len, &lim, &pr, &e) < 0) {
+        http_pj_error(rq, &e);
+        return;
+    }
+    if (!(v = reg_acquire(s->reg, pr.model))) {
+        rd_unknown_model(rq, pr.model);
+        goto out;
+    }
+    const rg_config *c = rg_model_config(v->m);
+    if (pj_request_decode(&pr, rg_model_skeleton(v->m)->n_joints, c->start == RG_START_SEEDED,
+                          &lim, &e) < 0 ||
+        rd_infer(s, v, pr.frames, pr.actor, pr.reactor_start, pr.want, &r, &e) < 0) {
+        http_pj_error(rq, &e);
+        goto out;
+    }
+    /* the same encoder as `reactgan infer`, so the bytes are the same */
+    char *body = pj_encode_react_response(pr.model ? pr.model : v->name, &r, v->labels, pr.want,
+                                          &len);
+    http_reply(rq, 200, JSON, body, len);
+out:
+    rg_reaction_free(&r);
+    reg_release(v);
+    pj_request_free(&pr);
+}
+
+/* One model's description, shared by GET /v1/models and /v1/models/{name}. */
+static void model_json(pj_buf *b, const reg_model *v, int is_default)
+{
+    const rg_config *c = rg_model_config(v->m);
+    const rg_skeleton *sk = rg_model_skeleton(v->m);
+    char *skel = rg_skeleton_to_json(sk);
+    pj_buf_puts(b, "{\"name\":");
+    pj_buf_string(b, v->name);
+    pj_buf_puts(b, ",\"default\":");
+    pj_buf_puts(b, is_default ? "true" : "false");
+    pj_buf_puts(b, ",\"version\":");
+    pj_buf_int(b, (long long)v->generation);
+    pj_buf_puts(b, ",\"joints\":");
+    pj_buf_int(b, sk->n_joints);
+    pj_buf_puts(b, ",\"skeleton\":");
+    if (skel)
+        pj_buf_puts(b, skel);
+    else
+        b->failed = 1;
+    free(skel);
+    pj_buf_puts(b, ",\"classes\":[");
+    for (int k = 0; k < c->n_classes; k++) {
+        if (k)
+            pj_buf_char(b, ',');
+        pj_buf_string(b, v->labels[k]);
+    }
+    pj_buf_puts(b, "],\"labels\":[");
+    for (int k = 0; k <= c->n_classes; k++) {
+        if (k)
+            pj_buf_char(b, ',');
+        pj_buf_string(b, v->labels[k]);
+    }
+    pj_buf_puts(b, "],\"attention\":");
+    pj_buf_string(b, c->attention == RG_ATT_CAUSAL ? "causal" : "offline");
+    pj_buf_puts(b, ",\"start\":");
+    pj_buf_string(b, c->start == RG_START_SEEDED ? "seeded" : "zero");
+    pj_buf_puts(b, ",\"fps\":");
+    pj_buf_double(b, c->fps);
+    pj_buf_puts(b, ",\"sizes\":{\"he\":");
+    pj_buf_int(b, c->he);
+    pj_buf_puts(b, ",\"ha\":");
+    pj_buf_int(b, c->ha);
+    pj_buf_puts(b, ",\"hd\":");
+    pj_buf_int(b, c->hd);
+    pj_buf_puts(b, ",\"hdisc\":");
+    pj_buf_int(b, c->hdisc);
+    pj_buf_puts(b, "},\"parameters\":");
+    pj_buf_int(b, (long long)rg_model_param_count(v->m));
+    pj_buf_puts(b, ",\"max_frames\":");
+    pj_buf_int(b, v->max_frames);
+    pj_buf_char(b, '}');
+}
+
+void v1_models(http_req *rq)
+{
+    reg_model **v;
+    int def, n = reg_snapshot(rq->srv->reg, &v, &def);
+    pj_buf b;
+    size_t len;
+    if (n < 0) {
+        http_reply(rq, 500, JSON, NULL, 0);
+        return;
+    }
+    pj_buf_init(&b);
+    pj_buf_puts(&b, "{\"default\":");
+    pj_buf_string(&b, n ? v[def]->name : NULL);
+    pj_buf_puts(&b, ",\"models\":[");
+    for (int i = 0; i < n; i++) {
+        if (i)
+            pj_buf_char(&b, ',');
+        model_json(&b, v[i], i == def);
+    }
+    pj_buf_puts(&b, "]}");
+    reg_release_all(v, n);
+    char *body = pj_buf_finish(&b, &len);
+    http_reply(rq, 200, JSON, body, len);
+}
+
+void v1_model(http_req *rq)
+{
+    reg_model **v;
+    int def, n = reg_snapshot(rq->srv->reg, &v, &def);
+    pj_buf b;
+    size_t len;
+    if (n < 0) {
+        http_reply(rq, 500, JSON, NULL, 0);
+        return;
+    }
+    for (int i = 0; i < n; i++)
+        if (strcmp(v[i]->name, rq->param) == 0) {
+            pj_buf_init(&b);
+            model_json(&b, v[i], i == def);
+            reg_release_all(v, n);
+            char *body = pj_buf_finish(&b, &len);
+            http_reply(rq, 200, JSON, body, len);
+            return;
+        }
+    reg_release_all(v, n);
+    rd_unknown_model(rq, rq->param);
+}
+
+void v1_healthz(http_req *rq)
+{
+    int draining = atomic_load(&rq->srv->draining);
+    const char *txt = draining ? "{\"status\":\"draining\"}" : "{\"status\":\"ok\"}";
+    http_reply(rq, draining ? 503 : 200, JSON, strdup(txt), strlen(txt));
+}
+
+void v1_metrics(http_req *rq)
+{
+    size_t len;
+    met_set_models(reg_count(rq->srv->reg));
+    char *body = met_render(&len);
+    http_reply(rq, 200, "text/plain; version=0.0.4; charset=utf-8", body, len);
+}
+
+/* GET /: a placeholder until the web viewer takes this handler's place. */
+void v1_root(http_req *rq)
+{
+    static const char page[] =
+        "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>reactd</title></head>\n"
+        "<body><h1>reactd is running</h1>\n"
+        "<p>The reaction service.  Models: <a href=\"/v1/models\">/v1/models</a>; "
+        "health: <a href=\"/healthz\">/healthz</a>; metrics: <a href=\"/metrics\">/metrics</a>; "
+        "KServe v2: <a href=\"/v2\">/v2</a>.</p>\n</body></html>\n";
+    http_reply(rq, 200, "text/html; charset=utf-8", strdup(page), sizeof page - 1);
+}

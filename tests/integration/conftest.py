@@ -1,0 +1,163 @@
+"""Fixtures for the reactd tests: small models made by `reactgan init`, and
+daemons started on --port 0 whose port is read from the startup line.
+
+REACTD_BIN picks the daemon (default build/reactd; build-asan/reactd for the
+sanitizer run).  A daemon's stderr goes to a file; when the daemon stops,
+the fixture checks it exited 0 and that no sanitizer reported anything."""
+import os
+import re
+import shutil
+import signal
+import subprocess
+import time
+
+import pytest
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+REACTGAN = os.path.join(REPO, "build", "reactgan")  # makes the test models
+SANITIZER_MARKS = ("ERROR: AddressSanitizer", "LeakSanitizer", "runtime error:")
+SMALL = ["--he", "8", "--ha", "8", "--hd", "8", "--hdisc", "4"]
+
+
+def reactd_bin():
+    b = os.environ.get("REACTD_BIN") or os.path.join("build", "reactd")
+    return b if os.path.isabs(b) else os.path.join(REPO, b)
+
+
+def reactgan_for_daemon():
+    """The reactgan of the daemon's build: parity is exact only within one
+    build (the sanitizer build's compiler rounds differently)."""
+    p = os.path.join(os.path.dirname(reactd_bin()), "reactgan")
+    return p if os.access(p, os.X_OK) else REACTGAN
+
+
+def make_model(path, *args, seed=1):
+    """`reactgan init` a model file (small sizes unless args give others)."""
+    sizes = [] if "--he" in args else SMALL
+    cmd = [REACTGAN, "init", *args, *sizes, "--seed", str(seed), "-o", str(path)]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, f"{' '.join(cmd)}: {p.stderr}"
+    return str(path)
+
+
+def make_models(d):
+    """The three test models: offline zero hh8, causal seeded hh8, sbu15."""
+    os.makedirs(d, exist_ok=True)
+    make_model(os.path.join(d, "hh8.safetensors"), "--skeleton", "hh8", seed=1)
+    make_model(os.path.join(d, "hh8-online.safetensors"), "--skeleton", "hh8", "--causal",
+               "--start", "seeded", seed=2)
+    make_model(os.path.join(d, "sbu15-synth.safetensors"), "--skeleton", "sbu15", seed=3)
+    return str(d)
+
+
+class Daemon:
+    """One reactd process."""
+
+    def __init__(self, args, log_path, env=None, cwd=None):
+        self.log_path = str(log_path)
+        self.args = [reactd_bin(), "--port", "0", *args]
+        e = dict(os.environ)
+        e.setdefault("ASAN_OPTIONS", "detect_leaks=1")
+        e.setdefault("OPENBLAS_NUM_THREADS", "1")
+        if env:
+            e.update(env)
+        self.logf = open(self.log_path, "wb")
+        self.proc = subprocess.Popen(self.args, stdout=subprocess.DEVNULL, stderr=self.logf,
+                                     env=e, cwd=cwd or REPO)
+        self.port = None
+        self.rc = None
+
+    def wait_ready(self, timeout=60):
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            m = re.search(r"reactd listening on http://(\S+):(\d+) \((\d+) models, default (\S+)\)",
+                          self.log())
+            if m:
+                self.port = int(m.group(2))
+                self.n_models, self.default = int(m.group(3)), m.group(4)
+                return self
+            if self.proc.poll() is not None:
+                raise AssertionError(f"reactd exited with {self.proc.returncode}:\n{self.log()}")
+            time.sleep(0.02)
+        raise AssertionError(f"reactd did not start:\n{self.log()}")
+
+    def url(self, path):
+        return f"http://127.0.0.1:{self.port}{path}"
+
+    def log(self):
+        with open(self.log_path, "rb") as f:
+            return f.read().decode("utf-8", "replace")
+
+    def signal(self, sig):
+        self.proc.send_signal(sig)
+
+    def wait(self, timeout=60):
+        try:
+            self.rc = self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.rc = self.proc.wait()
+            raise AssertionError(f"reactd did not exit in {timeout} s:\n{self.log()[-4000:]}")
+        finally:
+            self.logf.close()
+        return self.rc
+
+    def stop(self, timeout=60):
+        """SIGTERM; the exit status must be 0 and the log free of sanitizer reports."""
+        if self.rc is None:
+            if self.proc.poll() is None:
+                self.signal(signal.SIGTERM)
+            self.wait(timeout)
+        self.check()
+        return self.rc
+
+    def check(self):
+        log = self.log()
+        for mark in SANITIZER_MARKS:
+            assert mark not in log, f"sanitizer report in the reactd log:\n{log[-8000:]}"
+        assert self.rc == 0, f"reactd exited with {self.rc}:\n{log[-4000:]}"
+
+
+@pytest.fixture(scope="session")
+def models_dir(tmp_path_factory):
+    return make_models(tmp_path_factory.mktemp("models"))
+
+
+@pytest.fixture(scope="module")
+def start_daemon(tmp_path_factory):
+    """A factory: start_daemon(args, env=None) -> a ready Daemon, stopped (and
+    checked) at the end of the module unless the test stopped it itself."""
+    started = []
+
+    def start(args, env=None, ready=True):
+        d = Daemon(args, tmp_path_factory.mktemp("reactd") / "stderr.log", env=env)
+        started.append(d)
+        return d.wait_ready() if ready else d
+
+    yield start
+    errors = []
+    for d in started:
+        try:
+            d.stop()
+        except AssertionError as e:
+            errors.append(str(e))
+    assert not errors, "\n".join(errors)
+
+
+@pytest.fixture(scope="module")
+def daemon(start_daemon, models_dir):
+    """The shared daemon of a test module: the three small models."""
+    return start_daemon(["--models", models_dir, "--threads", "4"])
+
+
+@pytest.fixture(scope="session")
+def reactgan():
+    assert os.access(REACTGAN, os.X_OK), f"{REACTGAN} not built"
+    return REACTGAN
+
+
+def copy_models(src, dst):
+    os.makedirs(dst, exist_ok=True)
+    for n in os.listdir(src):
+        shutil.copy(os.path.join(src, n), os.path.join(dst, n))
+    return str(dst)
