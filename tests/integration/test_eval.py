@@ -1,0 +1,84 @@
+"""The paper's evaluation on the real hh recordings (read in place from
+../shared/data), CI-sized: one held-out pair, a small generator trained for
+a few epochs, `reactgan eval` with every baseline; and the shipped models
+load and answer in `reactgan infer`."""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+TOOL = Path(os.environ.get("REACTGAN", ROOT / "build" / "reactgan"))
+DATA = ROOT.parent / "shared" / "data" / "hh"
+WEIGHTS = ROOT / "model" / "weights"
+
+
+def run(*args):
+    p = subprocess.run([str(TOOL), *map(str, args)], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    return p
+
+
+def test_real_data_is_there():
+    assert (DATA / "annotation.txt").exists(), f"{DATA} is missing: CI must provide ../shared/data"
+
+
+def test_short_evaluation_on_real_hh(tmp_path):
+    runs = tmp_path / "gen"
+    runs.mkdir()
+    run("train", "--data", DATA, "--format", "hh", "--he", "16", "--ha", "32", "--hd", "64",
+        "--hdisc", "16", "--epochs", "3", "--lr", "0.003", "--stride", "10", "--holdout", "5",
+        "--threads", "2", "--out", runs / "fold5.safetensors")
+    out = tmp_path / "eval.json"
+    p = run("eval", "--data", DATA, "--format", "hh", "--folds", "5",
+            "--models", f"gen={runs}/fold{{k}}.safetensors", "--json", out)
+    for title in ("AFD", "MPJPE", "bone-length error", "jitter"):
+        assert title in p.stdout
+    res = json.loads(out.read_text())
+    rows = {r["name"]: r for r in res["rows"]}
+    assert set(rows) >= {"mean pose", "nearest neighbour", "zero velocity", "real B", "gen"}
+    for name in ("mean pose", "nearest neighbour", "gen"):
+        o = rows[name]["overall"]
+        assert o["windows"] > 0 and 0 < o["afd_m"] < 5 and o["mpjpe_mm"] > 0
+        assert set(rows[name]["classes"]) == {"waving", "shaking", "rocket", "parachute"}
+    assert rows["zero velocity"]["overall"]["jitter_mm"] == 0
+    assert rows["real B"]["overall"]["afd_m"] == 0
+    # the nearest neighbour is a real baseline: better than the mean pose
+    assert rows["nearest neighbour"]["overall"]["afd_m"] < rows["mean pose"]["overall"]["afd_m"]
+
+
+SHIPPED = ["hh8", "hh8-seeded", "hh8-online", "sbu15-synth"]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_model_answers(tmp_path, name):
+    path = WEIGHTS / f"{name}.safetensors"
+    assert path.exists(), f"{path} is not shipped"
+    info = run("info", path).stdout
+    skeleton = "sbu15" if name.startswith("sbu15") else "hh8"
+    assert f"skeleton   {skeleton}" in info
+    seeded = "start      seeded" in info
+    # a synthetic actor from the generator, never real data
+    d = tmp_path / "syn"
+    run("synth", "--skeleton", skeleton, "--out", d, "--per-class", "1", "--seed", "4")
+    if skeleton == "hh8":
+        rows = [l.split() for l in (d / "waving" / "pair_1_rec_0_user_1.txt").read_text().splitlines()]
+        frames = [[[float(v) / 1000 for v in r[2 + 3 * j:5 + 3 * j]] for j in range(8)] for r in rows[:40]]
+    else:
+        f = next(d.rglob("skeleton_pos.txt"))
+        rows = [[float(v) for v in l.split(",")] for l in f.read_text().splitlines()[:40]]
+        def conv(x, y, z):  # the SBU conversion, metres, y up
+            return [(1280 - 2560 * x) / 1000, (960 - 1920 * y) / 1000, z * 10000 / 7.8125 / 1000]
+        frames = [[conv(*r[1 + 3 * j:4 + 3 * j]) for j in range(15)] for r in rows]
+    req = {"actor": frames, "return": ["classes", "attention"]}
+    if seeded:
+        req["reactor_start"] = frames[0]  # any plausible pose will do for a smoke test
+    (tmp_path / "req.json").write_text(json.dumps(req))
+    run("infer", "-m", path, "-i", tmp_path / "req.json", "-o", tmp_path / "out.json")
+    resp = json.loads((tmp_path / "out.json").read_text())
+    T = len(frames)
+    assert resp["frames"] == T and len(resp["reaction"]) == T
+    assert abs(sum(resp["classes"]["probabilities"]) - 1) < 1e-5
+    assert all(abs(sum(r) - 1) < 1e-4 for r in resp["attention"])
