@@ -8,12 +8,7 @@
 static size_t disc_acts_walk(disc_acts *a, const rg_dims *d, int B, int T, rg_real *mem)
 {
     size_t n = 0, tb = (size_t)T * B, H = (size_t)d->hdisc;
-#define SLOT(ptr, count)                                                                 \
-    do {                                                                                 \
-        if (mem)                                                                         \
-            (ptr) = mem + n;                                                             \
-        n += (count);                                                                    \
-    } while (0)
+#define SLOT(ptr, count) RG_SLOT(mem, n, ptr, count)
     SLOT(a->gates_f, tb * 4 * H);
     SLOT(a->gates_b, tb * 4 * H);
     SLOT(a->c_f, tb * H);
@@ -77,12 +72,7 @@ void disc_forward(const rg_weights *w, const rg_dims *d, disc_acts *a, int B, in
 static size_t disc_grads_walk(disc_grads *g, const rg_dims *d, int B, int T, rg_real *mem)
 {
     size_t n = 0, tb = (size_t)T * B, H = (size_t)d->hdisc;
-#define SLOT(ptr, count)                                                                 \
-    do {                                                                                 \
-        if (mem)                                                                         \
-            (ptr) = mem + n;                                                             \
-        n += (count);                                                                    \
-    } while (0)
+#define SLOT(ptr, count) RG_SLOT(mem, n, ptr, count)
     SLOT(g->dz_f, tb * 4 * H);
     SLOT(g->dz_b, tb * 4 * H);
     SLOT(g->dh[0], (size_t)B * H);

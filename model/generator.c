@@ -11,12 +11,7 @@
 static size_t gen_acts_walk(gen_acts *a, const rg_dims *d, int B, int T, rg_real *mem)
 {
     size_t n = 0, tb = (size_t)T * B;
-#define SLOT(ptr, count)                                                                 \
-    do {                                                                                 \
-        if (mem)                                                                         \
-            (ptr) = mem + n;                                                             \
-        n += (count);                                                                    \
-    } while (0)
+#define SLOT(ptr, count) RG_SLOT(mem, n, ptr, count)
     for (int k = 0; k < d->K; k++) {
         SLOT(a->part_x[k], tb * d->part_in[k]);
         SLOT(a->enc_gates[k], tb * 4 * d->he);
@@ -121,12 +116,7 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
 static size_t gen_grads_walk(gen_grads *g, const rg_dims *d, int B, int T, rg_real *mem)
 {
     size_t n = 0, tb = (size_t)T * B;
-#define SLOT(ptr, count)                                                                 \
-    do {                                                                                 \
-        if (mem)                                                                         \
-            (ptr) = mem + n;                                                             \
-        n += (count);                                                                    \
-    } while (0)
+#define SLOT(ptr, count) RG_SLOT(mem, n, ptr, count)
     SLOT(g->dxhat, tb * d->D);
     SLOT(g->dz_dec, tb * 4 * d->hd);
     SLOT(g->du, (size_t)B * (d->D + d->E));

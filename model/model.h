@@ -20,6 +20,16 @@ struct rg_model {
 rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const rg_config *c,
                          char *err, size_t errlen);
 
+/* For the *_walk functions that lay several buffers out in one allocation:
+ * with mem NULL count `count` more values in n; otherwise also point ptr at
+ * mem + n.  One walk both sizes and binds, so the two cannot disagree. */
+#define RG_SLOT(mem, n, ptr, count)                                                       \
+    do {                                                                                 \
+        if (mem)                                                                         \
+            (ptr) = (mem) + (n);                                                         \
+        (n) += (count);                                                                  \
+    } while (0)
+
 /* printf into err when it is usable; always returns -1. */
 int rg_fail(char *err, size_t errlen, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));

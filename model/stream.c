@@ -36,12 +36,7 @@ static size_t stream_walk(rg_stream *st, const rg_dims *d, int T, rg_real *mem)
     int G = 4 * (d->he > d->hd ? d->he : d->hd);
     if (4 * d->hdisc > G)
         G = 4 * d->hdisc;
-#define SLOT(ptr, count)                                                                 \
-    do {                                                                                 \
-        if (mem)                                                                         \
-            (ptr) = mem + n;                                                             \
-        n += (count);                                                                    \
-    } while (0)
+#define SLOT(ptr, count) RG_SLOT(mem, n, ptr, count)
     SLOT(st->henc, (size_t)T * d->E);
     SLOT(st->keys, (size_t)T * d->ha);
     SLOT(st->xhat, (size_t)T * d->D);
