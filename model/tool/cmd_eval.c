@@ -1,6 +1,7 @@
 /* cmd_eval.c -- reactgan eval: the paper's evaluation (docs/model.md §6)
  * over leave-one-subject-out folds, for trained model sets and baselines. */
 #include "baselines.h"
+#include "classifier.h"
 #include "data.h"
 #include "metrics.h"
 #include "opts.h"
@@ -28,6 +29,8 @@ typedef struct ev_row {
 typedef struct ev_run {
     rg_dataset ds;
     int n_rows, window, stride, causal;
+    const char *classifier; /* path pattern with {k}, or NULL */
+    rg_classifier *cls;     /* this fold's */
     ev_row rows[EV_MAX_ROWS];
     int folds[64], n_folds;
 } ev_run;
@@ -71,6 +74,30 @@ static void acc_add(ev_acc *a, const rg_metrics *m, double bone, double jitter)
     a->bone += bone;
     a->jitter += jitter;
     a->n++;
+}
+
+/* Recognition: the fold's classifier on (real A, pred) for every window. */
+static int recognize(ev_row *row, const rg_classifier *cls, const rg_windows *test,
+                     const rg_real *pred, int n_classes, char *err, size_t errlen)
+{
+    int *guess = malloc((size_t)test->n * sizeof *guess);
+    if (!guess)
+        return rg_fail(err, errlen, "out of memory");
+    if (rg_cls_predict(cls, test->n, test->T, test->a, pred, guess, err, errlen) < 0) {
+        free(guess);
+        return -1;
+    }
+    for (int i = 0; i < test->n; i++) {
+        int y = test->label[i], ok = guess[i] == y;
+        row->acc[n_classes].scored++;
+        row->acc[n_classes].correct += ok;
+        if (y >= 0 && y < n_classes) {
+            row->acc[y].scored++;
+            row->acc[y].correct += ok;
+        }
+    }
+    free(guess);
+    return 0;
 }
 
 /* Measure pred [n][T][D] against the test windows into a row. */
@@ -139,23 +166,40 @@ static int eval_fold(ev_run *r, int k, char *err, size_t errlen)
         goto done;
     }
     bone_ref(&train, s, ref);
+    if (r->classifier) {
+        char path[600];
+        fold_path(r->classifier, k, path, sizeof path);
+        if (!(r->cls = rg_cls_load(path, err, errlen)))
+            goto done;
+    }
+#define RECOGNIZE(row, p)                                                                 \
+    if (r->cls && recognize(row, r->cls, &test, p, N, err, errlen) < 0)                   \
+        goto done;
     if (rg_baseline_mean(&train, &test, pred, err, errlen) < 0)
         goto done;
     score(&r->rows[ROW_MEAN], &test, s, pred, ref, N);
+    RECOGNIZE(&r->rows[ROW_MEAN], pred);
     if (rg_baseline_nn(&train, &test, pred, err, errlen) < 0)
         goto done;
     score(&r->rows[ROW_NN], &test, s, pred, ref, N);
+    RECOGNIZE(&r->rows[ROW_NN], pred);
     rg_baseline_still(&test, pred);
     score(&r->rows[ROW_STILL], &test, s, pred, ref, N);
+    RECOGNIZE(&r->rows[ROW_STILL], pred);
     score(&r->rows[ROW_REAL], &test, s, test.b, ref, N);
+    RECOGNIZE(&r->rows[ROW_REAL], test.b);
     for (int i = N_BASE; i < r->n_rows; i++) {
         fprintf(stderr, "eval: fold %d: %s\n", k, r->rows[i].name);
         if (eval_model(&r->rows[i], k, &test, s, ref, r->causal, pred, N, err, errlen) < 0)
             goto done;
+        RECOGNIZE(&r->rows[i], pred);
     }
+#undef RECOGNIZE
     fprintf(stderr, "eval: fold %d: %d test windows, %d training windows\n", k, test.n, train.n);
     rc = 0;
 done:
+    rg_cls_free(r->cls);
+    r->cls = NULL;
     free(pred);
     rg_windows_free(&train);
     rg_windows_free(&test);
@@ -167,6 +211,10 @@ static double get_afd(const ev_acc *a) { return a->n ? a->afd / a->n : NAN; }
 static double get_mpjpe(const ev_acc *a) { return a->n ? a->mpjpe / a->n : NAN; }
 static double get_bone(const ev_acc *a) { return a->n ? a->bone / a->n : NAN; }
 static double get_jitter(const ev_acc *a) { return a->n ? a->jitter / a->n : NAN; }
+static double get_accuracy(const ev_acc *a)
+{
+    return a->scored ? (double)a->correct / a->scored : NAN;
+}
 
 static void print_table(const ev_run *r, const char *title, ev_get get, int skip_real)
 {
@@ -203,6 +251,8 @@ static void json_acc(FILE *f, const ev_acc *a)
     json_num(f, get_bone(a));
     fprintf(f, ", \"jitter_mm\": ");
     json_num(f, get_jitter(a));
+    fprintf(f, ", \"accuracy\": ");
+    json_num(f, get_accuracy(a));
     fprintf(f, "}");
 }
 
@@ -293,6 +343,8 @@ int cmd_eval(int argc, char **argv)
         {"--folds", NULL, "K,...", NULL, "held-out subjects (default: every subject)", NULL},
         {"--window", NULL, "T", "40", "frames per test window", NULL},
         {"--stride", NULL, "S", "20", "frames between test windows", NULL},
+        {"--classifier", NULL, "PATH", NULL,
+         "recognition classifier per fold ({k}), from reactgan classifier train", NULL},
         {"--causal", NULL, NULL, NULL, "run every model with causal attention", NULL},
         {"--json", NULL, "FILE", NULL, "also write the results as JSON", NULL},
         {0},
@@ -317,6 +369,7 @@ int cmd_eval(int argc, char **argv)
     for (int i = 0; i < N_BASE; i++)
         snprintf(r->rows[i].name, sizeof r->rows[i].name, "%s", base_names[i]);
     r->causal = opts_get(o, "--causal") != NULL;
+    r->classifier = opts_get(o, "--classifier");
     if (opts_int(o, "--window", 2, 4096, &r->window) || opts_int(o, "--stride", 1, 4096, &r->stride))
         goto done_quiet;
     if (rg_data_load(opts_get(o, "--data"), opts_get(o, "--format"), NULL, &r->ds, err, sizeof err) <
@@ -331,6 +384,9 @@ int cmd_eval(int argc, char **argv)
     print_table(r, "MPJPE (mm)", get_mpjpe, 1);
     print_table(r, "bone-length error (mm, vs the training mean bone lengths)", get_bone, 0);
     print_table(r, "jitter (mm/frame^2, mean acceleration)", get_jitter, 0);
+    if (r->classifier)
+        print_table(r, "recognition accuracy (real A + this B; real B = prototype)", get_accuracy,
+                    0);
     if (opts_get(o, "--json") && write_json(r, opts_get(o, "--json"), err, sizeof err) < 0)
         goto done;
     status = 0;
