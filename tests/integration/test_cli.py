@@ -1,0 +1,119 @@
+"""reactgan init / info / infer as a person runs them: the foundation's
+"done when" (a 40-frame hh8 request gives a 40 x 8 x 3 reaction, a 40 x 40
+attention map whose rows sum to 1, N+1 probabilities that sum to 1) and one
+clear line on stderr with a non-zero exit for every kind of bad input."""
+import json
+import math
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+TOOL = Path(os.environ.get("REACTGAN", ROOT / "build" / "reactgan"))
+
+
+def run(*args, check=True):
+    p = subprocess.run([str(TOOL), *map(str, args)], capture_output=True, text=True, timeout=120)
+    if check:
+        assert p.returncode == 0, p.stderr
+    return p
+
+
+def pose(t, x0=0.0):
+    """A standing hh8 figure 1 m from the origin, hands moving."""
+    base = [(0, 1.2, 0), (0, 1.65, 0), (0.18, 1.45, 0), (-0.18, 1.45, 0),
+            (0.25, 1.2, 0.1), (-0.25, 1.2, 0.1), (0.3, 1.0, 0.3), (-0.3, 1.0, 0.3)]
+    return [[x0 + x, y + (0.1 * math.sin(0.2 * t + j) if j >= 4 else 0), z + 1.0]
+            for j, (x, y, z) in enumerate(base)]
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    path = d / "m.safetensors"
+    run("init", "--skeleton", "hh8", "--classes", "waving,shaking,rocket,parachute", "--he", "60",
+        "--hd", "300", "--ha", "300", "--hdisc", "64", "--seed", "1", "-o", path)
+    return path
+
+
+def test_info(model):
+    out = run("info", model).stdout
+    assert "skeleton   hh8: 8 joints" in out
+    assert "classes    waving shaking rocket parachute" in out
+    assert "He 60, Ha 300, Hd 300, Hdisc 64" in out
+    assert "attention  offline" in out
+
+
+def test_infer_40_frames(model, tmp_path):
+    req = {"actor": [pose(t) for t in range(40)], "return": ["classes", "attention"]}
+    (tmp_path / "req.json").write_text(json.dumps(req))
+    run("infer", "-m", model, "-i", tmp_path / "req.json", "-o", tmp_path / "out.json")
+    r = json.loads((tmp_path / "out.json").read_text())
+    assert r["frames"] == 40 and r["joints"] == 8
+    assert len(r["reaction"]) == 40 and all(len(f) == 8 and all(len(j) == 3 for j in f)
+                                            for f in r["reaction"])
+    att = r["attention"]
+    assert len(att) == 40 and all(len(row) == 40 for row in att)
+    assert all(abs(sum(row) - 1) < 1e-5 for row in att)
+    probs = r["classes"]["probabilities"]
+    assert r["classes"]["labels"] == ["waving", "shaking", "rocket", "parachute", "synthesized"]
+    assert len(probs) == 5 and abs(sum(probs) - 1) < 1e-5
+    assert r["classes"]["predicted"] in r["classes"]["labels"][:4]
+    assert 0 <= r["realism"] <= 1
+
+
+def test_stdin_and_stdout(model):
+    req = json.dumps({"actor": [pose(t) for t in range(5)]})
+    p = subprocess.run([str(TOOL), "infer", "-m", str(model)], input=req, capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    r = json.loads(p.stdout)
+    assert len(r["reaction"]) == 5 and "attention" not in r and "classes" not in r
+
+
+BAD = {
+    "bad JSON": ('{"actor": [', "not valid JSON near byte"),
+    "wrong nesting": (json.dumps({"actor": [pose(0)[0]]}), "actor[0]: expected 8 joints, got 3"),
+    "too deep": (json.dumps({"actor": [[[[0, 1, 2]]] * 8]}), "actor[0][0]"),
+    "wrong joint count": (json.dumps({"actor": [pose(0), pose(1)[:7]]}),
+                          "actor[1]: expected 8 joints, got 7"),
+    "short triple": (json.dumps({"actor": [pose(0)[:2] + [[1, 2]] + pose(0)[3:]]}),
+                     "actor[0][2]: expected 3 numbers, got 2"),
+    "non-finite": ('{"actor": [[[1e999, 0, 0]' + ", [0,0,0]" * 7 + "]]}", "not a finite number"),
+    "empty": ('{"actor": []}', "actor: expected a non-empty list of frames"),
+    "degenerate": (json.dumps({"actor": [[[0, 1, 0]] * 8]}), "actor[0]: degenerate pose"),
+    "seed refused": (json.dumps({"actor": [pose(0)], "reactor_start": pose(0)}),
+                     "reactor_start: not accepted"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_request(model, tmp_path, case):
+    body, expect = BAD[case]
+    (tmp_path / "req.json").write_text(body)
+    p = run("infer", "-m", model, "-i", tmp_path / "req.json", check=False)
+    assert p.returncode != 0
+    assert p.stderr.count("\n") == 1 and p.stderr.startswith("reactgan: "), p.stderr
+    assert expect in p.stderr, p.stderr
+
+
+def test_bad_model_file(tmp_path):
+    (tmp_path / "bad.safetensors").write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00{not json}......")
+    (tmp_path / "req.json").write_text(json.dumps({"actor": [pose(0)]}))
+    for path, expect in ((tmp_path / "missing.safetensors", "No such file"),
+                         (tmp_path / "bad.safetensors", "JSON")):
+        p = run("infer", "-m", path, "-i", tmp_path / "req.json", check=False)
+        assert p.returncode != 0 and p.stderr.count("\n") == 1, p.stderr
+        assert expect in p.stderr, p.stderr
+
+
+def test_bad_options(tmp_path):
+    p = run("init", "--skeleton", "nope", "-o", tmp_path / "x", check=False)
+    assert p.returncode == 2 and "hh8 or sbu15" in p.stderr
+    p = run("init", "--he", "0", "-o", tmp_path / "x", check=False)
+    assert p.returncode == 2 and "--he" in p.stderr
+    p = run("frobnicate", check=False)
+    assert p.returncode == 2 and "unknown command" in p.stderr
+    assert "(default: 60)" in run("init", "--help").stdout
