@@ -56,6 +56,12 @@ static const opt opts[] = {
     {"--drain-timeout", "REACTD_DRAIN_TIMEOUT", "SECONDS", "10",
      "on SIGTERM, how long requests in flight may take to finish", T_INT,
      offsetof(cfg, drain_timeout), 3600, 0},
+    {"--max-sessions", "REACTD_MAX_SESSIONS", "N", "64",
+     "WebSocket sessions (GET /v1/stream) at once; more get 503", T_INT,
+     offsetof(cfg, max_sessions), 65536, 1},
+    {"--stream-idle-timeout", "REACTD_STREAM_IDLE_TIMEOUT", "SECONDS", "--timeout",
+     "a WebSocket session with no frame for this long is closed (1008)", T_INT,
+     offsetof(cfg, stream_idle_timeout), 86400, 0},
 };
 #define N_OPTS (sizeof opts / sizeof opts[0])
 
@@ -158,6 +164,8 @@ int cfg_parse(cfg *c, int argc, char **argv)
     c->max_connections = 256;
     c->log_format = LOG_TEXT;
     c->drain_timeout = 10;
+    c->max_sessions = 64;
+    c->stream_idle_timeout = 0; /* --timeout */
 
     for (int i = 1; i < argc; i++)
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {

@@ -21,6 +21,8 @@ typedef struct cfg {
     char cors_origin[2048]; /* "" : no CORS; else comma-separated origins */
     int log_format;     /* LOG_TEXT / LOG_JSON */
     int drain_timeout;  /* seconds */
+    int max_sessions;   /* WebSocket sessions at once (GET /v1/stream) */
+    int stream_idle_timeout; /* seconds without a frame from the client; 0: --timeout */
 } cfg;
 
 /* Fill c from defaults, then the environment, then argv.  Returns 0 to

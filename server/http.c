@@ -19,6 +19,7 @@
 #include "log.h"
 #include "metrics.h"
 #include "routes.h"
+#include "stream.h"
 
 enum { M_GET = 1, M_POST = 2 };
 
@@ -33,7 +34,12 @@ typedef struct route {
 } route;
 
 static const route routes[] = {
-    {"/", EP_ROOT, M_GET, v1_root, 0},
+    /* the web viewer (routes_web.c): static files, public like the probes,
+     * so a browser can load the page; its API calls still need the key */
+    {"/", EP_ROOT, M_GET, web_root, 1},
+    {"/web/*", EP_OTHER, M_GET, web_file, 1},
+    {"/v1/examples", EP_OTHER, M_GET, web_examples, 0},
+    {"/v1/examples/*/*", EP_OTHER, M_GET, web_example, 0},
     {"/v1/react", EP_V1_REACT, M_POST, v1_react, 0},
     {"/v1/models", EP_V1_MODELS, M_GET, v1_models, 0},
     {"/v1/models/*", EP_V1_MODEL, M_GET, v1_model, 0},
@@ -45,6 +51,7 @@ static const route routes[] = {
     {"/v2/models/*", EP_V2_MODEL, M_GET, v2_model, 0},
     {"/v2/models/*/ready", EP_V2_MODEL_READY, M_GET, v2_model_ready, 0},
     {"/v2/models/*/infer", EP_V2_INFER, M_POST, v2_infer, 0},
+    {"/v1/stream", EP_V1_STREAM, M_GET, stream_http, 0}, /* WebSocket (stream.c) */
 };
 #define N_ROUTES (sizeof routes / sizeof routes[0])
 
@@ -65,6 +72,10 @@ typedef struct conn_ctx {
     int preflight;
     int status;
     unsigned long long bytes;
+    /* GET /v1/stream */
+    int upgrade;          /* handshake accepted: a session slot is held until stream_start */
+    char accept[WS_ACCEPT_SIZE];
+    const char *xh_name, *xh_value; /* one more header for the answer (426, 405) */
 } conn_ctx;
 
 /* ---- small helpers ---------------------------------------------------------- */
@@ -253,6 +264,8 @@ static enum MHD_Result send_reply(server *s, conn_ctx *c, struct MHD_Connection 
         ok &= MHD_add_response_header(resp, MHD_HTTP_HEADER_ALLOW, allow) == MHD_YES;
     if (rq->status == 401)
         ok &= MHD_add_response_header(resp, MHD_HTTP_HEADER_WWW_AUTHENTICATE, "Bearer") == MHD_YES;
+    if (c->xh_name)
+        ok &= MHD_add_response_header(resp, c->xh_name, c->xh_value) == MHD_YES;
     const char *origin = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Origin");
     if (origin_allowed(s, origin)) {
         ok &= MHD_add_response_header(resp, "Access-Control-Allow-Origin", origin) == MHD_YES;
@@ -273,6 +286,34 @@ static enum MHD_Result send_reply(server *s, conn_ctx *c, struct MHD_Connection 
     c->status = rq->status;
     c->bytes = rq->resp_len;
     enum MHD_Result r = ok ? MHD_queue_response(conn, (unsigned)rq->status, resp) : MHD_NO;
+    MHD_destroy_response(resp);
+    if (r == MHD_YES)
+        c->answered = 1;
+    return r;
+}
+
+/* After the 101 went out: the socket is the session's (stream.c). */
+static void on_upgrade(void *cls, struct MHD_Connection *conn, void *con_cls,
+                       const char *extra_in, size_t extra_in_size, MHD_socket sock,
+                       struct MHD_UpgradeResponseHandle *urh)
+{
+    server *s = cls;
+    conn_ctx *c = con_cls;
+    (void)conn;
+    c->upgrade = 0; /* the slot is the session's now */
+    stream_start(s, c->request_id, extra_in, extra_in_size, sock, urh);
+}
+
+static enum MHD_Result send_upgrade(server *s, conn_ctx *c, struct MHD_Connection *conn)
+{
+    struct MHD_Response *resp = MHD_create_response_for_upgrade(on_upgrade, s);
+    if (!resp)
+        return MHD_NO; /* on_completed gives the slot back */
+    int ok = MHD_add_response_header(resp, "Upgrade", "websocket") == MHD_YES;
+    ok &= MHD_add_response_header(resp, "Sec-WebSocket-Accept", c->accept) == MHD_YES;
+    ok &= MHD_add_response_header(resp, "X-Request-Id", c->request_id) == MHD_YES;
+    c->status = 101;
+    enum MHD_Result r = ok ? MHD_queue_response(conn, MHD_HTTP_SWITCHING_PROTOCOLS, resp) : MHD_NO;
     MHD_destroy_response(resp);
     if (r == MHD_YES)
         c->answered = 1;
@@ -325,12 +366,20 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
     if (s->cfg->api_key[0] && !r->public) {
         const char *auth =
             MHD_lookup_connection_value(conn, MHD_HEADER_KIND, MHD_HTTP_HEADER_AUTHORIZATION);
-        if (!auth || strncmp(auth, "Bearer ", 7) != 0) {
+        /* browsers cannot set headers on a WebSocket: ?api_key= there */
+        const char *qkey = r->endpoint == EP_V1_STREAM
+                               ? MHD_lookup_connection_value(conn, MHD_GET_ARGUMENT_KIND, "api_key")
+                               : NULL;
+        if (!auth && qkey) {
+            if (!key_ok(s->cfg->api_key, qkey)) {
+                http_error(rq, 401, "unauthorized", "api_key: wrong API key");
+                return 1;
+            }
+        } else if (!auth || strncmp(auth, "Bearer ", 7) != 0) {
             http_error(rq, 401, "unauthorized",
                        "authorization: missing, expected \"Authorization: Bearer KEY\"");
             return 1;
-        }
-        if (!key_ok(s->cfg->api_key, auth + 7)) {
+        } else if (!key_ok(s->cfg->api_key, auth + 7)) {
             http_error(rq, 401, "unauthorized", "authorization: wrong API key");
             return 1;
         }
@@ -405,6 +454,13 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
             c->deferred = 1;
             c->allow = allow;
             c->preflight = preflight;
+        } else if (c->route->endpoint == EP_V1_STREAM) {
+            /* the handshake; its answer (101 or a refusal) goes out on the
+             * next call, like the deferred answers above */
+            if (stream_check_upgrade(s, conn, &c->rq, version, c->accept, &c->xh_name,
+                                     &c->xh_value) == 0)
+                c->upgrade = 1;
+            c->deferred = 1;
         }
         return MHD_YES;
     } else if (*upload_data_size > 0) { /* a piece of the body */
@@ -442,6 +498,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
     }
     if (c->answered)
         return MHD_YES;
+    if (c->deferred && c->upgrade)
+        return send_upgrade(s, c, conn);
     if (c->deferred)
         return send_reply(s, c, conn, c->allow, c->preflight);
     /* the whole request is in */
@@ -473,6 +531,8 @@ static void on_completed(void *cls, struct MHD_Connection *conn, void **con_cls,
                (unsigned long long)(secs * 1e6), c->request_id);
     met_request(ep, c->status, secs);
     met_inflight_add(-1);
+    if (c->upgrade) /* a 101 that never reached the session */
+        stream_release_slot(s);
     free(c->rq.resp);
     free(c->body);
     free(c->path);
@@ -546,7 +606,8 @@ int http_start(server *s, int *port, char *err, size_t errlen)
     }
     if (parse_cors(s, c->cors_origin, err, errlen) < 0)
         goto fail;
-    unsigned flags = MHD_USE_EPOLL_INTERNAL_THREAD | MHD_USE_ITC | MHD_USE_ERROR_LOG;
+    unsigned flags = MHD_USE_EPOLL_INTERNAL_THREAD | MHD_USE_ITC | MHD_USE_ERROR_LOG |
+                     MHD_ALLOW_UPGRADE; /* GET /v1/stream */
     if (ai->ai_family == AF_INET6)
         flags |= MHD_USE_IPv6;
     s->mhd = MHD_start_daemon(

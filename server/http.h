@@ -21,6 +21,7 @@ typedef struct server {
     struct MHD_Daemon *mhd;
     char **cors;           /* allowed origins */
     int n_cors;
+    struct streams *streams; /* WebSocket sessions (stream.c) */
 } server;
 
 typedef struct http_req {

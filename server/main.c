@@ -19,6 +19,7 @@
 #include "log.h"
 #include "metrics.h"
 #include "registry.h"
+#include "stream.h"
 
 static double now_s(void)
 {
@@ -34,8 +35,11 @@ static void drain(server *s)
     double t0 = now_s(), quiet_since = -1;
     atomic_store(&s->draining, 1);
     http_quiesce(s);
-    log_msg("info", "draining: %d requests in flight, up to %d s", atomic_load(&s->active),
-            s->cfg->drain_timeout);
+    log_msg("info", "draining: %d requests in flight, %d streaming sessions, up to %d s",
+            atomic_load(&s->active), stream_count(s), s->cfg->drain_timeout);
+    /* sessions get error 503 and close 1001 at once: a stream has no end
+     * the drain could wait for */
+    stream_drain(s);
     for (;;) {
         double t = now_s();
         /* "No request in flight" must hold for a moment: a request whose
@@ -90,7 +94,7 @@ int main(int argc, char **argv)
         goto out;
     }
     met_set_models(reg_count(s.reg));
-    if (http_start(&s, &port, err, sizeof err) < 0) {
+    if (stream_init(&s, err, sizeof err) < 0 || http_start(&s, &port, err, sizeof err) < 0) {
         log_msg("error", "%s", err);
         goto out;
     }
@@ -126,6 +130,7 @@ int main(int argc, char **argv)
         break;
     }
 out:
+    stream_shutdown(&s); /* every session thread ends before the daemon stops */
     http_stop(&s);
     reg_close(s.reg);
     if (sfd >= 0)

@@ -10,11 +10,11 @@
 static const char *const ep_names[EP_COUNT] = {
     "/", "/v1/react", "/v1/models", "/v1/models/{name}", "/healthz", "/metrics", "/v2",
     "/v2/health/live", "/v2/health/ready", "/v2/models/{m}", "/v2/models/{m}/ready",
-    "/v2/models/{m}/infer", "other",
+    "/v2/models/{m}/infer", "/v1/stream", "other",
 };
 
 /* Status codes the daemon answers with; anything else counts as "other". */
-static const int statuses[] = {200, 204, 400, 401, 404, 405, 413, 500, 503};
+static const int statuses[] = {101, 200, 204, 400, 401, 403, 404, 405, 413, 426, 500, 503};
 #define N_STATUS (sizeof statuses / sizeof statuses[0] + 1)
 
 static const double lat_buckets[] = {0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05,
@@ -32,6 +32,91 @@ static hist req_hist[EP_COUNT], inf_hist;
 static atomic_llong inflight;
 static atomic_int models;
 static atomic_ullong reloads_ok, reloads_failed;
+
+/* streaming: a frame takes microseconds, so its histogram starts lower */
+static const double frame_buckets[] = {0.00005, 0.0001, 0.00025, 0.0005, 0.001, 0.0025,
+                                       0.005,   0.01,   0.025,   0.05,   0.1,   0.25, 1};
+#define N_FBUCKETS (sizeof frame_buckets / sizeof frame_buckets[0])
+static atomic_ullong frame_bucket[N_FBUCKETS], frame_count, frame_sum_ns, stream_frames;
+static atomic_llong stream_active;
+static atomic_ullong stream_ended[MET_SO_COUNT];
+static const char *const outcome_names[MET_SO_COUNT] = {
+    "none", "completed", "client_closed", "disconnected", "protocol_error",
+    "idle_timeout", "frame_limit", "shutdown", "internal_error",
+};
+
+const char *met_stream_outcome_name(int outcome)
+{
+    return outcome >= 0 && outcome < MET_SO_COUNT ? outcome_names[outcome] : "none";
+}
+
+void met_stream_session(int delta)
+{
+    atomic_fetch_add(&stream_active, delta);
+}
+
+void met_stream_end(int outcome)
+{
+    atomic_fetch_sub(&stream_active, 1);
+    if (outcome < 0 || outcome >= MET_SO_COUNT)
+        outcome = MET_SO_NONE;
+    atomic_fetch_add(&stream_ended[outcome], 1);
+}
+
+void met_stream_frames(int n)
+{
+    atomic_fetch_add(&stream_frames, (unsigned long long)n);
+}
+
+void met_stream_frame(double s)
+{
+    size_t i = 0;
+    while (i < N_FBUCKETS && s > frame_buckets[i])
+        i++;
+    if (i < N_FBUCKETS)
+        atomic_fetch_add(&frame_bucket[i], 1);
+    atomic_fetch_add(&frame_count, 1);
+    atomic_fetch_add(&frame_sum_ns, (unsigned long long)(s * 1e9));
+}
+
+static void render_stream(pj_buf *b)
+{
+    char line[256];
+    unsigned long long cum = 0;
+    snprintf(line, sizeof line,
+             "# HELP reactd_stream_sessions_active WebSocket sessions open now.\n"
+             "# TYPE reactd_stream_sessions_active gauge\nreactd_stream_sessions_active %lld\n",
+             (long long)atomic_load(&stream_active));
+    pj_buf_puts(b, line);
+    pj_buf_puts(b, "# HELP reactd_stream_sessions_total WebSocket sessions ended, by outcome.\n"
+                   "# TYPE reactd_stream_sessions_total counter\n");
+    for (int k = 1; k < MET_SO_COUNT; k++) {
+        snprintf(line, sizeof line, "reactd_stream_sessions_total{outcome=\"%s\"} %llu\n",
+                 outcome_names[k], atomic_load(&stream_ended[k]));
+        pj_buf_puts(b, line);
+    }
+    snprintf(line, sizeof line,
+             "# HELP reactd_stream_frames_total Streamed frames answered (rate(): frames per "
+             "second).\n# TYPE reactd_stream_frames_total counter\nreactd_stream_frames_total %llu\n",
+             atomic_load(&stream_frames));
+    pj_buf_puts(b, line);
+    pj_buf_puts(b, "# HELP reactd_stream_frame_duration_seconds Time from a frame's bytes read "
+                   "to its answer written.\n"
+                   "# TYPE reactd_stream_frame_duration_seconds histogram\n");
+    for (size_t i = 0; i < N_FBUCKETS; i++) {
+        cum += atomic_load(&frame_bucket[i]);
+        snprintf(line, sizeof line, "reactd_stream_frame_duration_seconds_bucket{le=\"%g\"} %llu\n",
+                 frame_buckets[i], cum);
+        pj_buf_puts(b, line);
+    }
+    unsigned long long n = atomic_load(&frame_count);
+    snprintf(line, sizeof line,
+             "reactd_stream_frame_duration_seconds_bucket{le=\"+Inf\"} %llu\n"
+             "reactd_stream_frame_duration_seconds_sum %.9f\n"
+             "reactd_stream_frame_duration_seconds_count %llu\n",
+             n, (double)atomic_load(&frame_sum_ns) / 1e9, n);
+    pj_buf_puts(b, line);
+}
 
 const char *met_endpoint_name(int ep)
 {
@@ -57,7 +142,8 @@ void met_request(int ep, int status, double seconds)
     while (k < N_STATUS - 1 && statuses[k] != status)
         k++;
     atomic_fetch_add(&requests[ep][k], 1);
-    observe(&req_hist[ep], seconds);
+    if (status != 101) /* a WebSocket session's life is not a request's duration */
+        observe(&req_hist[ep], seconds);
 }
 
 void met_inference(double seconds)
@@ -151,5 +237,6 @@ char *met_render(size_t *len)
              "reactd_reloads_total{result=\"failed\"} %llu\n",
              atomic_load(&reloads_ok), atomic_load(&reloads_failed));
     pj_buf_puts(&b, line);
+    render_stream(&b);
     return pj_buf_finish(&b, len);
 }

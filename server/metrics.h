@@ -9,7 +9,8 @@
  * a client cannot grow the label set. */
 enum {
     EP_ROOT, EP_V1_REACT, EP_V1_MODELS, EP_V1_MODEL, EP_HEALTHZ, EP_METRICS, EP_V2,
-    EP_V2_LIVE, EP_V2_READY, EP_V2_MODEL, EP_V2_MODEL_READY, EP_V2_INFER, EP_OTHER, EP_COUNT
+    EP_V2_LIVE, EP_V2_READY, EP_V2_MODEL, EP_V2_MODEL_READY, EP_V2_INFER, EP_V1_STREAM,
+    EP_OTHER, EP_COUNT
 };
 
 const char *met_endpoint_name(int ep);
@@ -18,6 +19,17 @@ void met_inference(double seconds);
 void met_inflight_add(int delta); /* requests being handled */
 void met_set_models(int n);
 void met_reload(int ok);
+/* WebSocket sessions (stream.c): how each one ended. */
+enum {
+    MET_SO_NONE, MET_SO_COMPLETED, MET_SO_CLIENT_CLOSED, MET_SO_DISCONNECTED, MET_SO_PROTOCOL,
+    MET_SO_IDLE, MET_SO_FRAME_LIMIT, MET_SO_SHUTDOWN, MET_SO_ERROR, MET_SO_COUNT
+};
+const char *met_stream_outcome_name(int outcome);
+void met_stream_session(int delta);   /* a session starts (+1) */
+void met_stream_end(int outcome);     /* a session ended: the gauge -1, the outcome +1 */
+void met_stream_frames(int n);        /* frames answered */
+void met_stream_frame(double seconds); /* one frame: bytes in to answer out */
+
 /* The /metrics text, malloc'd; NULL on allocation failure. */
 char *met_render(size_t *len);
 

@@ -269,7 +269,7 @@ def test_reactor_start(daemon):
 
 def test_degenerate_pose(daemon):
     m = error_of(post(daemon, "/v1/react", {"actor": [[[0, 0, 0]] * 8] * 3}), 400)
-    assert m.startswith("degenerate pose: "), m
+    assert m.startswith("actor[0]: degenerate pose: "), m
 
 
 def test_not_found_and_method(daemon):
