@@ -94,3 +94,57 @@ fuzz-model: $(FUZZ_B)/fuzz_model
 	    tests/fuzz/corpus-model tests/fuzz/corpus/model
 
 .PHONY: fuzz fuzz-run fuzz-model
+
+# ---- clients (clients/): the web viewer compiled into reactd, the C examples.
+# clients/web/embed.sh turns the viewer's files into C arrays that
+# server/routes_web.c serves at / and /web/NAME.  `make examples` builds the
+# C programs of clients/c/ into $(B)/examples/.
+WEB_FILES := $(wildcard clients/web/*.html clients/web/*.js clients/web/*.css)
+
+$(B)/gen/web_assets.c: $(WEB_FILES) clients/web/embed.sh
+	@mkdir -p $(dir $@)
+	sh clients/web/embed.sh $@ $(WEB_FILES)
+
+$(B)/gen/web_assets.o: $(B)/gen/web_assets.c
+	$(CC) $(CFLAGS) -c $< -o $@
+
+$(B)/reactd: $(B)/gen/web_assets.o
+
+EXAMPLES := $(patsubst clients/c/%.c,$(B)/examples/%,$(wildcard clients/c/*.c))
+all: $(EXAMPLES)
+examples: $(EXAMPLES)
+
+$(B)/examples/%: clients/c/%.c $(B)/libreact.a $(HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -o $@ $< $(B)/libreact.a $(LDFLAGS) $(LDLIBS)
+
+.PHONY: examples
+
+# ---- benchmarks (issue #9; docs/performance.md) -----------------------------
+# `make bench`: one JSON line per figure for libreact (tests/bench/bench.c)
+# and the daemon (tests/bench/daemon.sh: wrk, or the bounded Python client),
+# for hh8 at He 60, Ha = Hd 300, Hdisc 64, T = 40.  `make bench-peer`: the
+# same figures for the PyTorch peer (tests/bench/peer/bench_peer.py) on the
+# same model file.  BENCH_FIGS picks figures, BENCH_DATA the hh data.
+BENCH_DIR   := $(B)/bench
+BENCH_MODEL := $(BENCH_DIR)/hh8-bench.safetensors
+BENCH_DATA  ?= ../shared/data/hh
+BENCH_FIGS  ?= peak,flops,offline,stream,batch,threads,train
+BENCH_PY    ?= /usr/bin/python3
+
+$(BENCH_DIR)/bench: tests/bench/bench.c $(B)/libreact.a $(HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -o $@ $< $(B)/libreact.a $(LDFLAGS) $(LDLIBS)
+
+$(BENCH_MODEL): $(BENCH_DIR)/bench
+	$(BENCH_DIR)/bench --figures none --save-model $@
+
+bench: $(BENCH_DIR)/bench $(BENCH_MODEL) $(SERVER)
+	$(BENCH_DIR)/bench --model $(BENCH_MODEL) --data $(BENCH_DATA) --figures $(BENCH_FIGS)
+	$(BENCH_PY) tests/bench/daemon_bench.py --reactd $(B)/reactd --model $(BENCH_MODEL)
+
+bench-peer: $(BENCH_DIR)/bench $(BENCH_MODEL)
+	$(BENCH_PY) tests/bench/peer/bench_peer.py --model $(BENCH_MODEL) --data $(BENCH_DATA) \
+	    --figures $(BENCH_FIGS)
+
+.PHONY: bench bench-peer

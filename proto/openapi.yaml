@@ -104,12 +104,73 @@ paths:
         '401': {$ref: '#/components/responses/Unauthorized'}
   /:
     get:
-      summary: The web viewer (for now a page saying reactd is running)
+      summary: The web viewer (clients/web/index.html, compiled into the daemon)
+      description: |
+        Public (no API key needed for the page itself; the viewer's API calls
+        send the key typed into its "API key" field).
+      security: []
       responses:
         '200':
           description: 'HTML'
           content:
             text/html: {schema: {type: string}}
+  /web/{file}:
+    get:
+      summary: The web viewer's other files (viewer.js, viewer.css), compiled in
+      security: []
+      parameters:
+        - {name: file, in: path, required: true, schema: {type: string}}
+      responses:
+        '200':
+          description: 'text/javascript, text/css, ... by the file name'
+        '404': {$ref: '#/components/responses/NotFound'}
+  /v1/examples:
+    get:
+      summary: Synthetic example actor sequences, one per class of each loaded skeleton
+      description: |
+        Made in memory by the synthetic generator (rg_synth_sequence, model/data.h)
+        with a fixed seed, so they are the same on every call; never real data.
+        Only skeletons the generator knows (hh8, sbu15) with a model loaded are listed.
+      operationId: listExamples
+      responses:
+        '200':
+          description: 'The examples'
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [seed, examples]
+                properties:
+                  seed: {type: integer, example: 7}
+                  examples:
+                    type: array
+                    items: {$ref: '#/components/schemas/ExampleInfo'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+  /v1/examples/{skeleton}/{class}:
+    get:
+      summary: One example as a ready-to-POST /v1/react body
+      description: |
+        `model` is the `model` query parameter, else the default model when its
+        skeleton matches, else the first model of that skeleton by name.
+        `reactor_start` (the synthetic reactor's first pose) is there when that
+        model is seeded.  `example` is informative and ignored by /v1/react.
+      operationId: getExample
+      parameters:
+        - {name: skeleton, in: path, required: true, schema: {type: string, enum: [hh8, sbu15]}}
+        - {name: class, in: path, required: true, schema: {type: string}, example: waving}
+        - {name: model, in: query, required: false, schema: {type: string},
+           description: 'the model the body is for; must have this skeleton (else 400)'}
+        - {name: frames, in: query, required: false, schema: {type: integer, minimum: 1},
+           description: 'keep the first N frames (never more than --max-frames)'}
+      responses:
+        '200':
+          description: 'A /v1/react request body'
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/ExampleRequest'}
+        '400': {$ref: '#/components/responses/Invalid'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '404': {$ref: '#/components/responses/NotFound'}
   /v2:
     get:
       summary: KServe v2 server metadata
@@ -339,6 +400,29 @@ components:
               enum: [invalid_request, unauthorized, forbidden, not_found, method_not_allowed,
                      too_large, overloaded, internal_error]
             message: {type: string, description: 'one line naming the field and index'}
+    ExampleInfo:
+      type: object
+      required: [skeleton, class, frames, url, models]
+      properties:
+        skeleton: {type: string, example: hh8}
+        class: {type: string, example: waving}
+        frames: {type: integer, description: 'frames of the example (at most --max-frames)'}
+        url: {type: string, example: /v1/examples/hh8/waving}
+        models: {type: array, items: {type: string}, description: 'loaded models of this skeleton'}
+    ExampleRequest:
+      type: object
+      required: [model, example, actor]
+      properties:
+        model: {type: string}
+        example:
+          type: object
+          properties:
+            skeleton: {type: string}
+            class: {type: string}
+            seed: {type: integer}
+            frames: {type: integer}
+        actor: {type: array, minItems: 1, items: {$ref: '#/components/schemas/Pose'}}
+        reactor_start: {$ref: '#/components/schemas/Pose'}
   responses:
     Invalid:
       description: 'Malformed or invalid input (bad JSON, nesting, joint counts, non-finite numbers, empty or degenerate sequences, reactor_start required/refused)'

@@ -12,6 +12,12 @@ void v1_model(http_req *rq);
 void v1_healthz(http_req *rq);
 void v1_metrics(http_req *rq);
 
+/* routes_web.c: the web viewer (compiled-in files) and synthetic examples */
+void web_root(http_req *rq);     /* GET /: clients/web/index.html */
+void web_file(http_req *rq);     /* GET /web/{file} */
+void web_examples(http_req *rq); /* GET /v1/examples */
+void web_example(http_req *rq);  /* GET /v1/examples/{skeleton}/{class} */
+
 void v2_server(http_req *rq);
 void v2_live(http_req *rq);
 void v2_ready(http_req *rq);

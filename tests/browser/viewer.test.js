@@ -1,0 +1,261 @@
+// viewer.test.js -- the web viewer (clients/web) in headless Chromium, driven
+// by playwright-core, against a live reactd:
+//
+//     node tests/browser/viewer.test.js http://127.0.0.1:PORT [ARTIFACT_DIR]
+//
+// tests/browser/run.sh starts the daemon and runs this.  Prints "ok - NAME" /
+// "not ok - NAME" per test and a last line "N passed, M failed".
+"use strict";
+const fs = require("fs");
+const path = require("path");
+const { chromium } = require("playwright-core");
+
+const BASE = (process.argv[2] || "http://127.0.0.1:8080").replace(/\/$/, "");
+const ART = process.argv[3] || path.join(__dirname, "..", "..", "build", "artifacts");
+const CHROMIUM = process.env.CHROMIUM || "/usr/bin/chromium";
+const ACTOR = [0x1f, 0x77, 0xb4], REACTOR = [0xd6, 0x27, 0x28];
+
+let passed = 0, failed = 0;
+const consoleErrors = [];
+
+function assert(cond, msg) { if (!cond) throw new Error(msg); }
+function close(a, b, eps, what) {
+  assert(Math.abs(a - b) <= eps, `${what}: ${a} vs ${b}`);
+}
+
+async function test(name, fn) {
+  try {
+    await fn();
+    passed++;
+    console.log(`ok - ${name}`);
+  } catch (e) {
+    failed++;
+    console.log(`not ok - ${name}\n    ${String(e && e.stack || e).split("\n").slice(0, 4).join("\n    ")}`);
+  }
+}
+
+async function api(p, body) {
+  const r = await fetch(BASE + p, body === undefined ? {} :
+    { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
+  return { status: r.status, json: await r.json().catch(() => null) };
+}
+
+// Pixels of the canvas #id close to an RGB colour.
+async function colourCount(page, id, rgb, tol = 40) {
+  return page.evaluate(([id, rgb, tol]) => {
+    const c = document.getElementById(id), d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4)
+      if (d[i + 3] > 200 && Math.abs(d[i] - rgb[0]) < tol && Math.abs(d[i + 1] - rgb[1]) < tol && Math.abs(d[i + 2] - rgb[2]) < tol) n++;
+    return n;
+  }, [id, rgb, tol]);
+}
+
+async function shot(page, name) {
+  fs.mkdirSync(ART, { recursive: true });
+  await page.screenshot({ path: path.join(ART, `viewer-${name}.png`) });
+}
+
+(async () => {
+  let browser;
+  try {
+    browser = await chromium.launch({
+      executablePath: CHROMIUM,
+      args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", "--no-first-run"],
+    });
+  } catch (e) {
+    console.log(`not ok - launch ${CHROMIUM}\n    ${e.message.split("\n")[0]}`);
+    console.log("0 passed, 1 failed");
+    process.exit(1);
+  }
+  const page = await browser.newPage({ viewport: { width: 1400, height: 820 } });
+  const outside = [];
+  page.on("console", (m) => { if (m.type() === "error") consoleErrors.push(m.text()); });
+  page.on("pageerror", (e) => consoleErrors.push("pageerror: " + e.message));
+  page.on("request", (r) => { if (!r.url().startsWith(BASE) && !r.url().startsWith(BASE.replace("http", "ws")) && !r.url().startsWith("data:")) outside.push(r.url()); });
+
+  const models = (await api("/v1/models")).json;
+  const streaming = (await fetch(BASE + "/v1/stream")).status !== 404;
+
+  await test("the page loads with no console errors and nothing from outside", async () => {
+    const r = await page.goto(BASE + "/");
+    assert(r.status() === 200, `GET / -> ${r.status()}`);
+    await page.waitForFunction(() => window.viewerState && window.viewerState.ready, null, { timeout: 15000 });
+    assert(consoleErrors.length === 0, "console errors: " + consoleErrors.join(" | "));
+    assert(outside.length === 0, "requests outside reactd: " + outside.join(", "));
+    await shot(page, "loaded");
+  });
+
+  await test("lists the models of /v1/models and the examples of the default one", async () => {
+    const names = await page.$$eval("#model option", (o) => o.map((x) => x.value));
+    assert(JSON.stringify(names) === JSON.stringify(models.models.map((m) => m.name)), "models: " + names);
+    assert(await page.inputValue("#model") === models.default, "default model not selected");
+    const ex = (await api("/v1/examples")).json.examples.filter((e) => e.models.includes(models.default));
+    const urls = await page.$$eval("#example option", (o) => o.map((x) => x.value));
+    assert(JSON.stringify(urls) === JSON.stringify(ex.map((e) => e.url)), "examples: " + urls);
+    const st = await page.evaluate(() => viewerState);
+    assert(st.frames === ex[0].frames && st.actor.length === ex[0].frames, `frames ${st.frames} vs ${ex[0].frames}`);
+  });
+
+  let direct, st;
+  await test("React: the reaction, attention and classes are those of a direct /v1/react call", async () => {
+    await page.selectOption("#example", { index: 1 });
+    await page.waitForFunction(() => viewerState.example && viewerState.example.includes("/shaking"));
+    await page.click("#react");
+    await page.waitForFunction(() => viewerState.reactCount === 1, null, { timeout: 20000 });
+    st = await page.evaluate(() => viewerState);
+    const body = (await api(st.example + "?model=" + st.model)).json;
+    const r = await api("/v1/react", { model: body.model, actor: body.actor, return: ["classes", "attention"] });
+    assert(r.status === 200, "direct call " + r.status);
+    direct = r.json;
+    assert(JSON.stringify(st.reaction) === JSON.stringify(direct.reaction), "reaction differs");
+    assert(JSON.stringify(st.attention) === JSON.stringify(direct.attention), "attention differs");
+    assert(JSON.stringify(st.probabilities) === JSON.stringify(direct.classes.probabilities), "probabilities differ");
+    assert(st.predicted === direct.classes.predicted, "predicted differs");
+  });
+
+  await test("the canvas shows both figures: actor blue and reactor red pixels", async () => {
+    await page.evaluate(() => { viewer.pause(); viewer.setFrame(5); });
+    const a = await colourCount(page, "view", ACTOR), b = await colourCount(page, "view", REACTOR);
+    assert(a > 150, `actor pixels: ${a}`);
+    assert(b > 150, `reactor pixels: ${b}`);
+    await shot(page, "offline");
+  });
+
+  await test("the heatmap is drawn and its highlighted row follows the current frame", async () => {
+    const rowY = (t) => page.evaluate((t) => { viewer.setFrame(t); const c = document.getElementById("attention");
+      const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data, T = viewerState.frames;
+      // the red outline's top edge: the first row of mostly red pixels
+      for (let y = 0; y < c.height; y++) {
+        let red = 0;
+        for (let x = 0; x < c.width; x++) { const i = 4 * (y * c.width + x); if (d[i] > 220 && d[i + 1] < 90 && d[i + 2] < 80) red++; }
+        if (red > c.width * 0.8) return { y, expect: t * c.height / T, rowAt: viewerState.attentionRow };
+      }
+      return null; }, t);
+    const coloured = await page.evaluate(() => { const c = document.getElementById("attention");
+      const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data; let n = 0;
+      for (let i = 0; i < d.length; i += 4) if (d[i + 3] === 255) n++; return n / (d.length / 4); });
+    assert(coloured > 0.9, `heatmap covers ${coloured} of the canvas`);
+    for (const t of [0, Math.floor(st.frames / 2), st.frames - 1]) {
+      const r = await rowY(t);
+      assert(r && r.rowAt === t, `row for frame ${t}: ${JSON.stringify(r)}`);
+      assert(Math.abs(r.y - r.expect) <= 3, `outline at y=${r.y}, expected ${r.expect}`);
+    }
+  });
+
+  await test("the class bars match the API's probabilities", async () => {
+    const bars = await page.$$eval("#classes .bar", (b) => b.map((x) => ({
+      label: x.dataset.label, p: +x.dataset.p, width: x.querySelector(".fill").getBoundingClientRect().width,
+      track: x.querySelector(".track").getBoundingClientRect().width, predicted: x.classList.contains("predicted") })));
+    assert(bars.length === direct.classes.labels.length, `${bars.length} bars`);
+    bars.forEach((b, k) => {
+      assert(b.label === direct.classes.labels[k], `bar ${k}: ${b.label}`);
+      close(b.p, direct.classes.probabilities[k], 1e-12, `bar ${k} p`);
+      close(b.width / b.track, direct.classes.probabilities[k], 0.01, `bar ${k} width`);
+      assert(b.predicted === (b.label === direct.classes.predicted), `bar ${k} highlight`);
+    });
+  });
+
+  await test("play, pause, scrub and speed", async () => {
+    await page.evaluate(() => viewer.setFrame(0));
+    await page.selectOption("#speed", "2");
+    await page.click("#play");
+    assert(await page.evaluate(() => viewerState.playing), "not playing");
+    // at 2x and 30 fps, 10 frames take 1/6 s (a loaded machine may take longer)
+    await page.waitForFunction(() => viewerState.currentFrame >= 10, null, { timeout: 10000 });
+    await page.click("#play");
+    assert(!(await page.evaluate(() => viewerState.playing)), "still playing");
+    const t2 = await page.evaluate(() => viewerState.currentFrame);
+    await page.waitForTimeout(300);
+    assert(await page.evaluate(() => viewerState.currentFrame) === t2, "still moving after pause");
+    await page.fill("#scrub", "12");
+    await page.dispatchEvent("#scrub", "input");
+    assert(await page.evaluate(() => viewerState.currentFrame) === 12, "scrub");
+    assert(await page.textContent("#frame-label") === `13 / ${st.frames}`, "frame label");
+  });
+
+  await test("dragging orbits the camera", async () => {
+    const yaw0 = await page.evaluate(() => viewerState.camera.yaw);
+    const box = await page.locator("#view").boundingBox();
+    await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+    await page.mouse.down();
+    await page.mouse.move(box.x + box.width / 2 + 120, box.y + box.height / 2 + 30, { steps: 6 });
+    await page.mouse.up();
+    const yaw1 = await page.evaluate(() => viewerState.camera.yaw);
+    assert(Math.abs(yaw1 - yaw0 - 1.2) < 0.05, `yaw ${yaw0} -> ${yaw1}`);
+    assert(await colourCount(page, "view", ACTOR) > 150, "actor gone after orbit");
+    await shot(page, "orbited");
+  });
+
+  await test("a dropped CSV file is played and reacted to", async () => {
+    const T = 12, J = models.models.find((m) => m.name === models.default).joints;
+    const csv = direct.reaction.slice(0, T).map((p) => p.flat().join(",")).join("\n") + "\n";
+    await page.setInputFiles("#file", { name: "motion.csv", mimeType: "text/csv", buffer: Buffer.from(csv) });
+    await page.waitForFunction((T) => viewerState.frames === T && viewerState.example === null, T);
+    const n0 = await page.evaluate(() => viewerState.reactCount);
+    await page.click("#react");
+    await page.waitForFunction((n0) => viewerState.reactCount === n0 + 1, n0, { timeout: 20000 });
+    const s = await page.evaluate(() => viewerState);
+    assert(s.reaction.length === T && s.reaction[0].length === J, "reaction shape");
+    assert(s.attention.length === T, "attention rows");
+  });
+
+  await test("another skeleton: sbu15 example, 15-joint figures", async () => {
+    const sbu = models.models.find((m) => m.skeleton.name === "sbu15");
+    assert(sbu, "no sbu15 model loaded");
+    await page.selectOption("#model", sbu.name);
+    await page.waitForFunction(() => viewerState.example && viewerState.example.includes("sbu15"));
+    const n0 = await page.evaluate(() => viewerState.reactCount);
+    await page.click("#react");
+    await page.waitForFunction((n0) => viewerState.reactCount === n0 + 1, n0, { timeout: 20000 });
+    await page.evaluate(() => { viewer.pause(); viewer.setFrame(10); });
+    const s = await page.evaluate(() => viewerState);
+    assert(s.reaction[0].length === 15, "sbu15 joints");
+    assert(await colourCount(page, "view", ACTOR) > 100 && await colourCount(page, "view", REACTOR) > 100, "figures");
+    await shot(page, "sbu15");
+  });
+
+  if (streaming) {
+    await test("live mode streams every frame over /v1/stream and draws the answers", async () => {
+      const online = models.models.find((m) => m.attention === "causal") || models.models[0];
+      await page.selectOption("#model", online.name);
+      await page.waitForFunction((m) => viewerState.model === m && viewerState.example, online.name);
+      await page.selectOption("#speed", "4");
+      await page.click("#live");
+      await page.waitForFunction(() => viewerState.liveStatus === "done" || viewerState.liveStatus === "error",
+        null, { timeout: 60000 });
+      const s = await page.evaluate(() => viewerState);
+      assert(s.liveStatus === "done", "live status " + s.liveStatus + " " + s.lastError);
+      assert(s.liveFramesReceived === s.frames && s.reaction.length === s.frames, `${s.liveFramesReceived} of ${s.frames} frames`);
+      assert(s.attention.every((row, t) => row.length === t + 1), "causal attention rows");
+      assert(s.probabilities && s.probabilities.length === online.labels.length, "summary classes");
+      assert(await colourCount(page, "view", REACTOR) > 100, "reactor not drawn");
+      await shot(page, "live");
+    });
+  } else {
+    await test("live mode says clearly that this reactd has no /v1/stream", async () => {
+      await page.click("#live");
+      await page.waitForFunction(() => viewerState.liveStatus === "unavailable", null, { timeout: 10000 });
+      const msg = await page.textContent("#message");
+      assert(/\/v1\/stream/.test(msg), "message: " + msg);
+      await shot(page, "live-unavailable");
+    });
+  }
+
+  await test("no console errors during the whole session", async () => {
+    // without /v1/stream, Chromium itself logs the refused WebSocket and the
+    // 404 of the probe that explains it: those two lines are expected
+    const real = consoleErrors.filter((e) => streaming ||
+      !(/\/v1\/stream.*404/.test(e) || /status of 404 \(Not Found\)/.test(e)));
+    assert(real.length === 0, "console errors: " + real.join(" | "));
+  });
+
+  await browser.close();
+  console.log(`${passed} passed, ${failed} failed`);
+  process.exit(failed ? 1 : 0);
+})().catch((e) => {
+  console.log(`not ok - the test script\n    ${e.stack}`);
+  console.log(`${passed} passed, ${failed + 1} failed`);
+  process.exit(1);
+});

@@ -1,0 +1,328 @@
+"""The clients of clients/ against a live reactd: the Python client (library
+and command line), the curl scripts, the C examples (embedded libreact and
+the HTTP client), and GET /v1/examples behind them."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from conftest import REPO, make_model
+
+sys.path.insert(0, os.path.join(REPO, "clients", "python"))
+import reactd_client as rc  # noqa: E402
+
+CLIENT = os.path.join(REPO, "clients", "python", "reactd_client.py")
+CURL = os.path.join(REPO, "clients", "curl")
+EXAMPLES_BIN = os.path.join(REPO, "build", "examples")
+
+
+@pytest.fixture(scope="module")
+def url(daemon):
+    return f"http://127.0.0.1:{daemon.port}"
+
+
+@pytest.fixture(scope="module")
+def client(url):
+    return rc.Client(url)
+
+
+def run(cmd, env=None, **kw):
+    e = dict(os.environ)
+    e.update(env or {})
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=e, **kw)
+
+
+# ---- /v1/examples ---------------------------------------------------------------
+
+def test_examples_list(client):
+    ex = client.examples()
+    assert ex["seed"] == 7
+    got = {(e["skeleton"], e["class"]) for e in ex["examples"]}
+    assert ("hh8", "waving") in got and ("sbu15", "punching") in got
+    assert len(got) == 4 + 8
+    for e in ex["examples"]:
+        assert e["url"] == f"/v1/examples/{e['skeleton']}/{e['class']}"
+        assert e["frames"] > 10
+        assert e["models"] == (["hh8", "hh8-online"] if e["skeleton"] == "hh8" else ["sbu15-synth"])
+
+
+def test_example_body_is_ready_to_post(client):
+    b = client.example("hh8", "waving")
+    assert b["model"] == "hh8" and "reactor_start" not in b  # the default, zero-start
+    assert b["example"] == {"skeleton": "hh8", "class": "waving", "seed": 7,
+                            "frames": len(b["actor"])}
+    assert all(len(p) == 8 and all(len(j) == 3 for j in p) for p in b["actor"])
+    again = client.example("hh8", "waving")
+    assert again == b  # a fixed seed: the same bytes every time
+    r = client.request("POST", "/v1/react", b)
+    assert r["frames"] == len(b["actor"])
+    s = client.example("hh8", "rocket", model="hh8-online", frames=9)  # seeded
+    assert s["model"] == "hh8-online" and len(s["actor"]) == 9 and len(s["reactor_start"]) == 8
+    assert client.request("POST", "/v1/react", s)["frames"] == 9
+    q = client.example("sbu15", "kicking")
+    assert q["model"] == "sbu15-synth" and len(q["actor"][0]) == 15
+
+
+@pytest.mark.parametrize("path,status,message", [
+    ("/v1/examples/hh8/dancing", 404, 'class: no example "dancing" for hh8 (see /v1/examples)'),
+    ("/v1/examples/nope/waving", 404, 'skeleton: no examples for "nope" (hh8, sbu15)'),
+    ("/v1/examples/sbu15/kicking?model=hh8", 400, 'model: "hh8" has skeleton hh8, not sbu15'),
+    ("/v1/examples/hh8/waving?model=zz", 404, 'model: unknown model "zz"'),
+    ("/v1/examples/hh8/waving?frames=0", 400, 'frames: expected an integer >= 1, got "0"'),
+    ("/v1/examples/hh8/waving?frames=x", 400, 'frames: expected an integer >= 1, got "x"'),
+])
+def test_example_errors(client, path, status, message):
+    with pytest.raises(rc.ReactdError) as e:
+        client.request("GET", path)
+    assert (e.value.status, e.value.message) == (status, message)
+
+
+def test_viewer_files_are_served(url):
+    import urllib.request
+    with urllib.request.urlopen(url + "/") as r:
+        page = r.read().decode()
+        assert r.headers["Content-Type"] == "text/html; charset=utf-8"
+    assert "/web/viewer.js" in page and "/web/viewer.css" in page
+    for name, ctype in (("viewer.js", "text/javascript"), ("viewer.css", "text/css")):
+        with urllib.request.urlopen(url + "/web/" + name) as r:
+            assert r.headers["Content-Type"].startswith(ctype)
+            with open(os.path.join(REPO, "clients", "web", name), "rb") as f:
+                assert r.read() == f.read()
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(url + "/web/..%2Fhttp.c")
+    assert e.value.code == 404
+
+
+# ---- the Python client ------------------------------------------------------------
+
+def test_python_health_models(client):
+    assert client.health() == {"status": "ok"}
+    m = client.models()
+    assert m["default"] == "hh8"
+    assert [x["name"] for x in m["models"]] == ["hh8", "hh8-online", "sbu15-synth"]
+    assert client.model("hh8-online")["start"] == "seeded"
+    with pytest.raises(rc.ReactdError) as e:
+        client.model("nope")
+    assert e.value.status == 404 and e.value.type == "not_found"
+
+
+def test_python_module_functions(url, monkeypatch):
+    monkeypatch.setenv("REACTD_URL", url)
+    assert rc.health() == {"status": "ok"}
+    assert rc.models()["default"] == "hh8"
+    assert len(rc.examples()["examples"]) == 12
+    b = rc.Client(url).example("hh8", "shaking", frames=12)
+    r = rc.react(b["actor"], model="hh8", want=["classes", "attention"])
+    assert r["frames"] == 12 and len(r["attention"]) == 12
+    assert r["classes"]["labels"][-1] == "synthesized"
+
+
+def test_python_react_matches_raw_post(client):
+    b = client.example("hh8", "rocket", model="hh8-online", frames=20)
+    r = client.react(b["actor"], model="hh8-online", want=["classes"],
+                     reactor_start=b["reactor_start"])
+    raw = client.request("POST", "/v1/react", {"model": "hh8-online", "actor": b["actor"],
+                                               "reactor_start": b["reactor_start"],
+                                               "return": ["classes"]})
+    assert r == raw
+    with pytest.raises(rc.ReactdError) as e:
+        client.react(b["actor"], model="hh8-online")
+    assert e.value.status == 400 and "reactor_start" in e.value.message
+
+
+def test_csv_round_trip(client, tmp_path):
+    b = client.example("hh8", "waving", frames=15)
+    p = tmp_path / "motion.csv"
+    rc.write_csv(p, b["actor"])
+    lines = p.read_text().splitlines()
+    assert len(lines) == 15 and all(len(x.split(",")) == 24 for x in lines)
+    assert rc.read_csv(str(p)) == b["actor"]  # repr() of a float reads back exactly
+    bad = tmp_path / "bad.csv"
+    bad.write_text("1,2,3\n1,2\n")
+    with pytest.raises(ValueError, match="bad.csv:2"):
+        rc.read_csv(str(bad))
+
+
+def test_cli(url, tmp_path):
+    py = sys.executable
+    p = run([py, CLIENT, "health", "--url", url])
+    assert p.returncode == 0 and json.loads(p.stdout) == {"status": "ok"}
+    p = run([py, CLIENT, "models"], env={"REACTD_URL": url})
+    assert p.returncode == 0 and json.loads(p.stdout)["default"] == "hh8"
+    req = tmp_path / "request.json"
+    p = run([py, CLIENT, "examples", "--url", url, "--get", "hh8/waving", "--frames", "30",
+             "--output", str(req)])
+    assert p.returncode == 0, p.stderr
+    # JSON in, CSV out
+    out_csv = tmp_path / "reaction.csv"
+    p = run([py, CLIENT, "react", "--url", url, "--input", str(req), "--output", str(out_csv),
+             "--model", "hh8", "--want", "classes,attention"])
+    assert p.returncode == 0, p.stderr
+    assert "30 frames of hh8" in p.stderr and "predicted" in p.stderr
+    reaction = rc.read_csv(str(out_csv))
+    direct = rc.Client(url).react(json.loads(req.read_text())["actor"], model="hh8")
+    assert reaction == direct["reaction"]
+    # CSV in, JSON out
+    motion = tmp_path / "motion.csv"
+    rc.write_csv(motion, json.loads(req.read_text())["actor"])
+    out_json = tmp_path / "reaction.json"
+    p = run([py, CLIENT, "react", "--url", url, "-i", str(motion), "-o", str(out_json),
+             "--want", "classes"])
+    assert p.returncode == 0, p.stderr
+    r = json.loads(out_json.read_text())
+    assert r["reaction"] == direct["reaction"] and "classes" in r and "attention" not in r
+    # a seeded model from CSV needs --reactor-start
+    p = run([py, CLIENT, "react", "--url", url, "-i", str(motion), "--model", "hh8-online"])
+    assert p.returncode == 1 and "reactor_start: required by this model" in p.stderr
+    seeded = tmp_path / "seeded.json"
+    seeded.write_text(json.dumps(rc.Client(url).example("hh8", "waving", model="hh8-online",
+                                                        frames=30)))
+    p = run([py, CLIENT, "react", "--url", url, "-i", str(motion), "--model", "hh8-online",
+             "--reactor-start", str(seeded)])
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["model"] == "hh8-online"
+    # no server
+    p = run([py, CLIENT, "health", "--url", "http://127.0.0.1:9"])
+    assert p.returncode == 2 and "reactd_client:" in p.stderr
+
+
+def _has_stream(url):
+    try:
+        rc.Client(url).request("GET", "/v1/stream")
+    except rc.ReactdError as e:
+        return e.status != 404
+    return True
+
+
+def test_python_stream(url, client, tmp_path):
+    b = client.example("hh8", "waving", model="hh8-online", frames=12)
+    if not _has_stream(url):
+        with pytest.raises(rc.ReactdError) as e:
+            client.stream(model="hh8-online", reactor_start=b["reactor_start"])
+        assert e.value.status == 404
+        p = run([sys.executable, CLIENT, "stream", "--url", url, "-i", "/dev/null"])
+        assert p.returncode != 0
+        pytest.skip("this reactd has no /v1/stream (the WebSocket client got its 404)")
+    with client.stream(model="hh8-online", want=["attention"],
+                       reactor_start=b["reactor_start"]) as s:
+        assert s.ready["type"] == "ready" and s.ready["joints"] == 8
+        answers = [s.step(p) for p in b["actor"]]
+        summary = s.end()
+    assert [a["t"] for a in answers] == list(range(12))
+    assert all(len(a["attention"]) == a["t"] + 1 for a in answers)
+    assert summary["type"] == "summary" and summary["frames"] == 12
+    # the stream's poses are the causal model's offline reaction
+    off = client.react(b["actor"], model="hh8-online", reactor_start=b["reactor_start"])
+    for a, o in zip(answers, off["reaction"]):
+        assert max(abs(x - y) for p, q in zip(a["pose"], o) for x, y in zip(p, q)) < 1e-4
+    with client.stream(model="hh8-online", reactor_start=b["reactor_start"],
+                       encoding="f32") as s:
+        poses = [s.step(p) for p in b["actor"][:3]]
+        s.end()
+    assert len(poses) == 3 and len(poses[0]) == 8
+    out = tmp_path / "streamed.csv"
+    req = tmp_path / "req.json"
+    req.write_text(json.dumps(b))
+    p = run([sys.executable, CLIENT, "stream", "--url", url, "-i", str(req), "-o", str(out)])
+    assert p.returncode == 0, p.stderr
+    assert len(rc.read_csv(str(out))) == 12
+
+
+# ---- the curl scripts ---------------------------------------------------------------
+
+def curl(script, url, *args):
+    return run([os.path.join(CURL, script), *args], env={"REACTD_URL": url})
+
+
+def test_curl_scripts(url):
+    p = curl("health.sh", url)
+    assert p.returncode == 0 and json.loads(p.stdout) == {"status": "ok"}, p.stderr
+    p = curl("models.sh", url)
+    assert p.returncode == 0 and json.loads(p.stdout)["default"] == "hh8"
+    p = curl("models.sh", url, "hh8-online")
+    assert p.returncode == 0 and json.loads(p.stdout)["name"] == "hh8-online"
+    p = curl("examples.sh", url)
+    assert p.returncode == 0 and len(json.loads(p.stdout)["examples"]) == 12
+    p = curl("examples.sh", url, "hh8/waving", "40", "hh8")
+    assert p.returncode == 0
+    ex = json.loads(p.stdout)
+    p = curl("react.sh", url)
+    assert p.returncode == 0, p.stderr
+    r = json.loads(p.stdout)
+    assert r["model"] == "hh8" and r["frames"] == 40 and r["joints"] == 8 and "classes" in r
+    # request-hh8.json is what /v1/examples gives (so it stays true to the server)
+    with open(os.path.join(CURL, "request-hh8.json")) as f:
+        req = json.load(f)
+    assert req["actor"] == ex["actor"] and req["example"] == ex["example"]
+    # an error answer: curl exits 22 and prints reactd's JSON error
+    p = curl("models.sh", url, "nope")
+    assert p.returncode == 22 and json.loads(p.stdout.strip())["error"]["code"] == 404
+
+
+def test_curl_scripts_api_key(start_daemon, models_dir):
+    d = start_daemon(["--models", models_dir, "--api-key", "k3y"])
+    url = f"http://127.0.0.1:{d.port}"
+    assert curl("models.sh", url).returncode == 22
+    p = run([os.path.join(CURL, "react.sh")], env={"REACTD_URL": url, "REACTD_API_KEY": "k3y"})
+    assert p.returncode == 0 and json.loads(p.stdout)["frames"] == 40
+    assert rc.Client(url, api_key="k3y").examples()["seed"] == 7
+    with pytest.raises(rc.ReactdError) as e:
+        rc.Client(url, api_key="").examples()
+    assert e.value.status == 401
+    import urllib.request
+    with urllib.request.urlopen(url + "/") as r:  # the page itself is public
+        assert r.status == 200
+
+
+# ---- the C examples -------------------------------------------------------------------
+
+def example_bin(name):
+    p = os.path.join(EXAMPLES_BIN, name)
+    assert os.access(p, os.X_OK), f"{p} not built (make examples)"
+    return p
+
+
+@pytest.mark.parametrize("args,cls", [(["--skeleton", "hh8"], 0),
+                                      (["--skeleton", "hh8", "--causal", "--start", "seeded"], 2),
+                                      (["--skeleton", "sbu15"], 5)])
+def test_c_embed(tmp_path, args, cls):
+    model = make_model(tmp_path / "m.safetensors", *args, seed=4)
+    p = run([example_bin("embed"), model, str(cls)])
+    assert p.returncode == 0, p.stderr
+    out = p.stdout
+    assert out.rstrip().endswith("ok")
+    assert "rg_react:" in out and "rg_stream:" in out and "predicted" in out
+    frames = int(out.split("rg_react: ")[1].split(" frames")[0])
+    assert f"rg_stream: {frames} frames stepped" in out
+    diff = float(out.split("max |stream - rg_react(causal)| = ")[1].split()[0])
+    assert diff < 1e-4  # the step API gives the causal reaction
+
+
+def test_c_embed_errors(tmp_path):
+    p = run([example_bin("embed"), str(tmp_path / "missing.safetensors")])
+    assert p.returncode == 1 and "embed:" in p.stderr
+    p = run([example_bin("embed")])
+    assert p.returncode == 2 and "usage" in p.stderr
+
+
+def test_c_http_client(url, tmp_path):
+    out = tmp_path / "reaction.json"
+    req = os.path.join(CURL, "request-hh8.json")
+    p = run([example_bin("http_client"), "-o", str(out), url, req])
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("HTTP 200: model hh8, 40 frames x 8 joints")
+    saved = json.loads(out.read_text())
+    with open(req) as f:
+        body = json.load(f)
+    assert saved == rc.Client(url).request("POST", "/v1/react", body)
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"model":"nope","actor":[[[0,0,0]]]}')
+    p = run([example_bin("http_client"), url, str(bad)])
+    assert p.returncode == 1 and json.loads(p.stdout)["error"]["code"] == 404
+    bad.write_text('{"model":')
+    p = run([example_bin("http_client"), url, str(bad)])
+    assert p.returncode == 2 and "not valid JSON" in p.stderr
+    p = run([example_bin("http_client"), "http://127.0.0.1:9", req])
+    assert p.returncode == 2 and "connect" in p.stderr
