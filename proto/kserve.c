@@ -60,30 +60,6 @@ static const char *type_name(const cJSON *n)
     return "something else";
 }
 
-/* User text in a message: at most 40 bytes of printable ASCII, the rest as
- * \xNN, quotes escaped -- one short printable line whatever came in. */
-static void quote(char *out, size_t cap, const char *s)
-{
-    size_t o = 0;
-    for (size_t i = 0; s[i] && o + 8 < cap; i++) {
-        unsigned char c = (unsigned char)s[i];
-        if (i >= 40) {
-            memcpy(out + o, "...", 3);
-            o += 3;
-            break;
-        }
-        if (c == '"' || c == '\\') {
-            out[o++] = '\\';
-            out[o++] = (char)c;
-        } else if (c >= 0x20 && c < 0x7f) {
-            out[o++] = (char)c;
-        } else {
-            o += (size_t)snprintf(out + o, cap - o, "\\x%02x", c);
-        }
-    }
-    out[o] = '\0';
-}
-
 /* obj[key], refusing a key given twice (so no two readers disagree). */
 static int get1(const cJSON *obj, const char *key, const char *field, const cJSON **out,
                 pj_error *e)
@@ -141,7 +117,7 @@ static int parse_outputs(ks_request *rq, const cJSON *node, pj_error *e)
             if (strcmp(name->valuestring, out_names[k]) == 0)
                 break;
         if (k == KS_N_OUTPUTS) {
-            quote(q, sizeof q, name->valuestring);
+            pj_quote(q, sizeof q, name->valuestring, 40);
             return bad(e,
                        "%s.name: unknown output \"%s\" (expected reaction, "
                        "class_probabilities, realism or attention)",
@@ -205,7 +181,7 @@ int ks_parse_infer(const char *body, size_t len, const pj_limits *lim, ks_reques
             goto fail;
         }
         if (strcmp(dt->valuestring, "FP32") != 0) {
-            quote(q, sizeof q, dt->valuestring);
+            pj_quote(q, sizeof q, dt->valuestring, 40);
             bad(e, "%s.datatype: expected \"FP32\", got \"%s\"", f, q);
             goto fail;
         }
@@ -218,7 +194,7 @@ int ks_parse_infer(const char *body, size_t len, const pj_limits *lim, ks_reques
             slot = &out->reactor_start_json;
             slot_i = &out->reactor_start_index;
         } else {
-            quote(q, sizeof q, name->valuestring);
+            pj_quote(q, sizeof q, name->valuestring, 40);
             bad(e, "%s.name: unknown input \"%s\" (expected actor or reactor_start)", f, q);
             goto fail;
         }

@@ -100,12 +100,9 @@ static size_t utf8_len(const unsigned char *s, size_t n)
     return k;
 }
 
-/* User text for a message: at most ~40 bytes, printable ASCII kept, '"' and
- * '\\' escaped, other bytes as \xNN, valid UTF-8 kept. */
-static void quote_user(char *out, size_t cap, const char *s)
+void pj_quote(char *out, size_t cap, const char *s, size_t max_in)
 {
     size_t o = 0, i = 0, n = strlen(s);
-    const size_t max_in = 40;
     while (i < n && o + 8 < cap) {
         unsigned char c = (unsigned char)s[i];
         if (i >= max_in) {
@@ -336,7 +333,7 @@ int pj_parse_return(const cJSON *node, const char *field, int *want, pj_error *e
             w |= RG_WANT_ATTENTION;
         } else {
             char q[200];
-            quote_user(q, sizeof q, it->valuestring);
+            pj_quote(q, sizeof q, it->valuestring, 40);
             return bad(e, "%s[%d]: unknown output \"%s\", expected classes or attention", field,
                        i, q);
         }

@@ -75,6 +75,11 @@ typedef struct pj_error {
     char message[256]; /* "actor[5]: expected 8 joints, got 7" */
 } pj_error;
 
+/* User text quoted in a message: at most max_in bytes of s (then "..."),
+ * printable ASCII kept, '"' and '\\' escaped, valid UTF-8 kept, other bytes
+ * as \xNN; out (cap >= 16) is always NUL-terminated and one line. */
+void pj_quote(char *out, size_t cap, const char *s, size_t max_in);
+
 /* Fill e (when not NULL) with a printf-style message. */
 void pj_errorf(pj_error *e, int status, const char *type, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));

@@ -80,27 +80,7 @@ typedef struct conn_ctx {
 
 /* ---- small helpers ---------------------------------------------------------- */
 
-void http_quote(char *out, size_t cap, const char *s)
-{
-    size_t o = 0;
-    for (size_t i = 0; s[i] && o + 8 < cap; i++) {
-        unsigned char c = (unsigned char)s[i];
-        if (i >= 64) {
-            memcpy(out + o, "...", 3);
-            o += 3;
-            break;
-        }
-        if (c == '"' || c == '\\') {
-            out[o++] = '\\';
-            out[o++] = (char)c;
-        } else if (c >= 0x20 && c < 0x7f) {
-            out[o++] = (char)c;
-        } else {
-            o += (size_t)snprintf(out + o, cap - o, "\\x%02x", c);
-        }
-    }
-    out[o] = '\0';
-}
+void http_quote(char *out, size_t cap, const char *s) { pj_quote(out, cap, s, 64); }
 
 void http_reply(http_req *rq, int status, const char *ctype, char *body, size_t len)
 {

@@ -5,7 +5,6 @@
 
 #include "http.h"
 
-void v1_root(http_req *rq); /* GET /: the web viewer's place */
 void v1_react(http_req *rq);
 void v1_models(http_req *rq);
 void v1_model(http_req *rq);

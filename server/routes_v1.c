@@ -200,15 +200,3 @@ void v1_metrics(http_req *rq)
     char *body = met_render(&len);
     http_reply(rq, 200, "text/plain; version=0.0.4; charset=utf-8", body, len);
 }
-
-/* GET /: a placeholder until the web viewer takes this handler's place. */
-void v1_root(http_req *rq)
-{
-    static const char page[] =
-        "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>reactd</title></head>\n"
-        "<body><h1>reactd is running</h1>\n"
-        "<p>The reaction service.  Models: <a href=\"/v1/models\">/v1/models</a>; "
-        "health: <a href=\"/healthz\">/healthz</a>; metrics: <a href=\"/metrics\">/metrics</a>; "
-        "KServe v2: <a href=\"/v2\">/v2</a>.</p>\n</body></html>\n";
-    http_reply(rq, 200, "text/html; charset=utf-8", strdup(page), sizeof page - 1);
-}
