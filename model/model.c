@@ -128,6 +128,13 @@ rg_model *rg_model_init(const rg_skeleton *s, const char *const *classes, const 
         m->w.a_std[i] = 1;
         m->w.b_std[i] = 1;
     }
+    /* A residual output layer starts at zero, so that a new model holds the
+     * reactor's previous pose (the zero-velocity baseline) and training only
+     * has to learn the motion on top of it. */
+    if (c->output == RG_OUTPUT_RESIDUAL) {
+        memset(m->w.out_w, 0, (size_t)m->lay.d.D * m->lay.d.hd * sizeof *m->w.out_w);
+        memset(m->w.out_b, 0, (size_t)m->lay.d.D * sizeof *m->w.out_b);
+    }
     return m;
 }
 

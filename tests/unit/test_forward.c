@@ -25,6 +25,9 @@ static rg_model *small_model(int attention, int start, unsigned seed)
     }
     /* non-trivial normalization, so that the world-frame path is exercised */
     rg_rng r = {seed * 7 + 1};
+    /* a residual output layer starts at zero; give it weights to check */
+    for (int i = 0; c.output && i < m->lay.d.D * (m->lay.d.hd + 1); i++)
+        m->w.out_w[i] = (rg_real)rg_rng_range(&r, -0.3, 0.3); /* out.bias follows out.weight */
     for (int i = 0; i < m->lay.d.D; i++) {
         m->w.a_mean[i] = (rg_real)rg_rng_range(&r, -0.3, 0.3);
         m->w.a_std[i] = (rg_real)rg_rng_range(&r, 0.5, 1.5);
@@ -418,8 +421,31 @@ static void test_frame(void)
         CHECK_NEAR(back[i], p[i], 1e-5);
 }
 
+/* A new residual model holds the reactor's first pose: zero velocity. */
+static void test_new_residual_model_holds_still(void)
+{
+    rg_config c = {.n_classes = 4, .he = 5, .ha = 6, .hd = 7, .hdisc = 4,
+                   .start = RG_START_SEEDED, .fps = 30, .output = RG_OUTPUT_RESIDUAL};
+    char err[256];
+    rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), hh_classes, &c, 5, err, sizeof err);
+    rg_real actor[6 * 24], start[24];
+    for (int t = 0; t < 6; t++)
+        make_pose(0.1 * t, 0, 0.3, t, actor + 24 * t);
+    make_pose(1, 0.5, 2.5, 0, start);
+    rg_workspace *ws = rg_workspace_new(m, 1, 6);
+    rg_reaction r;
+    CHECK(rg_react(m, ws, 6, actor, start, -1, 0, &r, err, sizeof err) == 0, "%s", err);
+    for (int t = 0; t < 6; t++)
+        for (int i = 0; i < 24; i++)
+            CHECK_NEAR(r.reaction[24 * t + i], start[i], 1e-5);
+    rg_reaction_free(&r);
+    rg_workspace_free(ws);
+    rg_model_free(m);
+}
+
 int main(void)
 {
+    RUN(test_new_residual_model_holds_still);
     RUN(test_generator_offline);
     RUN(test_generator_causal);
     RUN(test_generator_offline_seeded);

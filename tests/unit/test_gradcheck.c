@@ -75,6 +75,9 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     }
     rg_rng r = {1234};
     const rg_dims *d = &f->m->lay.d;
+    /* a residual output layer starts at zero; give it weights to check */
+    for (int i = 0; seeded && i < d->D * (d->hd + 1); i++)
+        f->m->w.out_w[i] = (rg_real)rg_rng_range(&r, -0.45, 0.45); /* out.bias follows */
     for (int i = 0; i < d->D; i++) {
         f->m->w.b_mean[i] = (rg_real)rg_rng_range(&r, -0.5, 0.5);
         f->m->w.b_std[i] = (rg_real)rg_rng_range(&r, 0.2, 0.6);
