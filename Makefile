@@ -122,7 +122,7 @@ $(B)/examples/%: clients/c/%.c $(B)/libreact.a $(HDRS)
 
 # ---- benchmarks (issue #9; docs/performance.md) -----------------------------
 # `make bench`: one JSON line per figure for libreact (tests/bench/bench.c)
-# and the daemon (tests/bench/daemon.sh: wrk, or the bounded Python client),
+# and the daemon (tests/bench/daemon_bench.py: wrk, or a bounded Python client),
 # for hh8 at He 60, Ha = Hd 300, Hdisc 64, T = 40.  `make bench-peer`: the
 # same figures for the PyTorch peer (tests/bench/peer/bench_peer.py) on the
 # same model file.  BENCH_FIGS picks figures, BENCH_DATA the hh data.

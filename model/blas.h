@@ -22,10 +22,22 @@ static inline void rg_gemm(int ta, int tb, int M, int N, int K, rg_real alpha, c
 
 /* Y[M][N] (+)= X[M][K] W[N][K]^T: the product of a batch of inputs with a
  * weight matrix stored [out][in], as every layer of the model does. */
+/* One row (every decoder step of a single sequence, every streaming frame)
+ * goes through GEMV: OpenBLAS's SGEMM packs W on every call, which at M = 1
+ * costs several times the product itself (docs/performance.md).  The sums
+ * are the same up to rounding. */
 static inline void rg_matmul_xwt(int M, int N, int K, const rg_real *X, int ldx,
                                  const rg_real *W, rg_real beta, rg_real *Y, int ldy)
 {
-    rg_gemm(0, 1, M, N, K, 1, X, ldx, W, K, beta, Y, ldy);
+    if (M != 1) {
+        rg_gemm(0, 1, M, N, K, 1, X, ldx, W, K, beta, Y, ldy);
+        return;
+    }
+#ifdef RG_DOUBLE
+    cblas_dgemv(CblasRowMajor, CblasNoTrans, N, K, 1, W, K, X, 1, beta, Y, 1);
+#else
+    cblas_sgemv(CblasRowMajor, CblasNoTrans, N, K, 1, W, K, X, 1, beta, Y, 1);
+#endif
 }
 
 #endif
