@@ -7,6 +7,10 @@
 #   scripts/crossval.sh [RUNS_DIR]        (default runs/; about 40 minutes on 2 cores)
 #   STAGES="ship cv cls eval" EPOCHS=15 CV_EPOCHS=10 CLS_EPOCHS=6 scripts/crossval.sh
 #
+# The seeded models (residual output layer, which starts at zero: a new
+# model holds B's first pose) train at learning rate 1e-4; at 1e-3 they moved
+# away from the zero-velocity baseline within an epoch (docs/results.md).
+#
 # The shipped models and the cross-validated generators use the paper's HHOI
 # sizes (He 60, Ha = Hd 300); the loss ablations run at a smaller size
 # (He 32, Ha = Hd 128) with their own full-loss reference row ("abl_full"),
@@ -28,8 +32,8 @@ mkdir -p "$RUNS"
 # name: the flags of each configuration
 declare -A CONFIG=(
     [gen]=""
-    [seeded]="--start seeded --output residual"
-    [online]="--causal --start seeded --output residual"
+    [seeded]="--start seeded --output residual --lr 0.0001"
+    [online]="--causal --start seeded --output residual --lr 0.0001"
     [l1]="--terms l1"
     [abl_full]="$SMALL"
     [abl_no_dm]="$SMALL --terms adv,bone,con,l1"
