@@ -1,6 +1,8 @@
 /* cmd_attention.c -- reactgan attention: an attention map (paper Fig. 8) as a
  * PNG.  Row t is reaction frame t, column s actor frame s; the colour is
- * alpha(s, t) on a perceptual scale normalized to each map's maximum. */
+ * alpha(s, t) on a perceptual scale, each row scaled to its own maximum (a
+ * causal row t spreads over t + 1 frames, so one scale for the whole map
+ * would leave all but the first rows dark). */
 #include "data.h"
 #include "model.h"
 #include "opts.h"
@@ -50,13 +52,13 @@ static int write_png(const char *path, int T, const rg_real *att, int scale, cha
     png_set_IHDR(png, info, W, W, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
                  PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
     png_write_info(png, info);
-    double mx = 0;
-    for (int i = 0; i < T * T; i++)
-        mx = att[i] > mx ? att[i] : mx;
     for (int y = 0; y < W; y++) {
-        int t = y / scale;
+        const rg_real *a = att + (size_t)(y / scale) * T;
+        double mx = 0;
+        for (int s = 0; s < T; s++)
+            mx = a[s] > mx ? a[s] : mx;
         for (int x = 0; x < W; x++)
-            colour(mx > 0 ? att[(size_t)t * T + x / scale] / mx : 0, row + 3 * x);
+            colour(mx > 0 ? a[x / scale] / mx : 0, row + 3 * x);
         png_write_row(png, row);
     }
     png_write_end(png, NULL);
