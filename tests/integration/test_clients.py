@@ -252,6 +252,8 @@ def test_curl_scripts(url):
     assert p.returncode == 0, p.stderr
     r = json.loads(p.stdout)
     assert r["model"] == "hh8" and r["frames"] == 40 and r["joints"] == 8 and "classes" in r
+    assert abs(sum(r["classes"]["probabilities"]) - 1) < 1e-5
+    assert len(r["attention"]) == 40 and all(abs(sum(row) - 1) < 1e-4 for row in r["attention"])
     # request-hh8.json is what /v1/examples gives (so it stays true to the server)
     with open(os.path.join(CURL, "request-hh8.json")) as f:
         req = json.load(f)
