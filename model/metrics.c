@@ -140,31 +140,10 @@ double rg_jitter(int T, int J, const rg_real *pose)
     return sum / ((double)(T - 2) * J);
 }
 
-int rg_eval_mean_pose(const rg_model *m, const rg_windows *w, rg_metrics *all,
-                      rg_metrics *per_class, char *err, size_t errlen)
-{
-    const rg_dims *d = &m->lay.d;
-    const int T = w->T, D = d->D;
-    memset(all, 0, sizeof *all);
-    if (per_class)
-        memset(per_class, 0, (size_t)d->N * sizeof *per_class);
-    rg_real *pred = malloc(2 * (size_t)T * D * sizeof *pred);
-    if (!pred)
-        return rg_fail(err, errlen, "out of memory evaluating %d windows", w->n);
-    rg_real *truth = pred + (size_t)T * D;
-    for (int t = 0; t < T; t++)
-        memcpy(pred + (size_t)t * D, m->w.b_mean, D * sizeof *pred);
-    for (int i = 0; i < w->n; i++) {
-        rg_destandardize(T, D, m->w.b_mean, m->w.b_std, w->b + (size_t)i * T * D, truth);
-        add_both(all, per_class, w->label[i], T, d->J, pred, truth);
-    }
-    free(pred);
-    finish_all(all, per_class, d->N);
-    return 0;
-}
-
-int rg_eval_zero_velocity(const rg_model *m, const rg_windows *w, rg_metrics *all,
-                          rg_metrics *per_class, char *err, size_t errlen)
+/* A pose held at every frame of each window: B's mean (still = 0) or the
+ * window's own first frame (still = 1). */
+static int eval_constant(const rg_model *m, const rg_windows *w, int still, rg_metrics *all,
+                         rg_metrics *per_class, char *err, size_t errlen)
 {
     const rg_dims *d = &m->lay.d;
     const int T = w->T, D = d->D;
@@ -178,10 +157,22 @@ int rg_eval_zero_velocity(const rg_model *m, const rg_windows *w, rg_metrics *al
     for (int i = 0; i < w->n; i++) {
         rg_destandardize(T, D, m->w.b_mean, m->w.b_std, w->b + (size_t)i * T * D, truth);
         for (int t = 0; t < T; t++)
-            memcpy(pred + (size_t)t * D, truth, D * sizeof *pred);
+            memcpy(pred + (size_t)t * D, still ? truth : m->w.b_mean, D * sizeof *pred);
         add_both(all, per_class, w->label[i], T, d->J, pred, truth);
     }
     free(pred);
     finish_all(all, per_class, d->N);
     return 0;
+}
+
+int rg_eval_mean_pose(const rg_model *m, const rg_windows *w, rg_metrics *all,
+                      rg_metrics *per_class, char *err, size_t errlen)
+{
+    return eval_constant(m, w, 0, all, per_class, err, errlen);
+}
+
+int rg_eval_zero_velocity(const rg_model *m, const rg_windows *w, rg_metrics *all,
+                          rg_metrics *per_class, char *err, size_t errlen)
+{
+    return eval_constant(m, w, 1, all, per_class, err, errlen);
 }
