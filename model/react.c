@@ -6,6 +6,7 @@
 #include "mathx.h"
 #include "norm.h"
 
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -63,54 +64,77 @@ void rg_reaction_free(rg_reaction *r)
     memset(r, 0, sizeof *r);
 }
 
-/* Checks of the caller's arguments; each message names the input. */
+/* Checks of one sequence's arguments; each message names the input (aname,
+ * rname: "actor" and "reactor_start" alone, "actor 3" ... in a batch). */
 static int check_inputs(const rg_model *m, const rg_workspace *ws, int T, const rg_real *actor,
-                        const rg_real *reactor_start, char *err, size_t errlen)
+                        const rg_real *reactor_start, const char *aname, const char *rname,
+                        char *err, size_t errlen)
 {
     int J = m->skel.n_joints;
     if (ws->m != m)
         return rg_fail(err, errlen, "workspace: made for another model");
     if (T < 1)
-        return rg_fail(err, errlen, "actor: expected at least one frame");
+        return rg_fail(err, errlen, "%s: expected at least one frame", aname);
     if (T > ws->max_t)
-        return rg_fail(err, errlen, "actor: %d frames, more than the workspace's %d", T,
+        return rg_fail(err, errlen, "%s: %d frames, more than the workspace's %d", aname, T,
                        ws->max_t);
-    if (rg_check_finite(actor, (size_t)T * J * 3, "actor", J, err, errlen) < 0)
+    if (!actor)
+        return rg_fail(err, errlen, "%s: missing", aname);
+    if (rg_check_finite(actor, (size_t)T * J * 3, aname, J, err, errlen) < 0)
         return -1;
     if (m->cfg.start == RG_START_SEEDED && !reactor_start)
-        return rg_fail(err, errlen, "reactor_start: required by this seeded model");
+        return rg_fail(err, errlen, "%s: required by this seeded model", rname);
     if (m->cfg.start == RG_START_ZERO && reactor_start)
-        return rg_fail(err, errlen, "reactor_start: not accepted by this model (zero start)");
-    if (reactor_start && rg_check_finite(reactor_start, (size_t)J * 3, "reactor_start", J, err,
+        return rg_fail(err, errlen, "%s: not accepted by this model (zero start)", rname);
+    if (reactor_start && rg_check_finite(reactor_start, (size_t)J * 3, rname, J, err,
                                          errlen) < 0)
         return -1;
     return 0;
 }
 
-int rg_react(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
-             const rg_real *reactor_start, int causal, int want, rg_reaction *out, char *err,
-             size_t errlen)
+/* Sequence i of n: check it, fix its canonical frame, and write its
+ * standardized canonical features into row t * n + i of ws->xa (and row i
+ * of ws->x0 when seeded). */
+static int prepare_one(const rg_model *m, rg_workspace *ws, int n, int i, int T,
+                       const rg_real *actor, const rg_real *reactor_start, rg_frame *f,
+                       char *err, size_t errlen)
+{
+    const rg_dims *d = &m->lay.d;
+    const rg_weights *w = &m->w;
+    const int D = d->D;
+    char aname[32], rname[48], why[200];
+    if (n == 1) {
+        snprintf(aname, sizeof aname, "actor");
+        snprintf(rname, sizeof rname, "reactor_start");
+    } else {
+        snprintf(aname, sizeof aname, "actor %d", i);
+        snprintf(rname, sizeof rname, "reactor_start %d", i);
+    }
+    if (check_inputs(m, ws, T, actor, reactor_start, aname, rname, err, errlen) < 0)
+        return -1;
+    if (rg_frame_from_pose(&m->skel, actor, f, why, sizeof why) < 0)
+        return rg_fail(err, errlen, "%s[0]: %s", aname, why);
+    for (int t = 0; t < T; t++) {
+        rg_real *row = ws->xa + ((size_t)t * n + i) * D;
+        rg_frame_apply(f, d->J, actor + (size_t)t * D, row);
+        rg_standardize(1, D, w->a_mean, w->a_std, row, row);
+    }
+    if (reactor_start) {
+        rg_real *row = ws->x0 + (size_t)i * D;
+        rg_frame_apply(f, d->J, reactor_start, row);
+        rg_standardize(1, D, w->b_mean, w->b_std, row, row);
+    }
+    return 0;
+}
+
+/* Sequence i of n's result from the forward passes: the reaction back in
+ * its world frame, its class probabilities and realism, its attention. */
+static int finish_one(const rg_model *m, const rg_workspace *ws, int n, int i, int T,
+                      const rg_frame *f, int want, rg_reaction *out, char *err, size_t errlen)
 {
     const rg_dims *d = &m->lay.d;
     const rg_weights *w = &m->w;
     const int D = d->D, N1 = d->N + 1;
-    rg_frame f;
-    memset(out, 0, sizeof *out);
-    if (check_inputs(m, ws, T, actor, reactor_start, err, errlen) < 0)
-        return -1;
-    char why[200];
-    if (rg_frame_from_pose(&m->skel, actor, &f, why, sizeof why) < 0)
-        return rg_fail(err, errlen, "actor[0]: %s", why);
-    if (causal < 0)
-        causal = m->cfg.attention == RG_ATT_CAUSAL;
-    rg_frame_apply(&f, T * d->J, actor, ws->xa);
-    rg_standardize(T, D, w->a_mean, w->a_std, ws->xa, ws->xa);
-    if (reactor_start) {
-        rg_frame_apply(&f, d->J, reactor_start, ws->x0);
-        rg_standardize(1, D, w->b_mean, w->b_std, ws->x0, ws->x0);
-    }
-    gen_forward(w, d, &ws->g, 1, T, ws->xa, reactor_start ? ws->x0 : NULL, causal);
-
     out->frames = T;
     out->joints = d->J;
     out->n_labels = N1;
@@ -122,17 +146,78 @@ int rg_react(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
         goto oom;
     if (!out->reaction)
         goto oom;
-    rg_destandardize(T, D, w->b_mean, w->b_std, ws->g.xhat, out->reaction);
-    rg_frame_invert(&f, T * d->J, out->reaction, out->reaction);
+    for (int t = 0; t < T; t++)
+        rg_destandardize(1, D, w->b_mean, w->b_std, ws->g.xhat + ((size_t)t * n + i) * D,
+                         out->reaction + (size_t)t * D);
+    rg_frame_invert(f, T * d->J, out->reaction, out->reaction);
     if (want & RG_WANT_CLASSES) {
-        disc_forward(w, d, &ws->dsc, 1, T, ws->g.xhat);
-        rg_softmax(ws->dsc.logit_m, N1, out->probabilities);
-        out->realism = rg_sigmoid(ws->dsc.logit_b[0]);
+        rg_softmax(ws->dsc.logit_m + (size_t)i * N1, N1, out->probabilities);
+        out->realism = rg_sigmoid(ws->dsc.logit_b[i]);
     }
     if (want & RG_WANT_ATTENTION)
-        memcpy(out->attention, ws->g.alpha, (size_t)T * T * sizeof *out->attention);
+        for (int t = 0; t < T; t++)
+            memcpy(out->attention + (size_t)t * T, ws->g.alpha + ((size_t)t * n + i) * T,
+                   (size_t)T * sizeof *out->attention);
     return 0;
 oom:
     rg_reaction_free(out);
     return rg_fail(err, errlen, "out of memory for a reaction of %d frames", T);
+}
+
+/* The common path of rg_react (n = 1) and rg_react_batch. */
+static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
+                   const rg_real *const *actors, const rg_real *const *reactor_starts,
+                   int causal, int want, rg_reaction *out, char *err, size_t errlen)
+{
+    const rg_dims *d = &m->lay.d;
+    const rg_weights *w = &m->w;
+    rg_frame one, *f = &one;
+    int seeded = 0, rc = -1;
+    if (n < 1)
+        return rg_fail(err, errlen, "batch: expected at least one sequence, got %d", n);
+    for (int i = 0; i < n; i++)
+        memset(&out[i], 0, sizeof out[i]);
+    if (ws->m != m)
+        return rg_fail(err, errlen, "workspace: made for another model");
+    if (n > ws->max_b)
+        return rg_fail(err, errlen, "batch: %d sequences, more than the workspace's %d", n,
+                       ws->max_b);
+    if (n > 1 && !(f = malloc((size_t)n * sizeof *f)))
+        return rg_fail(err, errlen, "out of memory for a batch of %d", n);
+    for (int i = 0; i < n; i++) {
+        const rg_real *rs = reactor_starts ? reactor_starts[i] : NULL;
+        if (prepare_one(m, ws, n, i, T, actors[i], rs, &f[i], err, errlen) < 0)
+            goto out;
+        seeded |= rs != NULL;
+    }
+    if (causal < 0)
+        causal = m->cfg.attention == RG_ATT_CAUSAL;
+    gen_forward(w, d, &ws->g, n, T, ws->xa, seeded ? ws->x0 : NULL, causal);
+    if (want & RG_WANT_CLASSES)
+        disc_forward(w, d, &ws->dsc, n, T, ws->g.xhat);
+    for (int i = 0; i < n; i++)
+        if (finish_one(m, ws, n, i, T, &f[i], want, &out[i], err, errlen) < 0) {
+            for (int k = 0; k < i; k++)
+                rg_reaction_free(&out[k]);
+            goto out;
+        }
+    rc = 0;
+out:
+    if (f != &one)
+        free(f);
+    return rc;
+}
+
+int rg_react(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
+             const rg_real *reactor_start, int causal, int want, rg_reaction *out, char *err,
+             size_t errlen)
+{
+    return react_n(m, ws, 1, T, &actor, &reactor_start, causal, want, out, err, errlen);
+}
+
+int rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
+                   const rg_real *const *actors, const rg_real *const *reactor_starts,
+                   int causal, int want, rg_reaction *out, char *err, size_t errlen)
+{
+    return react_n(m, ws, n, frames, actors, reactor_starts, causal, want, out, err, errlen);
 }

@@ -131,6 +131,15 @@ typedef struct rg_reaction {
 int rg_react(const rg_model *m, rg_workspace *ws, int frames, const rg_real *actor,
              const rg_real *reactor_start, int causal, int want, rg_reaction *out, char *err,
              size_t errlen);
+/* n sequences of the same length in one pass (G, and D when classes are
+ * wanted, with batch size n): out[i] is what rg_react would give for
+ * actors[i] and reactor_starts[i] alone, up to float rounding.  Each is
+ * canonicalized in its own frame.  reactor_starts is NULL for zero-start
+ * models.  The workspace needs max_batch >= n.  On failure nothing is left
+ * in out and the message names the sequence ("actor 3: ..."). */
+int rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
+                   const rg_real *const *actors, const rg_real *const *reactor_starts,
+                   int causal, int want, rg_reaction *out, char *err, size_t errlen);
 void rg_reaction_free(rg_reaction *r);
 
 /* ---- streaming (causal attention, one frame in, one frame out) -------- */

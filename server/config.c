@@ -62,6 +62,13 @@ static const opt opts[] = {
     {"--stream-idle-timeout", "REACTD_STREAM_IDLE_TIMEOUT", "SECONDS", "--timeout",
      "a WebSocket session with no frame for this long is closed (1008)", T_INT,
      offsetof(cfg, stream_idle_timeout), 86400, 0},
+    {"--batch-max", "REACTD_BATCH_MAX", "N", "1 (off)",
+     "run up to N requests of one model and length as one batch (set --threads >= N)",
+     T_INT,
+     offsetof(cfg, batch_max), 256, 1},
+    {"--batch-delay-us", "REACTD_BATCH_DELAY_US", "US", "2000",
+     "with --batch-max > 1, how long a batch's first request waits for more", T_INT,
+     offsetof(cfg, batch_delay_us), 1000000, 0},
 };
 #define N_OPTS (sizeof opts / sizeof opts[0])
 
@@ -166,6 +173,8 @@ int cfg_parse(cfg *c, int argc, char **argv)
     c->drain_timeout = 10;
     c->max_sessions = 64;
     c->stream_idle_timeout = 0; /* --timeout */
+    c->batch_max = 1;
+    c->batch_delay_us = 2000;
 
     for (int i = 1; i < argc; i++)
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {

@@ -23,6 +23,8 @@ typedef struct cfg {
     int drain_timeout;  /* seconds */
     int max_sessions;   /* WebSocket sessions at once (GET /v1/stream) */
     int stream_idle_timeout; /* seconds without a frame from the client; 0: --timeout */
+    int batch_max;      /* requests run as one batch at most; 1: no batching */
+    int batch_delay_us; /* how long a batch's first request waits for more */
 } cfg;
 
 /* Fill c from defaults, then the environment, then argv.  Returns 0 to

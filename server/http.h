@@ -22,6 +22,7 @@ typedef struct server {
     char **cors;           /* allowed origins */
     int n_cors;
     struct streams *streams; /* WebSocket sessions (stream.c) */
+    struct batcher *batcher; /* dynamic batching (batch.c); NULL: off */
 } server;
 
 typedef struct http_req {

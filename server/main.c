@@ -14,6 +14,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "batch.h"
 #include "config.h"
 #include "http.h"
 #include "log.h"
@@ -88,11 +89,24 @@ int main(int argc, char **argv)
     }
     /* The workspace pool needs no more than the inferences that can run at
      * once: each HTTP thread runs one at a time, --max-inflight caps them. */
-    int pool = c.threads < c.max_inflight ? c.threads : c.max_inflight;
-    if (!(s.reg = reg_open(c.models, c.default_model, c.max_frames, pool, err, sizeof err))) {
+    int pool = c.threads < c.max_inflight ? c.threads : c.max_inflight, bat_failed;
+    /* batching: every pooled workspace holds a whole batch */
+    if (!(s.reg = reg_open(c.models, c.default_model, c.max_frames, c.batch_max, pool, err,
+                           sizeof err))) {
         log_msg("error", "%s", err);
         goto out;
     }
+    s.batcher = bat_new(c.batch_max, c.batch_delay_us, &bat_failed);
+    if (bat_failed) {
+        log_msg("error", "out of memory for the batcher");
+        goto out;
+    }
+    if (s.batcher)
+        log_msg("info", "dynamic batching: up to %d requests, %d us delay%s", c.batch_max,
+                c.batch_delay_us,
+                c.threads < c.batch_max ? " (fewer --threads than --batch-max: batches "
+                                          "stay smaller)"
+                                        : "");
     met_set_models(reg_count(s.reg));
     if (stream_init(&s, err, sizeof err) < 0 || http_start(&s, &port, err, sizeof err) < 0) {
         log_msg("error", "%s", err);
@@ -133,6 +147,7 @@ out:
     stream_shutdown(&s); /* every session thread ends before the daemon stops */
     http_stop(&s);
     reg_close(s.reg);
+    bat_free(s.batcher);
     if (sfd >= 0)
         close(sfd);
     if (rc == 0)

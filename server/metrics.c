@@ -151,6 +151,43 @@ void met_inference(double seconds)
     observe(&inf_hist, seconds);
 }
 
+/* dynamic batching: requests per rg_react_batch call */
+static const int batch_buckets[] = {1, 2, 4, 8, 16, 32, 64, 128, 256};
+#define N_BBUCKETS (sizeof batch_buckets / sizeof batch_buckets[0])
+static atomic_ullong batch_bucket[N_BBUCKETS], batch_count, batch_sum;
+
+void met_batch(int n)
+{
+    size_t i = 0;
+    while (i < N_BBUCKETS && n > batch_buckets[i])
+        i++;
+    if (i < N_BBUCKETS)
+        atomic_fetch_add(&batch_bucket[i], 1);
+    atomic_fetch_add(&batch_count, 1);
+    atomic_fetch_add(&batch_sum, (unsigned long long)n);
+}
+
+static void render_batch(pj_buf *b)
+{
+    char line[160];
+    unsigned long long cum = 0, n = atomic_load(&batch_count);
+    if (!n)
+        return;
+    pj_buf_puts(b, "# HELP reactd_batch_size Requests per batched inference (--batch-max).\n"
+                   "# TYPE reactd_batch_size histogram\n");
+    for (size_t i = 0; i < N_BBUCKETS; i++) {
+        cum += atomic_load(&batch_bucket[i]);
+        snprintf(line, sizeof line, "reactd_batch_size_bucket{le=\"%d\"} %llu\n",
+                 batch_buckets[i], cum);
+        pj_buf_puts(b, line);
+    }
+    snprintf(line, sizeof line,
+             "reactd_batch_size_bucket{le=\"+Inf\"} %llu\nreactd_batch_size_sum %llu\n"
+             "reactd_batch_size_count %llu\n",
+             n, atomic_load(&batch_sum), n);
+    pj_buf_puts(b, line);
+}
+
 void met_inflight_add(int delta)
 {
     atomic_fetch_add(&inflight, delta);
@@ -237,6 +274,7 @@ char *met_render(size_t *len)
              "reactd_reloads_total{result=\"failed\"} %llu\n",
              atomic_load(&reloads_ok), atomic_load(&reloads_failed));
     pj_buf_puts(&b, line);
+    render_batch(&b);
     render_stream(&b);
     return pj_buf_finish(&b, len);
 }

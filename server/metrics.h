@@ -16,6 +16,7 @@ enum {
 const char *met_endpoint_name(int ep);
 void met_request(int ep, int status, double seconds);
 void met_inference(double seconds);
+void met_batch(int n); /* a batch of n requests ran (--batch-max > 1) */
 void met_inflight_add(int delta); /* requests being handled */
 void met_set_models(int n);
 void met_reload(int ok);

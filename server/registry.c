@@ -16,7 +16,7 @@ struct registry {
     int n, def;
     char dir[4096];
     char want_default[256];
-    int max_frames, pool_cap;
+    int max_frames, max_batch, pool_cap;
     unsigned long generation;
 };
 
@@ -57,7 +57,7 @@ rg_workspace *reg_ws_get(reg_model *v)
         ws = v->pool[--v->pool_n];
     pthread_mutex_unlock(&v->pool_mu);
     if (!ws) /* only while the pool fills up to the concurrency level */
-        ws = rg_workspace_new(v->m, 1, v->max_frames);
+        ws = rg_workspace_new(v->m, v->max_batch, v->max_frames);
     return ws;
 }
 
@@ -101,6 +101,7 @@ static reg_model *version_load(registry *r, const char *name, const char *path,
     v->size = st->st_size;
     v->mtime_ns = mtime_ns(st);
     v->max_frames = r->max_frames;
+    v->max_batch = r->max_batch;
     v->pool_cap = r->pool_cap;
     if (!(v->m = rg_model_load(path, err, errlen)))
         goto err;
@@ -111,12 +112,13 @@ static reg_model *version_load(registry *r, const char *name, const char *path,
         goto oom;
     /* One workspace now: a model too big for max_frames fails here, at
      * load time, rather than on its first request. */
-    if (!(v->pool[0] = rg_workspace_new(v->m, 1, v->max_frames)))
+    if (!(v->pool[0] = rg_workspace_new(v->m, v->max_batch, v->max_frames)))
         goto oom;
     v->pool_n = 1;
     return v;
 oom:
-    snprintf(err, errlen, "out of memory for workspaces of %d frames", v->max_frames);
+    snprintf(err, errlen, "out of memory for workspaces of %d x %d frames", v->max_batch,
+             v->max_frames);
 err:
     version_free(v);
     return NULL;
@@ -264,8 +266,8 @@ fail:
     return -1;
 }
 
-registry *reg_open(const char *dir, const char *default_name, int max_frames, int pool_cap,
-                   char *err, size_t errlen)
+registry *reg_open(const char *dir, const char *default_name, int max_frames, int max_batch,
+                   int pool_cap, char *err, size_t errlen)
 {
     registry *r = calloc(1, sizeof *r);
     int failures;
@@ -281,6 +283,7 @@ registry *reg_open(const char *dir, const char *default_name, int max_frames, in
     snprintf(r->dir, sizeof r->dir, "%s", dir);
     snprintf(r->want_default, sizeof r->want_default, "%s", default_name);
     r->max_frames = max_frames;
+    r->max_batch = max_batch < 1 ? 1 : max_batch;
     r->pool_cap = pool_cap < 1 ? 1 : pool_cap;
     if (rebuild(r, NULL, 0, &r->models, &r->n, &failures, err, errlen) < 0)
         goto err;

@@ -28,6 +28,7 @@ typedef struct reg_model {
     rg_model *m;
     const char *labels[RG_MAX_CLASSES + 1];
     int max_frames;
+    int max_batch; /* sequences per workspace: --batch-max */
     /* free workspaces for rg_react; at most pool_cap are kept */
     pthread_mutex_t pool_mu;
     rg_workspace **pool;
@@ -39,9 +40,10 @@ typedef struct registry registry;
 /* Load every DIR/ *.safetensors.  default_name "" picks "hh8" when present,
  * else the first name in order.  pool_cap: workspaces kept per version (the
  * most inferences that can run at once).  NULL with a message on failure,
- * "no models in DIR" when there are none. */
-registry *reg_open(const char *dir, const char *default_name, int max_frames, int pool_cap,
-                   char *err, size_t errlen);
+ * "no models in DIR" when there are none.  max_batch: sequences each pooled
+ * workspace holds (1 unless the daemon batches requests). */
+registry *reg_open(const char *dir, const char *default_name, int max_frames, int max_batch,
+                   int pool_cap, char *err, size_t errlen);
 void reg_close(registry *r);
 
 /* Rescan the directory: changed or new files are loaded completely before
@@ -61,7 +63,7 @@ int reg_snapshot(registry *r, reg_model ***out, int *def);
 void reg_release_all(reg_model **v, int n);
 int reg_count(registry *r);
 
-/* A workspace of v for up to v->max_frames frames: from the pool, or a new
+/* A workspace of v for up to v->max_batch sequences of v->max_frames frames: from the pool, or a new
  * one while the pool is still filling up; NULL when out of memory. */
 rg_workspace *reg_ws_get(reg_model *v);
 void reg_ws_put(reg_model *v, rg_workspace *ws);

@@ -5,6 +5,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "batch.h"
 #include "metrics.h"
 #include "routes.h"
 
@@ -27,22 +28,32 @@ int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
                   s->cfg->max_inflight);
         return -1;
     }
-    rg_workspace *ws = reg_ws_get(v);
-    if (!ws) {
+    int rc;
+    if (s->batcher) {
+        double sec;
+        rc = bat_react(s->batcher, v, frames, actor, reactor_start, want, out, err, sizeof err,
+                       &sec);
         http_inference_end(s);
-        pj_errorf(e, 500, "internal_error", "server: out of memory for a workspace");
-        return -1;
+        if (sec > 0)
+            met_inference(sec);
+    } else {
+        rg_workspace *ws = reg_ws_get(v);
+        if (!ws) {
+            http_inference_end(s);
+            pj_errorf(e, 500, "internal_error", "server: out of memory for a workspace");
+            return -1;
+        }
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        rc = rg_react(v->m, ws, frames, actor, reactor_start, -1, want, out, err, sizeof err);
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        reg_ws_put(v, ws);
+        http_inference_end(s);
+        met_inference((double)(t1.tv_sec - t0.tv_sec) + (double)(t1.tv_nsec - t0.tv_nsec) / 1e9);
     }
-    clock_gettime(CLOCK_MONOTONIC, &t0);
-    int rc = rg_react(v->m, ws, frames, actor, reactor_start, -1, want, out, err, sizeof err);
-    clock_gettime(CLOCK_MONOTONIC, &t1);
-    reg_ws_put(v, ws);
-    http_inference_end(s);
-    met_inference((double)(t1.tv_sec - t0.tv_sec) + (double)(t1.tv_nsec - t0.tv_nsec) / 1e9);
     if (rc < 0) {
         /* the codec checked shapes and numbers; what is left is the model's
          * own verdict on the poses (a degenerate first frame) or memory */
-        if (strstr(err, "out of memory"))
+        if (strstr(err, "out of memory") || strncmp(err, "server: ", 8) == 0)
             pj_errorf(e, 500, "internal_error", "%s", err);
         else
             pj_errorf(e, 400, "invalid_request", "%s", err);

@@ -399,6 +399,98 @@ static void test_bad_inputs(void)
     rg_model_free(ms);
 }
 
+/* rg_react_batch of 5 different sequences (own positions, headings and
+ * starts) equals rg_react of each alone: both attention modes, forced and
+ * model modes, seeded and zero start; errors name the sequence. */
+static void check_batch(int causal_model, int seeded, int causal)
+{
+    rg_model *m = small_model(causal_model, seeded, 31 + seeded);
+    enum { N = 5, T = 11 };
+    const int D = 24;
+    rg_real actor[N][T * 24], start[N][24];
+    const rg_real *actors[N], *starts[N];
+    for (int i = 0; i < N; i++) {
+        for (int t = 0; t < T; t++)
+            make_pose(0.7 * i - 1 + 0.02 * t, 0.3 * i, 0.9 * i - 2, 0.4 * t + i, actor[i] + t * D);
+        make_pose(1.0 - 0.2 * i, 0.5 + 0.1 * i, 2.0 + 0.5 * i, 0.3 * i, start[i]);
+        actors[i] = actor[i];
+        starts[i] = start[i];
+    }
+    char err[256];
+    int want = RG_WANT_CLASSES | RG_WANT_ATTENTION;
+    rg_workspace *ws = rg_workspace_new(m, N, 32), *ws1 = rg_workspace_new(m, 1, 32);
+    rg_reaction out[N], alone;
+    int rc = rg_react_batch(m, ws, N, T, actors, seeded ? starts : NULL, causal, want, out, err,
+                            sizeof err);
+    CHECK(rc == 0, "%s", err);
+    for (int i = 0; rc == 0 && i < N; i++) {
+        CHECK(rg_react(m, ws1, T, actor[i], seeded ? start[i] : NULL, causal, want, &alone, err,
+                       sizeof err) == 0,
+              "%s", err);
+        CHECK(out[i].frames == T && out[i].joints == 8 && out[i].n_labels == 5, "shape %d",
+              out[i].frames);
+        for (int k = 0; k < T * D; k++)
+            CHECK_NEAR(out[i].reaction[k], alone.reaction[k], 1e-5);
+        for (int k = 0; k < 5; k++)
+            CHECK_NEAR(out[i].probabilities[k], alone.probabilities[k], 1e-5);
+        CHECK_NEAR(out[i].realism, alone.realism, 1e-5);
+        for (int k = 0; k < T * T; k++)
+            CHECK_NEAR(out[i].attention[k], alone.attention[k], 1e-5);
+        rg_reaction_free(&alone);
+        rg_reaction_free(&out[i]);
+    }
+    /* classes only, and nothing but the reaction */
+    rc = rg_react_batch(m, ws, 3, T, actors + 2, seeded ? starts + 2 : NULL, causal, 0, out, err,
+                        sizeof err);
+    CHECK(rc == 0 && !out[0].probabilities && !out[2].attention, "%s", err);
+    for (int i = 0; rc == 0 && i < 3; i++)
+        rg_reaction_free(&out[i]);
+    /* errors name the sequence, and leave nothing to free */
+    actor[3][2 * D + 4] = NAN;
+    CHECK(rg_react_batch(m, ws, N, T, actors, seeded ? starts : NULL, causal, want, out, err,
+                         sizeof err) < 0 &&
+              strstr(err, "actor 3[2][1][1]: not a finite number"),
+          "%s", err);
+    CHECK(out[0].reaction == NULL && out[4].reaction == NULL, "outputs left after failure");
+    CHECK(rg_react_batch(m, ws1, 2, T, actors, seeded ? starts : NULL, causal, want, out, err,
+                         sizeof err) < 0 &&
+              strstr(err, "batch: 2 sequences, more than the workspace's 1"),
+          "%s", err);
+    if (seeded) {
+        starts[1] = NULL;
+        CHECK(rg_react_batch(m, ws, 2, T, actors, starts, causal, want, out, err, sizeof err) <
+                      0 &&
+                  strstr(err, "reactor_start 1: required"),
+              "%s", err);
+    } else {
+        CHECK(rg_react_batch(m, ws, 2, T, actors, starts, causal, want, out, err, sizeof err) <
+                      0 &&
+                  strstr(err, "reactor_start 0: not accepted"),
+              "%s", err);
+    }
+    /* a degenerate first pose: both shoulders at one place seen from above */
+    for (int a = 0; a < 3; a += 2)
+        actor[4][3 * 3 + a] = actor[4][3 * 2 + a];
+    actor[3][2 * D + 4] = 0;
+    CHECK(rg_react_batch(m, ws, N, T, actors, seeded ? starts : NULL, causal, want, out, err,
+                         sizeof err) < 0 &&
+              (seeded ? strstr(err, "reactor_start 1") : strstr(err, "actor 4[0]: ")),
+          "%s", err);
+    rg_workspace_free(ws);
+    rg_workspace_free(ws1);
+    rg_model_free(m);
+}
+
+static void test_batch_offline_zero(void) { check_batch(0, 0, -1); }
+static void test_batch_causal_zero(void) { check_batch(1, 0, -1); }
+static void test_batch_offline_seeded(void) { check_batch(0, 1, -1); }
+static void test_batch_causal_seeded(void) { check_batch(1, 1, -1); }
+static void test_batch_forced_modes(void)
+{
+    check_batch(0, 0, 1);
+    check_batch(1, 1, 0);
+}
+
 /* The frame maps the actor's first root to the origin and its facing to +z;
  * invert undoes apply. */
 static void test_frame(void)
@@ -457,5 +549,10 @@ int main(void)
     RUN(test_stream_seeded);
     RUN(test_bad_inputs);
     RUN(test_frame);
+    RUN(test_batch_offline_zero);
+    RUN(test_batch_causal_zero);
+    RUN(test_batch_offline_seeded);
+    RUN(test_batch_causal_seeded);
+    RUN(test_batch_forced_modes);
     TEST_END();
 }

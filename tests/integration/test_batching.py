@@ -1,0 +1,157 @@
+"""Dynamic batching in reactd (--batch-max, --batch-delay-us; issue #9):
+requests that arrive within the delay run as one rg_react_batch, and each is
+answered as if alone.  Every batched answer is compared with the unbatched
+daemon's within 1e-5; errors stay per request; a drain answers the queued
+requests.  REACTD_BIN=build-asan/reactd runs it on the sanitizer build."""
+import json
+import re
+import signal
+import threading
+import time
+
+import requests
+
+from test_server import J, actor, error_of, flat, pose, post, slow_model
+
+TIMEOUT = 60
+TOL = 1e-5
+
+
+def close(a, b, path="$"):
+    """Same JSON structure; numbers within TOL (relative above 1)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), f"{path}: keys {set(a)} vs {set(b)}"
+        for k in a:
+            close(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), f"{path}: lengths differ"
+        for i, (x, y) in enumerate(zip(a, b)):
+            close(x, y, f"{path}[{i}]")
+    elif isinstance(a, (int, float)) and not isinstance(a, bool):
+        assert isinstance(b, (int, float)) and abs(a - b) <= TOL * max(1, abs(a), abs(b)), \
+            f"{path}: {a} vs {b}"
+    else:
+        assert a == b, f"{path}: {a!r} vs {b!r}"
+
+
+def mixed_requests(n):
+    """n requests: three models, a few lengths (so that batches form and keys
+    differ), varied outputs, some KServe, some that fail on their own."""
+    out = []
+    models = ["hh8", "hh8-online", "sbu15-synth"]
+    rets = [["classes", "attention"], [], ["attention"], ["classes"]]
+    for i in range(n):
+        m = models[i % 3]
+        T = [8, 12, 20][(i // 3) % 3]
+        a = actor(T, J[m], seed=i)
+        if i % 17 == 5:  # a degenerate first pose: a 400 of its own in a batch
+            a = [[[0, 0, 0]] * J[m]] + a[1:]
+        if i % 7 == 3:  # KServe
+            inputs = [{"name": "actor", "datatype": "FP32", "shape": [T, J[m], 3],
+                       "data": flat(a)}]
+            if m == "hh8-online":
+                inputs.append({"name": "reactor_start", "datatype": "FP32", "shape": [8, 3],
+                               "data": flat(pose(8, seed=i))})
+            out.append((f"/v2/models/{m}/infer", {"id": f"r{i}", "inputs": inputs}))
+            continue
+        req = {"model": m, "actor": a, "return": rets[i % 4]}
+        if m == "hh8-online":
+            req["reactor_start"] = pose(8, seed=i)
+        out.append(("/v1/react", req))
+    return out
+
+
+def answer(d, path, body, session=None):
+    r = (session or requests).post(d.url(path), data=json.dumps(body), timeout=TIMEOUT,
+                                   headers={"Content-Type": "application/json"})
+    return r.status_code, r.json()
+
+
+def batch_sizes(d):
+    t = requests.get(d.url("/metrics"), timeout=TIMEOUT).text
+    one = re.search(r'^reactd_batch_size_bucket\{le="1"\} (\d+)$', t, re.M)
+    count = re.search(r"^reactd_batch_size_count (\d+)$", t, re.M)
+    total = re.search(r"^reactd_batch_size_sum (\d+)$", t, re.M)
+    assert one and count and total, t
+    return int(one.group(1)), int(count.group(1)), int(total.group(1))
+
+
+def test_batched_answers_equal_unbatched(start_daemon, models_dir):
+    plain = start_daemon(["--models", models_dir, "--threads", "4"])
+    batched = start_daemon(["--models", models_dir, "--threads", "16", "--max-inflight", "32",
+                            "--batch-max", "8", "--batch-delay-us", "3000"])
+    reqs = mixed_requests(16 * 20)
+    want = [answer(plain, p, b) for p, b in reqs]
+    assert sum(s == 400 for s, _ in want) >= 10 and sum(s == 200 for s, _ in want) >= 280
+    got = [None] * len(reqs)
+
+    def worker(k):
+        s = requests.Session()
+        for i in range(k, len(reqs), 16):
+            try:
+                got[i] = answer(batched, *reqs[i], session=s)
+            except Exception as e:  # noqa: BLE001
+                got[i] = (-1, repr(e))
+
+    threads = [threading.Thread(target=worker, args=(k,)) for k in range(16)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for i, ((ws, wb), (gs, gb)) in enumerate(zip(want, got)):
+        assert gs == ws, f"request {i}: {gs} {gb} vs {ws} {wb}"
+        if ws == 200:
+            close(wb, gb, f"request {i}")
+        else:
+            assert gb == wb, f"request {i}"
+    ones, count, total = batch_sizes(batched)
+    assert total == len(reqs) and count < total and ones < count, (ones, count, total)
+    # batching is off by default: no batch metric at all
+    assert "reactd_batch_size" not in requests.get(plain.url("/metrics"), timeout=TIMEOUT).text
+
+
+def test_batch_flags_env(start_daemon, models_dir):
+    d = start_daemon(["--models", models_dir, "--threads", "4"],
+                     env={"REACTD_BATCH_MAX": "4", "REACTD_BATCH_DELAY_US": "100"})
+    assert "dynamic batching: up to 4 requests, 100 us delay" in d.log()
+    s, b = answer(d, "/v1/react", {"actor": actor(5)})
+    assert s == 200 and len(b["reaction"]) == 5
+    assert batch_sizes(d)[2] == 1
+    assert error_of(post(d, "/v1/react", {"actor": [[[0, 0, 0]] * 8] * 3}), 400).startswith(
+        "actor[0]: degenerate pose: ")
+
+
+def test_drain_answers_queued(start_daemon, tmp_path_factory):
+    """SIGTERM while requests wait in an open batch (a long delay): every one
+    is answered 200, then the daemon exits 0."""
+    d = start_daemon(["--models", slow_model(tmp_path_factory), "--threads", "8",
+                      "--batch-max", "8", "--batch-delay-us", "800000",
+                      "--drain-timeout", "60"])
+    body = json.dumps({"actor": actor(30), "return": ["attention"]})
+    results = []
+    keep = requests.Session()
+
+    def one():
+        try:
+            r = requests.post(d.url("/v1/react"), data=body, timeout=TIMEOUT)
+            results.append((r.status_code, len(r.json().get("reaction", []))))
+        except Exception as e:  # noqa: BLE001
+            results.append(repr(e))
+
+    threads = [threading.Thread(target=one) for _ in range(5)]
+    for t in threads:
+        t.start()
+    deadline = time.time() + 30
+    while True:
+        t = keep.get(d.url("/metrics"), timeout=TIMEOUT).text
+        # this request counts too: 2 and up means some wait in the open batch
+        if re.search(r"^reactd_inflight_requests [2-9]$", t, re.M):
+            break
+        assert time.time() < deadline, t
+        time.sleep(0.005)
+    d.signal(signal.SIGTERM)
+    for t in threads:
+        t.join()
+    assert results == [(200, 30)] * 5, results
+    assert d.wait(60) == 0
+    d.check()
