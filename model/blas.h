@@ -22,21 +22,27 @@ static inline void rg_gemm(int ta, int tb, int M, int N, int K, rg_real alpha, c
 
 /* Y[M][N] (+)= X[M][K] W[N][K]^T: the product of a batch of inputs with a
  * weight matrix stored [out][in], as every layer of the model does. */
-/* One row (every decoder step of a single sequence, every streaming frame)
- * goes through GEMV: OpenBLAS's SGEMM packs W on every call, which at M = 1
- * costs several times the product itself (docs/performance.md).  The sums
- * are the same up to rounding. */
+/* A few rows (every decoder step of one or a few sequences, every
+ * streaming frame) go through GEMV, one row at a time: OpenBLAS's SGEMM
+ * packs W on every call, which at M = 1..4 costs more than reading W once
+ * per row (docs/performance.md: B = 2 ran at 354 seq/s against 762 for
+ * B = 1).  The sums are the same up to rounding. */
+#define RG_GEMV_MAX_ROWS 4
+
 static inline void rg_matmul_xwt(int M, int N, int K, const rg_real *X, int ldx,
                                  const rg_real *W, rg_real beta, rg_real *Y, int ldy)
 {
-    if (M != 1) {
+    if (M > RG_GEMV_MAX_ROWS) {
         rg_gemm(0, 1, M, N, K, 1, X, ldx, W, K, beta, Y, ldy);
         return;
     }
+    for (int r = 0; r < M; r++)
 #ifdef RG_DOUBLE
-    cblas_dgemv(CblasRowMajor, CblasNoTrans, N, K, 1, W, K, X, 1, beta, Y, 1);
+        cblas_dgemv(CblasRowMajor, CblasNoTrans, N, K, 1, W, K, X + (size_t)r * ldx, 1, beta,
+                    Y + (size_t)r * ldy, 1);
 #else
-    cblas_sgemv(CblasRowMajor, CblasNoTrans, N, K, 1, W, K, X, 1, beta, Y, 1);
+        cblas_sgemv(CblasRowMajor, CblasNoTrans, N, K, 1, W, K, X + (size_t)r * ldx, 1, beta,
+                    Y + (size_t)r * ldy, 1);
 #endif
 }
 

@@ -447,7 +447,7 @@ static double batch_rate(const rg_model *m, int nt, int B, double *per_round_sec
 
 static void fig_batch(const rg_model *m, int nt)
 {
-    static const int bs[] = {1, 8, 32, 64, 128};
+    static const int bs[] = {1, 2, 4, 8, 32, 64, 128};
     flops f = count_flops(&m->lay.d, T_FRAMES, rg_model_config(m)->attention == RG_ATT_CAUSAL);
     for (size_t i = 0; i < sizeof bs / sizeof bs[0]; i++) {
         double l = load1();
