@@ -10,121 +10,90 @@
 
 #include "metrics.h"
 
-typedef struct member {
+/* One request, on its HTTP thread's stack while it waits. */
+typedef struct job {
+    struct job *next;     /* in the queue, oldest first */
+    reg_model *v;         /* the key: version, frames, attention mode */
+    int frames, causal;
     const rg_real *actor, *reactor_start;
     int want;
     rg_reaction *out;
     char *err;
     size_t errlen;
-    int rc;
-} member;
-
-typedef struct batch {
-    struct batch *next;   /* in the open list while it takes members */
-    reg_model *v;         /* the key: version, frames, attention mode */
-    int frames, causal;
-    int n, closed, done, refs;
-    pthread_cond_t cv;    /* closed (leader) and done (everyone) */
-    member *m[];
-} batch;
+    int rc, done;
+    double seconds;
+    struct timespec arrived; /* CLOCK_MONOTONIC */
+    pthread_cond_t cv;    /* done */
+} job;
 
 struct batcher {
     pthread_mutex_t mu;
-    batch *open;
+    pthread_cond_t arrive; /* a job was queued, or stop: for the collector */
+    pthread_cond_t role;   /* collecting is free again, or stop */
+    job *head, **tail;
+    int queued;
+    int inside;            /* jobs queued or running, not yet returned */
+    int http_threads;      /* when all of them are inside, no job can come */
+    int collecting;        /* a batcher thread is filling a batch */
+    int stop;
     int max;
     long delay_ns;
+    int nthreads;
+    pthread_t *th;
 };
 
-batcher *bat_new(int max_batch, int delay_us, int *failed)
+static int same_key(const job *a, const job *b)
 {
-    *failed = 0;
-    if (max_batch < 2)
-        return NULL;
-    batcher *b = calloc(1, sizeof *b);
-    if (!b || pthread_mutex_init(&b->mu, NULL) != 0) {
-        free(b);
-        *failed = 1;
-        return NULL;
-    }
-    b->max = max_batch;
-    b->delay_ns = (long)delay_us * 1000;
-    return b;
+    return a->v == b->v && a->frames == b->frames && a->causal == b->causal;
 }
 
-void bat_free(batcher *b)
+/* Run n jobs of one key (no lock held): one rg_react_batch for all; if it
+ * fails, every job alone, so that each gets its own answer or error. */
+static double run(job **jb, int n)
 {
-    if (!b)
-        return;
-    pthread_mutex_destroy(&b->mu);
-    free(b);
-}
-
-static void unlink_open(batcher *b, batch *bt)
-{
-    for (batch **p = &b->open; *p; p = &(*p)->next)
-        if (*p == bt) {
-            *p = bt->next;
-            break;
-        }
-    bt->next = NULL;
-}
-
-/* Drop one reference; the last one frees.  Called with b->mu held. */
-static void unref(batch *bt)
-{
-    if (--bt->refs == 0) {
-        pthread_cond_destroy(&bt->cv);
-        free(bt);
-    }
-}
-
-/* Run a closed batch (no lock held): one rg_react_batch for all; if it
- * fails, every member alone, so that each gets its own answer or error. */
-static double run(batch *bt)
-{
-    reg_model *v = bt->v;
-    int n = bt->n, want = 0;
+    reg_model *v = jb[0]->v;
+    int want = 0;
     const rg_real *actors[n], *starts[n];
     rg_reaction outs[n];
     char err[256];
     struct timespec t0, t1;
     for (int i = 0; i < n; i++) {
-        actors[i] = bt->m[i]->actor;
-        starts[i] = bt->m[i]->reactor_start;
-        want |= bt->m[i]->want;
+        actors[i] = jb[i]->actor;
+        starts[i] = jb[i]->reactor_start;
+        want |= jb[i]->want;
     }
     clock_gettime(CLOCK_MONOTONIC, &t0);
     rg_workspace *ws = reg_ws_get(v);
     if (!ws) {
         for (int i = 0; i < n; i++) {
-            snprintf(bt->m[i]->err, bt->m[i]->errlen, "server: out of memory for a workspace");
-            bt->m[i]->rc = -1;
+            snprintf(jb[i]->err, jb[i]->errlen, "server: out of memory for a workspace");
+            jb[i]->rc = -1;
         }
         return 0;
     }
     int seeded = rg_model_config(v->m)->start == RG_START_SEEDED;
-    if (n > 1 && rg_react_batch(v->m, ws, n, bt->frames, actors, seeded ? starts : NULL,
-                                bt->causal, want, outs, err, sizeof err) == 0) {
+    if (n > 1 && rg_react_batch(v->m, ws, n, jb[0]->frames, actors, seeded ? starts : NULL,
+                                jb[0]->causal, want, outs, err, sizeof err) == 0) {
         for (int i = 0; i < n; i++) {
-            member *mb = bt->m[i];
+            job *j = jb[i];
             /* only what this request asked for, as if it ran alone */
-            if (!(mb->want & RG_WANT_CLASSES)) {
+            if (!(j->want & RG_WANT_CLASSES)) {
                 free(outs[i].probabilities);
                 outs[i].probabilities = NULL;
                 outs[i].realism = 0;
             }
-            if (!(mb->want & RG_WANT_ATTENTION)) {
+            if (!(j->want & RG_WANT_ATTENTION)) {
                 free(outs[i].attention);
                 outs[i].attention = NULL;
             }
-            *mb->out = outs[i];
-            mb->rc = 0;
+            *j->out = outs[i];
+            j->rc = 0;
         }
     } else {
         for (int i = 0; i < n; i++) {
-            member *mb = bt->m[i];
-            mb->rc = rg_react(v->m, ws, bt->frames, mb->actor, mb->reactor_start, bt->causal,
-                              mb->want, mb->out, mb->err, mb->errlen);
+            job *j = jb[i];
+            j->rc = rg_react(v->m, ws, j->frames, j->actor, j->reactor_start, j->causal, j->want,
+                             j->out, j->err, j->errlen);
         }
     }
     reg_ws_put(v, ws);
@@ -133,77 +102,173 @@ static double run(batch *bt)
     return (double)(t1.tv_sec - t0.tv_sec) + (double)(t1.tv_nsec - t0.tv_nsec) / 1e9;
 }
 
+/* Queued jobs with o's key, o included, up to max.  b->mu held. */
+static int count_key(const batcher *b, const job *o)
+{
+    int n = 0;
+    for (const job *j = o; j && n < b->max; j = j->next)
+        n += same_key(j, o);
+    return n;
+}
+
+static void *batcher_main(void *arg)
+{
+    batcher *b = arg;
+    job **jb = malloc((size_t)b->max * sizeof *jb);
+    pthread_mutex_lock(&b->mu);
+    for (;;) {
+        while (b->collecting)
+            pthread_cond_wait(&b->role, &b->mu);
+        b->collecting = 1;
+        while (!b->head && !b->stop)
+            pthread_cond_wait(&b->arrive, &b->mu);
+        if (!b->head) { /* stopping, and nothing left to answer */
+            b->collecting = 0;
+            pthread_cond_broadcast(&b->role);
+            break;
+        }
+        /* the oldest job's key; more of it until full or its delay is up */
+        job *o = b->head;
+        struct timespec dl = o->arrived;
+        dl.tv_nsec += b->delay_ns;
+        dl.tv_sec += dl.tv_nsec / 1000000000L;
+        dl.tv_nsec %= 1000000000L;
+        while (!b->stop && count_key(b, o) < b->max && b->inside < b->http_threads)
+            if (pthread_cond_timedwait(&b->arrive, &b->mu, &dl) == ETIMEDOUT)
+                break;
+        int n = 0;
+        if (jb) {
+            for (job **p = &b->head; *p && n < b->max;) {
+                if (same_key(*p, o)) {
+                    jb[n++] = *p;
+                    *p = (*p)->next;
+                } else {
+                    p = &(*p)->next;
+                }
+            }
+        } else { /* out of memory at start: the oldest alone */
+            b->head = o->next;
+            n = 1;
+        }
+        b->tail = &b->head;
+        while (*b->tail)
+            b->tail = &(*b->tail)->next;
+        b->queued -= n;
+        /* let the next batch fill while this one runs */
+        b->collecting = 0;
+        pthread_cond_signal(&b->role);
+        pthread_mutex_unlock(&b->mu);
+        job **run_jobs = jb ? jb : &o;
+        double sec = run(run_jobs, n);
+        pthread_mutex_lock(&b->mu);
+        for (int i = 0; i < n; i++) {
+            run_jobs[i]->seconds = i == 0 ? sec : 0;
+            run_jobs[i]->done = 1;
+            pthread_cond_signal(&run_jobs[i]->cv);
+        }
+    }
+    pthread_mutex_unlock(&b->mu);
+    free(jb);
+    return NULL;
+}
+
+batcher *bat_new(int max_batch, int delay_us, int threads, int http_threads, int *failed)
+{
+    *failed = 0;
+    if (max_batch < 2)
+        return NULL;
+    if (threads < 1)
+        threads = 1;
+    batcher *b = calloc(1, sizeof *b);
+    pthread_condattr_t ca;
+    int ok = 0;
+    if (b && (b->th = calloc((size_t)threads, sizeof *b->th)) &&
+        pthread_condattr_init(&ca) == 0) {
+        pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
+        if (pthread_mutex_init(&b->mu, NULL) == 0) {
+            if (pthread_cond_init(&b->arrive, &ca) == 0) {
+                if (pthread_cond_init(&b->role, NULL) == 0)
+                    ok = 1;
+                else
+                    pthread_cond_destroy(&b->arrive);
+            }
+            if (!ok)
+                pthread_mutex_destroy(&b->mu);
+        }
+        pthread_condattr_destroy(&ca);
+    }
+    if (!ok) {
+        if (b)
+            free(b->th);
+        free(b);
+        *failed = 1;
+        return NULL;
+    }
+    b->head = NULL;
+    b->tail = &b->head;
+    b->max = max_batch;
+    b->http_threads = http_threads;
+    b->delay_ns = (long)delay_us * 1000;
+    for (; b->nthreads < threads; b->nthreads++)
+        if (pthread_create(&b->th[b->nthreads], NULL, batcher_main, b) != 0)
+            break;
+    if (b->nthreads < threads) {
+        bat_free(b);
+        *failed = 1;
+        return NULL;
+    }
+    return b;
+}
+
+void bat_free(batcher *b)
+{
+    if (!b)
+        return;
+    pthread_mutex_lock(&b->mu);
+    b->stop = 1;
+    pthread_cond_broadcast(&b->arrive);
+    pthread_cond_broadcast(&b->role);
+    pthread_mutex_unlock(&b->mu);
+    for (int i = 0; i < b->nthreads; i++)
+        pthread_join(b->th[i], NULL);
+    pthread_cond_destroy(&b->role);
+    pthread_cond_destroy(&b->arrive);
+    pthread_mutex_destroy(&b->mu);
+    free(b->th);
+    free(b);
+}
+
 int bat_react(batcher *b, reg_model *v, int frames, const rg_real *actor,
               const rg_real *reactor_start, int want, rg_reaction *out, char *err,
               size_t errlen, double *seconds)
 {
-    member me = {actor, reactor_start, want, out, err, errlen, -1};
-    int causal = rg_model_config(v->m)->attention == RG_ATT_CAUSAL;
-    batch *bt;
+    job me = {.v = v, .frames = frames, .actor = actor, .reactor_start = reactor_start,
+              .want = want, .out = out, .err = err, .errlen = errlen, .rc = -1};
+    me.causal = rg_model_config(v->m)->attention == RG_ATT_CAUSAL;
     *seconds = 0;
     memset(out, 0, sizeof *out);
-    pthread_mutex_lock(&b->mu);
-    for (bt = b->open; bt; bt = bt->next)
-        if (bt->v == v && bt->frames == frames && bt->causal == causal && !bt->closed)
-            break;
-    if (bt) { /* a follower: join, wait for the leader's run */
-        bt->m[bt->n++] = &me;
-        bt->refs++;
-        if (bt->n == b->max) {
-            bt->closed = 1;
-            unlink_open(b, bt);
-            pthread_cond_broadcast(&bt->cv);
-        }
-        while (!bt->done)
-            pthread_cond_wait(&bt->cv, &b->mu);
-        unref(bt);
-        pthread_mutex_unlock(&b->mu);
-        return me.rc;
-    }
-    /* the leader: open a batch, wait until it is full or the delay is up */
-    pthread_condattr_t ca;
-    bt = calloc(1, sizeof *bt + (size_t)b->max * sizeof bt->m[0]);
-    if (!bt || pthread_condattr_init(&ca) != 0) {
-        pthread_mutex_unlock(&b->mu);
-        free(bt);
-        snprintf(err, errlen, "server: out of memory for a batch");
-        return -1;
-    }
-    pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
-    int crc = pthread_cond_init(&bt->cv, &ca);
-    pthread_condattr_destroy(&ca);
-    if (crc != 0) {
-        pthread_mutex_unlock(&b->mu);
-        free(bt);
+    if (pthread_cond_init(&me.cv, NULL) != 0) {
         snprintf(err, errlen, "server: pthread_cond_init failed");
         return -1;
     }
-    bt->v = v;
-    bt->frames = frames;
-    bt->causal = causal;
-    bt->m[bt->n++] = &me;
-    bt->refs = 1;
-    bt->next = b->open;
-    b->open = bt;
-    struct timespec dl;
-    clock_gettime(CLOCK_MONOTONIC, &dl);
-    dl.tv_nsec += b->delay_ns;
-    dl.tv_sec += dl.tv_nsec / 1000000000L;
-    dl.tv_nsec %= 1000000000L;
-    while (!bt->closed)
-        if (pthread_cond_timedwait(&bt->cv, &b->mu, &dl) == ETIMEDOUT)
-            break;
-    if (!bt->closed) {
-        bt->closed = 1;
-        unlink_open(b, bt);
-    }
-    pthread_mutex_unlock(&b->mu);
-    /* closed: no one else touches the member list now */
-    *seconds = run(bt);
+    clock_gettime(CLOCK_MONOTONIC, &me.arrived);
     pthread_mutex_lock(&b->mu);
-    bt->done = 1;
-    pthread_cond_broadcast(&bt->cv);
-    unref(bt);
+    if (b->stop) { /* not expected: the HTTP threads stop first */
+        pthread_mutex_unlock(&b->mu);
+        pthread_cond_destroy(&me.cv);
+        snprintf(err, errlen, "server: the batcher has stopped");
+        return -1;
+    }
+    *b->tail = &me;
+    b->tail = &me.next;
+    b->queued++;
+    b->inside++;
+    pthread_cond_signal(&b->arrive); /* only the collector waits on it */
+    while (!me.done)
+        pthread_cond_wait(&me.cv, &b->mu);
+    b->inside--;
     pthread_mutex_unlock(&b->mu);
+    pthread_cond_destroy(&me.cv);
+    *seconds = me.seconds;
     return me.rc;
 }

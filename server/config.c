@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "log.h"
 
@@ -63,12 +64,16 @@ static const opt opts[] = {
      "a WebSocket session with no frame for this long is closed (1008)", T_INT,
      offsetof(cfg, stream_idle_timeout), 86400, 0},
     {"--batch-max", "REACTD_BATCH_MAX", "N", "1 (off)",
-     "run up to N requests of one model and length as one batch (set --threads >= N)",
+     "run up to N requests of one model and length as one batch (batches hold at most "
+     "--threads requests)",
      T_INT,
      offsetof(cfg, batch_max), 256, 1},
     {"--batch-delay-us", "REACTD_BATCH_DELAY_US", "US", "2000",
      "with --batch-max > 1, how long a batch's first request waits for more", T_INT,
      offsetof(cfg, batch_delay_us), 1000000, 0},
+    {"--batch-threads", "REACTD_BATCH_THREADS", "N", "the number of cores",
+     "with --batch-max > 1, threads that run the batches (HTTP threads only wait)", T_INT,
+     offsetof(cfg, batch_threads), 256, 1},
 };
 #define N_OPTS (sizeof opts / sizeof opts[0])
 
@@ -175,6 +180,7 @@ int cfg_parse(cfg *c, int argc, char **argv)
     c->stream_idle_timeout = 0; /* --timeout */
     c->batch_max = 1;
     c->batch_delay_us = 2000;
+    c->batch_threads = 0; /* the number of cores, once parsed */
 
     for (int i = 1; i < argc; i++)
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
@@ -211,5 +217,9 @@ int cfg_parse(cfg *c, int argc, char **argv)
     }
     if (c->max_inflight == 0)
         c->max_inflight = 2 * c->threads;
+    if (c->batch_threads == 0) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        c->batch_threads = n < 1 ? 1 : n > 256 ? 256 : (int)n;
+    }
     return 0;
 }

@@ -25,6 +25,7 @@ typedef struct cfg {
     int stream_idle_timeout; /* seconds without a frame from the client; 0: --timeout */
     int batch_max;      /* requests run as one batch at most; 1: no batching */
     int batch_delay_us; /* how long a batch's first request waits for more */
+    int batch_threads;  /* batcher threads (--batch-max > 1); default: the cores */
 } cfg;
 
 /* Fill c from defaults, then the environment, then argv.  Returns 0 to

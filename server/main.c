@@ -88,22 +88,26 @@ int main(int argc, char **argv)
         goto out;
     }
     /* The workspace pool needs no more than the inferences that can run at
-     * once: each HTTP thread runs one at a time, --max-inflight caps them. */
+     * once: each HTTP thread runs one at a time, --max-inflight caps them;
+     * with batching only the batcher threads run them. */
     int pool = c.threads < c.max_inflight ? c.threads : c.max_inflight, bat_failed;
+    if (c.batch_max > 1)
+        pool = c.batch_threads;
     /* batching: every pooled workspace holds a whole batch */
     if (!(s.reg = reg_open(c.models, c.default_model, c.max_frames, c.batch_max, pool, err,
                            sizeof err))) {
         log_msg("error", "%s", err);
         goto out;
     }
-    s.batcher = bat_new(c.batch_max, c.batch_delay_us, &bat_failed);
+    s.batcher = bat_new(c.batch_max, c.batch_delay_us, c.batch_threads, c.threads,
+                        &bat_failed);
     if (bat_failed) {
-        log_msg("error", "out of memory for the batcher");
+        log_msg("error", "cannot start the batcher (out of memory or threads)");
         goto out;
     }
     if (s.batcher)
-        log_msg("info", "dynamic batching: up to %d requests, %d us delay%s", c.batch_max,
-                c.batch_delay_us,
+        log_msg("info", "dynamic batching: up to %d requests, %d us delay, %d batcher threads%s",
+                c.batch_max, c.batch_delay_us, c.batch_threads,
                 c.threads < c.batch_max ? " (fewer --threads than --batch-max: batches "
                                           "stay smaller)"
                                         : "");

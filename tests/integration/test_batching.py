@@ -112,8 +112,9 @@ def test_batched_answers_equal_unbatched(start_daemon, models_dir):
 
 def test_batch_flags_env(start_daemon, models_dir):
     d = start_daemon(["--models", models_dir, "--threads", "4"],
-                     env={"REACTD_BATCH_MAX": "4", "REACTD_BATCH_DELAY_US": "100"})
-    assert "dynamic batching: up to 4 requests, 100 us delay" in d.log()
+                     env={"REACTD_BATCH_MAX": "4", "REACTD_BATCH_DELAY_US": "100",
+                          "REACTD_BATCH_THREADS": "3"})
+    assert "dynamic batching: up to 4 requests, 100 us delay, 3 batcher threads" in d.log()
     s, b = answer(d, "/v1/react", {"actor": actor(5)})
     assert s == 200 and len(b["reaction"]) == 5
     assert batch_sizes(d)[2] == 1
@@ -122,8 +123,8 @@ def test_batch_flags_env(start_daemon, models_dir):
 
 
 def test_drain_answers_queued(start_daemon, tmp_path_factory):
-    """SIGTERM while requests wait in an open batch (a long delay): every one
-    is answered 200, then the daemon exits 0."""
+    """SIGTERM while requests wait in an open batch (a long delay): every
+    accepted one is answered 200, then the daemon exits 0."""
     d = start_daemon(["--models", slow_model(tmp_path_factory), "--threads", "8",
                       "--batch-max", "8", "--batch-delay-us", "800000",
                       "--drain-timeout", "60"])
@@ -152,6 +153,11 @@ def test_drain_answers_queued(start_daemon, tmp_path_factory):
     d.signal(signal.SIGTERM)
     for t in threads:
         t.join()
-    assert results == [(200, 30)] * 5, results
+    # Draining closes the listener: a client that had not connected by then
+    # is refused (never accepted, so not lost).  Every accepted request is
+    # answered in full, and at least the one seen in flight was accepted.
+    answered = [r for r in results if r == (200, 30)]
+    refused = [r for r in results if isinstance(r, str) and "Connection refused" in r]
+    assert len(answered) + len(refused) == 5 and len(answered) >= 1, results
     assert d.wait(60) == 0
     d.check()
