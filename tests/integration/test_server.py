@@ -688,9 +688,16 @@ def test_drain(start_daemon, tmp_path_factory):
     keep = requests.Session()
     assert keep.get(d.url("/v2/health/ready"), timeout=TIMEOUT).status_code == 200
 
+    connected = threading.Barrier(5)
+
     def one():
+        # connect first (a keep-alive GET), so that no client can still be
+        # connecting when SIGTERM closes the listener
+        s = requests.Session()
         try:
-            r = requests.post(d.url("/v1/react"), data=body, timeout=TIMEOUT)
+            s.get(d.url("/healthz"), timeout=TIMEOUT)
+            connected.wait(timeout=TIMEOUT)
+            r = s.post(d.url("/v1/react"), data=body, timeout=TIMEOUT)
             results.append((r.status_code, len(r.json().get("reaction", []))))
         except Exception as e:  # noqa: BLE001
             results.append(repr(e))
@@ -698,6 +705,7 @@ def test_drain(start_daemon, tmp_path_factory):
     threads = [threading.Thread(target=one) for _ in range(4)]
     for t in threads:
         t.start()
+    connected.wait(timeout=TIMEOUT)
     # wait until they are in (the in-flight gauge counts this request too);
     # some may wait on a connection a busy worker thread accepted, which the
     # drain must also let finish
