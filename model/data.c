@@ -71,6 +71,22 @@ int rg_blank(const char *s)
     return *s == '\0';
 }
 
+int rg_lines_next_frame(rg_lines *r, long *blank, char *err, size_t errlen)
+{
+    int rc;
+    while ((rc = rg_lines_next(r, err, errlen)) > 0) {
+        if (!rg_blank(r->buf)) {
+            if (*blank)
+                return rg_fail(err, errlen, "%s:%ld: empty line inside the frames", r->path,
+                               *blank);
+            return 1;
+        }
+        if (!*blank)
+            *blank = r->line;
+    }
+    return rc;
+}
+
 /* The token at s, shortened for a message. */
 static const char *token_text(const char *s, int comma, char *buf, size_t n)
 {

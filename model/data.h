@@ -113,6 +113,10 @@ int rg_lines_open(rg_lines *r, const char *path, char *err, size_t errlen);
 int rg_lines_next(rg_lines *r, char *err, size_t errlen);
 void rg_lines_close(rg_lines *r);
 int rg_blank(const char *s);
+/* rg_lines_next for a file of frames: blank lines may end the file but not
+ * stand between frames ("path:N: empty line inside the frames").  *blank
+ * (0 at the start) keeps the first blank line seen. */
+int rg_lines_next_frame(rg_lines *r, long *blank, char *err, size_t errlen);
 
 /* Parse the numbers of one line, separated by white space (comma = 0) or by
  * commas (comma = 1), into v[0..max-1]; *n gets the count.  More than max

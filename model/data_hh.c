@@ -69,16 +69,7 @@ static int read_user(const char *path, hh_user *u, char *err, size_t errlen)
     u->p = NULL;
     if (rg_lines_open(&r, path, err, errlen) < 0)
         return -1;
-    while ((rc = rg_lines_next(&r, err, errlen)) > 0) {
-        if (rg_blank(r.buf)) {
-            if (!blank)
-                blank = r.line;
-            continue;
-        }
-        if (blank) {
-            rc = rg_fail(err, errlen, "%s:%ld: empty line inside the frames", path, blank);
-            break;
-        }
+    while ((rc = rg_lines_next_frame(&r, &blank, err, errlen)) > 0) {
         if (rg_parse_numbers(&r, 0, v, HH_VALUES, &nv, err, errlen) < 0 ||
             add_frame(&r, v, nv, u, &cap, err, errlen) < 0) {
             rc = -1;

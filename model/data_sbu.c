@@ -90,16 +90,7 @@ static int read_file(const char *path, sbu_people *pp, char *err, size_t errlen)
     memset(pp, 0, sizeof *pp);
     if (rg_lines_open(&r, path, err, errlen) < 0)
         return -1;
-    while ((rc = rg_lines_next(&r, err, errlen)) > 0) {
-        if (rg_blank(r.buf)) {
-            if (!blank)
-                blank = r.line;
-            continue;
-        }
-        if (blank) {
-            rc = rg_fail(err, errlen, "%s:%ld: empty line inside the frames", path, blank);
-            break;
-        }
+    while ((rc = rg_lines_next_frame(&r, &blank, err, errlen)) > 0) {
         if (rg_parse_numbers(&r, 1, v, SBU_VALUES, &nv, err, errlen) < 0 ||
             add_frame(&r, v, nv, pp, err, errlen) < 0) {
             rc = -1;
