@@ -655,6 +655,7 @@ static void test_bad_hh(void)
             1, "pair_1_rec_0_user_1.txt:5", "finite");
     hh_case(good, 2, "0.033 7 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21", 1,
             "pair_1_rec_0_user_1.txt:2", "joint count 7");
+    hh_case(good, 3, "", 1, "pair_1_rec_0_user_1.txt:3", "empty line inside the frames");
     hh_case("w 1 0 1 5 0\nw 1 0 2 9 1\n", 0, NULL, 1, "annotation.txt:2", "again");
     hh_case("w 1 0 2 7 0\n", 0, NULL, 1, "annotation.txt:1", "past the 6 frames");
     hh_case("w 1 0 3 3 0\n", 0, NULL, 1, "annotation.txt:1", "empty interaction");
