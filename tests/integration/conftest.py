@@ -88,6 +88,17 @@ class Daemon:
         with open(self.log_path, "rb") as f:
             return f.read().decode("utf-8", "replace")
 
+    def wait_log(self, pattern, timeout=30):
+        """The log, once `pattern` (a regex) shows in it: lines such as the
+        access log are written after the answer has gone out."""
+        deadline = time.time() + timeout
+        while True:
+            log = self.log()
+            if re.search(pattern, log, re.M):
+                return log
+            assert time.time() < deadline, f"no {pattern!r} in the reactd log:\n{log[-3000:]}"
+            time.sleep(0.02)
+
     def signal(self, sig):
         self.proc.send_signal(sig)
 

@@ -130,7 +130,6 @@ def test_drain_answers_queued(start_daemon, tmp_path_factory):
                       "--drain-timeout", "60"])
     body = json.dumps({"actor": actor(30), "return": ["attention"]})
     results = []
-    keep = requests.Session()
 
     def one():
         try:
@@ -144,8 +143,10 @@ def test_drain_answers_queued(start_daemon, tmp_path_factory):
         t.start()
     deadline = time.time() + 30
     while True:
-        t = keep.get(d.url("/metrics"), timeout=TIMEOUT).text
-        # this request counts too: 2 and up means some wait in the open batch
+        # a fresh connection each time: a keep-alive one may sit on a worker
+        # that holds a waiting request, and would only be answered after it.
+        # This request counts too: 2 and up means some wait in the open batch
+        t = requests.get(d.url("/metrics"), timeout=TIMEOUT).text
         if re.search(r"^reactd_inflight_requests [2-9]$", t, re.M):
             break
         assert time.time() < deadline, t

@@ -439,10 +439,8 @@ def test_metrics_and_access_log(daemon):
     assert re.search(r"^reactd_models_loaded 3$", t, re.M)
     assert 'reactd_reloads_total{result="ok"} 0' in t
     assert "# TYPE reactd_request_duration_seconds histogram" in t
-    time.sleep(0.1)
-    log = daemon.log()
-    assert re.search(r'access: POST "/v1/react" 200 \d+B \d+us id=metrics-probe-1', log), log[-2000:]
-    assert re.search(r'access: GET "/metrics" 200', log) or "/metrics" in log
+    daemon.wait_log(r'access: POST "/v1/react" 200 \d+B \d+us id=metrics-probe-1')
+    daemon.wait_log(r'access: GET "/metrics" 200')
 
 
 def test_concurrency(daemon):
@@ -568,7 +566,7 @@ def test_auth_cors_env(start_daemon, models_dir, tmp_path):
     assert "Access-Control-Allow-Origin" not in get(
         d, "/v1/models", headers={**ok, "Origin": "http://evil.example"}).headers
     # JSON log lines
-    time.sleep(0.1)
+    d.wait_log(r'^\{.*"msg": ?"access".*"status": ?401')
     lines = [json.loads(x) for x in d.log().splitlines() if x.startswith("{")]
     acc = [x for x in lines if x.get("msg") == "access"]
     assert acc and {"method", "path", "status", "bytes", "us", "request_id"} <= set(acc[0])
@@ -719,14 +717,26 @@ def test_drain(start_daemon, tmp_path_factory):
         assert time.time() < deadline, t
         time.sleep(0.005)
     d.signal(signal.SIGTERM)
-    time.sleep(0.05)
-    # readiness is false on a connection that was already open
-    r = keep.get(d.url("/v2/health/ready"), timeout=TIMEOUT)
+    # readiness turns false on a connection that was already open
+    deadline = time.time() + 30
+    while True:
+        r = keep.get(d.url("/v2/health/ready"), timeout=TIMEOUT)
+        if r.status_code != 200:
+            break
+        assert time.time() < deadline, "readiness never turned false"
+        time.sleep(0.005)
     assert r.status_code == 503 and r.json() == {"ready": False}
     assert r.headers.get("Connection", "").lower() == "close"
-    # and no new connections are taken
-    with pytest.raises(requests.ConnectionError):
-        requests.get(d.url("/healthz"), timeout=5)
+    # and, a moment later (the listener closes right after), no new
+    # connections are taken
+    deadline = time.time() + 30
+    while True:
+        try:
+            requests.get(d.url("/healthz"), timeout=5)
+        except requests.ConnectionError:
+            break
+        assert time.time() < deadline, "the listener stayed open"
+        time.sleep(0.005)
     for t in threads:
         t.join()
     assert results == [(200, 400)] * 4, results

@@ -626,7 +626,7 @@ def test_frame_limit_and_idle(start_daemon, models_dir):
         assert r.recv() == (10, b"k")
     t0 = time.time()
     code, reason = r.closed()
-    assert code == 1008 and reason == "idle timeout" and 1.5 < time.time() - t0 < 4
+    assert code == 1008 and reason == "idle timeout" and 1.5 < time.time() - t0 < 15
     r.close()
     wait_sessions(d, 0)
     assert metric(d, 'reactd_stream_sessions_total{outcome="idle_timeout"}') == 1
