@@ -22,6 +22,7 @@ static size_t gen_acts_walk(gen_acts *a, const rg_dims *d, int B, int T, rg_real
     SLOT(a->q, tb * d->ha);
     SLOT(a->alpha, tb * T);
     SLOT(a->u, tb * (d->D + d->E));
+    SLOT(a->enc_proj, (size_t)T * (B < RG_GEMV_MAX_ROWS ? B : RG_GEMV_MAX_ROWS) * 4 * d->hd);
     SLOT(a->dec_gates, tb * 4 * d->hd);
     SLOT(a->dec_c, tb * d->hd);
     SLOT(a->dec_h, tb * d->hd);
@@ -66,10 +67,32 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
     }
 }
 
+/* The decoder's input gates z = b + W_ih [x̂_{t-1} ; r_t] for a few rows.
+ * Since r_t = Σ_s α(s, t) h_s, the r part is Σ_s α(s, t) (W_ih[:, D:] h_s):
+ * enc_proj holds W_ih[:, D:] h_s for every frame, made once per sequence by
+ * one matrix product.  Each step then reads that T x 4Hd block instead of
+ * the 4Hd x E block of W_ih, which for one sequence is what bounds the step
+ * (docs/performance.md).  The sums are the same up to rounding. */
+static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
+                              int T, int S, const rg_real *alpha, const rg_real *x_prev,
+                              rg_real *z)
+{
+    const int D = d->D, U = D + d->E, G = 4 * d->hd;
+    for (int b = 0; b < B; b++) {
+        rg_real *zb = z + (size_t)b * G;
+        memcpy(zb, w->dec.b, (size_t)G * sizeof *zb);
+        rg_gemv(G, D, w->dec.w_ih, U, x_prev + (size_t)b * D, zb);
+        rg_gemv_t(S, G, a->enc_proj + (size_t)b * G, (size_t)B * G, alpha + (size_t)b * T, zb);
+    }
+}
+
 static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
                             int causal)
 {
     const int D = d->D, E = d->E, U = D + E, Hd = d->hd, Ha = d->ha, G = 4 * Hd;
+    const int few = B <= RG_GEMV_MAX_ROWS;
+    if (few)
+        rg_gemm(0, 1, T * B, G, E, 1, a->henc, E, w->dec.w_ih + D, U, 0, a->enc_proj, G);
     for (int t = 0; t < T; t++) {
         size_t row = (size_t)t * B;
         rg_real *u = a->u + row * U, *q = a->q + row * Ha;
@@ -84,7 +107,10 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         for (int b = 0; b < B; b++)
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
         rg_real *z = a->dec_gates + row * G;
-        lstm_input_forward(&w->dec, U, Hd, B, u, U, z);
+        if (few)
+            decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z);
+        else
+            lstm_input_forward(&w->dec, U, Hd, B, u, U, z);
         lstm_step_forward(&w->dec, Hd, B, z, h_prev, Hd, t ? a->dec_c + (row - B) * Hd : NULL,
                           a->dec_c + row * Hd, a->dec_h + row * Hd, Hd);
         rg_real *x = a->xhat + row * D;

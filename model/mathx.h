@@ -46,21 +46,31 @@ static inline __m256 rg_exp8(__m256 x)
     return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
 }
 
+/* 1 / d for d >= 1: the 12-bit estimate and one Newton step, relative
+ * error about 1e-7.  A division is the slowest instruction of tanh and
+ * sigmoid, and attention's v · tanh(...) is most of a decoder step's
+ * arithmetic.  Where d overflows the estimate is 0, as 1 / d would be. */
+static inline __m256 rg_recip8(__m256 d)
+{
+    __m256 r = _mm256_rcp_ps(d);
+    return _mm256_mul_ps(r, _mm256_fnmadd_ps(d, r, _mm256_set1_ps(2.0f)));
+}
+
 /* 1 / (1 + e^-x) */
 static inline __m256 rg_sigmoid8(__m256 x)
 {
     __m256 one = _mm256_set1_ps(1.0f);
-    return _mm256_div_ps(one, _mm256_add_ps(one, rg_exp8(_mm256_sub_ps(_mm256_setzero_ps(), x))));
+    return rg_recip8(_mm256_add_ps(one, rg_exp8(_mm256_sub_ps(_mm256_setzero_ps(), x))));
 }
 
-/* tanh x = sign(x) (1 − 2 / (e^{2|x|} + 1)): absolute error about 1e-7. */
+/* tanh x = sign(x) (1 − 2 / (e^{2|x|} + 1)): absolute error about 2e-7. */
 static inline __m256 rg_tanh8(__m256 x)
 {
     __m256 sign = _mm256_and_ps(x, _mm256_set1_ps(-0.0f));
     __m256 ax = _mm256_andnot_ps(_mm256_set1_ps(-0.0f), x);
     __m256 e = rg_exp8(_mm256_add_ps(ax, ax));
-    __m256 t = _mm256_sub_ps(_mm256_set1_ps(1.0f),
-                             _mm256_div_ps(_mm256_set1_ps(2.0f), _mm256_add_ps(e, _mm256_set1_ps(1.0f))));
+    __m256 r = rg_recip8(_mm256_add_ps(e, _mm256_set1_ps(1.0f)));
+    __m256 t = _mm256_fnmadd_ps(_mm256_set1_ps(2.0f), r, _mm256_set1_ps(1.0f));
     return _mm256_or_ps(t, sign);
 }
 #endif

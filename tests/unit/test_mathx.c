@@ -1,0 +1,91 @@
+/* test_mathx.c -- the vector exp/tanh/sigmoid of mathx.h against libm in
+ * double precision, over a dense grid and the extremes (the float build runs
+ * the AVX2 kernels, the double build libm itself). */
+#include "mathx.h"
+#include "test.h"
+
+#include <float.h>
+
+#define N_GRID 200001
+
+/* x over [-lo, lo], dense near 0 where tanh and sigmoid bend, plus the
+ * values the clamps and overflows meet. */
+static int grid(rg_real *x, double lo)
+{
+    int n = 0;
+    for (int i = 0; i < N_GRID; i++) {
+        double u = -1 + 2.0 * i / (N_GRID - 1);
+        x[n++] = (rg_real)(lo * u * u * u);
+    }
+    static const double edge[] = {0, -0.0, 1e-30, -1e-30, 1e-7, -1e-7, 44, -44, 87, -87, 88,
+                                  -88, 89, -89, 1e4, -1e4, FLT_MAX, -FLT_MAX};
+    for (size_t i = 0; i < sizeof edge / sizeof *edge; i++)
+        x[n++] = (rg_real)edge[i];
+    return n;
+}
+
+static rg_real xs[N_GRID + 32], ys[N_GRID + 32];
+
+static void test_tanh(void)
+{
+    int n = grid(xs, 100);
+    memcpy(ys, xs, (size_t)n * sizeof *ys);
+    rg_tanh_v(ys, n);
+    double worst = 0;
+    int at = 0;
+    for (int i = 0; i < n; i++) {
+        double err = fabs((double)ys[i] - tanh((double)xs[i]));
+        if (!(err <= worst)) {
+            worst = err;
+            at = i;
+        }
+        CHECK(ys[i] >= -1 && ys[i] <= 1, "tanh(%g) = %g", (double)xs[i], (double)ys[i]);
+        CHECK(signbit(ys[i]) == signbit(xs[i]) || ys[i] == 0, "tanh(%g) = %g has the wrong sign",
+              (double)xs[i], (double)ys[i]);
+    }
+    CHECK(worst <= 3e-7, "max |tanh error| %.3g at x = %.9g", worst, (double)xs[at]);
+}
+
+static void test_sigmoid(void)
+{
+    int n = grid(xs, 100);
+    memcpy(ys, xs, (size_t)n * sizeof *ys);
+    rg_sigmoid_v(ys, n);
+    double worst = 0;
+    int at = 0;
+    for (int i = 0; i < n; i++) {
+        double want = 1 / (1 + exp(-(double)xs[i]));
+        double err = fabs((double)ys[i] - want) / fmax(want, 1e-30);
+        if (want < 1e-37)
+            err = fabs((double)ys[i]) < 1e-37 ? 0 : 1; /* underflow: 0 or near it */
+        if (!(err <= worst)) {
+            worst = err;
+            at = i;
+        }
+        CHECK(ys[i] >= 0 && ys[i] <= 1, "sigmoid(%g) = %g", (double)xs[i], (double)ys[i]);
+    }
+    CHECK(worst <= 3e-7, "max relative sigmoid error %.3g at x = %.9g", worst, (double)xs[at]);
+}
+
+/* The LSTM cell relies on sigmoid(0) = 1/2 and tanh(0) = 0 being exact
+ * enough that a zero state stays put. */
+static void test_fixed_points(void)
+{
+    rg_real z[16] = {0};
+    rg_tanh_v(z, 16);
+    for (int i = 0; i < 16; i++)
+        CHECK(fabs((double)z[i]) <= 1e-7, "tanh(0) = %g", (double)z[i]);
+    for (int i = 0; i < 16; i++)
+        z[i] = 0;
+    rg_sigmoid_v(z, 16);
+    for (int i = 0; i < 16; i++)
+        CHECK(fabs((double)z[i] - 0.5) <= 1e-7, "sigmoid(0) = %g", (double)z[i]);
+}
+
+int main(void)
+{
+    RUN(test_tanh);
+    RUN(test_sigmoid);
+    RUN(test_fixed_points);
+    TEST_END();
+}
