@@ -113,10 +113,19 @@ static void disc_lstm_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_dims 
         rg_real *dh = g->dh[(T - 1 - i) & 1], *dh_prev = g->dh[(T - i) & 1];
         if (i)
             memset(dh_prev, 0, bh * sizeof(rg_real));
-        lstm_step_backward(w, gw, H, B, gates + row * G, i ? c + prow * H : NULL, c + row * H,
+        lstm_step_backward(w, NULL, H, B, gates + row * G, i ? c + prow * H : NULL, c + row * H,
                            i ? h + prow * H : NULL, H, dh, H, g->dc, dz + row * G,
                            i ? dh_prev : NULL);
     }
+    if (!gw)
+        return;
+    /* dW_hh in one product: the forward direction's step t read h_{t-1}, the
+     * backward direction's read h_{t+1} */
+    size_t tail = (size_t)(T - 1) * B;
+    if (dir > 0)
+        lstm_hh_backward(gw, H, (int)tail, dz + (size_t)B * G, h, H);
+    else
+        lstm_hh_backward(gw, H, (int)tail, dz, h + (size_t)B * H, H);
 }
 
 void disc_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const disc_acts *a,

@@ -149,7 +149,7 @@ static size_t gen_grads_walk(gen_grads *g, const rg_dims *d, int B, int T, rg_re
     SLOT(g->dh[0], (size_t)B * d->hd);
     SLOT(g->dh[1], (size_t)B * d->hd);
     SLOT(g->dc_dec, (size_t)B * d->hd);
-    SLOT(g->dq, (size_t)B * d->ha);
+    SLOT(g->dq, tb * d->ha);
     SLOT(g->dkeys, tb * d->ha);
     SLOT(g->dhenc, tb * d->E);
     for (int k = 0; k < d->K; k++)
@@ -172,16 +172,24 @@ void gen_grads_bind(gen_grads *g, const rg_dims *d, int max_b, int max_t, rg_rea
     gen_grads_walk(g, d, max_b, max_t, mem);
 }
 
-/* Output layer x̂_t = W_out ĥ_t + b_out, backward: dh (+)= dx W_out. */
-static void output_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, int B,
-                            const rg_real *h, const rg_real *dx, rg_real *dh)
+/* Weight gradients of the decoder that need no step order, each one
+ * product over all T·B rows once the steps are done: the output layer
+ * (x̂_t = W_out ĥ_t + b_out), the query (q_t = W_d ĥ_{t-1}) and W_hh.  By
+ * then dxhat of row t is what step t used: later steps only add to t-1. */
+static void decoder_weight_grads(rg_weights *gw, const rg_dims *d, const gen_acts *a,
+                                 const gen_grads *g, int B, int T)
 {
-    int D = d->D, Hd = d->hd;
-    rg_gemm(1, 0, D, Hd, B, 1, dx, D, h, Hd, 1, gw->out_w, Hd);
-    for (int b = 0; b < B; b++)
+    const int D = d->D, Hd = d->hd, Ha = d->ha;
+    size_t tb = (size_t)T * B, rest = tb - (size_t)B;
+    rg_gemm(1, 0, D, Hd, (int)tb, 1, g->dxhat, D, a->dec_h, Hd, 1, gw->out_w, Hd);
+    for (size_t r = 0; r < tb; r++)
         for (int i = 0; i < D; i++)
-            gw->out_b[i] += dx[(size_t)b * D + i];
-    rg_gemm(0, 0, B, Hd, D, 1, dx, D, w->out_w, Hd, 1, dh, Hd);
+            gw->out_b[i] += g->dxhat[r * D + i];
+    if (rest) {
+        rg_gemm(1, 0, Ha, Hd, (int)rest, 1, g->dq + (size_t)B * Ha, Ha, a->dec_h, Hd, 1,
+                gw->att_wd, Hd);
+        lstm_hh_backward(&gw->dec, Hd, (int)rest, g->dz_dec + (size_t)B * 4 * Hd, a->dec_h, Hd);
+    }
 }
 
 static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d,
@@ -195,12 +203,13 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
         size_t row = (size_t)t * B;
         rg_real *dh = g->dh[(t + 1) & 1], *dh_prev = g->dh[t & 1];
         const rg_real *h_prev = t ? a->dec_h + (row - B) * Hd : NULL;
-        output_backward(w, gw, d, B, a->dec_h + row * Hd, g->dxhat + row * D, dh);
+        /* dh = dx̂_t W_out (the recurrence's share comes below) */
+        rg_gemm(0, 0, B, Hd, D, 1, g->dxhat + row * D, D, w->out_w, Hd, 1, dh, Hd);
         if (d->residual && t) /* x̂_t = x̂_{t-1} + ... */
             for (size_t i = 0; i < (size_t)B * D; i++)
                 g->dxhat[(row - B) * D + i] += g->dxhat[row * D + i];
         memset(dh_prev, 0, bh * sizeof(rg_real));
-        lstm_step_backward(&w->dec, &gw->dec, Hd, B, a->dec_gates + row * G,
+        lstm_step_backward(&w->dec, NULL, Hd, B, a->dec_gates + row * G,
                            t ? a->dec_c + (row - B) * Hd : NULL, a->dec_c + row * Hd, h_prev, Hd,
                            dh, Hd, g->dc_dec, g->dz_dec + row * G, dh_prev);
         lstm_input_backward(&w->dec, NULL, U, Hd, B, NULL, 0, g->dz_dec + row * G, g->du, U, 0);
@@ -209,13 +218,13 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
                 for (int i = 0; i < D; i++)
                     g->dxhat[(row - B + b) * D + i] += g->du[(size_t)b * U + i];
         att_dims ad = {T, B, causal ? t + 1 : T, Ha, E};
+        rg_real *dq = g->dq + row * Ha;
         att_step_backward(&ad, a->keys, a->henc, a->q + row * Ha, w->att_v, a->alpha + row * T,
-                          g->du + D, U, g->dkeys, g->dhenc, g->dq, gw->att_v, g->dalpha);
-        if (h_prev) { /* q_t = W_d ĥ_{t-1} */
-            rg_gemm(1, 0, Ha, Hd, B, 1, g->dq, Ha, h_prev, Hd, 1, gw->att_wd, Hd);
-            rg_gemm(0, 0, B, Hd, Ha, 1, g->dq, Ha, w->att_wd, Hd, 1, dh_prev, Hd);
-        }
+                          g->du + D, U, g->dkeys, g->dhenc, dq, gw->att_v, g->dalpha);
+        if (h_prev) /* q_t = W_d ĥ_{t-1} */
+            rg_gemm(0, 0, B, Hd, Ha, 1, dq, Ha, w->att_wd, Hd, 1, dh_prev, Hd);
     }
+    decoder_weight_grads(gw, d, a, g, B, T);
     lstm_input_backward(&w->dec, &gw->dec, U, Hd, T * B, a->u, U, g->dz_dec, NULL, 0, 0);
 }
 
@@ -227,13 +236,15 @@ static void encoder_part_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_di
     for (int t = T - 1; t >= 0; t--) {
         size_t row = (size_t)t * B;
         /* dhenc of frame t is complete here: attention, keys and frame t+1. */
-        lstm_step_backward(w, gw, H, B, a->enc_gates[k] + row * G,
+        lstm_step_backward(w, NULL, H, B, a->enc_gates[k] + row * G,
                            t ? a->enc_c[k] + (row - B) * H : NULL, a->enc_c[k] + row * H,
                            t ? a->henc + (row - B) * E + (size_t)k * H : NULL, E,
                            g->dhenc + row * E + (size_t)k * H, E, g->dc_enc,
                            g->dz_enc[k] + row * G,
                            t ? g->dhenc + (row - B) * E + (size_t)k * H : NULL);
     }
+    lstm_hh_backward(gw, H, (T - 1) * B, g->dz_enc[k] + (size_t)B * G,
+                     a->henc + (size_t)k * H, E);
     lstm_input_backward(w, gw, in, H, T * B, a->part_x[k], in, g->dz_enc[k], NULL, 0, 0);
 }
 

@@ -44,7 +44,7 @@ typedef struct gen_grads {
     rg_real *du;                    /* [B][D+E] */
     rg_real *dh[2];                 /* [B][Hd] ping-pong */
     rg_real *dc_dec;                /* [B][Hd] */
-    rg_real *dq;                    /* [B][Ha] */
+    rg_real *dq;                    /* [T][B][Ha] */
     rg_real *dkeys;                 /* [T][B][Ha] */
     rg_real *dhenc;                 /* [T][B][E] */
     rg_real *dz_enc[RG_MAX_PARTS];  /* [T][B][4He] */

@@ -75,6 +75,13 @@ void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg
     rg_gemm(0, 0, B, H, G, 1, dz, G, w->w_hh, H, 1, dh_prev, ldh_prev);
 }
 
+void lstm_hh_backward(rg_lstm_w *g, int H, int n, const rg_real *dz, const rg_real *h_prev,
+                      int ldh_prev)
+{
+    if (n > 0)
+        rg_gemm(1, 0, 4 * H, H, n, 1, dz, 4 * H, h_prev, ldh_prev, 1, g->w_hh, H);
+}
+
 void lstm_input_backward(const rg_lstm_w *w, rg_lstm_w *g, int in, int H, int n,
                          const rg_real *x, int ldx, const rg_real *dz, rg_real *dx, int lddx,
                          rg_real beta)

@@ -26,6 +26,12 @@ void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg
                         int ldh_prev, const rg_real *dh, int ldh, rg_real *dc, rg_real *dz,
                         rg_real *dh_prev);
 
+/* dW_hh += dz^T h_prev over n rows: the recurrent weights' gradient of a
+ * whole sequence in one product, after the steps (each step's share is a
+ * rank-B update of the whole matrix, which is memory-bound at small B). */
+void lstm_hh_backward(rg_lstm_w *g, int H, int n, const rg_real *dz, const rg_real *h_prev,
+                      int ldh_prev);
+
 /* Backward of lstm_input_forward: dW_ih += dz^T x, db += sum dz, and
  * dx (+)= dz W_ih when dx is not NULL (beta 0 overwrites, 1 accumulates). */
 void lstm_input_backward(const rg_lstm_w *w, rg_lstm_w *g, int in, int H, int n,

@@ -212,10 +212,22 @@ static double gemv_gbs(void)
 
 /* Bytes of weights one decoder step reads at B = 1 (decoder LSTM, W_d,
  * output layer); per sequence add the encoder's and W_h once. */
+/* Weight bytes one streaming frame's decoder step reads: W_ih, W_hh, W_d, W_out. */
 static double step_bytes(const rg_dims *d)
 {
     double Hd = d->hd;
     return sizeof(rg_real) * (4 * Hd * (d->D + d->E + Hd) + (double)d->ha * Hd + d->D * Hd);
+}
+
+/* What the T steps of one whole sequence read (generator.c, B <= 4): the r
+ * part of W_ih once (one product gives W_ih,r h_s for every frame), then at
+ * each step the x part of W_ih, the S x 4Hd block of those products
+ * (S = T offline, t causal), W_hh, W_d and W_out. */
+static double seq_decoder_bytes(const rg_dims *d, int T, int causal)
+{
+    double Hd = d->hd, G = 4 * Hd, rows = causal ? T * (T + 1) / 2.0 : (double)T * T;
+    return sizeof(rg_real) * (G * d->E + T * (G * d->D + G * Hd + (double)d->ha * Hd + d->D * Hd) +
+                              rows * G);
 }
 
 static double seq_once_bytes(const rg_dims *d)
@@ -299,7 +311,9 @@ static void fig_offline(const rg_model *m, int want, const char *name)
     double cmed = quantile(cpu, n, 0.5);
     flops f = count_flops(&m->lay.d, T_FRAMES, rg_model_config(m)->attention == RG_ATT_CAUSAL);
     double fl = f.gen + ((want & RG_WANT_CLASSES) ? f.disc : 0);
-    double bytes = T_FRAMES * step_bytes(&m->lay.d) + seq_once_bytes(&m->lay.d);
+    double bytes = seq_decoder_bytes(&m->lay.d, T_FRAMES,
+                                     rg_model_config(m)->attention == RG_ATT_CAUSAL) +
+                   seq_once_bytes(&m->lay.d);
     head(name, 1, l);
     printf(", \"T\": %d, \"runs\": %d, \"median_ms\": %.4f, \"p99_ms\": %.4f, \"cpu_median_ms\": "
            "%.4f, \"mflop\": %.2f, \"gflops_at_median\": %.2f, \"bound_ms_at_peak\": %.4f, "
