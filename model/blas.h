@@ -46,16 +46,6 @@ static inline void rg_matmul_xwt(int M, int N, int K, const rg_real *X, int ldx,
 #endif
 }
 
-/* y[N] += W[N][K] x (W with row stride ldw). */
-static inline void rg_gemv(int N, int K, const rg_real *W, int ldw, const rg_real *x, rg_real *y)
-{
-#ifdef RG_DOUBLE
-    cblas_dgemv(CblasRowMajor, CblasNoTrans, N, K, 1, W, ldw, x, 1, 1, y, 1);
-#else
-    cblas_sgemv(CblasRowMajor, CblasNoTrans, N, K, 1, W, ldw, x, 1, 1, y, 1);
-#endif
-}
-
 /* y[N] += A[M][N]^T x[M] (A with row stride lda): a weighted sum of rows. */
 static inline void rg_gemv_t(int M, int N, const rg_real *A, size_t lda, const rg_real *x,
                              rg_real *y)

@@ -23,6 +23,7 @@ static size_t gen_acts_walk(gen_acts *a, const rg_dims *d, int B, int T, rg_real
     SLOT(a->alpha, tb * T);
     SLOT(a->u, tb * (d->D + d->E));
     SLOT(a->enc_proj, (size_t)T * (B < RG_GEMV_MAX_ROWS ? B : RG_GEMV_MAX_ROWS) * 4 * d->hd);
+    SLOT(a->wx_t, (size_t)d->D * 4 * d->hd);
     SLOT(a->dec_gates, tb * 4 * d->hd);
     SLOT(a->dec_c, tb * d->hd);
     SLOT(a->dec_h, tb * d->hd);
@@ -72,16 +73,18 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
  * enc_proj holds W_ih[:, D:] h_s for every frame, made once per sequence by
  * one matrix product.  Each step then reads that T x 4Hd block instead of
  * the 4Hd x E block of W_ih, which for one sequence is what bounds the step
- * (docs/performance.md).  The sums are the same up to rounding. */
+ * (docs/performance.md).  The x part reads wx_t, W_ih[:, :D] copied once
+ * per sequence into contiguous rows: in place its rows of D values at
+ * stride D + E took twice as long.  The sums are the same up to rounding. */
 static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
                               int T, int S, const rg_real *alpha, const rg_real *x_prev,
                               rg_real *z)
 {
-    const int D = d->D, U = D + d->E, G = 4 * d->hd;
+    const int D = d->D, G = 4 * d->hd;
     for (int b = 0; b < B; b++) {
         rg_real *zb = z + (size_t)b * G;
         memcpy(zb, w->dec.b, (size_t)G * sizeof *zb);
-        rg_gemv(G, D, w->dec.w_ih, U, x_prev + (size_t)b * D, zb);
+        rg_gemv_t(D, G, a->wx_t, G, x_prev + (size_t)b * D, zb);
         rg_gemv_t(S, G, a->enc_proj + (size_t)b * G, (size_t)B * G, alpha + (size_t)b * T, zb);
     }
 }
@@ -91,8 +94,12 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
 {
     const int D = d->D, E = d->E, U = D + E, Hd = d->hd, Ha = d->ha, G = 4 * Hd;
     const int few = B <= RG_GEMV_MAX_ROWS;
-    if (few)
+    if (few) {
         rg_gemm(0, 1, T * B, G, E, 1, a->henc, E, w->dec.w_ih + D, U, 0, a->enc_proj, G);
+        for (int j = 0; j < G; j++)
+            for (int i = 0; i < D; i++)
+                a->wx_t[(size_t)i * G + j] = w->dec.w_ih[(size_t)j * U + i];
+    }
     for (int t = 0; t < T; t++) {
         size_t row = (size_t)t * B;
         rg_real *u = a->u + row * U, *q = a->q + row * Ha;

@@ -19,6 +19,7 @@ typedef struct gen_acts {
     rg_real *alpha;                   /* [T][B][T] alpha(s, t) at row t * B + b */
     rg_real *u;                       /* [T][B][D+E] decoder inputs [x̂_{t-1} ; r_t] */
     rg_real *enc_proj;                /* [T][B][4Hd] W_ih[:, D:] h_s, for B <= RG_GEMV_MAX_ROWS */
+    rg_real *wx_t;                    /* [D][4Hd] W_ih[:, :D] transposed, likewise */
     rg_real *dec_gates;               /* [T][B][4Hd] */
     rg_real *dec_c, *dec_h;           /* [T][B][Hd] */
     rg_real *xhat;                    /* [T][B][D] generated, standardized */

@@ -63,15 +63,31 @@ static inline __m256 rg_sigmoid8(__m256 x)
     return rg_recip8(_mm256_add_ps(one, rg_exp8(_mm256_sub_ps(_mm256_setzero_ps(), x))));
 }
 
-/* tanh x = sign(x) (1 − 2 / (e^{2|x|} + 1)): absolute error about 2e-7. */
+/* tanh x as Eigen's float tanh does it: x P(x²) / Q(x²), degrees 13 / 6,
+ * on x clamped to ±7.9988 (where tanh is 1 to float precision); absolute
+ * error under 5e-7 (tests/unit/test_mathx.c).  Against 1 − 2 / (e^{2|x|} + 1)
+ * it saves the exponential: about a third of the instructions, and tanh is
+ * the bulk of attention's v · tanh(W_h h_s + W_d ĥ) over every (s, t). */
 static inline __m256 rg_tanh8(__m256 x)
 {
-    __m256 sign = _mm256_and_ps(x, _mm256_set1_ps(-0.0f));
-    __m256 ax = _mm256_andnot_ps(_mm256_set1_ps(-0.0f), x);
-    __m256 e = rg_exp8(_mm256_add_ps(ax, ax));
-    __m256 r = rg_recip8(_mm256_add_ps(e, _mm256_set1_ps(1.0f)));
-    __m256 t = _mm256_fnmadd_ps(_mm256_set1_ps(2.0f), r, _mm256_set1_ps(1.0f));
-    return _mm256_or_ps(t, sign);
+    x = _mm256_min_ps(_mm256_max_ps(x, _mm256_set1_ps(-7.99881172180175781f)),
+                      _mm256_set1_ps(7.99881172180175781f));
+    __m256 x2 = _mm256_mul_ps(x, x);
+    __m256 p = _mm256_fmadd_ps(x2, _mm256_set1_ps(-2.76076847742355e-16f),
+                               _mm256_set1_ps(2.00018790482477e-13f));
+    p = _mm256_fmadd_ps(p, x2, _mm256_set1_ps(-8.60467152213735e-11f));
+    p = _mm256_fmadd_ps(p, x2, _mm256_set1_ps(5.12229709037114e-08f));
+    p = _mm256_fmadd_ps(p, x2, _mm256_set1_ps(1.48572235717979e-05f));
+    p = _mm256_fmadd_ps(p, x2, _mm256_set1_ps(6.37261928875436e-04f));
+    p = _mm256_fmadd_ps(p, x2, _mm256_set1_ps(4.89352455891786e-03f));
+    p = _mm256_mul_ps(p, x);
+    __m256 q = _mm256_fmadd_ps(x2, _mm256_set1_ps(1.19825839466702e-06f),
+                               _mm256_set1_ps(1.18534705686654e-04f));
+    q = _mm256_fmadd_ps(q, x2, _mm256_set1_ps(2.26843463243900e-03f));
+    q = _mm256_fmadd_ps(q, x2, _mm256_set1_ps(4.89352518554385e-03f));
+    __m256 r = _mm256_rcp_ps(q); /* q >= 4.9e-3: no overflow to care about */
+    r = _mm256_mul_ps(r, _mm256_fnmadd_ps(q, r, _mm256_set1_ps(2.0f)));
+    return _mm256_mul_ps(p, r);
 }
 #endif
 

@@ -43,7 +43,7 @@ static void test_tanh(void)
         CHECK(signbit(ys[i]) == signbit(xs[i]) || ys[i] == 0, "tanh(%g) = %g has the wrong sign",
               (double)xs[i], (double)ys[i]);
     }
-    CHECK(worst <= 3e-7, "max |tanh error| %.3g at x = %.9g", worst, (double)xs[at]);
+    CHECK(worst <= 5e-7, "max |tanh error| %.3g at x = %.9g", worst, (double)xs[at]);
 }
 
 static void test_sigmoid(void)
