@@ -12,6 +12,7 @@ import subprocess
 import time
 
 import pytest
+import requests
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 REACTGAN = os.path.join(REPO, "build", "reactgan")  # makes the test models
@@ -98,6 +99,19 @@ class Daemon:
                 return log
             assert time.time() < deadline, f"no {pattern!r} in the reactd log:\n{log[-3000:]}"
             time.sleep(0.02)
+
+    def wait_inflight(self, timeout=30):
+        """Until some request other than the probe is in flight.  Each probe
+        opens a fresh connection: a keep-alive one may sit on the very worker
+        that holds the requests, and would only be answered between them."""
+        deadline = time.time() + timeout
+        while True:
+            t = requests.get(self.url("/metrics"), timeout=timeout).text
+            # the probe counts itself: 2 and up means others are in
+            if re.search(r"^reactd_inflight_requests [2-9]\d*$", t, re.M):
+                return
+            assert time.time() < deadline, f"nothing in flight after {timeout} s:\n{t}"
+            time.sleep(0.005)
 
     def signal(self, sig):
         self.proc.send_signal(sig)

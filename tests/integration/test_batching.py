@@ -7,7 +7,6 @@ import json
 import re
 import signal
 import threading
-import time
 
 import requests
 
@@ -141,16 +140,7 @@ def test_drain_answers_queued(start_daemon, tmp_path_factory):
     threads = [threading.Thread(target=one) for _ in range(5)]
     for t in threads:
         t.start()
-    deadline = time.time() + 30
-    while True:
-        # a fresh connection each time: a keep-alive one may sit on a worker
-        # that holds a waiting request, and would only be answered after it.
-        # This request counts too: 2 and up means some wait in the open batch
-        t = requests.get(d.url("/metrics"), timeout=TIMEOUT).text
-        if re.search(r"^reactd_inflight_requests [2-9]$", t, re.M):
-            break
-        assert time.time() < deadline, t
-        time.sleep(0.005)
+    d.wait_inflight()  # some wait in the open batch
     d.signal(signal.SIGTERM)
     for t in threads:
         t.join()

@@ -704,18 +704,9 @@ def test_drain(start_daemon, tmp_path_factory):
     for t in threads:
         t.start()
     connected.wait(timeout=TIMEOUT)
-    # wait until they are in (the in-flight gauge counts this request too);
-    # some may wait on a connection a busy worker thread accepted, which the
-    # drain must also let finish. Each poll opens a fresh connection: `keep`
-    # may sit on the very worker that runs the inferences, and would then only
-    # be answered between them, never seeing one in flight.
-    deadline = time.time() + 30
-    while True:
-        t = requests.get(d.url("/metrics"), timeout=TIMEOUT).text
-        if re.search(r"^reactd_inflight_requests [2-9]$", t, re.M):
-            break
-        assert time.time() < deadline, t
-        time.sleep(0.005)
+    # wait until they are in; some may wait on a connection a busy worker
+    # thread accepted, which the drain must also let finish
+    d.wait_inflight()
     d.signal(signal.SIGTERM)
     # readiness turns false on a connection that was already open
     deadline = time.time() + 30

@@ -747,8 +747,9 @@ def test_load_64_sessions(sd):
           f"per-frame round trip median {med * 1e3:.2f} ms, p99 {p99 * 1e3:.2f} ms, "
           f"longest session {max(durations):.2f} s (nominal {frames / fps:.2f} s)",
           file=sys.stderr)
-    # every session kept (roughly) to its pace: none starved
-    assert max(durations) < frames / fps * 1.5 + 2
+    # none starved: the slowest session took about as long as the typical
+    # one (relative, not a wall-clock limit: a slow machine slows them all)
+    assert max(durations) < 2 * statistics.median(durations) + 2, sorted(durations)
     wait_sessions(sd, 0)
 
 

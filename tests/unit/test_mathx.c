@@ -26,45 +26,53 @@ static int grid(rg_real *x, double lo)
 
 static rg_real xs[N_GRID + 32], ys[N_GRID + 32];
 
-static void test_tanh(void)
+static double tanh_err(double x, double y) { return fabs(y - tanh(x)); }
+
+/* relative; where the true value underflows, 0 or near it is right */
+static double sigmoid_err(double x, double y)
+{
+    double want = 1 / (1 + exp(-x));
+    if (want < 1e-37)
+        return fabs(y) < 1e-37 ? 0 : 1;
+    return fabs(y - want) / want;
+}
+
+/* f over the grid: the largest err(x, f(x)), and every f(x) in [lo, hi]. */
+static double worst_error(void (*f)(rg_real *, int), double (*err)(double, double), double lo,
+                          double hi, double *at)
 {
     int n = grid(xs, 100);
     memcpy(ys, xs, (size_t)n * sizeof *ys);
-    rg_tanh_v(ys, n);
+    f(ys, n);
     double worst = 0;
-    int at = 0;
     for (int i = 0; i < n; i++) {
-        double err = fabs((double)ys[i] - tanh((double)xs[i]));
-        if (!(err <= worst)) {
-            worst = err;
-            at = i;
+        double e = err((double)xs[i], (double)ys[i]);
+        if (!(e <= worst)) {
+            worst = e;
+            *at = (double)xs[i];
         }
-        CHECK(ys[i] >= -1 && ys[i] <= 1, "tanh(%g) = %g", (double)xs[i], (double)ys[i]);
-        CHECK(signbit(ys[i]) == signbit(xs[i]) || ys[i] == 0, "tanh(%g) = %g has the wrong sign",
-              (double)xs[i], (double)ys[i]);
+        CHECK(ys[i] >= lo && ys[i] <= hi, "f(%g) = %g", (double)xs[i], (double)ys[i]);
     }
-    CHECK(worst <= 5e-7, "max |tanh error| %.3g at x = %.9g", worst, (double)xs[at]);
+    return worst;
+}
+
+static void test_tanh(void)
+{
+    double at = 0, worst = worst_error(rg_tanh_v, tanh_err, -1, 1, &at);
+    CHECK(worst <= 5e-7, "max |tanh error| %.3g at x = %.9g", worst, at);
+    /* odd: the sign follows x */
+    int n = grid(xs, 100);
+    memcpy(ys, xs, (size_t)n * sizeof *ys);
+    rg_tanh_v(ys, n);
+    for (int i = 0; i < n; i++)
+        CHECK(!signbit(ys[i]) == !signbit(xs[i]) || ys[i] == 0, "tanh(%g) = %g has the wrong sign",
+              (double)xs[i], (double)ys[i]);
 }
 
 static void test_sigmoid(void)
 {
-    int n = grid(xs, 100);
-    memcpy(ys, xs, (size_t)n * sizeof *ys);
-    rg_sigmoid_v(ys, n);
-    double worst = 0;
-    int at = 0;
-    for (int i = 0; i < n; i++) {
-        double want = 1 / (1 + exp(-(double)xs[i]));
-        double err = fabs((double)ys[i] - want) / fmax(want, 1e-30);
-        if (want < 1e-37)
-            err = fabs((double)ys[i]) < 1e-37 ? 0 : 1; /* underflow: 0 or near it */
-        if (!(err <= worst)) {
-            worst = err;
-            at = i;
-        }
-        CHECK(ys[i] >= 0 && ys[i] <= 1, "sigmoid(%g) = %g", (double)xs[i], (double)ys[i]);
-    }
-    CHECK(worst <= 3e-7, "max relative sigmoid error %.3g at x = %.9g", worst, (double)xs[at]);
+    double at = 0, worst = worst_error(rg_sigmoid_v, sigmoid_err, 0, 1, &at);
+    CHECK(worst <= 3e-7, "max relative sigmoid error %.3g at x = %.9g", worst, at);
 }
 
 /* The LSTM cell relies on sigmoid(0) = 1/2 and tanh(0) = 0 being exact
