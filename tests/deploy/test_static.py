@@ -12,8 +12,8 @@ import subprocess
 import pytest
 import yaml
 
-from conftest import DEPLOY, HERE, REPO, itest, nginx_bin, reactd_env_vars, reactd_routes
-from conftest import render_nginx_conf
+from deploy_testlib import DEPLOY, HERE, REPO, itest, nginx_bin, reactd_env_vars, reactd_routes
+from deploy_testlib import render_nginx_conf
 
 DOCKERFILE = os.path.join(DEPLOY, "docker", "Dockerfile")
 K8S = os.path.join(DEPLOY, "k8s")

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from conftest import REPO, make_model
+from reactd_testlib import REPO, make_model
 
 sys.path.insert(0, os.path.join(REPO, "clients", "python"))
 import reactd_client as rc  # noqa: E402

@@ -17,7 +17,7 @@ import time
 import pytest
 import requests
 
-from conftest import copy_models, make_model, reactd_bin, reactgan_for_daemon
+from reactd_testlib import copy_models, make_model, reactd_bin, reactgan_for_daemon
 
 J = {"hh8": 8, "hh8-online": 8, "sbu15-synth": 15}
 TIMEOUT = 60

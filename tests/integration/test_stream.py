@@ -29,7 +29,7 @@ import pytest
 import requests
 import websockets
 
-from conftest import copy_models, make_model, reactgan_for_daemon
+from reactd_testlib import copy_models, make_model, reactgan_for_daemon
 
 GUID = "258EAFA5-E914-47DA-95CA-C5AB0DC85B11"
 KEY = base64.b64encode(b"0123456789abcdef").decode()
