@@ -18,7 +18,9 @@ import requests
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 REACTGAN = os.path.join(REPO, "build", "reactgan")  # makes the test models
-SANITIZER_MARKS = ("ERROR: AddressSanitizer", "LeakSanitizer", "runtime error:")
+SANITIZER_MARKS = ("ERROR: AddressSanitizer", "LeakSanitizer", "runtime error:",
+                   # valgrind (tests/valgrind/reactd)
+                   "Invalid read", "Invalid write", "uninitialised value", "definitely lost")
 SMALL = ["--he", "8", "--ha", "8", "--hd", "8", "--hdisc", "4"]
 
 
