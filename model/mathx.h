@@ -46,10 +46,10 @@ static inline __m256 rg_exp8(__m256 x)
     return _mm256_mul_ps(y, _mm256_castsi256_ps(e));
 }
 
-/* 1 / d for d >= 1: the 12-bit estimate and one Newton step, relative
- * error about 1e-7.  A division is the slowest instruction of tanh and
- * sigmoid, and attention's v · tanh(...) is most of a decoder step's
- * arithmetic.  Where d overflows the estimate is 0, as 1 / d would be. */
+/* 1 / d for d > 0 in float range: the 12-bit estimate and one Newton
+ * step, relative error about 1e-7, in place of a division (the slowest
+ * instruction of tanh and sigmoid).  Where d is too large for the estimate
+ * it is 0, as 1 / d nearly is. */
 static inline __m256 rg_recip8(__m256 d)
 {
     __m256 r = _mm256_rcp_ps(d);
@@ -85,9 +85,7 @@ static inline __m256 rg_tanh8(__m256 x)
                                _mm256_set1_ps(1.18534705686654e-04f));
     q = _mm256_fmadd_ps(q, x2, _mm256_set1_ps(2.26843463243900e-03f));
     q = _mm256_fmadd_ps(q, x2, _mm256_set1_ps(4.89352518554385e-03f));
-    __m256 r = _mm256_rcp_ps(q); /* q >= 4.9e-3: no overflow to care about */
-    r = _mm256_mul_ps(r, _mm256_fnmadd_ps(q, r, _mm256_set1_ps(2.0f)));
-    return _mm256_mul_ps(p, r);
+    return _mm256_mul_ps(p, rg_recip8(q)); /* q >= 4.9e-3 */
 }
 #endif
 
