@@ -26,7 +26,7 @@ static void usage(FILE *f)
 {
     fprintf(f, "usage: reactgan COMMAND [options]   (reactgan COMMAND --help for its options)\n\n");
     for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
-        fprintf(f, "  %-8s %s\n", commands[i].name, commands[i].help);
+        fprintf(f, "  %-11s %s\n", commands[i].name, commands[i].help);
 }
 
 char *tool_read_file(const char *path, size_t max, size_t *len, char *err, size_t errlen)
