@@ -85,10 +85,10 @@ static void help(void)
     for (size_t i = 0; i < N_OPTS; i++) {
         char left[64];
         snprintf(left, sizeof left, "%s %s", opts[i].flag, opts[i].arg);
-        printf("  %-28s %s\n  %-28s env %s, default %s\n", left, opts[i].help, "", opts[i].env,
+        printf("  %-30s %s\n  %-30s env %s, default %s\n", left, opts[i].help, "", opts[i].env,
                opts[i].def);
     }
-    printf("  %-28s this text\n", "--help, -h");
+    printf("  %-30s this text\n", "--help, -h");
 }
 
 /* Read a key file: its first line, without trailing whitespace. */
