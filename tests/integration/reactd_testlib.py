@@ -106,11 +106,16 @@ class Daemon:
 
     def wait_inflight(self, timeout=30):
         """Until some request other than the probe is in flight.  Each probe
-        opens a fresh connection: a keep-alive one may sit on the very worker
-        that holds the requests, and would only be answered between them."""
+        opens a fresh connection and gives up after a moment: a worker thread
+        that accepted it together with a request it is now busy with would
+        answer it only when that request is done, never seeing it in flight."""
         deadline = time.time() + timeout
+        t = ""
         while True:
-            t = requests.get(self.url("/metrics"), timeout=timeout).text
+            try:
+                t = requests.get(self.url("/metrics"), timeout=0.25).text
+            except requests.Timeout:
+                t = ""
             # the probe counts itself: 2 and up means others are in
             if re.search(r"^reactd_inflight_requests [2-9]\d*$", t, re.M):
                 return

@@ -125,7 +125,7 @@ def test_drain_answers_queued(start_daemon, tmp_path_factory):
     """SIGTERM while requests wait in an open batch (a long delay): every
     accepted one is answered 200, then the daemon exits 0."""
     d = start_daemon(["--models", slow_model(tmp_path_factory), "--threads", "8",
-                      "--batch-max", "8", "--batch-delay-us", "800000",
+                      "--batch-max", "8", "--batch-delay-us", "1000000",
                       "--drain-timeout", "60"])
     body = json.dumps({"actor": actor(30), "return": ["attention"]})
     results = []
