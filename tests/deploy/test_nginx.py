@@ -52,6 +52,20 @@ def counts(cluster):
     return [react_count(cluster.url(i, "/metrics")) for i in range(len(cluster.ports))]
 
 
+def settled_counts(cluster, timeout=10):
+    """counts() once they stop moving: a replica counts a request when its
+    response has gone out, which a client can see a moment before."""
+    last = counts(cluster)
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        time.sleep(0.1)
+        now = counts(cluster)
+        if now == last:
+            return now
+        last = now
+    raise AssertionError(f"the replicas' request counts kept moving: {last}")
+
+
 @pytest.fixture(scope="module")
 def expected(cluster):
     """Each body's answer from one replica, straight."""
@@ -164,12 +178,12 @@ def back_in_rotation(cluster, i, load, timeout=20):
 
 
 def test_load_spreads_over_every_replica(cluster, nginx, expected):
-    before = counts(cluster)
+    before = settled_counts(cluster)
     load = Load(nginx.url("/v1/react"), total=N_LOAD)
     results = load.join()
     assert len(results) == N_LOAD
     check_all_ok(results, expected, nginx)
-    grown = [a - b for a, b in zip(counts(cluster), before)]
+    grown = [a - b for a, b in zip(settled_counts(cluster), before)]
     assert all(g > 0 for g in grown), f"a replica got nothing: {grown}"
     assert sum(grown) == N_LOAD, grown
     # the KServe v2 health passes through too
