@@ -57,10 +57,12 @@ void met_stream_session(int delta)
 
 void met_stream_end(int outcome)
 {
-    atomic_fetch_sub(&stream_active, 1);
     if (outcome < 0 || outcome >= MET_SO_COUNT)
         outcome = MET_SO_NONE;
+    /* counted as ended before it stops counting as active: whoever sees
+     * the active gauge drop also sees the outcome */
     atomic_fetch_add(&stream_ended[outcome], 1);
+    atomic_fetch_sub(&stream_active, 1);
 }
 
 void met_stream_frames(int n)
