@@ -426,9 +426,16 @@ def test_v2_errors_raw(daemon):
 def test_metrics_and_access_log(daemon):
     post(daemon, "/v1/react", {"actor": actor(3)}, headers={"X-Request-Id": "metrics-probe-1"})
     post(daemon, "/v1/react", "{")
-    r = get(daemon, "/metrics")
-    assert r.status_code == 200 and r.headers["Content-Type"].startswith("text/plain")
-    t = r.text
+    # a request leaves the gauges when its response has gone out, which the
+    # client can see a moment before: read until only this one is in flight
+    deadline = time.time() + 30
+    while True:
+        r = get(daemon, "/metrics")
+        assert r.status_code == 200 and r.headers["Content-Type"].startswith("text/plain")
+        t = r.text
+        if re.search(r"^reactd_inflight_requests 1$", t, re.M) or time.time() > deadline:
+            break
+        time.sleep(0.01)
     n200 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",status="200"\} (\d+)$', t, re.M)
     n400 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",status="400"\} (\d+)$', t, re.M)
     assert n200 and int(n200.group(1)) >= 1 and n400 and int(n400.group(1)) >= 1
