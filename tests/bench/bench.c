@@ -386,14 +386,49 @@ static void fig_stream(const rg_model *m)
 
 /* ---- throughput: gen_forward with B > 1 on every core ----------------- */
 
+/* The first member of every threaded job: the barrier its thread waits at
+ * once warmed up, and the seconds its timed part took. */
+typedef struct timed_job {
+    pthread_barrier_t *bar;
+    double secs;
+} timed_job;
+
+/* Runs fn on nt jobs (size bytes apart, each starting with a timed_job) at
+ * once, their timed parts started together; returns the slowest's seconds. */
+static double run_together(int nt, void *(*fn)(void *), void *jobs, size_t size)
+{
+    pthread_t th[16];
+    pthread_barrier_t bar;
+    if (nt < 1 || nt > 16 || pthread_barrier_init(&bar, NULL, (unsigned)nt) != 0) {
+        fprintf(stderr, "bench: cannot run %d threads\n", nt);
+        exit(1);
+    }
+    for (int i = 0; i < nt; i++) {
+        timed_job *t = (timed_job *)((char *)jobs + (size_t)i * size);
+        t->bar = &bar;
+        if (pthread_create(&th[i], NULL, fn, t) != 0) {
+            fprintf(stderr, "bench: cannot start a thread\n");
+            exit(1);
+        }
+    }
+    double worst = 0;
+    for (int i = 0; i < nt; i++) {
+        pthread_join(th[i], NULL);
+        const timed_job *t = (const timed_job *)((char *)jobs + (size_t)i * size);
+        if (t->secs > worst)
+            worst = t->secs;
+    }
+    pthread_barrier_destroy(&bar);
+    return worst;
+}
+
 typedef struct batch_job {
+    timed_job t;
     const rg_model *m;
     int B, reps;
     rg_real *xa;
     gen_acts a;
     rg_real *mem;
-    pthread_barrier_t *bar;
-    double secs;
 } batch_job;
 
 static void *batch_run(void *p)
@@ -402,11 +437,11 @@ static void *batch_run(void *p)
     const rg_model *m = j->m;
     int causal = rg_model_config(m)->attention == RG_ATT_CAUSAL;
     gen_forward(&m->w, &m->lay.d, &j->a, j->B, T_FRAMES, j->xa, NULL, causal); /* warm */
-    pthread_barrier_wait(j->bar);
+    pthread_barrier_wait(j->t.bar);
     double t0 = now();
     for (int r = 0; r < j->reps; r++)
         gen_forward(&m->w, &m->lay.d, &j->a, j->B, T_FRAMES, j->xa, NULL, causal);
-    j->secs = now() - t0;
+    j->t.secs = now() - t0;
     return NULL;
 }
 
@@ -416,8 +451,6 @@ static double batch_rate(const rg_model *m, int nt, int B, double *per_round_sec
 {
     const rg_dims *d = &m->lay.d;
     batch_job jobs[16];
-    pthread_t th[16];
-    pthread_barrier_t bar;
     size_t na = gen_acts_size(d, B, T_FRAMES), nx = (size_t)T_FRAMES * B * d->D;
     rg_rng rng = {12345};
     for (int i = 0; i < nt; i++) {
@@ -435,18 +468,9 @@ static double batch_rate(const rg_model *m, int nt, int B, double *per_round_sec
     double rates[5];
     int rounds = 5;
     for (int r = 0; r < rounds; r++) {
-        pthread_barrier_init(&bar, NULL, nt);
-        for (int i = 0; i < nt; i++) {
-            jobs[i].reps = reps, jobs[i].bar = &bar;
-            pthread_create(&th[i], NULL, batch_run, &jobs[i]);
-        }
-        double worst = 0;
-        for (int i = 0; i < nt; i++) {
-            pthread_join(th[i], NULL);
-            if (jobs[i].secs > worst)
-                worst = jobs[i].secs;
-        }
-        pthread_barrier_destroy(&bar);
+        for (int i = 0; i < nt; i++)
+            jobs[i].reps = reps;
+        double worst = run_together(nt, batch_run, jobs, sizeof *jobs);
         rates[r] = (double)nt * B * reps / worst;
         if (r == 0 && worst > 1.0) { /* slow machine: fewer reps */
             reps = reps / 2 > 0 ? reps / 2 : 1;
@@ -478,11 +502,10 @@ static void fig_batch(const rg_model *m, int nt)
 /* ---- throughput: rg_react, one workspace per thread ------------------- */
 
 typedef struct react_job {
+    timed_job t;
     const rg_model *m;
     const rg_real *actor, *rs;
-    double secs;
     int n;
-    pthread_barrier_t *bar;
 } react_job;
 
 static void *react_run(void *p)
@@ -493,13 +516,13 @@ static void *react_run(void *p)
     char err[256];
     rg_react(j->m, ws, T_FRAMES, j->actor, j->rs, -1, 0, &r, err, sizeof err);
     rg_reaction_free(&r);
-    pthread_barrier_wait(j->bar);
+    pthread_barrier_wait(j->t.bar);
     double t0 = now();
     for (int i = 0; i < j->n; i++) {
         rg_react(j->m, ws, T_FRAMES, j->actor, j->rs, -1, 0, &r, err, sizeof err);
         rg_reaction_free(&r);
     }
-    j->secs = now() - t0;
+    j->t.secs = now() - t0;
     rg_workspace_free(ws);
     return NULL;
 }
@@ -510,23 +533,11 @@ static void fig_threads(const rg_model *m, int nt)
     rg_real *actor = actor_sequence(m, T_FRAMES, &start);
     const rg_real *rs = rg_model_config(m)->start == RG_START_SEEDED ? start : NULL;
     react_job jobs[16];
-    pthread_t th[16];
-    pthread_barrier_t bar;
     double rates[5], l = load1();
     for (int r = 0; r < 5; r++) {
-        pthread_barrier_init(&bar, NULL, nt);
-        for (int i = 0; i < nt; i++) {
-            jobs[i] = (react_job){m, actor, rs, 0, 150, &bar};
-            pthread_create(&th[i], NULL, react_run, &jobs[i]);
-        }
-        double worst = 0;
-        for (int i = 0; i < nt; i++) {
-            pthread_join(th[i], NULL);
-            if (jobs[i].secs > worst)
-                worst = jobs[i].secs;
-        }
-        pthread_barrier_destroy(&bar);
-        rates[r] = nt * 150 / worst;
+        for (int i = 0; i < nt; i++)
+            jobs[i] = (react_job){.m = m, .actor = actor, .rs = rs, .n = 150};
+        rates[r] = nt * 150 / run_together(nt, react_run, jobs, sizeof *jobs);
     }
     head("react_threads_throughput", nt, l);
     printf(", \"T\": %d, \"B\": 1, \"seq_per_s\": %.1f, \"unit\": \"seq/s\"}\n", T_FRAMES,

@@ -29,32 +29,12 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(REPO, "tests", "ref"))
 
-
-def cpu_model():
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown"
-
-
-CPU, CORES = cpu_model(), os.cpu_count() or 1
+import benchlib  # noqa: E402  (tests/bench, beside this file)
+from benchlib import CORES, quantile  # noqa: E402
 
 
 def emit(figure, threads, load, **kv):
-    d = {"impl": "c", "figure": figure, "cpu": CPU, "cores": CORES, "threads": threads,
-         "load1": round(load, 2)}
-    d.update(kv)
-    print(json.dumps(d), flush=True)
-
-
-def quantile(v, q):
-    v = sorted(v)
-    i = max(0, min(len(v) - 1, int(q * len(v) + 0.999999) - 1))
-    return v[i]
+    benchlib.emit("c", figure, threads, load, **kv)
 
 
 def make_actor(frames):

@@ -8,6 +8,7 @@ is checked to have exited 0 with no sanitizer report in its log.
 Not a conftest.py so that test modules can import it by a name of its own
 (tests/deploy loads it too, under another module name)."""
 import os
+import random
 import re
 import shutil
 import signal
@@ -22,6 +23,20 @@ SANITIZER_MARKS = ("ERROR: AddressSanitizer", "LeakSanitizer", "runtime error:",
                    # valgrind (tests/valgrind/reactd)
                    "Invalid read", "Invalid write", "uninitialised value", "definitely lost")
 SMALL = ["--he", "8", "--ha", "8", "--hd", "8", "--hdisc", "4"]
+
+
+def actor(T, joints=8, seed=0):
+    """A plausible actor: a standing skeleton that drifts, so the first frame
+    is never degenerate."""
+    rnd = random.Random(seed)
+    base = [[rnd.uniform(-0.4, 0.4), rnd.uniform(0.2, 1.8), rnd.uniform(-0.3, 0.3)]
+            for _ in range(joints)]
+    return [[[x + 0.01 * t + rnd.uniform(-0.02, 0.02), y, z + rnd.uniform(-0.02, 0.02)]
+             for x, y, z in base] for t in range(T)]
+
+
+def pose(joints=8, seed=5):
+    return actor(1, joints, seed)[0]
 
 
 def reactd_bin():

@@ -6,7 +6,6 @@ drain.  REACTD_BIN=build-asan/reactd runs the same tests on the sanitizer
 build (the fixtures fail a test whose daemon reported anything)."""
 import json
 import os
-import random
 import re
 import signal
 import socket
@@ -17,24 +16,10 @@ import time
 import pytest
 import requests
 
-from reactd_testlib import copy_models, make_model, reactd_bin, reactgan_for_daemon
+from reactd_testlib import actor, copy_models, make_model, pose, reactd_bin, reactgan_for_daemon
 
 J = {"hh8": 8, "hh8-online": 8, "sbu15-synth": 15}
 TIMEOUT = 60
-
-
-def actor(T, joints=8, seed=0):
-    """A plausible actor: a standing skeleton that drifts, so the first frame
-    is never degenerate."""
-    rnd = random.Random(seed)
-    base = [[rnd.uniform(-0.4, 0.4), rnd.uniform(0.2, 1.8), rnd.uniform(-0.3, 0.3)]
-            for _ in range(joints)]
-    return [[[x + 0.01 * t + rnd.uniform(-0.02, 0.02), y, z + rnd.uniform(-0.02, 0.02)]
-             for x, y, z in base] for t in range(T)]
-
-
-def pose(joints=8, seed=5):
-    return actor(1, joints, seed)[0]
 
 
 def post(d, path, body, **kw):

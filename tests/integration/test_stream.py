@@ -12,11 +12,8 @@ import asyncio
 import base64
 import hashlib
 import json
-import math
 import os
-import random
 import re
-import shutil
 import signal
 import socket
 import statistics
@@ -29,25 +26,12 @@ import pytest
 import requests
 import websockets
 
-from reactd_testlib import copy_models, make_model, reactgan_for_daemon
+from reactd_testlib import actor, copy_models, make_model, pose, reactgan_for_daemon
 
 GUID = "258EAFA5-E914-47DA-95CA-C5AB0DC85B11"
 KEY = base64.b64encode(b"0123456789abcdef").decode()
 LOAD_SECONDS = float(os.environ.get("REACT_STREAM_LOAD_SECONDS", "10"))
 TIMEOUT = 30
-
-
-def actor(T, joints=8, seed=0):
-    """A plausible actor: a standing skeleton that drifts (as in test_server)."""
-    rnd = random.Random(seed)
-    base = [[rnd.uniform(-0.4, 0.4), rnd.uniform(0.2, 1.8), rnd.uniform(-0.3, 0.3)]
-            for _ in range(joints)]
-    return [[[x + 0.01 * t + rnd.uniform(-0.02, 0.02), y, z + rnd.uniform(-0.02, 0.02)]
-             for x, y, z in base] for t in range(T)]
-
-
-def pose(joints=8, seed=5):
-    return actor(1, joints, seed)[0]
 
 
 def f32(x):

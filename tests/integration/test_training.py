@@ -3,7 +3,6 @@ exact resume, determinism, and bad training input named by file and line.
 
 The learnability run is the CI-sized version (well under 90 s on two cores)
 of what README's training section shows."""
-import json
 import os
 import re
 import subprocess

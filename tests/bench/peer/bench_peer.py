@@ -36,23 +36,12 @@ import torch  # noqa: E402
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))
 sys.path.insert(0, os.path.join(REPO, "tests", "ref"))
+sys.path.insert(0, os.path.dirname(HERE))
 import reactgan_ref as R  # noqa: E402
+import benchlib  # noqa: E402
+from benchlib import CORES, quantile  # noqa: E402
 
 T = 40
-
-
-def cpu_model():
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown"
-
-
-CPU, CORES = cpu_model(), os.cpu_count() or 1
 
 
 def load1():
@@ -60,17 +49,8 @@ def load1():
 
 
 def emit(figure, threads, load, **kv):
-    d = {"impl": "peer", "figure": figure, "cpu": CPU, "cores": CORES, "threads": threads,
-         "load1": round(load, 2), "torch": torch.__version__,
-         "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY")}
-    d.update(kv)
-    print(json.dumps(d), flush=True)
-
-
-def quantile(v, q):
-    v = sorted(v)
-    i = max(0, min(len(v) - 1, math.ceil(q * len(v)) - 1))
-    return v[i]
+    benchlib.emit("peer", figure, threads, load, torch=torch.__version__,
+                  omp_wait_policy=os.environ.get("OMP_WAIT_POLICY"), **kv)
 
 
 def timed_loop(fn, seconds, min_runs, warm=5):
