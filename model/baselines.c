@@ -45,20 +45,11 @@ static void standardize_a(const rg_windows *w, const double *mean, const double 
             out[r * w->D + i] = (rg_real)((w->a[r * w->D + i] - mean[i]) * inv_std[i]);
 }
 
-int rg_baseline_nn(const rg_windows *train, const rg_windows *test, rg_real *pred, char *err,
-                   size_t errlen)
+/* Actor statistics of the training windows: per value mean and 1/std. */
+static void actor_moments(const rg_windows *train, double *mean, double *inv_std)
 {
-    enum { CHUNK = 128 };
     const int D = train->D;
-    const size_t n = (size_t)train->n * train->T, q = (size_t)test->n * test->T;
-    double *mean = calloc(2 * (size_t)D, sizeof *mean), *inv_std = mean ? mean + D : NULL;
-    rg_real *xa = malloc(n * D * sizeof *xa), *qa = malloc(q * D * sizeof *qa);
-    rg_real *xx = malloc(n * sizeof *xx), *dots = malloc(CHUNK * n * sizeof *dots);
-    int rc = -1;
-    if (!mean || !xa || !qa || !xx || !dots) {
-        rg_fail(err, errlen, "out of memory for the nearest-neighbour search (%zu frames)", n);
-        goto done;
-    }
+    const size_t n = (size_t)train->n * train->T;
     for (int i = 0; i < D; i++) {
         double s = 0, s2 = 0;
         for (size_t r = 0; r < n; r++)
@@ -68,37 +59,138 @@ int rg_baseline_nn(const rg_windows *train, const rg_windows *test, rg_real *pre
             s2 += (train->a[r * D + i] - mean[i]) * (train->a[r * D + i] - mean[i]);
         inv_std[i] = 1.0 / fmax(sqrt(s2 / n), 1e-3);
     }
-    standardize_a(train, mean, inv_std, xa);
-    standardize_a(test, mean, inv_std, qa);
+}
+
+/* For each of q query rows of dim K (qa), the index of the nearest of the
+ * n rows of xa (squared Euclidean distance), into best[q]. */
+static int nearest_rows(const rg_real *xa, size_t n, const rg_real *qa, size_t q, int K,
+                        size_t *best)
+{
+    enum { CHUNK = 128 };
+    rg_real *xx = malloc(n * sizeof *xx), *dots = malloc(CHUNK * n * sizeof *dots);
+    if (!xx || !dots) {
+        free(xx);
+        free(dots);
+        return -1;
+    }
     for (size_t r = 0; r < n; r++) {
         double s = 0;
-        for (int i = 0; i < D; i++)
-            s += (double)xa[r * D + i] * xa[r * D + i];
+        for (int i = 0; i < K; i++)
+            s += (double)xa[r * K + i] * xa[r * K + i];
         xx[r] = (rg_real)s;
     }
     /* ‖q − x‖² = ‖q‖² + ‖x‖² − 2 q·x; ‖q‖² does not change the argmin. */
     for (size_t first = 0; first < q; first += CHUNK) {
         int m = q - first < CHUNK ? (int)(q - first) : CHUNK;
-        rg_gemm(0, 1, m, (int)n, D, 1, qa + first * D, D, xa, D, 0, dots, (int)n);
+        rg_gemm(0, 1, m, (int)n, K, 1, qa + first * K, K, xa, K, 0, dots, (int)n);
         for (int i = 0; i < m; i++) {
-            size_t best = 0;
+            size_t b = 0;
             rg_real bd = FLT_MAX;
             for (size_t r = 0; r < n; r++) {
                 rg_real dist = xx[r] - 2 * dots[(size_t)i * n + r];
                 if (dist < bd) {
                     bd = dist;
-                    best = r;
+                    b = r;
                 }
             }
-            memcpy(pred + (first + i) * D, train->b + best * D, D * sizeof *pred);
+            best[first + i] = b;
         }
+    }
+    free(xx);
+    free(dots);
+    return 0;
+}
+
+/* The frame search of rg_baseline_nn; seeded: motion relative to the
+ * neighbour's window start, added to the test window's first B pose. */
+static int nn_frames(const rg_windows *train, const rg_windows *test, int seeded, rg_real *pred,
+                     char *err, size_t errlen)
+{
+    const int D = train->D, T = train->T;
+    const size_t n = (size_t)train->n * train->T, q = (size_t)test->n * test->T;
+    double *mean = calloc(2 * (size_t)D, sizeof *mean), *inv_std = mean ? mean + D : NULL;
+    rg_real *xa = malloc(n * D * sizeof *xa), *qa = malloc(q * D * sizeof *qa);
+    size_t *best = malloc(q * sizeof *best);
+    int rc = -1;
+    if (!mean || !xa || !qa || !best) {
+        rg_fail(err, errlen, "out of memory for the nearest-neighbour search (%zu frames)", n);
+        goto done;
+    }
+    actor_moments(train, mean, inv_std);
+    standardize_a(train, mean, inv_std, xa);
+    standardize_a(test, mean, inv_std, qa);
+    if (nearest_rows(xa, n, qa, q, D, best) < 0) {
+        rg_fail(err, errlen, "out of memory for the nearest-neighbour search (%zu frames)", n);
+        goto done;
+    }
+    for (size_t r = 0; r < q; r++) {
+        rg_real *p = pred + r * D;
+        memcpy(p, train->b + best[r] * D, D * sizeof *pred);
+        if (!seeded)
+            continue;
+        const rg_real *own0 = train->b + (best[r] / T) * T * D,
+                      *seed = test->b + (r / test->T) * test->T * D;
+        for (int i = 0; i < D; i++)
+            p[i] += seed[i] - own0[i];
     }
     rc = 0;
 done:
     free(mean);
     free(xa);
     free(qa);
-    free(xx);
-    free(dots);
+    free(best);
+    return rc;
+}
+
+int rg_baseline_nn(const rg_windows *train, const rg_windows *test, rg_real *pred, char *err,
+                   size_t errlen)
+{
+    return nn_frames(train, test, 0, pred, err, errlen);
+}
+
+int rg_baseline_nn_seeded(const rg_windows *train, const rg_windows *test, rg_real *pred,
+                          char *err, size_t errlen)
+{
+    return nn_frames(train, test, 1, pred, err, errlen);
+}
+
+int rg_baseline_nn_seq(const rg_windows *train, const rg_windows *test, int seeded,
+                       rg_real *pred, char *err, size_t errlen)
+{
+    const int D = train->D, T = train->T;
+    const size_t per = (size_t)T * D;
+    if (test->T != T)
+        return rg_fail(err, errlen, "nearest neighbour sequence: windows of %d and %d frames", T,
+                       test->T);
+    double *mean = calloc(2 * (size_t)D, sizeof *mean), *inv_std = mean ? mean + D : NULL;
+    rg_real *xa = malloc(train->n * per * sizeof *xa), *qa = malloc(test->n * per * sizeof *qa);
+    size_t *best = malloc((size_t)test->n * sizeof *best);
+    int rc = -1;
+    if (!mean || !xa || !qa || !best) {
+        rg_fail(err, errlen, "out of memory for the nearest-sequence search (%d windows)", train->n);
+        goto done;
+    }
+    actor_moments(train, mean, inv_std);
+    standardize_a(train, mean, inv_std, xa);
+    standardize_a(test, mean, inv_std, qa);
+    /* a window is one row of T·D values: the sum over its frames */
+    if (nearest_rows(xa, (size_t)train->n, qa, (size_t)test->n, (int)per, best) < 0) {
+        rg_fail(err, errlen, "out of memory for the nearest-sequence search (%d windows)", train->n);
+        goto done;
+    }
+    for (int w = 0; w < test->n; w++) {
+        const rg_real *src = train->b + best[w] * per, *seed = test->b + (size_t)w * per;
+        rg_real *p = pred + (size_t)w * per;
+        for (int t = 0; t < T; t++)
+            for (int i = 0; i < D; i++)
+                p[(size_t)t * D + i] = seeded ? src[(size_t)t * D + i] - src[i] + seed[i]
+                                              : src[(size_t)t * D + i];
+    }
+    rc = 0;
+done:
+    free(mean);
+    free(xa);
+    free(qa);
+    free(best);
     return rc;
 }

@@ -14,6 +14,17 @@ int rg_baseline_mean(const rg_windows *train, const rg_windows *test, rg_real *p
  * actor features standardized with the training statistics. */
 int rg_baseline_nn(const rg_windows *train, const rg_windows *test, rg_real *pred, char *err,
                    size_t errlen);
+/* The same search with B's motion instead of its pose (for seeded models,
+ * which are given B's first pose): the neighbour's reactor frame minus the
+ * first frame of its own window, added to the test window's first B pose. */
+int rg_baseline_nn_seeded(const rg_windows *train, const rg_windows *test, rg_real *pred,
+                          char *err, size_t errlen);
+/* Nearest neighbour sequence: for each test window, the training window
+ * whose whole actor sequence is nearest (summed squared distance of the
+ * standardized frames); its B window as it is, or (seeded) its B motion
+ * relative to its first frame added to the test window's first B pose. */
+int rg_baseline_nn_seq(const rg_windows *train, const rg_windows *test, int seeded,
+                       rg_real *pred, char *err, size_t errlen);
 /* Zero velocity (for seeded models): B's first pose held still. */
 void rg_baseline_still(const rg_windows *test, rg_real *pred);
 

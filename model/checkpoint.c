@@ -11,17 +11,22 @@
 int rg_ckpt_save(const rg_model *m, const rg_ckpt *ck, const char *path, char *err,
                  size_t errlen)
 {
-    char epoch[32], shuffle[32];
+    char epoch[32], shuffle[32], aug[32], best_epoch[32], best_score[40];
     snprintf(epoch, sizeof epoch, "%d", ck->epoch);
     snprintf(shuffle, sizeof shuffle, "%llu", ck->shuffle);
+    snprintf(aug, sizeof aug, "%llu", ck->augment);
+    snprintf(best_epoch, sizeof best_epoch, "%d", ck->best_epoch);
+    snprintf(best_score, sizeof best_score, "%.17g", ck->best_score);
     float *rms = malloc((ck->n_rms ? ck->n_rms : 1) * sizeof *rms);
     if (!rms)
         return rg_fail(err, errlen, "out of memory for the optimizer state");
     for (size_t i = 0; i < ck->n_rms; i++)
         rms[i] = (float)ck->rms[i];
-    st_meta meta[] = {{"train.epoch", epoch}, {"train.shuffle", shuffle}};
+    st_meta meta[] = {{"train.epoch", epoch},           {"train.shuffle", shuffle},
+                      {"train.augment", aug},           {"train.best_epoch", best_epoch},
+                      {"train.best_score", best_score}};
     st_out_tensor t = {.name = "optim.rms", .ndim = 1, .shape = {ck->n_rms}, .data = rms};
-    rg_save_extra x = {meta, 2, &t, 1};
+    rg_save_extra x = {meta, 5, &t, 1};
     int rc = rg_model_save_ex(m, &x, path, err, errlen);
     free(rms);
     return rc;
@@ -48,6 +53,24 @@ static int read_state(const st_file *f, const rg_model *m, rg_ckpt *ck, char *er
     ck->shuffle = strtoull(s, &end, 10);
     if (errno || *end)
         return rg_fail(err, errlen, "train.shuffle: %s is not a number", s);
+    const char *a = st_meta_get(f, "train.augment"), *be = st_meta_get(f, "train.best_epoch"),
+               *bs = st_meta_get(f, "train.best_score");
+    if (a) {
+        ck->augment = strtoull(a, &end, 10);
+        if (errno || *end)
+            return rg_fail(err, errlen, "train.augment: %s is not a number", a);
+    }
+    if (be) {
+        long v = strtol(be, &end, 10);
+        if (errno || *end || v < 0 || v > ep)
+            return rg_fail(err, errlen, "train.best_epoch: %s is not an epoch up to %ld", be, ep);
+        ck->best_epoch = (int)v;
+    }
+    if (bs) {
+        ck->best_score = strtod(bs, &end);
+        if (errno || *end)
+            return rg_fail(err, errlen, "train.best_score: %s is not a number", bs);
+    }
     if (t->ndim != 1 || t->shape[0] != m->lay.total)
         return rg_fail(err, errlen, "tensor optim.rms: expected [%zu] values", m->lay.total);
     if (!(ck->rms = malloc((m->lay.total ? m->lay.total : 1) * sizeof *ck->rms)))

@@ -12,6 +12,11 @@ typedef struct rg_ckpt {
     unsigned long long shuffle; /* state of the shuffling rng */
     rg_real *rms;               /* RMSprop mean squares, in the model's layout */
     size_t n_rms;
+    /* optional (metadata "train.augment", "train.best_epoch", "train.best_score";
+     * 0 when an older checkpoint lacks them) */
+    unsigned long long augment; /* state of the augmentation rng */
+    int best_epoch;             /* epoch of the model kept so far; 0: none */
+    double best_score;          /* its validation score */
 } rg_ckpt;
 
 int rg_ckpt_save(const rg_model *m, const rg_ckpt *ck, const char *path, char *err,

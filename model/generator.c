@@ -29,6 +29,8 @@ static size_t gen_acts_walk(gen_acts *a, const rg_dims *d, int B, int T, rg_real
     SLOT(a->dec_h, tb * d->hd);
     SLOT(a->xhat, tb * d->D);
     SLOT(a->x0, (size_t)B * d->D);
+    SLOT(a->z, (size_t)B * d->nz);
+    SLOT(a->zg, d->nz ? (size_t)B * 4 * d->hd : 0);
 #undef SLOT
     return n;
 }
@@ -118,6 +120,9 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z);
         else
             lstm_input_forward(&w->dec, U, Hd, B, u, U, z);
+        if (d->nz)
+            for (size_t i = 0; i < (size_t)B * G; i++)
+                z[i] += a->zg[i];
         lstm_step_forward(&w->dec, Hd, B, z, h_prev, Hd, t ? a->dec_c + (row - B) * Hd : NULL,
                           a->dec_c + row * Hd, a->dec_h + row * Hd, Hd);
         rg_real *x = a->xhat + row * D;
@@ -130,9 +135,24 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
     }
 }
 
-void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
-                 const rg_real *xa, const rg_real *x0, int causal)
+/* zg = W_z z for every window: the noise's share of the decoder's gates,
+ * the same at every step. */
+static void noise_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B,
+                          const rg_real *z)
 {
+    const int G = 4 * d->hd, Z = d->nz;
+    if (z)
+        memcpy(a->z, z, (size_t)B * Z * sizeof *a->z);
+    else
+        memset(a->z, 0, (size_t)B * Z * sizeof *a->z);
+    rg_matmul_xwt(B, G, Z, a->z, Z, w->dec_wz, 0, a->zg, G);
+}
+
+void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
+                 const rg_real *xa, const rg_real *x0, const rg_real *z, int causal)
+{
+    if (d->nz)
+        noise_forward(w, d, a, B, z);
     for (int k = 0; k < d->K; k++)
         encoder_part_forward(&w->enc[k], d, a, k, B, T, xa);
     size_t tb = (size_t)T * B;
@@ -163,6 +183,7 @@ static size_t gen_grads_walk(gen_grads *g, const rg_dims *d, int B, int T, rg_re
         SLOT(g->dz_enc[k], tb * 4 * d->he);
     SLOT(g->dc_enc, (size_t)B * d->he);
     SLOT(g->dalpha, (size_t)T);
+    SLOT(g->dzsum, d->nz ? (size_t)B * 4 * d->hd : 0);
 #undef SLOT
     return n;
 }
@@ -232,6 +253,13 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
             rg_gemm(0, 0, B, Hd, Ha, 1, dq, Ha, w->att_wd, Hd, 1, dh_prev, Hd);
     }
     decoder_weight_grads(gw, d, a, g, B, T);
+    if (d->nz) { /* zg = W_z z enters every step: dW_z += (Σ_t dz_t)ᵀ z */
+        memset(g->dzsum, 0, (size_t)B * G * sizeof(rg_real));
+        for (int t = 0; t < T; t++)
+            for (size_t i = 0; i < (size_t)B * G; i++)
+                g->dzsum[i] += g->dz_dec[(size_t)t * B * G + i];
+        rg_gemm(1, 0, G, d->nz, B, 1, g->dzsum, G, a->z, d->nz, 1, gw->dec_wz, d->nz);
+    }
     lstm_input_backward(&w->dec, &gw->dec, U, Hd, T * B, a->u, U, g->dz_dec, NULL, 0, 0);
 }
 

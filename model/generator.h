@@ -24,6 +24,8 @@ typedef struct gen_acts {
     rg_real *dec_c, *dec_h;           /* [T][B][Hd] */
     rg_real *xhat;                    /* [T][B][D] generated, standardized */
     rg_real *x0;                      /* [B][D] x̂_0 */
+    rg_real *z;                       /* [B][Z] the noise (noise models only) */
+    rg_real *zg;                      /* [B][4Hd] W_z z, added to every decoder step's gates */
 } gen_acts;
 
 /* Sizes of a gen_acts for one model and batch shape, in the order of the
@@ -32,9 +34,11 @@ size_t gen_acts_size(const rg_dims *d, int max_b, int max_t);
 void gen_acts_bind(gen_acts *a, const rg_dims *d, int max_b, int max_t, rg_real *mem);
 
 /* x̂ = G(xa): xa [T][B][D] standardized canonical actor features, x0 [B][D]
- * the seeded start (NULL: zero start).  causal selects the attention range. */
+ * the seeded start (NULL: zero start), z [B][Z] the noise of a model with a
+ * noise input (NULL: zero, the mean sample; ignored when Z = 0).  causal
+ * selects the attention range. */
 void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
-                 const rg_real *xa, const rg_real *x0, int causal);
+                 const rg_real *xa, const rg_real *x0, const rg_real *z, int causal);
 
 
 
@@ -51,6 +55,7 @@ typedef struct gen_grads {
     rg_real *dz_enc[RG_MAX_PARTS];  /* [T][B][4He] */
     rg_real *dc_enc;                /* [B][He] */
     rg_real *dalpha;                /* [T] */
+    rg_real *dzsum;                 /* [B][4Hd] Σ_t of the decoder's gate gradients (noise) */
 } gen_grads;
 
 size_t gen_grads_size(const rg_dims *d, int max_b, int max_t);

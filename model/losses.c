@@ -109,3 +109,22 @@ double loss_l1(const rg_dims *d, int B, int T, const rg_real *x, const rg_real *
     }
     return total;
 }
+
+double loss_velocity(const rg_dims *d, int B, int T, const rg_real *x, const rg_real *target,
+                     rg_real scale, rg_real *dx)
+{
+    const size_t row = (size_t)B * d->D; /* one frame of every window */
+    double total = 0;
+    for (int t = 1; t < T; t++)
+        for (size_t i = 0; i < row; i++) {
+            size_t k = (size_t)t * row + i;
+            double e = ((double)x[k] - x[k - row]) - ((double)target[k] - target[k - row]);
+            total += fabs(e);
+            if (dx) {
+                rg_real g = scale * sgn(e);
+                dx[k] += g;
+                dx[k - row] -= g;
+            }
+        }
+    return total;
+}

@@ -54,6 +54,12 @@ static void finish_all(rg_metrics *all, rg_metrics *per_class, int n_classes)
 int rg_generate_windows(const rg_model *m, const rg_windows *w, int causal, rg_real *pred,
                         char *err, size_t errlen)
 {
+    return rg_generate_windows_ex(m, w, causal, pred, NULL, err, errlen);
+}
+
+int rg_generate_windows_ex(const rg_model *m, const rg_windows *w, int causal, rg_real *pred,
+                           rg_real *attn, char *err, size_t errlen)
+{
     const rg_dims *d = &m->lay.d;
     const int T = w->T, D = d->D, BMAX = 32;
     size_t na = gen_acts_size(d, BMAX, T);
@@ -71,12 +77,17 @@ int rg_generate_windows(const rg_model *m, const rg_windows *w, int causal, rg_r
                 memcpy(xa + ((size_t)t * B + b) * D, wa + (size_t)t * D, D * sizeof *xa);
             memcpy(x0 + (size_t)b * D, w->b + (size_t)(first + b) * T * D, D * sizeof *x0);
         }
-        gen_forward(&m->w, d, &a, B, T, xa, m->cfg.start == RG_START_SEEDED ? x0 : NULL, causal);
+        gen_forward(&m->w, d, &a, B, T, xa, m->cfg.start == RG_START_SEEDED ? x0 : NULL, NULL,
+                    causal);
         for (int b = 0; b < B; b++) {
             rg_real *p = pred + (size_t)(first + b) * T * D;
             for (int t = 0; t < T; t++)
                 memcpy(p + (size_t)t * D, a.xhat + ((size_t)t * B + b) * D, D * sizeof *pred);
             rg_destandardize(T, D, m->w.b_mean, m->w.b_std, p, p);
+            /* alpha holds row t of window b at (t * B + b) * T */
+            for (int t = 0; attn && t < T; t++)
+                memcpy(attn + ((size_t)(first + b) * T + t) * T,
+                       a.alpha + ((size_t)t * B + b) * T, (size_t)T * sizeof *attn);
         }
     }
     free(mem);

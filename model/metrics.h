@@ -19,6 +19,10 @@ void rg_metrics_finish(rg_metrics *acc);
  * [n][T][D], canonical metres; seeded models take B's first frame. */
 int rg_generate_windows(const rg_model *m, const rg_windows *w, int causal, rg_real *pred,
                         char *err, size_t errlen);
+/* The same, and when attn is not NULL the attention maps [n][T][T] (row t
+ * of window i at (i * T + t) * T: the weights over actor frames). */
+int rg_generate_windows_ex(const rg_model *m, const rg_windows *w, int causal, rg_real *pred,
+                           rg_real *attn, char *err, size_t errlen);
 /* Mean |bone length − ref| over the frames and bones of pose [T][J][3], metres. */
 double rg_bone_error(const rg_skeleton *s, int T, const rg_real *pose, const rg_real *ref);
 /* Jitter: mean acceleration magnitude ‖p_{t+1} − 2 p_t + p_{t−1}‖ per joint, metres/frame². */

@@ -157,3 +157,33 @@ const char *rg_model_class(const rg_model *m, int k)
 }
 
 size_t rg_model_param_count(const rg_model *m) { return m->lay.norm_begin; }
+
+const char *const rg_info_keys[RG_INFO_KEYS] = {"train.subjects", "train.data", "train.recipe",
+                                                "train.kept"};
+
+static int info_slot(const char *key)
+{
+    for (int i = 0; key && i < RG_INFO_KEYS; i++)
+        if (strcmp(key, rg_info_keys[i]) == 0)
+            return i;
+    return -1;
+}
+
+const char *rg_model_info(const rg_model *m, const char *key)
+{
+    int i = info_slot(key);
+    return i >= 0 && m->info[i][0] ? m->info[i] : NULL;
+}
+
+int rg_model_set_info(rg_model *m, const char *key, const char *value, char *err, size_t errlen)
+{
+    int i = info_slot(key);
+    if (i < 0)
+        return rg_fail(err, errlen, "model info: unknown key %s", key ? key : "(null)");
+    size_t n = value ? strlen(value) : 0;
+    if (n >= RG_INFO_LEN)
+        return rg_fail(err, errlen, "model info %s: %zu bytes, at most %d", key, n,
+                       RG_INFO_LEN - 1);
+    memcpy(m->info[i], value ? value : "", n + 1);
+    return 0;
+}

@@ -7,6 +7,12 @@
 /* Upper bounds that keep allocation from a model file bounded. */
 #define RG_MAX_HIDDEN 4096
 
+/* The training provenance a model file may carry (metadata keys, a project
+ * extension): kept on load and written back on save. */
+#define RG_INFO_KEYS 4
+#define RG_INFO_LEN 1024
+extern const char *const rg_info_keys[RG_INFO_KEYS];
+
 struct rg_model {
     rg_skeleton skel;
     rg_config cfg;
@@ -14,6 +20,7 @@ struct rg_model {
     rg_layout lay;
     rg_real *buf; /* lay.total values */
     rg_weights w;
+    char info[RG_INFO_KEYS][RG_INFO_LEN]; /* "" when absent */
 };
 
 /* An empty model with the layout for s and c and a zeroed buffer. */

@@ -102,6 +102,23 @@ static int parse_fps(const st_file *f, double *fps, char *err, size_t errlen)
     return 0;
 }
 
+/* "noise": the size of the noise input (docs/extensions.md); absent = 0. */
+static int parse_noise(const st_file *f, int *noise, char *err, size_t errlen)
+{
+    const char *v = st_meta_get(f, "noise");
+    char *end, buf[80];
+    *noise = 0;
+    if (!v)
+        return 0;
+    errno = 0;
+    long n = strtol(v, &end, 10);
+    if (end == v || *end || errno || n < 1 || n > RG_MAX_NOISE)
+        return rg_fail(err, errlen, "metadata noise: \"%s\", expected a size 1..%d",
+                       st_printable(v, buf, sizeof buf), RG_MAX_NOISE);
+    *noise = (int)n;
+    return 0;
+}
+
 static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
 {
     char buf[80];
@@ -123,6 +140,8 @@ static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
             0 ||
         parse_choice(f, "output", "absolute", "residual", RG_OUTPUT_ABSOLUTE, &mm->cfg.output, err,
                      errlen) < 0)
+        return -1;
+    if (parse_noise(f, &mm->cfg.noise, err, errlen) < 0)
         return -1;
     return parse_fps(f, &mm->cfg.fps, err, errlen);
 }
@@ -220,6 +239,18 @@ static int load_values(const st_file *f, rg_model *m, char *err, size_t errlen)
     return 0;
 }
 
+/* The provenance keys, when present (model.h).  Provenance is advisory: a
+ * value too long to keep is left out rather than failing the load. */
+static int load_info(const st_file *f, rg_model *m, char *err, size_t errlen)
+{
+    for (int i = 0; i < RG_INFO_KEYS; i++) {
+        const char *v = st_meta_get(f, rg_info_keys[i]);
+        if (v && strlen(v) < RG_INFO_LEN && rg_model_set_info(m, rg_info_keys[i], v, err, errlen) < 0)
+            return -1;
+    }
+    return 0;
+}
+
 rg_model *rg_model_from_memory(const unsigned char *buf, size_t len, char *err, size_t errlen)
 {
     st_file f;
@@ -245,7 +276,7 @@ rg_model *rg_model_from_memory(const unsigned char *buf, size_t len, char *err, 
         names[k] = mm.classes[k];
     if (!(m = rg_model_alloc(&mm.skel, names, &mm.cfg, err, errlen)))
         goto err;
-    if (load_values(&f, m, err, errlen) < 0) {
+    if (load_values(&f, m, err, errlen) < 0 || load_info(&f, m, err, errlen) < 0) {
         rg_model_free(m);
         m = NULL;
     }
@@ -356,9 +387,10 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
                        const float *v, const rg_save_extra *x, const char *path, char *err,
                        size_t errlen)
 {
-    char fps[40];
+    char fps[40], noise[16];
     fmt_double(fps, sizeof fps, m->cfg.fps);
-    st_meta meta[7 + RG_SAVE_MAX_EXTRA] = {
+    snprintf(noise, sizeof noise, "%d", m->cfg.noise);
+    st_meta meta[8 + RG_INFO_KEYS + RG_SAVE_MAX_EXTRA] = {
         {"format", RG_FORMAT},
         {"skeleton", skel},
         {"classes", classes},
@@ -370,7 +402,12 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
     /* "output" is written only for the extension, so that files of the
      * model.md layout stay exactly that */
     int n_meta = m->cfg.output == RG_OUTPUT_RESIDUAL ? 7 : 6, n_t = m->lay.n_tensors;
+    if (m->cfg.noise) /* likewise only for the extension */
+        meta[n_meta++] = (st_meta){"noise", noise};
     st_out_tensor t[RG_MAX_TENSORS + RG_SAVE_MAX_EXTRA];
+    for (int i = 0; i < RG_INFO_KEYS; i++)
+        if (m->info[i][0])
+            meta[n_meta++] = (st_meta){rg_info_keys[i], m->info[i]};
     for (int i = 0; x && i < x->n_meta && i < RG_SAVE_MAX_EXTRA; i++)
         meta[n_meta++] = x->meta[i];
     for (int i = 0; x && i < x->n_tensors && i < RG_SAVE_MAX_EXTRA; i++)

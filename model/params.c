@@ -27,6 +27,9 @@ int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err
     d->hd = c->hd;
     d->hdisc = c->hdisc;
     d->residual = c->output == RG_OUTPUT_RESIDUAL;
+    if (c->noise < 0 || c->noise > RG_MAX_NOISE)
+        return rg_fail(err, errlen, "noise = %d, expected 0..%d", c->noise, RG_MAX_NOISE);
+    d->nz = c->noise;
     for (int k = 0; k < s->n_parts; k++) {
         d->part_in[k] = 3 * s->part_len[k];
         memcpy(d->part_joint[k], s->parts[k], sizeof d->part_joint[k]);
@@ -74,6 +77,10 @@ void rg_layout_make(const rg_dims *d, rg_layout *l)
     add_lstm(l, "dec", d->D + d->E, d->hd, RG_GROUP_G);
     add(l, "out.weight", d->D, d->hd, RG_GROUP_G);
     add(l, "out.bias", d->D, 0, RG_GROUP_G);
+    /* the noise extension: last of G, so that a file without it keeps
+     * model.md's layout exactly */
+    if (d->nz)
+        add(l, "dec.weight_z", 4 * d->hd, d->nz, RG_GROUP_G);
     l->g_end = l->d_begin = l->total;
     add_lstm(l, "disc.fwd", d->D, d->hdisc, RG_GROUP_D);
     add_lstm(l, "disc.bwd", d->D, d->hdisc, RG_GROUP_D);
@@ -129,6 +136,7 @@ void rg_weights_bind(const rg_layout *l, rg_real *buf, rg_weights *w)
     bind_lstm(l, buf, "dec", &w->dec);
     w->out_w = at(l, buf, "out.weight");
     w->out_b = at(l, buf, "out.bias");
+    w->dec_wz = at(l, buf, "dec.weight_z");
     bind_lstm(l, buf, "disc.fwd", &w->disc_fwd);
     bind_lstm(l, buf, "disc.bwd", &w->disc_bwd);
     w->db_w = at(l, buf, "disc.b.weight");

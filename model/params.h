@@ -25,6 +25,7 @@ typedef struct rg_dims {
     int J, D, K, E, N, n_bones;
     int he, ha, hd, hdisc;
     int residual; /* RG_OUTPUT_RESIDUAL */
+    int nz;       /* noise input size Z; 0: none (model.md's generator) */
     int part_in[RG_MAX_PARTS]; /* 3 |P_k| */
     int part_joint[RG_MAX_PARTS][RG_MAX_JOINTS];
     int bones[RG_MAX_BONES][2];
@@ -41,6 +42,7 @@ typedef struct rg_weights {
     rg_real *att_wh, *att_wd, *att_b, *att_v; /* [Ha][E], [Ha][Hd], [Ha], [Ha] */
     rg_lstm_w dec;                            /* input D+E: [x_prev ; r] */
     rg_real *out_w, *out_b;                   /* [D][Hd], [D] */
+    rg_real *dec_wz;                          /* [4Hd][Z] noise into the decoder gates; NULL: Z = 0 */
     rg_lstm_w disc_fwd, disc_bwd;
     rg_real *db_w, *db_b; /* [1][2Hdisc], [1] */
     rg_real *dm_w, *dm_b; /* [N+1][2Hdisc], [N+1] */

@@ -5,6 +5,7 @@
 #include "generator.h"
 #include "mathx.h"
 #include "norm.h"
+#include "rng.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -17,6 +18,7 @@ struct rg_workspace {
     disc_acts dsc;
     rg_real *xa;  /* [T][B][D] standardized canonical actor */
     rg_real *x0;  /* [B][D] */
+    rg_real *z;   /* [B][Z] noise (noise models) */
     rg_real *mem; /* the one allocation behind all of the above */
 };
 
@@ -27,11 +29,12 @@ rg_workspace *rg_workspace_new(const rg_model *m, int max_batch, int max_frames)
     const rg_dims *d = &m->lay.d;
     size_t ng = gen_acts_size(d, max_batch, max_frames);
     size_t nd = disc_acts_size(d, max_batch, max_frames);
-    size_t nx = (size_t)max_frames * max_batch * d->D, n0 = (size_t)max_batch * d->D;
+    size_t nx = (size_t)max_frames * max_batch * d->D, n0 = (size_t)max_batch * d->D,
+           nz = (size_t)max_batch * d->nz;
     rg_workspace *ws = calloc(1, sizeof *ws);
     if (!ws)
         return NULL;
-    ws->mem = malloc((ng + nd + nx + n0) * sizeof *ws->mem);
+    ws->mem = malloc((ng + nd + nx + n0 + nz + 1) * sizeof *ws->mem);
     if (!ws->mem) {
         free(ws);
         return NULL;
@@ -43,6 +46,7 @@ rg_workspace *rg_workspace_new(const rg_model *m, int max_batch, int max_frames)
     disc_acts_bind(&ws->dsc, d, max_batch, max_frames, ws->mem + ng);
     ws->xa = ws->mem + ng + nd;
     ws->x0 = ws->xa + nx;
+    ws->z = ws->x0 + n0;
     return ws;
 }
 
@@ -165,9 +169,17 @@ oom:
 }
 
 /* The common path of rg_react (n = 1) and rg_react_batch. */
+void rg_noise_from_seed(unsigned long long seed, int Z, rg_real *z)
+{
+    rg_rng r = {seed};
+    for (int i = 0; i < Z; i++)
+        z[i] = seed ? (rg_real)rg_rng_normal(&r) : 0;
+}
+
 static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
                    const rg_real *const *actors, const rg_real *const *reactor_starts,
-                   int causal, int want, rg_reaction *out, char *err, size_t errlen)
+                   int causal, int want, const unsigned long long *seeds, rg_reaction *out,
+                   char *err, size_t errlen)
 {
     const rg_dims *d = &m->lay.d;
     const rg_weights *w = &m->w;
@@ -192,7 +204,9 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
     }
     if (causal < 0)
         causal = m->cfg.attention == RG_ATT_CAUSAL;
-    gen_forward(w, d, &ws->g, n, T, ws->xa, seeded ? ws->x0 : NULL, causal);
+    for (int i = 0; d->nz && i < n; i++)
+        rg_noise_from_seed(seeds ? seeds[i] : 0, d->nz, ws->z + (size_t)i * d->nz);
+    gen_forward(w, d, &ws->g, n, T, ws->xa, seeded ? ws->x0 : NULL, d->nz ? ws->z : NULL, causal);
     if (want & RG_WANT_CLASSES)
         disc_forward(w, d, &ws->dsc, n, T, ws->g.xhat);
     for (int i = 0; i < n; i++)
@@ -212,12 +226,29 @@ int rg_react(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
              const rg_real *reactor_start, int causal, int want, rg_reaction *out, char *err,
              size_t errlen)
 {
-    return react_n(m, ws, 1, T, &actor, &reactor_start, causal, want, out, err, errlen);
+    return react_n(m, ws, 1, T, &actor, &reactor_start, causal, want, NULL, out, err, errlen);
+}
+
+int rg_react_sampled(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
+                     const rg_real *reactor_start, int causal, int want,
+                     unsigned long long seed, rg_reaction *out, char *err, size_t errlen)
+{
+    return react_n(m, ws, 1, T, &actor, &reactor_start, causal, want, &seed, out, err, errlen);
+}
+
+int rg_react_batch_sampled(const rg_model *m, rg_workspace *ws, int n, int frames,
+                           const rg_real *const *actors, const rg_real *const *reactor_starts,
+                           int causal, int want, const unsigned long long *seeds,
+                           rg_reaction *out, char *err, size_t errlen)
+{
+    return react_n(m, ws, n, frames, actors, reactor_starts, causal, want, seeds, out, err,
+                   errlen);
 }
 
 int rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
                    const rg_real *const *actors, const rg_real *const *reactor_starts,
                    int causal, int want, rg_reaction *out, char *err, size_t errlen)
 {
-    return react_n(m, ws, n, frames, actors, reactor_starts, causal, want, out, err, errlen);
+    return react_n(m, ws, n, frames, actors, reactor_starts, causal, want, NULL, out, err,
+                   errlen);
 }

@@ -35,6 +35,7 @@ typedef float rg_real;
 #define RG_MAX_PARTS 8
 #define RG_MAX_CLASSES 32
 #define RG_NAME_LEN 48
+#define RG_MAX_NOISE 256
 
 /* ---- skeletons (model.md §1) ---------------------------------------- */
 
@@ -87,6 +88,7 @@ typedef struct rg_config {
     int attention;    /* RG_ATT_* */
     int start;        /* RG_START_* */
     int output;       /* RG_OUTPUT_* */
+    int noise;        /* size Z of the noise input (extension, metadata "noise"); 0: none */
     double fps;
 } rg_config;
 
@@ -105,6 +107,12 @@ const rg_skeleton *rg_model_skeleton(const rg_model *m);
 const rg_config *rg_model_config(const rg_model *m);
 const char *rg_model_class(const rg_model *m, int k); /* k < N; k == N is "synthesized" */
 size_t rg_model_param_count(const rg_model *m);     /* trainable parameters, G and D */
+/* Training provenance (docs/extensions.md): "train.subjects" (JSON list of
+ * the subjects trained on), "train.data", "train.recipe" (the training
+ * command), "train.kept" (which epoch was kept and why).  NULL when the file
+ * has none; set_info fails on another key or a value of 1024 bytes or more. */
+const char *rg_model_info(const rg_model *m, const char *key);
+int rg_model_set_info(rg_model *m, const char *key, const char *value, char *err, size_t errlen);
 
 /* ---- whole-sequence inference ----------------------------------------- */
 
@@ -142,6 +150,23 @@ int rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
                    int causal, int want, rg_reaction *out, char *err, size_t errlen);
 void rg_reaction_free(rg_reaction *r);
 
+/* Models with a noise input (rg_config.noise > 0, docs/extensions.md) give
+ * a different plausible reaction for every noise vector z ~ N(0, I).  The
+ * _sampled calls draw z from a seed: the same seed gives the same reaction,
+ * seed 0 is z = 0 (what rg_react and rg_react_batch give: the mean sample).
+ * For a model without noise the seed changes nothing.  seeds: one per
+ * sequence (NULL: all 0). */
+int rg_react_sampled(const rg_model *m, rg_workspace *ws, int frames, const rg_real *actor,
+                     const rg_real *reactor_start, int causal, int want,
+                     unsigned long long seed, rg_reaction *out, char *err, size_t errlen);
+int rg_react_batch_sampled(const rg_model *m, rg_workspace *ws, int n, int frames,
+                           const rg_real *const *actors, const rg_real *const *reactor_starts,
+                           int causal, int want, const unsigned long long *seeds,
+                           rg_reaction *out, char *err, size_t errlen);
+/* The noise vector of a seed: Z values, 0 for seed 0, else N(0, 1) draws of
+ * splitmix64 seeded with the seed. */
+void rg_noise_from_seed(unsigned long long seed, int Z, rg_real *z);
+
 /* ---- streaming (causal attention, one frame in, one frame out) -------- */
 
 typedef struct rg_stream rg_stream;
@@ -151,6 +176,10 @@ rg_stream *rg_stream_new(const rg_model *m, int max_frames, const rg_real *react
                          char *err, size_t errlen);
 /* Feed actor pose [J][3]; writes reactor pose [J][3] and, when attn is not
  * NULL, the t+1 attention weights of this frame over actor frames 0..t. */
+/* The same for a noise model, its noise drawn from seed (rg_noise_from_seed). */
+rg_stream *rg_stream_new_sampled(const rg_model *m, int max_frames,
+                                 const rg_real *reactor_start, unsigned long long seed,
+                                 char *err, size_t errlen);
 int rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reactor_pose,
                    rg_real *attn, char *err, size_t errlen);
 int rg_stream_frames(const rg_stream *st);

@@ -27,6 +27,7 @@ struct rg_stream {
     rg_real *q;        /* [Ha] */
     rg_real *alpha;    /* [max_t] */
     rg_real *pose;     /* [D] */
+    rg_real *zg;       /* [4Hd] the noise's share of the decoder gates (noise models) */
     rg_real *mem;
 };
 
@@ -53,12 +54,20 @@ static size_t stream_walk(rg_stream *st, const rg_dims *d, int T, rg_real *mem)
     SLOT(st->q, (size_t)d->ha);
     SLOT(st->alpha, (size_t)T);
     SLOT(st->pose, (size_t)d->D);
+    SLOT(st->zg, d->nz ? (size_t)4 * d->hd : 0);
 #undef SLOT
     return n;
 }
 
 rg_stream *rg_stream_new(const rg_model *m, int max_frames, const rg_real *reactor_start,
                          char *err, size_t errlen)
+{
+    return rg_stream_new_sampled(m, max_frames, reactor_start, 0, err, errlen);
+}
+
+rg_stream *rg_stream_new_sampled(const rg_model *m, int max_frames,
+                                 const rg_real *reactor_start, unsigned long long seed,
+                                 char *err, size_t errlen)
 {
     const rg_dims *d = &m->lay.d;
     if (max_frames < 1) {
@@ -87,6 +96,11 @@ rg_stream *rg_stream_new(const rg_model *m, int max_frames, const rg_real *react
     st->max_t = max_frames;
     if (reactor_start) /* standardized once the first actor frame fixes the frame */
         memcpy(st->x0, reactor_start, (size_t)d->D * sizeof *st->x0);
+    if (d->nz) {
+        rg_real z[RG_MAX_NOISE];
+        rg_noise_from_seed(seed, d->nz, z);
+        rg_matmul_xwt(1, 4 * d->hd, d->nz, z, d->nz, m->w.dec_wz, 0, st->zg, 4 * d->hd);
+    }
     return st;
 oom:
     free(st);
@@ -140,6 +154,8 @@ static void stream_decode(rg_stream *st)
     att_step_forward(&ad, st->keys, st->henc, st->q, w->att_v, st->alpha, st->u + D, U);
     memcpy(st->u, t ? st->xhat + (size_t)(t - 1) * D : st->x0, (size_t)D * sizeof *st->u);
     lstm_input_forward(&w->dec, U, Hd, 1, st->u, U, st->z);
+    for (int i = 0; d->nz && i < 4 * Hd; i++)
+        st->z[i] += st->zg[i];
     lstm_step_forward(&w->dec, Hd, 1, st->z, h_prev, Hd, t ? st->dec_c[!cur] : NULL,
                       st->dec_c[cur], st->dec_h[cur], Hd);
     rg_real *x = st->xhat + (size_t)t * D;

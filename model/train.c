@@ -6,6 +6,7 @@
 #include "mathx.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
@@ -27,9 +28,13 @@ typedef struct worker {
     /* the job */
     rg_trainer *tr;
     const rg_batch *batch;
-    int first, count, which, want_grad;
+    int first, count, which, want_grad; /* which: 0 D, 1 G, 2 noise pick */
     int g_fresh; /* ga holds G's forward pass of this very slice and weights */
     rg_losses loss; /* sums over the slice */
+    /* noise pick: K candidates [K][B][Z] for the whole batch, the choice [B][Z] */
+    const rg_real *cand;
+    int K;
+    rg_real *pick, *best; /* best: [b] lowest reconstruction so far, scratch */
 } worker;
 
 struct rg_trainer {
@@ -63,7 +68,7 @@ static int worker_alloc(worker *wk, const rg_model *m, int b, int T)
     size_t ng = gen_acts_size(d, b, T), ngg = gen_grads_size(d, b, T);
     size_t nd = disc_acts_size(d, b, T), ndg = disc_grads_size(d, b, T);
     size_t n = ng + ngg + nd + ndg + 3 * tbd + (size_t)b * d->D + (size_t)b * (d->N + 2) +
-               m->lay.total;
+               m->lay.total + (size_t)b;
     if (!(wk->mem = calloc(n, sizeof *wk->mem)))
         return -1;
     rg_real *p = wk->mem;
@@ -81,7 +86,8 @@ static int worker_alloc(worker *wk, const rg_model *m, int b, int T)
     wk->x0 = p, p += (size_t)b * d->D;
     wk->dlb = p, p += b;
     wk->dlm = p, p += (size_t)b * (d->N + 1);
-    wk->grad = p;
+    wk->grad = p, p += m->lay.total;
+    wk->best = p;
     rg_weights_bind(&m->lay, wk->grad, &wk->gw);
     return 0;
 }
@@ -160,6 +166,12 @@ static void disc_head_loss(const rg_trainer *tr, worker *wk, int n, rg_real targ
     }
 }
 
+/* This worker's rows of the batch's noise, or NULL. */
+static const rg_real *slice_z(const rg_dims *d, const rg_batch *bt, const worker *wk)
+{
+    return d->nz && bt->z ? bt->z + (size_t)wk->first * d->nz : NULL;
+}
+
 static void worker_loss_d(worker *wk)
 {
     rg_trainer *tr = wk->tr;
@@ -173,7 +185,8 @@ static void worker_loss_d(worker *wk)
     to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
     if (bt->x0)
         memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
-    gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, tr->o.causal);
+    gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, slice_z(d, bt, wk),
+                tr->o.causal);
     double real_adv = 0, real_ce = 0, fake_adv = 0, fake_ce = 0;
     disc_forward(&m->w, d, &wk->da, n, T, wk->xb);
     disc_head_loss(tr, wk, n, (rg_real)0.9, bt->y + wk->first, 0, scale, &real_adv, &real_ce);
@@ -185,6 +198,24 @@ static void worker_loss_d(worker *wk)
         disc_backward(&m->w, gw, d, &wk->da, &wk->dg, n, T, wk->dlb, wk->dlm, NULL);
     wk->loss.d_adv = real_adv + fake_adv;
     wk->loss.d_cls = real_ce + fake_ce;
+}
+
+/* What each reconstruction term is divided by: 1 for model.md's sums, the
+ * number of values summed per window with mean_terms. */
+typedef struct term_counts {
+    double skl, con, l1, vel;
+} term_counts;
+
+static void counts_of(const rg_dims *d, const rg_train_opts *o, int T, term_counts *c)
+{
+    *c = (term_counts){1, 1, 1, 1};
+    if (!o->mean_terms)
+        return;
+    int span = o->con.k * o->con.delta;
+    c->skl = (double)T * (d->n_bones > 0 ? d->n_bones : 1);
+    c->con = T > span ? T - span : 1;
+    c->l1 = (double)T * d->D;
+    c->vel = (double)(T > 1 ? T - 1 : 1) * d->D;
 }
 
 static void worker_loss_g(worker *wk)
@@ -201,7 +232,8 @@ static void worker_loss_g(worker *wk)
     if (bt->x0)
         memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
     if (!wk->g_fresh) /* the D step before this G step left the same pass */
-        gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, o->causal);
+        gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, slice_z(d, bt, wk),
+                    o->causal);
     disc_forward(&m->w, d, &wk->da, n, T, wk->ga.xhat);
     double adv = 0, ce = 0;
     disc_head_loss(tr, wk, n, 1, bt->y + wk->first, 0, scale, &adv, &ce);
@@ -217,17 +249,74 @@ static void worker_loss_g(worker *wk)
     rg_real *dsk = (o->terms & RG_TERM_SKL) ? dx : NULL;
     rg_real *dco = (o->terms & RG_TERM_CON) ? dx : NULL;
     rg_real *dl1 = (o->terms & RG_TERM_L1) ? dx : NULL;
-    wk->loss.skl = loss_bone(d, &m->w, n, T, wk->ga.xhat, (rg_real)(o->alpha * scale), dsk);
-    wk->loss.con = loss_continuity(d, &o->con, n, T, wk->ga.xhat, (rg_real)(o->beta * scale), dco);
-    wk->loss.l1 = loss_l1(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->gamma * scale), dl1);
+    rg_real *dve = (o->terms & RG_TERM_VEL) ? dx : NULL;
+    term_counts c;
+    counts_of(d, o, T, &c);
+    wk->loss.skl = loss_bone(d, &m->w, n, T, wk->ga.xhat, (rg_real)(o->alpha * scale / c.skl), dsk) / c.skl;
+    wk->loss.con = loss_continuity(d, &o->con, n, T, wk->ga.xhat,
+                                   (rg_real)(o->beta * scale / c.con), dco) / c.con;
+    wk->loss.l1 = loss_l1(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->gamma * scale / c.l1), dl1) / c.l1;
+    wk->loss.vel = loss_velocity(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->vel * scale / c.vel),
+                                 dve) / c.vel;
     if (dx)
         gen_backward(&m->w, &wk->gw, d, &wk->ga, &wk->gg, n, T, dx, o->causal);
+}
+
+/* The reconstruction a noise draw is judged by: γ L_1 + vel L_vel of one
+ * window b of the slice (the terms in use, unreduced: only the order of the
+ * candidates matters). */
+static double window_recon(const rg_dims *d, const rg_train_opts *o, int n, int T,
+                           const rg_real *x, const rg_real *y, int b)
+{
+    const int D = d->D;
+    double l1 = 0, vel = 0;
+    for (int t = 0; t < T; t++) {
+        const rg_real *xt = x + ((size_t)t * n + b) * D, *yt = y + ((size_t)t * n + b) * D;
+        for (int i = 0; i < D; i++) {
+            l1 += fabs((double)xt[i] - yt[i]);
+            if (t)
+                vel += fabs(((double)xt[i] - xt[i - (ptrdiff_t)n * D]) -
+                            ((double)yt[i] - yt[i - (ptrdiff_t)n * D]));
+        }
+    }
+    return ((o->terms & RG_TERM_L1) ? o->gamma * l1 : 0) +
+           ((o->terms & RG_TERM_VEL) ? o->vel * vel : 0);
+}
+
+/* Best of K noise draws for each window of the slice. */
+static void worker_pick(worker *wk)
+{
+    rg_trainer *tr = wk->tr;
+    const rg_model *m = tr->m;
+    const rg_dims *d = &m->lay.d;
+    const rg_batch *bt = wk->batch;
+    int n = wk->count, T = bt->T, Z = d->nz;
+    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa);
+    to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
+    if (bt->x0)
+        memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
+    for (int k = 0; k < wk->K; k++) {
+        const rg_real *zk = wk->cand + ((size_t)k * bt->B + wk->first) * Z;
+        gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, zk, tr->o.causal);
+        for (int b = 0; b < n; b++) {
+            double r = window_recon(d, &tr->o, n, T, wk->ga.xhat, wk->xb, b);
+            if (k == 0 || r < wk->best[b]) {
+                wk->best[b] = (rg_real)r;
+                memcpy(wk->pick + ((size_t)wk->first + b) * Z, zk + (size_t)b * Z,
+                       (size_t)Z * sizeof *zk);
+            }
+        }
+    }
 }
 
 static void *worker_run(void *arg)
 {
     worker *wk = arg;
     memset(&wk->loss, 0, sizeof wk->loss);
+    if (wk->which == 2) {
+        worker_pick(wk);
+        return NULL;
+    }
     if (wk->want_grad) {
         const rg_layout *l = &wk->tr->m->lay;
         size_t lo = wk->which ? l->g_begin : l->d_begin, hi = wk->which ? l->g_end : l->d_end;
@@ -269,6 +358,8 @@ static void run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_g
     for (int i = 1; i < nw; i++)
         if (started[i])
             pthread_join(th[i], NULL);
+    if (which == 2)
+        return;
     const rg_layout *l = &tr->m->lay;
     size_t lo = which ? l->g_begin : l->d_begin, hi = which ? l->g_end : l->d_end;
     memset(sum, 0, sizeof *sum);
@@ -285,13 +376,14 @@ static void run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_g
         sum->skl += wk->loss.skl;
         sum->con += wk->loss.con;
         sum->l1 += wk->loss.l1;
+        sum->vel += wk->loss.vel;
         if (want_grad)
             for (size_t j = lo; j < hi; j++)
                 tr->grad[j] += wk->grad[j];
     }
     double inv = 1.0 / b->B;
     sum->d_adv *= inv, sum->d_cls *= inv, sum->g_adv *= inv, sum->g_cls *= inv;
-    sum->skl *= inv, sum->con *= inv, sum->l1 *= inv;
+    sum->skl *= inv, sum->con *= inv, sum->l1 *= inv, sum->vel *= inv;
 }
 
 static double total_d(const rg_train_opts *o, const rg_losses *l)
@@ -304,7 +396,8 @@ static double total_g(const rg_train_opts *o, const rg_losses *l)
     return ((o->terms & RG_TERM_ADV) ? l->g_adv : 0) + ((o->terms & RG_TERM_CLS) ? l->g_cls : 0) +
            ((o->terms & RG_TERM_SKL) ? o->alpha * l->skl : 0) +
            ((o->terms & RG_TERM_CON) ? o->beta * l->con : 0) +
-           ((o->terms & RG_TERM_L1) ? o->gamma * l->l1 : 0);
+           ((o->terms & RG_TERM_L1) ? o->gamma * l->l1 : 0) +
+           ((o->terms & RG_TERM_VEL) ? o->vel * l->vel : 0);
 }
 
 double rg_trainer_loss_d(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out)
@@ -335,7 +428,7 @@ double rg_trainer_loss_g(rg_trainer *tr, const rg_batch *b, int want_grad, rg_lo
 
 /* RMSprop (ρ, ε outside the root, as Keras) over [lo, hi), after optional
  * clipping of the range's gradient norm. */
-static void rmsprop(rg_trainer *tr, size_t lo, size_t hi)
+static void rmsprop(rg_trainer *tr, size_t lo, size_t hi, double lr)
 {
     const rg_train_opts *o = &tr->o;
     rg_real *p = tr->m->buf, *g = tr->grad, *v = tr->rms;
@@ -350,8 +443,28 @@ static void rmsprop(rg_trainer *tr, size_t lo, size_t hi)
     for (size_t i = lo; i < hi; i++) {
         double gi = g[i] * scale;
         v[i] = (rg_real)(o->rho * v[i] + (1 - o->rho) * gi * gi);
-        p[i] -= (rg_real)(o->lr * gi / (sqrt((double)v[i]) + o->eps));
+        p[i] -= (rg_real)(lr * gi / (sqrt((double)v[i]) + o->eps));
     }
+}
+
+void rg_trainer_pick_noise(rg_trainer *tr, const rg_batch *b, int K, const rg_real *cand,
+                           rg_real *z)
+{
+    if (!tr->m->lay.d.nz || K < 1)
+        return;
+    for (int i = 0; i < tr->n_workers; i++) {
+        tr->w[i].cand = cand;
+        tr->w[i].K = K;
+        tr->w[i].pick = z;
+    }
+    rg_losses unused;
+    run_workers(tr, b, 2, 0, 0, &unused);
+}
+
+void rg_trainer_set_lr(rg_trainer *tr, double lr, double lr_d)
+{
+    tr->o.lr = lr;
+    tr->o.lr_d = lr_d;
 }
 
 void rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out)
@@ -359,9 +472,9 @@ void rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out)
     rg_losses ld, lg;
     const rg_layout *l = &tr->m->lay;
     rg_trainer_loss_d(tr, b, 1, &ld);
-    rmsprop(tr, l->d_begin, l->d_end);
+    rmsprop(tr, l->d_begin, l->d_end, tr->o.lr_d > 0 ? tr->o.lr_d : tr->o.lr);
     loss_g(tr, b, 1, 1, &lg); /* G is unchanged since the D step's forward pass */
-    rmsprop(tr, l->g_begin, l->g_end);
+    rmsprop(tr, l->g_begin, l->g_end, tr->o.lr);
     if (out) {
         *out = lg;
         out->d_adv = ld.d_adv;

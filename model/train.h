@@ -9,13 +9,26 @@
 #include "losses.h"
 #include "model.h"
 
-enum { RG_TERM_ADV = 1, RG_TERM_CLS = 2, RG_TERM_SKL = 4, RG_TERM_CON = 8, RG_TERM_L1 = 16 };
-#define RG_TERM_ALL 31
+enum {
+    RG_TERM_ADV = 1,
+    RG_TERM_CLS = 2,
+    RG_TERM_SKL = 4,
+    RG_TERM_CON = 8,
+    RG_TERM_L1 = 16,
+    RG_TERM_VEL = 32 /* extension: L1 on first differences, weight vel */
+};
+#define RG_TERM_ALL 31 /* the paper's five terms */
 
 typedef struct rg_train_opts {
     double lr, rho, eps; /* RMSprop: paper 0.01, 0.9, 1e-7 */
     double clip;         /* gradient-norm clipping per step; <= 0 off */
+    double lr_d;         /* D's learning rate; <= 0: lr */
     double alpha, beta, gamma; /* weights of L_skl, L_con, L_1: paper 0.01, 0.01, 1 */
+    double vel;          /* weight of L_vel (RG_TERM_VEL) */
+    /* 0: every term summed over its window (model.md §5); 1: each reconstruction
+     * term divided by the number of values it sums (Keras' mean reduction), so
+     * that α, β, γ weigh terms of about the size of the adversarial ones */
+    int mean_terms;
     loss_con_cfg con;
     int terms;  /* RG_TERM_* in use: ADV and CLS also select L_D's terms */
     int causal; /* attention mode of the generator during training */
@@ -26,16 +39,17 @@ void rg_train_opts_default(rg_train_opts *o);
 
 /* One batch: B windows of T frames, window-major standardized canonical
  * features xa, xb [B][T][D], x0 [B][D] the seed (NULL for zero start),
- * labels y [B]. */
+ * labels y [B], z [B][Z] the noise when the model has a noise input. */
 typedef struct rg_batch {
     int B, T;
     const rg_real *xa, *xb, *x0;
     const int *y;
+    const rg_real *z; /* [B][Z] noise of a noise model (NULL: zero) */
 } rg_batch;
 
 typedef struct rg_losses {
     double d_adv, d_cls;             /* L_D: BCE(real, .9) + BCE(fake, 0); CE(real, y) + CE(fake, N) */
-    double g_adv, g_cls, skl, con, l1; /* L_G's terms, unweighted */
+    double g_adv, g_cls, skl, con, l1, vel; /* L_G's terms, unweighted (as reduced) */
     double total_d, total_g;
 } rg_losses;
 
@@ -52,6 +66,19 @@ double rg_trainer_loss_d(rg_trainer *tr, const rg_batch *b, int want_grad, rg_lo
 double rg_trainer_loss_g(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out);
 /* The gradient buffer, in the model's parameter layout. */
 rg_real *rg_trainer_grad(rg_trainer *tr);
+
+/* The variety loss of noise models (the "best of K" of Social GAN, Gupta
+ * et al. 2018): for each window of b, the one of K noise candidates cand
+ * [K][B][Z] whose reaction reconstructs B best (γ L_1 + vel L_vel) goes to
+ * z [B][Z]; the step that follows trains that draw only.  A regression loss
+ * on every draw pulls all of them to the conditional mean -- a still pose
+ * when the future is uncertain; judged on the best draw only, the draws are
+ * free to spread over what the reactor might do.  K forward passes of G. */
+void rg_trainer_pick_noise(rg_trainer *tr, const rg_batch *b, int K, const rg_real *cand,
+                           rg_real *z);
+
+/* Learning rates from now on (a schedule sets them every epoch); lr_d <= 0: lr. */
+void rg_trainer_set_lr(rg_trainer *tr, double lr, double lr_d);
 
 /* One D step then one G step; out gets the losses before the updates. */
 void rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out);

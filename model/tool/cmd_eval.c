@@ -4,6 +4,7 @@
 #include "classifier.h"
 #include "data.h"
 #include "metrics.h"
+#include "motion.h"
 #include "opts.h"
 #include "tool.h"
 #include "windows.h"
@@ -18,11 +19,13 @@
 typedef struct ev_acc {
     double afd, mpjpe, bone, jitter; /* sums over windows */
     long n, correct, scored;
+    rg_motion motion; /* speeds of this row's B and of the real B, attention */
 } ev_acc;
 
 typedef struct ev_row {
     char name[64];
     char pattern[512]; /* model path with {k} for the fold; empty for a baseline */
+    int trained_on_test; /* a fold's model lists its test subject in train.subjects */
     ev_acc acc[RG_MAX_CLASSES + 1]; /* per class, then overall */
 } ev_row;
 
@@ -35,8 +38,12 @@ typedef struct ev_run {
     int folds[64], n_folds;
 } ev_run;
 
-enum { ROW_MEAN, ROW_NN, ROW_STILL, ROW_REAL, N_BASE };
-static const char *base_names[N_BASE] = {"mean pose", "nearest neighbour", "zero velocity",
+/* Baselines: the first three see A only (fair against zero-start models),
+ * the next three are also given B's first pose (fair against seeded ones). */
+enum { ROW_MEAN, ROW_NN, ROW_NN_SEQ, ROW_STILL, ROW_NN_SEEDED, ROW_NN_SEQ_SEEDED, ROW_REAL, N_BASE };
+static const char *base_names[N_BASE] = {"mean pose",         "nearest neighbour",
+                                         "nn sequence",       "zero velocity",
+                                         "seeded nn",         "seeded nn sequence",
                                          "real B"};
 
 static void fold_path(const char *pattern, int k, char *out, size_t n)
@@ -67,8 +74,10 @@ static void bone_ref(const rg_windows *w, const rg_skeleton *s, rg_real *ref)
     }
 }
 
-static void acc_add(ev_acc *a, const rg_metrics *m, double bone, double jitter)
+static void acc_add(ev_acc *a, const rg_metrics *m, double bone, double jitter,
+                    const rg_motion *mo)
 {
+    rg_motion_merge(&a->motion, mo);
     a->afd += m->afd;
     a->mpjpe += m->mpjpe;
     a->bone += bone;
@@ -100,32 +109,60 @@ static int recognize(ev_row *row, const rg_classifier *cls, const rg_windows *te
     return 0;
 }
 
-/* Measure pred [n][T][D] against the test windows into a row. */
+/* Measure pred [n][T][D] (and attn [n][T][T] when not NULL) against the
+ * test windows into a row. */
 static void score(ev_row *row, const rg_windows *test, const rg_skeleton *s, const rg_real *pred,
-                  const rg_real *ref, int n_classes)
+                  const rg_real *attn, int causal, const rg_real *ref, int n_classes)
 {
-    const size_t per = (size_t)test->T * test->D;
+    const size_t per = (size_t)test->T * test->D, T = (size_t)test->T;
     for (int i = 0; i < test->n; i++) {
         rg_metrics m = {0};
+        rg_motion mo = {0};
         const rg_real *p = pred + i * per;
         rg_metrics_add(&m, test->T, s->n_joints, p, test->b + i * per);
+        rg_motion_add(&mo, s, test->T, p, test->b + i * per, attn ? attn + i * T * T : NULL,
+                      causal);
         double bone = 1000 * rg_bone_error(s, test->T, p, ref);
         double jit = 1000 * rg_jitter(test->T, s->n_joints, p);
-        acc_add(&row->acc[n_classes], &m, bone, jit);
+        acc_add(&row->acc[n_classes], &m, bone, jit, &mo);
         if (test->label[i] >= 0 && test->label[i] < n_classes)
-            acc_add(&row->acc[test->label[i]], &m, bone, jit);
+            acc_add(&row->acc[test->label[i]], &m, bone, jit, &mo);
     }
 }
 
+/* Whether a model's train.subjects (a JSON list of numbers) holds k. */
+static int trained_on(const rg_model *m, int k)
+{
+    const char *s = rg_model_info(m, "train.subjects");
+    while (s && *s) {
+        if (*s >= '0' && *s <= '9') {
+            char *end;
+            long v = strtol(s, &end, 10);
+            if (v == k)
+                return 1;
+            s = end;
+        } else {
+            s++;
+        }
+    }
+    return 0;
+}
+
 static int eval_model(ev_row *row, int k, const rg_windows *test, const rg_skeleton *s,
-                      const rg_real *ref, int causal_flag, rg_real *pred, int n_classes, char *err,
-                      size_t errlen)
+                      const rg_real *ref, int causal_flag, rg_real *pred, rg_real *attn,
+                      int n_classes, char *err, size_t errlen)
 {
     char path[600];
     fold_path(row->pattern, k, path, sizeof path);
     rg_model *m = rg_model_load(path, err, errlen);
     if (!m)
         return -1;
+    if (trained_on(m, k)) {
+        fprintf(stderr, "eval: warning: %s (%s) was trained on subject %d, the fold it is tested "
+                        "on: its numbers are not held-out results\n",
+                row->name, path, k);
+        row->trained_on_test = 1;
+    }
     rg_windows w = *test;
     size_t bytes = (size_t)test->n * test->T * test->D * sizeof(rg_real);
     w.a = malloc(bytes);
@@ -139,9 +176,9 @@ static int eval_model(ev_row *row, int k, const rg_windows *test, const rg_skele
     memcpy(w.b, test->b, bytes);
     rg_windows_standardize(&w, m);
     int causal = causal_flag || rg_model_config(m)->attention == RG_ATT_CAUSAL;
-    if (rg_generate_windows(m, &w, causal, pred, err, errlen) < 0)
+    if (rg_generate_windows_ex(m, &w, causal, pred, attn, err, errlen) < 0)
         goto done;
-    score(row, test, s, pred, ref, n_classes);
+    score(row, test, s, pred, attn, causal, ref, n_classes);
     rc = 0;
 done:
     free(w.a);
@@ -153,15 +190,21 @@ done:
 static int eval_fold(ev_run *r, int k, char *err, size_t errlen)
 {
     const rg_skeleton *s = rg_skeleton_builtin(r->ds.skeleton);
-    rg_windows train, test;
-    rg_real ref[RG_MAX_BONES], *pred = NULL;
+    rg_windows train, dense, test;
+    rg_real ref[RG_MAX_BONES], *pred = NULL, *attn = NULL;
     int rc = -1, N = r->ds.n_classes;
+    /* the sequence searches look among windows every few frames, not only
+     * at the test stride */
+    int dense_stride = r->stride < 5 ? r->stride : 5;
     memset(&train, 0, sizeof train);
+    memset(&dense, 0, sizeof dense);
     memset(&test, 0, sizeof test);
     if (rg_windows_make(&r->ds, r->window, r->stride, keep_not, &k, &train, err, errlen) < 0 ||
+        rg_windows_make(&r->ds, r->window, dense_stride, keep_not, &k, &dense, err, errlen) < 0 ||
         rg_windows_make(&r->ds, r->window, r->stride, keep_is, &k, &test, err, errlen) < 0)
         goto done;
-    if (!(pred = malloc((size_t)test.n * test.T * test.D * sizeof *pred))) {
+    if (!(pred = malloc((size_t)test.n * test.T * test.D * sizeof *pred)) ||
+        !(attn = malloc((size_t)test.n * test.T * test.T * sizeof *attn))) {
         rg_fail(err, errlen, "out of memory");
         goto done;
     }
@@ -175,22 +218,23 @@ static int eval_fold(ev_run *r, int k, char *err, size_t errlen)
 #define RECOGNIZE(row, p)                                                                 \
     if (r->cls && recognize(row, r->cls, &test, p, N, err, errlen) < 0)                   \
         goto done;
-    if (rg_baseline_mean(&train, &test, pred, err, errlen) < 0)
-        goto done;
-    score(&r->rows[ROW_MEAN], &test, s, pred, ref, N);
-    RECOGNIZE(&r->rows[ROW_MEAN], pred);
-    if (rg_baseline_nn(&train, &test, pred, err, errlen) < 0)
-        goto done;
-    score(&r->rows[ROW_NN], &test, s, pred, ref, N);
-    RECOGNIZE(&r->rows[ROW_NN], pred);
-    rg_baseline_still(&test, pred);
-    score(&r->rows[ROW_STILL], &test, s, pred, ref, N);
-    RECOGNIZE(&r->rows[ROW_STILL], pred);
-    score(&r->rows[ROW_REAL], &test, s, test.b, ref, N);
+#define BASELINE(row, call)                                                               \
+    if ((call) < 0)                                                                       \
+        goto done;                                                                        \
+    score(&r->rows[row], &test, s, pred, NULL, 0, ref, N);                                \
+    RECOGNIZE(&r->rows[row], pred);
+    BASELINE(ROW_MEAN, rg_baseline_mean(&train, &test, pred, err, errlen));
+    BASELINE(ROW_NN, rg_baseline_nn(&train, &test, pred, err, errlen));
+    BASELINE(ROW_NN_SEQ, rg_baseline_nn_seq(&dense, &test, 0, pred, err, errlen));
+    BASELINE(ROW_STILL, (rg_baseline_still(&test, pred), 0));
+    BASELINE(ROW_NN_SEEDED, rg_baseline_nn_seeded(&train, &test, pred, err, errlen));
+    BASELINE(ROW_NN_SEQ_SEEDED, rg_baseline_nn_seq(&dense, &test, 1, pred, err, errlen));
+#undef BASELINE
+    score(&r->rows[ROW_REAL], &test, s, test.b, NULL, 0, ref, N);
     RECOGNIZE(&r->rows[ROW_REAL], test.b);
     for (int i = N_BASE; i < r->n_rows; i++) {
         fprintf(stderr, "eval: fold %d: %s\n", k, r->rows[i].name);
-        if (eval_model(&r->rows[i], k, &test, s, ref, r->causal, pred, N, err, errlen) < 0)
+        if (eval_model(&r->rows[i], k, &test, s, ref, r->causal, pred, attn, N, err, errlen) < 0)
             goto done;
         RECOGNIZE(&r->rows[i], pred);
     }
@@ -201,6 +245,8 @@ done:
     rg_cls_free(r->cls);
     r->cls = NULL;
     free(pred);
+    free(attn);
+    rg_windows_free(&dense);
     rg_windows_free(&train);
     rg_windows_free(&test);
     return rc;
@@ -215,8 +261,23 @@ static double get_accuracy(const ev_acc *a)
 {
     return a->scored ? (double)a->correct / a->scored : NAN;
 }
+static double get_speed(const ev_acc *a) { return 1000 * rg_motion_mean(a->motion.speed_gen, a->motion.n); }
+static double get_hand(const ev_acc *a) { return 1000 * rg_motion_mean(a->motion.hand_gen, a->motion.n); }
+static double get_speed_ratio(const ev_acc *a) { return rg_motion_speed_ratio(&a->motion); }
+static double get_hand_ratio(const ev_acc *a) { return rg_motion_hand_ratio(&a->motion); }
+static double get_jitter_ratio(const ev_acc *a) { return rg_motion_jitter_ratio(&a->motion); }
+static double get_att_entropy(const ev_acc *a)
+{
+    return rg_motion_mean(a->motion.att_entropy, a->motion.n_att);
+}
+static double get_att_variation(const ev_acc *a)
+{
+    return rg_motion_mean(a->motion.att_variation, a->motion.n_att);
+}
 
-static void print_table(const ev_run *r, const char *title, ev_get get, int skip_real)
+/* skip: 1 leaves out the real-B row (a measure against it is 0 by
+ * definition), 2 every baseline (attention: only models have it). */
+static void print_table(const ev_run *r, const char *title, ev_get get, int skip)
 {
     int N = r->ds.n_classes;
     printf("\n%s\n%-22s", title, "method");
@@ -224,7 +285,7 @@ static void print_table(const ev_run *r, const char *title, ev_get get, int skip
         printf(" %10.10s", r->ds.classes[k]);
     printf(" %10s\n", "overall");
     for (int i = 0; i < r->n_rows; i++) {
-        if (skip_real && i == ROW_REAL)
+        if ((skip == 1 && i == ROW_REAL) || (skip == 2 && i < N_BASE))
             continue;
         printf("%-22.22s", r->rows[i].name);
         for (int k = 0; k <= N; k++)
@@ -253,6 +314,17 @@ static void json_acc(FILE *f, const ev_acc *a)
     json_num(f, get_jitter(a));
     fprintf(f, ", \"accuracy\": ");
     json_num(f, get_accuracy(a));
+    static const struct {
+        const char *key;
+        ev_get get;
+    } motion[] = {{"speed_mm", get_speed},           {"hand_speed_mm", get_hand},
+                  {"speed_ratio", get_speed_ratio},  {"hand_ratio", get_hand_ratio},
+                  {"jitter_ratio", get_jitter_ratio}, {"att_entropy", get_att_entropy},
+                  {"att_variation", get_att_variation}};
+    for (size_t i = 0; i < sizeof motion / sizeof motion[0]; i++) {
+        fprintf(f, ", \"%s\": ", motion[i].key);
+        json_num(f, motion[i].get(a));
+    }
     fprintf(f, "}");
 }
 
@@ -268,8 +340,10 @@ static int write_json(const ev_run *r, const char *path, char *err, size_t errle
         fprintf(f, "%s%d", i ? ", " : "", r->folds[i]);
     fprintf(f, "],\n \"rows\": [");
     for (int i = 0; i < r->n_rows; i++) {
-        fprintf(f, "%s\n  {\"name\": \"%s\", \"model\": \"%s\", \"overall\": ", i ? "," : "",
-                r->rows[i].name, r->rows[i].pattern);
+        fprintf(f, "%s\n  {\"name\": \"%s\", \"model\": \"%s\", \"trained_on_test\": %s, "
+                   "\"overall\": ",
+                i ? "," : "", r->rows[i].name, r->rows[i].pattern,
+                r->rows[i].trained_on_test ? "true" : "false");
         json_acc(f, &r->rows[i].acc[N]);
         fprintf(f, ", \"classes\": {");
         for (int k = 0; k < N; k++) {
@@ -384,6 +458,14 @@ int cmd_eval(int argc, char **argv)
     print_table(r, "MPJPE (mm)", get_mpjpe, 1);
     print_table(r, "bone-length error (mm, vs the training mean bone lengths)", get_bone, 0);
     print_table(r, "jitter (mm/frame^2, mean acceleration)", get_jitter, 0);
+    print_table(r, "mean joint speed (mm/frame)", get_speed, 0);
+    print_table(r, "hand speed (mm/frame)", get_hand, 0);
+    print_table(r, "hand-speed ratio (this B / real B; 1 = moves like the real reactor)",
+                get_hand_ratio, 1);
+    print_table(r, "joint-speed ratio (this B / real B)", get_speed_ratio, 1);
+    print_table(r, "jitter ratio (this B / real B)", get_jitter_ratio, 1);
+    print_table(r, "attention row entropy (1 = uniform rows)", get_att_entropy, 2);
+    print_table(r, "attention row-to-mean variation (0 = every row the same)", get_att_variation, 2);
     if (r->classifier)
         print_table(r, "recognition accuracy (real A + this B; real B = prototype)", get_accuracy,
                     0);

@@ -436,11 +436,11 @@ static void *batch_run(void *p)
     batch_job *j = p;
     const rg_model *m = j->m;
     int causal = rg_model_config(m)->attention == RG_ATT_CAUSAL;
-    gen_forward(&m->w, &m->lay.d, &j->a, j->B, T_FRAMES, j->xa, NULL, causal); /* warm */
+    gen_forward(&m->w, &m->lay.d, &j->a, j->B, T_FRAMES, j->xa, NULL, NULL, causal); /* warm */
     pthread_barrier_wait(j->t.bar);
     double t0 = now();
     for (int r = 0; r < j->reps; r++)
-        gen_forward(&m->w, &m->lay.d, &j->a, j->B, T_FRAMES, j->xa, NULL, causal);
+        gen_forward(&m->w, &m->lay.d, &j->a, j->B, T_FRAMES, j->xa, NULL, NULL, causal);
     j->t.secs = now() - t0;
     return NULL;
 }

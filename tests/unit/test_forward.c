@@ -172,7 +172,7 @@ static void check_generator(int causal, int seeded)
     gen_acts a;
     rg_real *mem = malloc(sizeof(rg_real) * gen_acts_size(d, B, T));
     gen_acts_bind(&a, d, B, T, mem);
-    gen_forward(&m->w, d, &a, B, T, fa, seeded ? f0 : NULL, causal);
+    gen_forward(&m->w, d, &a, B, T, fa, seeded ? f0 : NULL, NULL, causal);
     for (int b = 0; b < B; b++) {
         ref_generate(m, T, xa[b], seeded ? x0[b] : NULL, causal, xhat, alpha);
         for (int t = 0; t < T; t++) {

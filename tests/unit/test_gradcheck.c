@@ -27,16 +27,22 @@ enum { T = 8, B = 3, SAMPLES = 5 };
 
 static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 
+/* Variants the next fixture_init makes: a noise input of this size, the
+ * mean-reduced terms (--reduce mean). */
+static int fx_noise, fx_mean_terms;
+
 typedef struct fixture {
     rg_model *m;
     rg_trainer *tr;
-    rg_real xa[B * T * 24], xb[B * T * 24], x0[B * 24];
+    rg_real xa[B * T * 24], xb[B * T * 24], x0[B * 24], z[B * 4];
     int y[B];
     rg_batch batch;
 } fixture;
 
 /* |x̂ − B| has a kink at 0 that a finite difference must not straddle:
- * put every target at least 0.2 away from the generated value. */
+ * put every target at least 0.2 away from the generated value, on
+ * alternating sides from frame to frame so that the velocity term's
+ * differences (off_t − off_{t−1}) stay at least 0.4 away from theirs. */
 static void keep_targets_off_kinks(fixture *f, rg_rng *r, int causal, int seeded)
 {
     const rg_dims *d = &f->m->lay.d;
@@ -49,11 +55,11 @@ static void keep_targets_off_kinks(fixture *f, rg_rng *r, int causal, int seeded
             memcpy(xa + ((size_t)t * B + b) * D, f->xa + ((size_t)b * T + t) * D,
                    D * sizeof *xa);
     gen_acts_bind(&a, d, B, T, mem);
-    gen_forward(&f->m->w, d, &a, B, T, xa, seeded ? f->x0 : NULL, causal);
+    gen_forward(&f->m->w, d, &a, B, T, xa, seeded ? f->x0 : NULL, fx_noise ? f->z : NULL, causal);
     for (int b = 0; b < B; b++)
         for (int t = 0; t < T; t++)
             for (int i = 0; i < D; i++) {
-                double off = rg_rng_range(r, 0.2, 1.0) * (rg_rng_uniform(r) < 0.5 ? -1 : 1);
+                double off = rg_rng_range(r, 0.2, 1.0) * ((t + i + b) % 2 ? -1 : 1);
                 f->xb[((size_t)b * T + t) * D + i] =
                     (rg_real)(a.xhat[((size_t)t * B + b) * D + i] + off);
             }
@@ -65,7 +71,8 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
 {
     /* seeded fixtures use the residual output layer, so both are checked */
     rg_config c = {.n_classes = 4, .he = 3, .ha = 4, .hd = 5, .hdisc = 3,
-                   .attention = causal, .start = seeded, .fps = 30, .output = seeded};
+                   .attention = causal, .start = seeded, .fps = 30, .output = seeded,
+                   .noise = fx_noise};
     char err[256];
     f->m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 77 + causal + seeded, err,
                          sizeof err);
@@ -93,6 +100,8 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     }
     for (int i = 0; i < B * 24; i++)
         f->x0[i] = (rg_real)rg_rng_normal(&r);
+    for (int i = 0; i < B * 4; i++)
+        f->z[i] = (rg_real)rg_rng_normal(&r);
     for (int b = 0; b < B; b++)
         f->y[b] = b % 4;
     keep_targets_off_kinks(f, &r, causal, seeded);
@@ -104,8 +113,10 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     o.alpha = 0.7; /* weights away from 1 so a missed weight shows */
     o.beta = 0.3;
     o.gamma = 1.3;
+    o.vel = 0.9;
+    o.mean_terms = fx_mean_terms;
     f->tr = rg_trainer_new(f->m, B, T, &o, err, sizeof err);
-    f->batch = (rg_batch){B, T, f->xa, f->xb, seeded ? f->x0 : NULL, f->y};
+    f->batch = (rg_batch){B, T, f->xa, f->xb, seeded ? f->x0 : NULL, f->y, fx_noise ? f->z : NULL};
 }
 
 static void fixture_free(fixture *f)
@@ -187,6 +198,32 @@ static void test_g_l1(void) { gradcheck(1, RG_TERM_L1, 0, 0, "L_G L1"); }
 static void test_g_all_causal(void) { gradcheck(1, RG_TERM_ALL, 1, 0, "L_G all, causal"); }
 static void test_g_all_seeded(void) { gradcheck(1, RG_TERM_ALL, 0, 1, "L_G all, seeded"); }
 static void test_g_all_causal_seeded(void) { gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, causal seeded"); }
+static void test_g_vel(void) { gradcheck(1, RG_TERM_VEL, 0, 0, "L_G velocity"); }
+static void test_g_all_vel_seeded(void)
+{
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 1, 1, "L_G all + vel, causal seeded");
+}
+/* --reduce mean divides each term by its count: the same gradients, scaled */
+static void test_g_mean_terms(void)
+{
+    fx_mean_terms = 1;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 0, 1, "L_G all + vel, mean terms");
+    fx_mean_terms = 0;
+}
+/* the noise extension: dec.weight_z is checked like every G tensor */
+static void test_g_all_noise(void)
+{
+    fx_noise = 2;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 0, 0, "L_G all + vel, noise");
+    gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, noise, causal seeded");
+    fx_noise = 0;
+}
+static void test_d_noise(void)
+{
+    fx_noise = 2;
+    gradcheck(0, RG_TERM_ALL, 0, 1, "L_D all, noise, seeded");
+    fx_noise = 0;
+}
 static void test_d_adv(void) { gradcheck(0, RG_TERM_ADV, 0, 0, "L_D adversarial"); }
 static void test_d_cls(void) { gradcheck(0, RG_TERM_CLS, 0, 0, "L_D class (Dm)"); }
 static void test_d_all(void) { gradcheck(0, RG_TERM_ALL, 1, 1, "L_D all, causal seeded"); }
@@ -254,9 +291,14 @@ int main(void)
     RUN(test_g_all_causal);
     RUN(test_g_all_seeded);
     RUN(test_g_all_causal_seeded);
+    RUN(test_g_vel);
+    RUN(test_g_all_vel_seeded);
+    RUN(test_g_mean_terms);
+    RUN(test_g_all_noise);
     RUN(test_d_adv);
     RUN(test_d_cls);
     RUN(test_d_all);
+    RUN(test_d_noise);
     RUN(test_wrong_gradient_is_caught);
     RUN(test_threads_agree);
     TEST_END();
