@@ -12,11 +12,14 @@
 
 static const char *hh_classes[] = {"waving", "shaking", "rocket", "parachute"};
 
+static int small_noise; /* the noise input size of the next small_model */
+
 static rg_model *small_model(int attention, int start, unsigned seed)
 {
     /* odd seeds make a residual-output model, so both output layers are checked */
     rg_config c = {.n_classes = 4, .he = 5, .ha = 6, .hd = 7, .hdisc = 4,
-                   .attention = attention, .start = start, .fps = 30, .output = (int)(seed & 1)};
+                   .attention = attention, .start = start, .fps = 30, .output = (int)(seed & 1),
+                   .noise = small_noise};
     char err[256];
     rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), hh_classes, &c, seed, err, sizeof err);
     if (!m) {
@@ -41,12 +44,14 @@ static rg_model *small_model(int attention, int start, unsigned seed)
 
 static double sig(double x) { return 1 / (1 + exp(-x)); }
 
-/* One LSTM cell: W_ih [4H][in], W_hh [4H][H], b [4H]; h, c updated in place. */
-static void ref_cell(const rg_lstm_w *w, int in, int H, const double *x, double *h, double *c)
+/* One LSTM cell: W_ih [4H][in], W_hh [4H][H], b [4H]; h, c updated in place;
+ * extra [4H] (or NULL) is added to the gates (the noise's W_z z). */
+static void ref_cell_extra(const rg_lstm_w *w, int in, int H, const double *x, double *h,
+                           double *c, const double *extra)
 {
     double z[4 * RG_MAX_HIDDEN / 64];
     for (int r = 0; r < 4 * H; r++) {
-        z[r] = w->b[r];
+        z[r] = w->b[r] + (extra ? extra[r] : 0);
         for (int i = 0; i < in; i++)
             z[r] += w->w_ih[r * in + i] * x[i];
         for (int i = 0; i < H; i++)
@@ -59,12 +64,18 @@ static void ref_cell(const rg_lstm_w *w, int in, int H, const double *x, double 
     }
 }
 
+static void ref_cell(const rg_lstm_w *w, int in, int H, const double *x, double *h, double *c)
+{
+    ref_cell_extra(w, in, H, x, h, c, NULL);
+}
+
 #define MAXT 48
 #define MAXE 64
 
-/* xa [T][D] standardized actor; x0 [D] or NULL; out xhat [T][D], alpha [T][T]. */
-static void ref_generate(const rg_model *m, int T, const double *xa, const double *x0, int causal,
-                         double *xhat, double *alpha)
+/* xa [T][D] standardized actor; x0 [D] or NULL; z [Z] the noise or NULL;
+ * out xhat [T][D], alpha [T][T]. */
+static void ref_generate_z(const rg_model *m, int T, const double *xa, const double *x0,
+                           const double *z, int causal, double *xhat, double *alpha)
 {
     const rg_dims *d = &m->lay.d;
     const rg_weights *w = &m->w;
@@ -82,6 +93,10 @@ static void ref_generate(const rg_model *m, int T, const double *xa, const doubl
         }
     }
     double h[MAXE] = {0}, c[MAXE] = {0}, prev[3 * RG_MAX_JOINTS] = {0}, u[MAXE + 96];
+    double zg[4 * MAXE] = {0};
+    for (int r = 0; z && r < 4 * Hd; r++)
+        for (int k = 0; k < d->nz; k++)
+            zg[r] += w->dec_wz[r * d->nz + k] * z[k];
     if (x0)
         for (int i = 0; i < D; i++)
             prev[i] = x0[i];
@@ -111,7 +126,7 @@ static void ref_generate(const rg_model *m, int T, const double *xa, const doubl
             for (int s = 0; s < S; s++)
                 u[D + e] += alpha[t * T + s] * henc[s][e];
         }
-        ref_cell(&w->dec, D + E, Hd, u, h, c);
+        ref_cell_extra(&w->dec, D + E, Hd, u, h, c, z ? zg : NULL);
         for (int i = 0; i < D; i++) {
             double v = w->out_b[i];
             for (int j = 0; j < Hd; j++)
@@ -119,6 +134,12 @@ static void ref_generate(const rg_model *m, int T, const double *xa, const doubl
             xhat[t * D + i] = prev[i] = v + (m->cfg.output == RG_OUTPUT_RESIDUAL ? prev[i] : 0);
         }
     }
+}
+
+static void ref_generate(const rg_model *m, int T, const double *xa, const double *x0, int causal,
+                         double *xhat, double *alpha)
+{
+    ref_generate_z(m, T, xa, x0, NULL, causal, xhat, alpha);
 }
 
 /* D on x [T][D]: logit_b and logit_m [N+1]. */
@@ -186,6 +207,61 @@ static void check_generator(int causal, int seeded)
     free(fa);
     free(f0);
     rg_model_free(m);
+}
+
+/* The noise extension: gen_forward with z equals the reference that adds
+ * W_z z to every decoder step's gates. */
+static void check_generator_noise(int causal, int seeded)
+{
+    small_noise = 3;
+    rg_model *m = small_model(causal, seeded, 5 + causal + 2 * seeded);
+    small_noise = 0;
+    const rg_dims *d = &m->lay.d;
+    enum { T = 9, B = 2, Z = 3 };
+    int D = d->D;
+    rg_rng r = {43};
+    static double xa[B][T * 24], x0[B][24], z[B][Z], xhat[T * 24], alpha[T * T];
+    rg_real *fa = malloc(sizeof(rg_real) * T * B * D), *f0 = malloc(sizeof(rg_real) * B * D);
+    rg_real fz[B * Z];
+    for (int b = 0; b < B; b++) {
+        random_features(&r, T * D, xa[b]);
+        random_features(&r, D, x0[b]);
+        random_features(&r, Z, z[b]);
+        for (int t = 0; t < T; t++)
+            for (int i = 0; i < D; i++)
+                fa[((size_t)t * B + b) * D + i] = (rg_real)xa[b][t * D + i];
+        for (int i = 0; i < D; i++)
+            f0[b * D + i] = (rg_real)x0[b][i];
+        for (int k = 0; k < Z; k++)
+            fz[b * Z + k] = (rg_real)z[b][k];
+    }
+    gen_acts a;
+    rg_real *mem = malloc(sizeof(rg_real) * gen_acts_size(d, B, T));
+    gen_acts_bind(&a, d, B, T, mem);
+    gen_forward(&m->w, d, &a, B, T, fa, seeded ? f0 : NULL, fz, causal);
+    double moved = 0;
+    for (int b = 0; b < B; b++) {
+        ref_generate_z(m, T, xa[b], seeded ? x0[b] : NULL, z[b], causal, xhat, alpha);
+        for (int t = 0; t < T; t++)
+            for (int i = 0; i < D; i++)
+                CHECK_NEAR(a.xhat[((size_t)t * B + b) * D + i], xhat[t * D + i], 1e-5);
+        /* and the noise matters: without it the reference differs */
+        static double plain[T * 24];
+        ref_generate_z(m, T, xa[b], seeded ? x0[b] : NULL, NULL, causal, plain, alpha);
+        for (int i = 0; i < T * D; i++)
+            moved = fmax(moved, fabs(plain[i] - xhat[i]));
+    }
+    CHECK(moved > 1e-3, "the noise changed the output by only %g", moved);
+    free(mem);
+    free(fa);
+    free(f0);
+    rg_model_free(m);
+}
+
+static void test_generator_noise(void)
+{
+    check_generator_noise(0, 0);
+    check_generator_noise(1, 1);
 }
 
 static void test_generator_offline(void) { check_generator(0, 0); }
@@ -353,6 +429,49 @@ static void check_stream(int seeded)
           "past the limit: %s", err);
     rg_stream_free(st);
     rg_reaction_free(&whole);
+    rg_workspace_free(ws);
+    rg_model_free(m);
+}
+
+/* A noise model: the stream of a seed gives the whole-sequence reaction of
+ * that seed; another seed gives another reaction; seed 0 is rg_react. */
+static void test_stream_noise(void)
+{
+    small_noise = 4;
+    rg_model *m = small_model(1, 1, 33);
+    small_noise = 0;
+    enum { T = 20 };
+    const int D = 24;
+    rg_real actor[T * 24], start[24], pose[24];
+    for (int t = 0; t < T; t++)
+        make_pose(-0.5 + 0.02 * t, 2.0, -1.1, 0.25 * t, actor + t * D);
+    make_pose(0.4, 2.3, 2.0, 0.0, start);
+    char err[256];
+    rg_workspace *ws = rg_workspace_new(m, 1, T);
+    rg_reaction s5, s6, s0, plain;
+    CHECK(rg_react_sampled(m, ws, T, actor, start, 1, 0, 5, &s5, err, sizeof err) == 0, "%s", err);
+    CHECK(rg_react_sampled(m, ws, T, actor, start, 1, 0, 6, &s6, err, sizeof err) == 0, "%s", err);
+    CHECK(rg_react_sampled(m, ws, T, actor, start, 1, 0, 0, &s0, err, sizeof err) == 0, "%s", err);
+    CHECK(rg_react(m, ws, T, actor, start, 1, 0, &plain, err, sizeof err) == 0, "%s", err);
+    double d56 = 0, d00 = 0;
+    for (int i = 0; i < T * D; i++) {
+        d56 = fmax(d56, fabs(s5.reaction[i] - s6.reaction[i]));
+        d00 = fmax(d00, fabs(s0.reaction[i] - plain.reaction[i]));
+    }
+    CHECK(d56 > 1e-4, "seeds 5 and 6 gave the same reaction (%g)", d56);
+    CHECK(d00 == 0, "seed 0 differs from rg_react by %g", d00);
+    rg_stream *st = rg_stream_new_sampled(m, T, start, 5, err, sizeof err);
+    CHECK(st != NULL, "%s", err);
+    for (int t = 0; st && t < T; t++) {
+        CHECK(rg_stream_step(st, actor + t * D, pose, NULL, err, sizeof err) == 0, "%s", err);
+        for (int i = 0; i < D; i++)
+            CHECK_NEAR(pose[i], s5.reaction[t * D + i], 1e-5);
+    }
+    rg_stream_free(st);
+    rg_reaction_free(&s5);
+    rg_reaction_free(&s6);
+    rg_reaction_free(&s0);
+    rg_reaction_free(&plain);
     rg_workspace_free(ws);
     rg_model_free(m);
 }
@@ -538,6 +657,8 @@ static void test_new_residual_model_holds_still(void)
 int main(void)
 {
     RUN(test_new_residual_model_holds_still);
+    RUN(test_generator_noise);
+    RUN(test_stream_noise);
     RUN(test_generator_offline);
     RUN(test_generator_causal);
     RUN(test_generator_offline_seeded);

@@ -593,6 +593,9 @@ static void test_model_errors(void)
         {"fps", "nan", "metadata fps: \"nan\" is not a number"},
         {"fps", "-5", "fps: -5, expected a number in (0, 1000]"},
         {"start", "random", "metadata start: \"random\", expected zero or seeded"},
+        {"noise", "0", "metadata noise: \"0\", expected a size 1..256"},
+        {"noise", "many", "metadata noise: \"many\", expected a size 1..256"},
+        {"noise", "4", "missing tensor dec.weight_z"},
     };
     for (size_t i = 0; i < sizeof meta / sizeof meta[0]; i++) {
         variant_open(&v);
@@ -616,6 +619,39 @@ static void test_non_finite(void)
         expect_reject(r.file, r.len, "tensor out.bias: value 2 is not finite", "NaN or Inf");
         raw_close(&r);
     }
+}
+
+/* The noise extension and the provenance keys survive a save and a load;
+ * a file without them is model.md's layout exactly. */
+static void test_noise_and_provenance(void)
+{
+    static const char *classes[] = {"wave", "hug", "push"};
+    rg_config c = {.n_classes = 3, .he = 3, .ha = 4, .hd = 5, .hdisc = 6, .fps = 30, .noise = 7};
+    char err[256];
+    rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
+    CHECK(m, "%s", err);
+    if (!m)
+        return;
+    const rg_tensor_spec *wz = rg_layout_find(&m->lay, "dec.weight_z");
+    CHECK(wz && wz->rows == 20 && wz->cols == 7 && wz->group == RG_GROUP_G, "dec.weight_z spec");
+    CHECK(rg_model_set_info(m, "train.subjects", "[1,2,4]", err, sizeof err) == 0, "%s", err);
+    CHECK(rg_model_set_info(m, "train.colour", "blue", err, sizeof err) < 0 &&
+              strstr(err, "unknown key train.colour"),
+          "unknown key: %s", err);
+    const char *path = tmp_file("noise");
+    CHECK(rg_model_save(m, path, err, sizeof err) == 0, "%s", err);
+    rg_model *l = rg_model_load(path, err, sizeof err);
+    CHECK(l, "%s", err);
+    if (l) {
+        CHECK(l->cfg.noise == 7, "noise %d", l->cfg.noise);
+        check_same_model(m, l);
+        const char *s = rg_model_info(l, "train.subjects");
+        CHECK(s && strcmp(s, "[1,2,4]") == 0, "train.subjects: %s", s ? s : "(none)");
+        CHECK(rg_model_info(l, "train.recipe") == NULL, "absent key");
+    }
+    rg_model_free(l);
+    remove(path);
+    rg_model_free(m);
 }
 
 /* What the contract leaves open must load: no "start" (zero), extra
@@ -779,6 +815,7 @@ int main(void)
     RUN(test_model_errors);
     RUN(test_non_finite);
     RUN(test_extensions);
+    RUN(test_noise_and_provenance);
     RUN(test_truncations_and_flips);
     RUN(test_safetensors_layer);
     RUN(test_file_errors);

@@ -1,0 +1,270 @@
+/* test_motion.c -- the motion measures, the augmentation transforms, the
+ * seeded and sequence nearest-neighbour baselines and the velocity loss,
+ * each against values worked out here by hand or against an independent
+ * computation. */
+#include "augment.h"
+#include "baselines.h"
+#include "losses.h"
+#include "metrics.h"
+#include "motion.h"
+#include "test.h"
+
+#include <stdlib.h>
+
+static const rg_skeleton *hh8(void) { return rg_skeleton_builtin("hh8"); }
+
+/* A pose sequence where only joint j moves, by step metres along x each frame. */
+static void moving_joint(int T, int J, int j, double step, rg_real *p)
+{
+    for (int t = 0; t < T; t++)
+        for (int k = 0; k < J; k++) {
+            p[(t * J + k) * 3] = (rg_real)(k == j ? step * t : 0.1 * k);
+            p[(t * J + k) * 3 + 1] = (rg_real)(0.2 * k);
+            p[(t * J + k) * 3 + 2] = 0;
+        }
+}
+
+static void test_speed_and_hands(void)
+{
+    enum { T = 10, J = 8 };
+    rg_real p[T * J * 3];
+    int hands[RG_MAX_JOINTS];
+    CHECK(rg_hand_joints(hh8(), hands) == 2 && hands[0] == 6 && hands[1] == 7, "hh8 hands");
+    CHECK(rg_hand_joints(rg_skeleton_builtin("sbu15"), hands) == 2 && hands[0] == 5 &&
+              hands[1] == 8,
+          "sbu15 hands");
+    rg_hand_joints(hh8(), hands);
+    moving_joint(T, J, 7, 0.02, p); /* hand_r: 20 mm/frame */
+    int all[J];
+    for (int j = 0; j < J; j++)
+        all[j] = j;
+    CHECK_NEAR(rg_speed(T, J, p, hands, 2), 0.01, 1e-6); /* one of two hands moves */
+    CHECK_NEAR(rg_speed(T, J, p, all, J), 0.02 / 8, 1e-6);
+    /* constant velocity: no jitter */
+    CHECK_NEAR(rg_jitter(T, J, p), 0, 1e-6);
+    /* the ratios of an accumulator pool windows */
+    rg_motion m = {0};
+    rg_real still[T * J * 3];
+    moving_joint(T, J, 7, 0, still);
+    rg_motion_add(&m, hh8(), T, still, p, NULL, 0);
+    rg_motion_add(&m, hh8(), T, p, p, NULL, 0);
+    CHECK_NEAR(rg_motion_hand_ratio(&m), 0.5, 1e-6);
+    CHECK(m.n == 2 && m.n_att == 0, "counts %ld %ld", m.n, m.n_att);
+    CHECK(isnan(rg_motion_mean(m.att_entropy, m.n_att)), "no attention measured");
+}
+
+static void test_attention_sharpness(void)
+{
+    enum { T = 4 };
+    rg_real uniform[T * T], diag[T * T], causal[T * T];
+    for (int t = 0; t < T; t++)
+        for (int s = 0; s < T; s++) {
+            uniform[t * T + s] = (rg_real)(1.0 / T);
+            diag[t * T + s] = s == t;
+            causal[t * T + s] = s <= t ? (rg_real)(1.0 / (t + 1)) : 0;
+        }
+    double e, v;
+    rg_attention_sharpness(T, 0, uniform, &e, &v);
+    CHECK_NEAR(e, 1, 1e-6);
+    CHECK_NEAR(v, 0, 1e-6);
+    /* one frame per row: entropy 0; mean row uniform, each row 3/4 away */
+    rg_attention_sharpness(T, 0, diag, &e, &v);
+    CHECK_NEAR(e, 0, 1e-6);
+    CHECK_NEAR(v, 0.75, 1e-6);
+    /* a uniform causal row over t + 1 frames has normalized entropy 1 */
+    rg_attention_sharpness(T, 1, causal, &e, &v);
+    CHECK_NEAR(e, 1, 1e-6);
+}
+
+static void test_velocity_loss(void)
+{
+    rg_dims d;
+    rg_config c = {.n_classes = 4, .he = 2, .ha = 2, .hd = 2, .hdisc = 2, .fps = 30};
+    rg_dims_make(hh8(), &c, &d, NULL, 0);
+    enum { T = 3 };
+    rg_real x[T * 24] = {0}, y[T * 24] = {0}, dx[T * 24] = {0};
+    /* the target moves value 0 by 1 per frame; the prediction holds still */
+    for (int t = 0; t < T; t++)
+        y[t * 24] = (rg_real)t;
+    CHECK_NEAR(loss_velocity(&d, 1, T, x, y, 1, dx), 2.0, 1e-9);
+    /* e_1 = e_2 = -1: dx_0 += 1, dx_1 += -1 + 1, dx_2 += -1 */
+    CHECK_NEAR(dx[0], 1, 1e-9);
+    CHECK_NEAR(dx[24], 0, 1e-9);
+    CHECK_NEAR(dx[48], -1, 1e-9);
+    /* an offset does not cost anything: only motion does */
+    for (int t = 0; t < T; t++)
+        x[t * 24] = (rg_real)(t + 5);
+    CHECK_NEAR(loss_velocity(&d, 1, T, x, y, 0, NULL), 0, 1e-9);
+}
+
+static void test_mirror_map(void)
+{
+    int map[RG_MAX_JOINTS];
+    char err[256];
+    CHECK(rg_skeleton_mirror_map(hh8(), map, err, sizeof err) == 0, "%s", err);
+    static const int want_hh[8] = {0, 1, 3, 2, 5, 4, 7, 6};
+    for (int j = 0; j < 8; j++)
+        CHECK(map[j] == want_hh[j], "hh8 joint %d -> %d", j, map[j]);
+    CHECK(rg_skeleton_mirror_map(rg_skeleton_builtin("sbu15"), map, err, sizeof err) == 0, "%s",
+          err);
+    CHECK(map[3] == 6 && map[5] == 8 && map[9] == 12 && map[14] == 11 && map[0] == 0,
+          "sbu15 map");
+    rg_skeleton s = *hh8();
+    snprintf(s.joints[7], RG_NAME_LEN, "hand_x"); /* hand_l loses its partner */
+    CHECK(rg_skeleton_mirror_map(&s, map, err, sizeof err) < 0 && strstr(err, "hand_l"),
+          "unpaired: %s", err);
+    snprintf(s.joints[6], RG_NAME_LEN, "LeftHand");
+    snprintf(s.joints[7], RG_NAME_LEN, "RightHand");
+    CHECK(rg_skeleton_mirror_map(&s, map, err, sizeof err) == 0 && map[6] == 7, "Left/Right: %s",
+          err);
+}
+
+/* A synthetic dataset of one recording, for the window transforms. */
+static int one_recording(rg_dataset *ds, int frames)
+{
+    char err[256];
+    memset(ds, 0, sizeof *ds);
+    snprintf(ds->skeleton, sizeof ds->skeleton, "hh8");
+    ds->n_classes = 1;
+    snprintf(ds->classes[0], sizeof ds->classes[0], "waving");
+    ds->fps = 30;
+    rg_sequence *s = rg_dataset_push(ds, err, sizeof err);
+    if (!s)
+        return -1;
+    rg_sequence tmp;
+    if (rg_synth_sequence("hh8", 0, 7, &tmp, err, sizeof err) < 0 || tmp.frames < frames) {
+        fprintf(stderr, "synth: %s\n", err);
+        return -1;
+    }
+    *s = tmp;
+    s->subject = 1;
+    return 0;
+}
+
+static void test_window_transforms(void)
+{
+    rg_dataset ds;
+    enum { T = 20 };
+    if (one_recording(&ds, T + 10) < 0) {
+        CHECK(0, "no synthetic recording");
+        return;
+    }
+    char err[256];
+    rg_windows base;
+    CHECK(rg_windows_make(&ds, T, 10, NULL, NULL, &base, err, sizeof err) == 0, "%s", err);
+    int map[RG_MAX_JOINTS];
+    rg_skeleton_mirror_map(hh8(), map, err, sizeof err);
+    const int D = 24;
+    rg_real *a = malloc(sizeof(rg_real) * T * D), *b = malloc(sizeof(rg_real) * T * D);
+    rg_real *a2 = malloc(sizeof(rg_real) * T * D), *b2 = malloc(sizeof(rg_real) * T * D);
+    /* no transform: exactly the window rg_windows_make made */
+    CHECK(rg_window_extract(hh8(), map, &ds.seq[0], base.start[1], T, 0, 0, 1, a, b, err,
+                            sizeof err) == 0,
+          "%s", err);
+    double diff = 0;
+    for (int i = 0; i < T * D; i++)
+        diff = fmax(diff, fabs(a[i] - base.a[(size_t)T * D + i]) + fabs(b[i] - base.b[(size_t)T * D + i]));
+    CHECK(diff < 1e-6, "plain extract differs by %g", diff);
+    /* swap: the actor is the recording's B, in its own canonical frame */
+    rg_window_extract(hh8(), map, &ds.seq[0], 0, T, 1, 0, 1, a2, b2, err, sizeof err);
+    rg_frame f;
+    rg_frame_from_pose(hh8(), ds.seq[0].b, &f, err, sizeof err);
+    rg_real want[24];
+    rg_frame_apply(&f, 8, ds.seq[0].b + 5 * D, want);
+    diff = 0;
+    for (int i = 0; i < D; i++)
+        diff = fmax(diff, fabs(a2[5 * D + i] - want[i]));
+    CHECK(diff < 1e-5, "swapped actor differs by %g", diff);
+    /* mirror: x negated, left and right exchanged; the window stays canonical
+     * (the actor's left shoulder at +x in its first frame), and mirroring
+     * twice gives the window back */
+    rg_window_extract(hh8(), map, &ds.seq[0], 0, T, 0, 1, 1, a2, b2, err, sizeof err);
+    rg_window_extract(hh8(), map, &ds.seq[0], 0, T, 0, 0, 1, a, b, err, sizeof err);
+    CHECK(a2[3 * 2] > 0 && a[3 * 2] > 0, "shoulder_l at +x: %g %g", a2[6], a[6]);
+    diff = 0;
+    for (int t = 0; t < T; t++)
+        for (int j = 0; j < 8; j++) {
+            const rg_real *p = a + (t * 8 + map[j]) * 3, *q = a2 + (t * 8 + j) * 3;
+            diff = fmax(diff, fabs(q[0] + p[0]) + fabs(q[1] - p[1]) + fabs(q[2] - p[2]));
+        }
+    CHECK(diff < 1e-5, "mirror image differs by %g", diff);
+    /* warp: rate 2 takes every other frame */
+    rg_window_extract(hh8(), map, &ds.seq[0], 0, T / 2, 0, 0, 2, a2, b2, err, sizeof err);
+    rg_window_extract(hh8(), map, &ds.seq[0], 0, T, 0, 0, 1, a, b, err, sizeof err);
+    diff = 0;
+    for (int t = 0; t < T / 2; t++)
+        for (int i = 0; i < D; i++)
+            diff = fmax(diff, fabs(a2[t * D + i] - a[2 * t * D + i]));
+    CHECK(diff < 1e-5, "rate 2 differs from every other frame by %g", diff);
+    /* a rate too slow for the recording is clamped, never read past its end */
+    CHECK(rg_window_extract(hh8(), map, &ds.seq[0], ds.seq[0].frames - T, T, 0, 0, 50, a, b, err,
+                            sizeof err) == 0,
+          "%s", err);
+    /* augmentation keeps labels and shapes; the same rng state, the same draw */
+    rg_augment o;
+    CHECK(rg_augment_parse("swap,mirror,warp,noise", &o, err, sizeof err) == 0, "%s", err);
+    CHECK(rg_augment_parse("swap,flip", &o, err, sizeof err) < 0 && strstr(err, "flip"), "bad word");
+    rg_augment_parse("swap,mirror,warp,noise", &o, err, sizeof err);
+    rg_windows w1, w2;
+    rg_windows_alloc_like(&base, 1, &w1, err, sizeof err);
+    rg_windows_alloc_like(&base, 1, &w2, err, sizeof err);
+    rg_rng r1 = {5}, r2 = {5};
+    CHECK(rg_windows_augment(&base, &ds, &o, &r1, &w1, err, sizeof err) == 0, "%s", err);
+    rg_windows_augment(&base, &ds, &o, &r2, &w2, err, sizeof err);
+    CHECK(memcmp(w1.a, w2.a, sizeof(rg_real) * base.n * T * D) == 0, "not deterministic");
+    CHECK(w1.label[0] == base.label[0] && w1.n == base.n, "labels");
+    rg_windows all;
+    CHECK(rg_windows_variants(&base, &ds, &o, &all, err, sizeof err) == 0 && all.n == 4 * base.n,
+          "variants: %d", all.n);
+    rg_windows_free(&all);
+    rg_windows_free(&w1);
+    rg_windows_free(&w2);
+    rg_windows_free(&base);
+    free(a);
+    free(b);
+    free(a2);
+    free(b2);
+    rg_dataset_free(&ds);
+}
+
+/* Two training windows and one test window, built by hand: the searches
+ * pick the window whose actor is nearest, and the seeded forms move the
+ * neighbour's motion onto the test window's own first pose. */
+static void test_nn_baselines(void)
+{
+    enum { T = 3, D = 24 };
+    rg_real ta[2 * T * D], tb[2 * T * D], qa[T * D], qb[T * D];
+    int lab[2] = {0, 0}, seq[2] = {0, 1}, st[2] = {0, 0};
+    for (int i = 0; i < 2 * T * D; i++) {
+        int w = i / (T * D), t = (i / D) % T;
+        ta[i] = (rg_real)(w * 10 + t * 0.1 + (i % D) * 0.01); /* window 1 far from window 0 */
+        tb[i] = (rg_real)(w * 100 + t + (i % D) * 0.1); /* B moves by 1 per frame */
+    }
+    for (int i = 0; i < T * D; i++) {
+        qa[i] = (rg_real)(10 + (i / D) * 0.1 + (i % D) * 0.01); /* window 1's actor itself */
+        qb[i] = (rg_real)(7 + (i % D) * 0.5);
+    }
+    rg_windows train = {2, T, D, ta, tb, lab, seq, st}, test = {1, T, D, qa, qb, lab, seq, st};
+    rg_real pred[T * D];
+    char err[256];
+    CHECK(rg_baseline_nn_seq(&train, &test, 0, pred, err, sizeof err) == 0, "%s", err);
+    CHECK_NEAR(pred[2 * D + 3], 100 + 2 + 0.3, 1e-5);
+    CHECK(rg_baseline_nn_seq(&train, &test, 1, pred, err, sizeof err) == 0, "%s", err);
+    /* test's first B pose (7 + 0.5 i) plus the neighbour's motion (+t) */
+    CHECK_NEAR(pred[2 * D + 3], 7 + 1.5 + 2, 1e-5);
+    CHECK(rg_baseline_nn_seeded(&train, &test, pred, err, sizeof err) == 0, "%s", err);
+    CHECK_NEAR(pred[1 * D + 3], 7 + 1.5 + 1, 1e-5);
+    CHECK(rg_baseline_nn(&train, &test, pred, err, sizeof err) == 0, "%s", err);
+    CHECK_NEAR(pred[1 * D + 3], 100 + 1 + 0.3, 1e-5);
+}
+
+int main(void)
+{
+    RUN(test_speed_and_hands);
+    RUN(test_attention_sharpness);
+    RUN(test_velocity_loss);
+    RUN(test_mirror_map);
+    RUN(test_window_transforms);
+    RUN(test_nn_baselines);
+    TEST_END();
+}
