@@ -60,15 +60,23 @@ int rg_generate_windows(const rg_model *m, const rg_windows *w, int causal, rg_r
 int rg_generate_windows_ex(const rg_model *m, const rg_windows *w, int causal, rg_real *pred,
                            rg_real *attn, char *err, size_t errlen)
 {
+    return rg_generate_windows_sampled(m, w, causal, 0, pred, attn, err, errlen);
+}
+
+int rg_generate_windows_sampled(const rg_model *m, const rg_windows *w, int causal,
+                                unsigned long long seed, rg_real *pred, rg_real *attn, char *err,
+                                size_t errlen)
+{
     const rg_dims *d = &m->lay.d;
-    const int T = w->T, D = d->D, BMAX = 32;
+    const int T = w->T, D = d->D, BMAX = 32, Z = d->nz;
     size_t na = gen_acts_size(d, BMAX, T);
-    rg_real *mem = malloc((na + (size_t)BMAX * T * D + (size_t)BMAX * D) * sizeof *mem);
+    rg_real *mem = malloc((na + (size_t)BMAX * T * D + (size_t)BMAX * D + (size_t)BMAX * Z) *
+                          sizeof *mem);
     if (!mem)
         return rg_fail(err, errlen, "out of memory generating %d windows", w->n);
     gen_acts a;
     gen_acts_bind(&a, d, BMAX, T, mem);
-    rg_real *xa = mem + na, *x0 = xa + (size_t)BMAX * T * D;
+    rg_real *xa = mem + na, *x0 = xa + (size_t)BMAX * T * D, *z = x0 + (size_t)BMAX * D;
     for (int first = 0; first < w->n; first += BMAX) {
         int B = w->n - first < BMAX ? w->n - first : BMAX;
         for (int b = 0; b < B; b++) {
@@ -76,9 +84,13 @@ int rg_generate_windows_ex(const rg_model *m, const rg_windows *w, int causal, r
             for (int t = 0; t < T; t++)
                 memcpy(xa + ((size_t)t * B + b) * D, wa + (size_t)t * D, D * sizeof *xa);
             memcpy(x0 + (size_t)b * D, w->b + (size_t)(first + b) * T * D, D * sizeof *x0);
+            /* window i of sample `seed` draws its own noise */
+            if (Z)
+                rg_noise_from_seed(seed ? seed * 1000003ULL + (unsigned long long)(first + b) : 0,
+                                   Z, z + (size_t)b * Z);
         }
-        gen_forward(&m->w, d, &a, B, T, xa, m->cfg.start == RG_START_SEEDED ? x0 : NULL, NULL,
-                    causal);
+        gen_forward(&m->w, d, &a, B, T, xa, m->cfg.start == RG_START_SEEDED ? x0 : NULL,
+                    Z ? z : NULL, causal);
         for (int b = 0; b < B; b++) {
             rg_real *p = pred + (size_t)(first + b) * T * D;
             for (int t = 0; t < T; t++)

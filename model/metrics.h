@@ -23,6 +23,12 @@ int rg_generate_windows(const rg_model *m, const rg_windows *w, int causal, rg_r
  * of window i at (i * T + t) * T: the weights over actor frames). */
 int rg_generate_windows_ex(const rg_model *m, const rg_windows *w, int causal, rg_real *pred,
                            rg_real *attn, char *err, size_t errlen);
+/* The same for sample `seed` of a noise model: window i's noise is
+ * rg_noise_from_seed(seed * 1000003 + i), seed 0 the zero noise of the
+ * others.  A model without noise ignores the seed. */
+int rg_generate_windows_sampled(const rg_model *m, const rg_windows *w, int causal,
+                                unsigned long long seed, rg_real *pred, rg_real *attn, char *err,
+                                size_t errlen);
 /* Mean |bone length − ref| over the frames and bones of pose [T][J][3], metres. */
 double rg_bone_error(const rg_skeleton *s, int T, const rg_real *pose, const rg_real *ref);
 /* Jitter: mean acceleration magnitude ‖p_{t+1} − 2 p_t + p_{t−1}‖ per joint, metres/frame². */

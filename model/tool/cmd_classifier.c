@@ -1,6 +1,7 @@
 /* cmd_classifier.c -- reactgan classifier train | eval: the recognition
  * classifier of docs/model.md §6 (paper Tables 3-4), trained on real (A, B)
  * windows of the training folds and scored on the held-out fold. */
+#include "augment.h"
 #include "classifier.h"
 #include "data.h"
 #include "opts.h"
@@ -90,7 +91,10 @@ static double accuracy(const rg_windows *w, const int *pred)
 
 typedef struct cls_run {
     rg_dataset ds;
+    rg_windows base;  /* training windows as made: what augmentation re-draws */
     rg_windows train, test;
+    rg_augment aug;
+    rg_rng aug_rng;
     rg_classifier *c;
     rg_cls_trainer *tr;
     rg_cls_train_opts to;
@@ -103,6 +107,7 @@ static void run_free(cls_run *r)
 {
     rg_cls_trainer_free(r->tr);
     rg_cls_free(r->c);
+    rg_windows_free(&r->base);
     rg_windows_free(&r->train);
     rg_windows_free(&r->test);
     rg_dataset_free(&r->ds);
@@ -123,7 +128,8 @@ static int setup(const tool_opt *o, cls_run *r, char *err, size_t errlen)
         snprintf(err, errlen, "bad option");
         return -1;
     }
-    if (load_data(o, &r->ds, err, errlen) < 0)
+    if (rg_augment_parse(opts_get(o, "--augment"), &r->aug, err, errlen) < 0 ||
+        load_data(o, &r->ds, err, errlen) < 0)
         return -1;
     if (rg_windows_make(&r->ds, r->window, r->stride, r->holdout ? keep_train : NULL, &r->holdout,
                         &r->train, err, errlen) < 0)
@@ -139,7 +145,21 @@ static int setup(const tool_opt *o, cls_run *r, char *err, size_t errlen)
     if (!r->c)
         return -1;
     r->c->window = r->window;
-    rg_cls_set_norm(r->c, r->train.n, r->window, r->train.a, r->train.b);
+    r->aug_rng.s = r->seed ^ 0xa0905eedULL;
+    if (rg_augment_active(&r->aug)) {
+        /* statistics over every role and side augmentation will draw */
+        rg_windows all;
+        r->base = r->train;
+        memset(&r->train, 0, sizeof r->train);
+        if (rg_windows_variants(&r->base, &r->ds, &r->aug, &all, err, errlen) < 0)
+            return -1;
+        rg_cls_set_norm(r->c, all.n, r->window, all.a, all.b);
+        rg_windows_free(&all);
+        if (rg_windows_alloc_like(&r->base, 1, &r->train, err, errlen) < 0)
+            return -1;
+    } else {
+        rg_cls_set_norm(r->c, r->train.n, r->window, r->train.a, r->train.b);
+    }
     if (!(r->tr = rg_cls_trainer_new(r->c, r->batch, r->window, &r->to, err, errlen)))
         return -1;
     r->order = malloc((size_t)r->train.n * sizeof *r->order);
@@ -157,6 +177,9 @@ static int train_epoch(cls_run *r, rg_rng *shuffle, double *loss, double *acc, c
                        size_t errlen)
 {
     int n = r->train.n;
+    if (rg_augment_active(&r->aug) &&
+        rg_windows_augment(&r->base, &r->ds, &r->aug, &r->aug_rng, &r->train, err, errlen) < 0)
+        return -1;
     for (int i = 0; i < n; i++)
         r->order[i] = i;
     for (int i = n - 1; i > 0; i--) { /* Fisher-Yates */
@@ -198,8 +221,10 @@ static int cls_train(int argc, char **argv)
         {"--clip", NULL, "NORM", "5", "clip each step's gradient norm (0: off)", NULL},
         {"--window", NULL, "T", "40", "frames per window", NULL},
         {"--stride", NULL, "S", "5", "frames between window starts", NULL},
+        {"--augment", NULL, "LIST", "none",
+         "re-draw the training windows every epoch: swap,mirror,warp,noise (or none)", NULL},
         {"--actor-travel", NULL, NULL, NULL, "SBU: the person who travels farther is A", NULL},
-        {"--seed", NULL, "S", "1", "seed of the weights and the shuffling", NULL},
+        {"--seed", NULL, "S", "1", "seed of the weights, the shuffling and the augmentation", NULL},
         {"--threads", NULL, "N", "2", "threads (the batch is split between them)", NULL},
         {0},
     };

@@ -20,7 +20,14 @@ typedef struct ev_acc {
     double afd, mpjpe, bone, jitter; /* sums over windows */
     long n, correct, scored;
     rg_motion motion; /* speeds of this row's B and of the real B, attention */
+    /* noise models: mean AFD between the EV_SAMPLES samples of a window, and
+     * the motion of those samples */
+    double diversity;
+    long n_div;
+    rg_motion samples;
 } ev_acc;
+
+#define EV_SAMPLES 8
 
 typedef struct ev_row {
     char name[64];
@@ -130,6 +137,49 @@ static void score(ev_row *row, const rg_windows *test, const rg_skeleton *s, con
     }
 }
 
+/* Noise models: EV_SAMPLES reactions per window (seeds 1..EV_SAMPLES), how
+ * far apart they are (mean AFD over pairs) and how they move. */
+static int score_samples(ev_row *row, const rg_model *m, const rg_windows *w,
+                         const rg_windows *test, const rg_skeleton *s, int causal, int n_classes,
+                         char *err, size_t errlen)
+{
+    const size_t per = (size_t)test->T * test->D;
+    rg_real *p = malloc(EV_SAMPLES * test->n * per * sizeof *p);
+    if (!p)
+        return rg_fail(err, errlen, "out of memory for %d samples", EV_SAMPLES);
+    for (int k = 0; k < EV_SAMPLES; k++)
+        if (rg_generate_windows_sampled(m, w, causal, (unsigned long long)k + 1,
+                                        p + (size_t)k * test->n * per, NULL, err, errlen) < 0) {
+            free(p);
+            return -1;
+        }
+    for (int i = 0; i < test->n; i++) {
+        double div = 0;
+        int pairs = 0;
+        rg_motion mo = {0};
+        for (int a = 0; a < EV_SAMPLES; a++) {
+            const rg_real *pa = p + ((size_t)a * test->n + i) * per;
+            rg_motion_add(&mo, s, test->T, pa, test->b + i * per, NULL, causal);
+            for (int b = a + 1; b < EV_SAMPLES; b++, pairs++) {
+                rg_metrics d = {0};
+                rg_metrics_add(&d, test->T, s->n_joints, pa, p + ((size_t)b * test->n + i) * per);
+                div += d.afd;
+            }
+        }
+        int lab = test->label[i];
+        for (int k = 0; k < 2; k++) {
+            ev_acc *a = k ? (lab >= 0 && lab < n_classes ? &row->acc[lab] : NULL) : &row->acc[n_classes];
+            if (!a)
+                continue;
+            a->diversity += div / pairs;
+            a->n_div++;
+            rg_motion_merge(&a->samples, &mo);
+        }
+    }
+    free(p);
+    return 0;
+}
+
 /* Whether a model's train.subjects (a JSON list of numbers) holds k. */
 static int trained_on(const rg_model *m, int k)
 {
@@ -179,6 +229,9 @@ static int eval_model(ev_row *row, int k, const rg_windows *test, const rg_skele
     if (rg_generate_windows_ex(m, &w, causal, pred, attn, err, errlen) < 0)
         goto done;
     score(row, test, s, pred, attn, causal, ref, n_classes);
+    if (rg_model_config(m)->noise &&
+        score_samples(row, m, &w, test, s, causal, n_classes, err, errlen) < 0)
+        goto done;
     rc = 0;
 done:
     free(w.a);
@@ -274,6 +327,24 @@ static double get_att_variation(const ev_acc *a)
 {
     return rg_motion_mean(a->motion.att_variation, a->motion.n_att);
 }
+static double get_diversity(const ev_acc *a) { return rg_motion_mean(a->diversity, a->n_div); }
+static double get_sample_hand_ratio(const ev_acc *a)
+{
+    return a->n_div ? rg_motion_hand_ratio(&a->samples) : NAN;
+}
+static double get_sample_jitter_ratio(const ev_acc *a)
+{
+    return a->n_div ? rg_motion_jitter_ratio(&a->samples) : NAN;
+}
+
+/* Whether any row measured this (a table of only "nan" is left out). */
+static int any_row(const ev_run *r, ev_get get)
+{
+    for (int i = 0; i < r->n_rows; i++)
+        if (isfinite(get(&r->rows[i].acc[r->ds.n_classes])))
+            return 1;
+    return 0;
+}
 
 /* skip: 1 leaves out the real-B row (a measure against it is 0 by
  * definition), 2 every baseline (attention: only models have it). */
@@ -320,7 +391,9 @@ static void json_acc(FILE *f, const ev_acc *a)
     } motion[] = {{"speed_mm", get_speed},           {"hand_speed_mm", get_hand},
                   {"speed_ratio", get_speed_ratio},  {"hand_ratio", get_hand_ratio},
                   {"jitter_ratio", get_jitter_ratio}, {"att_entropy", get_att_entropy},
-                  {"att_variation", get_att_variation}};
+                  {"att_variation", get_att_variation}, {"diversity_m", get_diversity},
+                  {"sample_hand_ratio", get_sample_hand_ratio},
+                  {"sample_jitter_ratio", get_sample_jitter_ratio}};
     for (size_t i = 0; i < sizeof motion / sizeof motion[0]; i++) {
         fprintf(f, ", \"%s\": ", motion[i].key);
         json_num(f, motion[i].get(a));
@@ -466,6 +539,12 @@ int cmd_eval(int argc, char **argv)
     print_table(r, "jitter ratio (this B / real B)", get_jitter_ratio, 1);
     print_table(r, "attention row entropy (1 = uniform rows)", get_att_entropy, 2);
     print_table(r, "attention row-to-mean variation (0 = every row the same)", get_att_variation, 2);
+    if (any_row(r, get_diversity)) {
+        print_table(r, "diversity (m): mean AFD between 8 samples of one window (noise models)",
+                    get_diversity, 2);
+        print_table(r, "hand-speed ratio of those samples", get_sample_hand_ratio, 2);
+        print_table(r, "jitter ratio of those samples", get_sample_jitter_ratio, 2);
+    }
     if (r->classifier)
         print_table(r, "recognition accuracy (real A + this B; real B = prototype)", get_accuracy,
                     0);

@@ -134,9 +134,16 @@ int cmd_info(int argc, char **argv)
     printf("attention  %s\n", c->attention == RG_ATT_CAUSAL ? "causal" : "offline");
     printf("start      %s\n", c->start == RG_START_SEEDED ? "seeded" : "zero");
     printf("output     %s\n", c->output == RG_OUTPUT_RESIDUAL ? "residual" : "absolute");
+    if (c->noise)
+        printf("noise      %d values (one reaction per draw)\n", c->noise);
     printf("fps        %g\n", c->fps);
     printf("parameters %zu (generator %zu, discriminator %zu)\n", rg_model_param_count(m),
            l->g_end - l->g_begin, l->d_end - l->d_begin);
+    for (int i = 0; i < RG_INFO_KEYS; i++) {
+        const char *v = rg_model_info(m, rg_info_keys[i]);
+        if (v)
+            printf("%-10s %s\n", rg_info_keys[i] + 6, v); /* "train.subjects" -> "subjects" */
+    }
     rg_model_free(m);
     return 0;
 }
