@@ -132,6 +132,9 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         if (d->residual)
             for (size_t i = 0; i < (size_t)B * D; i++)
                 x[i] += x_prev[i];
+        else if (d->anchored)
+            for (size_t i = 0; i < (size_t)B * D; i++)
+                x[i] += a->x0[i];
     }
 }
 

@@ -43,8 +43,9 @@ rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const
         rg_fail(err, errlen, "start: expected zero or seeded");
         return NULL;
     }
-    if (c->output != RG_OUTPUT_ABSOLUTE && c->output != RG_OUTPUT_RESIDUAL) {
-        rg_fail(err, errlen, "output: expected absolute or residual");
+    if (c->output != RG_OUTPUT_ABSOLUTE && c->output != RG_OUTPUT_RESIDUAL &&
+        c->output != RG_OUTPUT_ANCHORED) {
+        rg_fail(err, errlen, "output: expected absolute, residual or anchored");
         return NULL;
     }
     if (!(c->fps > 0 && c->fps <= 1000)) {
@@ -128,10 +129,10 @@ rg_model *rg_model_init(const rg_skeleton *s, const char *const *classes, const 
         m->w.a_std[i] = 1;
         m->w.b_std[i] = 1;
     }
-    /* A residual output layer starts at zero, so that a new model holds the
-     * reactor's previous pose (the zero-velocity baseline) and training only
-     * has to learn the motion on top of it. */
-    if (c->output == RG_OUTPUT_RESIDUAL) {
+    /* A residual or anchored output layer starts at zero, so that a new
+     * seeded model holds the reactor's first pose (the zero-velocity
+     * baseline) and training only has to learn the motion on top of it. */
+    if (c->output == RG_OUTPUT_RESIDUAL || c->output == RG_OUTPUT_ANCHORED) {
         memset(m->w.out_w, 0, (size_t)m->lay.d.D * m->lay.d.hd * sizeof *m->w.out_w);
         memset(m->w.out_b, 0, (size_t)m->lay.d.D * sizeof *m->w.out_b);
     }

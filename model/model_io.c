@@ -102,6 +102,24 @@ static int parse_fps(const st_file *f, double *fps, char *err, size_t errlen)
     return 0;
 }
 
+/* "output" (docs/extensions.md): absent = absolute. */
+static int parse_output(const st_file *f, int *out, char *err, size_t errlen)
+{
+    static const char *const words[] = {"absolute", "residual", "anchored"};
+    const char *v = st_meta_get(f, "output");
+    char buf[80];
+    *out = RG_OUTPUT_ABSOLUTE;
+    if (!v)
+        return 0;
+    for (int i = 0; i < 3; i++)
+        if (strcmp(v, words[i]) == 0) {
+            *out = i;
+            return 0;
+        }
+    return rg_fail(err, errlen, "metadata output: \"%s\", expected absolute, residual or anchored",
+                   st_printable(v, buf, sizeof buf));
+}
+
 /* "noise": the size of the noise input (docs/extensions.md); absent = 0. */
 static int parse_noise(const st_file *f, int *noise, char *err, size_t errlen)
 {
@@ -138,8 +156,7 @@ static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
             0 ||
         parse_choice(f, "start", "zero", "seeded", RG_START_ZERO, &mm->cfg.start, err, errlen) <
             0 ||
-        parse_choice(f, "output", "absolute", "residual", RG_OUTPUT_ABSOLUTE, &mm->cfg.output, err,
-                     errlen) < 0)
+        parse_output(f, &mm->cfg.output, err, errlen) < 0)
         return -1;
     if (parse_noise(f, &mm->cfg.noise, err, errlen) < 0)
         return -1;
@@ -397,11 +414,13 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
         {"attention", m->cfg.attention == RG_ATT_CAUSAL ? "causal" : "offline"},
         {"fps", fps},
         {"start", m->cfg.start == RG_START_SEEDED ? "seeded" : "zero"},
-        {"output", m->cfg.output == RG_OUTPUT_RESIDUAL ? "residual" : "absolute"},
+        {"output", m->cfg.output == RG_OUTPUT_RESIDUAL   ? "residual"
+                   : m->cfg.output == RG_OUTPUT_ANCHORED ? "anchored"
+                                                         : "absolute"},
     };
-    /* "output" is written only for the extension, so that files of the
+    /* "output" is written only for the extensions, so that files of the
      * model.md layout stay exactly that */
-    int n_meta = m->cfg.output == RG_OUTPUT_RESIDUAL ? 7 : 6, n_t = m->lay.n_tensors;
+    int n_meta = m->cfg.output != RG_OUTPUT_ABSOLUTE ? 7 : 6, n_t = m->lay.n_tensors;
     if (m->cfg.noise) /* likewise only for the extension */
         meta[n_meta++] = (st_meta){"noise", noise};
     st_out_tensor t[RG_MAX_TENSORS + RG_SAVE_MAX_EXTRA];

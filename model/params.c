@@ -27,6 +27,7 @@ int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err
     d->hd = c->hd;
     d->hdisc = c->hdisc;
     d->residual = c->output == RG_OUTPUT_RESIDUAL;
+    d->anchored = c->output == RG_OUTPUT_ANCHORED;
     if (c->noise < 0 || c->noise > RG_MAX_NOISE)
         return rg_fail(err, errlen, "noise = %d, expected 0..%d", c->noise, RG_MAX_NOISE);
     d->nz = c->noise;

@@ -78,9 +78,11 @@ void rg_frame_invert(const rg_frame *f, int n_points, const rg_real *in, rg_real
 enum { RG_ATT_OFFLINE = 0, RG_ATT_CAUSAL = 1 };
 enum { RG_START_ZERO = 0, RG_START_SEEDED = 1 };
 /* Output layer (a project extension of model.md §3, metadata "output"):
- * absolute x̂_t = W_out ĥ_t + b_out (model.md, the default), or residual
- * x̂_t = x̂_{t-1} + W_out ĥ_t + b_out, which starts from B's previous pose. */
-enum { RG_OUTPUT_ABSOLUTE = 0, RG_OUTPUT_RESIDUAL = 1 };
+ * absolute x̂_t = W_out ĥ_t + b_out (model.md, the default); residual
+ * x̂_t = x̂_{t-1} + W_out ĥ_t + b_out, which starts from B's previous pose;
+ * anchored x̂_t = x̂_0 + W_out ĥ_t + b_out, B's displacement from its
+ * (seeded) first pose, which does not integrate its errors over time. */
+enum { RG_OUTPUT_ABSOLUTE = 0, RG_OUTPUT_RESIDUAL = 1, RG_OUTPUT_ANCHORED = 2 };
 
 typedef struct rg_config {
     int n_classes;    /* N */

@@ -164,6 +164,9 @@ static void stream_decode(rg_stream *st)
     if (d->residual)
         for (int i = 0; i < D; i++)
             x[i] += st->u[i]; /* u starts with x̂_{t-1} */
+    else if (d->anchored)
+        for (int i = 0; i < D; i++)
+            x[i] += st->x0[i];
 }
 
 /* One step of D's forward LSTM over x [D]; state slot by parity of t. */

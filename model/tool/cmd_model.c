@@ -39,8 +39,8 @@ int cmd_init(int argc, char **argv)
         {"--hdisc", NULL, "N", "64", "discriminator LSTM size", NULL},
         {"--causal", NULL, NULL, NULL, "causal attention (streaming) instead of offline", NULL},
         {"--start", NULL, "zero|seeded", "zero", "x̂_0: zero (the paper's) or B's first pose", NULL},
-        {"--output", NULL, "absolute|residual", "absolute",
-         "output layer: model.md's absolute pose or the residual extension", NULL},
+        {"--output", NULL, "absolute|residual|anchored", "absolute",
+         "output layer: model.md's absolute pose, or the residual or anchored extension", NULL},
         {"--fps", NULL, "F", NULL, "frames per second (default: 30 for hh8, 15 for sbu15)", NULL},
         {"--seed", NULL, "S", "1", "random seed of the weights", NULL},
         {"--out", "-o", "FILE", NULL, "the model file to write", NULL},
@@ -133,7 +133,9 @@ int cmd_info(int argc, char **argv)
     printf("\nsizes      He %d, Ha %d, Hd %d, Hdisc %d\n", c->he, c->ha, c->hd, c->hdisc);
     printf("attention  %s\n", c->attention == RG_ATT_CAUSAL ? "causal" : "offline");
     printf("start      %s\n", c->start == RG_START_SEEDED ? "seeded" : "zero");
-    printf("output     %s\n", c->output == RG_OUTPUT_RESIDUAL ? "residual" : "absolute");
+    printf("output     %s\n", c->output == RG_OUTPUT_RESIDUAL   ? "residual"
+                           : c->output == RG_OUTPUT_ANCHORED ? "anchored"
+                                                             : "absolute");
     if (c->noise)
         printf("noise      %d values (one reaction per draw)\n", c->noise);
     printf("fps        %g\n", c->fps);

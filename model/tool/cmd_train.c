@@ -725,8 +725,10 @@ int cmd_train(int argc, char **argv)
         {"--causal", NULL, NULL, NULL, "new model: causal attention (streaming)", NULL},
         {"--start", NULL, "zero|seeded", "zero", "new model: x̂_0 zero or B's first pose", NULL},
         {"--skeleton", NULL, "NAME", NULL, "new model: checked against the data's skeleton", NULL},
-        {"--output", NULL, "absolute|residual", "absolute",
-         "new model: absolute pose (model.md) or residual x̂_t = x̂_{t-1} + W ĥ_t + b", NULL},
+        {"--output", NULL, "absolute|residual|anchored", "absolute",
+         "new model: absolute pose (model.md), residual x̂_t = x̂_{t-1} + W ĥ_t + b, or anchored "
+         "x̂_t = x̂_0 + W ĥ_t + b",
+         NULL},
         {"--noise", NULL, "Z", "0",
          "new model: a noise input of Z values, one reaction per draw (docs/extensions.md)", NULL},
         {"--noise-k", NULL, "K", "4",

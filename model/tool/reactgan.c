@@ -110,8 +110,11 @@ int tool_parse_output(const char *s, int *out)
         *out = 0;
     else if (s && strcmp(s, "residual") == 0)
         *out = 1;
+    else if (s && strcmp(s, "anchored") == 0)
+        *out = 2;
     else {
-        fprintf(stderr, "reactgan: --output %s: expected absolute or residual\n", s ? s : "");
+        fprintf(stderr, "reactgan: --output %s: expected absolute, residual or anchored\n",
+                s ? s : "");
         return -1;
     }
     return 0;

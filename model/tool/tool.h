@@ -12,7 +12,7 @@ int tool_write_file(const char *path, const char *buf, size_t len, char *err, si
 /* "dir/hh8.safetensors" -> "hh8" into out. */
 void tool_model_name(const char *path, char *out, size_t outlen);
 
-/* "absolute" or "residual" into RG_OUTPUT_*; -1 with a message otherwise. */
+/* "absolute", "residual" or "anchored" into RG_OUTPUT_*; -1 with a message otherwise. */
 int tool_parse_output(const char *s, int *out);
 
 int cmd_init(int argc, char **argv);

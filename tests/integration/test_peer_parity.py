@@ -95,13 +95,16 @@ def test_causal_flag_on_offline_model(tmp_path, skeleton, start):
     assert np.all(att[np.triu_indices(len(att), 1)] == 0.0)
 
 
-@pytest.mark.parametrize("skeleton,attention,start", [("hh8", "offline", "seeded"),
-                                                      ("sbu15", "causal", "zero")])
-def test_parity_residual_output(tmp_path, skeleton, attention, start):
-    """The project's "output": "residual" extension, written by the peer."""
+@pytest.mark.parametrize("skeleton,attention,start,output",
+                         [("hh8", "offline", "seeded", "residual"),
+                          ("sbu15", "causal", "zero", "residual"),
+                          ("hh8", "causal", "seeded", "anchored"),
+                          ("sbu15", "offline", "seeded", "anchored")])
+def test_parity_output_extensions(tmp_path, skeleton, attention, start, output):
+    """The project's "output" extensions (residual, anchored), written by the peer."""
     need_tool()
     R.make_case(str(tmp_path), skeleton, attention=attention, start=start, frames=40,
-                seed=300 + len(skeleton), output="residual")
+                seed=300 + len(skeleton), output=output)
     with open(tmp_path / "expected.json") as f:
         want = json.load(f)
     assert_response(run_infer(str(tmp_path)), want)

@@ -198,10 +198,10 @@ def part_columns(skel):
 class Generator(nn.Module):
     """Part-based LSTM encoder, additive attention, autoregressive decoder."""
 
-    def __init__(self, skel, he, ha, hd, residual=False):
+    def __init__(self, skel, he, ha, hd, output="absolute"):
         super().__init__()
         self.skel = skel
-        self.residual = residual  # the project's "output": "residual" extension
+        self.output = output  # the project's "output" extension: residual or anchored
         self.D = 3 * skel.n_joints
         self.E = len(skel.parts) * he
         self.cols = part_columns(skel)
@@ -237,11 +237,13 @@ class Generator(nn.Module):
         keys = hs @ self.att_w_h.T
         h, c = self.dec.zero_state(a.shape[0], a)
         x = a.new_zeros(a.shape[0], self.D) if x0 is None else x0
+        start = x
         poses, alphas = [], []
         for t in range(a.shape[1]):
             alpha, r = self.attend(hs, keys, h, t, causal)
             h, c = self.dec.cell(torch.cat([x, r], dim=1), h, c)
-            x = h @ self.out_weight.T + self.out_bias + (x if self.residual else 0)
+            base = {"absolute": 0, "residual": x, "anchored": start}[self.output]
+            x = h @ self.out_weight.T + self.out_bias + base
             poses.append(x)
             alphas.append(alpha)
         return torch.stack(poses, dim=1), torch.stack(alphas, dim=1)
@@ -299,10 +301,10 @@ class Model(nn.Module):
                  attention="offline", start="zero", fps=30, output="absolute"):
         super().__init__()
         assert attention in ("offline", "causal") and start in ("zero", "seeded")
-        assert output in ("absolute", "residual")
+        assert output in ("absolute", "residual", "anchored")
         self.skel, self.classes = skel, list(classes)
         self.attention, self.start, self.fps, self.output = attention, start, fps, output
-        self.gen = Generator(skel, he, ha, hd, output == "residual")
+        self.gen = Generator(skel, he, ha, hd, output)
         self.disc = Discriminator(self.gen.D, hdisc, len(classes))
         D, nb = self.gen.D, len(skel.bones)
         for name, shape in zip(NORM_NAMES, [D, D, D, D, nb]):
@@ -683,7 +685,7 @@ def main(argv=None):
     mc.add_argument("--hdisc", type=int, default=4)
     mc.add_argument("--attention", choices=["offline", "causal"], default="offline")
     mc.add_argument("--start", choices=["zero", "seeded"], default="zero")
-    mc.add_argument("--output", choices=["absolute", "residual"], default="absolute")
+    mc.add_argument("--output", choices=["absolute", "residual", "anchored"], default="absolute")
     mc.add_argument("--frames", type=int, default=40)
     mc.add_argument("--seed", type=int, default=1)
     mc.add_argument("--out", required=True)

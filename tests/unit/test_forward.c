@@ -12,14 +12,15 @@
 
 static const char *hh_classes[] = {"waving", "shaking", "rocket", "parachute"};
 
-static int small_noise; /* the noise input size of the next small_model */
+static int small_noise;       /* the noise input size of the next small_model */
+static int small_output = -1; /* its output layer; -1: by the seed's parity */
 
 static rg_model *small_model(int attention, int start, unsigned seed)
 {
     /* odd seeds make a residual-output model, so both output layers are checked */
     rg_config c = {.n_classes = 4, .he = 5, .ha = 6, .hd = 7, .hdisc = 4,
-                   .attention = attention, .start = start, .fps = 30, .output = (int)(seed & 1),
-                   .noise = small_noise};
+                   .attention = attention, .start = start, .fps = 30,
+                   .output = small_output >= 0 ? small_output : (int)(seed & 1), .noise = small_noise};
     char err[256];
     rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), hh_classes, &c, seed, err, sizeof err);
     if (!m) {
@@ -29,7 +30,7 @@ static rg_model *small_model(int attention, int start, unsigned seed)
     /* non-trivial normalization, so that the world-frame path is exercised */
     rg_rng r = {seed * 7 + 1};
     /* a residual output layer starts at zero; give it weights to check */
-    for (int i = 0; c.output && i < m->lay.d.D * (m->lay.d.hd + 1); i++)
+    for (int i = 0; c.output != RG_OUTPUT_ABSOLUTE && i < m->lay.d.D * (m->lay.d.hd + 1); i++)
         m->w.out_w[i] = (rg_real)rg_rng_range(&r, -0.3, 0.3); /* out.bias follows out.weight */
     for (int i = 0; i < m->lay.d.D; i++) {
         m->w.a_mean[i] = (rg_real)rg_rng_range(&r, -0.3, 0.3);
@@ -131,7 +132,10 @@ static void ref_generate_z(const rg_model *m, int T, const double *xa, const dou
             double v = w->out_b[i];
             for (int j = 0; j < Hd; j++)
                 v += w->out_w[i * Hd + j] * h[j];
-            xhat[t * D + i] = prev[i] = v + (m->cfg.output == RG_OUTPUT_RESIDUAL ? prev[i] : 0);
+            double base = m->cfg.output == RG_OUTPUT_RESIDUAL   ? prev[i]
+                          : m->cfg.output == RG_OUTPUT_ANCHORED ? (x0 ? x0[i] : 0)
+                                                                : 0;
+            xhat[t * D + i] = prev[i] = v + base;
         }
     }
 }
@@ -164,6 +168,8 @@ static void ref_disc(const rg_model *m, int T, const double *x, double *lb, doub
 }
 
 /* ---- tests ------------------------------------------------------------- */
+
+static void check_stream(int seeded);
 
 static void random_features(rg_rng *r, int n, double *x)
 {
@@ -262,6 +268,17 @@ static void test_generator_noise(void)
 {
     check_generator_noise(0, 0);
     check_generator_noise(1, 1);
+}
+
+/* The anchored output layer: x̂_t = x̂_0 + W ĥ_t + b, whole sequence and stream. */
+static void test_anchored_output(void)
+{
+    small_output = RG_OUTPUT_ANCHORED;
+    check_generator(0, 1);
+    check_generator(1, 1);
+    check_generator(0, 0); /* zero start: the same as absolute */
+    check_stream(1);
+    small_output = -1;
 }
 
 static void test_generator_offline(void) { check_generator(0, 0); }
@@ -658,6 +675,7 @@ int main(void)
 {
     RUN(test_new_residual_model_holds_still);
     RUN(test_generator_noise);
+    RUN(test_anchored_output);
     RUN(test_stream_noise);
     RUN(test_generator_offline);
     RUN(test_generator_causal);

@@ -29,7 +29,7 @@ static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 
 /* Variants the next fixture_init makes: a noise input of this size, the
  * mean-reduced terms (--reduce mean). */
-static int fx_noise, fx_mean_terms;
+static int fx_noise, fx_mean_terms, fx_anchored;
 
 typedef struct fixture {
     rg_model *m;
@@ -71,7 +71,8 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
 {
     /* seeded fixtures use the residual output layer, so both are checked */
     rg_config c = {.n_classes = 4, .he = 3, .ha = 4, .hd = 5, .hdisc = 3,
-                   .attention = causal, .start = seeded, .fps = 30, .output = seeded,
+                   .attention = causal, .start = seeded, .fps = 30,
+                   .output = seeded ? (fx_anchored ? RG_OUTPUT_ANCHORED : RG_OUTPUT_RESIDUAL) : 0,
                    .noise = fx_noise};
     char err[256];
     f->m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 77 + causal + seeded, err,
@@ -218,6 +219,13 @@ static void test_g_all_noise(void)
     gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, noise, causal seeded");
     fx_noise = 0;
 }
+static void test_g_anchored(void)
+{
+    fx_anchored = 1;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 0, 1, "L_G all + vel, anchored");
+    gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, anchored, causal");
+    fx_anchored = 0;
+}
 static void test_d_noise(void)
 {
     fx_noise = 2;
@@ -295,6 +303,7 @@ int main(void)
     RUN(test_g_all_vel_seeded);
     RUN(test_g_mean_terms);
     RUN(test_g_all_noise);
+    RUN(test_g_anchored);
     RUN(test_d_adv);
     RUN(test_d_cls);
     RUN(test_d_all);
