@@ -161,7 +161,7 @@ static void score_backward(int Ha, const float *k, const float *q, const float *
 void att_step_backward(const att_dims *d, const rg_real *keys, const rg_real *henc,
                        const rg_real *q, const rg_real *v, const rg_real *alpha,
                        const rg_real *dr, int ldr, rg_real *dkeys, rg_real *dhenc, rg_real *dq,
-                       rg_real *dv, rg_real *dalpha)
+                       rg_real *dv, rg_real *dalpha, const rg_real *dalpha_direct)
 {
 #ifndef RG_FAST_VECTOR_MATH
     rg_real a[ATT_MAX_HA];
@@ -187,6 +187,8 @@ void att_step_backward(const att_dims *d, const rg_real *keys, const rg_real *he
                 dh[e] += al[s] * drb[e];
             }
 #endif
+            if (dalpha_direct)
+                da += dalpha_direct[s];
             dalpha[s] = da;
             dot += al[s] * da;
         }

@@ -18,10 +18,12 @@ void att_step_forward(const att_dims *d, const rg_real *keys, const rg_real *hen
                       const rg_real *q, const rg_real *v, rg_real *alpha, rg_real *r, int ldr);
 
 /* Given dr [B][E] (stride ldr): accumulates dkeys [T][B][Ha], dhenc
- * [T][B][E] and dv [Ha]; overwrites dq [B][Ha].  dalpha: scratch of T. */
+ * [T][B][E] and dv [Ha]; overwrites dq [B][Ha].  dalpha: scratch of T.
+ * dalpha_direct [S] (or NULL): a loss gradient on alpha itself, the same
+ * for every row b (the guided-attention term). */
 void att_step_backward(const att_dims *d, const rg_real *keys, const rg_real *henc,
                        const rg_real *q, const rg_real *v, const rg_real *alpha,
                        const rg_real *dr, int ldr, rg_real *dkeys, rg_real *dhenc, rg_real *dq,
-                       rg_real *dv, rg_real *dalpha);
+                       rg_real *dv, rg_real *dalpha, const rg_real *dalpha_direct);
 
 #endif

@@ -224,7 +224,8 @@ static void decoder_weight_grads(rg_weights *gw, const rg_dims *d, const gen_act
 }
 
 static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d,
-                             const gen_acts *a, gen_grads *g, int B, int T, int causal)
+                             const gen_acts *a, gen_grads *g, int B, int T,
+                             const rg_real *dalpha, int causal)
 {
     const int D = d->D, E = d->E, U = D + E, Hd = d->hd, Ha = d->ha, G = 4 * Hd;
     size_t bh = (size_t)B * Hd;
@@ -251,7 +252,8 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
         att_dims ad = {T, B, causal ? t + 1 : T, Ha, E};
         rg_real *dq = g->dq + row * Ha;
         att_step_backward(&ad, a->keys, a->henc, a->q + row * Ha, w->att_v, a->alpha + row * T,
-                          g->du + D, U, g->dkeys, g->dhenc, dq, gw->att_v, g->dalpha);
+                          g->du + D, U, g->dkeys, g->dhenc, dq, gw->att_v, g->dalpha,
+                          dalpha ? dalpha + (size_t)t * T : NULL);
         if (h_prev) /* q_t = W_d ĥ_{t-1} */
             rg_gemm(0, 0, B, Hd, Ha, 1, dq, Ha, w->att_wd, Hd, 1, dh_prev, Hd);
     }
@@ -287,13 +289,14 @@ static void encoder_part_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_di
 }
 
 void gen_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const gen_acts *a,
-                  gen_grads *g, int B, int T, const rg_real *dxhat, int causal)
+                  gen_grads *g, int B, int T, const rg_real *dxhat, const rg_real *dalpha,
+                  int causal)
 {
     size_t tb = (size_t)T * B;
     memcpy(g->dxhat, dxhat, tb * d->D * sizeof(rg_real));
     memset(g->dkeys, 0, tb * d->ha * sizeof(rg_real));
     memset(g->dhenc, 0, tb * d->E * sizeof(rg_real));
-    decoder_backward(w, gw, d, a, g, B, T, causal);
+    decoder_backward(w, gw, d, a, g, B, T, dalpha, causal);
     /* keys = henc W_h^T + b_a */
     rg_gemm(1, 0, d->ha, d->E, (int)tb, 1, g->dkeys, d->ha, a->henc, d->E, 1, gw->att_wh, d->E);
     for (size_t r = 0; r < tb; r++)

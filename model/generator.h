@@ -62,8 +62,11 @@ size_t gen_grads_size(const rg_dims *d, int max_b, int max_t);
 void gen_grads_bind(gen_grads *g, const rg_dims *d, int max_b, int max_t, rg_real *mem);
 
 /* Backward of gen_forward (same a, B, T, causal).  dxhat [T][B][D] is the
- * loss gradient on the output; it is copied, not changed.  Parameter
- * gradients are accumulated into gw. */
+ * loss gradient on the output; it is copied, not changed.  dalpha [T][T]
+ * (or NULL) is a loss gradient on the attention weights themselves, row t
+ * for step t, the same for every window (the guided-attention term).
+ * Parameter gradients are accumulated into gw. */
 void gen_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const gen_acts *a,
-                  gen_grads *g, int B, int T, const rg_real *dxhat, int causal);
+                  gen_grads *g, int B, int T, const rg_real *dxhat, const rg_real *dalpha,
+                  int causal);
 #endif

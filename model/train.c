@@ -22,6 +22,7 @@ typedef struct worker {
     rg_real *xa, *xb, *x0; /* time-major slices [T][b][D], [b][D] */
     rg_real *dx;           /* [T][b][D] gradient reaching x̂ */
     rg_real *dlb, *dlm;    /* [b], [b][N+1] */
+    rg_real *guide;        /* [T][T] the guided-attention gradient of one window */
     rg_real *grad;         /* a full parameter layout */
     rg_weights gw;
     rg_real *mem;
@@ -58,6 +59,7 @@ void rg_train_opts_default(rg_train_opts *o)
     o->con.k = 5;
     o->con.lambda = 0.1;
     o->terms = RG_TERM_ALL;
+    o->guide_width = 0.2;
     o->threads = 1;
 }
 
@@ -68,7 +70,7 @@ static int worker_alloc(worker *wk, const rg_model *m, int b, int T)
     size_t ng = gen_acts_size(d, b, T), ngg = gen_grads_size(d, b, T);
     size_t nd = disc_acts_size(d, b, T), ndg = disc_grads_size(d, b, T);
     size_t n = ng + ngg + nd + ndg + 3 * tbd + (size_t)b * d->D + (size_t)b * (d->N + 2) +
-               m->lay.total + (size_t)b;
+               m->lay.total + (size_t)b + (size_t)T * T;
     if (!(wk->mem = calloc(n, sizeof *wk->mem)))
         return -1;
     rg_real *p = wk->mem;
@@ -87,7 +89,8 @@ static int worker_alloc(worker *wk, const rg_model *m, int b, int T)
     wk->dlb = p, p += b;
     wk->dlm = p, p += (size_t)b * (d->N + 1);
     wk->grad = p, p += m->lay.total;
-    wk->best = p;
+    wk->best = p, p += b;
+    wk->guide = p;
     rg_weights_bind(&m->lay, wk->grad, &wk->gw);
     return 0;
 }
@@ -203,12 +206,12 @@ static void worker_loss_d(worker *wk)
 /* What each reconstruction term is divided by: 1 for model.md's sums, the
  * number of values summed per window with mean_terms. */
 typedef struct term_counts {
-    double skl, con, l1, vel;
+    double skl, con, l1, vel, att;
 } term_counts;
 
 static void counts_of(const rg_dims *d, const rg_train_opts *o, int T, term_counts *c)
 {
-    *c = (term_counts){1, 1, 1, 1};
+    *c = (term_counts){1, 1, 1, 1, 1};
     if (!o->mean_terms)
         return;
     int span = o->con.k * o->con.delta;
@@ -216,6 +219,24 @@ static void counts_of(const rg_dims *d, const rg_train_opts *o, int T, term_coun
     c->con = T > span ? T - span : 1;
     c->l1 = (double)T * d->D;
     c->vel = (double)(T > 1 ? T - 1 : 1) * d->D;
+    c->att = T;
+}
+
+/* The guided-attention term of the slice: Σ_b Σ_t Σ_s α W, and W * scale
+ * (the gradient on α, the same for every window) into guide [T][T]. */
+static double guided_attention(const rg_train_opts *o, int n, int T, const rg_real *alpha,
+                               rg_real scale, rg_real *guide)
+{
+    const double g2 = 2 * o->guide_width * o->guide_width;
+    double total = 0;
+    for (int t = 0; t < T; t++)
+        for (int s = 0; s < T; s++) {
+            double x = (double)(s - t) / T, wst = 1 - exp(-x * x / g2);
+            guide[(size_t)t * T + s] = (rg_real)(scale * wst);
+            for (int b = 0; b < n; b++)
+                total += alpha[((size_t)t * n + b) * T + s] * wst;
+        }
+    return total;
 }
 
 static void worker_loss_g(worker *wk)
@@ -258,8 +279,13 @@ static void worker_loss_g(worker *wk)
     wk->loss.l1 = loss_l1(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->gamma * scale / c.l1), dl1) / c.l1;
     wk->loss.vel = loss_velocity(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->vel * scale / c.vel),
                                  dve) / c.vel;
+    int guided = (o->terms & RG_TERM_ATT) && o->guide_width > 0;
+    if (guided)
+        wk->loss.att = guided_attention(o, n, T, wk->ga.alpha,
+                                        (rg_real)(o->guide * scale / c.att), wk->guide) / c.att;
     if (dx)
-        gen_backward(&m->w, &wk->gw, d, &wk->ga, &wk->gg, n, T, dx, o->causal);
+        gen_backward(&m->w, &wk->gw, d, &wk->ga, &wk->gg, n, T, dx, guided ? wk->guide : NULL,
+                     o->causal);
 }
 
 /* The reconstruction a noise draw is judged by: γ L_1 + vel L_vel of one
@@ -377,13 +403,14 @@ static void run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_g
         sum->con += wk->loss.con;
         sum->l1 += wk->loss.l1;
         sum->vel += wk->loss.vel;
+        sum->att += wk->loss.att;
         if (want_grad)
             for (size_t j = lo; j < hi; j++)
                 tr->grad[j] += wk->grad[j];
     }
     double inv = 1.0 / b->B;
     sum->d_adv *= inv, sum->d_cls *= inv, sum->g_adv *= inv, sum->g_cls *= inv;
-    sum->skl *= inv, sum->con *= inv, sum->l1 *= inv, sum->vel *= inv;
+    sum->skl *= inv, sum->con *= inv, sum->l1 *= inv, sum->vel *= inv, sum->att *= inv;
 }
 
 static double total_d(const rg_train_opts *o, const rg_losses *l)
@@ -397,7 +424,8 @@ static double total_g(const rg_train_opts *o, const rg_losses *l)
            ((o->terms & RG_TERM_SKL) ? o->alpha * l->skl : 0) +
            ((o->terms & RG_TERM_CON) ? o->beta * l->con : 0) +
            ((o->terms & RG_TERM_L1) ? o->gamma * l->l1 : 0) +
-           ((o->terms & RG_TERM_VEL) ? o->vel * l->vel : 0);
+           ((o->terms & RG_TERM_VEL) ? o->vel * l->vel : 0) +
+           ((o->terms & RG_TERM_ATT) ? o->guide * l->att : 0);
 }
 
 double rg_trainer_loss_d(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out)

@@ -15,7 +15,8 @@ enum {
     RG_TERM_SKL = 4,
     RG_TERM_CON = 8,
     RG_TERM_L1 = 16,
-    RG_TERM_VEL = 32 /* extension: L1 on first differences, weight vel */
+    RG_TERM_VEL = 32, /* extension: L1 on first differences, weight vel */
+    RG_TERM_ATT = 64  /* extension: guided attention, weight guide */
 };
 #define RG_TERM_ALL 31 /* the paper's five terms */
 
@@ -25,6 +26,10 @@ typedef struct rg_train_opts {
     double lr_d;         /* D's learning rate; <= 0: lr */
     double alpha, beta, gamma; /* weights of L_skl, L_con, L_1: paper 0.01, 0.01, 1 */
     double vel;          /* weight of L_vel (RG_TERM_VEL) */
+    /* guided attention (RG_TERM_ATT, Tachibana et al. 2017): Σ_t Σ_s α(s,t) W(s,t)
+     * with W = 1 − exp(−((s − t)/T)² / (2 g²)), g = guide_width: attention
+     * far from the concurrent actor frame costs, near it is free */
+    double guide, guide_width;
     /* 0: every term summed over its window (model.md §5); 1: each reconstruction
      * term divided by the number of values it sums (Keras' mean reduction), so
      * that α, β, γ weigh terms of about the size of the adversarial ones */
@@ -49,7 +54,7 @@ typedef struct rg_batch {
 
 typedef struct rg_losses {
     double d_adv, d_cls;             /* L_D: BCE(real, .9) + BCE(fake, 0); CE(real, y) + CE(fake, N) */
-    double g_adv, g_cls, skl, con, l1, vel; /* L_G's terms, unweighted (as reduced) */
+    double g_adv, g_cls, skl, con, l1, vel, att; /* L_G's terms, unweighted (as reduced) */
     double total_d, total_g;
 } rg_losses;
 

@@ -145,7 +145,8 @@ static int parse_terms(const char *s, int *terms, char *err, size_t errlen)
         const char *name;
         int bit;
     } t[] = {{"adv", RG_TERM_ADV}, {"cls", RG_TERM_CLS}, {"bone", RG_TERM_SKL},
-             {"con", RG_TERM_CON}, {"l1", RG_TERM_L1},   {"vel", RG_TERM_VEL}};
+             {"con", RG_TERM_CON}, {"l1", RG_TERM_L1},   {"vel", RG_TERM_VEL},
+             {"att", RG_TERM_ATT}};
     char buf[128];
     snprintf(buf, sizeof buf, "%s", s);
     *terms = 0;
@@ -156,8 +157,8 @@ static int parse_terms(const char *s, int *terms, char *err, size_t errlen)
             if (strcmp(tok, t[i].name) == 0)
                 break;
         if (i == sizeof t / sizeof t[0])
-            return rg_fail(err, errlen, "--terms: unknown term %s (adv, cls, bone, con, l1, vel)",
-                           tok);
+            return rg_fail(err, errlen,
+                           "--terms: unknown term %s (adv, cls, bone, con, l1, vel, att)", tok);
         *terms |= t[i].bit;
     }
     return *terms ? 0 : rg_fail(err, errlen, "--terms: no term given");
@@ -198,7 +199,9 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         opts_double(o, "--alpha", 0, 1e6, &r->to.alpha) ||
         opts_double(o, "--beta", 0, 1e6, &r->to.beta) ||
         opts_double(o, "--gamma", 0, 1e6, &r->to.gamma) ||
-        opts_double(o, "--vel", 0, 1e6, &r->to.vel))
+        opts_double(o, "--vel", 0, 1e6, &r->to.vel) ||
+        opts_double(o, "--guide", 0, 1e6, &r->to.guide) ||
+        opts_double(o, "--guide-width", 0.01, 10, &r->to.guide_width))
         return rg_fail(err, errlen, "bad option");
     if (r->holdout && r->holdout == r->val_subject)
         return rg_fail(err, errlen, "--val %d is the --holdout subject; choose another", r->val_subject);
@@ -219,6 +222,8 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         return -1;
     if (r->to.vel > 0)
         r->to.terms |= RG_TERM_VEL;
+    if (r->to.guide > 0)
+        r->to.terms |= RG_TERM_ATT;
     return 0;
 }
 
@@ -299,12 +304,14 @@ static int train_epoch(train_run *r, rg_losses *mean, char *err, size_t errlen)
         rg_trainer_step(r->tr, &bt, &l);
         mean->d_adv += l.d_adv, mean->d_cls += l.d_cls, mean->total_d += l.total_d;
         mean->g_adv += l.g_adv, mean->g_cls += l.g_cls, mean->skl += l.skl;
-        mean->con += l.con, mean->l1 += l.l1, mean->vel += l.vel, mean->total_g += l.total_g;
+        mean->con += l.con, mean->l1 += l.l1, mean->vel += l.vel, mean->att += l.att;
+        mean->total_g += l.total_g;
     }
     if (batches) {
         double k = 1.0 / batches;
         mean->d_adv *= k, mean->d_cls *= k, mean->total_d *= k, mean->g_adv *= k;
         mean->g_cls *= k, mean->skl *= k, mean->con *= k, mean->l1 *= k, mean->vel *= k;
+        mean->att *= k;
         mean->total_g *= k;
     }
     rc = 0;
@@ -343,6 +350,8 @@ static void progress(const train_run *r, int epoch, double lr, const rg_losses *
             l->skl, l->con, l->l1);
     if (r->to.terms & RG_TERM_VEL)
         fprintf(stderr, " vel %.4f", l->vel);
+    if (r->to.terms & RG_TERM_ATT)
+        fprintf(stderr, " att %.4f", l->att);
     fprintf(stderr, ")  ");
     if (v)
         fprintf(stderr, "val AFD %.4f m hand %.2fx jitter %.2fx%s  ", v->afd,
@@ -396,7 +405,7 @@ static void curve_line(const train_run *r, int epoch, double lr, double secs, co
         double v;
     } t[] = {{"l_d", l->total_d}, {"d_adv", l->d_adv}, {"d_cls", l->d_cls}, {"l_g", l->total_g},
              {"g_adv", l->g_adv}, {"g_cls", l->g_cls}, {"bone", l->skl},    {"con", l->con},
-             {"l1", l->l1},       {"vel", l->vel}};
+             {"l1", l->l1},       {"vel", l->vel},     {"att", l->att}};
     for (size_t i = 0; i < sizeof t / sizeof t[0]; i++) {
         fputs(", ", f);
         json_num(f, t[i].k, t[i].v);
@@ -702,6 +711,10 @@ int cmd_train(int argc, char **argv)
         {"--beta", NULL, "B", "0.01", "weight of the continuity loss", NULL},
         {"--gamma", NULL, "G", "1", "weight of the L1 loss", NULL},
         {"--vel", NULL, "W", "0", "weight of the velocity loss (L1 on first differences; 0: off)", NULL},
+        {"--guide", NULL, "W", "0",
+         "weight of the guided-attention term (attention far from the concurrent actor frame costs; 0: off)",
+         NULL},
+        {"--guide-width", NULL, "G", "0.2", "guided attention: the free band, as a fraction of the window", NULL},
         {"--reduce", NULL, "sum|mean", "sum",
          "reconstruction terms summed over a window (model.md) or divided by their count", NULL},
         {"--terms", NULL, "LIST", "adv,cls,bone,con,l1", "loss terms in use (ablations; vel: --vel)", NULL},

@@ -115,6 +115,8 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     o.beta = 0.3;
     o.gamma = 1.3;
     o.vel = 0.9;
+    o.guide = 1.7;
+    o.guide_width = 0.3;
     o.mean_terms = fx_mean_terms;
     f->tr = rg_trainer_new(f->m, B, T, &o, err, sizeof err);
     f->batch = (rg_batch){B, T, f->xa, f->xb, seeded ? f->x0 : NULL, f->y, fx_noise ? f->z : NULL};
@@ -219,6 +221,11 @@ static void test_g_all_noise(void)
     gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, noise, causal seeded");
     fx_noise = 0;
 }
+static void test_g_guided(void)
+{
+    gradcheck(1, RG_TERM_ATT, 0, 0, "L_G guided attention");
+    gradcheck(1, RG_TERM_ALL | RG_TERM_ATT, 1, 1, "L_G all + guided, causal seeded");
+}
 static void test_g_anchored(void)
 {
     fx_anchored = 1;
@@ -304,6 +311,7 @@ int main(void)
     RUN(test_g_mean_terms);
     RUN(test_g_all_noise);
     RUN(test_g_anchored);
+    RUN(test_g_guided);
     RUN(test_d_adv);
     RUN(test_d_cls);
     RUN(test_d_all);
