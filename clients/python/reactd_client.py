@@ -3,6 +3,10 @@
 proto/openapi.yaml) and of its WebSocket stream (proto/streaming.md), in
 the Python standard library alone: urllib, json, socket.
 
+Installed (`pip install ./clients/python`, see clients/README.md) it is the
+module `reactd_client` and the command `reactd-client`; uninstalled, the
+same file runs as `python3 clients/python/reactd_client.py`.
+
 As a library:
 
     import reactd_client as rc
@@ -19,6 +23,8 @@ As a library:
             answer = s.step(pose)                  # {"type":"reaction","t":..,"pose":..}
         summary = s.end()
 
+    body = rc.read_motion("pair_1_rec_0_user_1.txt")   # a dataset file, in metres
+
 Module-level react(), models(), health(), examples() do the same on a
 default Client (REACTD_URL, default http://127.0.0.1:8080; REACTD_API_KEY).
 
@@ -29,50 +35,74 @@ step-per-frame client is what a game loop or a script wants.
 
 From the command line:
 
-    reactd_client.py health
-    reactd_client.py models
-    reactd_client.py examples [--get hh8/waving --frames 40 --output request.json]
-    reactd_client.py react --input motion.json|motion.csv --output reaction.json|reaction.csv
-                           [--model hh8] [--want classes,attention] [--reactor-start pose.json]
-    reactd_client.py stream --input motion.json|motion.csv [--output reaction.csv]
-                            [--model hh8-online] [--attention] [--f32]
+    reactd-client health
+    reactd-client models
+    reactd-client examples [--get hh8/waving --frames 40 --output request.json]
+    reactd-client react --input MOTION --output reaction.json|reaction.csv
+                        [--model hh8] [--want classes,attention] [--reactor-start MOTION]
+    reactd-client stream --input MOTION [--output reaction.csv]
+                         [--model hh8-online] [--attention] [--f32]
 
-Every command takes --url (default $REACTD_URL or http://127.0.0.1:8080)
-and --api-key (default $REACTD_API_KEY).  CSV motion files hold one frame a
-line: J*3 comma-separated numbers x0,y0,z0,x1,... in the model's joint
-order; lines that are empty or start with # are skipped.  A JSON input is a
-/v1/react request body ({"actor": [...], "reactor_start": [...], "model":
-...}) or a bare list of frames.
+--url (default $REACTD_URL or http://127.0.0.1:8080) and --api-key
+(default $REACTD_API_KEY) go before or after the command.  A MOTION file
+is any of (told apart by their content, not their names):
+
+  - JSON: a /v1/react request body ({"actor": [...], "reactor_start": [...],
+    "model": ...}), an answer ({"reaction": [...]}) or a bare list of frames;
+  - CSV: one frame a line, J*3 numbers x0,y0,z0,x1,... in the model's joint
+    order (commas, semicolons, tabs or spaces), metres unless --units mm; a
+    first line that is not numbers is a header and skipped;
+  - the hh dataset's own lines, `<dt> <J> x0 y0 z0 ...` in millimetres
+    (pair_<P>_rec_<R>_user_<U>.txt), read in metres;
+  - the SBU dataset's skeleton_pos.txt lines, a frame number then 15 joints
+    of person 1 and of person 2 in normalized image coordinates, read in
+    metres with the dataset's own conversion (--person 2 for the second).
+
+Lines that are empty or start with # are skipped.
 """
+from __future__ import annotations
+
 import argparse
 import base64
 import hashlib
 import json
 import os
+import re
 import socket
 import struct
 import sys
 import urllib.error
 import urllib.parse
 import urllib.request
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
+
+__version__ = "0.1.0"
+__all__ = ["Client", "Stream", "WebSocket", "ReactdError", "WebSocketClosed", "health",
+           "models", "examples", "react", "read_motion", "read_pose", "read_csv",
+           "write_csv", "main", "DEFAULT_URL", "__version__"]
 
 DEFAULT_URL = "http://127.0.0.1:8080"
 WS_GUID = "258EAFA5-E914-47DA-95CA-C5AB0DC85B11"
+
+Joint = List[float]          # [x, y, z], metres
+Pose = List[Joint]           # J joints
+Sequence3D = List[Pose]      # T frames
+JSON = Dict[str, Any]
 
 
 class ReactdError(Exception):
     """An error answer of reactd: {"error": {"code", "type", "message"}}."""
 
-    def __init__(self, status, type_, message):
+    def __init__(self, status: int, type_: str, message: str) -> None:
         super().__init__(f"{status} {type_}: {message}")
         self.status, self.type, self.message = status, type_, message
 
 
-def _error_from(status, body):
+def _error_from(status: int, body: Union[bytes, str]) -> ReactdError:
     try:
         e = json.loads(body)["error"]
         return ReactdError(e.get("code", status), e.get("type", "error"), e.get("message", ""))
-    except (ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError, AttributeError):
         text = body.decode("utf-8", "replace") if isinstance(body, bytes) else str(body)
         return ReactdError(status, "http_error", text.strip()[:200])
 
@@ -81,18 +111,20 @@ class Client:
     """One reactd server.  Every method returns the decoded JSON answer or
     raises ReactdError (an error answer) or OSError (no connection)."""
 
-    def __init__(self, url=None, api_key=None, timeout=120):
-        self.url = (url or os.environ.get("REACTD_URL") or DEFAULT_URL).rstrip("/")
-        self.api_key = api_key if api_key is not None else os.environ.get("REACTD_API_KEY")
+    def __init__(self, url: Optional[str] = None, api_key: Optional[str] = None,
+                 timeout: float = 120) -> None:
+        self.url: str = (url or os.environ.get("REACTD_URL") or DEFAULT_URL).rstrip("/")
+        self.api_key: Optional[str] = (api_key if api_key is not None
+                                       else os.environ.get("REACTD_API_KEY"))
         self.timeout = timeout
 
-    def _headers(self):
-        h = {"Accept": "application/json"}
+    def _headers(self) -> Dict[str, str]:
+        h = {"Accept": "application/json", "User-Agent": "reactd-client-python/" + __version__}
         if self.api_key:
             h["Authorization"] = "Bearer " + self.api_key
         return h
 
-    def request(self, method, path, body=None):
+    def request(self, method: str, path: str, body: Optional[Any] = None) -> Any:
         data = None
         headers = self._headers()
         if body is not None:
@@ -105,7 +137,7 @@ class Client:
         except urllib.error.HTTPError as e:
             raise _error_from(e.code, e.read()) from None
 
-    def health(self):
+    def health(self) -> JSON:
         try:
             return self.request("GET", "/healthz")
         except ReactdError as e:  # 503 {"status":"draining"} is an answer too
@@ -113,23 +145,26 @@ class Client:
                 return {"status": "draining"}
             raise
 
-    def models(self):
+    def models(self) -> JSON:
         return self.request("GET", "/v1/models")
 
-    def model(self, name):
+    def model(self, name: str) -> JSON:
         return self.request("GET", "/v1/models/" + urllib.parse.quote(name, safe=""))
 
-    def examples(self):
+    def examples(self) -> JSON:
         return self.request("GET", "/v1/examples")
 
-    def example(self, skeleton, cls, model=None, frames=None):
+    def example(self, skeleton: str, cls: str, model: Optional[str] = None,
+                frames: Optional[int] = None) -> JSON:
         q = {k: v for k, v in (("model", model), ("frames", frames)) if v is not None}
         path = "/v1/examples/%s/%s" % (urllib.parse.quote(skeleton, safe=""),
                                        urllib.parse.quote(cls, safe=""))
         return self.request("GET", path + ("?" + urllib.parse.urlencode(q) if q else ""))
 
-    def react(self, actor, model=None, want=None, reactor_start=None):
-        body = {"actor": actor}
+    def react(self, actor: Sequence3D, model: Optional[str] = None,
+              want: Optional[Iterable[str]] = None,
+              reactor_start: Optional[Pose] = None) -> JSON:
+        body: JSON = {"actor": actor}
         if model is not None:
             body["model"] = model
         if want:
@@ -138,7 +173,8 @@ class Client:
             body["reactor_start"] = reactor_start
         return self.request("POST", "/v1/react", body)
 
-    def stream(self, model=None, want=None, reactor_start=None, encoding="json"):
+    def stream(self, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
+               reactor_start: Optional[Pose] = None, encoding: str = "json") -> "Stream":
         """A started streaming session (Stream.ready holds the ready message)."""
         s = Stream(self.url, api_key=self.api_key, timeout=self.timeout)
         try:
@@ -151,26 +187,27 @@ class Client:
 
 # ---- the module-level API: one default client -----------------------------------
 
-def health(url=None):
+def health(url: Optional[str] = None) -> JSON:
     return Client(url).health()
 
 
-def models(url=None):
+def models(url: Optional[str] = None) -> JSON:
     return Client(url).models()
 
 
-def examples(url=None):
+def examples(url: Optional[str] = None) -> JSON:
     return Client(url).examples()
 
 
-def react(actor, model=None, want=None, reactor_start=None, url=None):
+def react(actor: Sequence3D, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
+          reactor_start: Optional[Pose] = None, url: Optional[str] = None) -> JSON:
     return Client(url).react(actor, model=model, want=want, reactor_start=reactor_start)
 
 
 # ---- WebSocket (RFC 6455, client side) ------------------------------------------
 
 class WebSocketClosed(Exception):
-    def __init__(self, code, reason):
+    def __init__(self, code: int, reason: str) -> None:
         super().__init__(f"WebSocket closed: {code} {reason}".strip())
         self.code, self.reason = code, reason
 
@@ -179,15 +216,16 @@ class WebSocket:
     """A minimal blocking RFC 6455 client: text and binary messages, masked
     frames, fragmented messages reassembled, pings answered with pongs."""
 
-    def __init__(self, url, headers=None, timeout=60):
+    def __init__(self, url: str, headers: Optional[Dict[str, str]] = None,
+                 timeout: float = 60) -> None:
         u = urllib.parse.urlsplit(url)
         if u.scheme not in ("ws", "http"):
             raise ValueError(f"{url}: only ws:// and http:// URLs (no TLS in this client)")
-        host, port = u.hostname, u.port or 80
+        host, port = u.hostname or "127.0.0.1", u.port or 80
         path = (u.path or "/") + ("?" + u.query if u.query else "")
         self.sock = socket.create_connection((host, port), timeout=timeout)
         self.buf = b""
-        self.closed = None
+        self.closed: Optional[Tuple[int, str]] = None
         key = base64.b64encode(os.urandom(16)).decode()
         hostport = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
         lines = [f"GET {path} HTTP/1.1", f"Host: {hostport}", "Upgrade: websocket",
@@ -199,7 +237,7 @@ class WebSocket:
         status_line, *hdr_lines = head.decode("latin-1").split("\r\n")
         parts = status_line.split(" ", 2)
         status = int(parts[1]) if len(parts) > 1 and parts[1].isdigit() else 0
-        hdrs = {}
+        hdrs: Dict[str, str] = {}
         for h in hdr_lines:
             if ":" in h:
                 k, v = h.split(":", 1)
@@ -214,7 +252,7 @@ class WebSocket:
             self.sock.close()
             raise ReactdError(status, "protocol_error", "bad Sec-WebSocket-Accept")
 
-    def _read_until(self, mark):
+    def _read_until(self, mark: bytes) -> bytes:
         while mark not in self.buf:
             chunk = self.sock.recv(65536)
             if not chunk:
@@ -223,7 +261,7 @@ class WebSocket:
         head, self.buf = self.buf.split(mark, 1)
         return head
 
-    def _read_exact(self, n):
+    def _read_exact(self, n: int) -> bytes:
         while len(self.buf) < n:
             chunk = self.sock.recv(65536)
             if not chunk:
@@ -232,7 +270,7 @@ class WebSocket:
         out, self.buf = self.buf[:n], self.buf[n:]
         return out
 
-    def send_frame(self, opcode, payload, fin=True):
+    def send_frame(self, opcode: int, payload: bytes, fin: bool = True) -> None:
         n = len(payload)
         head = bytes([(0x80 if fin else 0) | opcode])
         if n < 126:
@@ -245,14 +283,14 @@ class WebSocket:
         body = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
         self.sock.sendall(head + mask + body)
 
-    def send(self, message):
+    def send(self, message: Union[str, bytes]) -> None:
         """A str goes as a text message, bytes as a binary one."""
         if isinstance(message, str):
             self.send_frame(0x1, message.encode())
         else:
             self.send_frame(0x2, bytes(message))
 
-    def _frame(self):
+    def _frame(self) -> Tuple[bool, int, bytes]:
         b0, b1 = self._read_exact(2)
         fin, opcode, n = b0 & 0x80, b0 & 0x0F, b1 & 0x7F
         if n == 126:
@@ -265,12 +303,13 @@ class WebSocket:
             data = bytes(b ^ mask[i % 4] for i, b in enumerate(data))
         return bool(fin), opcode, data
 
-    def recv(self):
+    def recv(self) -> Union[str, bytes]:
         """The next data message: str (text) or bytes (binary).  A Close from
         the server is answered and raises WebSocketClosed(code, reason)."""
         if self.closed:
             raise WebSocketClosed(*self.closed)
-        parts, kind = [], None
+        parts: List[bytes] = []
+        kind = None
         while True:
             fin, opcode, data = self._frame()
             if opcode == 0x9:  # ping
@@ -295,7 +334,7 @@ class WebSocket:
                 msg = b"".join(parts)
                 return msg.decode("utf-8") if kind == 0x1 else msg
 
-    def close(self, code=1000):
+    def close(self, code: int = 1000) -> None:
         if self.closed:
             return
         try:
@@ -311,7 +350,7 @@ class WebSocket:
         except OSError:
             pass
 
-    def _frame_until_close(self):
+    def _frame_until_close(self) -> None:
         _, opcode, _ = self._frame()
         if opcode == 0x8:
             raise WebSocketClosed(1000, "")
@@ -320,23 +359,24 @@ class WebSocket:
 class Stream:
     """One streaming session on GET /v1/stream (proto/streaming.md)."""
 
-    def __init__(self, url=None, api_key=None, timeout=60):
+    def __init__(self, url: Optional[str] = None, api_key: Optional[str] = None,
+                 timeout: float = 60) -> None:
         base = (url or os.environ.get("REACTD_URL") or DEFAULT_URL).rstrip("/")
         u = urllib.parse.urlsplit(base)
         ws_url = urllib.parse.urlunsplit(("ws", u.netloc, u.path + "/v1/stream", "", ""))
         headers = {"Authorization": "Bearer " + api_key} if api_key else None
         self.ws = WebSocket(ws_url, headers=headers, timeout=timeout)
-        self.ready = None
+        self.ready: Optional[JSON] = None
         self.encoding = "json"
         self.joints = 0
 
-    def __enter__(self):
+    def __enter__(self) -> "Stream":
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: Any) -> None:
         self.close()
 
-    def _recv_json(self):
+    def _recv_json(self) -> Any:
         m = self.ws.recv()
         if isinstance(m, bytes):
             return m
@@ -346,8 +386,9 @@ class Stream:
             raise ReactdError(e.get("code", 0), e.get("type", "error"), e.get("message", ""))
         return j
 
-    def start(self, model=None, want=None, reactor_start=None, encoding="json"):
-        msg = {"type": "start"}
+    def start(self, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
+              reactor_start: Optional[Pose] = None, encoding: str = "json") -> JSON:
+        msg: JSON = {"type": "start"}
         if model is not None:
             msg["model"] = model
         if want:
@@ -357,12 +398,13 @@ class Stream:
         if encoding != "json":
             msg["encoding"] = encoding
         self.ws.send(json.dumps(msg))
-        self.ready = self._recv_json()
-        self.encoding = self.ready.get("encoding", "json")
-        self.joints = self.ready.get("joints", 0)
-        return self.ready
+        ready: JSON = self._recv_json()
+        self.ready = ready
+        self.encoding = ready.get("encoding", "json")
+        self.joints = ready.get("joints", 0)
+        return ready
 
-    def step(self, pose):
+    def step(self, pose: Pose) -> Any:
         """Send one actor pose; the reaction message (json encoding) or the
         reactor pose as [[x,y,z], ...] (f32 encoding)."""
         if self.encoding == "f32":
@@ -374,74 +416,159 @@ class Stream:
         self.ws.send(json.dumps({"type": "frame", "pose": pose}))
         return self._recv_json()
 
-    def end(self):
+    def end(self) -> JSON:
         """The summary ({"type":"summary","frames","classes","realism"})."""
         self.ws.send(json.dumps({"type": "end"}))
-        s = self._recv_json()
+        s: JSON = self._recv_json()
         try:
             self.ws.recv()  # the server's Close 1000
         except WebSocketClosed:
             pass
         return s
 
-    def close(self):
+    def close(self) -> None:
         self.ws.close()
 
 
 # ---- motion files --------------------------------------------------------------
 
-def read_csv(path):
-    """Frames of a CSV motion file: one frame a line, J*3 numbers."""
-    frames = []
-    with open(path) as f:
-        for n, line in enumerate(f, 1):
-            s = line.strip()
-            if not s or s.startswith("#"):
-                continue
-            try:
-                v = [float(x) for x in s.split(",")]
-            except ValueError:
-                raise ValueError(f"{path}:{n}: not a list of numbers") from None
-            if len(v) % 3:
-                raise ValueError(f"{path}:{n}: {len(v)} values, not a multiple of 3")
-            if frames and len(v) != 3 * len(frames[0]):
-                raise ValueError(f"{path}:{n}: {len(v)} values, expected {3 * len(frames[0])}")
-            frames.append([v[i:i + 3] for i in range(0, len(v), 3)])
-    if not frames:
+_SEP = re.compile(r"[,;\s]+")
+SBU_JOINTS = 15
+
+
+def _sbu_metres(x: float, y: float, z: float) -> Joint:
+    """SBU's normalized image coordinates to metres, y up: the dataset's own
+    conversion to millimetres (X = 1280 - 2560 x, Y = 960 - 1920 y,
+    Z = z 10000 / 7.8125), as reactgan's loader (model/data_sbu.c) does."""
+    return [(1280.0 - 2560.0 * x) * 0.001, (960.0 - 1920.0 * y) * 0.001,
+            z * (10000.0 / 7.8125) * 0.001]
+
+
+def _numbers(text: str, path: str) -> List[Tuple[int, List[float]]]:
+    """(line number, values) of each data line; a first line that is not
+    numbers (a CSV header) is skipped."""
+    rows: List[Tuple[int, List[float]]] = []
+    for n, line in enumerate(text.splitlines(), 1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        fields = [f for f in _SEP.split(s) if f]
+        try:
+            v = [float(x) for x in fields]
+        except ValueError:
+            if not rows and not any(_is_number(f) for f in fields):
+                continue  # a header line: x0,y0,z0,...
+            bad = next(f for f in fields if not _is_number(f))
+            raise ValueError(f"{path}:{n}: not a number: {bad[:40]!r}") from None
+        if not all(x == x and abs(x) != float("inf") for x in v):
+            raise ValueError(f"{path}:{n}: not a finite number")
+        rows.append((n, v))
+    return rows
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False
+
+
+def parse_motion_text(text: str, path: str = "<motion>", units: Optional[str] = None,
+                      person: int = 1) -> JSON:
+    """A request body ({"actor": ...}) from the text of a motion file: JSON,
+    CSV, an hh dataset file or an SBU skeleton_pos.txt (see the module's
+    help).  The kind is told from the numbers of the first data line: J*3
+    is CSV, 2 + 3J with J as its second number is hh, 1 + 2*15*3 is SBU."""
+    t = text.strip()
+    if t[:1] in ("{", "["):
+        try:
+            j = json.loads(t)
+        except ValueError as e:
+            raise ValueError(f"{path}: not valid JSON: {e}") from None
+        if isinstance(j, list):
+            return {"actor": j}
+        if isinstance(j, dict) and isinstance(j.get("actor"), list):
+            return j
+        if isinstance(j, dict) and isinstance(j.get("reaction"), list):
+            return {"actor": j["reaction"]}
+        raise ValueError(f"{path}: expected a request body with \"actor\", or a list of frames")
+    if units not in (None, "m", "mm"):
+        raise ValueError(f"units: expected m or mm, got {units!r}")
+    if person not in (1, 2):
+        raise ValueError(f"person: expected 1 or 2, got {person!r}")
+    rows = _numbers(text, path)
+    if not rows:
         raise ValueError(f"{path}: no frames")
-    return frames
+    n0, v0 = rows[0]
+    nv = len(v0)
+    if nv % 3 == 0 and nv:
+        kind = "csv"
+    elif nv % 3 == 2 and nv >= 5 and v0[1] == (nv - 2) // 3:
+        kind = "hh"
+    elif nv == 1 + 2 * 3 * SBU_JOINTS:
+        kind = "sbu"
+    else:
+        raise ValueError(
+            f"{path}:{n0}: {nv} values: expected J*3 (CSV x0,y0,z0,...), <dt> <J> and J*3 "
+            f"millimetres (the hh dataset's lines), or a frame number and 2 x 15 x 3 "
+            f"(SBU skeleton_pos.txt)")
+    scale = 0.001 if (kind == "hh" or units == "mm") else 1.0
+    frames: Sequence3D = []
+    for n, v in rows:
+        if len(v) != nv:
+            raise ValueError(f"{path}:{n}: {len(v)} values, expected {nv} (as line {n0})")
+        if kind == "hh":
+            if v[1] != v0[1]:
+                raise ValueError(f"{path}:{n}: joint count {v[1]:g}, expected {v0[1]:g}")
+            xyz = v[2:]
+        elif kind == "sbu":
+            off = 1 + 3 * SBU_JOINTS * (person - 1)
+            xyz = [c for j in range(SBU_JOINTS)
+                   for c in _sbu_metres(*v[off + 3 * j: off + 3 * j + 3])]
+        else:
+            xyz = v
+        frames.append([[c * scale for c in xyz[i:i + 3]] for i in range(0, len(xyz), 3)])
+    return {"actor": frames}
 
 
-def write_csv(path, frames):
+def read_motion(path: str, units: Optional[str] = None, person: int = 1) -> JSON:
+    """A request body from a motion file: {"actor": ..., maybe "reactor_start", "model"}.
+    JSON, CSV, hh dataset .txt and SBU skeleton_pos.txt are told apart by content."""
+    with open(path, encoding="utf-8-sig") as f:
+        text = f.read()
+    return parse_motion_text(text, path, units=units, person=person)
+
+
+def read_csv(path: str, units: Optional[str] = None) -> Sequence3D:
+    """Frames of a CSV motion file (or of any motion file read_motion reads)."""
+    return read_motion(path, units=units)["actor"]
+
+
+def write_csv(path: Union[str, "os.PathLike[str]"], frames: Sequence3D) -> None:
     with open(path, "w") as f:
         for pose in frames:
             f.write(",".join(repr(float(x)) for p in pose for x in p) + "\n")
 
 
-def read_motion(path):
-    """A request body from a motion file: {"actor": ..., maybe "reactor_start", "model"}."""
-    if path.lower().endswith(".csv"):
-        return {"actor": read_csv(path)}
-    with open(path) as f:
-        j = json.load(f)
-    if isinstance(j, list):
-        return {"actor": j}
-    if isinstance(j, dict) and "actor" in j:
-        return j
-    raise ValueError(f"{path}: expected a request body with \"actor\", or a list of frames")
-
-
-def read_pose(path):
-    if path.lower().endswith(".csv"):
-        return read_csv(path)[0]
-    with open(path) as f:
-        j = json.load(f)
-    return j.get("reactor_start") if isinstance(j, dict) else j
+def read_pose(path: str, units: Optional[str] = None, person: int = 1) -> Pose:
+    """One pose: a JSON pose, the reactor_start of a JSON request, or the
+    first frame of any motion file."""
+    with open(path, encoding="utf-8-sig") as f:
+        text = f.read()
+    if text.strip()[:1] in ("{", "["):
+        j = json.loads(text)
+        if isinstance(j, dict) and "reactor_start" in j:
+            return j["reactor_start"]
+        if isinstance(j, list) and j and isinstance(j[0], list) and j[0] and \
+                isinstance(j[0][0], (int, float)):
+            return j  # a bare pose [[x,y,z], ...]
+    return parse_motion_text(text, path, units=units, person=person)["actor"][0]
 
 
 # ---- command line --------------------------------------------------------------
 
-def _print(obj, out=None):
+def _print(obj: Any, out: Optional[str] = None) -> None:
     text = json.dumps(obj, indent=None if out else 2) + "\n"
     if out:
         with open(out, "w") as f:
@@ -450,15 +577,22 @@ def _print(obj, out=None):
         sys.stdout.write(text)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog="reactd_client.py", description=__doc__.split("\n\n")[0],
+def _parser(prog: str) -> argparse.ArgumentParser:
+    def connection(p: argparse.ArgumentParser, default: Any) -> None:
+        # the same options on the main parser and on each command: given before
+        # the command they set the value, after it they override it (the
+        # commands' default SUPPRESS leaves the main parser's value alone)
+        p.add_argument("--url", default=default,
+                       help="reactd's base URL (default $REACTD_URL or %s)" % DEFAULT_URL)
+        p.add_argument("--api-key", default=default, help="API key (default $REACTD_API_KEY)")
+
+    ap = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="version", version="%(prog)s " + __version__)
+    connection(ap, None)
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--url", default=os.environ.get("REACTD_URL") or DEFAULT_URL,
-                        help="reactd's base URL (default $REACTD_URL or %(default)s)")
-    common.add_argument("--api-key", default=os.environ.get("REACTD_API_KEY"),
-                        help="API key (default $REACTD_API_KEY)")
-    sub = ap.add_subparsers(dest="cmd", required=True)
+    connection(common, argparse.SUPPRESS)
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
     sub.add_parser("health", parents=[common], help="GET /healthz")
     sub.add_parser("models", parents=[common], help="GET /v1/models")
     p = sub.add_parser("examples", parents=[common], help="GET /v1/examples, or one example body")
@@ -468,19 +602,42 @@ def main(argv=None):
     p.add_argument("--output", "-o", help="write the JSON here instead of stdout")
     for name, helptext in (("react", "POST /v1/react"), ("stream", "frame by frame on /v1/stream")):
         p = sub.add_parser(name, parents=[common], help=helptext)
-        p.add_argument("--input", "-i", required=True, help="motion.json or motion.csv")
+        p.add_argument("--input", "-i", required=True, metavar="MOTION",
+                       help="JSON, CSV, an hh dataset .txt or an SBU skeleton_pos.txt")
         p.add_argument("--output", "-o", help="reaction.json (the whole answer) or reaction.csv "
                        "(the reaction's frames); default: JSON on stdout")
         p.add_argument("--model", help="model name (default: the input's, else the server's)")
-        p.add_argument("--reactor-start", metavar="FILE",
-                       help="B's first pose (JSON pose or request, or CSV) for seeded models")
+        p.add_argument("--reactor-start", metavar="MOTION",
+                       help="B's first pose for seeded models (a JSON pose or request, or "
+                       "the first frame of a motion file)")
+        p.add_argument("--units", choices=("m", "mm"),
+                       help="units of CSV input (default m; hh dataset files are mm)")
+        p.add_argument("--person", type=int, choices=(1, 2), default=1,
+                       help="which person of an SBU file is the actor (default 1)")
         if name == "react":
             p.add_argument("--want", default="", help="comma-separated: classes,attention")
         else:
             p.add_argument("--attention", action="store_true", help="ask for attention weights")
             p.add_argument("--f32", action="store_true", help="binary float32 poses")
-    a = ap.parse_args(argv)
-    c = Client(a.url, api_key=a.api_key)
+    return ap
+
+
+def _seeded_hint(e: ReactdError, model: Optional[str]) -> str:
+    if e.message.startswith("reactor_start: required"):
+        return (f" ({model or 'the model'} is a seeded model: give --reactor-start MOTION, or "
+                f"an input with \"reactor_start\", e.g. from "
+                f"`examples --get hh8/waving --model {model or 'MODEL'}`)")
+    return ""
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    prog = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "reactd-client"
+    if prog in ("__main__.py", "-c", ""):
+        prog = "reactd-client"
+    a = _parser(prog).parse_args(argv)
+    url = a.url or os.environ.get("REACTD_URL") or DEFAULT_URL
+    c = Client(url, api_key=a.api_key)
+    model: Optional[str] = None
     try:
         if a.cmd == "health":
             _print(c.health())
@@ -493,9 +650,10 @@ def main(argv=None):
             else:
                 _print(c.examples(), a.output)
         else:
-            body = read_motion(a.input)
+            body = read_motion(a.input, units=a.units, person=a.person)
             model = a.model or body.get("model")
-            rs = read_pose(a.reactor_start) if a.reactor_start else body.get("reactor_start")
+            rs = (read_pose(a.reactor_start, units=a.units, person=a.person)
+                  if a.reactor_start else body.get("reactor_start"))
             if a.cmd == "react":
                 want = [w for w in a.want.split(",") if w]
                 r = c.react(body["actor"], model=model, want=want, reactor_start=rs)
@@ -511,8 +669,9 @@ def main(argv=None):
                         if not a.f32:
                             answers.append(m)
                     summary = s.end()
-                r = {"model": s.ready.get("model"), "frames": len(reaction),
-                     "joints": s.ready.get("joints"), "reaction": reaction,
+                ready = s.ready or {}
+                r = {"model": ready.get("model"), "frames": len(reaction),
+                     "joints": ready.get("joints"), "reaction": reaction,
                      "classes": summary.get("classes"), "realism": summary.get("realism")}
                 if a.attention:
                     r["attention"] = [m.get("attention") for m in answers]
@@ -525,7 +684,7 @@ def main(argv=None):
                 print(f"{a.cmd}: {len(reaction)} frames of {r.get('model')} -> {a.output}"
                       + (f" (predicted {pred})" if pred else ""), file=sys.stderr)
     except ReactdError as e:
-        print(f"reactd_client: {e}", file=sys.stderr)
+        print(f"reactd_client: {e}{_seeded_hint(e, model)}", file=sys.stderr)
         return 1
     except (OSError, ValueError, WebSocketClosed) as e:
         print(f"reactd_client: {e}", file=sys.stderr)

@@ -1,6 +1,8 @@
-"""The clients of clients/ against a live reactd: the Python client (library
-and command line), the curl scripts, the C examples (embedded libreact and
-the HTTP client), and GET /v1/examples behind them."""
+"""The clients of clients/ against a live reactd: the curl scripts, the C
+examples (embedded libreact and the HTTP client), and GET /v1/examples
+behind them.  The Python, JavaScript, Unity and Godot clients have their
+suites in tests/clients/ (the Python client's is run against the package
+pip-installed in a venv)."""
 import json
 import os
 import subprocess
@@ -13,7 +15,6 @@ from reactd_testlib import REPO, make_model
 sys.path.insert(0, os.path.join(REPO, "clients", "python"))
 import reactd_client as rc  # noqa: E402
 
-CLIENT = os.path.join(REPO, "clients", "python", "reactd_client.py")
 CURL = os.path.join(REPO, "clients", "curl")
 EXAMPLES_BIN = os.path.join(REPO, "build", "examples")
 
@@ -93,141 +94,6 @@ def test_viewer_files_are_served(url):
     with pytest.raises(urllib.error.HTTPError) as e:
         urllib.request.urlopen(url + "/web/..%2Fhttp.c")
     assert e.value.code == 404
-
-
-# ---- the Python client ------------------------------------------------------------
-
-def test_python_health_models(client):
-    assert client.health() == {"status": "ok"}
-    m = client.models()
-    assert m["default"] == "hh8"
-    assert [x["name"] for x in m["models"]] == ["hh8", "hh8-online", "sbu15-synth"]
-    assert client.model("hh8-online")["start"] == "seeded"
-    with pytest.raises(rc.ReactdError) as e:
-        client.model("nope")
-    assert e.value.status == 404 and e.value.type == "not_found"
-
-
-def test_python_module_functions(url, monkeypatch):
-    monkeypatch.setenv("REACTD_URL", url)
-    assert rc.health() == {"status": "ok"}
-    assert rc.models()["default"] == "hh8"
-    assert len(rc.examples()["examples"]) == 12
-    b = rc.Client(url).example("hh8", "shaking", frames=12)
-    r = rc.react(b["actor"], model="hh8", want=["classes", "attention"])
-    assert r["frames"] == 12 and len(r["attention"]) == 12
-    assert r["classes"]["labels"][-1] == "synthesized"
-
-
-def test_python_react_matches_raw_post(client):
-    b = client.example("hh8", "rocket", model="hh8-online", frames=20)
-    r = client.react(b["actor"], model="hh8-online", want=["classes"],
-                     reactor_start=b["reactor_start"])
-    raw = client.request("POST", "/v1/react", {"model": "hh8-online", "actor": b["actor"],
-                                               "reactor_start": b["reactor_start"],
-                                               "return": ["classes"]})
-    assert r == raw
-    with pytest.raises(rc.ReactdError) as e:
-        client.react(b["actor"], model="hh8-online")
-    assert e.value.status == 400 and "reactor_start" in e.value.message
-
-
-def test_csv_round_trip(client, tmp_path):
-    b = client.example("hh8", "waving", frames=15)
-    p = tmp_path / "motion.csv"
-    rc.write_csv(p, b["actor"])
-    lines = p.read_text().splitlines()
-    assert len(lines) == 15 and all(len(x.split(",")) == 24 for x in lines)
-    assert rc.read_csv(str(p)) == b["actor"]  # repr() of a float reads back exactly
-    bad = tmp_path / "bad.csv"
-    bad.write_text("1,2,3\n1,2\n")
-    with pytest.raises(ValueError, match="bad.csv:2"):
-        rc.read_csv(str(bad))
-
-
-def test_cli(url, tmp_path):
-    py = sys.executable
-    p = run([py, CLIENT, "health", "--url", url])
-    assert p.returncode == 0 and json.loads(p.stdout) == {"status": "ok"}
-    p = run([py, CLIENT, "models"], env={"REACTD_URL": url})
-    assert p.returncode == 0 and json.loads(p.stdout)["default"] == "hh8"
-    req = tmp_path / "request.json"
-    p = run([py, CLIENT, "examples", "--url", url, "--get", "hh8/waving", "--frames", "30",
-             "--output", str(req)])
-    assert p.returncode == 0, p.stderr
-    # JSON in, CSV out
-    out_csv = tmp_path / "reaction.csv"
-    p = run([py, CLIENT, "react", "--url", url, "--input", str(req), "--output", str(out_csv),
-             "--model", "hh8", "--want", "classes,attention"])
-    assert p.returncode == 0, p.stderr
-    assert "30 frames of hh8" in p.stderr and "predicted" in p.stderr
-    reaction = rc.read_csv(str(out_csv))
-    direct = rc.Client(url).react(json.loads(req.read_text())["actor"], model="hh8")
-    assert reaction == direct["reaction"]
-    # CSV in, JSON out
-    motion = tmp_path / "motion.csv"
-    rc.write_csv(motion, json.loads(req.read_text())["actor"])
-    out_json = tmp_path / "reaction.json"
-    p = run([py, CLIENT, "react", "--url", url, "-i", str(motion), "-o", str(out_json),
-             "--want", "classes"])
-    assert p.returncode == 0, p.stderr
-    r = json.loads(out_json.read_text())
-    assert r["reaction"] == direct["reaction"] and "classes" in r and "attention" not in r
-    # a seeded model from CSV needs --reactor-start
-    p = run([py, CLIENT, "react", "--url", url, "-i", str(motion), "--model", "hh8-online"])
-    assert p.returncode == 1 and "reactor_start: required by this model" in p.stderr
-    seeded = tmp_path / "seeded.json"
-    seeded.write_text(json.dumps(rc.Client(url).example("hh8", "waving", model="hh8-online",
-                                                        frames=30)))
-    p = run([py, CLIENT, "react", "--url", url, "-i", str(motion), "--model", "hh8-online",
-             "--reactor-start", str(seeded)])
-    assert p.returncode == 0, p.stderr
-    assert json.loads(p.stdout)["model"] == "hh8-online"
-    # no server
-    p = run([py, CLIENT, "health", "--url", "http://127.0.0.1:9"])
-    assert p.returncode == 2 and "reactd_client:" in p.stderr
-
-
-def _has_stream(url):
-    try:
-        rc.Client(url).request("GET", "/v1/stream")
-    except rc.ReactdError as e:
-        return e.status != 404
-    return True
-
-
-def test_python_stream(url, client, tmp_path):
-    b = client.example("hh8", "waving", model="hh8-online", frames=12)
-    if not _has_stream(url):
-        with pytest.raises(rc.ReactdError) as e:
-            client.stream(model="hh8-online", reactor_start=b["reactor_start"])
-        assert e.value.status == 404
-        p = run([sys.executable, CLIENT, "stream", "--url", url, "-i", "/dev/null"])
-        assert p.returncode != 0
-        pytest.skip("this reactd has no /v1/stream (the WebSocket client got its 404)")
-    with client.stream(model="hh8-online", want=["attention"],
-                       reactor_start=b["reactor_start"]) as s:
-        assert s.ready["type"] == "ready" and s.ready["joints"] == 8
-        answers = [s.step(p) for p in b["actor"]]
-        summary = s.end()
-    assert [a["t"] for a in answers] == list(range(12))
-    assert all(len(a["attention"]) == a["t"] + 1 for a in answers)
-    assert summary["type"] == "summary" and summary["frames"] == 12
-    # the stream's poses are the causal model's offline reaction
-    off = client.react(b["actor"], model="hh8-online", reactor_start=b["reactor_start"])
-    for a, o in zip(answers, off["reaction"]):
-        assert max(abs(x - y) for p, q in zip(a["pose"], o) for x, y in zip(p, q)) < 1e-4
-    with client.stream(model="hh8-online", reactor_start=b["reactor_start"],
-                       encoding="f32") as s:
-        poses = [s.step(p) for p in b["actor"][:3]]
-        s.end()
-    assert len(poses) == 3 and len(poses[0]) == 8
-    out = tmp_path / "streamed.csv"
-    req = tmp_path / "req.json"
-    req.write_text(json.dumps(b))
-    p = run([sys.executable, CLIENT, "stream", "--url", url, "-i", str(req), "-o", str(out)])
-    assert p.returncode == 0, p.stderr
-    assert len(rc.read_csv(str(out))) == 12
 
 
 # ---- the curl scripts ---------------------------------------------------------------
