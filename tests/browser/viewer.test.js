@@ -73,6 +73,8 @@ async function shot(page, name) {
   const outside = [];
   page.on("console", (m) => { if (m.type() === "error") consoleErrors.push(m.text()); });
   page.on("pageerror", (e) => consoleErrors.push("pageerror: " + e.message));
+  const modules = [];
+  page.on("request", (r) => { if (r.url().endsWith(".js")) modules.push(r.url()); });
   page.on("request", (r) => { if (!r.url().startsWith(BASE) && !r.url().startsWith(BASE.replace("http", "ws")) && !r.url().startsWith("data:")) outside.push(r.url()); });
 
   const models = (await api("/v1/models")).json;
@@ -199,6 +201,33 @@ async function shot(page, name) {
     const s = await page.evaluate(() => viewerState);
     assert(s.reaction.length === T && s.reaction[0].length === J, "reaction shape");
     assert(s.attention.length === T, "attention rows");
+  });
+
+  await test("the page runs on the JavaScript client module (/web/reactd-client.js)", async () => {
+    assert(modules.some((u) => u === BASE + "/web/reactd-client.js"), "not loaded: " + modules.join(", "));
+    const served = await (await fetch(BASE + "/web/reactd-client.js")).text();
+    const pkg = fs.readFileSync(path.join(__dirname, "..", "..", "clients", "js", "reactd-client.js"), "utf8");
+    assert(served === pkg, "the served module is not clients/js/reactd-client.js");
+  });
+
+  await test("a dropped hh dataset file (<dt> 8 x0 y0 z0 ... in millimetres) is read in metres", async () => {
+    const T = 10;
+    const real = path.join(__dirname, "..", "..", "..", "shared", "data", "hh", "shaking", "pair_2_rec_1_user_1.txt");
+    const lines = fs.existsSync(real) ? fs.readFileSync(real, "utf8").split("\n").filter((l) => l.trim()).slice(0, T)
+      : direct.reaction.slice(0, T).map((p) => "0.033 8 " + p.flat().map((x) => (1000 * x).toFixed(3)).join(" "));
+    const name = fs.existsSync(real) ? "pair_2_rec_1_user_1.txt" : "pair_9_rec_0_user_1.txt";
+    await page.setInputFiles("#file", { name, mimeType: "text/plain", buffer: Buffer.from(lines.join("\n") + "\n") });
+    await page.waitForFunction((T) => viewerState.frames === T && viewerState.example === null, T);
+    const s0 = await page.evaluate(() => viewerState);
+    assert(s0.lastError === null || !/not a number/.test(s0.lastError), "refused: " + s0.lastError);
+    const v = lines[0].trim().split(/\s+/).map(Number);
+    close(s0.actor[0][1][1], v[2 + 3 + 1] / 1000, 1e-9, "head y in metres");
+    const n0 = s0.reactCount;
+    await page.click("#react");
+    await page.waitForFunction((n0) => viewerState.reactCount === n0 + 1, n0, { timeout: 20000 });
+    const s = await page.evaluate(() => viewerState);
+    assert(s.reaction.length === T && s.reaction[0].length === 8, "reaction shape");
+    assert(/: 10 frames/.test(await page.textContent("#input-info")), "input info");
   });
 
   await test("another skeleton: sbu15 example, 15-joint figures", async () => {

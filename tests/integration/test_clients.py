@@ -86,7 +86,11 @@ def test_viewer_files_are_served(url):
         page = r.read().decode()
         assert r.headers["Content-Type"] == "text/html; charset=utf-8"
     assert "/web/viewer.js" in page and "/web/viewer.css" in page
-    for name, ctype in (("viewer.js", "text/javascript"), ("viewer.css", "text/css")):
+    # reactd-client.js is clients/js's module (clients/web holds a symlink to it)
+    assert os.path.realpath(os.path.join(REPO, "clients", "web", "reactd-client.js")) == os.path.realpath(
+        os.path.join(REPO, "clients", "js", "reactd-client.js"))
+    for name, ctype in (("viewer.js", "text/javascript"), ("viewer.css", "text/css"),
+                        ("reactd-client.js", "text/javascript")):
         with urllib.request.urlopen(url + "/web/" + name) as r:
             assert r.headers["Content-Type"].startswith(ctype)
             with open(os.path.join(REPO, "clients", "web", name), "rb") as f:
