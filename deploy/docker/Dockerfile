@@ -21,6 +21,8 @@ COPY model/ model/
 COPY proto/ proto/
 COPY server/ server/
 COPY clients/web/ clients/web/
+# clients/web/reactd-client.js, embedded with the viewer, is a symlink to this
+COPY clients/js/reactd-client.js clients/js/
 RUN make -j"$(nproc)" build/reactd build/reactgan
 
 FROM debian:12-slim

@@ -1,9 +1,10 @@
 """The JavaScript client (clients/js) with Node's test runner against live
-daemons: `node --test clients/js/test/` with the ws package's WebSocket, then
-again with Node's own global WebSocket (Node 22, or Node 20 with
---experimental-websocket); its TypeScript types checked by tsc (strict) on a
-usage file; and what `npm pack` would ship.  The devDependencies (ws,
-typescript) come from the npm registry by `npm ci` (package-lock.json)."""
+daemons: `node --test clients/js/test/client.test.js` with the ws package's
+WebSocket, then again with Node's own global WebSocket (Node 22, or Node 20
+with --experimental-websocket); its TypeScript types checked by tsc
+(strict) on a usage file; and what `npm pack` would ship.  The
+devDependencies (ws, typescript) come from the npm registry by `npm ci`
+(package-lock.json)."""
 import json
 import os
 import re
@@ -41,7 +42,7 @@ def env(url, start_daemon, models_dir):
 
 
 def node_test(args, env):
-    p = run(["node", *args, "--test", "test/"], env=env)
+    p = run(["node", *args, "--test", "test/client.test.js"], env=env)
     out = p.stdout + p.stderr
     counts = {k: int(v) for k, v in re.findall(r"^# (pass|fail|skipped|cancelled) (\d+)$", out, re.M)}
     assert p.returncode == 0 and counts.get("fail") == 0 and counts.get("cancelled") == 0, out[-6000:]

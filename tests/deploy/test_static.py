@@ -194,11 +194,14 @@ def test_dockerfile_copies_build_with_the_makefile():
         for s in copied:
             src = os.path.join(REPO, s)
             assert os.path.exists(src), f"COPY {s}: not in the repository"
+            # symlinks stay links, as COPY keeps them: one whose target is not
+            # copied too is dangling in the image, and make -n says so
             if os.path.isdir(src):
-                shutil.copytree(src, os.path.join(t, s),
+                shutil.copytree(src, os.path.join(t, s), symlinks=True,
                                 ignore=shutil.ignore_patterns("weights", "*.o", "*.safetensors"))
             else:
-                shutil.copy(src, os.path.join(t, s))
+                os.makedirs(os.path.dirname(os.path.join(t, s)), exist_ok=True)
+                shutil.copy(src, os.path.join(t, s), follow_symlinks=False)
         p = subprocess.run(["make", "-n", *targets], cwd=t, capture_output=True, text=True,
                            timeout=60)
         assert p.returncode == 0, f"make -n in the build stage's tree:\n{p.stderr}"

@@ -1,6 +1,6 @@
 // The JavaScript client against a live reactd, with Node's test runner:
 //
-//   REACTD_URL=http://127.0.0.1:PORT node --test test/
+//   REACTD_URL=http://127.0.0.1:PORT node --test test/client.test.js
 //
 // tests/clients/test_js_client.py starts the daemons (the three small test
 // models) and runs this.  Optional: REACTD_KEYED_URL and REACTD_KEY (a daemon
