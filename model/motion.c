@@ -138,7 +138,10 @@ int rg_validate(const rg_model *m, const rg_windows *w, int causal, rg_val_repor
         rg_fail(err, errlen, "out of memory validating %d windows", w->n);
         goto done;
     }
-    if (rg_generate_windows_ex(m, w, causal, pred, attn, err, errlen) < 0)
+    /* a noise model is judged by a drawn sample, what a caller asking for
+     * samples gets, not by its zero-noise centre */
+    if (rg_generate_windows_sampled(m, w, causal, m->lay.d.nz ? 1 : 0, pred, attn, err, errlen) <
+        0)
         goto done;
     rg_real *truth = pred + (size_t)w->n * per;
     rg_metrics mm = {0};

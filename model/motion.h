@@ -56,7 +56,8 @@ typedef struct rg_val_report {
 } rg_val_report;
 
 /* Generate every window of w (standardized with m's statistics) and measure
- * AFD, MPJPE and the motion against B, with attention. */
+ * AFD, MPJPE and the motion against B, with attention.  A noise model is
+ * measured on sample 1 (rg_generate_windows_sampled). */
 int rg_validate(const rg_model *m, const rg_windows *w, int causal, rg_val_report *out,
                 char *err, size_t errlen);
 
