@@ -1,12 +1,58 @@
-# reactd -- build, tests and tools.  `make` builds, `make test` runs everything.
+# reactd -- build, tests and tools.  `make` builds, `make test` runs everything,
+# `make install` installs (PREFIX, DESTDIR; docs/architecture.md, "Installing").
 CC      ?= cc
 OPT     ?= -O2
 CFLAGS  ?= $(OPT) -g
-CFLAGS  += -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -mavx2 -mfma \
-           -Wall -Wextra -Werror -Wshadow -Wno-unused-function -fPIC \
-           -Imodel -Iproto -I/usr/include/x86_64-linux-gnu
-LDLIBS  += -lcjson -lnettle -lopenblas -lpng -lm -lpthread
+# The vector kernels of model/mathx.h use AVX2 + FMA when the compiler may;
+# `make SIMD=` builds for any CPU of the architecture (the scalar code path).
+SIMD    ?= -mavx2 -mfma
 B       ?= build
+PKG_CONFIG ?= pkg-config
+
+# The version is model/react.h's RG_VERSION_*; the SONAME carries the major.
+rg_version_part = $(shell sed -n 's/^\#define RG_VERSION_$(1) \([0-9][0-9]*\)$$/\1/p' model/react.h)
+MAJOR   := $(call rg_version_part,MAJOR)
+VERSION := $(MAJOR).$(call rg_version_part,MINOR).$(call rg_version_part,PATCH)
+
+# rg_real is double in a build with -DRG_DOUBLE: a different ABI, so its
+# library has another name (libreact-f64.so.0, libreact-f64.pc) and its .pc
+# hands -DRG_DOUBLE to whoever compiles against it.
+ifneq ($(findstring -DRG_DOUBLE,$(CFLAGS) $(CPPFLAGS)),)
+LIBNAME := react-f64
+PC_CFLAGS := -DRG_DOUBLE
+else
+LIBNAME := react
+PC_CFLAGS :=
+endif
+
+# Dependencies by their pkg-config names: the library's, the tool's (the
+# attention PNGs), the daemon's.  Without pkg-config, plain -l flags.
+LIB_PKGS    := libcjson nettle openblas
+TOOL_PKGS   := libpng
+SERVER_PKGS := libmicrohttpd
+ifeq ($(shell $(PKG_CONFIG) --exists $(LIB_PKGS) $(TOOL_PKGS) && echo yes),yes)
+DEP_CFLAGS  := $(shell $(PKG_CONFIG) --cflags $(LIB_PKGS) $(TOOL_PKGS))
+LIB_LIBS    := $(shell $(PKG_CONFIG) --libs $(LIB_PKGS)) -lm -lpthread
+TOOL_LIBS   := $(shell $(PKG_CONFIG) --libs $(TOOL_PKGS))
+else
+$(warning $(PKG_CONFIG) does not know $(LIB_PKGS) $(TOOL_PKGS): using plain -l flags)
+DEP_CFLAGS  := -I/usr/include/x86_64-linux-gnu
+LIB_LIBS    := -lcjson -lnettle -lopenblas -lm -lpthread
+TOOL_LIBS   := -lpng
+endif
+SERVER_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(SERVER_PKGS) 2>/dev/null)
+SERVER_LIBS := $(or $(shell $(PKG_CONFIG) --libs $(SERVER_PKGS) 2>/dev/null),-lmicrohttpd)
+LDLIBS  += $(TOOL_LIBS) $(LIB_LIBS)
+
+# -fvisibility=hidden: the shared library exports what model/react.h marks
+# RG_API and nothing else (tests/install checks the list); static linking
+# (the tools, the tests) sees every symbol as before.  -MMD -MP: each object
+# depends on the headers it includes, listed in its .d file.
+RG_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(SIMD) \
+             -Wall -Wextra -Werror -Wshadow -Wno-unused-function -fPIC -fvisibility=hidden \
+             -Imodel -Iproto $(DEP_CFLAGS)
+ALL_CFLAGS = $(CFLAGS) $(RG_CFLAGS) $(CPPFLAGS)
+DEPFLAGS   = -MMD -MP -MF $(basename $@).d
 
 LIB_SRC   := $(wildcard model/*.c)
 PROTO_SRC := $(wildcard proto/*.c)
@@ -19,29 +65,47 @@ HDRS      := $(wildcard model/*.h proto/*.h model/tool/*.h server/*.h tests/unit
 SERVER_SRC := $(wildcard server/*.c)
 SERVER     := $(if $(SERVER_SRC),$(B)/reactd)
 
-all: $(B)/libreact.a $(B)/libreact.so $(B)/reactgan $(SERVER) $(TESTS)
+LIB_A   := $(B)/lib$(LIBNAME).a
+SONAME  := lib$(LIBNAME).so.$(MAJOR)
+LIB_SO  := $(B)/lib$(LIBNAME).so.$(VERSION)
+LIB_SOS := $(LIB_SO) $(B)/$(SONAME) $(B)/lib$(LIBNAME).so
 
-$(B)/%.o: %.c $(HDRS)
+all: $(LIB_A) $(LIB_SOS) $(B)/reactgan $(SERVER) $(TESTS)
+
+# An object whose .d is missing (a build dir from before -MMD) is made
+# again: the empty rule `%.d: ;` at the end "makes" the missing .d.
+$(B)/%.o: %.c $(B)/%.d
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -c $< -o $@
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -c $< -o $@
 
-$(B)/libreact.a: $(LIB_OBJ)
+$(B)/server/%.o: ALL_CFLAGS += $(SERVER_CFLAGS)
+
+$(LIB_A): $(LIB_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 
-$(B)/libreact.so: $(LIB_OBJ)
-	$(CC) -shared -o $@ $^ $(LDFLAGS) $(LDLIBS)
+# The shared library: SONAME lib$(LIBNAME).so.MAJOR, the symbol version node
+# of model/libreact.map, and the two links a linker and a loader look for.
+$(LIB_SO): $(LIB_OBJ) model/libreact.map
+	$(CC) -shared -Wl,-soname,$(SONAME) -Wl,--version-script=model/libreact.map \
+	    -o $@ $(LIB_OBJ) $(LDFLAGS) $(LIB_LIBS)
 
-$(B)/reactgan: $(TOOL_SRC:%.c=$(B)/%.o) $(B)/libreact.a
+$(B)/$(SONAME): $(LIB_SO)
+	ln -sf $(notdir $<) $@
+
+$(B)/lib$(LIBNAME).so: $(B)/$(SONAME)
+	ln -sf $(SONAME) $@
+
+$(B)/reactgan: $(TOOL_SRC:%.c=$(B)/%.o) $(LIB_A)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
 
 # The daemon: server/*.c over libreact and libmicrohttpd.
-$(B)/reactd: $(SERVER_SRC:%.c=$(B)/%.o) $(B)/libreact.a
-	$(CC) $(LDFLAGS) -o $@ $^ -lmicrohttpd $(LDLIBS)
+$(B)/reactd: $(SERVER_SRC:%.c=$(B)/%.o) $(LIB_A)
+	$(CC) $(LDFLAGS) -o $@ $^ $(SERVER_LIBS) $(LDLIBS)
 
-$(B)/tests/%: tests/unit/%.c $(B)/libreact.a $(HDRS)
+$(B)/tests/%: tests/unit/%.c $(LIB_A) $(B)/tests/%.d
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -Itests/unit -Iserver -o $@ $< $(B)/libreact.a $(LDFLAGS) $(LDLIBS)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -Itests/unit -Iserver -o $@ $< $(LIB_A) $(LDFLAGS) $(LDLIBS)
 
 # Unit tests in the normal build, the double-precision build, the sanitizer
 # build, then the integration tests.  tests/run adds up "N passed, M failed".
@@ -60,10 +124,61 @@ asan:
 f64:
 	$(MAKE) B=build-f64 OPT="-O2 -DRG_DOUBLE" all
 
-clean:
-	rm -rf build build-asan build-f64 build-fuzz
+# A build for any x86-64 (or other) CPU: no -mavx2 -mfma, in build-portable/.
+portable:
+	$(MAKE) B=build-portable SIMD= all
 
-.PHONY: all test unit asan f64 clean
+clean:
+	rm -rf build build-asan build-f64 build-fuzz build-portable
+
+.PHONY: all test unit asan f64 portable clean
+
+# ---- installing -------------------------------------------------------------
+# `make install PREFIX=/usr/local DESTDIR=`: the public header, the static and
+# shared libraries, the .pc, the two programs and the shipped models.
+# `make uninstall` with the same variables removes exactly those.
+PREFIX     ?= /usr/local
+BINDIR     ?= $(PREFIX)/bin
+LIBDIR     ?= $(PREFIX)/lib
+INCLUDEDIR ?= $(PREFIX)/include
+DATADIR    ?= $(PREFIX)/share
+PC_DIR     := $(LIBDIR)/pkgconfig
+MODEL_DIR  := $(DATADIR)/reactd/models
+MODELS     := $(wildcard model/weights/*.safetensors model/weights/*.log)
+PROGRAMS   := $(B)/reactgan $(SERVER)
+
+# The .pc names PREFIX, so install writes it anew each time.
+install: $(LIB_A) $(LIB_SOS) $(PROGRAMS) model/libreact.pc.in
+	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@LIBDIR@|$(LIBDIR)|' -e 's|@INCLUDEDIR@|$(INCLUDEDIR)|' \
+	    -e 's|@VERSION@|$(VERSION)|' -e 's|@LIBNAME@|$(LIBNAME)|' -e 's|@CFLAGS@|$(PC_CFLAGS)|' \
+	    -e 's|@REQUIRES@|$(LIB_PKGS)|' model/libreact.pc.in > $(B)/lib$(LIBNAME).pc
+	install -d $(DESTDIR)$(BINDIR) $(DESTDIR)$(LIBDIR) $(DESTDIR)$(PC_DIR) \
+	    $(DESTDIR)$(INCLUDEDIR)/libreact $(DESTDIR)$(MODEL_DIR)
+	install -m 644 model/react.h $(DESTDIR)$(INCLUDEDIR)/libreact/react.h
+	install -m 644 $(LIB_A) $(DESTDIR)$(LIBDIR)/
+	install -m 755 $(LIB_SO) $(DESTDIR)$(LIBDIR)/
+	ln -sf $(notdir $(LIB_SO)) $(DESTDIR)$(LIBDIR)/$(SONAME)
+	ln -sf $(SONAME) $(DESTDIR)$(LIBDIR)/lib$(LIBNAME).so
+	install -m 644 $(B)/lib$(LIBNAME).pc $(DESTDIR)$(PC_DIR)/
+	install -m 755 $(PROGRAMS) $(DESTDIR)$(BINDIR)/
+	$(if $(MODELS),install -m 644 $(MODELS) $(DESTDIR)$(MODEL_DIR)/)
+
+# Only what install put there; the directories of this project go too when
+# they are left empty, the standard ones (bin, lib, ...) stay.
+uninstall:
+	rm -f $(DESTDIR)$(INCLUDEDIR)/libreact/react.h $(DESTDIR)$(LIBDIR)/lib$(LIBNAME).a \
+	    $(DESTDIR)$(LIBDIR)/$(notdir $(LIB_SO)) $(DESTDIR)$(LIBDIR)/$(SONAME) \
+	    $(DESTDIR)$(LIBDIR)/lib$(LIBNAME).so $(DESTDIR)$(PC_DIR)/lib$(LIBNAME).pc \
+	    $(addprefix $(DESTDIR)$(BINDIR)/,$(notdir $(PROGRAMS))) \
+	    $(addprefix $(DESTDIR)$(MODEL_DIR)/,$(notdir $(MODELS)))
+	-rmdir $(DESTDIR)$(INCLUDEDIR)/libreact $(DESTDIR)$(MODEL_DIR) $(DESTDIR)$(DATADIR)/reactd 2>/dev/null
+
+# tests/install/run.sh: install into a temporary prefix, build the embedding
+# example with pkg-config against it, check the exported symbols, uninstall.
+test-install: all
+	tests/install/run.sh $(B)
+
+.PHONY: install uninstall test-install
 
 # libFuzzer targets: every tests/fuzz/fuzz_NAME.c, built by clang straight
 # from the sources (every object instrumented) in build-fuzz/.  `make
@@ -73,13 +188,13 @@ FUZZ_B    ?= build-fuzz
 FUZZ_TIME ?= 60
 FUZZ_SRC  := $(wildcard tests/fuzz/fuzz_*.c)
 FUZZERS   := $(FUZZ_SRC:tests/fuzz/%.c=$(FUZZ_B)/%)
-FUZZ_LIBS := $(LDLIBS) $(if $(wildcard server/*.c),-lmicrohttpd)
+FUZZ_LIBS := $(if $(wildcard server/*.c),$(SERVER_LIBS)) $(LDLIBS)
 
 fuzz: $(FUZZERS)
 
 $(FUZZ_B)/fuzz_%: tests/fuzz/fuzz_%.c $(LIB_SRC) $(PROTO_SRC) $(HDRS)
 	@mkdir -p $(dir $@)
-	clang $(CFLAGS) -Iserver -O1 -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined \
+	clang $(ALL_CFLAGS) $(SERVER_CFLAGS) -Iserver -O1 -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined \
 	    -fno-sanitize-recover=all -o $@ $< $(LIB_SRC) $(PROTO_SRC) $(FUZZ_LIBS)
 
 fuzz-run: $(FUZZERS)
@@ -106,7 +221,7 @@ $(B)/gen/web_assets.c: $(WEB_FILES) clients/web/embed.sh
 	sh clients/web/embed.sh $@ $(WEB_FILES)
 
 $(B)/gen/web_assets.o: $(B)/gen/web_assets.c
-	$(CC) $(CFLAGS) -c $< -o $@
+	$(CC) $(ALL_CFLAGS) -c $< -o $@
 
 $(B)/reactd: $(B)/gen/web_assets.o
 
@@ -114,9 +229,9 @@ EXAMPLES := $(patsubst clients/c/%.c,$(B)/examples/%,$(wildcard clients/c/*.c))
 all: $(EXAMPLES)
 examples: $(EXAMPLES)
 
-$(B)/examples/%: clients/c/%.c $(B)/libreact.a $(HDRS)
+$(B)/examples/%: clients/c/%.c $(LIB_A) $(B)/examples/%.d
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -o $@ $< $(B)/libreact.a $(LDFLAGS) $(LDLIBS)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(LIB_A) $(LDFLAGS) $(LDLIBS)
 
 .PHONY: examples
 
@@ -132,9 +247,9 @@ BENCH_DATA  ?= ../shared/data/hh
 BENCH_FIGS  ?= peak,flops,offline,stream,batch,threads,train
 BENCH_PY    ?= /usr/bin/python3
 
-$(BENCH_DIR)/bench: tests/bench/bench.c $(B)/libreact.a $(HDRS)
+$(BENCH_DIR)/bench: tests/bench/bench.c $(LIB_A) $(BENCH_DIR)/bench.d
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -o $@ $< $(B)/libreact.a $(LDFLAGS) $(LDLIBS)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(LIB_A) $(LDFLAGS) $(LDLIBS)
 
 $(BENCH_MODEL): $(BENCH_DIR)/bench
 	$(BENCH_DIR)/bench --figures none --save-model $@
@@ -148,3 +263,9 @@ bench-peer: $(BENCH_DIR)/bench $(BENCH_MODEL)
 	    --figures $(BENCH_FIGS)
 
 .PHONY: bench bench-peer
+
+# The header dependencies -MMD wrote (none before the first build).
+-include $(wildcard $(B)/model/*.d $(B)/model/tool/*.d $(B)/proto/*.d $(B)/server/*.d \
+                    $(B)/tests/*.d $(B)/examples/*.d $(B)/bench/*.d)
+%.d: ;
+.PRECIOUS: %.d

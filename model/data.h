@@ -21,13 +21,7 @@
 extern "C" {
 #endif
 
-typedef struct rg_sequence {
-    int frames, joints;
-    rg_real *a, *b;   /* [frames][joints][3], metres, y up; a = actor (A), b = reactor (B) */
-    int label;        /* class index into rg_dataset.classes; -1 when unknown */
-    int subject;      /* hh: pair number 1..5; sbu: fold 1..5 of the official split; 0 unknown */
-    char source[256]; /* file path(s) it came from, for messages */
-} rg_sequence;
+/* rg_sequence (one interaction, A and B) is public: react.h. */
 
 typedef struct rg_dataset {
     char skeleton[16]; /* "hh8" or "sbu15" */
@@ -59,8 +53,6 @@ void rg_dataset_free(rg_dataset *d);
  * label = -1 and subject = 0.  opts may be NULL. */
 int rg_data_load_sbu_file(const char *path, const rg_data_opts *opts, rg_sequence *out, char *err,
                           size_t errlen);
-/* Release the arrays of a sequence that is not part of a dataset. */
-void rg_sequence_free(rg_sequence *s);
 
 /* The fold (1..5) of an SBU participant set such as "s01s02"; 0 when the set
  * is not in the official split. */
@@ -72,11 +64,7 @@ double rg_data_travel(const rg_real *p, int frames, int joints);
 
 /* ---- synthetic interactions (synth.c) ---------------------------------- */
 
-/* The classes the generator knows for a skeleton, in dataset folder order:
- * hh8 -> waving, shaking, rocket, parachute; sbu15 -> the 8 SBU classes
- * approaching .. punching.  Count 0 / NULL for an unknown skeleton or k. */
-int rg_synth_n_classes(const char *skeleton);
-const char *rg_synth_class(const char *skeleton, int k);
+/* rg_synth_n_classes, rg_synth_class, rg_synth_sequence: react.h. */
 
 /* Write per_class procedurally animated recordings of every class into dir
  * (created if missing), in the on-disk format of the real dataset:
@@ -86,13 +74,6 @@ const char *rg_synth_class(const char *skeleton, int k);
  * files person 1 is always the actor.  The same seed gives the same bytes. */
 int rg_synth_write(const char *skeleton, const char *dir, int per_class, unsigned long long seed,
                    char *err, size_t errlen);
-
-/* One synthetic interaction of class class_index (numbered as in
- * rg_synth_class) in memory: metres, y up, a = actor, b = reactor, the frames
- * a loader would return (for hh the annotated part only).  label =
- * class_index, subject = 0.  Release with rg_sequence_free. */
-int rg_synth_sequence(const char *skeleton, int class_index, unsigned long long seed,
-                      rg_sequence *out, char *err, size_t errlen);
 
 /* ---- shared by the loaders (data.c); not part of the public API -------- */
 

@@ -1,5 +1,10 @@
 /* react.h -- public API of libreact, the reactive-motion model of docs/model.md.
  *
+ * This is the one installed header (`make install` puts it in
+ * include/libreact/; `pkg-config --cflags libreact` points there): every
+ * function declared here is exported from libreact.so (RG_API), nothing
+ * else is.  The other headers of model/ and proto/ are the library's own.
+ *
  * Character A (the actor) goes in, character B (the reactor) comes out.
  * A loaded rg_model is immutable: share it between threads freely.  Every
  * mutable buffer lives in an rg_workspace (whole sequences) or an rg_stream
@@ -23,20 +28,57 @@
 extern "C" {
 #endif
 
-/* The math runs in rg_real: float, or double in the gradient-check build. */
+/* ---- version, exports, ABI ---------------------------------------------- */
+
+/* The library's version; the shared library's SONAME is libreact.so.MAJOR,
+ * and MAJOR changes whenever a program built against an older header could
+ * misbehave with the new library (a changed struct, signature or meaning). */
+#define RG_VERSION_MAJOR 0
+#define RG_VERSION_MINOR 1
+#define RG_VERSION_PATCH 0
+#define RG_VERSION "0.1.0"
+
+/* What libreact.so exports: the library is built with -fvisibility=hidden,
+ * and RG_API marks the declarations of this header visible again. */
+#if defined(__GNUC__) || defined(__clang__)
+#define RG_API __attribute__((visibility("default")))
+#else
+#define RG_API
+#endif
+
+/* The math runs in rg_real: float, or double in the gradient-check build
+ * (-DRG_DOUBLE).  The two are different ABIs: every pose and result array
+ * changes element size.  So that a program cannot silently use a library
+ * built the other way, the double build is its own library (libreact-f64,
+ * whose .pc passes -DRG_DOUBLE), every unit that includes this header
+ * references rg_abi_real_float or rg_abi_real_double (linking against the
+ * other kind fails, at link time for libreact.a and at load time for the
+ * .so), and rg_real_size() says at run time which kind was loaded. */
 #ifdef RG_DOUBLE
 typedef double rg_real;
+#define RG_ABI_REAL rg_abi_real_double
 #else
 typedef float rg_real;
+#define RG_ABI_REAL rg_abi_real_float
 #endif
+RG_API extern const int RG_ABI_REAL;
+#if defined(__GNUC__) || defined(__clang__)
+__attribute__((used)) static const int *const rg_abi_guard_ = &RG_ABI_REAL;
+#endif
+
+/* The library's version string, RG_VERSION of the header it was built from. */
+RG_API const char *rg_version(void);
+/* sizeof(rg_real) in the library: equal to this header's unless something
+ * went wrong around the guard above (e.g. a dlopen'ed library). */
+RG_API size_t rg_real_size(void);
 
 #define RG_MAX_JOINTS 32
 #define RG_MAX_BONES 64
 #define RG_MAX_PARTS 8
-#define RG_MAX_CLASSES 32
+#define RG_MAX_CLASSES 32 /* labels: N real classes + "synthesized", so N <= 31 */
 #define RG_NAME_LEN 48
 
-/* ---- skeletons (model.md §1) ---------------------------------------- */
+/* ---- skeletons (docs/model.md §1) ----------------------------------- */
 
 typedef struct rg_skeleton {
     char name[RG_NAME_LEN];
@@ -52,13 +94,13 @@ typedef struct rg_skeleton {
 } rg_skeleton;
 
 /* Built-in skeletons: "hh8" and "sbu15".  NULL when the name is unknown. */
-const rg_skeleton *rg_skeleton_builtin(const char *name);
+RG_API const rg_skeleton *rg_skeleton_builtin(const char *name);
 /* Parse the skeleton JSON of a model file's metadata and validate it. */
-int rg_skeleton_from_json(const char *json, rg_skeleton *out, char *err, size_t errlen);
+RG_API int rg_skeleton_from_json(const char *json, rg_skeleton *out, char *err, size_t errlen);
 /* The same JSON, malloc'd (caller frees); NULL on allocation failure. */
-char *rg_skeleton_to_json(const rg_skeleton *s);
+RG_API char *rg_skeleton_to_json(const rg_skeleton *s);
 
-/* ---- canonical frame and standardization (model.md §2) --------------- */
+/* ---- canonical frame and standardization (docs/model.md §2) ---------- */
 
 typedef struct rg_frame {
     rg_real origin[3];
@@ -66,18 +108,18 @@ typedef struct rg_frame {
 } rg_frame;
 
 /* The frame fixed by the actor's first pose [J][3]; -1 if degenerate. */
-int rg_frame_from_pose(const rg_skeleton *s, const rg_real *pose, rg_frame *f, char *err,
-                       size_t errlen);
+RG_API int rg_frame_from_pose(const rg_skeleton *s, const rg_real *pose, rg_frame *f, char *err,
+                              size_t errlen);
 /* n poses of J joints: world -> canonical, and back. In and out may alias. */
-void rg_frame_apply(const rg_frame *f, int n_points, const rg_real *in, rg_real *out);
-void rg_frame_invert(const rg_frame *f, int n_points, const rg_real *in, rg_real *out);
+RG_API void rg_frame_apply(const rg_frame *f, int n_points, const rg_real *in, rg_real *out);
+RG_API void rg_frame_invert(const rg_frame *f, int n_points, const rg_real *in, rg_real *out);
 
 /* ---- model ------------------------------------------------------------ */
 
 enum { RG_ATT_OFFLINE = 0, RG_ATT_CAUSAL = 1 };
 enum { RG_START_ZERO = 0, RG_START_SEEDED = 1 };
-/* Output layer (a project extension of model.md §3, metadata "output"):
- * absolute x̂_t = W_out ĥ_t + b_out (model.md, the default), or residual
+/* Output layer (a project extension, docs/model.md §3.5, metadata "output"):
+ * absolute x̂_t = W_out ĥ_t + b_out (the paper's, the default), or residual
  * x̂_t = x̂_{t-1} + W_out ĥ_t + b_out, which starts from B's previous pose. */
 enum { RG_OUTPUT_ABSOLUTE = 0, RG_OUTPUT_RESIDUAL = 1 };
 
@@ -93,26 +135,28 @@ typedef struct rg_config {
 typedef struct rg_model rg_model;
 
 /* A fresh model with small random weights and identity normalization. */
-rg_model *rg_model_init(const rg_skeleton *s, const char *const *classes, const rg_config *cfg,
-                        unsigned long long seed, char *err, size_t errlen);
-rg_model *rg_model_load(const char *path, char *err, size_t errlen);
+RG_API rg_model *rg_model_init(const rg_skeleton *s, const char *const *classes,
+                               const rg_config *cfg, unsigned long long seed, char *err,
+                               size_t errlen);
+RG_API rg_model *rg_model_load(const char *path, char *err, size_t errlen);
 /* Parse a model from memory (the loader's core; used by the fuzzer). */
-rg_model *rg_model_from_memory(const unsigned char *buf, size_t len, char *err, size_t errlen);
-int rg_model_save(const rg_model *m, const char *path, char *err, size_t errlen);
-void rg_model_free(rg_model *m);
+RG_API rg_model *rg_model_from_memory(const unsigned char *buf, size_t len, char *err,
+                                      size_t errlen);
+RG_API int rg_model_save(const rg_model *m, const char *path, char *err, size_t errlen);
+RG_API void rg_model_free(rg_model *m);
 
-const rg_skeleton *rg_model_skeleton(const rg_model *m);
-const rg_config *rg_model_config(const rg_model *m);
-const char *rg_model_class(const rg_model *m, int k); /* k < N; k == N is "synthesized" */
-size_t rg_model_param_count(const rg_model *m);     /* trainable parameters, G and D */
+RG_API const rg_skeleton *rg_model_skeleton(const rg_model *m);
+RG_API const rg_config *rg_model_config(const rg_model *m);
+RG_API const char *rg_model_class(const rg_model *m, int k); /* k < N; k == N is "synthesized" */
+RG_API size_t rg_model_param_count(const rg_model *m); /* trainable parameters, G and D */
 
 /* ---- whole-sequence inference ----------------------------------------- */
 
 typedef struct rg_workspace rg_workspace;
 
 /* A workspace for up to max_batch sequences of up to max_frames frames. */
-rg_workspace *rg_workspace_new(const rg_model *m, int max_batch, int max_frames);
-void rg_workspace_free(rg_workspace *ws);
+RG_API rg_workspace *rg_workspace_new(const rg_model *m, int max_batch, int max_frames);
+RG_API void rg_workspace_free(rg_workspace *ws);
 
 enum { RG_WANT_CLASSES = 1, RG_WANT_ATTENTION = 2 };
 
@@ -128,36 +172,64 @@ typedef struct rg_reaction {
  * required by seeded models and must be NULL for the others.  causal < 0
  * uses the model's attention mode, 0 forces offline, 1 causal.  The result's
  * arrays are malloc'd; rg_reaction_free releases them. */
-int rg_react(const rg_model *m, rg_workspace *ws, int frames, const rg_real *actor,
-             const rg_real *reactor_start, int causal, int want, rg_reaction *out, char *err,
-             size_t errlen);
+RG_API int rg_react(const rg_model *m, rg_workspace *ws, int frames, const rg_real *actor,
+                    const rg_real *reactor_start, int causal, int want, rg_reaction *out, char *err,
+                    size_t errlen);
 /* n sequences of the same length in one pass (G, and D when classes are
  * wanted, with batch size n): out[i] is what rg_react would give for
  * actors[i] and reactor_starts[i] alone, up to float rounding.  Each is
  * canonicalized in its own frame.  reactor_starts is NULL for zero-start
  * models.  The workspace needs max_batch >= n.  On failure nothing is left
  * in out and the message names the sequence ("actor 3: ..."). */
-int rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
-                   const rg_real *const *actors, const rg_real *const *reactor_starts,
-                   int causal, int want, rg_reaction *out, char *err, size_t errlen);
-void rg_reaction_free(rg_reaction *r);
+RG_API int rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
+                          const rg_real *const *actors, const rg_real *const *reactor_starts,
+                          int causal, int want, rg_reaction *out, char *err, size_t errlen);
+RG_API void rg_reaction_free(rg_reaction *r);
 
 /* ---- streaming (causal attention, one frame in, one frame out) -------- */
 
 typedef struct rg_stream rg_stream;
 
 /* A session of at most max_frames frames.  reactor_start as for rg_react. */
-rg_stream *rg_stream_new(const rg_model *m, int max_frames, const rg_real *reactor_start,
-                         char *err, size_t errlen);
+RG_API rg_stream *rg_stream_new(const rg_model *m, int max_frames, const rg_real *reactor_start,
+                                char *err, size_t errlen);
 /* Feed actor pose [J][3]; writes reactor pose [J][3] and, when attn is not
  * NULL, the t+1 attention weights of this frame over actor frames 0..t. */
-int rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reactor_pose,
-                   rg_real *attn, char *err, size_t errlen);
-int rg_stream_frames(const rg_stream *st);
+RG_API int rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reactor_pose,
+                          rg_real *attn, char *err, size_t errlen);
+RG_API int rg_stream_frames(const rg_stream *st);
 /* Dm probabilities [N+1] and realism of the reaction generated so far. */
-int rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *realism, char *err,
-                      size_t errlen);
-void rg_stream_free(rg_stream *st);
+RG_API int rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *realism, char *err,
+                             size_t errlen);
+RG_API void rg_stream_free(rg_stream *st);
+
+/* ---- synthetic interactions ------------------------------------------- */
+
+/* Procedural two-person interactions, the same the daemon's GET /v1/examples
+ * serves and `reactgan synth` writes as datasets: an actor to try a model
+ * on without any recording. */
+typedef struct rg_sequence {
+    int frames, joints;
+    rg_real *a, *b;   /* [frames][joints][3], metres, y up; a = actor (A), b = reactor (B) */
+    int label;        /* class index (a dataset's classes, or rg_synth_class); -1 unknown */
+    int subject;      /* hh: pair number 1..5; sbu: fold 1..5 of the official split; 0 unknown */
+    char source[256]; /* file path(s) it came from, for messages */
+} rg_sequence;
+
+/* The classes the generator knows for a skeleton, in dataset folder order:
+ * hh8 -> waving, shaking, rocket, parachute; sbu15 -> the 8 SBU classes
+ * approaching .. punching.  Count 0 / NULL for an unknown skeleton or k. */
+RG_API int rg_synth_n_classes(const char *skeleton);
+RG_API const char *rg_synth_class(const char *skeleton, int k);
+/* One synthetic interaction of class class_index (numbered as in
+ * rg_synth_class) in memory: metres, y up, a = actor, b = reactor, the frames
+ * a loader would return (for hh the annotated part only).  label =
+ * class_index, subject = 0.  The same seed gives the same poses.  Release
+ * with rg_sequence_free. */
+RG_API int rg_synth_sequence(const char *skeleton, int class_index, unsigned long long seed,
+                             rg_sequence *out, char *err, size_t errlen);
+/* Release the arrays of a sequence (one not owned by a dataset). */
+RG_API void rg_sequence_free(rg_sequence *s);
 
 #ifdef __cplusplus
 }

@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "log.h"
+#include "react.h"
 
 enum { T_STR, T_INT, T_SIZE, T_LOGFMT, T_KEYFILE };
 
@@ -88,7 +89,7 @@ static void help(void)
         printf("  %-30s %s\n  %-30s env %s, default %s\n", left, opts[i].help, "", opts[i].env,
                opts[i].def);
     }
-    printf("  %-30s this text\n", "--help, -h");
+    printf("  %-30s this text\n  %-30s the version\n", "--help, -h", "--version");
 }
 
 /* Read a key file: its first line, without trailing whitespace. */
@@ -186,7 +187,8 @@ int cfg_parse(cfg *c, int argc, char **argv)
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             help();
             return 1;
-        }
+        } else if (strcmp(argv[i], "--version") == 0)
+            return printf("reactd %s\n", rg_version()) > 0 ? 1 : -1;
     /* The environment first, so that flags override it.  --api-key and
      * --api-key-file write the same field; the file comes second. */
     for (size_t k = 0; k < N_OPTS; k++) {

@@ -16,7 +16,7 @@ static void reply_text(http_req *rq, int status, const char *txt)
 
 void v2_server(http_req *rq)
 {
-    reply_text(rq, 200, "{\"name\":\"reactd\",\"version\":\"0.1.0\",\"extensions\":[]}");
+    reply_text(rq, 200, "{\"name\":\"reactd\",\"version\":\"" RG_VERSION "\",\"extensions\":[]}");
 }
 
 void v2_live(http_req *rq)

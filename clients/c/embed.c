@@ -6,15 +6,18 @@
  *
  *     build/examples/embed MODEL.safetensors [CLASS [SEED]]
  *
- * Build: `make examples` (cc -Imodel -Iproto embed.c build/libreact.a
- * -lcjson -lnettle -lopenblas -lpng -lm -lpthread).  See clients/c/README.md. */
+ * It includes only the public header, so it builds in the tree (`make
+ * examples`) and against an installed libreact alike:
+ *
+ *     cc embed.c $(pkg-config --cflags --libs libreact)
+ *
+ * See clients/c/README.md. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "data.h"  /* rg_synth_sequence: synthetic interactions */
-#include "react.h" /* the public API */
+#include "react.h" /* the public API, rg_synth_sequence included */
 
 static int fail(const char *what, const char *err)
 {
@@ -29,6 +32,13 @@ int main(int argc, char **argv)
         fprintf(stderr, "usage: %s MODEL.safetensors [CLASS [SEED]]\n", argv[0]);
         return 2;
     }
+    /* The library this program loaded must use its rg_real: react.h makes
+     * a mismatch fail to link, and this says so at run time too. */
+    if (rg_real_size() != sizeof(rg_real)) {
+        fprintf(stderr, "embed: libreact %s uses %zu-byte reals, this program %zu-byte ones\n",
+                rg_version(), rg_real_size(), sizeof(rg_real));
+        return 1;
+    }
     int cls = argc > 2 ? atoi(argv[2]) : 0;
     unsigned long long seed = argc > 3 ? strtoull(argv[3], NULL, 10) : 7;
 
@@ -39,6 +49,7 @@ int main(int argc, char **argv)
     const rg_skeleton *sk = rg_model_skeleton(m);
     const rg_config *cfg = rg_model_config(m);
     int J = sk->n_joints, N = cfg->n_classes;
+    printf("libreact %s\n", rg_version());
     printf("model %s: skeleton %s, %d joints, %d classes, %s attention, %s start, %.0f fps, "
            "%zu parameters\n",
            argv[1], sk->name, J, N, cfg->attention == RG_ATT_CAUSAL ? "causal" : "offline",

@@ -1,5 +1,6 @@
 /* reactgan -- the command-line tool of libreact: make, inspect, train and
  * run reactive-motion models (docs/model.md). */
+#include "react.h"
 #include "tool.h"
 
 #include <errno.h>
@@ -24,7 +25,8 @@ static const struct {
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: reactgan COMMAND [options]   (reactgan COMMAND --help for its options)\n\n");
+    fprintf(f, "usage: reactgan COMMAND [options]   (reactgan COMMAND --help for its options)\n"
+               "       reactgan --version\n\n");
     for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
         fprintf(f, "  %-11s %s\n", commands[i].name, commands[i].help);
 }
@@ -122,6 +124,10 @@ int main(int argc, char **argv)
     if (argc < 2 || strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0) {
         usage(argc < 2 ? stderr : stdout);
         return argc < 2 ? 2 : 0;
+    }
+    if (strcmp(argv[1], "--version") == 0) {
+        printf("reactgan %s\n", rg_version());
+        return fflush(stdout) == 0 ? 0 : 1;
     }
     for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
         if (strcmp(argv[1], commands[i].name) == 0)
