@@ -8,12 +8,14 @@
 #
 # Flags are REACTD_* environment variables (-e REACTD_THREADS=4) or
 # arguments after the image name (reactd --help lists them).  The build uses
-# -mavx2 -mfma (Makefile): the image runs on x86-64 CPUs with AVX2.
+# -mavx2 -mfma (the Makefile's SIMD) by default, for x86-64 CPUs with AVX2;
+# `--build-arg SIMD=` builds an image for any CPU (and for arm64).
 
 FROM debian:12 AS build
 RUN apt-get update \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
-        build-essential libcjson-dev libopenblas-dev libmicrohttpd-dev libpng-dev nettle-dev \
+        build-essential pkg-config libcjson-dev libopenblas-dev libmicrohttpd-dev libpng-dev \
+        nettle-dev \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY Makefile ./
@@ -21,7 +23,8 @@ COPY model/ model/
 COPY proto/ proto/
 COPY server/ server/
 COPY clients/web/ clients/web/
-RUN make -j"$(nproc)" build/reactd build/reactgan
+ARG SIMD="-mavx2 -mfma"
+RUN make -j"$(nproc)" SIMD="$SIMD" build/reactd build/reactgan
 
 FROM debian:12-slim
 RUN apt-get update \

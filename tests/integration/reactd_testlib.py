@@ -15,14 +15,33 @@ import signal
 import subprocess
 import time
 
+import pytest
 import requests
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# The real recordings (docs/data.md) are read in place, outside the repository.
+DATA = os.path.join(os.path.dirname(REPO), "shared", "data")
 REACTGAN = os.path.join(REPO, "build", "reactgan")  # makes the test models
 SANITIZER_MARKS = ("ERROR: AddressSanitizer", "LeakSanitizer", "runtime error:",
                    # valgrind (tests/valgrind/reactd)
                    "Invalid read", "Invalid write", "uninitialised value", "definitely lost")
 SMALL = ["--he", "8", "--ha", "8", "--hd", "8", "--hdisc", "4"]
+
+
+def real_data(*parts):
+    """The path of a file or directory of the real recordings, for a test
+    whose name says it needs them (test_*real*).  Missing, the test is
+    skipped with where the data comes from -- or fails when
+    REACTD_REQUIRE_DATA=1, which CI sets where the data is present, so that a
+    broken setup cannot pass as a skip."""
+    path = os.path.join(DATA, *parts)
+    if os.path.exists(path):
+        return path
+    if os.environ.get("REACTD_REQUIRE_DATA") == "1":
+        pytest.fail(f"{path} is missing, and REACTD_REQUIRE_DATA=1 says the real data must be there")
+    pytest.skip(f"{path} is missing: this test reads the real recordings from {DATA} (the hh "
+                "interactions of Buetepage et al. 2020, an SBU Kinect Interaction file); "
+                "docs/data.md says where to obtain them")
 
 
 def actor(T, joints=8, seed=0):

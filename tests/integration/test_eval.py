@@ -1,7 +1,8 @@
 """The paper's evaluation on the real hh recordings (read in place from
-../shared/data), CI-sized: one held-out pair, a small generator trained for
-a few epochs, `reactgan eval` with every baseline; and the shipped models
-load and answer in `reactgan infer`."""
+../shared/data; skipped without it, unless REACTD_REQUIRE_DATA=1),
+CI-sized: one held-out pair, a small generator trained for a few epochs,
+`reactgan eval` with every baseline; and the shipped models load and answer
+in `reactgan infer`."""
 import json
 import os
 import subprocess
@@ -9,9 +10,10 @@ from pathlib import Path
 
 import pytest
 
+from reactd_testlib import real_data
+
 ROOT = Path(__file__).resolve().parents[2]
 TOOL = Path(os.environ.get("REACTGAN", ROOT / "build" / "reactgan"))
-DATA = ROOT.parent / "shared" / "data" / "hh"
 WEIGHTS = ROOT / "model" / "weights"
 
 
@@ -21,18 +23,19 @@ def run(*args):
     return p
 
 
-def test_real_data_is_there():
-    assert (DATA / "annotation.txt").exists(), f"{DATA} is missing: CI must provide ../shared/data"
+def test_real_hh_is_there():
+    assert Path(real_data("hh", "annotation.txt")).is_file()
 
 
 def test_short_evaluation_on_real_hh(tmp_path):
+    data = Path(real_data("hh", "annotation.txt")).parent
     runs = tmp_path / "gen"
     runs.mkdir()
-    run("train", "--data", DATA, "--format", "hh", "--he", "16", "--ha", "32", "--hd", "64",
+    run("train", "--data", data, "--format", "hh", "--he", "16", "--ha", "32", "--hd", "64",
         "--hdisc", "16", "--epochs", "3", "--lr", "0.003", "--stride", "10", "--holdout", "5",
         "--threads", "2", "--out", runs / "fold5.safetensors")
     out = tmp_path / "eval.json"
-    p = run("eval", "--data", DATA, "--format", "hh", "--folds", "5",
+    p = run("eval", "--data", data, "--format", "hh", "--folds", "5",
             "--models", f"gen={runs}/fold{{k}}.safetensors", "--json", out)
     for title in ("AFD", "MPJPE", "bone-length error", "jitter"):
         assert title in p.stdout

@@ -1,9 +1,11 @@
-/* test_data.c -- the dataset loaders on the real data in ../shared/data, the
- * synthetic generator through the same loaders (round trip, determinism,
- * plausibility of the motion), and the loaders' refusals of broken files.
+/* test_data.c -- the dataset loaders on the real data in ../shared/data
+ * (test_real_*), the synthetic generator through the same loaders (round
+ * trip, determinism, plausibility of the motion), and the loaders' refusals
+ * of broken files.
  *
- * Tests run from the repository root; the real data is ../shared/data and
- * its absence is a failure (CI has it), not a skip. */
+ * Tests run from the repository root.  Without ../shared/data the test_real_*
+ * tests are skipped, with where to get the data (docs/data.md); with
+ * REACTD_REQUIRE_DATA=1 (CI) they fail instead. */
 #include "data.h"
 #include "test.h"
 
@@ -14,8 +16,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#define HH_DIR "../shared/data/hh"
-#define SBU_SAMPLE "../shared/data/sbu-sample/skeleton_pos.txt"
+#define HH_DIR TEST_DATA_DIR "/hh"
+#define SBU_SAMPLE TEST_DATA_DIR "/sbu-sample/skeleton_pos.txt"
 
 /* ---- helpers ------------------------------------------------------------ */
 
@@ -29,8 +31,6 @@ static double dist(const rg_real *a, const rg_real *b)
     double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
     return sqrt(dx * dx + dy * dy + dz * dz);
 }
-
-static int have(const char *path) { return access(path, R_OK) == 0; }
 
 /* Visit every entry below dir: files get fn(path, rel) (rel: path below the
  * top), directories are visited first and, with rmdirs, removed after. */
@@ -234,13 +234,9 @@ static void check_hh_geometry(const rg_sequence *s)
     CHECK(apart > 0.5 && apart < 2.0, "%s: people %.2f m apart", s->source, apart);
 }
 
-static void test_hh_real(void)
+static void test_real_hh(void)
 {
-    if (!have(HH_DIR "/annotation.txt")) {
-        CHECK(0, "%s is missing: the real-data tests need ../shared/data (run from the "
-                 "repository root)", HH_DIR "/annotation.txt");
-        return;
-    }
+    TEST_NEED_DATA(HH_DIR "/annotation.txt");
     rg_dataset d;
     char err[512];
     note notes[64];
@@ -290,13 +286,9 @@ static void test_hh_real(void)
     rg_dataset_free(&d);
 }
 
-static void test_sbu_sample(void)
+static void test_real_sbu_sample(void)
 {
-    if (!have(SBU_SAMPLE)) {
-        CHECK(0, "%s is missing: the real-data tests need ../shared/data (run from the "
-                 "repository root)", SBU_SAMPLE);
-        return;
-    }
+    TEST_NEED_DATA(SBU_SAMPLE);
     rg_sequence s;
     char err[512];
     int rc = rg_data_load_sbu_file(SBU_SAMPLE, NULL, &s, err, sizeof err);
@@ -748,8 +740,8 @@ static void test_bad_sbu(void)
 
 int main(void)
 {
-    RUN(test_hh_real);
-    RUN(test_sbu_sample);
+    RUN(test_real_hh);
+    RUN(test_real_sbu_sample);
     RUN(test_synth_sequence);
     RUN(test_synth_hh);
     RUN(test_synth_sbu);
