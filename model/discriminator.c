@@ -1,4 +1,4 @@
-/* discriminator.c -- D forward (and, in discriminator_backward.c, backward). */
+/* discriminator.c -- D of docs/model.md §4, forward and backward. */
 #include "discriminator.h"
 #include "blas.h"
 #include "lstm.h"

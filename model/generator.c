@@ -1,4 +1,4 @@
-/* generator.c -- G forward (and, in generator_backward.c, backward). */
+/* generator.c -- G of docs/model.md §3, forward and backward. */
 #include "generator.h"
 #include "attention.h"
 #include "blas.h"

@@ -203,8 +203,9 @@ int rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *realism, c
     int T = st->t, H = d->hdisc, N1 = d->N + 1;
     if (T == 0)
         return rg_fail(err, errlen, "stream: no frames yet");
-    /* D's backward LSTM reads x̂_T..x̂_1 from a zero state; scratch states
-     * are the slots of the forward one not holding its final state. */
+    /* D's backward LSTM reads x̂_T..x̂_1 from a zero state, in a ping-pong
+     * pair of its own on the stack: the forward state (disc_h, disc_c) is
+     * left as it is, so the session can go on and be summarized again. */
     rg_real hb[RG_MAX_HIDDEN], cb[RG_MAX_HIDDEN], hb2[RG_MAX_HIDDEN], cb2[RG_MAX_HIDDEN];
     rg_real *h2[2] = {hb, hb2}, *c2[2] = {cb, cb2};
     for (int i = 0; i < T; i++)

@@ -737,17 +737,35 @@ def test_load_64_sessions(sd):
     wait_sessions(sd, 0)
 
 
-def test_latency_one_session(sd):
-    """Per-frame round trip of one session, from the client (reported)."""
+def test_long_session_in_lockstep(sd, models_dir, tmp_path):
+    """300 frames in one session, each sent once the previous one is answered:
+    one reaction per frame, in order, equal to `reactgan infer --causal` on the
+    whole sequence (the session's state carried over 300 steps), a summary of
+    300 frames, and 300 frames counted by /metrics.  The round trip is printed
+    for information only: timing is `make bench`'s business, not a test's."""
+    wait_sessions(sd, 0)
+    f0 = metric(sd, "reactd_stream_frames_total")
+    seq = actor(300, 8, seed=5)
     r = Raw(sd.port).open()
     r.start("hh8-online")
-    lat = []
-    for p in actor(300, 8, seed=5):
+    out, lat = [], []
+    for p in seq:
         ts = time.perf_counter()
         r.text({"type": "frame", "pose": p})
-        r.json()
+        out.append(r.json())
         lat.append(time.perf_counter() - ts)
+    r.text({"type": "end"})
+    summary = r.json()
     r.close()
+    assert [m["type"] for m in out] == ["reaction"] * 300
+    assert [m["t"] for m in out] == list(range(300))
+    want = reactgan_infer(models_dir, "hh8-online", {"model": "hh8-online", "actor": seq,
+                                                      "reactor_start": pose(8, seed=99)}, tmp_path)
+    for t, m in enumerate(out):
+        assert close_all(m["pose"], want["reaction"][t], 1e-5), t
+    assert summary["type"] == "summary" and summary["frames"] == 300, summary
+    wait_sessions(sd, 0)
+    assert metric(sd, "reactd_stream_frames_total") - f0 == 300
     lat.sort()
     print(f"\nstream one session: 300 frames, round trip median "
           f"{statistics.median(lat) * 1e3:.3f} ms, p99 {lat[int(0.99 * len(lat))] * 1e3:.3f} ms",

@@ -1,10 +1,15 @@
 /* test_gradcheck.c -- analytic gradients of every parameter tensor of G and
  * D, for each loss term on its own and for L_D and L_G whole, against
- * central finite differences.  In the double-precision build (make f64) the
- * maximum relative error must be <= 1e-6 (relative to the larger of the two
- * values, or to a thousandth of the tensor's largest gradient entry when
- * both are smaller); the float build runs the same checks with a
- * float-sized tolerance. */
+ * fourth-order central finite differences at sampled entries of each tensor
+ * (the first, the last and three at random).
+ *
+ * The checks run in the double-precision build (make f64, build-f64/): the
+ * largest relative error must be <= 1e-6, relative to the larger of the two
+ * values, or to a thousandth of the tensor's largest gradient entry when both
+ * are smaller.  test_wrong_gradient_is_caught shows that one entry off by 1%
+ * fails them.  In the float build, float rounding swamps a finite
+ * difference, so only test_threads_agree runs there (two threads give the
+ * one-thread gradient); the checks are compiled but not run. */
 #include "generator.h"
 #include "model.h"
 #include "rng.h"
@@ -18,7 +23,7 @@
 #ifdef RG_DOUBLE
 #define FD_STEP 3e-4
 #define FD_TOL 1e-6
-#else
+#else /* compiled, not run (main) */
 #define FD_STEP 1e-2
 #define FD_TOL 1
 #endif
