@@ -24,7 +24,7 @@
 
 #include <microhttpd.h>
 
-#include "data.h"
+#include "react.h"
 #include "routes.h"
 
 #define EXAMPLE_SEED 7ULL

@@ -1,0 +1,183 @@
+#!/usr/bin/env python3
+"""check_deps.py -- the module dependencies of docs/architecture.md, checked
+against the #include lines of the tree.
+
+docs/architecture.md holds a block
+
+    ```deps
+    MODULE: WHAT IT MAY INCLUDE ...
+    ```
+
+where each entry on the right is a module (all its headers) or one header
+given by path (model/react.h).  A module is a set of files by directory
+(MODULES below).  The check resolves every `#include "x.h"` the way the
+Makefile's -I flags do (the file's own directory first, then model/,
+proto/), and fails when
+
+  - a file includes a header of a module its line does not allow,
+  - an include resolves to no file of the tree,
+  - files of two different modules are on one include cycle.
+
+Cycles between the units (x.c with x.h) of one module are listed as notes:
+the flat model/ has some that its later split removes.
+
+    scripts/check_deps.py            prints the module graph and the verdict,
+                                     "N passed, M failed" last (tests/run)
+"""
+import os
+import re
+import sys
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# module name -> directory whose *.c / *.h belong to it (not recursive)
+MODULES = {
+    "model": "model",
+    "proto": "proto",
+    "tool": "model/tool",
+    "server": "server",
+    "clients": "clients/c",
+}
+SEARCH = ["model", "proto"]  # the Makefile's -Imodel -Iproto, after the file's own dir
+INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
+
+
+def read_rules():
+    with open(os.path.join(REPO, "docs", "architecture.md"), encoding="utf-8") as f:
+        text = f.read()
+    m = re.search(r"^```deps\n(.*?)^```", text, re.M | re.S)
+    if not m:
+        sys.exit("docs/architecture.md: no ```deps block")
+    rules = {}
+    for line in m.group(1).splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        name, _, allowed = line.partition(":")
+        rules[name.strip()] = allowed.split()
+    unknown = set(rules) - set(MODULES)
+    if unknown or set(MODULES) - set(rules):
+        sys.exit(f"docs/architecture.md deps block: modules {sorted(unknown)} unknown, "
+                 f"{sorted(set(MODULES) - set(rules))} missing")
+    return rules
+
+
+def files():
+    out = {}
+    for mod, d in MODULES.items():
+        for n in sorted(os.listdir(os.path.join(REPO, d))):
+            if n.endswith((".c", ".h")):
+                out[f"{d}/{n}"] = mod
+    return out
+
+
+def resolve(src, name, known):
+    for d in [os.path.dirname(src)] + SEARCH:
+        p = os.path.normpath(f"{d}/{name}")
+        if p in known:
+            return p
+    return None
+
+
+def allowed(rule, target, target_mod):
+    return any(r == target_mod or r == target for r in rule)
+
+
+def sccs(graph):
+    """Tarjan's strongly connected components (iterative), those of size > 1."""
+    index, low, on, stack, out, counter = {}, {}, set(), [], [], [0]
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(graph[root]))]
+        index[root] = low[root] = counter[0]
+        counter[0] += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            v, it = work[-1]
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = counter[0]
+                    counter[0] += 1
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(graph[w])))
+                    break
+                if w in on:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        w = stack.pop()
+                        on.discard(w)
+                        comp.append(w)
+                        if w == v:
+                            break
+                    if len(comp) > 1:
+                        out.append(sorted(comp))
+    return out
+
+
+def main():
+    rules = read_rules()
+    known = files()
+    edges = {f: set() for f in known}
+    problems, mod_edges = [], set()
+    for f, mod in known.items():
+        with open(os.path.join(REPO, f), encoding="utf-8") as fh:
+            text = fh.read()
+        for name in INCLUDE.findall(text):
+            t = resolve(f, name, known)
+            if t is None:
+                problems.append(f'{f}: #include "{name}" is no file of the tree')
+                continue
+            edges[f].add(t)
+            tm = known[t]
+            if tm != mod:
+                mod_edges.add((mod, t if t == "model/react.h" else tm))
+            if not allowed(rules[mod] + [mod], t, tm):
+                problems.append(f'{f} ({mod}) includes {t} ({tm}): not in "{mod}: '
+                                f'{" ".join(rules[mod])}"')
+    checks = []
+    checks.append(("every include follows docs/architecture.md's deps block", not problems))
+
+    # Units: x.c and x.h of one directory are one unit; a cycle of units
+    # within a module is a note, one across modules a failure.
+    # (the public header is a unit of its own: react.c is one implementation
+    # behind it among several, not its owner)
+    unit = {f: f if f == "model/react.h" else f.rsplit(".", 1)[0] for f in known}
+    ugraph = {}
+    for f, ts in edges.items():
+        ugraph.setdefault(unit[f], set()).update(unit[t] for t in ts if unit[t] != unit[f])
+    for u in list(ugraph):
+        for t in ugraph[u]:
+            ugraph.setdefault(t, set())
+    cross, notes = [], []
+    for comp in sccs(ugraph):
+        mods = {known.get(u, known.get(u + ".h", known.get(u + ".c"))) for u in comp}
+        (cross if len(mods) > 1 else notes).append(comp)
+    checks.append(("no include cycle between files of different modules", not cross))
+
+    print("module dependencies found (module -> what it includes):")
+    for mod in MODULES:
+        outs = sorted(t for m, t in mod_edges if m == mod)
+        print(f"  {mod:8s} -> {' '.join(outs) if outs else '(nothing outside itself)'}")
+    for p in problems:
+        print("  !! " + p)
+    for comp in cross:
+        print("  !! cycle across modules: " + " -> ".join(comp))
+    for comp in notes:
+        print("  note: cycle of units inside one module: " + " ".join(comp))
+    for name, ok in checks:
+        print(("ok   " if ok else "FAIL ") + name)
+    failed = sum(not ok for _, ok in checks)
+    print(f"{len(checks) - failed} passed, {failed} failed")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
