@@ -1,4 +1,4 @@
-/* attention.c -- additive attention, forward and backward (model.md §3). */
+/* attention.c -- additive attention, forward and backward (docs/model.md §3.3). */
 #include "attention.h"
 #include "mathx.h"
 

@@ -2,7 +2,7 @@
  *
  * Every loader converts to metres with y up (docs/model.md §2) and splits each
  * recording into character A (the actor) and character B (the reactor).  The
- * on-disk formats are those of ../shared/data/README.md; the generator writes
+ * on-disk formats are those of docs/data.md; the generator writes
  * the same formats, so synthetic data goes through the very code real data
  * does.
  *

@@ -1,7 +1,7 @@
 /* data_hh.c -- the hh dataset (Bütepage et al. 2020): annotation.txt names
  * each interaction, its annotated frames and its leader; the two people's
  * Kinect frames are in <class>/pair_<P>_rec_<R>_user_<U>.txt, millimetres,
- * y up, 8 upper-body joints (../shared/data/README.md). */
+ * y up, 8 upper-body joints (docs/data.md). */
 #include "data.h"
 #include "model.h"
 

@@ -1,7 +1,7 @@
 /* data_sbu.c -- the SBU Kinect Interaction dataset (Yun et al. 2012):
  * sXXsYY/<class 01..08>/<take>/skeleton_pos.txt, one frame a line, the frame
  * number then 15 joints x,y,z of person 1 and of person 2 in normalized image
- * coordinates (../shared/data/README.md). */
+ * coordinates (docs/data.md). */
 #include "data.h"
 #include "model.h"
 

@@ -368,7 +368,7 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
         {"output", m->cfg.output == RG_OUTPUT_RESIDUAL ? "residual" : "absolute"},
     };
     /* "output" is written only for the extension, so that files of the
-     * model.md layout stay exactly that */
+     * original contract's layout stay exactly that (docs/model.md §3.5) */
     int n_meta = m->cfg.output == RG_OUTPUT_RESIDUAL ? 7 : 6, n_t = m->lay.n_tensors;
     st_out_tensor t[RG_MAX_TENSORS + RG_SAVE_MAX_EXTRA];
     for (int i = 0; x && i < x->n_meta && i < RG_SAVE_MAX_EXTRA; i++)

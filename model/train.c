@@ -1,4 +1,4 @@
-/* train.c -- losses, gradients and RMSprop steps over a batch (model.md §5). */
+/* train.c -- losses, gradients and RMSprop steps over a batch (docs/model.md §5). */
 #include "train.h"
 #include "blas.h"
 #include "discriminator.h"

@@ -4,7 +4,8 @@ info:
   version: 0.1.0
   description: |
     Character A (the actor) goes in, character B's reaction comes out
-    (docs/api.md is the contract; this file documents the whole HTTP API).
+    (docs/api.md describes the API in prose; this file is the schema of
+    every HTTP endpoint, proto/streaming.md the WebSocket protocol).
     Poses are metres, y up, in the caller's world frame; a pose is a list of
     J [x, y, z] triples in the model's joint order, a sequence a list of poses.
 

@@ -78,7 +78,7 @@ if [[ " $STAGES " == *" cv "* ]]; then
     done
 fi
 
-# The recognition classifier of model.md §6 (two LSTM layers of 512 and a
+# The recognition classifier of docs/model.md §6 (two LSTM layers of 512 and a
 # linear layer), one per fold, trained on the real pairs of the other folds.
 if [[ " $STAGES " == *" cls "* ]]; then
     mkdir -p "$RUNS/cls"

@@ -40,7 +40,7 @@ int cmd_init(int argc, char **argv)
         {"--causal", NULL, NULL, NULL, "causal attention (streaming) instead of offline", NULL},
         {"--start", NULL, "zero|seeded", "zero", "x̂_0: zero (the paper's) or B's first pose", NULL},
         {"--output", NULL, "absolute|residual", "absolute",
-         "output layer: model.md's absolute pose or the residual extension", NULL},
+         "output layer: the paper's absolute pose or the residual extension (docs/model.md §3.5)", NULL},
         {"--fps", NULL, "F", NULL, "frames per second (default: 30 for hh8, 15 for sbu15)", NULL},
         {"--seed", NULL, "S", "1", "random seed of the weights", NULL},
         {"--out", "-o", "FILE", NULL, "the model file to write", NULL},

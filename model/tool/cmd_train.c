@@ -343,7 +343,7 @@ int cmd_train(int argc, char **argv)
         {"--start", NULL, "zero|seeded", "zero", "new model: x̂_0 zero or B's first pose", NULL},
         {"--skeleton", NULL, "NAME", NULL, "new model: checked against the data's skeleton", NULL},
         {"--output", NULL, "absolute|residual", "absolute",
-         "new model: absolute pose (model.md) or residual x̂_t = x̂_{t-1} + W ĥ_t + b", NULL},
+         "new model: absolute pose or residual x̂_t = x̂_{t-1} + W ĥ_t + b (docs/model.md §3.5)", NULL},
         {"--he", NULL, "N", "60", "new model: encoder size per part", NULL},
         {"--ha", NULL, "N", "300", "new model: attention size", NULL},
         {"--hd", NULL, "N", "300", "new model: decoder size", NULL},

@@ -54,7 +54,7 @@ def assert_close(got, want, what):
 
 
 def assert_response(got, want):
-    """Compare a C response to the reference's api.md response."""
+    """Compare a C response to the reference's docs/api.md response."""
     assert got["frames"] == want["frames"] and got["joints"] == want["joints"]
     assert_close(got["reaction"], want["reaction"], "reaction")
     assert got["classes"]["labels"] == want["classes"]["labels"]

@@ -13,7 +13,7 @@ Sections follow docs/model.md:
   §4 discriminator        Discriminator
   §5 losses               loss_d, loss_g and the single terms
   §7 file format          save_safetensors, load_safetensors, Model.save/load
-  api.md POST /v1/react   react
+  docs/api.md POST /v1/react   react
 CLI: `make-case` writes a random model, a request and the expected response;
 `infer -m MODEL -i REQUEST -o OUT [--causal] [--float32]` answers a request
 like `build/reactgan infer` does.
@@ -522,7 +522,7 @@ def load_safetensors(path):
         tensors[name] = data.reshape(h["shape"]).copy()
     return tensors, meta
 
-# ------------------------------------------------------------ api.md react
+# ------------------------------------------------------- docs/api.md react
 
 
 def react(model, actor_world, reactor_start=None, causal=None):
@@ -557,7 +557,7 @@ def react(model, actor_world, reactor_start=None, causal=None):
 
 
 def response_json(model, result, name="model"):
-    """The api.md response object of a react() result."""
+    """The docs/api.md response object of a react() result."""
     labels = model.classes + [SYNTHESIZED]
     probs = result["probabilities"]
     T, J = result["reaction"].shape[:2]
@@ -647,7 +647,7 @@ def make_case(out_dir, skeleton="hh8", he=6, ha=5, hd=7, hdisc=4,
 
 
 def infer_file(model_path, request_path, out_path, causal=None, dtype=torch.float64):
-    """`reactgan infer` in the reference: request JSON in, api.md response out."""
+    """`reactgan infer` in the reference: request JSON in, docs/api.md response out."""
     model = Model.load(model_path, dtype)
     with open(request_path) as f:
         req = json.load(f)
