@@ -33,7 +33,7 @@ double loss_continuity(const rg_dims *d, const loss_con_cfg *c, int B, int T, co
 double loss_l1(const rg_dims *d, int B, int T, const rg_real *x, const rg_real *target,
                rg_real scale, rg_real *dx);
 
-/* L_vel (a project extension, docs/extensions.md): L1 on first differences,
+/* L_vel (a project extension, docs/model.md §5): L1 on first differences,
  * Σ_{t>=1} Σ_d | (x_t − x_{t−1}) − (y_t − y_{t−1}) |, so that a reaction
  * that holds still pays for every frame the real reactor moved. */
 double loss_velocity(const rg_dims *d, int B, int T, const rg_real *x, const rg_real *target,

@@ -102,7 +102,7 @@ static int parse_fps(const st_file *f, double *fps, char *err, size_t errlen)
     return 0;
 }
 
-/* "noise": the size of the noise input (docs/extensions.md); absent = 0. */
+/* "noise": the size of the noise input (docs/model.md §3.7); absent = 0. */
 static int parse_noise(const st_file *f, int *noise, char *err, size_t errlen)
 {
     const char *v = st_meta_get(f, "noise");

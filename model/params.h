@@ -25,7 +25,7 @@ typedef struct rg_dims {
     int J, D, K, E, N, n_bones;
     int he, ha, hd, hdisc;
     int residual; /* RG_OUTPUT_RESIDUAL */
-    int nz;       /* noise input size Z; 0: none (model.md's generator) */
+    int nz;       /* noise input size Z (docs/model.md §3.7); 0: none, the paper's generator */
     int part_in[RG_MAX_PARTS]; /* 3 |P_k| */
     int part_joint[RG_MAX_PARTS][RG_MAX_JOINTS];
     int bones[RG_MAX_BONES][2];

@@ -25,7 +25,7 @@ typedef struct rg_train_opts {
     double lr_d;         /* D's learning rate; <= 0: lr */
     double alpha, beta, gamma; /* weights of L_skl, L_con, L_1: paper 0.01, 0.01, 1 */
     double vel;          /* weight of L_vel (RG_TERM_VEL) */
-    /* 0: every term summed over its window (model.md §5); 1: each reconstruction
+    /* 0: every term summed over its window (docs/model.md §5); 1: each reconstruction
      * term divided by the number of values it sums (Keras' mean reduction), so
      * that α, β, γ weigh terms of about the size of the adversarial ones */
     int mean_terms;
