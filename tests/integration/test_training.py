@@ -3,8 +3,10 @@ exact resume, determinism, and bad training input named by file and line.
 
 The learnability run is the CI-sized version (well under 90 s on two cores)
 of what README's training section shows."""
+import json
 import os
 import re
+import struct
 import subprocess
 from pathlib import Path
 
@@ -29,10 +31,25 @@ def synth(tmp_path_factory):
     return d
 
 
-EPOCH = re.compile(r"^epoch (\d+)/(\d+)  L_D ([\d.]+) .*L_G ([\d.]+) \(adv [\d.]+ cls [\d.]+ "
-                   r"bone [\d.]+ con [\d.]+ l1 ([\d.]+)\)  val AFD ([\d.]+) m  ([\d.]+) s/epoch  ETA")
+# "epoch 3/25  lr 0.003  L_D ...  L_G ... (adv .. cls .. bone .. con .. l1 ..)  val AFD 0.44 m
+# hand 0.47x jitter 0.15x *  1.09 s/epoch  ETA 0m25s": the learning rate, the
+# motion ratios and the best-epoch mark are optional
+EPOCH = re.compile(r"^epoch (\d+)/(\d+)  (?:lr [\d.e+-]+  )?L_D ([\d.]+) .*L_G ([\d.]+) \(adv [\d.]+ "
+                   r"cls [\d.]+ bone [\d.]+ con [\d.]+ l1 ([\d.]+)[^)]*\)  val AFD ([\d.]+) m"
+                   r"[^\n]*?  ([\d.]+) s/epoch  ETA")
 FINAL = re.compile(r"validation \((\d+) windows\): AFD ([\d.]+) m, MPJPE ([\d.]+) mm; mean-pose "
                    r"baseline AFD ([\d.]+) m")
+
+
+def weights(path):
+    """A model file without its train.recipe (the command line, which names
+    the output file): the header's tensors and other metadata, and the
+    tensor bytes, for comparisons of what two runs learned."""
+    b = Path(path).read_bytes()
+    n = struct.unpack("<Q", b[:8])[0]
+    header = json.loads(b[8:8 + n])
+    header.get("__metadata__", {}).pop("train.recipe", None)
+    return header, b[8 + n:]
 
 
 def test_learns_synthetic_reactions(synth, tmp_path):
@@ -64,7 +81,7 @@ def test_resume_equals_uninterrupted(synth, tmp_path):
     run("train", *common, "--epochs", "4", "--out", straight)
     run("train", *common, "--epochs", "2", "--out", halves)
     run("train", *common, "--epochs", "4", "--resume", str(halves) + ".ckpt", "--out", halves)
-    assert straight.read_bytes() == halves.read_bytes()
+    assert weights(straight) == weights(halves)
 
 
 def test_same_seed_same_weights(synth, tmp_path):
@@ -74,8 +91,8 @@ def test_same_seed_same_weights(synth, tmp_path):
     run("train", *common, "--seed", "5", "--out", a)
     run("train", *common, "--seed", "5", "--out", b)
     run("train", *common, "--seed", "6", "--out", c)
-    assert a.read_bytes() == b.read_bytes()
-    assert a.read_bytes() != c.read_bytes()
+    assert weights(a) == weights(b)
+    assert weights(a)[1] != weights(c)[1]
 
 
 def write_hh(d, lines_user1, lines_user2, annotation="w 1 0 0 3 0\n"):

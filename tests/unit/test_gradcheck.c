@@ -1,7 +1,8 @@
 /* test_gradcheck.c -- analytic gradients of every parameter tensor of G and
- * D, for each loss term on its own and for L_D and L_G whole, against
- * fourth-order central finite differences at sampled entries of each tensor
- * (the first, the last and three at random).
+ * D, for each loss term on its own and for L_D and L_G whole (causal,
+ * seeded, with the velocity term, mean-reduced terms and a noise input too),
+ * against fourth-order central finite differences at sampled entries of each
+ * tensor (the first, the last and three at random).
  *
  * The checks run in the double-precision build (make f64, build-f64/): the
  * largest relative error must be <= 1e-6, relative to the larger of the two
