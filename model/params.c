@@ -27,6 +27,7 @@ int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err
     d->hd = c->hd;
     d->hdisc = c->hdisc;
     d->residual = c->output == RG_OUTPUT_RESIDUAL;
+    d->anchored = c->output == RG_OUTPUT_ANCHORED;
     if (c->noise < 0 || c->noise > RG_MAX_NOISE)
         return rg_fail(err, errlen, "noise = %d, expected 0..%d", c->noise, RG_MAX_NOISE);
     d->nz = c->noise;
@@ -78,7 +79,7 @@ void rg_layout_make(const rg_dims *d, rg_layout *l)
     add(l, "out.weight", d->D, d->hd, RG_GROUP_G);
     add(l, "out.bias", d->D, 0, RG_GROUP_G);
     /* the noise extension: last of G, so that a file without it keeps
-     * model.md's layout exactly */
+     * the original contract's layout exactly (docs/model.md §7.2) */
     if (d->nz)
         add(l, "dec.weight_z", 4 * d->hd, d->nz, RG_GROUP_G);
     l->g_end = l->d_begin = l->total;

@@ -200,7 +200,7 @@ static void worker_loss_d(worker *wk)
     wk->loss.d_cls = real_ce + fake_ce;
 }
 
-/* What each reconstruction term is divided by: 1 for model.md's sums, the
+/* What each reconstruction term is divided by: 1 for docs/model.md §5's sums, the
  * number of values summed per window with mean_terms. */
 typedef struct term_counts {
     double skl, con, l1, vel;
