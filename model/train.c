@@ -1,4 +1,4 @@
-/* train.c -- losses, gradients and RMSprop steps over a batch (model.md §5). */
+/* train.c -- losses, gradients and RMSprop steps over a batch (docs/model.md §5). */
 #include "train.h"
 #include "blas.h"
 #include "discriminator.h"
@@ -203,7 +203,7 @@ static void worker_loss_d(worker *wk)
     wk->loss.d_cls = real_ce + fake_ce;
 }
 
-/* What each reconstruction term is divided by: 1 for model.md's sums, the
+/* What each reconstruction term is divided by: 1 for docs/model.md §5's sums, the
  * number of values summed per window with mean_terms. */
 typedef struct term_counts {
     double skl, con, l1, vel, att;

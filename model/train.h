@@ -30,7 +30,7 @@ typedef struct rg_train_opts {
      * with W = 1 − exp(−((s − t)/T)² / (2 g²)), g = guide_width: attention
      * far from the concurrent actor frame costs, near it is free */
     double guide, guide_width;
-    /* 0: every term summed over its window (model.md §5); 1: each reconstruction
+    /* 0: every term summed over its window (docs/model.md §5); 1: each reconstruction
      * term divided by the number of values it sums (Keras' mean reduction), so
      * that α, β, γ weigh terms of about the size of the adversarial ones */
     int mean_terms;

@@ -716,7 +716,7 @@ int cmd_train(int argc, char **argv)
          NULL},
         {"--guide-width", NULL, "G", "0.2", "guided attention: the free band, as a fraction of the window", NULL},
         {"--reduce", NULL, "sum|mean", "sum",
-         "reconstruction terms summed over a window (model.md) or divided by their count", NULL},
+         "reconstruction terms summed over a window (docs/model.md §5) or divided by their count", NULL},
         {"--terms", NULL, "LIST", "adv,cls,bone,con,l1", "loss terms in use (ablations; vel: --vel)", NULL},
         {"--augment", NULL, "LIST", "none",
          "re-draw the training windows every epoch: swap,mirror,warp,noise (or none)", NULL},
@@ -739,11 +739,11 @@ int cmd_train(int argc, char **argv)
         {"--start", NULL, "zero|seeded", "zero", "new model: x̂_0 zero or B's first pose", NULL},
         {"--skeleton", NULL, "NAME", NULL, "new model: checked against the data's skeleton", NULL},
         {"--output", NULL, "absolute|residual|anchored", "absolute",
-         "new model: absolute pose (model.md), residual x̂_t = x̂_{t-1} + W ĥ_t + b, or anchored "
-         "x̂_t = x̂_0 + W ĥ_t + b",
+         "new model: absolute pose, residual x̂_t = x̂_{t-1} + W ĥ_t + b, or anchored "
+         "x̂_t = x̂_0 + W ĥ_t + b (docs/model.md §3.5)",
          NULL},
         {"--noise", NULL, "Z", "0",
-         "new model: a noise input of Z values, one reaction per draw (docs/extensions.md)", NULL},
+         "new model: a noise input of Z values, one reaction per draw (docs/model.md §3.7)", NULL},
         {"--noise-k", NULL, "K", "4",
          "noise models: draws per window, the best-reconstructing one trained (variety loss)", NULL},
         {"--he", NULL, "N", "60", "new model: encoder size per part", NULL},

@@ -622,7 +622,7 @@ static void test_non_finite(void)
 }
 
 /* The noise extension and the provenance keys survive a save and a load;
- * a file without them is model.md's layout exactly. */
+ * a file without them is the original contract's layout exactly (docs/model.md §7). */
 static void test_noise_and_provenance(void)
 {
     static const char *classes[] = {"wave", "hug", "push"};
