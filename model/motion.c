@@ -8,18 +8,24 @@
 #include <stdlib.h>
 #include <string.h>
 
-double rg_speed(int T, int J, const rg_real *pose, const int *joints, int n_joints)
+double rg_speed_lag(int T, int J, const rg_real *pose, const int *joints, int n_joints, int lag)
 {
-    if (T < 2 || n_joints < 1)
+    if (lag < 1 || T <= lag || n_joints < 1)
         return 0;
     double sum = 0;
-    for (int t = 1; t < T; t++)
+    for (int t = lag; t < T; t++)
         for (int k = 0; k < n_joints; k++) {
-            const rg_real *p = pose + ((size_t)t * J + joints[k]) * 3, *q = p - 3 * (size_t)J;
+            const rg_real *p = pose + ((size_t)t * J + joints[k]) * 3,
+                          *q = p - 3 * (size_t)J * lag;
             double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2];
             sum += sqrt(dx * dx + dy * dy + dz * dz);
         }
-    return sum / ((double)(T - 1) * n_joints);
+    return sum / ((double)(T - lag) * n_joints * lag);
+}
+
+double rg_speed(int T, int J, const rg_real *pose, const int *joints, int n_joints)
+{
+    return rg_speed_lag(T, J, pose, joints, n_joints, 1);
 }
 
 static int name_has_hand(const char *name)
@@ -90,6 +96,8 @@ void rg_motion_add(rg_motion *acc, const rg_skeleton *s, int T, const rg_real *g
     acc->speed_real += rg_speed(T, J, real, all, J);
     acc->hand_gen += rg_speed(T, J, gen, hands, nh);
     acc->hand_real += rg_speed(T, J, real, hands, nh);
+    acc->slow_gen += rg_speed_lag(T, J, gen, hands, nh, RG_SLOW_LAG);
+    acc->slow_real += rg_speed_lag(T, J, real, hands, nh, RG_SLOW_LAG);
     acc->jitter_gen += rg_jitter(T, J, gen);
     acc->jitter_real += rg_jitter(T, J, real);
     acc->n++;
@@ -110,6 +118,8 @@ void rg_motion_merge(rg_motion *into, const rg_motion *from)
     into->speed_real += from->speed_real;
     into->hand_gen += from->hand_gen;
     into->hand_real += from->hand_real;
+    into->slow_gen += from->slow_gen;
+    into->slow_real += from->slow_real;
     into->jitter_gen += from->jitter_gen;
     into->jitter_real += from->jitter_real;
     into->att_entropy += from->att_entropy;
@@ -123,6 +133,7 @@ static double ratio(double a, double b) { return b > 0 ? a / b : NAN; }
 double rg_motion_speed_ratio(const rg_motion *m) { return ratio(m->speed_gen, m->speed_real); }
 double rg_motion_hand_ratio(const rg_motion *m) { return ratio(m->hand_gen, m->hand_real); }
 double rg_motion_jitter_ratio(const rg_motion *m) { return ratio(m->jitter_gen, m->jitter_real); }
+double rg_motion_slow_ratio(const rg_motion *m) { return ratio(m->slow_gen, m->slow_real); }
 double rg_motion_mean(double sum, long n) { return n > 0 ? sum / n : NAN; }
 
 int rg_validate(const rg_model *m, const rg_windows *w, int causal, rg_val_report *out,

@@ -16,6 +16,12 @@
 /* Mean over the frames t = 1..T-1 and the given joints of ‖p_t − p_{t−1}‖,
  * metres per frame. */
 double rg_speed(int T, int J, const rg_real *pose, const int *joints, int n_joints);
+/* The same over lag frames: mean ‖p_t − p_{t−lag}‖ / lag.  Frame-to-frame
+ * speed counts sensor noise as motion (a Kinect joint trembles by several
+ * mm a frame); over RG_SLOW_LAG frames (1/6 s at 30 Hz) it is mostly the
+ * motion a viewer sees. */
+double rg_speed_lag(int T, int J, const rg_real *pose, const int *joints, int n_joints, int lag);
+#define RG_SLOW_LAG 5
 /* The hand joints of a skeleton (names containing "hand"; failing that, the
  * last joint of every part of three or more joints); returns their count. */
 int rg_hand_joints(const rg_skeleton *s, int *out);
@@ -34,6 +40,7 @@ void rg_attention_sharpness(int T, int causal, const rg_real *alpha, double *ent
 typedef struct rg_motion {
     double speed_gen, speed_real; /* mean joint speed, m/frame */
     double hand_gen, hand_real;   /* mean hand speed, m/frame */
+    double slow_gen, slow_real;   /* hand speed over RG_SLOW_LAG frames, m/frame */
     double jitter_gen, jitter_real; /* mean ‖p_{t+1} − 2p_t + p_{t−1}‖, m/frame² */
     double att_entropy, att_variation;
     long n, n_att;
@@ -47,6 +54,7 @@ void rg_motion_merge(rg_motion *into, const rg_motion *from);
 double rg_motion_speed_ratio(const rg_motion *m);
 double rg_motion_hand_ratio(const rg_motion *m);
 double rg_motion_jitter_ratio(const rg_motion *m);
+double rg_motion_slow_ratio(const rg_motion *m); /* hand speed over RG_SLOW_LAG frames */
 double rg_motion_mean(double sum, long n);
 
 /* Everything the training loop logs per epoch about a validation set. */

@@ -319,6 +319,7 @@ static double get_hand(const ev_acc *a) { return 1000 * rg_motion_mean(a->motion
 static double get_speed_ratio(const ev_acc *a) { return rg_motion_speed_ratio(&a->motion); }
 static double get_hand_ratio(const ev_acc *a) { return rg_motion_hand_ratio(&a->motion); }
 static double get_jitter_ratio(const ev_acc *a) { return rg_motion_jitter_ratio(&a->motion); }
+static double get_slow_ratio(const ev_acc *a) { return rg_motion_slow_ratio(&a->motion); }
 static double get_att_entropy(const ev_acc *a)
 {
     return rg_motion_mean(a->motion.att_entropy, a->motion.n_att);
@@ -390,7 +391,8 @@ static void json_acc(FILE *f, const ev_acc *a)
         ev_get get;
     } motion[] = {{"speed_mm", get_speed},           {"hand_speed_mm", get_hand},
                   {"speed_ratio", get_speed_ratio},  {"hand_ratio", get_hand_ratio},
-                  {"jitter_ratio", get_jitter_ratio}, {"att_entropy", get_att_entropy},
+                  {"jitter_ratio", get_jitter_ratio}, {"slow_hand_ratio", get_slow_ratio},
+                  {"att_entropy", get_att_entropy},
                   {"att_variation", get_att_variation}, {"diversity_m", get_diversity},
                   {"sample_hand_ratio", get_sample_hand_ratio},
                   {"sample_jitter_ratio", get_sample_jitter_ratio}};
@@ -535,6 +537,8 @@ int cmd_eval(int argc, char **argv)
     print_table(r, "hand speed (mm/frame)", get_hand, 0);
     print_table(r, "hand-speed ratio (this B / real B; 1 = moves like the real reactor)",
                 get_hand_ratio, 1);
+    print_table(r, "hand-speed ratio over 5 frames (1/6 s: the motion without the sensor's tremble)",
+                get_slow_ratio, 1);
     print_table(r, "joint-speed ratio (this B / real B)", get_speed_ratio, 1);
     print_table(r, "jitter ratio (this B / real B)", get_jitter_ratio, 1);
     print_table(r, "attention row entropy (1 = uniform rows)", get_att_entropy, 2);

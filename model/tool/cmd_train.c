@@ -382,6 +382,8 @@ static void curve_report(FILE *f, const char *name, const rg_val_report *v)
     fputs(", ", f);
     json_num(f, "jitter_ratio", rg_motion_jitter_ratio(m));
     fputs(", ", f);
+    json_num(f, "slow_hand_ratio", rg_motion_slow_ratio(m));
+    fputs(", ", f);
     json_num(f, "att_entropy", rg_motion_mean(m->att_entropy, m->n_att));
     fputs(", ", f);
     json_num(f, "att_variation", rg_motion_mean(m->att_variation, m->n_att));

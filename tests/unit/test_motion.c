@@ -40,6 +40,14 @@ static void test_speed_and_hands(void)
         all[j] = j;
     CHECK_NEAR(rg_speed(T, J, p, hands, 2), 0.01, 1e-6); /* one of two hands moves */
     CHECK_NEAR(rg_speed(T, J, p, all, J), 0.02 / 8, 1e-6);
+    /* straight motion: the same speed over any lag */
+    CHECK_NEAR(rg_speed_lag(T, J, p, hands, 2, RG_SLOW_LAG), 0.01, 1e-6);
+    /* a tremble back and forth: fast frame to frame, still over two frames */
+    for (int t = 0; t < T; t++)
+        p[(t * J + 7) * 3] = (rg_real)(t % 2 ? 0.01 : 0);
+    CHECK_NEAR(rg_speed_lag(T, J, p, hands, 2, 1), 0.005, 1e-6);
+    CHECK_NEAR(rg_speed_lag(T, J, p, hands, 2, 2), 0, 1e-6);
+    moving_joint(T, J, 7, 0.02, p);
     /* constant velocity: no jitter */
     CHECK_NEAR(rg_jitter(T, J, p), 0, 1e-6);
     /* the ratios of an accumulator pool windows */
