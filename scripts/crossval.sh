@@ -1,100 +1,185 @@
 #!/usr/bin/env bash
 # scripts/crossval.sh -- the documented long run behind model/weights/ and
-# docs/results.md: trains the shipped models on all five hh pairs, then every
-# configuration of the evaluation on leave-one-pair-out folds, then runs
-# `reactgan eval` on them.  Real data is read from ../shared/data in place.
+# docs/results.md.  Real data is read from ../shared/data in place.
 #
-#   scripts/crossval.sh [RUNS_DIR]        (default runs/; about 40 minutes on 2 cores)
-#   STAGES="ship cv cls eval" EPOCHS=15 CV_EPOCHS=10 CLS_EPOCHS=6 scripts/crossval.sh
+#   scripts/crossval.sh [RUNS_DIR]            (default runs/)
+#   STAGES="cv levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
 #
-# The seeded models (residual output layer, which starts at zero: a new
-# model holds B's first pose) train at learning rate 1e-4; at 1e-3 they moved
-# away from the zero-velocity baseline within an epoch (docs/results.md).
+# Stages:
+#   cv      the three shipped recipes on the five leave-one-pair-out folds
+#   levers  each lever of the motion work alone, at a smaller size, on the five folds
+#   cls     the recognition classifier (docs/model.md §6) per fold, augmented
+#   ship    the shipped models on all five pairs, and the shipped classifier
+#   eval    reactgan eval over every fold of everything -> RUNS/eval.json, RUNS/eval.txt
+#   plot    training curves of the shipped models -> docs/img/curves-*.png
 #
-# The shipped models and the cross-validated generators use the paper's HHOI
-# sizes (He 60, Ha = Hd 300); the loss ablations run at a smaller size
-# (He 32, Ha = Hd 128) with their own full-loss reference row ("abl_full"),
-# so that each ablation is compared with the same network.
+# Every run is resumable: a run whose model exists is skipped; one that was
+# interrupted continues from its checkpoint (OUT.ckpt, written every 10
+# epochs), so one invocation can span sessions.  JOBS runs go at once, each
+# with THREADS threads (JOBS x THREADS = the machine's cores).  Wall times
+# go to RUNS/times.tsv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${1:-runs}
 DATA=${DATA:-../shared/data/hh}
-EPOCHS=${EPOCHS:-15}
-CV_EPOCHS=${CV_EPOCHS:-10}
-THREADS=${THREADS:-2}
-STAGES=${STAGES:-"ship cv cls eval"}
-CLS_EPOCHS=${CLS_EPOCHS:-6}
+EPOCHS=${EPOCHS:-100}
+LEVER_EPOCHS=${LEVER_EPOCHS:-60}
+CLS_EPOCHS=${CLS_EPOCHS:-20}
+THREADS=${THREADS:-1}
+JOBS=${JOBS:-2}
+STAGES=${STAGES:-"cv levers cls ship eval plot"}
 TOOL=build/reactgan
-COMMON=(--format hh --lr 0.001 --threads "$THREADS" --seed 1 --checkpoint-every 0)
-SMALL="--he 32 --ha 128 --hd 128 --hdisc 32"
+PY=${PYTHON:-/usr/bin/python3}
 mkdir -p "$RUNS"
+[ -d "$DATA" ] || { echo "crossval: no data at $DATA (docs/data.md says where to get it)" >&2; exit 1; }
 
-# name: the flags of each configuration
-declare -A CONFIG=(
-    [gen]=""
-    [seeded]="--start seeded --output residual --lr 0.0001"
-    [online]="--causal --start seeded --output residual --lr 0.0001"
-    [l1]="--terms l1"
-    [abl_full]="$SMALL"
-    [abl_no_dm]="$SMALL --terms adv,bone,con,l1"
-    [abl_adv]="$SMALL --terms adv,cls"
-    [abl_adv_bone]="$SMALL --terms adv,cls,bone"
-    [abl_adv_bone_con]="$SMALL --terms adv,cls,bone,con"
+# ---- the recipes ----------------------------------------------------------
+# The paper's sizes for the shipped models; RMSprop with a cosine decay of
+# the learning rate; the last epoch is kept (the decay ends there), so no
+# test fold is looked at to choose it.
+SIZES="--he 60 --ha 300 --hd 300 --hdisc 64"
+COMMON="--format hh --seed 1 --checkpoint-every 10 --keep last --lr-schedule cosine"
+declare -A RECIPE=(
+    [hh8]="$SIZES --lr 0.01 --guide 5 --vel 1"
+    [hh8-seeded]="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
+    [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
 )
-ORDER=(gen seeded online l1 abl_full abl_no_dm abl_adv abl_adv_bone abl_adv_bone_con)
+SHIPPED=(hh8 hh8-seeded hh8-online)
 
-train() { # $1 config, $2 holdout (0: all data), $3 output, rest: more flags
-    local c=$1 k=$2 out=$3
-    shift 3
-    [ -f "$out" ] && { echo "skip $out (exists)"; return; }
-    # shellcheck disable=SC2086
-    "$TOOL" train --data "$DATA" "${COMMON[@]}" ${CONFIG[$c]} --holdout "$k" "$@" --out "$out" \
-        2> "${out%.safetensors}.log"
-    tail -n 1 "${out%.safetensors}.log"
+# The levers, each against its own reference row at a smaller size (as the
+# paper's loss ablations were run), zero start and seeded.
+SMALL="--he 32 --ha 128 --hd 128 --hdisc 32"
+ZERO="$SMALL --lr 0.01"
+SEEDED="$SMALL --start seeded --output residual --lr 0.001"
+declare -A LEVER=(
+    [z_ref]="$ZERO --lr-schedule constant"
+    [z_cosine]="$ZERO"
+    [z_guide]="$ZERO --guide 5"
+    [z_vel]="$ZERO --vel 1"
+    [z_swap_warp]="$ZERO --augment swap,warp"
+    [z_mirror]="$ZERO --augment swap,warp,mirror"
+    [z_noise_aug]="$ZERO --augment noise"
+    [z_mean_terms]="$ZERO --reduce mean --gamma 20"
+    [s_ref]="$SEEDED --lr-schedule constant"
+    [s_cosine]="$SEEDED"
+    [s_anchored]="$SMALL --start seeded --output anchored --lr 0.001"
+    [s_vel]="$SEEDED --vel 1"
+    [s_swap_warp]="$SEEDED --augment swap,warp"
+    [s_guide]="$SEEDED --guide 5"
+    [s_mean_terms]="$SEEDED --reduce mean --gamma 20 --vel 20"
+    [s_noise]="$SEEDED --noise 8 --noise-k 4"
+    [s_best_val]="$SEEDED --keep best --val VAL"
+)
+LEVERS=(z_ref z_cosine z_guide z_vel z_swap_warp z_mirror z_noise_aug z_mean_terms
+        s_ref s_cosine s_anchored s_vel s_swap_warp s_guide s_mean_terms s_noise s_best_val)
+
+# ---- running ----------------------------------------------------------------
+now() { date +%s; }
+
+# train NAME HOLDOUT OUT EPOCHS FLAGS...: one run, resumed if interrupted
+train() {
+    local name=$1 k=$2 out=$3 epochs=$4
+    shift 4
+    [ -f "$out" ] && [ ! -f "$out.ckpt" ] && return 0 # done
+    local flags=("$@") resume=() t0
+    [ -f "$out.ckpt" ] && resume=(--resume "$out.ckpt")
+    # --val VAL: the pair after the held-out one validates (and is not trained on)
+    local v=$((k % 5 + 1))
+    flags=("${flags[@]/VAL/$v}")
+    t0=$(now)
+    # shellcheck disable=SC2068
+    if ! "$TOOL" train --data "$DATA" $COMMON --threads "$THREADS" ${flags[@]} --holdout "$k" \
+        --epochs "$epochs" "${resume[@]}" --out "$out" 2>> "${out%.safetensors}.log"; then
+        echo "crossval: $name fold $k failed; see ${out%.safetensors}.log" >&2
+        return 1
+    fi
+    rm -f "$out.ckpt"
+    printf '%s\t%s\t%s\t%d\n' "$name" "$k" "$out" $(($(now) - t0)) >> "$RUNS/times.tsv"
+    echo "crossval: $name fold $k: $(tail -n 1 "${out%.safetensors}.log")"
 }
 
-if [[ " $STAGES " == *" ship "* ]]; then
-    mkdir -p model/weights
-    train gen 0 model/weights/hh8.safetensors --epochs "$EPOCHS"
-    train seeded 0 model/weights/hh8-seeded.safetensors --epochs "$EPOCHS"
-    train online 0 model/weights/hh8-online.safetensors --epochs "$EPOCHS"
-    if [ ! -f model/weights/sbu15-synth.safetensors ]; then
-        "$TOOL" synth --skeleton sbu15 --out "$RUNS/synth-sbu15" --per-class 20 --seed 1
-        "$TOOL" train --data "$RUNS/synth-sbu15" --format sbu --lr 0.001 --epochs "$EPOCHS" \
-            --threads "$THREADS" --seed 1 --checkpoint-every 0 \
-            --out model/weights/sbu15-synth.safetensors 2> model/weights/sbu15-synth.log
-    fi
-    rm -f model/weights/*.ckpt
-fi
+# Up to JOBS trainings at once.
+pool() {
+    while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n || true; done
+    "$@" &
+}
 
 if [[ " $STAGES " == *" cv "* ]]; then
-    for c in "${ORDER[@]}"; do
+    for c in "${SHIPPED[@]}"; do
         mkdir -p "$RUNS/$c"
         for k in 1 2 3 4 5; do
-            echo "== $c fold $k"
-            train "$c" "$k" "$RUNS/$c/fold$k.safetensors" --epochs "$CV_EPOCHS" --stride 10
+            # shellcheck disable=SC2086
+            pool train "$c" "$k" "$RUNS/$c/fold$k.safetensors" "$EPOCHS" ${RECIPE[$c]}
         done
-        rm -f "$RUNS/$c"/*.ckpt
     done
+    wait
 fi
 
-# The recognition classifier of docs/model.md §6 (two LSTM layers of 512 and a
-# linear layer), one per fold, trained on the real pairs of the other folds.
+if [[ " $STAGES " == *" levers "* ]]; then
+    for c in "${LEVERS[@]}"; do
+        mkdir -p "$RUNS/levers/$c"
+        for k in 1 2 3 4 5; do
+            # shellcheck disable=SC2086
+            pool train "$c" "$k" "$RUNS/levers/$c/fold$k.safetensors" "$LEVER_EPOCHS" ${LEVER[$c]}
+        done
+    done
+    wait
+fi
+
+# The recognition classifier: two LSTM layers of 512 and a linear layer,
+# trained per fold on the real pairs of the other folds, with the role swap
+# and time warp of the generators.
+CLS_FLAGS=(--format hh --hidden 512 --epochs "$CLS_EPOCHS" --augment swap,warp --seed 1)
+cls() { # $1 fold (0: all pairs), $2 out
+    local k=$1 out=$2 t0
+    [ -f "$out" ] && return 0
+    t0=$(now)
+    "$TOOL" classifier train --data "$DATA" "${CLS_FLAGS[@]}" --holdout "$k" --threads "$THREADS" \
+        --out "$out.part" > "${out%.safetensors}.txt" 2> "${out%.safetensors}.log"
+    mv "$out.part" "$out"
+    printf 'classifier\t%s\t%s\t%d\n' "$k" "$out" $(($(now) - t0)) >> "$RUNS/times.tsv"
+}
 if [[ " $STAGES " == *" cls "* ]]; then
     mkdir -p "$RUNS/cls"
-    for k in 1 2 3 4 5; do
-        out="$RUNS/cls/fold$k.safetensors"
-        [ -f "$out" ] && continue
-        "$TOOL" classifier train --data "$DATA" --format hh --hidden 512 --epochs "$CLS_EPOCHS" \
-            --holdout "$k" --threads "$THREADS" --seed 1 --out "$out" 2> "$RUNS/cls/fold$k.log"
-        tail -n 1 "$RUNS/cls/fold$k.log"
+    for k in 1 2 3 4 5; do pool cls "$k" "$RUNS/cls/fold$k.safetensors"; done
+    wait
+fi
+
+if [[ " $STAGES " == *" ship "* ]]; then
+    mkdir -p "$RUNS/ship"
+    for c in "${SHIPPED[@]}"; do
+        # shellcheck disable=SC2086
+        pool train "$c" 0 "$RUNS/ship/$c.safetensors" "$EPOCHS" ${RECIPE[$c]}
+    done
+    wait
+    for c in "${SHIPPED[@]}"; do
+        cp "$RUNS/ship/$c.safetensors" "model/weights/$c.safetensors"
+        cp "$RUNS/ship/$c.log" "model/weights/$c.log"
+        cp "$RUNS/ship/$c.safetensors.curve.jsonl" "model/weights/$c.curve.jsonl"
     done
 fi
 
 if [[ " $STAGES " == *" eval "* ]]; then
     models=""
-    for c in "${ORDER[@]}"; do models+="${models:+,}$c=$RUNS/$c/fold{k}.safetensors"; done
+    for c in "${SHIPPED[@]}"; do models+="${models:+,}$c=$RUNS/$c/fold{k}.safetensors"; done
     "$TOOL" eval --data "$DATA" --format hh --models "$models" \
         --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/eval.json" | tee "$RUNS/eval.txt"
-    python3 scripts/results_tables.py "$RUNS/eval.json" > "$RUNS/tables.md"
+    if [ -d "$RUNS/levers" ]; then
+        models=""
+        for c in "${LEVERS[@]}"; do models+="${models:+,}$c=$RUNS/levers/$c/fold{k}.safetensors"; done
+        "$TOOL" eval --data "$DATA" --format hh --models "$models" \
+            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/levers.json" > "$RUNS/levers.txt"
+    fi
+    "$PY" scripts/results_tables.py "$RUNS/eval.json" ${RUNS}/levers.json > "$RUNS/tables.md"
+fi
+
+if [[ " $STAGES " == *" plot "* ]]; then
+    mkdir -p docs/img
+    curves=() folds=()
+    for c in "${SHIPPED[@]}"; do
+        curves+=("$RUNS/ship/$c.safetensors.curve.jsonl")
+        folds+=("$RUNS/$c/fold5.safetensors.curve.jsonl")
+    done
+    "$PY" scripts/plot_curves.py "${curves[@]}" -o docs/img/curves-shipped.png
+    "$PY" scripts/plot_curves.py "${folds[@]}" -o docs/img/curves-fold5.png
 fi
