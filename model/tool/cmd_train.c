@@ -65,6 +65,8 @@ typedef struct train_run {
     rg_augment aug;
     int epochs, batch, window, stride, val_stride, holdout, val_subject, every, first_epoch;
     int lr_schedule, warmup, keep_best, select;
+    int stop_after; /* stop (with a checkpoint) after this epoch; 0: run to --epochs */
+    int stopped;
     double lr, lr_d, lr_min;
     unsigned long long seed;
     rg_rng shuffle, aug_rng;
@@ -191,6 +193,7 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         opts_int(o, "--checkpoint-every", 0, 1000000, &r->every) ||
         opts_int(o, "--warmup", 0, 1000000, &r->warmup) ||
         opts_int(o, "--noise-k", 1, 64, &r->noise_k) ||
+        opts_int(o, "--stop-after", 0, 1000000, &r->stop_after) ||
         opts_int(o, "--threads", 1, 16, &r->to.threads) || opts_u64(o, "--seed", &r->seed) ||
         opts_double(o, "--lr", 0, 10, &r->lr) || opts_double(o, "--lr-d", 0, 10, &r->lr_d) ||
         opts_double(o, "--lr-min", 0, 1, &r->lr_min) ||
@@ -475,9 +478,16 @@ static int run_epochs(train_run *r, char *err, size_t errlen)
         double secs = now() - t0, per = (now() - t_start) / (e + 1 - r->first_epoch);
         progress(r, e + 1, lr, &l, have_val ? &val : NULL, best, secs, per * (r->epochs - e - 1));
         curve_line(r, e + 1, lr, secs, &l, have_val ? &val : NULL, have_test ? &test : NULL, best);
-        if (((r->every && (e + 1) % r->every == 0) || e + 1 == r->epochs) &&
+        int stop = r->stop_after && e + 1 == r->stop_after && e + 1 < r->epochs;
+        if (((r->every && (e + 1) % r->every == 0) || e + 1 == r->epochs || stop) &&
             save_ckpt(r, e + 1, err, errlen) < 0)
             return -1;
+        if (stop) {
+            fprintf(stderr, "train: stopped after epoch %d of %d; continue with --resume %s\n",
+                    e + 1, r->epochs, r->ckpt_path);
+            r->stopped = 1;
+            return 0;
+        }
     }
     if (r->keep_best && r->best_epoch)
         return 0; /* the kept epoch is already in OUT */
@@ -754,6 +764,8 @@ int cmd_train(int argc, char **argv)
         {"--hdisc", NULL, "N", "64", "new model: discriminator size", NULL},
         {"--actor-travel", NULL, NULL, NULL, "SBU: the person who travels farther is A", NULL},
         {"--checkpoint-every", NULL, "K", "10", "write the checkpoint every K epochs (0: at the end)", NULL},
+        {"--stop-after", NULL, "E", "0",
+         "stop after epoch E with a checkpoint, to go on later with --resume (0: run to --epochs)", NULL},
         {"--seed", NULL, "S", "1", "seed of the weights, the shuffling and the augmentation", NULL},
         {"--threads", NULL, "N", "2", "threads (the batch is split between them)", NULL},
         {0},
@@ -787,6 +799,10 @@ int cmd_train(int argc, char **argv)
             rg_augment_active(&r.aug) ? ", augmented every epoch" : "");
     if (run_epochs(&r, err, sizeof err) < 0)
         goto done;
+    if (r.stopped) {
+        status = 0;
+        goto done;
+    }
     if (r.keep_best && r.best_epoch)
         fprintf(stderr, "train: kept epoch %d (best validation %s %.4f)\n", r.best_epoch,
                 r.select == SEL_AFD ? "AFD" : "motion score", r.best_score);

@@ -131,3 +131,112 @@ def test_bad_training_input(tmp_path, case, expect):
     assert p.returncode != 0
     assert p.stderr.count("\n") == 1, p.stderr
     assert re.search(expect, p.stderr), p.stderr
+
+
+def curve(path):
+    return [json.loads(l) for l in Path(path).read_text().splitlines() if l.strip()]
+
+
+def info(path):
+    """reactgan info's "key value" lines as a dict."""
+    out = {}
+    for line in run("info", path).stdout.splitlines():
+        k, _, v = line.partition(" ")
+        out[k] = v.strip()
+    return out
+
+
+def test_curve_and_best_epoch(synth, tmp_path):
+    """Every epoch is a JSON line with every loss term and the validation
+    measures; the saved model is the epoch of the lowest validation AFD, and
+    says so; the curve draws as a PNG."""
+    out = tmp_path / "m.safetensors"
+    run("train", "--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--epochs", "5",
+        "--lr", "0.01", "--holdout", "5", "--keep", "best", "--threads", "2", "--out", out)
+    rows = curve(str(out) + ".curve.jsonl")
+    assert [r["epoch"] for r in rows] == [1, 2, 3, 4, 5]
+    for key in ("lr", "l_d", "d_adv", "d_cls", "l_g", "g_adv", "g_cls", "bone", "con", "l1"):
+        assert all(isinstance(r[key], (int, float)) for r in rows), key
+    for key in ("afd_m", "mpjpe_mm", "hand_ratio", "slow_hand_ratio", "jitter_ratio",
+                "att_entropy", "att_variation"):
+        assert all(key in r["val"] for r in rows), key
+    best = min(rows, key=lambda r: r["val"]["afd_m"])["epoch"]
+    kept = [r["epoch"] for r in rows if r["kept"]]
+    assert kept[-1] == best, (kept, best)
+    meta = info(out)
+    assert meta["kept"].startswith(f"epoch {best} of 5 (best validation AFD"), meta["kept"]
+    assert meta["subjects"] == "[1,2,3,4]"
+    png = tmp_path / "curves.png"
+    p = subprocess.run(["/usr/bin/python3", str(ROOT / "scripts" / "plot_curves.py"),
+                        str(out) + ".curve.jsonl", "-o", str(png)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cosine_schedule_and_validation_pair(synth, tmp_path):
+    """--val takes a pair out for selection; --holdout is then only reported
+    (the curve's "test"); the cosine schedule ends at lr_min x lr."""
+    out = tmp_path / "m.safetensors"
+    run("train", "--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--epochs", "4",
+        "--lr", "0.004", "--lr-schedule", "cosine", "--lr-min", "0.25", "--warmup", "1",
+        "--val", "4", "--holdout", "5", "--threads", "2", "--out", out)
+    rows = curve(str(out) + ".curve.jsonl")
+    assert all("val" in r and "test" in r for r in rows)
+    lrs = [r["lr"] for r in rows]
+    assert lrs[0] == pytest.approx(0.0004)  # warm-up from lr / 10
+    assert lrs[1] == pytest.approx(0.004) and lrs[-1] == pytest.approx(0.001)
+    assert lrs[1] > lrs[2] > lrs[3]
+    assert info(out)["subjects"] == "[1,2,3]"
+    bad = run("train", "--data", synth, "--format", "hh", *SMALL, "--epochs", "1",
+              "--val", "5", "--holdout", "5", "--out", tmp_path / "x.safetensors", check=False)
+    assert bad.returncode != 0 and "--val 5 is the --holdout subject" in bad.stderr
+
+
+def test_resume_with_every_extension(synth, tmp_path):
+    """Augmentation, the velocity and guided-attention terms, the noise input
+    and its variety loss, mean-reduced terms and the cosine schedule resume
+    exactly: the augmentation and noise draws continue from the checkpoint."""
+    common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
+              "--seed", "3", "--checkpoint-every", "2", "--augment", "swap,mirror,warp,noise",
+              "--vel", "1", "--guide", "2", "--noise", "4", "--noise-k", "3", "--reduce", "mean",
+              "--gamma", "20", "--start", "seeded",
+              "--output", "anchored", "--keep", "last"]
+    straight, halves = tmp_path / "straight.safetensors", tmp_path / "halves.safetensors"
+    run("train", *common, "--epochs", "4", "--out", straight)
+    run("train", *common, "--epochs", "2", "--out", halves)
+    run("train", *common, "--epochs", "4", "--resume", str(halves) + ".ckpt", "--out", halves)
+    assert weights(straight) == weights(halves)
+    assert [r["epoch"] for r in curve(str(halves) + ".curve.jsonl")] == [1, 2, 3, 4]
+    meta = info(straight)
+    assert meta["noise"].startswith("4 values") and meta["output"] == "anchored"
+
+
+def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
+    """A run spread over two invocations (--stop-after, then --resume) ends
+    where the uninterrupted run ends, the cosine schedule included."""
+    common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
+              "--seed", "4", "--checkpoint-every", "0", "--lr-schedule", "cosine",
+              "--augment", "swap,warp", "--epochs", "4", "--keep", "last"]
+    straight, halves = tmp_path / "straight.safetensors", tmp_path / "halves.safetensors"
+    run("train", *common, "--out", straight)
+    p = run("train", *common, "--stop-after", "2", "--out", halves)
+    assert "stopped after epoch 2 of 4; continue with --resume" in p.stderr
+    assert not halves.exists() and Path(str(halves) + ".ckpt").exists()
+    run("train", *common, "--resume", str(halves) + ".ckpt", "--out", halves)
+    assert weights(straight) == weights(halves)
+
+
+@pytest.mark.parametrize("flag,value,expect", [
+    ("--augment", "swap,shuffle", "unknown transform shuffle"),
+    ("--lr-schedule", "linear", "expected constant or cosine"),
+    ("--keep", "first", "expected last or best"),
+    ("--select", "speed", "expected afd or motion"),
+    ("--reduce", "max", "expected sum or mean"),
+    ("--output", "relative", "expected absolute, residual or anchored"),
+    ("--terms", "adv,spin", "unknown term spin"),
+])
+def test_bad_training_options(synth, tmp_path, flag, value, expect):
+    p = run("train", "--data", synth, "--format", "hh", *SMALL, "--epochs", "1", flag, value,
+            "--out", tmp_path / "m.safetensors", check=False)
+    assert p.returncode != 0 and expect in p.stderr, p.stderr
