@@ -1,16 +1,26 @@
 /* main.c -- reactd: startup, signals, reload, drain, shutdown.
  *
- * Signals are blocked in every thread (the mask is set before libmicrohttpd
- * starts its threads, which inherit it) and read from a signalfd by the main
- * thread, which does all the work: a reload or a drain never runs in a
- * signal handler. */
+ * Signals: SIGHUP, SIGINT and SIGTERM have a handler that writes the
+ * signal's number to a self-pipe (write(2) is async-signal-safe); the main
+ * thread reads the pipe and does all the work, so a reload or a drain never
+ * runs in a signal handler.  The handler works on whichever thread the
+ * kernel picks: OpenBLAS starts its pool thread in a library constructor,
+ * before main(), with no signal blocked, so blocking the signals in main
+ * could never keep them off that thread (the threads reactd starts itself
+ * inherit a blocked mask, so only the main thread and such foreign threads
+ * ever run the handler).
+ *
+ * Shutdown order: stop accepting (drain), end the WebSocket sessions and
+ * close the session table to new ones, stop libmicrohttpd (which finishes
+ * every connection, calling back into http.c and stream.c), and only then
+ * free the session table, the models and the batcher. */
 #include <errno.h>
+#include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/signalfd.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -21,6 +31,62 @@
 #include "metrics.h"
 #include "registry.h"
 #include "stream.h"
+
+static int sig_pipe[2] = {-1, -1};
+
+static void on_signal(int sig)
+{
+    int saved = errno;
+    unsigned char b = (unsigned char)sig;
+    /* a full pipe (a storm of signals) loses only repeats */
+    if (write(sig_pipe[1], &b, 1) < 0) {
+    }
+    errno = saved;
+}
+
+/* The self-pipe and the handlers; 0, or -1 with errno set. */
+static int signals_install(void)
+{
+    struct sigaction sa;
+    if (pipe(sig_pipe) < 0)
+        return -1;
+    for (int i = 0; i < 2; i++) {
+        int fl = fcntl(sig_pipe[i], F_GETFL);
+        if (fl < 0 || fcntl(sig_pipe[i], F_SETFL, fl | O_NONBLOCK) < 0 ||
+            fcntl(sig_pipe[i], F_SETFD, FD_CLOEXEC) < 0)
+            return -1;
+    }
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sa.sa_flags = SA_RESTART;
+    sigfillset(&sa.sa_mask);
+    if (sigaction(SIGHUP, &sa, NULL) < 0 || sigaction(SIGINT, &sa, NULL) < 0 ||
+        sigaction(SIGTERM, &sa, NULL) < 0)
+        return -1;
+    /* MHD writes with MSG_NOSIGNAL, but nothing should die of a closed peer */
+    sa.sa_handler = SIG_IGN;
+    return sigaction(SIGPIPE, &sa, NULL);
+}
+
+/* The next signal from the pipe; 0 when the wait failed (errno set). */
+static int signal_wait(void)
+{
+    for (;;) {
+        struct pollfd p = {.fd = sig_pipe[0], .events = POLLIN};
+        unsigned char b;
+        ssize_t n = read(sig_pipe[0], &b, 1);
+        if (n == 1)
+            return b;
+        if (n == 0) {
+            errno = EPIPE;
+            return 0;
+        }
+        if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)
+            return 0;
+        if (poll(&p, 1, -1) < 0 && errno != EINTR)
+            return 0;
+    }
+}
 
 static double now_s(void)
 {
@@ -68,7 +134,7 @@ int main(int argc, char **argv)
     cfg c;
     server s;
     char err[1024];
-    int port = 0, rc = 1, sfd = -1;
+    int port = 0, rc = 1;
     sigset_t mask;
     memset(&s, 0, sizeof s);
     int pr = cfg_parse(&c, argc, argv);
@@ -81,9 +147,11 @@ int main(int argc, char **argv)
     sigaddset(&mask, SIGHUP);
     sigaddset(&mask, SIGTERM);
     sigaddset(&mask, SIGINT);
-    /* MHD writes with MSG_NOSIGNAL, but nothing should die of a closed peer */
-    if (signal(SIGPIPE, SIG_IGN) == SIG_ERR || pthread_sigmask(SIG_BLOCK, &mask, NULL) != 0 ||
-        (sfd = signalfd(-1, &mask, SFD_CLOEXEC)) < 0) {
+    /* Handlers first (a signal during the model load is kept for the main
+     * loop), then the mask that the threads started from here inherit:
+     * libmicrohttpd's, the batcher's, the sessions'.  The main thread
+     * unblocks them again once those threads run. */
+    if (signals_install() < 0 || pthread_sigmask(SIG_BLOCK, &mask, NULL) != 0) {
         log_msg("error", "signal setup: %s", strerror(errno));
         goto out;
     }
@@ -126,34 +194,38 @@ int main(int argc, char **argv)
         fflush(stderr);
         reg_release(d);
     }
+    if (pthread_sigmask(SIG_UNBLOCK, &mask, NULL) != 0) {
+        log_msg("error", "signal setup: %s", strerror(errno));
+        goto out;
+    }
     for (;;) {
-        struct signalfd_siginfo si;
-        ssize_t n = read(sfd, &si, sizeof si);
-        if (n < 0 && errno == EINTR)
-            continue;
-        if (n != (ssize_t)sizeof si) {
-            log_msg("error", "signalfd: %s", n < 0 ? strerror(errno) : "short read");
+        int sig = signal_wait();
+        if (sig == 0) {
+            log_msg("error", "signal pipe: %s", strerror(errno));
             break;
         }
-        if (si.ssi_signo == SIGHUP) {
+        if (sig == SIGHUP) {
             log_msg("info", "SIGHUP: reloading %s", c.models);
             int failed = reg_reload(s.reg);
             met_reload(failed == 0);
             met_set_models(reg_count(s.reg));
             continue;
         }
-        log_msg("info", "%s: shutting down", si.ssi_signo == SIGINT ? "SIGINT" : "SIGTERM");
+        log_msg("info", "%s: shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
         drain(&s);
         rc = 0;
         break;
     }
 out:
-    stream_shutdown(&s); /* every session thread ends before the daemon stops */
+    /* every session thread ends, and no new one can start ... */
+    stream_close(&s);
+    /* ... before libmicrohttpd stops: it finishes every connection still
+     * open, and those call back into http.c and stream.c ... */
     http_stop(&s);
+    /* ... so the session table goes only now */
+    stream_free(&s);
     reg_close(s.reg);
     bat_free(s.batcher);
-    if (sfd >= 0)
-        close(sfd);
     if (rc == 0)
         log_msg("info", "stopped");
     return rc;

@@ -36,6 +36,7 @@ typedef struct streams {
     atomic_ullong ids;
     int stopfd;          /* an eventfd, readable from the drain on */
     atomic_int stopping;
+    int closed;          /* under mu: stream_close ran, no session may start */
 } streams;
 
 struct session {
@@ -163,13 +164,32 @@ void stream_drain(server *s)
     }
 }
 
-void stream_shutdown(server *s)
+void stream_close(server *s)
 {
     streams *m = s->streams;
     if (!m)
         return;
     stream_drain(s);
-    reap(m, 1);
+    for (;;) {
+        reap(m, 1);
+        /* a session that started while we joined is joined on the next
+         * turn; once the list is empty under the lock, none can start */
+        pthread_mutex_lock(&m->mu);
+        int empty = m->head == NULL;
+        if (empty)
+            m->closed = 1;
+        pthread_mutex_unlock(&m->mu);
+        if (empty)
+            return;
+    }
+}
+
+void stream_free(server *s)
+{
+    streams *m = s->streams;
+    if (!m)
+        return;
+    stream_close(s);
     close(m->stopfd);
     pthread_mutex_destroy(&m->mu);
     free(m);
@@ -261,7 +281,8 @@ static int flush(session *ss)
             continue;
         if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
             struct pollfd p = {.fd = ss->fd, .events = POLLOUT};
-            int r = poll(&p, 1, WRITE_TIMEOUT_MS);
+            /* shutting down: a client that reads nothing holds it up less */
+            int r = poll(&p, 1, atomic_load(&ss->mgr->stopping) ? CLOSE_WAIT_MS : WRITE_TIMEOUT_MS);
             if (r > 0 || (r < 0 && errno == EINTR))
                 continue;
         }
@@ -908,9 +929,13 @@ void stream_start(server *s, const char *request_id, const char *extra_in, size_
     int fl = fcntl(sock, F_GETFL);
     if (fl >= 0)
         fcntl(sock, F_SETFL, fl | O_NONBLOCK);
+    pthread_mutex_lock(&m->mu);
+    if (m->closed) { /* the daemon is stopping: no thread may start now */
+        pthread_mutex_unlock(&m->mu);
+        goto fail;
+    }
     atomic_fetch_add(&m->running, 1);
     met_stream_session(1);
-    pthread_mutex_lock(&m->mu);
     if (pthread_create(&ss->th, NULL, session_main, ss) != 0) {
         pthread_mutex_unlock(&m->mu);
         atomic_fetch_sub(&m->running, 1);

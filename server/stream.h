@@ -48,9 +48,14 @@ void stream_start(server *s, const char *request_id, const char *extra_in, size_
 
 /* SIGTERM: every session gets error 503 and close 1001; new handshakes 503. */
 void stream_drain(server *s);
-/* Wait for every session thread to end (after stream_drain) and free the
- * table.  Must run before http_stop. */
-void stream_shutdown(server *s);
+/* Drain, wait for every session thread to end, and refuse new sessions
+ * from then on (stream_start closes their socket at once).  Before
+ * http_stop. */
+void stream_close(server *s);
+/* Free the table (stream_close first if it has not run).  After http_stop:
+ * until libmicrohttpd has let go of every connection, one may still give
+ * back its handshake's slot (stream_release_slot). */
+void stream_free(server *s);
 /* Sessions running now. */
 int stream_count(server *s);
 

@@ -17,8 +17,8 @@ def start_daemon(tmp_path_factory):
     checked) at the end of the module unless the test stopped it itself."""
     started = []
 
-    def start(args, env=None, ready=True):
-        d = Daemon(args, tmp_path_factory.mktemp("reactd") / "stderr.log", env=env)
+    def start(args, env=None, ready=True, port="0"):
+        d = Daemon(args, tmp_path_factory.mktemp("reactd") / "stderr.log", env=env, port=port)
         started.append(d)
         return d.wait_ready() if ready else d
 

@@ -24,6 +24,14 @@ SANITIZER_MARKS = ("ERROR: AddressSanitizer", "LeakSanitizer", "runtime error:",
                    "Invalid read", "Invalid write", "uninitialised value", "definitely lost")
 SMALL = ["--he", "8", "--ha", "8", "--hd", "8", "--hdisc", "4"]
 
+# The environments the signal, reload and drain tests run in: the one the
+# deployment files set (one OpenBLAS thread), and the one a user has, where
+# OpenBLAS starts its pool thread before main() with no signal blocked.
+# Daemon(env=...) removes a variable whose value is None.
+BLAS_ENVS = {"blas1": {"OPENBLAS_NUM_THREADS": "1"},
+             "user-env": {"OPENBLAS_NUM_THREADS": None, "OMP_NUM_THREADS": None,
+                          "GOTO_NUM_THREADS": None}}
+
 
 def actor(T, joints=8, seed=0):
     """A plausible actor: a standing skeleton that drifts, so the first frame
@@ -71,16 +79,21 @@ def make_models(d):
 
 
 class Daemon:
-    """One reactd process."""
+    """One reactd process.  env: variables to set on top of the test's own
+    environment (OPENBLAS_NUM_THREADS=1 unless it says otherwise); a value of
+    None removes the variable (BLAS_ENVS)."""
 
-    def __init__(self, args, log_path, env=None, cwd=None):
+    def __init__(self, args, log_path, env=None, cwd=None, port="0"):
         self.log_path = str(log_path)
-        self.args = [reactd_bin(), "--port", "0", *args]
+        self.args = [reactd_bin(), "--port", str(port), *args]
         e = dict(os.environ)
         e.setdefault("ASAN_OPTIONS", "detect_leaks=1")
         e.setdefault("OPENBLAS_NUM_THREADS", "1")
-        if env:
-            e.update(env)
+        for k, v in (env or {}).items():
+            if v is None:
+                e.pop(k, None)
+            else:
+                e[k] = v
         self.logf = open(self.log_path, "wb")
         self.proc = subprocess.Popen(self.args, stdout=subprocess.DEVNULL, stderr=self.logf,
                                      env=e, cwd=cwd or REPO)

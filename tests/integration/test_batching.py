@@ -8,8 +8,10 @@ import re
 import signal
 import threading
 
+import pytest
 import requests
 
+from reactd_testlib import BLAS_ENVS
 from test_server import J, actor, error_of, flat, pose, post, slow_model
 
 TIMEOUT = 60
@@ -121,12 +123,13 @@ def test_batch_flags_env(start_daemon, models_dir):
         "actor[0]: degenerate pose: ")
 
 
-def test_drain_answers_queued(start_daemon, tmp_path_factory):
+@pytest.mark.parametrize("blas", list(BLAS_ENVS))
+def test_drain_answers_queued(start_daemon, tmp_path_factory, blas):
     """SIGTERM while requests wait in an open batch (a long delay): every
     accepted one is answered 200, then the daemon exits 0."""
     d = start_daemon(["--models", slow_model(tmp_path_factory), "--threads", "8",
                       "--batch-max", "8", "--batch-delay-us", "1000000",
-                      "--drain-timeout", "60"])
+                      "--drain-timeout", "60"], env=BLAS_ENVS[blas])
     body = json.dumps({"actor": actor(30), "return": ["attention"]})
     results = []
 

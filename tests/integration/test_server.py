@@ -16,7 +16,7 @@ import time
 import pytest
 import requests
 
-from reactd_testlib import actor, copy_models, make_model, pose, reactd_bin, reactgan_for_daemon
+from reactd_testlib import BLAS_ENVS, actor, copy_models, make_model, pose, reactd_bin, reactgan_for_daemon
 
 J = {"hh8": 8, "hh8-online": 8, "sbu15-synth": 15}
 TIMEOUT = 60
@@ -595,9 +595,10 @@ def test_overload(start_daemon, tmp_path_factory):
                    "message": "server: 1 inferences in flight, the limit; retry later"}
 
 
-def test_reload_under_load(start_daemon, models_dir, tmp_path, tmp_path_factory):
+@pytest.mark.parametrize("blas", list(BLAS_ENVS))
+def test_reload_under_load(start_daemon, models_dir, tmp_path, tmp_path_factory, blas):
     mdir = copy_models(models_dir, tmp_path_factory.mktemp("reload"))
-    d = start_daemon(["--models", mdir, "--threads", "3"])
+    d = start_daemon(["--models", mdir, "--threads", "3"], env=BLAS_ENVS[blas])
     req_off = {"model": "hh8", "actor": actor(8), "return": ["classes"]}
     req_on = {"model": "hh8-online", "actor": actor(8), "reactor_start": pose()}
     req_sbu = {"model": "sbu15-synth", "actor": actor(8, 15)}
@@ -669,10 +670,11 @@ def test_reload_under_load(start_daemon, models_dir, tmp_path, tmp_path_factory)
     assert 'reactd_reloads_total{result="failed"} 1' in t
 
 
-def test_drain(start_daemon, tmp_path_factory):
+@pytest.mark.parametrize("blas", list(BLAS_ENVS))
+def test_drain(start_daemon, tmp_path_factory, blas):
     """SIGTERM with slow requests in flight: each is answered 200, then exit 0."""
     d = start_daemon(["--models", slow_model(tmp_path_factory), "--threads", "6",
-                      "--drain-timeout", "60"])
+                      "--drain-timeout", "60"], env=BLAS_ENVS[blas])
     body = json.dumps({"actor": actor(400), "return": ["attention"]})
     results = []
     keep = requests.Session()

@@ -26,7 +26,7 @@ import pytest
 import requests
 import websockets
 
-from reactd_testlib import actor, copy_models, make_model, pose, reactgan_for_daemon
+from reactd_testlib import BLAS_ENVS, actor, copy_models, make_model, pose, reactgan_for_daemon
 
 GUID = "258EAFA5-E914-47DA-95CA-C5AB0DC85B11"
 KEY = base64.b64encode(b"0123456789abcdef").decode()
@@ -617,8 +617,9 @@ def test_frame_limit_and_idle(start_daemon, models_dir):
     assert metric(d, 'reactd_stream_sessions_total{outcome="frame_limit"}') == 1
 
 
-def test_drain(start_daemon, models_dir):
-    d = start_daemon(["--models", models_dir])
+@pytest.mark.parametrize("blas", list(BLAS_ENVS))
+def test_drain(start_daemon, models_dir, blas):
+    d = start_daemon(["--models", models_dir], env=BLAS_ENVS[blas])
     raws = [Raw(d.port).open() for _ in range(3)]
     raws[0].start("hh8-online")
     raws[0].text({"type": "frame", "pose": pose()})
@@ -635,9 +636,10 @@ def test_drain(start_daemon, models_dir):
     assert "streaming sessions" in d.log()
 
 
-def test_reload_keeps_the_session_model(start_daemon, models_dir, tmp_path):
+@pytest.mark.parametrize("blas", list(BLAS_ENVS))
+def test_reload_keeps_the_session_model(start_daemon, models_dir, tmp_path, blas):
     md = copy_models(models_dir, tmp_path / "models")
-    d = start_daemon(["--models", md])
+    d = start_daemon(["--models", md], env=BLAS_ENVS[blas])
     seq = actor(12, 8, seed=21)
     _, ref, _ = run(stream_text(d, "hh8-online", seq, ret=()))
     r = Raw(d.port).open()
