@@ -146,6 +146,29 @@ static int is_ws(char c)
     return c == ' ' || c == '\t' || c == '\n' || c == '\r';
 }
 
+/* An upper bound on the values cJSON would make of body: the root, and one
+ * per '[', '{' or ',' outside strings (every list item and object member
+ * follows one of those). */
+static size_t count_values(const char *body, size_t len)
+{
+    size_t n = 1;
+    int in_str = 0;
+    for (size_t i = 0; i < len; i++) {
+        char c = body[i];
+        if (in_str) {
+            if (c == '\\')
+                i++;
+            else if (c == '"')
+                in_str = 0;
+        } else if (c == '"') {
+            in_str = 1;
+        } else if (c == '[' || c == '{' || c == ',') {
+            n++;
+        }
+    }
+    return n;
+}
+
 int pj_parse_json(const char *body, size_t len, const pj_limits *lim, cJSON **out, pj_error *e)
 {
     const char *end = NULL;
@@ -161,10 +184,19 @@ int pj_parse_json(const char *body, size_t len, const pj_limits *lim, cJSON **ou
                   lim->max_body);
         return -1;
     }
+    if (len >= 3 && (unsigned char)body[0] == 0xef && (unsigned char)body[1] == 0xbb &&
+        (unsigned char)body[2] == 0xbf)
+        return bad(e, "body: starts with a UTF-8 byte order mark (send the JSON without one)");
     for (i = 0; i < len && is_ws(body[i]); i++)
         ;
     if (i == len)
         return bad(e, "body: empty, expected a JSON object");
+    if (lim != NULL && lim->max_values > 0 && count_values(body, len) > lim->max_values) {
+        pj_errorf(e, 413, "too_large",
+                  "body: more than %zu JSON values, more than a request within the limits holds",
+                  lim->max_values);
+        return -1;
+    }
     /* cJSON reads a length-bounded buffer, but a NUL after it costs one copy
      * and makes any reader that looks one byte too far harmless. */
     copy = malloc(len + 1);

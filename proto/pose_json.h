@@ -67,6 +67,7 @@ typedef struct pj_limits {
     size_t max_body; /* bytes; 0: no limit here (the caller enforces one) */
     int max_frames;  /* frames in a sequence; 0: no limit */
     double max_coord; /* |x|, |y|, |z| in metres; 0: any finite rg_real */
+    size_t max_values; /* JSON values (numbers, lists, ...) in a body; 0: no limit */
 } pj_limits;
 
 typedef struct pj_error {
@@ -88,9 +89,13 @@ void pj_errorf(pj_error *e, int status, const char *type, const char *fmt, ...)
 
 /* Parse body[0..len) (need not be NUL-terminated) as one JSON object, with
  * nothing but whitespace after it.  *out is the tree (cJSON_Delete it).
- * Errors: "body: N bytes, more than the limit of M" (413), "body: empty,
- * expected a JSON object", "body: not valid JSON near byte N" (N counts
- * from 0 at the start of body), "body: expected a JSON object, got a list".
+ * Errors: "body: N bytes, more than the limit of M" (413), "body: more
+ * than M JSON values, ..." (413: lim->max_values, counted before any tree
+ * is built, so a body of millions of numbers costs a scan, not a tree of
+ * 80 bytes a value), "body: empty, expected a JSON object", "body: starts
+ * with a UTF-8 byte order mark" (JSON text has none, RFC 8259 8.1),
+ * "body: not valid JSON near byte N" (N counts from 0 at the start of
+ * body), "body: expected a JSON object, got a list".
  * For any JSON message: the /v1/react body, a WebSocket message, KServe. */
 int pj_parse_json(const char *body, size_t len, const pj_limits *lim, cJSON **out,
                   pj_error *e);

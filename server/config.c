@@ -8,11 +8,12 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "log.h"
 
-enum { T_STR, T_INT, T_SIZE, T_LOGFMT, T_KEYFILE };
+enum { T_STR, T_INT, T_SIZE, T_LOGFMT, T_KEY, T_KEYFILE, T_BOOL };
 
 typedef struct opt {
     const char *flag, *env, *arg, *def, *help;
@@ -35,10 +36,11 @@ static const opt opts[] = {
      "model used when a request names none", T_STR,
      STR(default_model, sizeof ((cfg *)0)->default_model), 0},
     {"--api-key", "REACTD_API_KEY", "KEY", "none",
-     "require \"Authorization: Bearer KEY\" (health endpoints exempt)", T_STR,
+     "require \"Authorization: Bearer KEY\" (health endpoints exempt; 1-511 characters)",
+     T_KEY, STR(api_key, sizeof ((cfg *)0)->api_key), 0},
+    {"--api-key-file", "REACTD_API_KEY_FILE", "FILE", "none",
+     "the API key is FILE's first line (a warning when others may read FILE)", T_KEYFILE,
      STR(api_key, sizeof ((cfg *)0)->api_key), 0},
-    {"--api-key-file", "REACTD_API_KEY_FILE", "FILE", "none", "read the API key from FILE",
-     T_KEYFILE, STR(api_key, sizeof ((cfg *)0)->api_key), 0},
     {"--max-body", "REACTD_MAX_BODY", "BYTES", "8388608", "largest request body (413 above)",
      T_SIZE, offsetof(cfg, max_body), 0, 1},
     {"--max-frames", "REACTD_MAX_FRAMES", "N", "1024", "longest actor sequence (413 above)",
@@ -47,8 +49,26 @@ static const opt opts[] = {
      "concurrent inferences; more get 503 at once", T_INT, offsetof(cfg, max_inflight), 4096, 1},
     {"--timeout", "REACTD_TIMEOUT", "SECONDS", "30", "idle timeout of a connection", T_INT,
      offsetof(cfg, timeout), 86400, 1},
-    {"--max-connections", "REACTD_MAX_CONNECTIONS", "N", "256", "open connections at most",
+    {"--header-timeout", "REACTD_HEADER_TIMEOUT", "SECONDS", "10",
+     "a request's headers must be in within this time (408 after)", T_INT,
+     offsetof(cfg, header_timeout), 86400, 1},
+    {"--body-timeout", "REACTD_BODY_TIMEOUT", "SECONDS", "60",
+     "a request's body must be in within this time of its headers (408 after)", T_INT,
+     offsetof(cfg, body_timeout), 86400, 1},
+    {"--max-connections", "REACTD_MAX_CONNECTIONS", "N", "256",
+     "open connections at most (the slowest are closed for new ones; a few more for "
+     "health probes)",
      T_INT, offsetof(cfg, max_connections), 65536, 1},
+    {"--max-inflight-bytes", "REACTD_MAX_INFLIGHT_BYTES", "BYTES", "8 x --max-body",
+     "request bodies and responses held in memory at once (503 above)", T_SIZE,
+     offsetof(cfg, max_inflight_bytes), 0, 1},
+    {"--max-coord", "REACTD_MAX_COORD", "METRES", "10000",
+     "largest |x|, |y|, |z| of a pose coordinate (400 above)", T_INT, offsetof(cfg, max_coord),
+     1000000, 1},
+    {"--reuse-port", "REACTD_REUSE_PORT", "[0|1]", "0",
+     "share the port with other processes that set it too (SO_REUSEPORT; zero-downtime "
+     "restarts); off: a port in use is an error",
+     T_BOOL, offsetof(cfg, reuse_port), 0, 0},
     {"--cors-origin", "REACTD_CORS_ORIGIN", "LIST", "off",
      "comma-separated origins allowed by CORS", T_STR,
      STR(cors_origin, sizeof ((cfg *)0)->cors_origin), 0},
@@ -91,25 +111,75 @@ static void help(void)
     printf("  %-30s this text\n", "--help, -h");
 }
 
-/* Read a key file: its first line, without trailing whitespace. */
-static int read_key_file(const char *path, char *out, size_t cap)
+/* An API key from --api-key or --api-key-file: the same rules for both.
+ * from names where it came from in the message. */
+static int check_key(const char *key, size_t n, const char *from)
 {
+    if (n == 0) {
+        fprintf(stderr, "reactd: %s: the key is empty\n", from);
+        return -1;
+    }
+    if (n > CFG_KEY_MAX) {
+        fprintf(stderr, "reactd: %s: the key is longer than the limit of %d characters\n", from,
+                CFG_KEY_MAX);
+        return -1;
+    }
+    for (size_t i = 0; i < n; i++) {
+        unsigned char ch = (unsigned char)key[i];
+        if (ch < 0x20 || ch == 0x7f) {
+            fprintf(stderr, "reactd: %s: the key has a control character at %zu (no header "
+                            "can carry it)\n", from, i);
+            return -1;
+        }
+    }
+    if (key[0] == ' ' || key[n - 1] == ' ') {
+        fprintf(stderr, "reactd: %s: the key starts or ends with a space (HTTP drops it)\n",
+                from);
+        return -1;
+    }
+    return 0;
+}
+
+/* Read a key file: its first line, without trailing whitespace.  At most
+ * CFG_KEY_MAX + 2 bytes are read: a longer line is refused, not cut. */
+static int read_key_file(cfg *c, const char *path, const char *from, char *out)
+{
+    char buf[CFG_KEY_MAX + 3], name[300];
+    struct stat sb;
+    snprintf(name, sizeof name, "%s %s", from, path);
     FILE *f = fopen(path, "r");
     if (!f) {
-        fprintf(stderr, "reactd: --api-key-file %s: %s\n", path, strerror(errno));
+        fprintf(stderr, "reactd: %s: %s\n", name, strerror(errno));
         return -1;
     }
-    if (!fgets(out, (int)cap, f))
-        out[0] = '\0';
+    if (fstat(fileno(f), &sb) != 0 || !S_ISREG(sb.st_mode)) {
+        fprintf(stderr, "reactd: %s: %s\n", name,
+                errno && !S_ISREG(sb.st_mode) ? "not a regular file" : strerror(errno));
+        fclose(f);
+        return -1;
+    }
+    size_t n = fread(buf, 1, sizeof buf - 1, f);
+    int rerr = ferror(f);
     fclose(f);
-    size_t n = strlen(out);
-    while (n > 0 && (out[n - 1] == '\n' || out[n - 1] == '\r' || out[n - 1] == ' ' ||
-                     out[n - 1] == '\t'))
-        out[--n] = '\0';
-    if (n == 0) {
-        fprintf(stderr, "reactd: --api-key-file %s: empty\n", path);
+    if (rerr) {
+        fprintf(stderr, "reactd: %s: read failed\n", name);
         return -1;
     }
+    buf[n] = '\0';
+    char *nl = memchr(buf, '\n', n);
+    size_t len = nl ? (size_t)(nl - buf) : n;
+    while (len > 0 && (buf[len - 1] == '\r' || buf[len - 1] == ' ' || buf[len - 1] == '\t'))
+        len--;
+    if (check_key(buf, len, name) < 0)
+        return -1;
+    memcpy(out, buf, len);
+    out[len] = '\0';
+    if (sb.st_mode & 077)
+        snprintf(c->warn, sizeof c->warn,
+                 "%s: group or others may read the API key (mode %04o); chmod 600 it", name,
+                 (unsigned)(sb.st_mode & 07777));
+    else
+        c->warn[0] = '\0';
     return 0;
 }
 
@@ -124,8 +194,24 @@ static int set(cfg *c, const opt *o, const char *v, const char *from)
         }
         memcpy(p, v, strlen(v) + 1);
         return 0;
+    case T_KEY:
+        if (check_key(v, strlen(v), from) < 0)
+            return -1;
+        memcpy(p, v, strlen(v) + 1);
+        c->warn[0] = '\0'; /* a key file's warning is about a key no longer used */
+        return 0;
     case T_KEYFILE:
-        return read_key_file(v, p, o->cap);
+        return read_key_file(c, v, from, p);
+    case T_BOOL:
+        if (!strcmp(v, "1") || !strcmp(v, "true") || !strcmp(v, "yes") || !strcmp(v, "on"))
+            *(int *)p = 1;
+        else if (!strcmp(v, "0") || !strcmp(v, "false") || !strcmp(v, "no") || !strcmp(v, "off"))
+            *(int *)p = 0;
+        else {
+            fprintf(stderr, "reactd: %s: expected 0 or 1, got \"%s\"\n", from, v);
+            return -1;
+        }
+        return 0;
     case T_LOGFMT:
         if (strcmp(v, "text") == 0)
             *(int *)p = LOG_TEXT;
@@ -181,6 +267,11 @@ int cfg_parse(cfg *c, int argc, char **argv)
     c->batch_max = 1;
     c->batch_delay_us = 2000;
     c->batch_threads = 0; /* the number of cores, once parsed */
+    c->header_timeout = 10;
+    c->body_timeout = 60;
+    c->max_inflight_bytes = 0; /* 8 x max_body, once parsed */
+    c->max_coord = 10000;
+    c->reuse_port = 0;
 
     for (int i = 1; i < argc; i++)
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
@@ -206,6 +297,8 @@ int cfg_parse(cfg *c, int argc, char **argv)
         }
         if (eq)
             v = eq + 1;
+        else if (opts[k].type == T_BOOL) /* --reuse-port alone: on */
+            v = "1";
         else if (i + 1 < argc)
             v = argv[++i];
         else {
@@ -217,6 +310,13 @@ int cfg_parse(cfg *c, int argc, char **argv)
     }
     if (c->max_inflight == 0)
         c->max_inflight = 2 * c->threads;
+    if (c->max_inflight_bytes == 0)
+        c->max_inflight_bytes = 8 * c->max_body;
+    if (c->max_inflight_bytes < c->max_body) {
+        fprintf(stderr, "reactd: --max-inflight-bytes %zu is less than --max-body %zu: no body "
+                        "that large could ever be taken\n", c->max_inflight_bytes, c->max_body);
+        return -1;
+    }
     if (c->batch_threads == 0) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);
         c->batch_threads = n < 1 ? 1 : n > 256 ? 256 : (int)n;

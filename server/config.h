@@ -12,7 +12,7 @@ typedef struct cfg {
     int threads;        /* HTTP worker threads (MHD thread pool) */
     char models[4096];  /* directory of *.safetensors */
     char default_model[256]; /* "" : hh8 if present, else the first by name */
-    char api_key[512];  /* "" : no authentication */
+    char api_key[512];  /* "" : no authentication; at most CFG_KEY_MAX characters */
     size_t max_body;    /* bytes */
     int max_frames;
     int max_inflight;   /* concurrent inferences */
@@ -26,7 +26,15 @@ typedef struct cfg {
     int batch_max;      /* requests run as one batch at most; 1: no batching */
     int batch_delay_us; /* how long a batch's first request waits for more */
     int batch_threads;  /* batcher threads (--batch-max > 1); default: the cores */
+    int header_timeout; /* seconds a request's headers may take in all */
+    int body_timeout;   /* seconds a request's body may take in all */
+    size_t max_inflight_bytes; /* request bodies and responses held at once */
+    int max_coord;      /* |x|, |y|, |z| of a pose at most, in metres */
+    int reuse_port;     /* SO_REUSEPORT: share the port with another process */
+    char warn[600];     /* a warning for the log once it is set up ("" none) */
 } cfg;
+
+#define CFG_KEY_MAX 511
 
 /* Fill c from defaults, then the environment, then argv.  Returns 0 to
  * run, 1 when --help was printed (exit 0), -1 on a bad setting (message on

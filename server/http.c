@@ -1,11 +1,16 @@
 /* http.c -- libmicrohttpd glue: one access-handler state machine per request
- * (headers -> early checks -> body -> handler -> response), the route table,
- * CORS, API keys, request ids and the access log. */
+ * (request line -> headers -> early checks -> body -> handler -> response),
+ * the route table, CORS, API keys, request ids, the access log, and the
+ * error JSON in place of libmicrohttpd's own error pages. */
+#define _GNU_SOURCE /* RTLD_NEXT */
 #include "http.h"
 
 #include <arpa/inet.h>
+#include <dlfcn.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <netdb.h>
+#include <netinet/in.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -16,10 +21,18 @@
 
 #include <microhttpd.h>
 
+#include "guard.h"
 #include "log.h"
 #include "metrics.h"
 #include "routes.h"
 #include "stream.h"
+
+/* A query string with more parameters than this is refused (400):
+ * libmicrohttpd 0.9.75 stores each in its 128 KiB connection pool and, when
+ * that runs out while it parses them, never answers the request. */
+#define MAX_QUERY_PARAMS 64
+/* Responses at least this large count against --max-inflight-bytes. */
+#define RESP_CHARGE_MIN (64 * 1024)
 
 enum { M_GET = 1, M_POST = 2 };
 
@@ -55,17 +68,27 @@ static const route routes[] = {
 };
 #define N_ROUTES (sizeof routes / sizeof routes[0])
 
-/* Per-request state, MHD's *con_cls. */
+/* Per-request state, MHD's *con_cls: made when the request line is in
+ * (on_uri), filled when the headers are (the access handler's first call). */
 typedef struct conn_ctx {
     http_req rq;
     const route *route;
+    guard_conn *gc;
+    int started;        /* the access handler has seen the headers */
     struct timespec t0;
     char method[16];
-    char *path;
+    char *path;         /* as routed: percent-decoded by libmicrohttpd */
+    char *raw_path;     /* as sent, for the log */
+    int bad_status;     /* the request line is refused: status, type, message */
+    const char *bad_type;
+    char bad_msg[128];
     char request_id[72];
     char *body;
-    size_t len, cap;
+    size_t len, cap;    /* cap bytes are held, and counted in --max-inflight-bytes */
+    size_t want;        /* Content-Length, when honest */
+    size_t resp_charged;
     int too_large;      /* the body went past --max-body: discarded, 413 at the end */
+    int too_busy;       /* the body would go past --max-inflight-bytes: 503 at the end */
     int answered;       /* a response is queued */
     int deferred;       /* an answer is ready in rq, to be sent on the next call */
     const char *allow;
@@ -77,6 +100,102 @@ typedef struct conn_ctx {
     char accept[WS_ACCEPT_SIZE];
     const char *xh_name, *xh_value; /* one more header for the answer (426, 405) */
 } conn_ctx;
+
+/* ---- libmicrohttpd's own error answers -------------------------------------------
+ *
+ * libmicrohttpd 0.9.75 answers requests it cannot parse (a bad
+ * Content-Length or chunk, a header line without a colon, a URI or headers
+ * over its 128 KiB pool, an HTTP version it does not speak) itself, with a
+ * built-in HTML page, before any callback of ours runs, and has no option to
+ * replace those pages.  It queues them through its public
+ * MHD_queue_response, called through its PLT, so the definition below
+ * (exported by the executable, found first by the dynamic linker) sees them:
+ * every call that does not come from this file (tl_ours) and carries an
+ * error status is answered with the error JSON instead, its message picked
+ * from what libmicrohttpd logged just before (mhd_log, same thread).
+ * tests/integration/test_http_errors.py checks every such answer, so a
+ * libmicrohttpd that bound the call internally would fail there. */
+
+typedef enum MHD_Result (*queue_fn)(struct MHD_Connection *, unsigned int, struct MHD_Response *);
+static queue_fn real_queue;
+static _Thread_local int tl_ours;
+static _Thread_local char tl_mhd_msg[512];
+
+static enum MHD_Result queue(struct MHD_Connection *conn, unsigned status, struct MHD_Response *r)
+{
+    tl_ours = 1;
+    enum MHD_Result rc = MHD_queue_response(conn, status, r);
+    tl_ours = 0;
+    return rc;
+}
+
+static void mhd_error_text(unsigned status, const char *log, const char **type, const char **msg)
+{
+    *type = "invalid_request";
+    switch (status) {
+    case 400:
+        if (strstr(log, "chunked encoding"))
+            *msg = "body: malformed chunked encoding";
+        else if (strstr(log, "Content-Length"))
+            *msg = "content-length: not a valid length";
+        else if (strstr(log, "Host"))
+            *msg = "host: missing (HTTP/1.1 requires a Host header)";
+        else
+            *msg = "request: malformed HTTP (a request or header line that does not parse)";
+        return;
+    case 413:
+        *type = "too_large";
+        *msg = strstr(log, "chunk size") ? "body: a chunk is too large"
+                                         : "content-length: too large";
+        return;
+    case 414:
+        *type = "too_large";
+        *msg = "uri: too long";
+        return;
+    case 431:
+        *type = "too_large";
+        *msg = "headers: too large or too many";
+        return;
+    case 505:
+        *type = "unsupported";
+        *msg = "http version: not supported (HTTP/1.0 and HTTP/1.1 are)";
+        return;
+    case 500:
+        *type = "internal_error";
+        *msg = "server: out of memory for the request";
+        return;
+    default:
+        *msg = "request: refused";
+    }
+}
+
+enum MHD_Result MHD_queue_response(struct MHD_Connection *connection, unsigned int status_code,
+                                   struct MHD_Response *response)
+{
+    if (!real_queue)
+        return MHD_NO; /* http_start resolves it before any connection */
+    if (tl_ours || status_code < 400)
+        return real_queue(connection, status_code, response);
+    const char *type, *msg;
+    size_t len;
+    mhd_error_text(status_code, tl_mhd_msg, &type, &msg);
+    tl_mhd_msg[0] = '\0';
+    char *body = pj_encode_error((int)status_code, type, msg, &len);
+    struct MHD_Response *j =
+        body ? MHD_create_response_from_buffer(len, body, MHD_RESPMEM_MUST_FREE) : NULL;
+    if (!j) {
+        free(body);
+        return real_queue(connection, status_code, response);
+    }
+    if (MHD_add_response_header(j, MHD_HTTP_HEADER_CONTENT_TYPE, "application/json") != MHD_YES ||
+        MHD_add_response_header(j, MHD_HTTP_HEADER_CONNECTION, "close") != MHD_YES) {
+        MHD_destroy_response(j);
+        return real_queue(connection, status_code, response);
+    }
+    enum MHD_Result rc = real_queue(connection, status_code, j);
+    MHD_destroy_response(j); /* queued: libmicrohttpd holds its own reference */
+    return rc;
+}
 
 /* ---- small helpers ---------------------------------------------------------- */
 
@@ -229,6 +348,21 @@ static enum MHD_Result send_reply(server *s, conn_ctx *c, struct MHD_Connection 
 {
     http_req *rq = &c->rq;
     struct MHD_Response *resp;
+    /* the body is done with: give its bytes back before the answer's count */
+    free(c->body);
+    c->body = NULL;
+    guard_bytes_give(s->guard, c->cap);
+    c->len = c->cap = 0;
+    if (rq->resp_len >= RESP_CHARGE_MIN) {
+        if (guard_bytes_take(s->guard, rq->resp_len)) {
+            c->resp_charged = rq->resp_len;
+        } else {
+            http_error(rq, 503, "overloaded",
+                       "server: %zu MiB of requests and answers in memory, the limit "
+                       "(--max-inflight-bytes); retry later",
+                       s->cfg->max_inflight_bytes >> 20);
+        }
+    }
     if (rq->resp)
         resp = MHD_create_response_from_buffer(rq->resp_len, rq->resp, MHD_RESPMEM_MUST_FREE);
     else
@@ -263,9 +397,11 @@ static enum MHD_Result send_reply(server *s, conn_ctx *c, struct MHD_Connection 
     /* Draining: tell keep-alive clients to go, so connections wind down. */
     if (atomic_load(&s->draining))
         ok &= MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close") == MHD_YES;
+    if (c->gc && guard_is_reserve(c->gc)) /* the reserve is for the probes: free it now */
+        ok &= MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close") == MHD_YES;
     c->status = rq->status;
     c->bytes = rq->resp_len;
-    enum MHD_Result r = ok ? MHD_queue_response(conn, (unsigned)rq->status, resp) : MHD_NO;
+    enum MHD_Result r = ok ? queue(conn, (unsigned)rq->status, resp) : MHD_NO;
     MHD_destroy_response(resp);
     if (r == MHD_YES)
         c->answered = 1;
@@ -281,6 +417,7 @@ static void on_upgrade(void *cls, struct MHD_Connection *conn, void *con_cls,
     conn_ctx *c = con_cls;
     (void)conn;
     c->upgrade = 0; /* the slot is the session's now */
+    guard_phase(s->guard, c->gc, GP_UPGRADED); /* the socket is the session's */
     stream_start(s, c->request_id, extra_in, extra_in_size, sock, urh);
 }
 
@@ -293,7 +430,7 @@ static enum MHD_Result send_upgrade(server *s, conn_ctx *c, struct MHD_Connectio
     ok &= MHD_add_response_header(resp, "Sec-WebSocket-Accept", c->accept) == MHD_YES;
     ok &= MHD_add_response_header(resp, "X-Request-Id", c->request_id) == MHD_YES;
     c->status = 101;
-    enum MHD_Result r = ok ? MHD_queue_response(conn, MHD_HTTP_SWITCHING_PROTOCOLS, resp) : MHD_NO;
+    enum MHD_Result r = ok ? queue(conn, MHD_HTTP_SWITCHING_PROTOCOLS, resp) : MHD_NO;
     MHD_destroy_response(resp);
     if (r == MHD_YES)
         c->answered = 1;
@@ -355,11 +492,13 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
                 http_error(rq, 401, "unauthorized", "api_key: wrong API key");
                 return 1;
             }
-        } else if (!auth || strncmp(auth, "Bearer ", 7) != 0) {
+        } else if (!auth || strncasecmp(auth, "Bearer", 6) != 0 ||
+                   (auth[6] != ' ' && auth[6] != '\t')) {
+            /* the scheme is case-insensitive (RFC 7235 2.1) */
             http_error(rq, 401, "unauthorized",
                        "authorization: missing, expected \"Authorization: Bearer KEY\"");
             return 1;
-        } else if (!key_ok(s->cfg->api_key, auth + 7)) {
+        } else if (!key_ok(s->cfg->api_key, auth + 6 + strspn(auth + 6, " \t"))) {
             http_error(rq, 401, "unauthorized", "authorization: wrong API key");
             return 1;
         }
@@ -378,7 +517,7 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
                 return 1;
             }
             if (end != cl && n > 0 && n <= s->cfg->max_body)
-                c->cap = (size_t)n; /* exact allocation for an honest length */
+                c->want = (size_t)n; /* the body's buffer grows to this at most */
         }
     }
     return 0;
@@ -391,6 +530,248 @@ static int has_body_length(struct MHD_Connection *conn)
     return cl && strspn(cl, "0") != strlen(cl);
 }
 
+static void refuse(conn_ctx *c, int status, const char *type, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+static void refuse(conn_ctx *c, int status, const char *type, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(c->bad_msg, sizeof c->bad_msg, fmt, ap);
+    va_end(ap);
+    c->bad_status = status;
+    c->bad_type = type;
+}
+
+/* The request line is in (MHD_OPTION_URI_LOG_CALLBACK): uri is the raw
+ * request target, before libmicrohttpd splits off and decodes the query.
+ * What decoding would hide is refused here: %00 (it would cut the path, and
+ * the log's, at the NUL: /web/viewer.js%00.png served viewer.js) and %2F
+ * (an encoded slash routed as a separator: /v1%2fmodels was /v1/models). */
+static void *on_uri(void *cls, const char *uri, struct MHD_Connection *conn)
+{
+    server *s = cls;
+    guard_request_line(s->guard, guard_of(conn));
+    conn_ctx *c = calloc(1, sizeof *c);
+    if (!c)
+        return NULL; /* the access handler makes one, without these checks */
+    clock_gettime(CLOCK_MONOTONIC, &c->t0);
+    if (!uri)
+        uri = "";
+    size_t plen = strcspn(uri, "?");
+    c->raw_path = strndup(uri, plen < 2048 ? plen : 2048);
+    int params = 0;
+    for (const char *p = uri; *p; p++) {
+        if (p[0] == '%' && p[1] == '0' && p[2] == '0') {
+            refuse(c, 400, "invalid_request", "uri: %%00 (a NUL byte) is not allowed");
+            break;
+        }
+        if ((size_t)(p - uri) < plen && p[0] == '%' && p[1] == '2' && (p[2] == 'f' || p[2] == 'F')) {
+            refuse(c, 400, "invalid_request", "path: an encoded slash (%%2F) is not allowed");
+            break;
+        }
+        if (*p == '&')
+            params++;
+    }
+    if (params >= MAX_QUERY_PARAMS && uri[plen] == '?') {
+        refuse(c, 400, "invalid_request", "query: more than %d parameters", MAX_QUERY_PARAMS);
+        /* libmicrohttpd parses the query right after this call, from this
+         * buffer (its own, writable): an empty one it cannot choke on */
+        ((char *)uri)[plen + 1] = '\0';
+    }
+    return c;
+}
+
+/* Bytes of the header section libmicrohttpd kept: the request line and
+ * each "Key: value" line with its CRLF.  A header value with a NUL byte
+ * in it is cut there (the rest of the line is still counted in the
+ * section's size), so the two differ.  Key and value of one line are in
+ * one buffer, which libmicrohttpd's own header size assumes too; a value
+ * that is not (an obsolete folded line, copied) makes the count unknown:
+ * 0, and the check is skipped. */
+typedef struct hdr_count {
+    uintptr_t lo, hi;
+    size_t bytes;
+    int unknown;
+} hdr_count;
+
+static enum MHD_Result count_header(void *cls, enum MHD_ValueKind kind, const char *key,
+                                    size_t key_size, const char *value, size_t value_size)
+{
+    hdr_count *h = cls;
+    uintptr_t k = (uintptr_t)key, v = (uintptr_t)value;
+    (void)kind;
+    (void)key_size;
+    if (!value || v < k || v < h->lo || v + value_size > h->hi) {
+        h->unknown = 1;
+        return MHD_NO;
+    }
+    h->bytes += (size_t)(v - k) + value_size + 2;
+    return MHD_YES;
+}
+
+static int header_has_nul(struct MHD_Connection *conn, const char *method, const char *version)
+{
+    const union MHD_ConnectionInfo *ci =
+        MHD_get_connection_info(conn, MHD_CONNECTION_INFO_REQUEST_HEADER_SIZE);
+    if (!ci || !method || !version)
+        return 0;
+    uintptr_t m = (uintptr_t)method, v = (uintptr_t)version;
+    if (v < m || v - m > ci->header_size)
+        return 0;
+    hdr_count h = {.lo = m, .hi = m + ci->header_size};
+    h.bytes = (size_t)(v - m) + strlen(version) + 2 + 2; /* request line, final CRLF */
+    MHD_get_connection_values_n(conn, MHD_HEADER_KIND, count_header, &h);
+    return !h.unknown && ci->header_size > h.bytes;
+}
+
+/* HTTP-level checks before the route's: what on_uri refused, a
+ * Transfer-Encoding other than chunked (libmicrohttpd would read such a
+ * body until the connection closes), HTTP/1.1 without Host, a NUL byte in
+ * a header, and on a reserve connection anything but a health probe.
+ * 1 with the answer in c->rq. */
+static int protocol_checks(server *s, conn_ctx *c, struct MHD_Connection *conn,
+                           const char *method, const char *version)
+{
+    http_req *rq = &c->rq;
+    char q[400];
+    if (c->bad_status) {
+        http_error(rq, c->bad_status, c->bad_type, "%s", c->bad_msg);
+        return 1;
+    }
+    const char *te =
+        MHD_lookup_connection_value(conn, MHD_HEADER_KIND, MHD_HTTP_HEADER_TRANSFER_ENCODING);
+    if (te && strcasecmp(te, "chunked") != 0) {
+        http_quote(q, sizeof q, te);
+        http_error(rq, 501, "unsupported",
+                   "transfer-encoding: \"%s\" is not supported (only chunked)", q);
+        return 1;
+    }
+    if (version && strcmp(version, MHD_HTTP_VERSION_1_1) == 0 &&
+        !MHD_lookup_connection_value(conn, MHD_HEADER_KIND, MHD_HTTP_HEADER_HOST)) {
+        http_error(rq, 400, "invalid_request", "host: missing (HTTP/1.1 requires a Host header)");
+        return 1;
+    }
+    if (header_has_nul(conn, method, version)) {
+        http_error(rq, 400, "invalid_request", "headers: a header value has a NUL byte");
+        return 1;
+    }
+    int ep = c->route ? c->route->endpoint : EP_OTHER;
+    if (guard_is_reserve(c->gc) && ep != EP_HEALTHZ && ep != EP_V2_LIVE && ep != EP_V2_READY) {
+        http_error(rq, 503, "overloaded",
+                   "server: %d connections open, the limit (--max-connections); retry later",
+                   s->cfg->max_connections);
+        return 1;
+    }
+    return 0;
+}
+
+/* The first call: the headers are in.  Returns what the access handler
+ * returns. */
+static enum MHD_Result on_headers(server *s, conn_ctx *c, struct MHD_Connection *conn,
+                                  const char *url, const char *method, const char *version)
+{
+    const char *allow = NULL;
+    int preflight = 0;
+    c->started = 1;
+    c->gc = guard_of(conn);
+    atomic_fetch_add(&s->active, 1);
+    met_inflight_add(1);
+    snprintf(c->method, sizeof c->method, "%s", method);
+    if (!(c->path = strdup(url)))
+        return MHD_NO;
+    if (!c->raw_path && !(c->raw_path = strdup(url)))
+        return MHD_NO;
+    const char *rid = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "X-Request-Id");
+    if (sane_id(rid))
+        snprintf(c->request_id, sizeof c->request_id, "%s", rid);
+    else
+        new_id(c->request_id, sizeof c->request_id);
+    c->rq.srv = s;
+    c->rq.conn = conn;
+    c->rq.method = c->method;
+    c->rq.path = c->path;
+    c->route = find_route(c->path, c->rq.param, sizeof c->rq.param);
+    int body = MHD_lookup_connection_value(conn, MHD_HEADER_KIND,
+                                           MHD_HTTP_HEADER_TRANSFER_ENCODING) != NULL ||
+               has_body_length(conn);
+    guard_phase(s->guard, c->gc, body ? GP_BODY : GP_BUSY);
+    int answer = protocol_checks(s, c, conn, method, version) ||
+                 early_checks(s, c, conn, &allow, &preflight);
+    if (!answer && c->route->endpoint == EP_V1_STREAM && body) {
+        /* RFC 6455 handshakes have no body; one that announces a body
+         * would hold a session slot until the body came */
+        http_error(&c->rq, 400, "invalid_request",
+                   "stream: an upgrade request has no body (Content-Length or "
+                   "Transfer-Encoding given)");
+        answer = 1;
+    }
+    if (answer) {
+        /* A body on its way would be read in vain: answer now, and MHD
+         * closes the connection.  Otherwise answer on the next call, when
+         * MHD knows the request is complete and can keep the connection
+         * alive (0.9.75 closes after an answer queued on the first call). */
+        if (body)
+            return send_reply(s, c, conn, allow, preflight);
+        c->deferred = 1;
+        c->allow = allow;
+        c->preflight = preflight;
+    } else if (c->route->endpoint == EP_V1_STREAM) {
+        /* the handshake; its answer (101 or a refusal) goes out on the
+         * next call, like the deferred answers above */
+        if (stream_check_upgrade(s, conn, &c->rq, version, c->accept, &c->xh_name,
+                                 &c->xh_value) == 0)
+            c->upgrade = 1;
+        c->deferred = 1;
+    }
+    return MHD_YES;
+}
+
+/* A piece of the body: kept up to --max-body, and as long as the bytes
+ * held by every request fit --max-inflight-bytes; past either the rest is
+ * read and dropped, and the answer (413, 503) goes out when it ends
+ * (libmicrohttpd 0.9.75 cannot answer in the middle of an upload). */
+static enum MHD_Result on_body(server *s, conn_ctx *c, const char *data, size_t n)
+{
+    size_t max = s->cfg->max_body;
+    if (c->answered || c->too_large || c->too_busy)
+        return MHD_YES;
+    if (n > max - c->len) {
+        c->too_large = 1;
+        goto drop;
+    }
+    if (c->len + n > c->cap) {
+        /* grow by doubling (bytes held follow bytes received, whatever the
+         * Content-Length says), to the honest Content-Length at most */
+        size_t cap = c->cap * 2 > c->len + n ? c->cap * 2 : c->len + n;
+        if (cap < 16384)
+            cap = 16384;
+        if (c->want && cap > c->want && c->len + n <= c->want)
+            cap = c->want;
+        if (cap > max)
+            cap = max;
+        if (!guard_bytes_take(s->guard, cap - c->cap)) {
+            c->too_busy = 1;
+            goto drop;
+        }
+        char *nb = realloc(c->body, cap);
+        if (!nb) {
+            guard_bytes_give(s->guard, cap - c->cap);
+            return MHD_NO;
+        }
+        c->body = nb;
+        c->cap = cap;
+    }
+    memcpy(c->body + c->len, data, n);
+    c->len += n;
+    return MHD_YES;
+drop:
+    free(c->body);
+    c->body = NULL;
+    guard_bytes_give(s->guard, c->cap);
+    c->len = c->cap = 0;
+    return MHD_YES;
+}
+
 static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const char *url,
                                   const char *method, const char *version,
                                   const char *upload_data, size_t *upload_data_size,
@@ -398,86 +779,22 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
 {
     server *s = cls;
     conn_ctx *c = *con_cls;
-    const char *allow = NULL;
-    int preflight = 0;
-    (void)version;
-    if (!c) { /* first call: headers are in */
+    if (!c) { /* on_uri could not make it */
         if (!(c = calloc(1, sizeof *c)))
             return MHD_NO;
         clock_gettime(CLOCK_MONOTONIC, &c->t0);
         *con_cls = c;
-        atomic_fetch_add(&s->active, 1);
-        met_inflight_add(1);
-        snprintf(c->method, sizeof c->method, "%s", method);
-        if (!(c->path = strdup(url)))
-            return MHD_NO;
-        const char *rid = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "X-Request-Id");
-        if (sane_id(rid))
-            snprintf(c->request_id, sizeof c->request_id, "%s", rid);
-        else
-            new_id(c->request_id, sizeof c->request_id);
-        c->rq.srv = s;
-        c->rq.conn = conn;
-        c->rq.method = c->method;
-        c->rq.path = c->path;
-        c->route = find_route(c->path, c->rq.param, sizeof c->rq.param);
-        if (early_checks(s, c, conn, &allow, &preflight)) {
-            /* A body on its way would be read in vain: answer now, and MHD
-             * closes the connection.  Otherwise answer on the next call,
-             * when MHD knows the request is complete and can keep the
-             * connection alive (0.9.75 closes after an answer queued on the
-             * first call). */
-            if (MHD_lookup_connection_value(conn, MHD_HEADER_KIND,
-                                            MHD_HTTP_HEADER_TRANSFER_ENCODING) ||
-                has_body_length(conn))
-                return send_reply(s, c, conn, allow, preflight);
-            c->deferred = 1;
-            c->allow = allow;
-            c->preflight = preflight;
-        } else if (c->route->endpoint == EP_V1_STREAM) {
-            /* the handshake; its answer (101 or a refusal) goes out on the
-             * next call, like the deferred answers above */
-            if (stream_check_upgrade(s, conn, &c->rq, version, c->accept, &c->xh_name,
-                                     &c->xh_value) == 0)
-                c->upgrade = 1;
-            c->deferred = 1;
-        }
-        return MHD_YES;
-    } else if (*upload_data_size > 0) { /* a piece of the body */
+    }
+    if (!c->started)
+        return on_headers(s, c, conn, url, method, version);
+    if (*upload_data_size > 0) {
         size_t n = *upload_data_size;
         *upload_data_size = 0;
-        if (c->answered || c->too_large)
-            return MHD_YES;
-        if (n > s->cfg->max_body - c->len) {
-            /* Over the cap: drop what we have and discard the rest; the
-             * 413 goes out when the body ends (MHD 0.9.75 cannot queue a
-             * response in the middle of an upload). */
-            c->too_large = 1;
-            free(c->body);
-            c->body = NULL;
-            c->len = c->cap = 0;
-            return MHD_YES;
-        }
-        if (c->len + n > c->cap || !c->body) {
-            size_t cap = c->cap > c->len + n ? c->cap : c->len + n;
-            if (cap < 16384)
-                cap = 16384;
-            if (cap < 2 * c->len)
-                cap = 2 * c->len;
-            if (cap > s->cfg->max_body)
-                cap = s->cfg->max_body;
-            char *nb = realloc(c->body, cap);
-            if (!nb)
-                return MHD_NO;
-            c->body = nb;
-            c->cap = cap;
-        }
-        memcpy(c->body + c->len, upload_data, n);
-        c->len += n;
-        return MHD_YES;
+        return on_body(s, c, upload_data, n);
     }
     if (c->answered)
         return MHD_YES;
+    guard_phase(s->guard, c->gc, GP_BUSY);
     if (c->deferred && c->upgrade)
         return send_upgrade(s, c, conn);
     if (c->deferred)
@@ -486,6 +803,13 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
     if (c->too_large) {
         http_error(&c->rq, 413, "too_large", "body: more than the limit of %zu bytes",
                    s->cfg->max_body);
+        return send_reply(s, c, conn, NULL, 0);
+    }
+    if (c->too_busy) {
+        http_error(&c->rq, 503, "overloaded",
+                   "server: %zu MiB of requests and answers in memory, the limit "
+                   "(--max-inflight-bytes); retry later",
+                   s->cfg->max_inflight_bytes >> 20);
         return send_reply(s, c, conn, NULL, 0);
     }
     c->rq.body = c->body ? c->body : "";
@@ -501,24 +825,39 @@ static void on_completed(void *cls, struct MHD_Connection *conn, void **con_cls,
 {
     server *s = cls;
     conn_ctx *c = *con_cls;
-    (void)conn;
     (void)toe;
     if (!c)
         return;
+    guard_phase(s->guard, c->gc ? c->gc : guard_of(conn), GP_IDLE);
     double secs = seconds_since(&c->t0);
     int ep = c->route ? c->route->endpoint : EP_OTHER;
-    log_access(c->method, c->path ? c->path : "?", c->status, c->bytes,
-               (unsigned long long)(secs * 1e6), c->request_id);
-    met_request(ep, c->status, secs);
-    met_inflight_add(-1);
-    if (c->upgrade) /* a 101 that never reached the session */
-        stream_release_slot(s);
+    int status = c->status;
+    if (!c->started) { /* refused by libmicrohttpd before its headers were in */
+        const union MHD_ConnectionInfo *ci =
+            MHD_get_connection_info(conn, MHD_CONNECTION_INFO_HTTP_STATUS);
+        status = ci ? (int)ci->http_status : 0;
+    }
+    if (c->started || status)
+        log_access(c->started ? c->method : "-", c->raw_path ? c->raw_path : "?", status,
+                   c->bytes, (unsigned long long)(secs * 1e6),
+                   c->started ? c->request_id : "-");
+    if (c->started || status)
+        met_request(ep, status, secs);
+    if (c->started) {
+        met_inflight_add(-1);
+        if (c->upgrade) /* a 101 that never reached the session */
+            stream_release_slot(s);
+    }
+    guard_bytes_give(s->guard, c->cap + c->resp_charged);
     free(c->rq.resp);
     free(c->body);
     free(c->path);
+    free(c->raw_path);
+    int started = c->started;
     free(c);
     *con_cls = NULL;
-    atomic_fetch_sub(&s->active, 1);
+    if (started)
+        atomic_fetch_sub(&s->active, 1);
 }
 
 static void mhd_log(void *cls, const char *fmt, va_list ap)
@@ -529,6 +868,8 @@ static void mhd_log(void *cls, const char *fmt, va_list ap)
     size_t n = strlen(msg);
     while (n > 0 && (msg[n - 1] == '\n' || msg[n - 1] == '\r'))
         msg[--n] = '\0';
+    /* what an error answer of libmicrohttpd's own is about (MHD_queue_response) */
+    memcpy(tl_mhd_msg, msg, n + 1);
     log_msg("warn", "libmicrohttpd: %s", msg);
 }
 
@@ -563,11 +904,53 @@ oom:
     return -1;
 }
 
+/* The listening socket, made here rather than by libmicrohttpd so that a
+ * port in use is named as such.  SO_REUSEADDR only lets a restart bind
+ * past connections in TIME_WAIT (on Linux it never lets two sockets listen
+ * on one port); SO_REUSEPORT, which does, only with --reuse-port. */
+static int listen_on(const cfg *c, const struct addrinfo *ai, char *err, size_t errlen)
+{
+    int one = 1;
+    int fd = socket(ai->ai_family, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+    if (fd < 0) {
+        snprintf(err, errlen, "cannot listen on %s:%d: %s", c->host, c->port, strerror(errno));
+        return -1;
+    }
+    if (setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one) < 0 ||
+        (c->reuse_port && setsockopt(fd, SOL_SOCKET, SO_REUSEPORT, &one, sizeof one) < 0) ||
+        (ai->ai_family == AF_INET6 &&
+         setsockopt(fd, IPPROTO_IPV6, IPV6_V6ONLY, &one, sizeof one) < 0)) {
+        snprintf(err, errlen, "cannot listen on %s:%d: setsockopt: %s", c->host, c->port,
+                 strerror(errno));
+        close(fd);
+        return -1;
+    }
+    if (bind(fd, ai->ai_addr, ai->ai_addrlen) < 0) {
+        if (errno == EADDRINUSE)
+            snprintf(err, errlen,
+                     "port %d is in use (on %s; another reactd? --reuse-port shares a port "
+                     "on purpose)",
+                     c->port, c->host);
+        else
+            snprintf(err, errlen, "cannot listen on %s:%d: %s", c->host, c->port,
+                     strerror(errno));
+        close(fd);
+        return -1;
+    }
+    if (listen(fd, SOMAXCONN) < 0) {
+        snprintf(err, errlen, "cannot listen on %s:%d: %s", c->host, c->port, strerror(errno));
+        close(fd);
+        return -1;
+    }
+    return fd;
+}
+
 int http_start(server *s, int *port, char *err, size_t errlen)
 {
     struct addrinfo hints, *ai = NULL;
     char portstr[16];
     const cfg *c = s->cfg;
+    int fd = -1;
     memset(&hints, 0, sizeof hints);
     hints.ai_flags = AI_NUMERICHOST | AI_NUMERICSERV | AI_PASSIVE;
     hints.ai_socktype = SOCK_STREAM;
@@ -584,27 +967,44 @@ int http_start(server *s, int *port, char *err, size_t errlen)
         atomic_store(&id_counter, (unsigned long long)t.tv_nsec * 1000003ULL ^
                                       (unsigned long long)t.tv_sec << 20 ^ (unsigned)getpid());
     }
+    /* libmicrohttpd's MHD_queue_response, which ours passes everything to */
+    if (!(real_queue = (queue_fn)dlsym(RTLD_NEXT, "MHD_queue_response"))) {
+        snprintf(err, errlen, "libmicrohttpd: no MHD_queue_response (%s)", dlerror());
+        goto fail;
+    }
     if (parse_cors(s, c->cors_origin, err, errlen) < 0)
+        goto fail;
+    if (!(s->guard = guard_new(c, err, errlen)))
+        goto fail;
+    if ((fd = listen_on(c, ai, err, errlen)) < 0)
         goto fail;
     unsigned flags = MHD_USE_EPOLL_INTERNAL_THREAD | MHD_USE_ITC | MHD_USE_ERROR_LOG |
                      MHD_ALLOW_UPGRADE; /* GET /v1/stream */
     if (ai->ai_family == AF_INET6)
         flags |= MHD_USE_IPv6;
     s->mhd = MHD_start_daemon(
-        flags, (uint16_t)c->port, NULL, NULL, on_request, s, MHD_OPTION_EXTERNAL_LOGGER,
-        mhd_log, NULL, MHD_OPTION_SOCK_ADDR, ai->ai_addr,
-        MHD_OPTION_THREAD_POOL_SIZE, (unsigned)c->threads, MHD_OPTION_CONNECTION_LIMIT,
-        (unsigned)c->max_connections, MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)c->timeout,
+        flags, 0, NULL, NULL, on_request, s, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
+        MHD_OPTION_LISTEN_SOCKET, (MHD_socket)fd, MHD_OPTION_THREAD_POOL_SIZE,
+        (unsigned)c->threads,
+        /* the guard keeps --max-connections; the rest is the probes' reserve */
+        MHD_OPTION_CONNECTION_LIMIT, (unsigned)(c->max_connections + GUARD_RESERVE),
+        MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)c->timeout,
         /* headers and MHD's read/write buffers; bodies are ours (--max-body) */
         MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(128 * 1024), MHD_OPTION_NOTIFY_COMPLETED,
-        on_completed, s, MHD_OPTION_LISTENING_ADDRESS_REUSE, 1u, MHD_OPTION_END);
+        on_completed, s, MHD_OPTION_NOTIFY_CONNECTION, guard_notify, s->guard,
+        MHD_OPTION_URI_LOG_CALLBACK, on_uri, s, MHD_OPTION_END);
     if (!s->mhd) {
         snprintf(err, errlen, "cannot listen on %s:%d (%s)", c->host, c->port,
                  errno ? strerror(errno) : "libmicrohttpd failed to start");
+        close(fd);
         goto fail;
     }
-    const union MHD_DaemonInfo *info = MHD_get_daemon_info(s->mhd, MHD_DAEMON_INFO_BIND_PORT);
-    *port = info ? info->port : c->port;
+    struct sockaddr_storage sa;
+    socklen_t salen = sizeof sa;
+    *port = c->port;
+    if (getsockname(fd, (struct sockaddr *)&sa, &salen) == 0)
+        *port = ntohs(sa.ss_family == AF_INET6 ? ((struct sockaddr_in6 *)&sa)->sin6_port
+                                               : ((struct sockaddr_in *)&sa)->sin_port);
     freeaddrinfo(ai);
     return 0;
 fail:
@@ -626,6 +1026,8 @@ void http_stop(server *s)
     if (s->mhd)
         MHD_stop_daemon(s->mhd);
     s->mhd = NULL;
+    guard_free(s->guard); /* every connection it watched is closed now */
+    s->guard = NULL;
     for (int i = 0; i < s->n_cors; i++)
         free(s->cors[i]);
     free(s->cors);

@@ -23,6 +23,7 @@ typedef struct server {
     int n_cors;
     struct streams *streams; /* WebSocket sessions (stream.c) */
     struct batcher *batcher; /* dynamic batching (batch.c); NULL: off */
+    struct guard *guard;     /* deadlines, connection limit, bytes budget (guard.c) */
 } server;
 
 typedef struct http_req {

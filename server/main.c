@@ -142,6 +142,8 @@ int main(int argc, char **argv)
         return pr > 0 ? 0 : 2;
     log_set_format(c.log_format);
     s.cfg = &c;
+    if (c.warn[0])
+        log_msg("warn", "%s", c.warn);
 
     sigemptyset(&mask);
     sigaddset(&mask, SIGHUP);

@@ -14,7 +14,8 @@ static const char *const ep_names[EP_COUNT] = {
 };
 
 /* Status codes the daemon answers with; anything else counts as "other". */
-static const int statuses[] = {101, 200, 204, 400, 401, 403, 404, 405, 413, 426, 500, 503};
+static const int statuses[] = {101, 200, 204, 400, 401, 403, 404, 405, 408, 413, 414,
+                                426, 431, 500, 501, 503, 505};
 #define N_STATUS (sizeof statuses / sizeof statuses[0] + 1)
 
 static const double lat_buckets[] = {0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05,
@@ -39,6 +40,26 @@ static const double frame_buckets[] = {0.00005, 0.0001, 0.00025, 0.0005, 0.001, 
 #define N_FBUCKETS (sizeof frame_buckets / sizeof frame_buckets[0])
 static atomic_ullong frame_bucket[N_FBUCKETS], frame_count, frame_sum_ns, stream_frames;
 static atomic_llong stream_active;
+static atomic_llong conns_open, inflight_bytes;
+static atomic_ullong conns_closed[MET_CC_COUNT];
+static const char *const cc_names[MET_CC_COUNT] = {"header_timeout", "body_timeout",
+                                                    "limit"};
+
+void met_connections(int delta)
+{
+    atomic_fetch_add(&conns_open, delta);
+}
+
+void met_conn_closed(int reason)
+{
+    if (reason >= 0 && reason < MET_CC_COUNT)
+        atomic_fetch_add(&conns_closed[reason], 1);
+}
+
+void met_inflight_bytes(long long delta)
+{
+    atomic_fetch_add(&inflight_bytes, delta);
+}
 static atomic_ullong stream_ended[MET_SO_COUNT];
 static const char *const outcome_names[MET_SO_COUNT] = {
     "none", "completed", "client_closed", "disconnected", "protocol_error",
@@ -276,6 +297,25 @@ char *met_render(size_t *len)
              "reactd_reloads_total{result=\"failed\"} %llu\n",
              atomic_load(&reloads_ok), atomic_load(&reloads_failed));
     pj_buf_puts(&b, line);
+    snprintf(line, sizeof line,
+             "# HELP reactd_connections_open HTTP connections open now.\n"
+             "# TYPE reactd_connections_open gauge\nreactd_connections_open %lld\n",
+             (long long)atomic_load(&conns_open));
+    pj_buf_puts(&b, line);
+    snprintf(line, sizeof line,
+             "# HELP reactd_inflight_bytes Request and response bytes held now "
+             "(--max-inflight-bytes).\n"
+             "# TYPE reactd_inflight_bytes gauge\nreactd_inflight_bytes %lld\n",
+             (long long)atomic_load(&inflight_bytes));
+    pj_buf_puts(&b, line);
+    pj_buf_puts(&b, "# HELP reactd_connections_closed_total Connections the daemon closed: "
+                    "headers or body past their deadline, or pushed out at the limit.\n"
+                    "# TYPE reactd_connections_closed_total counter\n");
+    for (int k = 0; k < MET_CC_COUNT; k++) {
+        snprintf(line, sizeof line, "reactd_connections_closed_total{reason=\"%s\"} %llu\n",
+                 cc_names[k], atomic_load(&conns_closed[k]));
+        pj_buf_puts(&b, line);
+    }
     render_batch(&b);
     render_stream(&b);
     return pj_buf_finish(&b, len);

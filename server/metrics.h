@@ -31,6 +31,13 @@ void met_stream_end(int outcome);     /* a session ended: the gauge -1, the outc
 void met_stream_frames(int n);        /* frames answered */
 void met_stream_frame(double seconds); /* one frame: bytes in to answer out */
 
+/* Connections (guard.c): open now, and those the daemon closed itself. */
+enum { MET_CC_HEADER_TIMEOUT, MET_CC_BODY_TIMEOUT, MET_CC_LIMIT, MET_CC_COUNT };
+void met_connections(int delta);
+void met_conn_closed(int reason);
+/* Request and response bytes held now (the --max-inflight-bytes budget). */
+void met_inflight_bytes(long long delta);
+
 /* The /metrics text, malloc'd; NULL on allocation failure. */
 char *met_render(size_t *len);
 

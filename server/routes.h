@@ -28,6 +28,13 @@ void v2_infer(http_req *rq);
  * -1 with e filled (503 when no slot is free). */
 int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
              const rg_real *reactor_start, int want, rg_reaction *out, pj_error *e);
+/* The codec's limits for a request body: --max-body, --max-frames,
+ * --max-coord, and as many JSON values as a request within them can hold. */
+pj_limits rd_limits(const server *s);
+/* 0 when every value of a reaction is finite; else -1 with a named 500 in
+ * e (a model file whose weights overflow): a client never gets NaN/null. */
+int rd_check_reaction(const reg_model *v, const rg_reaction *r, int frames, int want,
+                      pj_error *e);
 /* The 404 of an unknown model name. */
 void rd_unknown_model(http_req *rq, const char *name);
 

@@ -1,5 +1,6 @@
 /* routes_v1.c -- the native endpoints of docs/api.md: POST /v1/react, the
  * model list, health, metrics, and the page at /. */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -10,6 +11,50 @@
 #include "routes.h"
 
 static const char JSON[] = "application/json";
+
+pj_limits rd_limits(const server *s)
+{
+    pj_limits lim = {.max_body = s->cfg->max_body,
+                     .max_frames = s->cfg->max_frames,
+                     .max_coord = s->cfg->max_coord,
+                     /* a frame is J lists of 3 numbers: 4 J values */
+                     .max_values = ((size_t)s->cfg->max_frames + 1) * RG_MAX_JOINTS * 4 + 4096};
+    return lim;
+}
+
+static int first_nonfinite(const rg_real *v, size_t n, size_t *at)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(v[i])) {
+            *at = i;
+            return 1;
+        }
+    return 0;
+}
+
+int rd_check_reaction(const reg_model *v, const rg_reaction *r, int frames, int want,
+                      pj_error *e)
+{
+    size_t at = 0;
+    const char *what = NULL;
+    if (first_nonfinite(r->reaction, (size_t)frames * (size_t)r->joints * 3, &at))
+        what = "reaction";
+    else if ((want & RG_WANT_CLASSES) && r->probabilities &&
+             first_nonfinite(r->probabilities, (size_t)r->n_labels, &at))
+        what = "classes";
+    else if ((want & RG_WANT_CLASSES) && r->probabilities && !isfinite(r->realism))
+        what = "realism";
+    else if ((want & RG_WANT_ATTENTION) && r->attention &&
+             first_nonfinite(r->attention, (size_t)frames * (size_t)frames, &at))
+        what = "attention";
+    if (!what)
+        return 0;
+    pj_errorf(e, 500, "internal_error",
+              "model %s: produced a non-finite number (%s, value %zu); its weights are likely "
+              "corrupt",
+              v->name, what, at);
+    return -1;
+}
 
 void rd_unknown_model(http_req *rq, const char *name)
 {
@@ -65,7 +110,7 @@ int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
 void v1_react(http_req *rq)
 {
     server *s = rq->srv;
-    pj_limits lim = {.max_body = s->cfg->max_body, .max_frames = s->cfg->max_frames};
+    pj_limits lim = rd_limits(s);
     pj_request pr;
     pj_error e;
     reg_model *v = NULL;
@@ -82,7 +127,8 @@ void v1_react(http_req *rq)
     const rg_config *c = rg_model_config(v->m);
     if (pj_request_decode(&pr, rg_model_skeleton(v->m)->n_joints, c->start == RG_START_SEEDED,
                           &lim, &e) < 0 ||
-        rd_infer(s, v, pr.frames, pr.actor, pr.reactor_start, pr.want, &r, &e) < 0) {
+        rd_infer(s, v, pr.frames, pr.actor, pr.reactor_start, pr.want, &r, &e) < 0 ||
+        rd_check_reaction(v, &r, pr.frames, pr.want, &e) < 0) {
         http_pj_error(rq, &e);
         goto out;
     }

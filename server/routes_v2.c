@@ -107,7 +107,7 @@ void v2_model_ready(http_req *rq)
 void v2_infer(http_req *rq)
 {
     server *s = rq->srv;
-    pj_limits lim = {.max_body = s->cfg->max_body, .max_frames = s->cfg->max_frames};
+    pj_limits lim = rd_limits(s);
     ks_request kr;
     pj_error e;
     rg_reaction r = {0};
@@ -127,7 +127,8 @@ void v2_infer(http_req *rq)
     const rg_config *c = rg_model_config(v->m);
     if (ks_request_decode(&kr, rg_model_skeleton(v->m)->n_joints, c->start == RG_START_SEEDED,
                           &lim, &e) < 0 ||
-        rd_infer(s, v, kr.frames, kr.actor, kr.reactor_start, ks_want(&kr), &r, &e) < 0) {
+        rd_infer(s, v, kr.frames, kr.actor, kr.reactor_start, ks_want(&kr), &r, &e) < 0 ||
+        rd_check_reaction(v, &r, kr.frames, ks_want(&kr), &e) < 0) {
         http_pj_error(rq, &e);
         goto out;
     }

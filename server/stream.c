@@ -449,7 +449,8 @@ static void on_start(session *ss, const cJSON *root)
         bad(ss, "reactor_start: not accepted by this model");
         goto fail;
     }
-    if (js && pj_parse_pose(js, J, "reactor_start", rs, &e) < 0) {
+    pj_limits plim = {.max_coord = s->cfg->max_coord};
+    if (js && pj_parse_pose_lim(js, J, "reactor_start", &plim, rs, &e) < 0) {
         queue_pj_error(ss, &e);
         goto fail;
     }
@@ -527,6 +528,21 @@ static int step(session *ss)
         }
         return -1;
     }
+    /* never a NaN to the client: a model that makes one (weights that
+     * overflow) ends the session with a named error */
+    size_t n = (size_t)ss->joints * 3;
+    for (size_t i = 0; i < n + (ss->want_attention ? (size_t)rg_stream_frames(ss->st) : 0); i++) {
+        rg_real x = i < n ? ss->reaction[i] : ss->attn[i - n];
+        if (!isfinite(x)) {
+            snprintf(err, sizeof err,
+                     "model %.64s: produced a non-finite number (%s, value %zu); its weights are "
+                     "likely corrupt",
+                     ss->v->name, i < n ? "reaction" : "attention", i < n ? i : i - n);
+            queue_error(ss, 500, "internal_error", err);
+            end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
+            return -1;
+        }
+    }
     met_stream_frames(1);
     ss->pending_frames++;
     return 0;
@@ -549,7 +565,8 @@ static void on_frame(session *ss, const cJSON *root)
         bad(ss, "pose: missing, expected a list of %d joints", ss->joints);
         return;
     }
-    if (pj_parse_pose(jp, ss->joints, "pose", ss->pose, &e) < 0) {
+    pj_limits plim = {.max_coord = ss->srv->cfg->max_coord};
+    if (pj_parse_pose_lim(jp, ss->joints, "pose", &plim, ss->pose, &e) < 0) {
         queue_pj_error(ss, &e);
         return;
     }
@@ -591,6 +608,17 @@ static void on_end(session *ss)
     }
     const rg_config *c = rg_model_config(ss->v->m);
     int N = c->n_classes, best = 0;
+    int finite = isfinite(realism);
+    for (int k = 0; k <= N; k++)
+        finite &= isfinite(probs[k]) != 0;
+    if (!finite) {
+        snprintf(err, sizeof err,
+                 "model %.64s: produced a non-finite number (summary); its weights are likely corrupt",
+                 ss->v->name);
+        queue_error(ss, 500, "internal_error", err);
+        end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
+        return;
+    }
     for (int k = 1; k < N; k++)
         if (probs[k] > probs[best])
             best = k;
@@ -619,7 +647,8 @@ static void on_text(session *ss, const uint8_t *data, size_t len)
 {
     cJSON *root = NULL;
     pj_error e;
-    pj_limits lim = {.max_body = STREAM_MAX_MESSAGE};
+    /* a message holds a pose at most: J lists of 3 numbers, and a few keys */
+    pj_limits lim = {.max_body = STREAM_MAX_MESSAGE, .max_values = RG_MAX_JOINTS * 4 + 1024};
     char q[400];
     if (pj_parse_json((const char *)data, len, &lim, &root, &e) < 0) {
         if (strncmp(e.message, "body: ", 6) == 0) { /* a message here, not a body */
@@ -672,6 +701,12 @@ static void on_binary(session *ss, const uint8_t *data, size_t len)
         if (!isfinite(f)) {
             bad(ss, "binary frame: value %zu (joint %zu, coordinate %zu) is not a finite number",
                 i, i / 3, i % 3);
+            return;
+        }
+        if (fabsf(f) > (float)ss->srv->cfg->max_coord) {
+            bad(ss, "binary frame: value %zu (joint %zu, coordinate %zu): %.9g is out of range, "
+                    "|x| <= %d",
+                i, i / 3, i % 3, (double)f, ss->srv->cfg->max_coord);
             return;
         }
         ss->pose[i] = (rg_real)f;

@@ -83,7 +83,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    pj_limits lim = {1 << 20, FUZZ_FRAMES, size % 5 == 2 ? 100 : 0};
+    pj_limits lim = {1 << 20, FUZZ_FRAMES, size % 5 == 2 ? 100 : 0, 0};
     int seeded = (int)(size % 3) - 1;
     ks_request rq;
     pj_error e;

@@ -179,7 +179,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    pj_limits lim = {1 << 20, FUZZ_FRAMES, 0};
+    pj_limits lim = {1 << 20, FUZZ_FRAMES, 0, 0};
     pj_request rq;
     pj_error e;
     int seeded, i;

@@ -8,7 +8,7 @@
 /* Parse and decode body against J = 2 (a tiny skeleton keeps bodies short). */
 static int decode(const char *body, int seeded, int max_frames, ks_request *rq, pj_error *e)
 {
-    pj_limits lim = {1 << 20, max_frames, 0};
+    pj_limits lim = {1 << 20, max_frames, 0, 0};
     memset(e, 0, sizeof *e);
     if (ks_parse_infer(body, strlen(body), &lim, rq, e) < 0)
         return -1;

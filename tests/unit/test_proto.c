@@ -84,7 +84,7 @@ static int run_req(const char *body, int joints, int seeded, const pj_limits *li
     return rc;
 }
 
-static const pj_limits LIM = {1 << 24, 1024, 0};
+static const pj_limits LIM = {1 << 24, 1024, 0, 0};
 
 #define EXPECT_ERR(body, status_, msg)                                                    \
     do {                                                                                  \
@@ -161,7 +161,7 @@ static void test_valid_round_trip(void)
 
     /* exactly max_frames is fine */
     {
-        pj_limits lim = {0, 3, 0};
+        pj_limits lim = {0, 3, 0, 0};
         b.n = 0;
         sb_add(&b, "{\"actor\":");
         sb_seq(&b, 3, J8);
@@ -194,7 +194,7 @@ static void test_body_errors(void)
     EXPECT_ERR("{\"actor\":[[[nan,0,0]]]}", 400, "body: not valid JSON near byte 12");
     /* too big */
     {
-        pj_limits lim = {10, 0, 0};
+        pj_limits lim = {10, 0, 0, 0};
         memset(&e, 0, sizeof e);
         CHECK(pj_parse_react_request("{\"actor\":[[[1,2,3]]]}", 21, &lim, &rq, &e) == -1,
               "too big");
@@ -259,7 +259,7 @@ static void test_number_errors(void)
     CHECK(run_req(b.s, J8, -1, &LIM, &e) == 0, "%s", e.message);
     /* coordinate limit */
     {
-        pj_limits lim = {0, 0, 100};
+        pj_limits lim = {0, 0, 100, 0};
         WITH_VALUE("-150.5");
         CHECK(run_req(b.s, J8, -1, &lim, &e) == -1, "limit");
         CHECK(strcmp(e.message, "actor[0][1][2]: -150.5 is out of range, |x| <= 100") == 0,
