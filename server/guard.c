@@ -29,6 +29,7 @@ struct guard_conn {
     double since; /* when the phase (or the wait for headers) began */
     int reserve;
     int closing;  /* shut down by the guard; libmicrohttpd has yet to see it */
+    int noted_status;
 };
 
 struct guard {
@@ -287,6 +288,17 @@ void guard_phase(guard *g, guard_conn *gc, int phase)
 int guard_is_reserve(const guard_conn *gc)
 {
     return gc && gc->reserve;
+}
+
+void guard_note_status(guard_conn *gc, int status)
+{
+    if (gc)
+        gc->noted_status = status;
+}
+
+int guard_noted_status(const guard_conn *gc)
+{
+    return gc ? gc->noted_status : 0;
 }
 
 int guard_open(guard *g)

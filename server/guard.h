@@ -61,6 +61,10 @@ void guard_request_line(guard *g, guard_conn *gc);
 void guard_phase(guard *g, guard_conn *gc, int phase);
 /* Admitted beyond --max-connections: health probes only. */
 int guard_is_reserve(const guard_conn *gc);
+/* The status of an answer written outside libmicrohttpd (for the log);
+ * only ever used by the connection's own libmicrohttpd thread. */
+void guard_note_status(guard_conn *gc, int status);
+int guard_noted_status(const guard_conn *gc);
 /* Connections open now. */
 int guard_open(guard *g);
 

@@ -16,6 +16,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
+#include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -179,8 +181,30 @@ enum MHD_Result MHD_queue_response(struct MHD_Connection *connection, unsigned i
     const char *type, *msg;
     size_t len;
     mhd_error_text(status_code, tl_mhd_msg, &type, &msg);
+    /* A bad Content-Length is found while libmicrohttpd 0.9.75 takes the
+     * headers in, and an answer queued then has its status line and
+     * headers sent twice.  That one is written here, and the connection
+     * closed (MHD_NO); nothing else has been sent on it yet. */
+    int direct = strstr(tl_mhd_msg, "Content-Length") != NULL;
     tl_mhd_msg[0] = '\0';
     char *body = pj_encode_error((int)status_code, type, msg, &len);
+    if (direct && body) {
+        const union MHD_ConnectionInfo *ci =
+            MHD_get_connection_info(connection, MHD_CONNECTION_INFO_CONNECTION_FD);
+        char head[256];
+        int n = snprintf(head, sizeof head,
+                         "HTTP/1.1 %u %s\r\nContent-Type: application/json\r\n"
+                         "Connection: close\r\nContent-Length: %zu\r\n\r\n",
+                         status_code, status_code == 413 ? "Content Too Large" : "Bad Request",
+                         len);
+        if (ci && n > 0 && send(ci->connect_fd, head, (size_t)n, MSG_DONTWAIT | MSG_NOSIGNAL) == n &&
+            send(ci->connect_fd, body, len, MSG_DONTWAIT | MSG_NOSIGNAL) == (ssize_t)len) {
+            free(body);
+            guard_note_status(guard_of(connection), (int)status_code);
+            shutdown(ci->connect_fd, SHUT_WR);
+            return MHD_NO; /* libmicrohttpd closes the connection */
+        }
+    }
     struct MHD_Response *j =
         body ? MHD_create_response_from_buffer(len, body, MHD_RESPMEM_MUST_FREE) : NULL;
     if (!j) {
@@ -835,7 +859,8 @@ static void on_completed(void *cls, struct MHD_Connection *conn, void **con_cls,
     if (!c->started) { /* refused by libmicrohttpd before its headers were in */
         const union MHD_ConnectionInfo *ci =
             MHD_get_connection_info(conn, MHD_CONNECTION_INFO_HTTP_STATUS);
-        status = ci ? (int)ci->http_status : 0;
+        status = ci && ci->http_status ? (int)ci->http_status
+                                       : guard_noted_status(guard_of(conn));
     }
     if (c->started || status)
         log_access(c->started ? c->method : "-", c->raw_path ? c->raw_path : "?", status,

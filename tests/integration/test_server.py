@@ -9,6 +9,7 @@ import os
 import re
 import signal
 import socket
+import struct
 import subprocess
 import threading
 import time
@@ -728,3 +729,128 @@ def test_drain(start_daemon, tmp_path_factory, blas):
     assert d.wait(60) == 0
     d.check()
     assert "SIGTERM: shutting down" in d.log()
+
+
+# ---- issue #12: coordinates, non-finite outputs, the port, the key file -------------------
+
+
+def huge_weights_model(dst, name="hh8", args=("--skeleton", "hh8")):
+    """A model whose output layer and reactor scale hold finite values of
+    3e38: every output overflows."""
+    path = make_model(os.path.join(str(dst), name + ".safetensors"), *args, seed=9)
+    with open(path, "rb") as f:
+        b = bytearray(f.read())
+    n = int.from_bytes(b[:8], "little")
+    header = json.loads(b[8:8 + n])
+    for name_ in ("out.weight", "out.bias", "norm.b_std"):
+        lo, hi = (8 + n + o for o in header[name_]["data_offsets"])
+        b[lo:hi] = struct.pack("<f", 3e38) * ((hi - lo) // 4)
+    with open(path, "wb") as f:
+        f.write(b)
+    return path
+
+
+def test_coordinates_out_of_range(daemon):
+    a = actor(4)
+    a[2][1][0] = 3.4e38  # finite, and used to come back as null everywhere
+    assert error_of(post(daemon, "/v1/react", {"actor": a}), 400) == \
+        "actor[2][1][0]: 3.4e+38 is out of range, |x| <= 10000"
+    a[2][1][0] = -10000.5
+    assert error_of(post(daemon, "/v1/react", {"actor": a}), 400) == \
+        "actor[2][1][0]: -10000.5 is out of range, |x| <= 10000"
+    a[2][1][0] = 9999.0  # far, but in range: an answer of numbers only
+    r = post(daemon, "/v1/react", {"actor": a, "return": ["classes", "attention"]})
+    assert r.status_code == 200 and "null" not in r.text
+    rs = pose()
+    rs[0][2] = 1e30
+    assert error_of(post(daemon, "/v1/react", {"model": "hh8-online", "actor": actor(3),
+                                               "reactor_start": rs}), 400) == \
+        "reactor_start[0][2]: 1e+30 is out of range, |x| <= 10000"
+    data = flat(actor(2))
+    data[5] = 3.4e38
+    r = post(daemon, "/v2/models/hh8/infer", {"inputs": [
+        {"name": "actor", "datatype": "FP32", "shape": [2, 8, 3], "data": data}]})
+    assert "is out of range, |x| <= 10000" in error_of(r, 400)
+
+
+def test_max_coord_flag(start_daemon, models_dir):
+    d = start_daemon(["--models", models_dir], env={"REACTD_MAX_COORD": "5"})
+    a = actor(3)
+    a[0][0][1] = 5.5
+    assert error_of(post(d, "/v1/react", {"actor": a}), 400) == \
+        "actor[0][0][1]: 5.5 is out of range, |x| <= 5"
+
+
+def test_non_finite_output_is_a_named_500(start_daemon, tmp_path):
+    huge_weights_model(tmp_path)
+    d = start_daemon(["--models", str(tmp_path)])
+    for ret in ([], ["classes", "attention"]):
+        m = error_of(post(d, "/v1/react", {"actor": actor(5), "return": ret}), 500)
+        assert m.startswith("model hh8: produced a non-finite number (reaction, value "), m
+    r = post(d, "/v2/models/hh8/infer", {"inputs": [
+        {"name": "actor", "datatype": "FP32", "shape": [2, 8, 3], "data": flat(actor(2))}]})
+    assert error_of(r, 500).startswith("model hh8: produced a non-finite number")
+
+
+def test_port_in_use(start_daemon, models_dir, tmp_path):
+    """A second reactd on a port in use is refused (it used to share the
+    port silently); --reuse-port, set on both, shares it on purpose."""
+    a = start_daemon(["--models", models_dir])
+    p = subprocess.run([reactd_bin(), "--models", models_dir, "--port", str(a.port)],
+                       capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    assert p.returncode == 1, p.stderr
+    assert f"port {a.port} is in use" in p.stderr, p.stderr
+    r1 = start_daemon(["--models", models_dir, "--reuse-port"])
+    r2 = start_daemon(["--models", models_dir], env={"REACTD_REUSE_PORT": "1"}, port=r1.port)
+    assert r2.port == r1.port
+    assert requests.get(r1.url("/healthz"), timeout=TIMEOUT).status_code == 200
+    p = subprocess.run([reactd_bin(), "--models", models_dir, "--port", str(r1.port)],
+                       capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    assert p.returncode == 1 and f"port {r1.port} is in use" in p.stderr, p.stderr
+
+
+def test_api_key_file_limits_mode_and_scheme(start_daemon, models_dir, tmp_path):
+    def refused(*args, env=None):
+        p = subprocess.run([reactd_bin(), "--models", models_dir, "--port", "0", *args],
+                           capture_output=True, text=True, timeout=60,
+                           env={**os.environ, "OPENBLAS_NUM_THREADS": "1", **(env or {})})
+        assert p.returncode == 2, p.stderr
+        return p.stderr.strip()
+
+    long_key = "k" * 600
+    f = tmp_path / "long"
+    f.write_text(long_key + "\n")
+    f.chmod(0o600)
+    # the same limit, the same words, for the flag and the file
+    assert refused("--api-key", long_key) == \
+        "reactd: --api-key: the key is longer than the limit of 511 characters"
+    assert refused("--api-key-file", str(f)) == \
+        f"reactd: --api-key-file {f}: the key is longer than the limit of 511 characters"
+    assert refused(env={"REACTD_API_KEY_FILE": str(f)}) == \
+        f"reactd: REACTD_API_KEY_FILE {f}: the key is longer than the limit of 511 characters"
+    f.write_text("k" * 511 + "\n")  # the longest there is: taken whole
+    d = start_daemon(["--models", models_dir, "--api-key-file", str(f)])
+    assert get(d, "/v1/models", headers={"Authorization": "Bearer " + "k" * 511}).status_code == 200
+    assert get(d, "/v1/models", headers={"Authorization": "Bearer " + "k" * 510}).status_code == 401
+    assert "group or others may read" not in d.log()
+    empty = tmp_path / "empty"
+    empty.write_text("\n")
+    assert refused("--api-key-file", str(empty)) == \
+        f"reactd: --api-key-file {empty}: the key is empty"
+    ctl = tmp_path / "ctl"
+    ctl.write_text("ab\x01cd\n")
+    assert "control character" in refused("--api-key-file", str(ctl))
+    # readable by others: a warning in the log, and the key works
+    k = tmp_path / "key"
+    k.write_text("s3cret\n")
+    k.chmod(0o644)
+    d = start_daemon(["--models", models_dir, "--api-key-file", str(k)])
+    assert f"reactd: warn: --api-key-file {k}: group or others may read the API key " \
+        "(mode 0644); chmod 600 it" in d.log()
+    # the scheme is case-insensitive (RFC 7235), with any run of spaces
+    for h in ("Bearer s3cret", "bearer s3cret", "BEARER  s3cret", "Bearer\ts3cret"):
+        assert get(d, "/v1/models", headers={"Authorization": h}).status_code == 200, h
+    for h in ("Bearers3cret", "Basic s3cret", "Bearer s3cret2"):
+        assert get(d, "/v1/models", headers={"Authorization": h}).status_code == 401, h

@@ -782,3 +782,63 @@ def test_interactive_client(sd):
     assert '"message":"pose: expected 8 joints, got 1"' in out
     assert '< {"type":"summary","frames":1,' in out
     assert "Connection closed: 1000 (OK)." in out
+
+
+# ---- issue #12: coordinates out of range, non-finite outputs, message size ------------------
+
+
+def test_coordinates_out_of_range(sd):
+    """A far pose is refused with a named error and the session goes on (a
+    first f32 frame of 3.4e38 used to answer NaN and poison the session)."""
+    far = pose()
+    far[3][1] = 3.4e38
+    r = Raw(sd.port).open()
+    r.start("hh8", encoding="f32")
+    r.binary(pack(far))
+    assert r.error() == ("binary frame: value 10 (joint 3, coordinate 1): 3.39999995e+38 is out "
+                         "of range, |x| <= 10000")
+    r.binary(pack(pose()))
+    op, b = r.recv()
+    assert op == 2 and all(abs(x) < 100 for x in struct.unpack("<24f", b))
+    r.close()
+    r = Raw(sd.port).open()
+    r.start("hh8")
+    r.text({"type": "frame", "pose": far})
+    assert r.error() == "pose[3][1]: 3.4e+38 is out of range, |x| <= 10000"
+    r.text({"type": "frame", "pose": pose()})
+    assert r.json()["t"] == 0
+    rs = pose(8, seed=99)
+    rs[0][0] = -2e4
+    r2 = Raw(sd.port).open()
+    r2.text({"type": "start", "model": "hh8-online", "reactor_start": rs})
+    assert r2.error() == "reactor_start[0][0]: -20000 is out of range, |x| <= 10000"
+    r.close()
+    r2.close()
+
+
+def test_a_message_of_many_values_is_refused(sd):
+    r = Raw(sd.port).open()
+    r.start("hh8")
+    r.text('{"type": "frame", "pose": [' + ",".join(["0"] * 30000) + "]}")
+    assert r.error(413).startswith("message: more than ")
+    r.text({"type": "frame", "pose": pose()})
+    assert r.json()["t"] == 0
+    r.close()
+
+
+def test_non_finite_output_ends_the_session(start_daemon, tmp_path):
+    from test_server import huge_weights_model
+    huge_weights_model(tmp_path, "hh8-online", ("--skeleton", "hh8", "--causal", "--start",
+                                                "seeded"))
+    d = start_daemon(["--models", str(tmp_path)])
+    for enc in ("json", "f32"):
+        r = Raw(d.port).open()
+        r.start("hh8-online", encoding=enc)
+        if enc == "f32":
+            r.binary(pack(pose()))
+        else:
+            r.text({"type": "frame", "pose": pose()})
+        m = r.error(500)
+        assert m.startswith("model hh8-online: produced a non-finite number (reaction, value "), m
+        assert r.closed()[0] == 1011
+        r.close()
