@@ -58,38 +58,32 @@ static int read_state(const st_file *f, const rg_model *m, rg_ckpt *ck, char *er
     return 0;
 }
 
+/* One read of the file: the model and the optimizer state come from the
+ * same bytes. */
 rg_model *rg_ckpt_load(const char *path, rg_ckpt *ck, char *err, size_t errlen)
 {
-    memset(ck, 0, sizeof *ck);
-    rg_model *m = rg_model_load(path, err, errlen);
-    if (!m)
-        return NULL;
-    FILE *fp = fopen(path, "rb");
-    unsigned char *buf = NULL;
+    char msg[512] = "";
+    size_t len = 0;
     st_file f;
-    int ok = 0;
-    memset(&f, 0, sizeof f);
-    if (fp && fseek(fp, 0, SEEK_END) == 0) {
-        long n = ftell(fp);
-        if (n > 0 && fseek(fp, 0, SEEK_SET) == 0 && (buf = malloc((size_t)n)) &&
-            fread(buf, 1, (size_t)n, fp) == (size_t)n &&
-            st_parse(buf, (size_t)n, &f, err, errlen) == 0) {
-            char why[256];
-            ok = read_state(&f, m, ck, why, sizeof why) == 0;
-            if (!ok)
-                rg_fail(err, errlen, "%s: %s", path, why);
+    memset(ck, 0, sizeof *ck);
+    unsigned char *buf = rg_model_file_read(path, &len, msg, sizeof msg);
+    rg_model *m = buf ? rg_model_from_memory(buf, len, msg, sizeof msg) : NULL;
+    if (m) {
+        if (st_parse(buf, len, &f, msg, sizeof msg) == 0) {
+            if (read_state(&f, m, ck, msg, sizeof msg) < 0) {
+                rg_model_free(m);
+                m = NULL;
+            }
             st_free(&f);
+        } else {
+            rg_model_free(m);
+            m = NULL;
         }
     }
-    if (fp)
-        fclose(fp);
     free(buf);
-    if (!ok) {
-        if (err && !err[0])
-            rg_fail(err, errlen, "%s: cannot read", path);
-        rg_model_free(m);
+    if (!m) {
         rg_ckpt_free(ck);
-        return NULL;
+        rg_fail(err, errlen, "%s: %s", path, msg);
     }
     return m;
 }

@@ -53,7 +53,9 @@ void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg
         const rg_real *dhb = dh + (size_t)b * ldh;
         rg_real *dcb = dc + (size_t)b * H;
         rg_real *dzb = dz + (size_t)b * G;
-        rg_real tcv[RG_MAX_HIDDEN];
+        /* tanh(c) goes where dz's output-gate part will be: each j reads
+         * its tc there before writing dzb[3H + j] (no stack array) */
+        rg_real *tcv = dzb + 3 * H;
         memcpy(tcv, cb, (size_t)H * sizeof *tcv);
         rg_tanh_v(tcv, H);
         for (int j = 0; j < H; j++) {

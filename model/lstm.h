@@ -20,7 +20,8 @@ void lstm_step_forward(const rg_lstm_w *w, int H, int B, rg_real *z, const rg_re
  * the gradients reaching h and c of this step; dc is overwritten with the
  * gradient reaching c_prev.  dz [B][4H] receives the gradient of the
  * pre-activation gates.  Accumulates dW_hh (when g is not NULL), and dh_prev (stride ldh_prev)
- * when h_prev is not NULL.  gates and c are the forward's outputs. */
+ * when h_prev is not NULL.  gates and c are the forward's outputs; dz must
+ * not overlap them (its last H columns are scratch for tanh(c) first). */
 void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg_real *gates,
                         const rg_real *c_prev, const rg_real *c, const rg_real *h_prev,
                         int ldh_prev, const rg_real *dh, int ldh, rg_real *dc, rg_real *dz,

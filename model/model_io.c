@@ -256,7 +256,7 @@ err:
 
 /* ---- files ----------------------------------------------------------------- */
 
-static unsigned char *read_file(const char *path, size_t *len, char *err, size_t errlen)
+unsigned char *rg_model_file_read(const char *path, size_t *len, char *err, size_t errlen)
 {
     unsigned char *buf = NULL;
     struct stat sb;
@@ -296,7 +296,7 @@ rg_model *rg_model_load(const char *path, char *err, size_t errlen)
         rg_fail(err, errlen, "no model path");
         return NULL;
     }
-    unsigned char *buf = read_file(path, &len, msg, sizeof msg);
+    unsigned char *buf = rg_model_file_read(path, &len, msg, sizeof msg);
     rg_model *m = buf ? rg_model_from_memory(buf, len, msg, sizeof msg) : NULL;
     free(buf);
     if (!m)

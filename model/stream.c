@@ -21,6 +21,7 @@ struct rg_stream {
     rg_real *enc_c[2]; /* [E] cell states, ping-pong by frame parity */
     rg_real *dec_h[2], *dec_c[2]; /* [Hd] */
     rg_real *disc_h[2], *disc_c[2]; /* [Hdisc] forward direction of D, run as we go */
+    rg_real *bwd_h[2], *bwd_c[2];   /* [Hdisc] D's backward direction, for the summary */
     rg_real *x0;       /* [D] x̂_0 */
     rg_real *z;        /* [4 max(He, Hd, Hdisc)] gates scratch */
     rg_real *u;        /* [D+E] decoder input */
@@ -46,6 +47,8 @@ static size_t stream_walk(rg_stream *st, const rg_dims *d, int T, rg_real *mem)
         SLOT(st->dec_c[i], (size_t)d->hd);
         SLOT(st->disc_h[i], (size_t)d->hdisc);
         SLOT(st->disc_c[i], (size_t)d->hdisc);
+        SLOT(st->bwd_h[i], (size_t)d->hdisc);
+        SLOT(st->bwd_c[i], (size_t)d->hdisc);
     }
     SLOT(st->x0, (size_t)d->D);
     SLOT(st->z, (size_t)G);
@@ -203,10 +206,9 @@ int rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *realism, c
     int T = st->t, H = d->hdisc, N1 = d->N + 1;
     if (T == 0)
         return rg_fail(err, errlen, "stream: no frames yet");
-    /* D's backward LSTM reads x̂_T..x̂_1 from a zero state; scratch states
-     * are the slots of the forward one not holding its final state. */
-    rg_real hb[RG_MAX_HIDDEN], cb[RG_MAX_HIDDEN], hb2[RG_MAX_HIDDEN], cb2[RG_MAX_HIDDEN];
-    rg_real *h2[2] = {hb, hb2}, *c2[2] = {cb, cb2};
+    /* D's backward LSTM reads x̂_T..x̂_1 from a zero state, in states of
+     * the stream's own (not the stack: a session thread's is not large) */
+    rg_real *const *h2 = st->bwd_h, *const *c2 = st->bwd_c;
     for (int i = 0; i < T; i++)
         disc_step(m, &w->disc_bwd, h2, c2, i, st->xhat + (size_t)(T - 1 - i) * d->D, st->z);
     const rg_real *hf = st->disc_h[(T - 1) & 1], *hbk = h2[(T - 1) & 1];

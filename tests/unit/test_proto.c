@@ -479,8 +479,22 @@ static void test_parse_json_generic(void)
     /* a NUL inside the length is not whitespace */
     CHECK(pj_parse_json("{}\0", 3, NULL, &root, &e) == -1 && root == NULL, "NUL");
     CHECK(strcmp(e.message, "body: not valid JSON near byte 2") == 0, "%s", e.message);
-    /* UTF-8 BOM is accepted */
-    CHECK(pj_parse_json("\xef\xbb\xbf{}", 5, NULL, &root, &e) == 0, "BOM: %s", e.message);
+    /* a UTF-8 BOM is refused, by name (JSON text has none; cJSON would
+     * skip it, other readers of the same body would not) */
+    CHECK(pj_parse_json("\xef\xbb\xbf{}", 5, NULL, &root, &e) == -1 && root == NULL, "BOM");
+    CHECK(strcmp(e.message,
+                 "body: starts with a UTF-8 byte order mark (send the JSON without one)") == 0,
+          "%s", e.message);
+    /* the value count is checked before any tree is built */
+    pj_limits few = {0, 0, 0, 5};
+    CHECK(pj_parse_json("{\"a\": [1, 2, 3]}", 16, &few, &root, &e) == 0, "5 values: %s",
+          e.message);
+    cJSON_Delete(root);
+    CHECK(pj_parse_json("{\"a\": [1, 2, 3, 4]}", 19, &few, &root, &e) == -1 && e.status == 413,
+          "6 values");
+    CHECK(strncmp(e.message, "body: more than 5 JSON values", 29) == 0, "%s", e.message);
+    CHECK(pj_parse_json("{\"a\": \"[,,,,,\\\",,,\"}", 20, &few, &root, &e) == 0,
+          "commas in a string: %s", e.message);
     cJSON_Delete(root);
 }
 
