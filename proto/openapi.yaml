@@ -12,8 +12,41 @@ info:
     naming the offending field and index ("actor[3][2]: expected 3 numbers,
     got 2").  When the daemon runs with --api-key, every endpoint but the
     health probes (/healthz, /v2/health/*) and CORS preflights needs
-    `Authorization: Bearer KEY`.  Every response carries `X-Request-Id` (the
-    client's, when it sent a sane one: 1-64 of [A-Za-z0-9._:-]).
+    `Authorization: Bearer KEY` (the scheme in any case, RFC 7235).  Every
+    response carries `X-Request-Id` (the client's, when it sent a sane one:
+    1-64 of [A-Za-z0-9._:-]).
+
+    Answers of the HTTP layer, on any path, also in the error JSON:
+    400 for a request libmicrohttpd cannot parse (a header line without a
+    colon, a bad Content-Length or chunk), for `%00` anywhere in the URI,
+    an encoded slash (`%2F`) in the path, more than 64 query parameters,
+    HTTP/1.1 without Host, a NUL byte in a header value, a UTF-8 byte order
+    mark before a JSON body; 408 (`timeout`) when the headers take longer
+    than --header-timeout or the body longer than --body-timeout; 413 for a
+    Content-Length too large or a body with more JSON values than a request
+    within --max-frames holds; 414 for a URI and 431 for headers over the
+    128 KiB a connection may use; 501 (`unsupported`) for a
+    Transfer-Encoding other than chunked; 503 (`overloaded`) when
+    --max-connections are open (health probes excepted) or the bodies and
+    answers in memory reach --max-inflight-bytes; 505 (`unsupported`) for an
+    HTTP version other than 1.0 and 1.1.  Those libmicrohttpd 0.9.75 makes
+    itself (its built-in pages are HTML, and it has no option to replace
+    them) reach the client as JSON because reactd's own MHD_queue_response
+    takes the call (server/http.c).
+
+    What is not JSON, and why:
+    - no answer at all when the connection limit and its reserve are full
+      (--max-connections + 16): the connection waits in the kernel's
+      accept queue until one closes (the slowest waiting connection is
+      closed to make room, so the wait is short);
+    - a keep-alive connection idle between requests, closed at the limit or
+      after --timeout: there is no request to answer;
+    - HEAD answers have no body (the status and headers are the GET's);
+    - `GET /v1/stream` after its 101: errors are WebSocket messages
+      `{"type":"error","error":{...}}` and close codes (proto/streaming.md);
+    - out of memory for the error text itself: libmicrohttpd closes the
+      connection.
+    tests/integration/test_http_errors.py checks each case.
 servers:
   - url: http://127.0.0.1:8080
 security:
@@ -39,6 +72,7 @@ paths:
         '404': {$ref: '#/components/responses/NotFound'}
         '405': {$ref: '#/components/responses/MethodNotAllowed'}
         '413': {$ref: '#/components/responses/TooLarge'}
+        '500': {$ref: '#/components/responses/Internal'}
         '503': {$ref: '#/components/responses/Unavailable'}
   /v1/models:
     get:
@@ -259,6 +293,7 @@ paths:
         '401': {$ref: '#/components/responses/Unauthorized'}
         '404': {$ref: '#/components/responses/NotFound'}
         '413': {$ref: '#/components/responses/TooLarge'}
+        '500': {$ref: '#/components/responses/Internal'}
         '503': {$ref: '#/components/responses/Unavailable'}
 components:
   securitySchemes:
@@ -398,7 +433,8 @@ components:
             type:
               type: string
               enum: [invalid_request, unauthorized, forbidden, not_found, method_not_allowed,
-                     too_large, overloaded, internal_error]
+                     timeout, too_large, upgrade_required, unsupported, overloaded,
+                     internal_error]
             message: {type: string, description: 'one line naming the field and index'}
     ExampleInfo:
       type: object
@@ -425,7 +461,7 @@ components:
         reactor_start: {$ref: '#/components/schemas/Pose'}
   responses:
     Invalid:
-      description: 'Malformed or invalid input (bad JSON, nesting, joint counts, non-finite numbers, empty or degenerate sequences, reactor_start required/refused)'
+      description: 'Malformed or invalid input (bad JSON, nesting, joint counts, non-finite numbers, coordinates beyond --max-coord metres, empty or degenerate sequences, reactor_start required/refused)'
       content:
         application/json:
           schema: {$ref: '#/components/schemas/Error'}
@@ -451,8 +487,13 @@ components:
       content:
         application/json:
           schema: {$ref: '#/components/schemas/Error'}
+    Internal:
+      description: 'The model produced a non-finite number (its weights overflow: "model hh8: produced a non-finite number (reaction, value 5); its weights are likely corrupt"), or out of memory; no answer ever carries NaN or null in place of a number'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
     Unavailable:
-      description: 'More than --max-inflight inferences at once (type overloaded; not queued)'
+      description: 'More than --max-inflight inferences at once, --max-connections open, or --max-inflight-bytes of bodies and answers in memory (type overloaded; not queued)'
       content:
         application/json:
           schema: {$ref: '#/components/schemas/Error'}

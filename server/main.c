@@ -16,6 +16,7 @@
  * free the session table, the models and the batcher. */
 #include <errno.h>
 #include <fcntl.h>
+#include <malloc.h>
 #include <poll.h>
 #include <signal.h>
 #include <stdio.h>
@@ -137,6 +138,15 @@ int main(int argc, char **argv)
     int port = 0, rc = 1;
     sigset_t mask;
     memset(&s, 0, sizeof s);
+    /* A fixed mmap threshold: every allocation of 128 KiB or more (a
+     * session's stream state, a request body, a large answer) is its own
+     * mapping, returned to the system when freed.  glibc's default raises
+     * the threshold each time such a block is freed, after which they come
+     * from the heaps: a second round of 200 sessions then held 420 MB
+     * (calloc of reused heap memory touches every page), kept after they
+     * ended (tests/bench/session_rss.py). */
+    if (mallopt(M_MMAP_THRESHOLD, 128 * 1024) != 1)
+        fprintf(stderr, "reactd: mallopt(M_MMAP_THRESHOLD) failed; memory use may grow\n");
     int pr = cfg_parse(&c, argc, argv);
     if (pr != 0)
         return pr > 0 ? 0 : 2;

@@ -37,6 +37,7 @@ typedef struct streams {
     int stopfd;          /* an eventfd, readable from the drain on */
     atomic_int stopping;
     int closed;          /* under mu: stream_close ran, no session may start */
+    int reaping;         /* under mu: a session thread is joining ended ones */
 } streams;
 
 struct session {
@@ -151,6 +152,37 @@ static void reap(streams *m, int all)
         pthread_join(found->th, NULL);
         session_free(found);
     }
+}
+
+/* At a session thread's end: join the sessions that ended before it, so
+ * their threads' stacks go now rather than at the next session's start
+ * (200 ended sessions kept 16 MB of stacks).  One thread reaps at a time,
+ * so no two ever join each other; the last to end waits for the next. */
+static void reap_ended(streams *m, session *self)
+{
+    pthread_mutex_lock(&m->mu);
+    if (m->reaping) {
+        pthread_mutex_unlock(&m->mu);
+        return;
+    }
+    m->reaping = 1;
+    for (;;) {
+        session *found = NULL, **pp;
+        for (pp = &m->head; *pp; pp = &(*pp)->next)
+            if ((*pp)->done && *pp != self) {
+                found = *pp;
+                *pp = found->next;
+                break;
+            }
+        if (!found)
+            break;
+        pthread_mutex_unlock(&m->mu);
+        pthread_join(found->th, NULL);
+        session_free(found);
+        pthread_mutex_lock(&m->mu);
+    }
+    m->reaping = 0;
+    pthread_mutex_unlock(&m->mu);
 }
 
 void stream_drain(server *s)
@@ -924,6 +956,7 @@ static void *session_main(void *arg)
     pthread_mutex_lock(&m->mu);
     ss->done = 1;
     pthread_mutex_unlock(&m->mu);
+    reap_ended(m, ss);
     return NULL;
 }
 

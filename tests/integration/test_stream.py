@@ -26,7 +26,8 @@ import pytest
 import requests
 import websockets
 
-from reactd_testlib import BLAS_ENVS, actor, copy_models, make_model, pose, reactgan_for_daemon
+from reactd_testlib import (BLAS_ENVS, actor, copy_models, make_model, pose, reactd_bin,
+                            reactgan_for_daemon)
 
 GUID = "258EAFA5-E914-47DA-95CA-C5AB0DC85B11"
 KEY = base64.b64encode(b"0123456789abcdef").decode()
@@ -842,3 +843,20 @@ def test_non_finite_output_ends_the_session(start_daemon, tmp_path):
         assert m.startswith("model hh8-online: produced a non-finite number (reaction, value "), m
         assert r.closed()[0] == 1011
         r.close()
+
+
+def test_memory_after_sessions_end(start_daemon, models_dir):
+    """Issue #12: RSS after rounds of concurrent sessions comes back down.
+    It used to rise and stay: ended sessions' threads were joined only when
+    the next session started (their stacks stayed), and glibc's moving mmap
+    threshold put the next round's stream states on the heap.  Normal build
+    only (the sanitizers' memory would swamp the figures)."""
+    if any(x in reactd_bin() for x in ("asan", "valgrind")):
+        pytest.skip("RSS figures on the normal build only")
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "bench"))
+    import session_rss
+    d = start_daemon(["--models", models_dir, "--max-sessions", "64", "--max-frames", "4096"])
+    start = session_rss.rss_mb(d.proc.pid)
+    rounds = [session_rss.round_(d.port, d.proc.pid, 64, 5) for _ in range(3)]
+    print(f"\nRSS {start} MB at start; with 64 sessions open / after: {rounds}", file=sys.stderr)
+    assert rounds[-1][1] - start < 8, (start, rounds)
