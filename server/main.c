@@ -145,8 +145,7 @@ int main(int argc, char **argv)
      * from the heaps: a second round of 200 sessions then held 420 MB
      * (calloc of reused heap memory touches every page), kept after they
      * ended (tests/bench/session_rss.py). */
-    if (mallopt(M_MMAP_THRESHOLD, 128 * 1024) != 1)
-        fprintf(stderr, "reactd: mallopt(M_MMAP_THRESHOLD) failed; memory use may grow\n");
+    int mmap_fixed = mallopt(M_MMAP_THRESHOLD, 128 * 1024) == 1;
     int pr = cfg_parse(&c, argc, argv);
     if (pr != 0)
         return pr > 0 ? 0 : 2;
@@ -154,6 +153,8 @@ int main(int argc, char **argv)
     s.cfg = &c;
     if (c.warn[0])
         log_msg("warn", "%s", c.warn);
+    if (!mmap_fixed) /* another allocator (a sanitizer's) has its own policy */
+        log_msg("info", "mallopt(M_MMAP_THRESHOLD) is not supported by this allocator");
 
     sigemptyset(&mask);
     sigaddset(&mask, SIGHUP);

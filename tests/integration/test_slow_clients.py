@@ -161,7 +161,7 @@ def test_bodies_in_flight_are_bounded(start_daemon, models_dir):
         deadline = time.time() + TIMEOUT
         while "reactd_inflight_bytes" not in (t := requests.get(d.url("/metrics"),
                                                                 timeout=TIMEOUT).text) or \
-                float(t.split("\nreactd_inflight_bytes ")[1].split()[0]) < 7 * (8 << 20):
+                float(t.split("\nreactd_inflight_bytes ")[1].split()[0]) < 8 * ((8 << 20) - 1):
             assert time.time() < deadline, t[-2000:]
             time.sleep(0.05)
         body = json.dumps({"actor": actor(3)}).encode() + b" " * (1 << 20)
