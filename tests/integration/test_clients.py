@@ -91,8 +91,15 @@ def test_viewer_files_are_served(url):
             with open(os.path.join(REPO, "clients", "web", name), "rb") as f:
                 assert r.read() == f.read()
     with pytest.raises(urllib.error.HTTPError) as e:
-        urllib.request.urlopen(url + "/web/..%2Fhttp.c")
+        urllib.request.urlopen(url + "/web/nope.js")
     assert e.value.code == 404
+    # an encoded slash is refused before routing (issue #12: it was routed
+    # as a separator)
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(url + "/web/..%2Fhttp.c")
+    assert e.value.code == 400
+    assert json.loads(e.value.read())["error"]["message"] == \
+        "path: an encoded slash (%2F) is not allowed"
 
 
 # ---- the Python client ------------------------------------------------------------
