@@ -26,7 +26,8 @@ import pytest
 import requests
 import websockets
 
-from reactd_testlib import actor, copy_models, make_model, pose, reactgan_for_daemon
+from reactd_testlib import (BLAS_ENVS, actor, copy_models, make_model, pose, reactd_bin,
+                            reactgan_for_daemon)
 
 GUID = "258EAFA5-E914-47DA-95CA-C5AB0DC85B11"
 KEY = base64.b64encode(b"0123456789abcdef").decode()
@@ -617,8 +618,9 @@ def test_frame_limit_and_idle(start_daemon, models_dir):
     assert metric(d, 'reactd_stream_sessions_total{outcome="frame_limit"}') == 1
 
 
-def test_drain(start_daemon, models_dir):
-    d = start_daemon(["--models", models_dir])
+@pytest.mark.parametrize("blas", list(BLAS_ENVS))
+def test_drain(start_daemon, models_dir, blas):
+    d = start_daemon(["--models", models_dir], env=BLAS_ENVS[blas])
     raws = [Raw(d.port).open() for _ in range(3)]
     raws[0].start("hh8-online")
     raws[0].text({"type": "frame", "pose": pose()})
@@ -635,9 +637,10 @@ def test_drain(start_daemon, models_dir):
     assert "streaming sessions" in d.log()
 
 
-def test_reload_keeps_the_session_model(start_daemon, models_dir, tmp_path):
+@pytest.mark.parametrize("blas", list(BLAS_ENVS))
+def test_reload_keeps_the_session_model(start_daemon, models_dir, tmp_path, blas):
     md = copy_models(models_dir, tmp_path / "models")
-    d = start_daemon(["--models", md])
+    d = start_daemon(["--models", md], env=BLAS_ENVS[blas])
     seq = actor(12, 8, seed=21)
     _, ref, _ = run(stream_text(d, "hh8-online", seq, ret=()))
     r = Raw(d.port).open()
@@ -798,3 +801,80 @@ def test_interactive_client(sd):
     assert '"message":"pose: expected 8 joints, got 1"' in out
     assert '< {"type":"summary","frames":1,' in out
     assert "Connection closed: 1000 (OK)." in out
+
+
+# ---- issue #12: coordinates out of range, non-finite outputs, message size ------------------
+
+
+def test_coordinates_out_of_range(sd):
+    """A far pose is refused with a named error and the session goes on (a
+    first f32 frame of 3.4e38 used to answer NaN and poison the session)."""
+    far = pose()
+    far[3][1] = 3.4e38
+    r = Raw(sd.port).open()
+    r.start("hh8", encoding="f32")
+    r.binary(pack(far))
+    assert r.error() == ("binary frame: value 10 (joint 3, coordinate 1): 3.39999995e+38 is out "
+                         "of range, |x| <= 10000")
+    r.binary(pack(pose()))
+    op, b = r.recv()
+    assert op == 2 and all(abs(x) < 100 for x in struct.unpack("<24f", b))
+    r.close()
+    r = Raw(sd.port).open()
+    r.start("hh8")
+    r.text({"type": "frame", "pose": far})
+    assert r.error() == "pose[3][1]: 3.4e+38 is out of range, |x| <= 10000"
+    r.text({"type": "frame", "pose": pose()})
+    assert r.json()["t"] == 0
+    rs = pose(8, seed=99)
+    rs[0][0] = -2e4
+    r2 = Raw(sd.port).open()
+    r2.text({"type": "start", "model": "hh8-online", "reactor_start": rs})
+    assert r2.error() == "reactor_start[0][0]: -20000 is out of range, |x| <= 10000"
+    r.close()
+    r2.close()
+
+
+def test_a_message_of_many_values_is_refused(sd):
+    r = Raw(sd.port).open()
+    r.start("hh8")
+    r.text('{"type": "frame", "pose": [' + ",".join(["0"] * 30000) + "]}")
+    assert r.error(413).startswith("message: more than ")
+    r.text({"type": "frame", "pose": pose()})
+    assert r.json()["t"] == 0
+    r.close()
+
+
+def test_non_finite_output_ends_the_session(start_daemon, tmp_path):
+    from test_server import huge_weights_model
+    huge_weights_model(tmp_path, "hh8-online", ("--skeleton", "hh8", "--causal", "--start",
+                                                "seeded"))
+    d = start_daemon(["--models", str(tmp_path)])
+    for enc in ("json", "f32"):
+        r = Raw(d.port).open()
+        r.start("hh8-online", encoding=enc)
+        if enc == "f32":
+            r.binary(pack(pose()))
+        else:
+            r.text({"type": "frame", "pose": pose()})
+        m = r.error(500)
+        assert m.startswith("model hh8-online: produced a non-finite number (reaction, value "), m
+        assert r.closed()[0] == 1011
+        r.close()
+
+
+def test_memory_after_sessions_end(start_daemon, models_dir):
+    """Issue #12: RSS after rounds of concurrent sessions comes back down.
+    It used to rise and stay: ended sessions' threads were joined only when
+    the next session started (their stacks stayed), and glibc's moving mmap
+    threshold put the next round's stream states on the heap.  Normal build
+    only (the sanitizers' memory would swamp the figures)."""
+    if any(x in reactd_bin() for x in ("asan", "valgrind")):
+        pytest.skip("RSS figures on the normal build only")
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "bench"))
+    import session_rss
+    d = start_daemon(["--models", models_dir, "--max-sessions", "64", "--max-frames", "4096"])
+    start = session_rss.rss_mb(d.proc.pid)
+    rounds = [session_rss.round_(d.port, d.proc.pid, 64, 5) for _ in range(3)]
+    print(f"\nRSS {start} MB at start; with 64 sessions open / after: {rounds}", file=sys.stderr)
+    assert rounds[-1][1] - start < 8, (start, rounds)
