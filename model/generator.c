@@ -31,6 +31,7 @@ static size_t gen_acts_walk(gen_acts *a, const rg_dims *d, int B, int T, rg_real
     SLOT(a->x0, (size_t)B * d->D);
     SLOT(a->z, (size_t)B * d->nz);
     SLOT(a->zg, d->nz ? (size_t)B * 4 * d->hd : 0);
+    SLOT(a->xin, (size_t)B * d->D);
 #undef SLOT
     return n;
 }
@@ -107,6 +108,14 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         rg_real *u = a->u + row * U, *q = a->q + row * Ha;
         const rg_real *h_prev = t ? a->dec_h + (row - B) * Hd : NULL;
         const rg_real *x_prev = t ? a->xhat + (row - B) * D : a->x0;
+        if (t && a->force) { /* teacher forcing: some rows read the true pose */
+            for (int b = 0; b < B; b++) {
+                const rg_real *src = a->force[row - B + b] ? a->teacher + (row - B + b) * D
+                                                           : x_prev + (size_t)b * D;
+                memcpy(a->xin + (size_t)b * D, src, (size_t)D * sizeof *a->xin);
+            }
+            x_prev = a->xin;
+        }
         if (h_prev)
             rg_matmul_xwt(B, Ha, Hd, h_prev, Hd, w->att_wd, 0, q, Ha);
         else
@@ -237,17 +246,18 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
         const rg_real *h_prev = t ? a->dec_h + (row - B) * Hd : NULL;
         /* dh = dx̂_t W_out (the recurrence's share comes below) */
         rg_gemm(0, 0, B, Hd, D, 1, g->dxhat + row * D, D, w->out_w, Hd, 1, dh, Hd);
-        if (d->residual && t) /* x̂_t = x̂_{t-1} + ... */
-            for (size_t i = 0; i < (size_t)B * D; i++)
-                g->dxhat[(row - B) * D + i] += g->dxhat[row * D + i];
+        if (d->residual && t) /* x̂_t = x̂_{t-1} + ...; a forced row's input is a constant */
+            for (int b = 0; b < B; b++)
+                for (int i = 0; !(a->force && a->force[row - B + b]) && i < D; i++)
+                    g->dxhat[(row - B + b) * D + i] += g->dxhat[(row + b) * D + i];
         memset(dh_prev, 0, bh * sizeof(rg_real));
         lstm_step_backward(&w->dec, NULL, Hd, B, a->dec_gates + row * G,
                            t ? a->dec_c + (row - B) * Hd : NULL, a->dec_c + row * Hd, h_prev, Hd,
                            dh, Hd, g->dc_dec, g->dz_dec + row * G, dh_prev);
         lstm_input_backward(&w->dec, NULL, U, Hd, B, NULL, 0, g->dz_dec + row * G, g->du, U, 0);
-        if (t) /* x̂_{t-1} was fed back as this step's input */
+        if (t) /* x̂_{t-1} was fed back as this step's input (unless forced) */
             for (int b = 0; b < B; b++)
-                for (int i = 0; i < D; i++)
+                for (int i = 0; !(a->force && a->force[row - B + b]) && i < D; i++)
                     g->dxhat[(row - B + b) * D + i] += g->du[(size_t)b * U + i];
         att_dims ad = {T, B, causal ? t + 1 : T, Ha, E};
         rg_real *dq = g->dq + row * Ha;

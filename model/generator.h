@@ -26,6 +26,13 @@ typedef struct gen_acts {
     rg_real *x0;                      /* [B][D] x̂_0 */
     rg_real *z;                       /* [B][Z] the noise (noise models only) */
     rg_real *zg;                      /* [B][4Hd] W_z z, added to every decoder step's gates */
+    /* Teacher forcing (training only): when force is not NULL, step t of
+     * window b reads teacher's frame t-1 instead of x̂_{t-1} where
+     * force[(t-1) * B + b] is set.  The caller sets both before gen_forward
+     * and leaves them for gen_backward; gen_acts_bind clears them. */
+    const rg_real *teacher;           /* [T][B][D] */
+    const unsigned char *force;       /* [T][B] */
+    rg_real *xin;                     /* [B][D] this step's decoder input pose */
 } gen_acts;
 
 /* Sizes of a gen_acts for one model and batch shape, in the order of the

@@ -23,6 +23,7 @@ typedef struct worker {
     rg_real *dx;           /* [T][b][D] gradient reaching x̂ */
     rg_real *dlb, *dlm;    /* [b], [b][N+1] */
     rg_real *guide;        /* [T][T] the guided-attention gradient of one window */
+    unsigned char *force;  /* [T][b] time-major slice of the batch's teacher forcing */
     rg_real *grad;         /* a full parameter layout */
     rg_weights gw;
     rg_real *mem;
@@ -71,7 +72,7 @@ static int worker_alloc(worker *wk, const rg_model *m, int b, int T)
     size_t nd = disc_acts_size(d, b, T), ndg = disc_grads_size(d, b, T);
     size_t n = ng + ngg + nd + ndg + 3 * tbd + (size_t)b * d->D + (size_t)b * (d->N + 2) +
                m->lay.total + (size_t)b + (size_t)T * T;
-    if (!(wk->mem = calloc(n, sizeof *wk->mem)))
+    if (!(wk->mem = calloc(n, sizeof *wk->mem)) || !(wk->force = calloc((size_t)T * b, 1)))
         return -1;
     rg_real *p = wk->mem;
     gen_acts_bind(&wk->ga, d, b, T, p);
@@ -130,8 +131,10 @@ void rg_trainer_free(rg_trainer *tr)
 {
     if (!tr)
         return;
-    for (int i = 0; i < RG_MAX_THREADS; i++)
+    for (int i = 0; i < RG_MAX_THREADS; i++) {
         free(tr->w[i].mem);
+        free(tr->w[i].force);
+    }
     free(tr->grad);
     free(tr->rms);
     free(tr);
@@ -169,6 +172,27 @@ static void disc_head_loss(const rg_trainer *tr, worker *wk, int n, rg_real targ
     }
 }
 
+/* The slice's inputs in time-major order (xb also serves as the teacher),
+ * and the teacher forcing of the batch, if any, pointed at by ga. */
+static void slice_inputs(worker *wk, const rg_dims *d)
+{
+    const rg_batch *bt = wk->batch;
+    int n = wk->count, T = bt->T;
+    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa);
+    to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
+    if (bt->x0)
+        memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
+    wk->ga.teacher = NULL;
+    wk->ga.force = NULL;
+    if (!bt->force)
+        return;
+    for (int b = 0; b < n; b++)
+        for (int t = 0; t < T; t++)
+            wk->force[(size_t)t * n + b] = bt->force[(size_t)(wk->first + b) * T + t];
+    wk->ga.teacher = wk->xb;
+    wk->ga.force = wk->force;
+}
+
 /* This worker's rows of the batch's noise, or NULL. */
 static const rg_real *slice_z(const rg_dims *d, const rg_batch *bt, const worker *wk)
 {
@@ -184,10 +208,7 @@ static void worker_loss_d(worker *wk)
     int n = wk->count, T = bt->T;
     rg_real scale = (rg_real)(1.0 / bt->B);
     rg_weights *gw = wk->want_grad ? &wk->gw : NULL;
-    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa);
-    to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
-    if (bt->x0)
-        memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
+    slice_inputs(wk, d);
     gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, slice_z(d, bt, wk),
                 tr->o.causal);
     double real_adv = 0, real_ce = 0, fake_adv = 0, fake_ce = 0;
@@ -248,10 +269,7 @@ static void worker_loss_g(worker *wk)
     const rg_train_opts *o = &tr->o;
     int n = wk->count, T = bt->T;
     rg_real scale = (rg_real)(1.0 / bt->B);
-    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa);
-    to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
-    if (bt->x0)
-        memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
+    slice_inputs(wk, d);
     if (!wk->g_fresh) /* the D step before this G step left the same pass */
         gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, slice_z(d, bt, wk),
                     o->causal);
@@ -317,10 +335,7 @@ static void worker_pick(worker *wk)
     const rg_dims *d = &m->lay.d;
     const rg_batch *bt = wk->batch;
     int n = wk->count, T = bt->T, Z = d->nz;
-    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa);
-    to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
-    if (bt->x0)
-        memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
+    slice_inputs(wk, d);
     for (int k = 0; k < wk->K; k++) {
         const rg_real *zk = wk->cand + ((size_t)k * bt->B + wk->first) * Z;
         gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, zk, tr->o.causal);

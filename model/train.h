@@ -50,6 +50,10 @@ typedef struct rg_batch {
     const rg_real *xa, *xb, *x0;
     const int *y;
     const rg_real *z; /* [B][Z] noise of a noise model (NULL: zero) */
+    /* teacher forcing: force[b * T + t] set = step t + 1 of window b reads
+     * B's true frame t, not x̂_t (NULL: the model's own output throughout,
+     * model.md §3) */
+    const unsigned char *force;
 } rg_batch;
 
 typedef struct rg_losses {

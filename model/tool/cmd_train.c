@@ -78,6 +78,9 @@ typedef struct train_run {
     int *order;
     rg_real *x0;
     int noise_k;          /* noise models: candidates per window (variety loss) */
+    double teacher;       /* scheduled sampling: the first epoch's teacher-forcing probability */
+    double teacher_now;   /* this epoch's */
+    unsigned char *force; /* [batch][T] */
     rg_real *cand, *z;    /* [K][batch][Z], [batch][Z] */
 } train_run;
 
@@ -203,6 +206,7 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         opts_double(o, "--beta", 0, 1e6, &r->to.beta) ||
         opts_double(o, "--gamma", 0, 1e6, &r->to.gamma) ||
         opts_double(o, "--vel", 0, 1e6, &r->to.vel) ||
+        opts_double(o, "--teacher", 0, 1, &r->teacher) ||
         opts_double(o, "--guide", 0, 1e6, &r->to.guide) ||
         opts_double(o, "--guide-width", 0.01, 10, &r->to.guide_width))
         return rg_fail(err, errlen, "bad option");
@@ -294,7 +298,12 @@ static int train_epoch(train_run *r, rg_losses *mean, char *err, size_t errlen)
             memcpy(r->x0 + (size_t)b * D, r->train.b + w * per, D * sizeof *xb);
             y[b] = r->train.label[w];
         }
-        rg_batch bt = {B, T, xa, xb, seeded ? r->x0 : NULL, y, NULL};
+        rg_batch bt = {B, T, xa, xb, seeded ? r->x0 : NULL, y, NULL, NULL};
+        if (r->teacher_now > 0) { /* each step of each window forced with this probability */
+            for (int i = 0; i < B * T; i++)
+                r->force[i] = rg_rng_uniform(&r->aug_rng) < r->teacher_now;
+            bt.force = r->force;
+        }
         const int Z = rg_model_config(r->m)->noise;
         if (Z) { /* K draws per window, drawn here so that threads do not change them */
             for (size_t i = 0; i < (size_t)r->noise_k * B * Z; i++)
@@ -451,6 +460,8 @@ static int run_epochs(train_run *r, char *err, size_t errlen)
     double t_start = now();
     for (int e = r->first_epoch; e < r->epochs; e++) {
         double t0 = now(), lr = lr_at(r, e, r->lr);
+        /* scheduled sampling (Bengio et al. 2015): linearly down to 0 by the last epoch */
+        r->teacher_now = r->epochs > 1 ? r->teacher * (1 - (double)e / (r->epochs - 1)) : 0;
         rg_trainer_set_lr(r->tr, lr, r->lr_d > 0 ? lr_at(r, e, r->lr_d) : 0);
         rg_losses l;
         if (train_epoch(r, &l, err, errlen) < 0)
@@ -528,6 +539,7 @@ static void run_free(train_run *r)
     free(r->x0);
     free(r->cand);
     free(r->z);
+    free(r->force);
 }
 
 /* The normalization statistics of the training set as augmentation will
@@ -667,7 +679,8 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
         return -1;
     r->order = malloc((size_t)r->train.n * sizeof *r->order);
     r->x0 = malloc((size_t)r->batch * r->train.D * sizeof *r->x0);
-    if (!r->order || !r->x0)
+    r->force = malloc((size_t)r->batch * r->window);
+    if (!r->order || !r->x0 || !r->force)
         return rg_fail(err, errlen, "out of memory");
     const int Z = rg_model_config(r->m)->noise;
     if (Z && (!(r->cand = malloc((size_t)r->noise_k * r->batch * Z * sizeof *r->cand)) ||
@@ -727,6 +740,10 @@ int cmd_train(int argc, char **argv)
          "weight of the guided-attention term (attention far from the concurrent actor frame costs; 0: off)",
          NULL},
         {"--guide-width", NULL, "G", "0.2", "guided attention: the free band, as a fraction of the window", NULL},
+        {"--teacher", NULL, "P", "0",
+         "scheduled sampling: feed the decoder B's true previous pose with probability P, "
+         "decaying to 0 at the last epoch (0: its own output always, model.md)",
+         NULL},
         {"--reduce", NULL, "sum|mean", "sum",
          "reconstruction terms summed over a window (docs/model.md §5) or divided by their count", NULL},
         {"--terms", NULL, "LIST", "adv,cls,bone,con,l1", "loss terms in use (ablations; vel: --vel)", NULL},

@@ -35,12 +35,13 @@ static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 
 /* Variants the next fixture_init makes: a noise input of this size, the
  * mean-reduced terms (--reduce mean). */
-static int fx_noise, fx_mean_terms, fx_anchored;
+static int fx_noise, fx_mean_terms, fx_anchored, fx_force;
 
 typedef struct fixture {
     rg_model *m;
     rg_trainer *tr;
     rg_real xa[B * T * 24], xb[B * T * 24], x0[B * 24], z[B * 4];
+    unsigned char force[B * T];
     int y[B];
     rg_batch batch;
 } fixture;
@@ -125,7 +126,10 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     o.guide_width = 0.3;
     o.mean_terms = fx_mean_terms;
     f->tr = rg_trainer_new(f->m, B, T, &o, err, sizeof err);
-    f->batch = (rg_batch){B, T, f->xa, f->xb, seeded ? f->x0 : NULL, f->y, fx_noise ? f->z : NULL};
+    for (int i = 0; i < B * T; i++)
+        f->force[i] = (i * 7 + 3) % 5 < 2; /* about 2 steps in 5 forced */
+    f->batch = (rg_batch){B, T, f->xa, f->xb, seeded ? f->x0 : NULL, f->y, fx_noise ? f->z : NULL,
+                          fx_force ? f->force : NULL};
 }
 
 static void fixture_free(fixture *f)
@@ -227,6 +231,17 @@ static void test_g_all_noise(void)
     gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, noise, causal seeded");
     fx_noise = 0;
 }
+/* teacher forcing: a forced step's input is B's frame, a constant */
+static void test_g_teacher_forcing(void)
+{
+    fx_force = 1;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 0, 1, "L_G all + vel, forced, residual");
+    fx_anchored = 1;
+    gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, forced, anchored causal");
+    fx_anchored = 0;
+    gradcheck(1, RG_TERM_ALL, 0, 0, "L_G all, forced, zero start");
+    fx_force = 0;
+}
 static void test_g_guided(void)
 {
     gradcheck(1, RG_TERM_ATT, 0, 0, "L_G guided attention");
@@ -318,6 +333,7 @@ int main(void)
     RUN(test_g_all_noise);
     RUN(test_g_anchored);
     RUN(test_g_guided);
+    RUN(test_g_teacher_forcing);
     RUN(test_d_adv);
     RUN(test_d_cls);
     RUN(test_d_all);
