@@ -23,12 +23,12 @@ cd "$(dirname "$0")/.."
 RUNS=${1:-runs}
 DATA=${DATA:-../shared/data/hh}
 EPOCHS=${EPOCHS:-100}
-LEVER_EPOCHS=${LEVER_EPOCHS:-60}
+LEVER_EPOCHS=${LEVER_EPOCHS:-40}
 CLS_EPOCHS=${CLS_EPOCHS:-20}
 THREADS=${THREADS:-1}
 JOBS=${JOBS:-2}
 STAGES=${STAGES:-"cv levers cls ship eval plot"}
-TOOL=build/reactgan
+TOOL=${TOOL:-build/reactgan}
 PY=${PYTHON:-/usr/bin/python3}
 mkdir -p "$RUNS"
 [ -d "$DATA" ] || { echo "crossval: no data at $DATA (docs/data.md says where to get it)" >&2; exit 1; }
@@ -46,32 +46,35 @@ declare -A RECIPE=(
 )
 SHIPPED=(hh8 hh8-seeded hh8-online)
 
-# The levers, each against its own reference row at a smaller size (as the
-# paper's loss ablations were run), zero start and seeded.
-SMALL="--he 32 --ha 128 --hd 128 --hdisc 32"
-ZERO="$SMALL --lr 0.01"
-SEEDED="$SMALL --start seeded --output residual --lr 0.001"
+# The levers, each alone against its own reference row, at a smaller size
+# (as the paper's loss ablations were run) and fewer epochs: zero start
+# (reference: the paper's recipe, constant learning rate 0.01) and seeded
+# (reference: the residual layer at a constant 0.001).
+SMALL="--he 32 --ha 128 --hd 128 --hdisc 32 --stride 10"
+ZERO="$SMALL --lr 0.01 --lr-schedule constant"
+SEEDED="$SMALL --start seeded --output residual --lr 0.001 --lr-schedule constant"
 declare -A LEVER=(
-    [z_ref]="$ZERO --lr-schedule constant"
-    [z_cosine]="$ZERO"
+    [z_ref]="$ZERO"
+    [z_cosine]="$ZERO --lr-schedule cosine"
     [z_guide]="$ZERO --guide 5"
     [z_vel]="$ZERO --vel 1"
     [z_swap_warp]="$ZERO --augment swap,warp"
     [z_mirror]="$ZERO --augment swap,warp,mirror"
-    [z_noise_aug]="$ZERO --augment noise"
     [z_mean_terms]="$ZERO --reduce mean --gamma 20"
-    [s_ref]="$SEEDED --lr-schedule constant"
-    [s_cosine]="$SEEDED"
-    [s_anchored]="$SMALL --start seeded --output anchored --lr 0.001"
+    [z_teacher]="$ZERO --teacher 0.5"
+    [z_noise]="$ZERO --noise 8 --noise-k 4"
+    [s_ref]="$SEEDED"
+    [s_cosine]="$SEEDED --lr-schedule cosine"
+    [s_anchored]="$SEEDED --output anchored"
     [s_vel]="$SEEDED --vel 1"
-    [s_swap_warp]="$SEEDED --augment swap,warp"
     [s_guide]="$SEEDED --guide 5"
+    [s_swap_warp]="$SEEDED --augment swap,warp"
     [s_mean_terms]="$SEEDED --reduce mean --gamma 20 --vel 20"
-    [s_noise]="$SEEDED --noise 8 --noise-k 4"
+    [s_teacher]="$SEEDED --teacher 0.5"
     [s_best_val]="$SEEDED --keep best --val VAL"
 )
-LEVERS=(z_ref z_cosine z_guide z_vel z_swap_warp z_mirror z_noise_aug z_mean_terms
-        s_ref s_cosine s_anchored s_vel s_swap_warp s_guide s_mean_terms s_noise s_best_val)
+LEVERS=(z_ref z_cosine z_guide z_vel z_swap_warp z_mirror z_mean_terms z_teacher z_noise
+        s_ref s_cosine s_anchored s_vel s_guide s_swap_warp s_mean_terms s_teacher s_best_val)
 
 # ---- running ----------------------------------------------------------------
 now() { date +%s; }
