@@ -40,7 +40,7 @@ mkdir -p "$RUNS"
 SIZES="--he 60 --ha 300 --hd 300 --hdisc 64"
 COMMON="--format hh --seed 1 --checkpoint-every 10 --keep last --lr-schedule cosine"
 declare -A RECIPE=(
-    [hh8]="$SIZES --lr 0.01 --guide 5 --vel 1"
+    [hh8]="$SIZES --lr 0.01 --guide 5"
     [hh8-seeded]="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
     [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
 )
@@ -132,7 +132,7 @@ fi
 # The recognition classifier: two LSTM layers of 512 and a linear layer,
 # trained per fold on the real pairs of the other folds, with the role swap
 # and time warp of the generators.
-CLS_FLAGS=(--format hh --hidden 512 --epochs "$CLS_EPOCHS" --augment swap,warp --seed 1)
+CLS_FLAGS=(--format hh --hidden "${CLS_HIDDEN:-128}" --epochs "$CLS_EPOCHS" --augment swap,mirror,warp,noise --seed 1)
 cls() { # $1 fold (0: all pairs), $2 out
     local k=$1 out=$2 t0
     [ -f "$out" ] && return 0
