@@ -129,9 +129,11 @@ if [[ " $STAGES " == *" levers "* ]]; then
     wait
 fi
 
-# The recognition classifier: two LSTM layers of 512 and a linear layer,
-# trained per fold on the real pairs of the other folds, with the role swap
-# and time warp of the generators.
+# The recognition classifier (docs/model.md §6): two LSTM layers and a
+# linear layer, trained per fold on the real pairs of the other folds, with
+# every augmentation (mirroring keeps the class).  128 units, not the
+# paper's 512: on the hardest fold (pair 1) both reach 57% after 20 epochs,
+# and 128 trains 10x faster (8.6 against 102 s/epoch here).
 CLS_FLAGS=(--format hh --hidden "${CLS_HIDDEN:-128}" --epochs "$CLS_EPOCHS" --augment swap,mirror,warp,noise --seed 1)
 cls() { # $1 fold (0: all pairs), $2 out
     local k=$1 out=$2 t0
