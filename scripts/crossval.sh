@@ -157,11 +157,18 @@ if [[ " $STAGES " == *" ship "* ]]; then
         pool train "$c" 0 "$RUNS/ship/$c.safetensors" "$EPOCHS" ${RECIPE[$c]}
     done
     wait
+    # the recognition classifier on all five pairs; beside the generators in
+    # a folder of its own, so that reactd (which serves *.safetensors of
+    # model/weights) does not take it for a generator
+    pool cls 0 "$RUNS/ship/hh8-classifier.safetensors"
+    wait
     for c in "${SHIPPED[@]}"; do
         cp "$RUNS/ship/$c.safetensors" "model/weights/$c.safetensors"
         cp "$RUNS/ship/$c.log" "model/weights/$c.log"
         cp "$RUNS/ship/$c.safetensors.curve.jsonl" "model/weights/$c.curve.jsonl"
     done
+    mkdir -p model/weights/classifier
+    cp "$RUNS/ship/hh8-classifier.safetensors" "$RUNS/ship/hh8-classifier.log" model/weights/classifier/
 fi
 
 if [[ " $STAGES " == *" eval "* ]]; then
