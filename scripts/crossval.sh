@@ -6,7 +6,8 @@
 #   STAGES="cv levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
 #
 # Stages:
-#   cv      the three shipped recipes on the five leave-one-pair-out folds
+#   cv      the three shipped recipes on the five leave-one-pair-out folds (at
+#           half the windows and 60 epochs, to fit two cores: CV_STRIDE, CV_EPOCHS)
 #   levers  each lever of the motion work alone, at a smaller size, on the five folds
 #   cls     the recognition classifier (docs/model.md §6) per fold, augmented
 #   ship    the shipped models on all five pairs, and the shipped classifier
@@ -22,8 +23,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${1:-runs}
 DATA=${DATA:-../shared/data/hh}
-EPOCHS=${EPOCHS:-100}
+EPOCHS=${EPOCHS:-100}       # the shipped models
+CV_EPOCHS=${CV_EPOCHS:-60}  # the folds, at CV_STRIDE
 LEVER_EPOCHS=${LEVER_EPOCHS:-40}
+CV_STRIDE=${CV_STRIDE:-10}
 CLS_EPOCHS=${CLS_EPOCHS:-20}
 THREADS=${THREADS:-1}
 JOBS=${JOBS:-2}
@@ -112,7 +115,8 @@ if [[ " $STAGES " == *" cv "* ]]; then
         mkdir -p "$RUNS/$c"
         for k in 1 2 3 4 5; do
             # shellcheck disable=SC2086
-            pool train "$c" "$k" "$RUNS/$c/fold$k.safetensors" "$EPOCHS" ${RECIPE[$c]}
+            pool train "$c" "$k" "$RUNS/$c/fold$k.safetensors" "$CV_EPOCHS" ${RECIPE[$c]} \
+                --stride "$CV_STRIDE"
         done
     done
     wait
