@@ -7,7 +7,7 @@
 #
 # Stages:
 #   cv      the three shipped recipes on the five leave-one-pair-out folds (at
-#           half the windows and 60 epochs, to fit two cores: CV_STRIDE, CV_EPOCHS)
+#           half the windows, to fit two cores: CV_STRIDE, CV_EPOCHS)
 #   levers  each lever of the motion work alone, at a smaller size, on the five folds
 #   cls     the recognition classifier (docs/model.md §6) per fold, augmented
 #   ship    the shipped models on all five pairs, and the shipped classifier
@@ -24,7 +24,7 @@ cd "$(dirname "$0")/.."
 RUNS=${1:-runs}
 DATA=${DATA:-../shared/data/hh}
 EPOCHS=${EPOCHS:-100}       # the shipped models
-CV_EPOCHS=${CV_EPOCHS:-60}  # the folds, at CV_STRIDE
+CV_EPOCHS=${CV_EPOCHS:-100} # the folds, at CV_STRIDE
 LEVER_EPOCHS=${LEVER_EPOCHS:-40}
 CV_STRIDE=${CV_STRIDE:-10}
 CLS_EPOCHS=${CLS_EPOCHS:-20}
