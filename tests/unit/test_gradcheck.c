@@ -288,6 +288,65 @@ static void test_wrong_gradient_is_caught(void)
     }
 }
 
+/* The variety loss picks, for every window, the candidate noise whose
+ * reaction is nearest B (γ L1 + vel L_vel, computed here from gen_forward
+ * independently), whatever the thread count. */
+static void test_pick_noise(void)
+{
+    enum { K = 3, Z = 2 };
+    for (int threads = 1; threads <= 2; threads++) {
+        fx_noise = Z;
+        fixture f;
+        fixture_init(&f, 0, 1, RG_TERM_L1 | RG_TERM_VEL, threads);
+        fx_noise = 0;
+        const rg_dims *d = &f.m->lay.d;
+        const int D = d->D;
+        rg_real cand[K * B * Z], pick[B * Z];
+        rg_rng r = {31};
+        for (int i = 0; i < K * B * Z; i++)
+            cand[i] = (rg_real)(3 * rg_rng_normal(&r));
+        rg_trainer_pick_noise(f.tr, &f.batch, K, cand, pick);
+        gen_acts a;
+        rg_real *mem = malloc(gen_acts_size(d, B, T) * sizeof *mem);
+        rg_real *xa = malloc((size_t)T * B * D * sizeof *xa), zk[B * Z];
+        gen_acts_bind(&a, d, B, T, mem);
+        for (int b = 0; b < B; b++)
+            for (int t = 0; t < T; t++)
+                memcpy(xa + ((size_t)t * B + b) * D, f.xa + ((size_t)b * T + t) * D, D * sizeof *xa);
+        double best[B];
+        int arg[B];
+        for (int k = 0; k < K; k++) {
+            memcpy(zk, cand + (size_t)k * B * Z, sizeof zk);
+            gen_forward(&f.m->w, d, &a, B, T, xa, f.x0, zk, 0);
+            for (int b = 0; b < B; b++) {
+                double l1 = 0, vel = 0;
+                for (int t = 0; t < T; t++)
+                    for (int i = 0; i < D; i++) {
+                        double e = a.xhat[((size_t)t * B + b) * D + i] - f.xb[((size_t)b * T + t) * D + i];
+                        l1 += fabs(e);
+                        if (t) {
+                            double ep = a.xhat[((size_t)(t - 1) * B + b) * D + i] -
+                                        f.xb[((size_t)b * T + t - 1) * D + i];
+                            vel += fabs(e - ep);
+                        }
+                    }
+                double score = 1.3 * l1 + 0.9 * vel; /* the fixture's gamma and vel */
+                if (k == 0 || score < best[b]) {
+                    best[b] = score;
+                    arg[b] = k;
+                }
+            }
+        }
+        for (int b = 0; b < B; b++)
+            for (int j = 0; j < Z; j++)
+                CHECK(pick[b * Z + j] == cand[((size_t)arg[b] * B + b) * Z + j],
+                      "%d threads, window %d: picked another candidate than %d", threads, b, arg[b]);
+        free(xa);
+        free(mem);
+        fixture_free(&f);
+    }
+}
+
 /* Two threads (the batch split in two) give the one-thread gradient. */
 static void test_threads_agree(void)
 {
@@ -317,6 +376,7 @@ int main(void)
     /* float rounding swamps a finite difference; the checks run in build-f64 */
     printf("     finite-difference checks run in the double build (make f64)\n");
     RUN(test_threads_agree);
+    RUN(test_pick_noise);
     TEST_END();
 #endif
     RUN(test_g_adv);
@@ -340,5 +400,6 @@ int main(void)
     RUN(test_d_noise);
     RUN(test_wrong_gradient_is_caught);
     RUN(test_threads_agree);
+    RUN(test_pick_noise);
     TEST_END();
 }
