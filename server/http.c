@@ -170,8 +170,12 @@ static void mhd_error_text(unsigned status, const char *log, const char **type, 
     }
 }
 
-enum MHD_Result MHD_queue_response(struct MHD_Connection *connection, unsigned int status_code,
-                                   struct MHD_Response *response)
+/* Default visibility: the build hides every symbol (-fvisibility=hidden),
+ * and a hidden definition is not in the executable's dynamic symbol table,
+ * so libmicrohttpd's PLT would bind to its own. */
+__attribute__((visibility("default"))) enum MHD_Result
+MHD_queue_response(struct MHD_Connection *connection, unsigned int status_code,
+                   struct MHD_Response *response)
 {
     if (!real_queue)
         return MHD_NO; /* http_start resolves it before any connection */
