@@ -1,4 +1,8 @@
-/* cmd_infer.c -- reactgan infer: a POST /v1/react request in, its response out. */
+/* cmd_infer.c -- reactgan infer: a POST /v1/react request in, its response out.
+ * An input FILE.bvh (or --bvh) is an actor in BVH (model/bvh.h: mapped onto
+ * the model's skeleton, resampled to its frame rate); an output FILE.bvh (or
+ * --bvh) is the reaction as a BVH at the model's reference bone lengths. */
+#include "bvh.h"
 #include "model.h"
 #include "opts.h"
 #include "pose_json.h"
@@ -16,10 +20,18 @@ int cmd_infer(int argc, char **argv)
         {"--output", "-o", "FILE", "-", "where the response JSON goes", NULL},
         {"--causal", NULL, NULL, NULL, "causal attention even if the model is offline", NULL},
         {"--max-frames", NULL, "N", "4096", "longest actor sequence accepted", NULL},
+        {"--bvh", NULL, NULL, NULL, "the input is an actor in BVH and the output the reaction in "
+         "BVH (also chosen by a name ending in .bvh)", NULL},
+        {"--units", NULL, "U", "auto", "a BVH input's units: auto, m, cm, mm, in or cmu", NULL},
+        {"--reactor-start", NULL, "FILE.bvh", NULL, "a BVH input's reactor start for seeded "
+         "models: the first frame of this BVH", NULL},
+        {"--stretch", NULL, NULL, NULL, "a BVH output keeps the reaction's bone lengths exactly "
+         "(position channels on every joint)", NULL},
         {0},
     };
-    int rc = opts_parse("usage: reactgan infer -m MODEL -i request.json [-o response.json]", o,
-                        argc, argv);
+    int rc = opts_parse("usage: reactgan infer -m MODEL -i request.json|actor.bvh "
+                        "[-o response.json|reaction.bvh]",
+                        o, argc, argv);
     if (rc)
         return rc > 0 ? 0 : 2;
     const char *mpath = opts_get(o, "--model"), *in = opts_get(o, "--input");
@@ -39,19 +51,53 @@ int cmd_infer(int argc, char **argv)
     pj_error e;
     rg_reaction r = {0};
     int status = 1;
+    const char *out = opts_get(o, "--output");
+    int bvh = opts_get(o, "--bvh") != NULL, bvh_in = bvh || tool_is_bvh(in),
+        bvh_out = bvh || tool_is_bvh(out);
+    double units = rg_bvh_units_parse(opts_get(o, "--units"));
+    if (units < 0) {
+        fprintf(stderr, "reactgan: --units %s: expected auto, m, cm, mm, in or cmu\n",
+                opts_get(o, "--units"));
+        return 2;
+    }
     if (!(m = rg_model_load(mpath, err, sizeof err)))
-        goto fail;
-    body = tool_read_file(strcmp(in, "-") == 0 ? "/dev/stdin" : in, 256u << 20, &len, err,
-                          sizeof err);
-    if (!body)
         goto fail;
     pj_limits lim = {.max_frames = max_frames};
     const rg_config *c = rg_model_config(m);
-    if (pj_parse_react_request(body, len, &lim, &rq, &e) < 0 ||
-        pj_request_decode(&rq, rg_model_skeleton(m)->n_joints, c->start == RG_START_SEEDED, &lim,
-                          &e) < 0) {
-        snprintf(err, sizeof err, "%s: %s", in, e.message);
-        goto fail;
+    const rg_skeleton *sk = rg_model_skeleton(m);
+    if (bvh_in) { /* the actor from a BVH; a reactor start from another */
+        const char *rs = opts_get(o, "--reactor-start");
+        int T2;
+        if (strcmp(in, "-") == 0) {
+            snprintf(err, sizeof err, "a BVH input is read from a file, not stdin");
+            goto fail;
+        }
+        if (tool_bvh_read(in, sk, units, c->fps, max_frames, &rq.actor, &rq.frames, NULL, NULL,
+                          err, sizeof err) < 0)
+            goto fail;
+        rq.joints = sk->n_joints;
+        if (c->start == RG_START_SEEDED && !rs) {
+            snprintf(err, sizeof err, "%s is a seeded model: give --reactor-start B.bvh", mpath);
+            goto fail;
+        }
+        if (c->start != RG_START_SEEDED && rs) {
+            snprintf(err, sizeof err, "--reactor-start: %s is not a seeded model", mpath);
+            goto fail;
+        }
+        if (rs && tool_bvh_read(rs, sk, units, c->fps, max_frames, &rq.reactor_start, &T2, NULL,
+                                NULL, err, sizeof err) < 0)
+            goto fail;
+        rq.want = bvh_out ? 0 : RG_WANT_CLASSES;
+    } else {
+        body = tool_read_file(strcmp(in, "-") == 0 ? "/dev/stdin" : in, 256u << 20, &len, err,
+                              sizeof err);
+        if (!body)
+            goto fail;
+        if (pj_parse_react_request(body, len, &lim, &rq, &e) < 0 ||
+            pj_request_decode(&rq, sk->n_joints, c->start == RG_START_SEEDED, &lim, &e) < 0) {
+            snprintf(err, sizeof err, "%s: %s", in, e.message);
+            goto fail;
+        }
     }
     if (!(ws = rg_workspace_new(m, 1, rq.frames))) {
         snprintf(err, sizeof err, "out of memory for %d frames", rq.frames);
@@ -64,11 +110,19 @@ int cmd_infer(int argc, char **argv)
     for (int k = 0; k <= c->n_classes; k++)
         labels[k] = rg_model_class(m, k);
     tool_model_name(mpath, name, sizeof name);
-    if (!(resp = pj_encode_react_response(rq.model ? rq.model : name, &r, labels, rq.want, &len))) {
+    if (bvh_out) {
+        double bl[RG_MAX_BONES];
+        tool_model_bone_lengths(m, bl);
+        resp = tool_bvh_text(sk, bl, r.frames, r.reaction, c->fps, RG_BVH_CENTIMETRES,
+                             opts_get(o, "--stretch") != NULL, &len, NULL, err, sizeof err);
+        if (!resp)
+            goto fail;
+    } else if (!(resp = pj_encode_react_response(rq.model ? rq.model : name, &r, labels, rq.want,
+                                                 &len))) {
         snprintf(err, sizeof err, "out of memory encoding the response");
         goto fail;
     }
-    if (tool_write_file(opts_get(o, "--output"), resp, len, err, sizeof err) < 0)
+    if (tool_write_file(out, resp, len, err, sizeof err) < 0)
         goto fail;
     status = 0;
 fail:

@@ -20,6 +20,7 @@ static const struct {
     {"classifier", cmd_classifier, "train or score the recognition classifier"},
     {"attention", cmd_attention, "render an attention map to a PNG"},
     {"eval", cmd_eval, "cross-validated evaluation of model sets against baselines"},
+    {"bvh", cmd_bvh, "BVH motion files: import an actor, export a reaction, show the joint map"},
 };
 
 static void usage(FILE *f)

@@ -23,5 +23,24 @@ int cmd_train(int argc, char **argv);
 int cmd_classifier(int argc, char **argv);
 int cmd_eval(int argc, char **argv);
 int cmd_attention(int argc, char **argv);
+int cmd_bvh(int argc, char **argv);
+
+/* BVH (cmd_bvh.c, model/bvh.h), for `bvh` and `infer`. */
+#include "react.h"
+struct rg_model;
+/* 1 when path ends in .bvh */
+int tool_is_bvh(const char *path);
+/* The skeleton's poses from a BVH file (malloc'd [*frames][J][3] metres);
+ * units 0 detects them; fps > 0 resamples.  file_fps (or NULL): the file's. */
+int tool_bvh_read(const char *path, const rg_skeleton *s, double units, double fps,
+                  int max_frames, rg_real **poses, int *frames, double *units_used,
+                  double *file_fps, char *err, size_t errlen);
+/* The BVH text of poses (rg_bvh_solve, rg_bvh_write), malloc'd; *max_err
+ * (or NULL) the largest distance of its positions from poses, metres. */
+char *tool_bvh_text(const rg_skeleton *s, const double *bone_len, int frames,
+                    const rg_real *poses, double fps, double units, int stretch, size_t *n,
+                    double *max_err, char *err, size_t errlen);
+/* The model's reference bone lengths (norm.bone_ref), 0 where it has none. */
+void tool_model_bone_lengths(const struct rg_model *m, double *len);
 
 #endif
