@@ -1410,7 +1410,7 @@ char *rg_bvh_write(const rg_bvh *b, size_t *len)
     wprintf_(&w, "HIERARCHY\n");
     if (b->n_joints > 0)
         write_joint(b, 0, 0, &w);
-    wprintf_(&w, "MOTION\nFrames: %d\nFrame Time: %.8f\n", b->frames, b->frame_time);
+    wprintf_(&w, "MOTION\nFrames: %d\nFrame Time: %.10g\n", b->frames, b->frame_time);
     for (int t = 0; t < b->frames; t++) {
         const double *v = b->motion + (size_t)t * b->n_channels;
         for (int c = 0; c < b->n_channels; c++)

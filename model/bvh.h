@@ -206,7 +206,7 @@ int rg_bvh_solve(const rg_skeleton *s, const double *bone_len, int frames, const
                  double fps, double units, int stretch, rg_bvh *out, char *err, size_t errlen);
 
 /* The text of b, malloc'd and NUL-terminated (caller frees), its length in
- * *len; NULL on allocation failure.  Values with 6 decimals. */
+ * *len; NULL on allocation failure.  Values with 6 decimals, the Frame Time with 10 digits. */
 char *rg_bvh_write(const rg_bvh *b, size_t *len);
 
 /* The largest distance between a skeleton's positions and the BVH-made

@@ -140,7 +140,7 @@ static int units_get(const tool_opt *o, int allow_auto, double *units)
 /* argv[0], when it is not an option, is the input file. */
 static const char *positional(int *argc, char ***argv)
 {
-    if (*argc > 0 && (*argv)[0][0] != '-') {
+    if (*argc > 0 && ((*argv)[0][0] != '-' || strcmp((*argv)[0], "-") == 0)) {
         const char *f = (*argv)[0];
         (*argc)--;
         (*argv)++;
