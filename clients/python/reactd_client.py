@@ -24,6 +24,8 @@ As a library:
         summary = s.end()
 
     body = rc.read_motion("pair_1_rec_0_user_1.txt")   # a dataset file, in metres
+    actor = rc.read_bvh("take.bvh", skeleton="hh8")     # a BVH, mapped onto hh8 at 30 fps
+    rc.write_bvh("reaction.bvh", r["reaction"], skeleton="hh8")
 
 Module-level react(), models(), health(), examples() do the same on a
 default Client (REACTD_URL, default http://127.0.0.1:8080; REACTD_API_KEY).
@@ -38,7 +40,7 @@ From the command line:
     reactd-client health
     reactd-client models
     reactd-client examples [--get hh8/waving --frames 40 --output request.json]
-    reactd-client react --input MOTION --output reaction.json|reaction.csv
+    reactd-client react --input MOTION --output reaction.json|reaction.csv|reaction.bvh
                         [--model hh8] [--want classes,attention] [--reactor-start MOTION]
     reactd-client stream --input MOTION [--output reaction.csv]
                          [--model hh8-online] [--attention] [--f32]
@@ -56,7 +58,14 @@ is any of (told apart by their content, not their names):
     (pair_<P>_rec_<R>_user_<U>.txt), read in metres;
   - the SBU dataset's skeleton_pos.txt lines, a frame number then 15 joints
     of person 1 and of person 2 in normalized image coordinates, read in
-    metres with the dataset's own conversion (--person 2 for the second).
+    metres with the dataset's own conversion (--person 2 for the second);
+  - BVH (a file starting with HIERARCHY): its joints mapped onto the model's
+    skeleton (CMU, Mixamo, Blender, DAZ names; model/bvh.h has the map),
+    in metres (its units told from its bones, or --units cm|m|mm|in|cmu),
+    resampled to the model's frame rate.  An output named .bvh is the
+    reaction as a BVH (the model's skeleton at the reaction's mean bone
+    lengths, rotations solved per bone; --stretch keeps every frame's
+    lengths).  read_bvh() and write_bvh() do the same from Python.
 
 Lines that are empty or start with # are skipped.
 """
@@ -66,6 +75,7 @@ import argparse
 import base64
 import hashlib
 import json
+import math
 import os
 import re
 import socket
@@ -79,7 +89,9 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 __version__ = "0.1.0"
 __all__ = ["Client", "Stream", "WebSocket", "ReactdError", "WebSocketClosed", "health",
            "models", "examples", "react", "read_motion", "read_pose", "read_csv",
-           "write_csv", "main", "DEFAULT_URL", "__version__"]
+           "write_csv", "main", "DEFAULT_URL", "__version__", "Bvh", "parse_bvh", "bvh_fk",
+           "bvh_map", "bvh_detect_units", "bvh_to_poses", "read_bvh", "bvh_from_poses",
+           "write_bvh", "SKELETONS", "BVH_UNITS"]
 
 DEFAULT_URL = "http://127.0.0.1:8080"
 WS_GUID = "258EAFA5-E914-47DA-95CA-C5AB0DC85B11"
@@ -475,12 +487,17 @@ def _is_number(s: str) -> bool:
 
 
 def parse_motion_text(text: str, path: str = "<motion>", units: Optional[str] = None,
-                      person: int = 1) -> JSON:
+                      person: int = 1, skeleton: Union[str, JSON] = "hh8",
+                      fps: float = 30.0) -> JSON:
     """A request body ({"actor": ...}) from the text of a motion file: JSON,
-    CSV, an hh dataset file or an SBU skeleton_pos.txt (see the module's
-    help).  The kind is told from the numbers of the first data line: J*3
-    is CSV, 2 + 3J with J as its second number is hh, 1 + 2*15*3 is SBU."""
-    t = text.strip()
+    CSV, an hh dataset file, an SBU skeleton_pos.txt or a BVH (see the
+    module's help).  The kind is told from the content: a BVH starts with
+    HIERARCHY (its joints mapped onto skeleton, resampled to fps; units its
+    own, None to detect them); otherwise the numbers of the first data line:
+    J*3 is CSV, 2 + 3J with J as its second number is hh, 1 + 2*15*3 is SBU."""
+    t = text.strip().lstrip("\ufeff")
+    if t.startswith("HIERARCHY"):
+        return {"actor": bvh_to_poses(parse_bvh(text, path), skeleton, units, fps)}
     if t[:1] in ("{", "["):
         try:
             j = json.loads(t)
@@ -494,7 +511,8 @@ def parse_motion_text(text: str, path: str = "<motion>", units: Optional[str] = 
             return {"actor": j["reaction"]}
         raise ValueError(f"{path}: expected a request body with \"actor\", or a list of frames")
     if units not in (None, "m", "mm"):
-        raise ValueError(f"units: expected m or mm, got {units!r}")
+        raise ValueError(f"units: expected m or mm for numbers (cm, in and cmu are for BVH), "
+                         f"got {units!r}")
     if person not in (1, 2):
         raise ValueError(f"person: expected 1 or 2, got {person!r}")
     rows = _numbers(text, path)
@@ -532,12 +550,22 @@ def parse_motion_text(text: str, path: str = "<motion>", units: Optional[str] = 
     return {"actor": frames}
 
 
-def read_motion(path: str, units: Optional[str] = None, person: int = 1) -> JSON:
+def read_motion(path: str, units: Optional[str] = None, person: int = 1,
+                skeleton: Union[str, JSON] = "hh8", fps: float = 30.0) -> JSON:
     """A request body from a motion file: {"actor": ..., maybe "reactor_start", "model"}.
-    JSON, CSV, hh dataset .txt and SBU skeleton_pos.txt are told apart by content."""
+    JSON, CSV, hh dataset .txt, SBU skeleton_pos.txt and BVH (mapped onto
+    skeleton at fps) are told apart by content."""
     with open(path, encoding="utf-8-sig") as f:
         text = f.read()
-    return parse_motion_text(text, path, units=units, person=person)
+    return parse_motion_text(text, path, units=units, person=person, skeleton=skeleton, fps=fps)
+
+
+def _is_bvh(path: str) -> bool:
+    try:
+        with open(path, encoding="utf-8-sig") as f:
+            return f.read(64).lstrip().startswith("HIERARCHY")
+    except OSError:
+        return False
 
 
 def read_csv(path: str, units: Optional[str] = None) -> Sequence3D:
@@ -551,9 +579,10 @@ def write_csv(path: Union[str, "os.PathLike[str]"], frames: Sequence3D) -> None:
             f.write(",".join(repr(float(x)) for p in pose for x in p) + "\n")
 
 
-def read_pose(path: str, units: Optional[str] = None, person: int = 1) -> Pose:
+def read_pose(path: str, units: Optional[str] = None, person: int = 1,
+              skeleton: Union[str, JSON] = "hh8") -> Pose:
     """One pose: a JSON pose, the reactor_start of a JSON request, or the
-    first frame of any motion file."""
+    first frame of any motion file (a BVH's mapped onto skeleton)."""
     with open(path, encoding="utf-8-sig") as f:
         text = f.read()
     if text.strip()[:1] in ("{", "["):
@@ -563,7 +592,677 @@ def read_pose(path: str, units: Optional[str] = None, person: int = 1) -> Pose:
         if isinstance(j, list) and j and isinstance(j[0], list) and j[0] and \
                 isinstance(j[0][0], (int, float)):
             return j  # a bare pose [[x,y,z], ...]
-    return parse_motion_text(text, path, units=units, person=person)["actor"][0]
+    return parse_motion_text(text, path, units=units, person=person,
+                             skeleton=skeleton)["actor"][0]
+
+
+# ---- BVH (the rules of model/bvh.h, in Python) ----------------------------------
+#
+# In: parse_bvh reads a BVH file's text (one ROOT, JOINTs, End Sites, OFFSET,
+# CHANNELS of Xposition..Zrotation in any order, MOTION), bvh_to_poses maps
+# its joints onto a skeleton of the model (hh8, sbu15, or any whose joint
+# names the file has) in metres, y up, resampled to the model's frame rate.
+# Out: bvh_from_poses writes a reaction as a BVH: the skeleton's hierarchy
+# (a "<parent>_to_<child>" joint for each secondary child), the rotations
+# solved per bone (shortest arc; the root's twist from the facing), ZXY
+# Euler angles unwrapped from frame to frame.  reactgan's `bvh` command and
+# this code give the same files, up to printing.
+
+Vec = List[float]
+SKELETONS: Dict[str, JSON] = {
+    "hh8": {"name": "hh8", "joints": ["torso", "head", "shoulder_l", "shoulder_r", "elbow_l",
+                                      "elbow_r", "hand_l", "hand_r"],
+            "bones": [[0, 1], [0, 2], [0, 3], [2, 4], [4, 6], [3, 5], [5, 7]],
+            "root": 0, "facing": [2, 3]},
+    "sbu15": {"name": "sbu15", "joints": ["head", "neck", "torso", "shoulder_l", "elbow_l",
+                                          "hand_l", "shoulder_r", "elbow_r", "hand_r", "hip_l",
+                                          "knee_l", "foot_l", "hip_r", "knee_r", "foot_r"],
+              "bones": [[0, 1], [1, 2], [1, 3], [3, 4], [4, 5], [1, 6], [6, 7], [7, 8], [2, 9],
+                        [9, 10], [10, 11], [2, 12], [12, 13], [13, 14]],
+              "root": 2, "facing": [3, 6]},
+}
+BVH_UNITS: Dict[str, float] = {"m": 1.0, "cm": 100.0, "mm": 1000.0, "in": 1 / 0.0254,
+                               "cmu": 0.45 / 0.0254}
+_CHANNELS = ["xposition", "yposition", "zposition", "xrotation", "yrotation", "zrotation"]
+_CHANNEL_NAMES = ["Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"]
+_MAX_JOINTS, _MAX_VALUE = 256, 1e7
+_LANDMARKS: Dict[str, Tuple[str, ...]] = {
+    "hips": ("hips", "hip", "pelvis"),
+    "neck": ("neck", "neck1"),
+    "head": ("head",),
+    "shoulder_l": ("leftarm", "leftupperarm", "leftuparm", "upperarml", "lupperarm", "lshldr",
+                   "larm"),
+    "elbow_l": ("leftforearm", "leftlowerarm", "leftlowarm", "forearml", "lowerarml", "lforearm",
+                "leftelbow", "lelbow"),
+    "hand_l": ("lefthand", "handl", "lhand", "leftwrist", "lwrist"),
+    "hip_l": ("leftupleg", "leftupperleg", "leftthigh", "thighl", "upperlegl", "lthigh",
+              "lefthip", "lhip"),
+    "knee_l": ("leftleg", "leftlowerleg", "leftlowleg", "shinl", "lowerlegl", "lshin", "leftshin",
+               "leftknee", "lknee", "calfl"),
+    "foot_l": ("leftfoot", "footl", "lfoot", "leftankle", "lankle"),
+    "shoulder_r": ("rightarm", "rightupperarm", "rightuparm", "upperarmr", "rupperarm", "rshldr",
+                   "rarm"),
+    "elbow_r": ("rightforearm", "rightlowerarm", "rightlowarm", "forearmr", "lowerarmr",
+                "rforearm", "rightelbow", "relbow"),
+    "hand_r": ("righthand", "handr", "rhand", "rightwrist", "rwrist"),
+    "hip_r": ("rightupleg", "rightupperleg", "rightthigh", "thighr", "upperlegr", "rthigh",
+              "righthip", "rhip"),
+    "knee_r": ("rightleg", "rightlowerleg", "rightlowleg", "shinr", "lowerlegr", "rshin",
+               "rightshin", "rightknee", "rknee", "calfr"),
+    "foot_r": ("rightfoot", "footr", "rfoot", "rightankle", "rankle"),
+}
+# a nominal adult: metres, T-pose, facing +z, left +x, y up (model/bvh.c's)
+_NOMINAL: Dict[str, Tuple[float, float, float]] = {
+    "head": (0, 1.66, 0), "neck": (0, 1.45, 0),
+    "shoulder_l": (0.14, 1.45, 0), "shoulder_r": (-0.14, 1.45, 0),
+    "elbow_l": (0.43, 1.45, 0), "elbow_r": (-0.43, 1.45, 0),
+    "hand_l": (0.67, 1.45, 0), "hand_r": (-0.67, 1.45, 0),
+    "hip_l": (0.105, 0.95, 0), "hip_r": (-0.105, 0.95, 0),
+    "knee_l": (0.105, 0.52, 0), "knee_r": (-0.105, 0.52, 0),
+    "foot_l": (0.105, 0.08, 0), "foot_r": (-0.105, 0.08, 0),
+}
+
+
+class Bvh:
+    """A parsed BVH file: joints (dicts name, parent, offset, channels,
+    first, end), frame_time (s) and motion ([frames][channels], degrees
+    and file units)."""
+
+    def __init__(self) -> None:
+        self.joints: List[JSON] = []
+        self.n_channels = 0
+        self.frame_time = 0.0
+        self.motion: List[List[float]] = []
+
+    @property
+    def frames(self) -> int:
+        return len(self.motion)
+
+    def find(self, name: str) -> int:
+        for i, j in enumerate(self.joints):
+            if j["name"] == name:
+                return i
+        return -1
+
+
+def _skeleton(skeleton: Union[str, JSON]) -> JSON:
+    if isinstance(skeleton, dict):
+        return skeleton
+    if skeleton not in SKELETONS:
+        raise ValueError(f"skeleton {skeleton!r}: expected hh8 or sbu15 (or a model's "
+                         f"skeleton from GET /v1/models/NAME)")
+    return SKELETONS[skeleton]
+
+
+def parse_bvh(text: str, path: str = "<bvh>", max_frames: Optional[int] = None) -> Bvh:
+    """Parse a BVH file's text; ValueError "path:line: what" on any error."""
+    toks = [(m.group(), m.start()) for m in re.finditer(r"\S+", text.lstrip("\ufeff"))]
+    src = text.lstrip("\ufeff")
+    pos, line = 0, 1  # the line of each token, counted incrementally
+    tl: List[int] = []
+    for _, at in toks:
+        line += src.count("\n", pos, at)
+        pos = at
+        tl.append(line)
+    i = 0
+    last_line = line + src.count("\n", pos)
+
+    def fail(msg: str, at: Optional[int] = None) -> ValueError:
+        k = i if at is None else at
+        return ValueError(f"{path}:{tl[k] if k < len(tl) else last_line}: {msg}")
+
+    def show(k: int) -> str:
+        return "the end of the file" if k >= len(toks) else json.dumps(toks[k][0][:24])
+
+    def word() -> str:
+        nonlocal i
+        w = toks[i][0] if i < len(toks) else ""
+        i += 1
+        return w
+
+    def expect(w: str) -> None:
+        if word() != w:
+            raise fail(f"expected {w}, got {show(i - 1)}", i - 1)
+
+    def number(what: str) -> float:
+        w = word()
+        try:
+            v = float(w)
+        except ValueError:
+            raise fail(f"{what}: expected a number, got {show(i - 1)}", i - 1) from None
+        if not (abs(v) <= _MAX_VALUE):
+            raise fail(f"{what}: {show(i - 1)} is out of range (|x| <= {_MAX_VALUE:g})", i - 1)
+        return v
+
+    b = Bvh()
+    if word() != "HIERARCHY":
+        raise fail(f"expected HIERARCHY, got {show(i - 1)} (not a BVH file?)", i - 1)
+    if word() != "ROOT":
+        raise fail(f"expected ROOT, got {show(i - 1)}", i - 1)
+
+    def joint(parent: int, kind: str) -> None:
+        nonlocal i
+        name = word()
+        if not name or name == "{":
+            raise fail(f"{kind}: expected a name, got {show(i - 1)}", i - 1)
+        if len(name.encode()) >= 64:
+            raise fail(f"{kind} {show(i - 1)}: the name has {len(name.encode())} bytes, at most 63",
+                       i - 1)
+        if any(ord(c) < 32 or ord(c) == 127 for c in name):
+            raise fail(f"{kind} {show(i - 1)}: a control character in the name", i - 1)
+        if len(b.joints) >= _MAX_JOINTS:
+            raise fail(f"{kind}: more than {_MAX_JOINTS} joints", i - 1)
+        j: JSON = {"name": name, "parent": parent, "channels": [], "first": b.n_channels,
+                   "end": None}
+        b.joints.append(j)
+        expect("{")
+        if word() != "OFFSET":
+            raise fail(f"{kind} {name}: expected OFFSET, got {show(i - 1)}", i - 1)
+        j["offset"] = [number("OFFSET") for _ in range(3)]
+        if i < len(toks) and toks[i][0] == "CHANNELS":
+            i += 1
+            at = i
+            w = word()
+            if not w.isdigit() or len(w) > 10:
+                raise fail(f"CHANNELS: expected a count, got {show(at)}", at)
+            if int(w) > 6:
+                raise fail(f"CHANNELS: {int(w)} channels, expected 0..6", at)
+            for _ in range(int(w)):
+                c = word().lower()
+                if c not in _CHANNELS:
+                    raise fail(f"CHANNELS of {name}: {show(i - 1)} is not a channel "
+                               f"(Xposition, ..., Zrotation)", i - 1)
+                if _CHANNELS.index(c) in j["channels"]:
+                    raise fail(f"CHANNELS of {name}: {_CHANNEL_NAMES[_CHANNELS.index(c)]} given "
+                               f"twice", i - 1)
+                j["channels"].append(_CHANNELS.index(c))
+            j["first"] = b.n_channels
+            b.n_channels += len(j["channels"])
+
+    joint(-1, "ROOT")
+    stack = [0]
+    while stack:
+        w = word()
+        top = b.joints[stack[-1]]
+        if w == "JOINT":
+            joint(stack[-1], "JOINT")
+            stack.append(len(b.joints) - 1)
+        elif w == "End":
+            at = i - 1
+            expect("Site")
+            if top["end"] is not None:
+                raise fail(f"End Site: {top['name']} has one already", at)
+            expect("{")
+            expect("OFFSET")
+            top["end"] = [number("End Site OFFSET") for _ in range(3)]
+            expect("}")
+        elif w == "}":
+            stack.pop()
+        else:
+            raise fail(f"in {top['name']}: expected JOINT, End Site or }}, got {show(i - 1)}",
+                       i - 1)
+    w = word()
+    if w == "ROOT":
+        raise fail("a second ROOT: one skeleton a file is read", i - 1)
+    if w != "MOTION":
+        raise fail(f"expected MOTION after the hierarchy, got {show(i - 1)}", i - 1)
+    if b.n_channels == 0:
+        raise fail("no joint has CHANNELS: nothing moves", i - 1)
+    w = word()
+    if w == "Frames":
+        expect(":")
+    elif w != "Frames:":
+        raise fail(f"expected Frames:, got {show(i - 1)}", i - 1)
+    at = i
+    w = word()
+    if not w.isdigit() or len(w) > 10:
+        raise fail(f"Frames: expected a count, got {show(at)}", at)
+    frames = int(w)
+    if max_frames and frames > max_frames:
+        raise fail(f"Frames: {frames}, more than the limit of {max_frames}", at)
+    if word() != "Frame":
+        raise fail(f"expected Frame Time:, got {show(i - 1)}", i - 1)
+    w = word()
+    if w == "Time":
+        expect(":")
+    elif w != "Time:":
+        raise fail(f"expected Frame Time:, got Frame {show(i - 1)}", i - 1)
+    b.frame_time = number("Frame Time")
+    if not 0 < b.frame_time <= 10:
+        raise fail(f"Frame Time: {b.frame_time:g} seconds, expected more than 0 and at most 10",
+                   i - 1)
+    n = b.n_channels
+    if len(toks) - i < frames * n:
+        got = len(toks) - i
+        raise fail(f"the file ends in frame {got // n} of {frames} (after {got} values of "
+                   f"{frames * n})", len(toks))
+    owner = [(j["name"], _CHANNEL_NAMES[c]) for j in b.joints for c in j["channels"]]
+    for f in range(frames):
+        row = []
+        for c in range(n):
+            w = word()
+            try:
+                v = float(w)
+            except ValueError:
+                raise fail(f"frame {f}, {owner[c][0]} {owner[c][1]}: expected a number, got "
+                           f"{show(i - 1)}", i - 1) from None
+            if not abs(v) <= _MAX_VALUE:
+                raise fail(f"frame {f}, {owner[c][0]} {owner[c][1]}: {show(i - 1)} is out of "
+                           f"range", i - 1)
+            row.append(v)
+        b.motion.append(row)
+    if i < len(toks):
+        raise fail(f"{show(i)} after the {frames} frames that Frames: gives", i)
+    return b
+
+
+def _mat_axis(axis: int, deg: float) -> List[List[float]]:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    m = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    a, b = (axis + 1) % 3, (axis + 2) % 3
+    m[a][a], m[a][b], m[b][a], m[b][b] = c, -s, s, c
+    return m
+
+
+def _mm(a: List[List[float]], b: List[List[float]]) -> List[List[float]]:
+    return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+
+def _mv(m: List[List[float]], v: Sequence[float]) -> Vec:
+    return [m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] for i in range(3)]
+
+
+def _mtv(m: List[List[float]], v: Sequence[float]) -> Vec:
+    return [m[0][i] * v[0] + m[1][i] * v[1] + m[2][i] * v[2] for i in range(3)]
+
+
+def bvh_fk(b: Bvh, frame: int) -> Tuple[List[Vec], List[Vec]]:
+    """Joint positions and End Site positions (the joint's own where it has
+    none) of a frame (-1: the rest pose), file units."""
+    v = b.motion[frame] if frame >= 0 else None
+    pos: List[Vec] = []
+    rot: List[List[List[float]]] = []
+    for j in b.joints:
+        r = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        t = list(j["offset"])
+        if v is not None:
+            for k, c in enumerate(j["channels"]):
+                x = v[j["first"] + k]
+                if c < 3:
+                    t[c] = x
+                else:
+                    r = _mm(r, _mat_axis(c - 3, x))
+        if j["parent"] < 0:
+            pos.append(t)
+            rot.append(r)
+        else:
+            gp, pp = rot[j["parent"]], pos[j["parent"]]
+            d = _mv(gp, t)
+            pos.append([pp[k] + d[k] for k in range(3)])
+            rot.append(_mm(gp, r))
+    end = []
+    for j, p, g in zip(b.joints, pos, rot):
+        d = _mv(g, j["end"]) if j["end"] is not None else [0.0, 0.0, 0.0]
+        end.append([p[k] + d[k] for k in range(3)])
+    return pos, end
+
+
+def _norm_name(s: str) -> str:
+    return re.sub(r"[_.\- ]", "", s.rsplit(":", 1)[-1]).lower()
+
+
+def bvh_map(b: Bvh, skeleton: Union[str, JSON] = "hh8") -> List[List[Tuple[int, float, bool]]]:
+    """For each skeleton joint, [(BVH joint, weight, its End Site?)]: the
+    joint map of model/bvh.h."""
+    sk = _skeleton(skeleton)
+    lm: Dict[str, int] = {}
+    for idx, j in enumerate(b.joints):
+        n = _norm_name(j["name"])
+        for key, names in _LANDMARKS.items():
+            if key not in lm and n in names:
+                lm[key] = idx
+    out: List[List[Tuple[int, float, bool]]] = []
+    for name in sk["joints"]:
+        exact = b.find(name)
+        if exact >= 0:
+            out.append([(exact, 1.0, False)])
+        elif name == "head" and "head" in lm:
+            h = lm["head"]
+            kids = [k for k, j in enumerate(b.joints) if j["parent"] == h]
+            if b.joints[h]["end"] is not None:
+                out.append([(h, 0.5, False), (h, 0.5, True)])
+            elif kids:
+                out.append([(h, 0.5, False), (kids[0], 0.5, False)])
+            else:
+                out.append([(h, 1.0, False)])
+        elif name == "neck" and "neck" not in lm and "shoulder_l" in lm and "shoulder_r" in lm:
+            out.append([(lm["shoulder_l"], 0.5, False), (lm["shoulder_r"], 0.5, False)])
+        elif name == "torso":
+            if "shoulder_l" not in lm or "shoulder_r" not in lm:
+                raise ValueError(f"skeleton {sk['name']}: joint torso needs both shoulders; the "
+                                 f"BVH has no LeftArm/RightArm (or their other names)")
+            f = 0.3 if sk["name"] == "hh8" else 0.5
+            e = [(lm["shoulder_l"], (1 - f) / 2, False), (lm["shoulder_r"], (1 - f) / 2, False)]
+            if "hip_l" in lm and "hip_r" in lm:
+                e += [(lm["hip_l"], f / 2, False), (lm["hip_r"], f / 2, False)]
+            else:
+                e += [(lm.get("hips", 0), f, False)]
+            out.append(e)
+        elif name in lm:
+            out.append([(lm[name], 1.0, False)])
+        elif name in _LANDMARKS:
+            raise ValueError(f"skeleton {sk['name']}: joint {name}: the BVH has none of "
+                             f"{', '.join(_LANDMARKS[name][:4])}")
+        else:
+            raise ValueError(f"skeleton {sk['name']}: joint {name}: no BVH joint of that name, "
+                             f"and not a joint the map knows")
+    return out
+
+
+def _apply(mp: List[List[Tuple[int, float, bool]]], pos: List[Vec], end: List[Vec]) -> List[Vec]:
+    return [[sum(w * (end if e else pos)[j][k] for j, w, e in src) for k in range(3)]
+            for src in mp]
+
+
+def _nominal(sk: JSON, name: str) -> Optional[Tuple[float, float, float]]:
+    if name == "torso":
+        f = 0.3 if sk["name"] == "hh8" else 0.5
+        return (0.0, 1.45 + f * (0.95 - 1.45), 0.0)
+    return _NOMINAL.get(name)
+
+
+def _dist(a: Sequence[float], b: Sequence[float]) -> float:
+    return math.sqrt(sum((x - y) ** 2 for x, y in zip(a, b)))
+
+
+def bvh_detect_units(b: Bvh, skeleton: Union[str, JSON] = "hh8") -> str:
+    """m, cm, mm, in or cmu: the skeleton's bones in the rest pose against a
+    nominal adult's; ValueError when none is within a factor of 1.4."""
+    sk = _skeleton(skeleton)
+    q = _apply(bvh_map(b, sk), *bvh_fk(b, -1))
+    file = nom = 0.0
+    for a, c in sk["bones"]:
+        na, nc = _nominal(sk, sk["joints"][a]), _nominal(sk, sk["joints"][c])
+        if na is None or nc is None:
+            continue
+        file += _dist(q[a], q[c])
+        nom += _dist(na, nc)
+    if nom <= 0:
+        raise ValueError(f"cannot tell the units: skeleton {sk['name']} has no bone the nominal "
+                         f"adult knows (give the units)")
+    r = file / nom
+    best = min(BVH_UNITS, key=lambda u: abs(math.log(r / BVH_UNITS[u])) if r > 0 else 0)
+    if r <= 0 or abs(math.log(r / BVH_UNITS[best])) > math.log(1.4):
+        raise ValueError(f"cannot tell the units: the skeleton's bones sum to {file:.4g} file "
+                         f"units, {r:.4g} units a metre of a nominal adult's (give the units)")
+    return best
+
+
+def bvh_to_poses(b: Bvh, skeleton: Union[str, JSON] = "hh8", units: Optional[str] = None,
+                 fps: float = 30.0) -> Sequence3D:
+    """The skeleton's poses (metres) from a parsed BVH; units None detects
+    them; fps > 0 resamples (linear in the positions), 0 keeps the frames."""
+    sk = _skeleton(skeleton)
+    if not b.frames:
+        raise ValueError("the BVH has no frames")
+    mp = bvh_map(b, sk)
+    u = units or bvh_detect_units(b, sk)
+    if u not in BVH_UNITS:
+        raise ValueError(f"units: expected one of {', '.join(BVH_UNITS)}, got {u!r}")
+    scale = 1.0 / BVH_UNITS[u]
+    cache: Dict[int, List[Vec]] = {}
+
+    def at(i: int) -> List[Vec]:
+        if i not in cache:
+            if len(cache) > 2:
+                cache.clear()
+            cache[i] = _apply(mp, *bvh_fk(b, i))
+        return cache[i]
+
+    if fps and fps > 0:
+        n = int(math.floor((b.frames - 1) * b.frame_time * fps + 1e-3)) + 1
+    else:
+        n = b.frames
+    out: Sequence3D = []
+    for t in range(n):
+        s = t / fps / b.frame_time if fps and fps > 0 else float(t)
+        i0 = int(math.floor(s + 1e-9))
+        f = 0.0
+        if i0 >= b.frames - 1:
+            i0 = b.frames - 1
+        else:
+            f = s - i0 if s - i0 > 1e-9 else 0.0
+        qa = at(i0)
+        qb = at(i0 + 1) if f > 0 else qa
+        out.append([[(qa[j][k] + f * (qb[j][k] - qa[j][k])) * scale for k in range(3)]
+                    for j in range(len(mp))])
+    return out
+
+
+def read_bvh(path: str, skeleton: Union[str, JSON] = "hh8", units: Optional[str] = None,
+             fps: float = 30.0) -> Sequence3D:
+    """The skeleton's poses (metres, resampled to fps) from a BVH file."""
+    with open(path, encoding="utf-8-sig") as f:
+        return bvh_to_poses(parse_bvh(f.read(), path), skeleton, units, fps)
+
+
+def _unit(v: Sequence[float]) -> Optional[Vec]:
+    n = math.sqrt(sum(x * x for x in v))
+    return [x / n for x in v] if n > 1e-9 else None
+
+
+def _cross(a: Sequence[float], b: Sequence[float]) -> Vec:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _swing(u: Vec, v: Vec) -> List[List[float]]:
+    c = sum(x * y for x, y in zip(u, v))
+    k = _cross(u, v)
+    s = math.sqrt(sum(x * x for x in k))
+    if s < 1e-12:
+        if c > 0:
+            return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        i = min(range(3), key=lambda a: (abs(u[a]), a))
+        e = [0.0, 0.0, 0.0]
+        e[i] = 1.0
+        kk = _unit(_cross(u, e)) or [1.0, 0.0, 0.0]
+        return [[2 * kk[a] * kk[b] - (a == b) for b in range(3)] for a in range(3)]
+    k = [x / s for x in k]
+    K = [[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]]
+    K2 = _mm(K, K)
+    return [[(a == b) + s * K[a][b] + (1 - c) * K2[a][b] for b in range(3)] for a in range(3)]
+
+
+def _frame(a: Vec, b: Vec) -> Optional[List[List[float]]]:
+    d = sum(x * y for x, y in zip(a, b))
+    e2 = _unit([b[i] - d * a[i] for i in range(3)])
+    if e2 is None:
+        return None
+    e3 = _cross(a, e2)
+    return [[a[i], e2[i], e3[i]] for i in range(3)]
+
+
+def _euler_zxy(R: List[List[float]], prev: Optional[Sequence[float]]) -> Vec:
+    x = math.asin(max(-1.0, min(1.0, R[2][1])))
+    if abs(math.cos(x)) > 1e-9:
+        y, z = math.atan2(-R[2][0], R[2][2]), math.atan2(-R[0][1], R[1][1])
+    else:
+        y, z = 0.0, math.atan2(R[1][0], R[0][0])
+    d = math.degrees
+    cands = [[d(z), d(x), d(y)], [d(z) + 180, 180 - d(x), d(y) + 180]]
+    best, out = math.inf, cands[0]
+    for ci, c in enumerate(cands):
+        M = _mm(_mm(_mat_axis(2, c[0]), _mat_axis(0, c[1])), _mat_axis(1, c[2]))
+        if ci and max(abs(M[i][j] - R[i][j]) for i in range(3) for j in range(3)) > 1e-9:
+            continue
+        a = []
+        for k in range(3):
+            v = c[k]
+            if prev is not None:
+                v += 360.0 * round((prev[k] - v) / 360.0)
+            elif v > 180:
+                v -= 360
+            a.append(v)
+        dd = sum(abs(a[k] - (prev[k] if prev is not None else 0.0)) for k in range(3))
+        if dd < best:
+            best, out = dd, a
+    return out
+
+
+def bvh_from_poses(frames: Sequence3D, skeleton: Union[str, JSON] = "hh8", fps: float = 30.0,
+                   units: str = "cm", bone_lengths: Optional[Sequence[float]] = None,
+                   stretch: bool = False) -> str:
+    """A BVH (text) of poses [T][J][3] in metres on a skeleton (hh8, sbu15 or
+    a model's from GET /v1/models/NAME): the hierarchy and rotations of
+    model/bvh.h.  bone_lengths (metres, the skeleton's bone order; None:
+    each bone's mean) fix the rigid skeleton; stretch adds position
+    channels that keep every frame's own bone lengths."""
+    sk = _skeleton(skeleton)
+    names, bones, root = sk["joints"], [tuple(b) for b in sk["bones"]], sk["root"]
+    J, U = len(names), BVH_UNITS.get(units)
+    if U is None:
+        raise ValueError(f"units: expected one of {', '.join(BVH_UNITS)}, got {units!r}")
+    if not frames:
+        raise ValueError("no frames")
+    if len(bones) != J - 1:
+        raise ValueError(f"skeleton {sk['name']}: {J} joints and {len(bones)} bones, not a tree")
+    for t, p in enumerate(frames):
+        if len(p) != J:
+            raise ValueError(f"frame {t}: {len(p)} joints, the skeleton has {J}")
+    par, order = {root: (-1, -1)}, [root]
+    for a in order:
+        for k, (x, y) in enumerate(bones):
+            if a not in (x, y):
+                continue
+            c = y if x == a else x
+            if par[a][0] == c and par[a][1] == k:
+                continue
+            if c in par:
+                raise ValueError(f"skeleton {sk['name']}: bones form a cycle at {names[c]}")
+            par[c] = (a, k)
+            order.append(c)
+    if len(order) != J:
+        raise ValueError(f"skeleton {sk['name']}: not every joint is reachable from the root")
+    lens = []
+    for k, (a, c) in enumerate(bones):
+        L = bone_lengths[k] if bone_lengths and bone_lengths[k] and bone_lengths[k] > 0 else \
+            sum(_dist(p[a], p[c]) for p in frames) / len(frames)
+        if L <= 1e-6:
+            raise ValueError(f"bone {names[a]}-{names[c]} has no length")
+        lens.append(L)
+
+    def rest_dir(a: int, c: int) -> Vec:
+        na, nc = _nominal(sk, names[a]), _nominal(sk, names[c])
+        if na is not None and nc is not None:
+            u = _unit([nc[i] - na[i] for i in range(3)])
+            if u:
+                return u
+        return [0.0, 1.0, 0.0]
+
+    # nodes depth first: (joint, child or -1, parent node, is_branch)
+    nodes: List[JSON] = []
+    node_of: Dict[int, int] = {}
+    stack: List[Tuple[int, int, bool]] = [(root, -1, False)]
+    while stack:
+        j, pn, via = stack.pop()
+        if via:
+            nodes.append({"joint": par[j][0], "child": j, "parent": pn, "branch": True})
+            pn = len(nodes) - 1
+        kids = [c for c in order if c in par and par[c][0] == j]
+        kids.sort(key=lambda c: par[c][1])
+        node_of[j] = len(nodes)
+        nodes.append({"joint": j, "child": kids[0] if kids else -1, "parent": pn, "branch": False})
+        me = len(nodes) - 1
+        for k in reversed(range(len(kids))):
+            stack.append((kids[k], me, k > 0))
+    out = ["HIERARCHY"]
+    first = 0
+    for n in nodes:
+        j = n["joint"]
+        if n["branch"]:
+            n["name"] = f"{names[j]}_to_{names[n['child']]}"
+            n["offset"] = [0.0, 0.0, 0.0]
+        else:
+            n["name"] = names[j]
+            n["offset"] = ([x * lens[par[j][1]] * U for x in rest_dir(par[j][0], j)]
+                           if par[j][0] >= 0 else [0.0, 0.0, 0.0])
+        n["six"] = n["parent"] < 0 or (stretch and not n["branch"])
+        n["first"] = first
+        first += 6 if n["six"] else 3
+    for n in nodes:
+        if n["child"] >= 0:
+            n["aim"] = _unit(nodes[node_of[n["child"]]]["offset"]) or [0.0, 1.0, 0.0]
+
+    def emit(i: int, depth: int) -> None:
+        n, ind = nodes[i], " " * depth
+        out.append(f"{ind}{'ROOT' if n['parent'] < 0 else 'JOINT'} {n['name']}")
+        out.append(ind + "{")
+        out.append(ind + " OFFSET %.6f %.6f %.6f" % tuple(n["offset"]))
+        out.append(ind + (" CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+                          "Yrotation" if n["six"] else " CHANNELS 3 Zrotation Xrotation Yrotation"))
+        for k, m in enumerate(nodes):
+            if m["parent"] == i:
+                emit(k, depth + 1)
+        if n["child"] < 0:
+            j = n["joint"]
+            e = [x * 0.4 * lens[par[j][1]] * U for x in rest_dir(par[j][0], j)]
+            out.extend([ind + " End Site", ind + " {", ind + "  OFFSET %.6f %.6f %.6f" % tuple(e),
+                        ind + " }"])
+        out.append(ind + "}")
+
+    emit(0, 0)
+    out += ["MOTION", f"Frames: {len(frames)}", "Frame Time: %.10g" % (1.0 / fps)]
+    fl, fr = sk["facing"]
+    face_rest = None
+    if _nominal(sk, names[fl]) and _nominal(sk, names[fr]):
+        face_rest = _unit([a - b for a, b in zip(_nominal(sk, names[fl]), _nominal(sk, names[fr]))])
+    face_rest = face_rest or [1.0, 0.0, 0.0]
+    prev: Optional[List[float]] = None
+    for p in frames:
+        G: List[List[List[float]]] = []
+        vals: List[float] = []
+        for i, n in enumerate(nodes):
+            Gp = G[n["parent"]] if n["parent"] >= 0 else [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0],
+                                                           [0.0, 0.0, 1.0]]
+            R = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+            if n["child"] >= 0:
+                d = _unit([p[n["child"]][k] - p[n["joint"]][k] for k in range(3)])
+                if d is not None:
+                    w = _mtv(Gp, d)
+                    R = None  # type: ignore[assignment]
+                    if i == 0:
+                        f = _unit([p[fl][k] - p[fr][k] for k in range(3)])
+                        Fr = _frame(n["aim"], face_rest) if f else None
+                        Ft = _frame(w, f) if f else None
+                        if Fr and Ft:
+                            R = [[sum(Ft[a][k] * Fr[c][k] for k in range(3)) for c in range(3)]
+                                 for a in range(3)]
+                    if R is None:
+                        R = _swing(n["aim"], w)
+            G.append(_mm(Gp, R))
+            pv = prev[n["first"]:n["first"] + (6 if n["six"] else 3)] if prev else None
+            if i == 0:
+                vals += [x * U for x in p[n["joint"]]]
+                vals += _euler_zxy(R, pv[3:] if pv else None)
+            elif n["six"]:
+                j = n["joint"]
+                L = _dist(p[j], p[par[j][0]])
+                vals += [x * L * U for x in (_unit(n["offset"]) or [0.0, 1.0, 0.0])]
+                vals += _euler_zxy(R, pv[3:] if pv else None)
+            else:
+                vals += _euler_zxy(R, pv)
+        prev = vals
+        out.append(" ".join("%.6f" % v for v in vals))
+    return "\n".join(out) + "\n"
+
+
+def write_bvh(path: Union[str, "os.PathLike[str]"], frames: Sequence3D,
+              skeleton: Union[str, JSON] = "hh8", fps: float = 30.0, units: str = "cm",
+              bone_lengths: Optional[Sequence[float]] = None, stretch: bool = False) -> None:
+    """Write poses (metres) as a BVH file (bvh_from_poses)."""
+    text = bvh_from_poses(frames, skeleton, fps, units, bone_lengths, stretch)
+    with open(path, "w") as f:
+        f.write(text)
 
 
 # ---- command line --------------------------------------------------------------
@@ -603,15 +1302,21 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     for name, helptext in (("react", "POST /v1/react"), ("stream", "frame by frame on /v1/stream")):
         p = sub.add_parser(name, parents=[common], help=helptext)
         p.add_argument("--input", "-i", required=True, metavar="MOTION",
-                       help="JSON, CSV, an hh dataset .txt or an SBU skeleton_pos.txt")
-        p.add_argument("--output", "-o", help="reaction.json (the whole answer) or reaction.csv "
-                       "(the reaction's frames); default: JSON on stdout")
+                       help="JSON, CSV, an hh dataset .txt, an SBU skeleton_pos.txt or a BVH")
+        p.add_argument("--output", "-o", help="reaction.json (the whole answer), reaction.csv "
+                       "(the reaction's frames) or reaction.bvh; default: JSON on stdout")
         p.add_argument("--model", help="model name (default: the input's, else the server's)")
         p.add_argument("--reactor-start", metavar="MOTION",
                        help="B's first pose for seeded models (a JSON pose or request, or "
                        "the first frame of a motion file)")
-        p.add_argument("--units", choices=("m", "mm"),
-                       help="units of CSV input (default m; hh dataset files are mm)")
+        p.add_argument("--units", choices=("m", "mm", "cm", "in", "cmu"),
+                       help="units of CSV input (m or mm; default m; hh dataset files are mm) "
+                       "or of BVH input (default: told from its skeleton)")
+        p.add_argument("--skeleton", choices=tuple(SKELETONS),
+                       help="the skeleton a BVH input is mapped onto and a BVH output written "
+                       "on (default: the model's)")
+        p.add_argument("--stretch", action="store_true",
+                       help="a BVH output keeps each frame's bone lengths (position channels)")
         p.add_argument("--person", type=int, choices=(1, 2), default=1,
                        help="which person of an SBU file is the actor (default 1)")
         if name == "react":
@@ -650,9 +1355,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             else:
                 _print(c.examples(), a.output)
         else:
-            body = read_motion(a.input, units=a.units, person=a.person)
+            bvh_out = bool(a.output and a.output.lower().endswith(".bvh"))
+            info: JSON = {}
+            if a.skeleton:
+                skeleton: Union[str, JSON] = a.skeleton
+            elif bvh_out or _is_bvh(a.input) or (a.reactor_start and _is_bvh(a.reactor_start)):
+                # the model's own skeleton and frame rate, from the server
+                name = a.model or c.models().get("default")
+                info = c.model(name) if name else {}
+                skeleton = info.get("skeleton") or "hh8"
+            else:
+                skeleton = "hh8"
+            fps = float(info.get("fps") or 30)
+            body = read_motion(a.input, units=a.units, person=a.person, skeleton=skeleton,
+                               fps=fps)
             model = a.model or body.get("model")
-            rs = (read_pose(a.reactor_start, units=a.units, person=a.person)
+            rs = (read_pose(a.reactor_start, units=a.units, person=a.person, skeleton=skeleton)
                   if a.reactor_start else body.get("reactor_start"))
             if a.cmd == "react":
                 want = [w for w in a.want.split(",") if w]
@@ -675,7 +1393,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                      "classes": summary.get("classes"), "realism": summary.get("realism")}
                 if a.attention:
                     r["attention"] = [m.get("attention") for m in answers]
-            if a.output and a.output.lower().endswith(".csv"):
+            if bvh_out:
+                write_bvh(a.output, reaction, skeleton=skeleton, fps=fps,
+                          stretch=a.stretch)
+            elif a.output and a.output.lower().endswith(".csv"):
                 write_csv(a.output, reaction)
             else:
                 _print(r, a.output)

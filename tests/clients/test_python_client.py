@@ -299,3 +299,125 @@ def test_cli_stream(url, client, tmp_path):
     assert p.returncode == 0, p.stderr
     s = json.loads((tmp_path / "s.json").read_text())
     assert s["frames"] == 12 and [len(a) for a in s["attention"]] == list(range(1, 13))
+
+
+# ---- BVH ----------------------------------------------------------------------------
+
+BVH_FIX = os.path.join(REPO, "tests", "fixtures", "bvh")
+WEIGHTS = os.path.join(REPO, "model", "weights")
+
+
+def reactgan_json(*args):
+    p = subprocess.run([REACTGAN, *map(str, args)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout)
+
+
+@pytest.mark.parametrize("name,skeleton", [("cmu_wave.bvh", "hh8"), ("mixamo_wave.bvh", "sbu15")])
+def test_read_bvh_is_reactgans(name, skeleton):
+    """The client's reader maps a take as `reactgan bvh import` does (float32 there)."""
+    src = os.path.join(BVH_FIX, name)
+    for fps in (30.0, 0.0):
+        ours = rc.read_bvh(src, skeleton=skeleton, fps=fps)
+        theirs = reactgan_json("bvh", "import", src, "--skeleton", skeleton, "--fps", fps,
+                               "-o", "-")["actor"]
+        assert len(ours) == len(theirs)
+        assert maxdiff(ours, theirs) < 1e-6
+    assert rc.bvh_detect_units(rc.parse_bvh(open(src).read(), name), skeleton) == \
+        ("cmu" if name.startswith("cmu") else "cm")
+    assert rc.read_motion(src, skeleton=skeleton)["actor"] == rc.read_bvh(src, skeleton=skeleton)
+
+
+@pytest.mark.parametrize("text,want", [
+    ("HIERARCHY\nROOT r\n{\nOFFSET 0 0\n}", "t.bvh:5: OFFSET: expected a number, got \"}\""),
+    ("HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 7", "t.bvh:5: CHANNELS: 7 channels, expected 0..6"),
+    ("HIERARCHY\nROOT r\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xrotation Yrotation Zrotation\n}\n"
+     "MOTION\nFrames: 2\nFrame Time: 0.1\n0 0 0\n0 0 zz\n",
+     "t.bvh:11: frame 1, r Zrotation: expected a number, got \"zz\""),
+    ("HIERARCHY\nROOT r\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xrotation Yrotation Zrotation\n}\n"
+     "MOTION\nFrames: 2\nFrame Time: 0.1\n0 0 0\n0 0",
+     "t.bvh:11: the file ends in frame 1 of 2 (after 5 values of 6)"),
+    ("HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\n}\nMOTION", "t.bvh:6: no joint has CHANNELS"),
+    ("HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nEnd Site\n{\nOFFSET 0 0 0\n}\nEnd Site",
+     "t.bvh:9: End Site: r has one already"),
+])
+def test_bvh_errors_are_reactgans(text, want, tmp_path):
+    with pytest.raises(ValueError) as e:
+        rc.parse_bvh(text, "t.bvh")
+    assert want in str(e.value)
+    f = tmp_path / "t.bvh"
+    f.write_text(text)
+    p = subprocess.run([REACTGAN, "bvh", "map", str(f)], capture_output=True, text=True,
+                       cwd=str(tmp_path), timeout=60)
+    assert p.returncode == 1 and want in p.stderr, p.stderr  # the same words as the C reader
+
+
+def test_write_bvh_round_trip(tmp_path):
+    """write_bvh's file, read back by reactgan: exact with stretch, and rigid
+    within each frame's bone-length changes along the chain; the same
+    numbers as `reactgan bvh export` writes."""
+    actor = rc.read_bvh(os.path.join(BVH_FIX, "mixamo_wave.bvh"), skeleton="hh8")
+    # lengths that change from frame to frame: hands 2 cm further out every 10 frames
+    moved = [[list(j) for j in p] for p in actor]
+    for t, p in enumerate(moved):
+        for h, e in ((6, 4), (7, 5)):
+            d = [p[h][k] - p[e][k] for k in range(3)]
+            p[h] = [p[h][k] + d[k] * 0.02 * (t // 10) for k in range(3)]
+    for stretch in (True, False):
+        out = tmp_path / "py.bvh"
+        rc.write_bvh(out, moved, skeleton="hh8", stretch=stretch)
+        back = reactgan_json("bvh", "import", out, "--fps", "0", "--units", "cm", "-o",
+                             "-")["actor"]
+        assert len(back) == len(moved)
+        err = maxdiff(back, moved)
+        if stretch:
+            assert err < 1e-5
+        else:
+            assert 0.005 < err < 0.05  # the forearms' changes, at most 6 x 2% of ~0.24 m
+    # the same file reactgan writes (float32 poses there: the 5th decimal may differ)
+    p = subprocess.run([REACTGAN, "bvh", "export", "-", "-o", "-"], input=json.dumps(
+        {"actor": moved}), capture_output=True, text=True, timeout=60)
+    ours, theirs = (tmp_path / "py.bvh").read_text().split(), p.stdout.split()
+    assert len(ours) == len(theirs)
+    for a, b in zip(ours, theirs):
+        try:
+            assert abs(float(a) - float(b)) < 1e-3, (a, b)
+        except ValueError:
+            assert a == b
+
+
+@pytest.fixture(scope="module")
+def shipped_url(start_daemon):
+    """reactd with the shipped (trained) models, whose reactions move."""
+    d = start_daemon(["--models", WEIGHTS, "--threads", "2"])
+    return f"http://127.0.0.1:{d.port}"
+
+
+def test_cli_bvh_in_and_out(shipped_url, tmp_path):
+    src = os.path.join(BVH_FIX, "cmu_wave.bvh")
+    out = tmp_path / "reaction.bvh"
+    p = run([*CLI, "--url", shipped_url, "react", "-i", src, "-o", str(out), "--want", "classes"])
+    assert p.returncode == 0, p.stderr
+    assert "31 frames of hh8" in p.stderr
+    direct = rc.Client(shipped_url).react(rc.read_bvh(src), model="hh8")["reaction"]
+    back = reactgan_json("bvh", "import", out, "--fps", "0", "--units", "cm", "-o",
+                         "-")["actor"]
+    assert len(back) == 31
+    # the model's skeleton by default: sbu15 from /v1/models, 15 joints out
+    p = run([*CLI, "--url", shipped_url, "react", "-i", src, "--model", "sbu15-synth", "-o",
+             str(tmp_path / "s.bvh"), "--stretch"])
+    assert p.returncode == 0, p.stderr
+    s = (tmp_path / "s.bvh").read_text()
+    assert s.count("JOINT ") == 14 + 4 and "JOINT neck_to_shoulder_l" in s
+    # stretch: the file is the reaction
+    p = run([*CLI, "--url", shipped_url, "react", "-i", src, "-o", str(tmp_path / "x.bvh"),
+             "--stretch"])
+    assert p.returncode == 0, p.stderr
+    back = reactgan_json("bvh", "import", tmp_path / "x.bvh", "--fps", "0", "--units", "cm",
+                         "-o", "-")["actor"]
+    assert maxdiff(back, direct) < 1e-4
+    # a broken BVH: file and line, exit 2
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT r\n{\nOFFSET 0 x 0\n")
+    p = run([*CLI, "--url", shipped_url, "react", "-i", str(bad)])
+    assert p.returncode == 2 and "bad.bvh:4: OFFSET: expected a number" in p.stderr

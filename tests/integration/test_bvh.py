@@ -89,7 +89,7 @@ def test_export_round_trip(tmp_path):
         bvh = tmp_path / "r.bvh"
         p = run("bvh", "export", resp, "-m", WEIGHTS / "hh8.safetensors", *extra, "-o", bvh)
         assert "61 frames of hh8 at 30 fps" in p.stderr
-        back = json.loads(run("bvh", "import", bvh, "--fps", "0", "-o", "-").stdout)["actor"]
+        back = json.loads(run("bvh", "import", bvh, "--fps", "0", "--units", "cm", "-o", "-").stdout)["actor"]
         worst = max(dist(a, b) for fa, fb in zip(back, reaction) for a, b in zip(fa, fb))
         said = float(p.stderr.split("within ")[1].split(" m")[0])
         assert abs(worst - said) <= 0.005 * said + 1e-6  # what it says (3 digits) is what it is
@@ -164,7 +164,7 @@ def test_infer_bvh_in_and_out(tmp_path):
     r = json.loads(run("infer", "-m", WEIGHTS / "hh8.safetensors", "-i", CMU).stdout)
     assert r["frames"] == 31 and "classes" in r
     # the same reaction both ways: the BVH's positions are the JSON's, rigidly
-    back = json.loads(run("bvh", "import", out, "--fps", "0", "-o", "-").stdout)["actor"]
+    back = json.loads(run("bvh", "import", out, "--fps", "0", "--units", "cm", "-o", "-").stdout)["actor"]
     assert len(back) == 31
     p = run("infer", "-m", WEIGHTS / "hh8-seeded.safetensors", "-i", CMU, "--reactor-start",
             MIXAMO, "--bvh", "--stretch", "-o", tmp_path / "s.txt")
