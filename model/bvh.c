@@ -315,6 +315,12 @@ static int new_joint(lexer *lx, rg_bvh *b, int parent, const char *kind)
     if (t.n >= RG_BVH_NAME_LEN)
         return lex_fail(lx, t.line, "%s %s: the name has %zu bytes, at most %d", kind,
                         tok_show(t, sb, sizeof sb), t.n, RG_BVH_NAME_LEN - 1);
+    /* a NUL or another control byte would cut the name short or garble a
+     * message: a name is printable (UTF-8 beyond ASCII is kept) */
+    for (size_t i = 0; i < t.n; i++)
+        if ((unsigned char)t.s[i] < 32 || t.s[i] == 127)
+            return lex_fail(lx, t.line, "%s %s: a control character (byte %zu) in the name", kind,
+                            tok_show(t, sb, sizeof sb), i);
     if (b->n_joints >= RG_BVH_MAX_JOINTS)
         return lex_fail(lx, t.line, "%s: more than %d joints", kind, RG_BVH_MAX_JOINTS);
     rg_bvh_joint *j = &b->joints[b->n_joints];
@@ -373,7 +379,7 @@ static int new_joint(lexer *lx, rg_bvh *b, int parent, const char *kind)
 int rg_bvh_parse(const char *text, size_t len, const char *name, int max_frames, rg_bvh *out,
                  char *err, size_t errlen)
 {
-    lexer lx = {text, text + len, 1, name ? name : "bvh", err, errlen};
+    lexer lx = {text, text ? text + len : NULL, 1, name ? name : "bvh", err, errlen};
     rg_bvh b = {0};
     int stack[RG_BVH_MAX_JOINTS], depth = 0;
     char sb[40];

@@ -308,6 +308,7 @@ static void test_parse_errors(void)
         {"HIERARCHY\nROOT {", "", "t.bvh:2: ROOT: expected a name, got \"{\""},
         {big, "", "t.bvh:2: ROOT \"000000000000000000000000...\": the name has 70 bytes, at most 63"},
         {"HIERARCHY\nROOT r\nOFFSET", "", "t.bvh:3: expected {, got \"OFFSET\""},
+        {"HIERARCHY\nROOT r\x01s", "", "t.bvh:2: ROOT \"r?s\": a control character (byte 1) in the name"},
         {"HIERARCHY\nROOT r\n{\nCHANNELS", "", "t.bvh:4: ROOT r: expected OFFSET, got \"CHANNELS\""},
         {"HIERARCHY\nROOT r\n{\nOFFSET 0 x 0", "", "t.bvh:4: OFFSET: expected a number, got \"x\""},
         {"HIERARCHY\nROOT r\n{\nOFFSET 0 1e9 0", "", "t.bvh:4: OFFSET: \"1e9\" is out of range"},
