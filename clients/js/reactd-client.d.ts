@@ -195,16 +195,89 @@ export declare class Stream {
   close(code?: number): void;
 }
 
+export type BvhUnits = "m" | "cm" | "mm" | "in" | "cmu";
+
 export interface MotionOptions {
   /** the file's name, for messages */
   name?: string;
-  /** CSV units (hh files are millimetres whatever this says) */
-  units?: "m" | "mm";
+  /** CSV units (hh files are millimetres whatever this says); a BVH's own units (default: told from its bones) */
+  units?: "m" | "mm" | BvhUnits;
   /** which person of an SBU skeleton_pos.txt is the actor */
   person?: 1 | 2;
   /** the model's joint count, checked */
   joints?: number;
+  /** the skeleton a BVH's joints are mapped onto (default "hh8") */
+  skeleton?: SkeletonName | BvhSkeleton;
+  /** a BVH is resampled to this frame rate (default 30; 0 keeps its frames) */
+  fps?: number;
 }
 
 export declare function parseMotion(text: string, opts?: MotionOptions): ReactRequest;
 export declare function toCSV(frames: Motion): string;
+
+/* ---- BVH (model/bvh.h's rules) ---- */
+
+export type SkeletonName = "hh8" | "sbu15";
+
+/** What BVH needs of a skeleton: a model's from GET /v1/models/NAME has it. */
+export interface BvhSkeleton {
+  name: string;
+  joints: string[];
+  bones: Array<[number, number]> | number[][];
+  root?: number;
+  facing?: [number, number] | number[];
+}
+
+export interface BvhJoint {
+  name: string;
+  /** index of the parent joint, -1 for the root */
+  parent: number;
+  offset: number[];
+  /** 0..5: Xposition, Yposition, Zposition, Xrotation, Yrotation, Zrotation, in file order */
+  channels: number[];
+  /** index of its first channel within a frame */
+  first: number;
+  /** the End Site's OFFSET, or null */
+  end: number[] | null;
+}
+
+export interface Bvh {
+  joints: BvhJoint[];
+  /** values a frame */
+  channels: number;
+  /** seconds a frame */
+  frameTime: number;
+  /** [frames][channels], degrees and file units */
+  motion: number[][];
+}
+
+export interface BvhPoseOptions {
+  units?: BvhUnits;
+  /** resample to this rate (default 30); 0 keeps the file's frames */
+  fps?: number;
+  maxFrames?: number;
+}
+
+export interface BvhWriteOptions {
+  /** Frame Time 1/fps (default 30) */
+  fps?: number;
+  /** the file's units (default "cm") */
+  units?: BvhUnits;
+  /** metres in the skeleton's bone order (default: each bone's mean) */
+  boneLengths?: number[];
+  /** position channels on every joint: each frame's own bone lengths */
+  stretch?: boolean;
+}
+
+export declare const SKELETONS: Record<SkeletonName, BvhSkeleton>;
+export declare const BVH_UNITS: Record<BvhUnits, number>;
+/** Parse a BVH file's text; errors are "name:line: what". */
+export declare function parseBVH(text: string, name?: string): Bvh;
+/** Joint and End Site positions (file units) of a frame; -1 is the rest pose. */
+export declare function bvhFK(b: Bvh, frame: number): { pos: number[][]; end: number[][] };
+/** For each skeleton joint, [BVH joint, weight, End Site?] triples. */
+export declare function bvhMap(b: Bvh, skeleton?: SkeletonName | BvhSkeleton): Array<Array<[number, number, boolean]>>;
+export declare function bvhDetectUnits(b: Bvh, skeleton?: SkeletonName | BvhSkeleton): BvhUnits;
+export declare function bvhToPoses(b: Bvh, skeleton?: SkeletonName | BvhSkeleton, opts?: BvhPoseOptions): Motion;
+/** A BVH's text of poses (metres) on a skeleton, rotations solved per bone. */
+export declare function bvhFromPoses(frames: Motion, skeleton?: SkeletonName | BvhSkeleton, opts?: BvhWriteOptions): string;

@@ -37,17 +37,18 @@ int tool_bvh_read(const char *path, const rg_skeleton *s, double units, double f
     size_t len;
     rg_bvh b;
     *poses = NULL;
+    const char *name = strcmp(path, "-") == 0 ? "stdin" : path;
     char *text = tool_read_file(path, MAX_FILE, &len, err, errlen);
     if (!text)
         return -1;
-    int rc = rg_bvh_parse(text, len, path, 0, &b, err, errlen);
+    int rc = rg_bvh_parse(text, len, name, 0, &b, err, errlen);
     free(text);
     if (rc < 0)
         return -1;
     char e2[384];
     rc = rg_bvh_to_poses(&b, s, units, fps, max_frames, poses, frames, units_used, e2, sizeof e2);
     if (rc < 0)
-        snprintf(err, errlen, "%s: %s", path, e2);
+        snprintf(err, errlen, "%s: %s", name, e2);
     if (file_fps)
         *file_fps = 1 / b.frame_time;
     rg_bvh_free(&b);
@@ -155,7 +156,7 @@ static int bvh_import(int argc, char **argv)
 {
     const char *in = positional(&argc, &argv);
     tool_opt o[] = {
-        {"--input", "-i", "FILE.bvh", NULL, "the BVH file (or give it first)", NULL},
+        {"--input", "-i", "FILE.bvh", NULL, "the BVH file (or give it first; - is stdin)", NULL},
         {"--output", "-o", "FILE", "-", "where the request JSON goes", NULL},
         {"--skeleton", NULL, "NAME", NULL, "hh8 or sbu15 (default: -m's, else hh8)", NULL},
         {"--model", "-m", "FILE", NULL, "the model the request is for: its skeleton, frame rate "
@@ -278,8 +279,7 @@ static int bvh_export(int argc, char **argv)
     }
     char err[640];
     size_t len;
-    char *body = tool_read_file(strcmp(in, "-") == 0 ? "/dev/stdin" : in, MAX_FILE, &len, err,
-                                sizeof err);
+    char *body = tool_read_file(in, MAX_FILE, &len, err, sizeof err);
     if (!body) {
         fprintf(stderr, "reactgan: %s\n", err);
         return 1;
@@ -406,8 +406,9 @@ static int bvh_map(int argc, char **argv)
     int status = 1;
     rg_bvh b = {0};
     rg_bvh_map map;
+    const char *name = strcmp(in, "-") == 0 ? "stdin" : in;
     char *text = tool_read_file(in, MAX_FILE, &len, err, sizeof err);
-    if (!text || rg_bvh_parse(text, len, in, 0, &b, err, sizeof err) < 0)
+    if (!text || rg_bvh_parse(text, len, name, 0, &b, err, sizeof err) < 0)
         goto fail;
     printf("%s: %d joints, %d channels, %d frames at %.4g fps (%.3g s)\n", in, b.n_joints,
            b.n_channels, b.frames, 1 / b.frame_time, (b.frames - 1) * b.frame_time);

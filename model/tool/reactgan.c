@@ -32,7 +32,10 @@ static void usage(FILE *f)
 
 char *tool_read_file(const char *path, size_t max, size_t *len, char *err, size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
+    /* "-" is stdin, read as it comes (a pipe or a socket, which /dev/stdin
+     * cannot always be opened as) */
+    int is_stdin = strcmp(path, "-") == 0;
+    FILE *f = is_stdin ? stdin : fopen(path, "rb");
     char *buf = NULL;
     size_t cap = 0, n = 0;
     if (!f) {
@@ -64,15 +67,17 @@ char *tool_read_file(const char *path, size_t max, size_t *len, char *err, size_
         }
     }
     if (ferror(f)) {
-        snprintf(err, errlen, "%s: read error", path);
+        snprintf(err, errlen, "%s: read error", is_stdin ? "stdin" : path);
         goto fail;
     }
-    fclose(f);
+    if (!is_stdin)
+        fclose(f);
     buf[n] = 0;
     *len = n;
     return buf;
 fail:
-    fclose(f);
+    if (!is_stdin)
+        fclose(f);
     free(buf);
     return NULL;
 }

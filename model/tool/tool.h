@@ -4,8 +4,8 @@
 
 #include <stddef.h>
 
-/* Read a whole file (at most max bytes) into a malloc'd NUL-terminated
- * buffer; NULL with a message in err on failure. */
+/* Read a whole file (at most max bytes; "-" is stdin) into a malloc'd
+ * NUL-terminated buffer; NULL with a message in err on failure. */
 char *tool_read_file(const char *path, size_t max, size_t *len, char *err, size_t errlen);
 /* Write buf to path ("-" or NULL: stdout); -1 with a message on failure. */
 int tool_write_file(const char *path, const char *buf, size_t len, char *err, size_t errlen);

@@ -10,6 +10,7 @@
 import { test, describe, before } from "node:test";
 import assert from "node:assert/strict";
 import { readFileSync, existsSync } from "node:fs";
+import { spawnSync } from "node:child_process";
 import { join, dirname } from "node:path";
 import { fileURLToPath } from "node:url";
 import { WebSocket as WsWebSocket } from "ws";
@@ -190,6 +191,71 @@ test("the real dataset files of ../shared/data", { skip: !process.env.REACTD_DAT
   assert.equal((await c.react(a.slice(0, 50), { model: "hh8-online", reactorStart: start })).frames, 50);
   const s = parseMotion(readFileSync(sbu, "utf8"), { joints: 15 }).actor;
   assert.equal((await c.react(s, { model: "sbu15-synth" })).frames, s.length);
+});
+
+/* ---- BVH ---------------------------------------------------------------------------- */
+
+const REPO = join(HERE, "..", "..", "..");
+const REACTGAN = join(REPO, "build", "reactgan");
+const FIX = join(REPO, "tests", "fixtures", "bvh");
+const reactgan = (args, input) => {
+  const p = spawnSync(REACTGAN, args.map(String), { input, encoding: "utf8", timeout: 60000 });
+  assert.equal(p.status, 0, p.stderr);
+  return p.stdout;
+};
+
+test("BVH: a CMU-named and a Mixamo-named take map as reactgan maps them", () => {
+  for (const [file, sk, units] of [["cmu_wave.bvh", "hh8", "cmu"], ["mixamo_wave.bvh", "sbu15", "cm"]]) {
+    const text = readFileSync(join(FIX, file), "utf8"), b = rc.parseBVH(text, file);
+    assert.equal(rc.bvhDetectUnits(b, sk), units);
+    for (const fps of [30, 0]) {
+      const ours = rc.bvhToPoses(b, sk, { fps });
+      const theirs = JSON.parse(reactgan(["bvh", "import", join(FIX, file), "--skeleton", sk, "--fps", fps, "-o", "-"])).actor;
+      assert.equal(ours.length, theirs.length);
+      assert.ok(maxdiff(ours, theirs) < 1e-6, file + " at " + fps + " fps: " + maxdiff(ours, theirs));
+    }
+    const body = parseMotion(text, { name: file, skeleton: sk, joints: sk === "hh8" ? 8 : 15 });
+    assert.deepEqual(body.actor, rc.bvhToPoses(b, sk));
+  }
+});
+
+test("BVH: broken files say file:line as reactgan does", () => {
+  for (const [text, want] of [
+    ["HIERARCHY\nROOT r\n{\nOFFSET 0 0\n}", 't.bvh:5: OFFSET: expected a number, got "}"'],
+    ["HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 7", "t.bvh:5: CHANNELS: 7 channels, expected 0..6"],
+    ["HIERARCHY\nROOT r\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xrotation Yrotation Zrotation\n}\nMOTION\nFrames: 2\nFrame Time: 0.1\n0 0 0\n0 0 zz\n",
+      't.bvh:11: frame 1, r Zrotation: expected a number, got "zz"'],
+    ["\n\nHIERARCHY\nROOT r\n{\nOFFSET 0 0 0\n}\nMOTION", "t.bvh:8: no joint has CHANNELS"],
+  ]) {
+    assert.throws(() => parseMotion(text, { name: "t.bvh" }), (e) => e.message.includes(want), want);
+    const p = spawnSync(REACTGAN, ["bvh", "map", "-"], { input: text, encoding: "utf8" });
+    assert.equal(p.status, 1);
+    assert.ok(p.stderr.includes(want.replace("t.bvh", "stdin")), p.stderr);
+  }
+});
+
+test("BVH: bvhFromPoses writes reactgan's file, and stretch keeps every frame", () => {
+  const actor = rc.bvhToPoses(rc.parseBVH(readFileSync(join(FIX, "mixamo_wave.bvh"), "utf8")), "hh8");
+  const ours = rc.bvhFromPoses(actor, "hh8");
+  const theirs = reactgan(["bvh", "export", "-", "-o", "-"], JSON.stringify({ actor }));
+  const a = ours.split(/\s+/), b = theirs.split(/\s+/);
+  assert.equal(a.length, b.length);
+  a.forEach((w, k) => assert.ok(w === b[k] || Math.abs(Number(w) - Number(b[k])) < 1e-3, w + " vs " + b[k]));
+  const grown = actor.map((p, t) => p.map((j, k) => (k >= 6 ? j.map((x, c) => x + 0.001 * t * (x - p[k - 2][c])) : j)));
+  const back = JSON.parse(reactgan(["bvh", "import", "-", "--units", "cm", "--fps", "0", "-o", "-"],
+    rc.bvhFromPoses(grown, "hh8", { stretch: true }))).actor;
+  assert.ok(maxdiff(back, grown) < 1e-5, "stretch " + maxdiff(back, grown));
+  // the skeleton of a model from /v1/models works as a built-in one does
+  assert.throws(() => rc.bvhFromPoses(actor, "ntu25"), /expected hh8 or sbu15/);
+});
+
+test("BVH: a take onto the skeleton /v1/models gives, reacted to", async () => {
+  const c = new Client(URL_);
+  const m = await c.model("sbu15-synth");
+  const actor = parseMotion(readFileSync(join(FIX, "cmu_wave.bvh"), "utf8"), { skeleton: m.skeleton, fps: m.fps, joints: m.joints }).actor;
+  assert.equal(actor.length, Math.floor(1 * m.fps) + 1); // 1 s at the model's rate (SBU's 15 fps)
+  const r = await c.react(actor, { model: "sbu15-synth" });
+  assert.equal(r.reaction[0].length, 15);
 });
 
 /* ---- the package ------------------------------------------------------------------- */

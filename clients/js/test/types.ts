@@ -3,8 +3,9 @@
 // module as it is used.  Never run, only checked.
 import {
   Client, Stream, ReactdError, StreamClosedError, parseMotion, toCSV, VERSION,
+  parseBVH, bvhToPoses, bvhFromPoses, bvhDetectUnits, bvhFK, SKELETONS,
   type Motion, type Pose, type ReactResponse, type ReactionMessage, type SummaryMessage,
-  type ModelInfo, type WebSocketConstructor,
+  type ModelInfo, type WebSocketConstructor, type Bvh, type BvhUnits,
 } from "../reactd-client.js";
 
 declare const WS: WebSocketConstructor;
@@ -45,4 +46,17 @@ function files(text: string): string {
   }
 }
 
-void offline; void streaming; void files;
+async function bvh(text: string, c: Client): Promise<string> {
+  const b: Bvh = parseBVH(text, "take.bvh");
+  const u: BvhUnits = bvhDetectUnits(b, "hh8");
+  const m = await c.model("hh8");
+  const actor: Motion = bvhToPoses(b, m.skeleton,
+    { units: u, fps: m.fps });
+  const rest: number = bvhFK(b, -1).pos.length + SKELETONS.sbu15.joints.length;
+  const r = await c.react(actor, { model: "hh8" });
+  const body = parseMotion(text, { name: "take.bvh", skeleton: "sbu15", fps: 0, units: "cm" });
+  void (rest + body.actor.length);
+  return bvhFromPoses(r.reaction, "hh8", { fps: m.fps, units: "cm", stretch: true, boneLengths: [0.3] });
+}
+
+void offline; void streaming; void files; void bvh;
