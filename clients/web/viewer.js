@@ -1,5 +1,6 @@
 /* viewer.js -- the reactd web viewer: pick a model and an example (or drop a
- * motion file: JSON, CSV, an hh dataset .txt or an SBU skeleton_pos.txt),
+ * motion file anywhere on the page: JSON, CSV, an hh dataset .txt, an SBU
+ * skeleton_pos.txt or a BVH),
  * POST /v1/react with classes and attention, and watch actor and reactor as
  * 3D stick figures; or stream the actor frame by frame over the /v1/stream
  * WebSocket ("Live").  An ES module on the JavaScript client
@@ -8,7 +9,7 @@
  * daemon.
  *
  * window.viewerState is a read-only view of what is shown, for tests. */
-import { Client, Stream, ReactdError, StreamClosedError, parseMotion as parseMotionText } from "./reactd-client.js";
+import { Client, Stream, ReactdError, StreamClosedError, parseMotion as parseMotionText, bvhFromPoses } from "./reactd-client.js";
 
 const ACTOR = "#1f77b4", REACTOR = "#d62728";
 const $ = (id) => document.getElementById(id);
@@ -39,6 +40,16 @@ const state = {
   liveError: null,
   lastError: null,
   camera: { yaw: -0.5, pitch: 0.32, zoom: 1 },
+  inputName: null,       // what the input is called (an example's class, a file's name)
+  fileStart: null,       // the reactor start a dropped file carries, or null
+  start: null,           // what a seeded model starts from: "file" | "facing" | "partner" | an example url
+  partnerStart: null,    // the first pose of a partner file
+  screen: [],            // per figure drawn: {who, joints: [[x, y, depth]], head: [x, y, r], trunk: [[x, y]...]}
+  heatRect: null,        // where the heatmap is on its canvas {x, y, w, h}
+  colorbarRect: null,    // and its colour bar
+  attentionTicks: null,  // {x: [{frame, px}], y: [{frame, px}]}
+  lastRequest: null,     // the last /v1/react body sent
+  cameraTouched: false,  // the person orbited or zoomed since the input came
 };
 window.viewerState = state;
 
@@ -61,7 +72,7 @@ function message(text, kind) {
   const m = $("message");
   m.textContent = text || "";
   m.className = kind || "info";
-  if (kind === "error") state.lastError = text;
+  state.lastError = kind === "error" ? text : null; // an error stays until something else is said
 }
 
 /* ---- models and examples -------------------------------------------------- */
@@ -91,6 +102,7 @@ function fillExamples() {
     const o = document.createElement("option");
     o.value = e.url;
     o.textContent = e.class + " · " + e.frames + " frames";
+    o.dataset.class = e.class;
     sel.appendChild(o);
   }
   if (!fits.length) {
@@ -103,60 +115,154 @@ function fillExamples() {
     $("model-info").textContent = m.skeleton.name + " · " + m.joints + " joints · " + m.attention +
       " attention · " + m.start + " start · " + m.fps + " fps";
   }
+  fillStarts();
 }
+
+/* The example select names what is shown: a dropped file gets an option of
+ * its own, selected, so the select never names an example the view is not. */
+function showFileInSelect(name) {
+  const sel = $("example");
+  let o = sel.querySelector("option[data-file]");
+  if (!o) {
+    o = document.createElement("option");
+    o.dataset.file = "1";
+    o.value = "";
+    sel.insertBefore(o, sel.firstChild);
+  }
+  o.textContent = "file: " + name;
+  sel.value = "";
+  o.selected = true;
+}
+
+let exampleToken = 0; // the loadExample in force: a slower, older answer is dropped
 
 async function loadExample(url) {
   if (!url) return;
-  const body = await api(url + "?model=" + encodeURIComponent(state.model));
+  const token = ++exampleToken, model = state.model;
+  const body = await api(url + "?model=" + encodeURIComponent(model));
+  if (token !== exampleToken || model !== state.model) return; // another choice came since
   state.example = url;
-  setInput(body, body.example.class + " (synthetic, seed " + body.example.seed + ")");
+  const f = $("example").querySelector("option[data-file]");
+  if (f) f.remove();
+  $("example").value = url;
+  setInput(body, body.example.class, " (synthetic, seed " + body.example.seed + ")");
 }
 
-function setInput(body, what) {
+function setInput(body, name, detail) {
   stopLive();
   state.request = body;
+  state.inputName = name;
   state.actor = body.actor;
   state.frames = body.actor.length;
+  state.fileStart = state.example ? null : body.reactor_start || null;
   state.reaction = [];
   state.attention = null;
   state.probabilities = state.labels = state.predicted = state.realism = null;
   state.mode = "idle";
   state.currentFrame = 0;
   $("scrub").max = Math.max(0, state.frames - 1);
-  $("input-info").textContent = what + ": " + state.frames + " frames";
+  $("input-info").textContent = name + (detail || "") + ": " + state.frames + " frames";
+  $("save-bvh").disabled = true;
+  state.cameraTouched = false;
   fitCamera();
+  defaultView(state.request.reactor_start);
+  fillStarts();
   drawClasses();
   drawAttention();
   draw();
 }
 
-/* ---- files: JSON, CSV, the datasets' own lines (reactd-client.js reads them) ---- */
+/* ---- files: JSON, CSV, the datasets' own lines, BVH (reactd-client.js reads them) ---- */
 
 function parseMotion(text, name) {
   const m = currentModel();
-  return parseMotionText(text, { name, joints: m ? m.joints : undefined });
+  // no joint check yet: a CSV of 2J joints a frame is the actor and the reactor
+  const body = parseMotionText(text, { name, skeleton: m ? m.skeleton : "hh8", fps: m ? m.fps : 30 });
+  const J = m ? m.joints : 0, got = body.actor.length ? body.actor[0].length : 0;
+  if (J && got === 2 * J && !body.reactor_start) {
+    body.reactor_start = body.actor[0].slice(J);
+    body.actor = body.actor.map((p) => p.slice(0, J));
+  } else if (J && got !== J) {
+    throw new Error(name + ": " + got + " joints a frame, the model has " + J +
+      (got === 2 * J ? "" : " (or " + 2 * J + ": the actor's then the reactor's)"));
+  }
+  return body;
 }
 
 async function loadFile(file) {
   try {
     const body = parseMotion(await file.text(), file.name);
     body.model = state.model;
+    exampleToken++; // an example still loading does not replace the file
     state.example = null;
+    showFileInSelect(file.name);
     setInput(body, file.name);
-    message("loaded " + file.name, "info");
+    message("loaded " + file.name + (/\.bvh$/i.test(file.name) ? " (BVH mapped onto " + currentModel().skeleton.name + ")" : ""), "info");
   } catch (e) {
     message(e.message, "error");
   }
 }
 
-function requestBody(want) {
+/* ---- the reactor's start, for seeded models ---------------------------------- */
+
+/* A person standing 1.2 m in front of the actor's first pose, facing it:
+ * the actor's pose turned half a circle about the vertical through the
+ * point between them. */
+function facingStart() {
+  const m = currentModel(), p = state.actor[0];
+  if (!m || !p) return null;
+  const [l, r] = m.skeleton.facing || [0, 1], root = m.skeleton.root || 0;
+  const fx = p[l][0] - p[r][0], fz = p[l][2] - p[r][2], n = Math.hypot(fx, fz) || 1;
+  const fwd = [-fz / n, fx / n]; // (left - right) x up
+  const c = [p[root][0] + 0.6 * fwd[0], p[root][2] + 0.6 * fwd[1]];
+  return p.map((j) => [2 * c[0] - j[0], j[1], 2 * c[1] - j[2]]);
+}
+
+function fillStarts() {
+  const m = currentModel(), box = $("start-box"), sel = $("start");
+  const seeded = !!(m && m.start === "seeded");
+  box.hidden = !seeded;
+  if (!seeded) { state.start = null; return; }
+  const keep = state.start;
+  sel.innerHTML = "";
+  const add = (value, text) => {
+    const o = document.createElement("option");
+    o.value = value;
+    o.textContent = text;
+    sel.appendChild(o);
+  };
+  if (state.example) add("example:" + state.example, "the example's own");
+  if (state.fileStart) add("file", "from the file");
+  add("facing", "facing the actor (1.2 m in front)");
+  for (const e of state.examples.filter((x) => x.models.indexOf(state.model) >= 0 && x.url !== state.example))
+    add("example:" + e.url, "the " + e.class + " example's");
+  add("partner", state.partnerStart ? "the partner file's first frame" : "a partner file's first frame…");
+  const values = [...sel.options].map((o) => o.value);
+  state.start = values.includes(keep) && keep !== "partner" ? keep
+    : state.example ? "example:" + state.example : state.fileStart ? "file" : "facing";
+  if (keep === "partner" && state.partnerStart) state.start = "partner";
+  sel.value = state.start;
+}
+
+async function reactorStart() {
+  const s = state.start || "facing";
+  if (s === "file") return state.fileStart;
+  if (s === "partner") {
+    if (!state.partnerStart) throw new Error("choose the partner file (its first frame is the reactor's start)");
+    return state.partnerStart;
+  }
+  if (s.startsWith("example:")) {
+    const url = s.slice(8);
+    if (url === state.example && state.request.reactor_start) return state.request.reactor_start;
+    return (await api(url + "?model=" + encodeURIComponent(state.model))).reactor_start;
+  }
+  return facingStart();
+}
+
+async function requestBody(want) {
   const m = currentModel();
   const b = { model: state.model, actor: state.request.actor, return: want };
-  if (m && m.start === "seeded") {
-    if (!state.request.reactor_start)
-      throw new Error(state.model + " is a seeded model: it needs \"reactor_start\" (drop a JSON request that has one, or pick an example)");
-    b.reactor_start = state.request.reactor_start;
-  }
+  if (m && m.start === "seeded") b.reactor_start = await reactorStart();
   return b;
 }
 
@@ -167,15 +273,19 @@ async function react() {
   stopLive();
   message("reacting…", "info");
   try {
-    const r = await api("/v1/react", requestBody(["classes", "attention"]));
+    const b0 = await requestBody(["classes", "attention"]);
+    const r = await api("/v1/react", b0);
     state.mode = "offline";
     state.reaction = r.reaction;
     state.attention = r.attention || null;
     setClasses(r.classes, r.realism);
     state.reactCount++;
+    state.lastRequest = b0;
+    $("save-bvh").disabled = false;
     state.currentFrame = 0;
     message("reaction: " + r.frames + " frames · predicted " + (r.classes ? r.classes.predicted : "?"), "info");
     fitCamera();
+    defaultView(r.reaction[0]);
     drawAttention();
     draw();
     play(true);
@@ -222,11 +332,15 @@ async function live() {
   pause();
   let start;
   try {
-    const b = requestBody([]);
+    const b = await requestBody([]);
     start = { model: state.model, want: ["attention"], reactorStart: b.reactor_start };
   } catch (e) { message(e.message, "error"); return; }
   const token = {};
   liveToken = token;
+  if (start.reactorStart) {
+    fitCamera(start.reactorStart); // the reactor stands there: in view from the start
+    defaultView(start.reactorStart);
+  }
   state.liveStatus = "connecting";
   state.liveError = null;
   state.mode = "live";
@@ -272,6 +386,8 @@ async function live() {
       if (m.attention) state.attention[m.t] = m.attention;
       state.liveFramesReceived++;
       state.currentFrame = m.t;
+      // keep a reactor that walks off in view (never while the person steers the camera)
+      if (m.t % 10 === 9 && !state.cameraTouched) fitCamera(start.reactorStart);
       draw();
       drawAttention();
       // pace the actor at the model's fps (times the speed), as a camera would
@@ -281,6 +397,7 @@ async function live() {
     const sum = await s.end();
     if (liveToken !== token) return;
     state.liveStatus = "done";
+    $("save-bvh").disabled = false;
     setClasses(sum.classes, sum.realism);
     message("live: " + sum.frames + " frames streamed · predicted " + (sum.classes ? sum.classes.predicted : "?"), "info");
   } catch (e) {
@@ -333,9 +450,9 @@ function setFrame(t) {
 
 let center = [0, 1, 0], radius = 1.5, floorY = 0;
 
-function fitCamera() {
+function fitCamera(extra) {
   const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
-  for (const seq of [state.actor, state.reaction])
+  for (const seq of [state.actor, state.reaction, extra ? [extra] : []])
     for (const pose of seq || [])
       for (const p of pose || [])
         for (let k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], p[k]); hi[k] = Math.max(hi[k], p[k]); }
@@ -363,11 +480,108 @@ function bones() {
   return m && m.skeleton && m.skeleton.bones ? m.skeleton.bones : [];
 }
 
+/* The default view, chosen so that each figure reads as a person: of the
+ * yaws every 5 degrees, the one that best shows both figures' shoulder
+ * lines across the view (not edge-on, in profile) and the two figures
+ * apart (not one behind the other), the actor's front rather than its
+ * back on a tie; a little from above.  Without a reactor, the actor from
+ * 55 degrees off its front.  Kept once the person orbits or zooms. */
+function defaultView(reactorPose) {
+  const m = currentModel(), a = state.actor[0];
+  if (!m || !a || state.cameraTouched) return;
+  state.camera.pitch = 0.3;
+  state.camera.zoom = 1;
+  const [l, r] = m.skeleton.facing || [0, 1], root = m.skeleton.root || 0;
+  const across = (p) => { const x = p[l][0] - p[r][0], z = p[l][2] - p[r][2], n = Math.hypot(x, z); return n > 1e-6 ? [x / n, z / n] : null; };
+  const fa = across(a);
+  if (!fa) return;
+  const fwd = [-fa[1], fa[0]]; // (left - right) x up: where the actor faces
+  const b = reactorPose || null, fb = b && across(b);
+  let best = -Infinity, view = null;
+  for (let deg = 0; deg < 360; deg += 5) {
+    const t = deg * Math.PI / 180, c = [Math.sin(t), Math.cos(t)]; // the view direction, horizontal
+    const side = (f) => Math.abs(f[0] * c[1] - f[1] * c[0]); // 1: the shoulders across the view
+    const front = -(fwd[0] * c[0] + fwd[1] * c[1]); // > 0: the actor's front towards the camera
+    let score;
+    if (fb) {
+      const d = [b[root][0] - a[root][0], b[root][2] - a[root][2]], n = Math.hypot(d[0], d[1]);
+      const apart = n > 1e-6 ? Math.abs(d[0] * c[1] - d[1] * c[0]) / n : 1;
+      score = Math.min(side(fa), side(fb), apart) + 0.05 * front;
+    } else {
+      score = -Math.abs(Math.acos(Math.max(-1, Math.min(1, front))) - 55 * Math.PI / 180);
+    }
+    if (score > best + 1e-9) { best = score; view = c; }
+  }
+  state.camera.yaw = Math.atan2(-view[0], view[1]);
+}
+
+const index = (names) => Object.fromEntries(names.map((n, i) => [n, i]));
+
+/* One figure as a person: a trunk (shoulders to hips, or for an upper body
+ * to a waist below its torso joint), a head, limbs, and a marker at every
+ * joint.  Returns what was drawn, in screen pixels, for tests. */
+function drawFigure(g, P, pose, colour, who, f) {
+  const m = currentModel(), names = m ? m.skeleton.joints : [], ix = index(names);
+  const q = pose.map(P), at = (n) => (n in ix ? pose[ix[n]] : null);
+  const sl = at("shoulder_l"), sr = at("shoulder_r"), torso = at("torso"), hl = at("hip_l"), hr = at("hip_r");
+  let trunk = null;
+  if (sl && sr && hl && hr) {
+    trunk = [sl, sr, hr, hl];
+  } else if (sl && sr && torso) { // hh8: a waist as far below the torso joint as two of it below the shoulders
+    const sm = sl.map((x, k) => (x + sr[k]) / 2), w = sm.map((x, k) => x + 3 * (torso[k] - x));
+    const half = sl.map((x, k) => 0.35 * (x - sr[k]));
+    trunk = [sl, sr, w.map((x, k) => x - half[k]), w.map((x, k) => x + half[k])];
+  }
+  const out = { who, joints: q.map((p) => [p[0], p[1], p[2]]), trunk: null, head: null };
+  g.lineCap = g.lineJoin = "round";
+  if (trunk) {
+    const t = trunk.map(P);
+    g.fillStyle = colour + "55";
+    g.strokeStyle = colour;
+    g.lineWidth = Math.max(2, 10 / t[0][2]);
+    g.beginPath();
+    t.forEach((p, k) => (k ? g.lineTo(p[0], p[1]) : g.moveTo(p[0], p[1])));
+    g.closePath();
+    g.fill();
+    g.stroke();
+    out.trunk = t.map((p) => [p[0], p[1]]);
+  }
+  // limbs and the rest of the bones, far ones first; the bone into the head is the neck
+  const segs = bones().filter(([a, b]) => q[a] && q[b]).map(([a, b]) => [a, b, (q[a][2] + q[b][2]) / 2]);
+  segs.sort((x, y) => y[2] - x[2]);
+  g.strokeStyle = colour;
+  for (const [a, b, d] of segs) {
+    g.lineWidth = Math.max(3, 18 / d);
+    g.beginPath(); g.moveTo(q[a][0], q[a][1]); g.lineTo(q[b][0], q[b][1]); g.stroke();
+  }
+  const head = at("head");
+  if (head) {
+    const h = P(head), r = Math.max(6, f * 0.1 / h[2]);
+    g.fillStyle = "#ffffff";
+    g.beginPath(); g.arc(h[0], h[1], r, 0, 2 * Math.PI); g.fill();
+    g.fillStyle = colour + "aa";
+    g.strokeStyle = colour;
+    g.lineWidth = Math.max(2, 8 / h[2]);
+    g.beginPath(); g.arc(h[0], h[1], r, 0, 2 * Math.PI); g.fill(); g.stroke();
+    out.head = [h[0], h[1], r];
+  }
+  // joint markers: white with the figure's colour around
+  q.forEach((p, j) => {
+    if (names[j] === "head") return;
+    const r = Math.max(3.5, 22 / p[2]);
+    g.fillStyle = "#ffffff";
+    g.strokeStyle = colour;
+    g.lineWidth = Math.max(2, r * 0.45);
+    g.beginPath(); g.arc(p[0], p[1], r, 0, 2 * Math.PI); g.fill(); g.stroke();
+  });
+  return out;
+}
+
 function draw() {
   const cv = $("view"), g = cv.getContext("2d");
   const w = cv.width, h = cv.height;
   g.clearRect(0, 0, w, h);
-  const P = projector(w, h);
+  const P = projector(w, h), f = Math.min(w, h) * 1.25;
   // floor grid
   g.lineWidth = 1;
   g.strokeStyle = "rgba(60, 70, 90, 0.13)";
@@ -379,32 +593,19 @@ function draw() {
       g.beginPath(); g.moveTo(pa[0], pa[1]); g.lineTo(pb[0], pb[1]); g.stroke();
     }
   }
-  const t = state.currentFrame, segs = [], dots = [];
-  const figures = [[state.actor[t], ACTOR], [state.reaction[t], REACTOR]];
-  for (const [pose, colour] of figures) {
-    if (!pose) continue;
-    const q = pose.map(P);
-    for (const [a, b] of bones()) if (q[a] && q[b]) segs.push([q[a], q[b], colour, (q[a][2] + q[b][2]) / 2]);
-    for (const p of q) dots.push([p, colour, p[2]]);
-    // shadow on the floor
-    g.fillStyle = "rgba(0, 0, 0, 0.06)";
+  const t = state.currentFrame;
+  const figures = [[state.actor[t], ACTOR, "actor"], [state.reaction[t], REACTOR, "reactor"]].filter(([p]) => p);
+  // shadows on the floor
+  g.fillStyle = "rgba(0, 0, 0, 0.06)";
+  for (const [pose] of figures)
     for (const p of pose) {
       const s = P([p[0], floorY, p[2]]);
       g.beginPath(); g.arc(s[0], s[1], 5, 0, 2 * Math.PI); g.fill();
     }
-  }
-  segs.sort((a, b) => b[3] - a[3]);
-  g.lineCap = "round";
-  for (const [a, b, colour, d] of segs) {
-    g.strokeStyle = colour;
-    g.lineWidth = Math.max(2, 14 / d);
-    g.beginPath(); g.moveTo(a[0], a[1]); g.lineTo(b[0], b[1]); g.stroke();
-  }
-  dots.sort((a, b) => b[2] - a[2]);
-  for (const [p, colour] of dots) {
-    g.fillStyle = colour;
-    g.beginPath(); g.arc(p[0], p[1], Math.max(3, 20 / p[2]), 0, 2 * Math.PI); g.fill();
-  }
+  // the farther figure first
+  const depth = (pose) => pose.reduce((s, p) => s + P(p)[2], 0) / pose.length;
+  figures.sort((a, b) => depth(b[0]) - depth(a[0]));
+  state.screen = figures.map(([pose, colour, who]) => drawFigure(g, P, pose, colour, who, f));
   g.fillStyle = "#6b7280";
   g.font = "12px system-ui, sans-serif";
   const what = state.mode === "live" ? "live · " + state.liveFramesReceived + " / " + state.frames + " frames answered"
@@ -424,15 +625,41 @@ function colour(v) { // 0..1 -> a blue-to-yellow ramp (viridis-like)
 
 let heat = null; // an offscreen canvas of T x T pixels
 
+/* The heatmap's layout on its canvas: the map, its frame axes (reaction
+ * frame t down the left, actor frame s along the bottom, 1-based like the
+ * frame counter) and a colour bar on the right. */
+function attentionLayout(cv) {
+  const left = 36, top = 8, right = 70, bottom = 42;
+  const size = Math.min(cv.width - left - right, cv.height - top - bottom);
+  return { heat: { x: left, y: top, w: size, h: size }, bar: { x: left + size + 12, y: top, w: 11, h: size } };
+}
+
+/* 1, T and two round numbers between, as 1-based frames. */
+function frameTicks(T) {
+  if (T <= 1) return [1];
+  const step = [1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1000].find((s) => T / s <= 4) || Math.ceil(T / 4);
+  const ticks = [1];
+  for (let k = step; k < T - step / 2; k += step) ticks.push(k);
+  ticks.push(T);
+  return ticks;
+}
+
 function drawAttention() {
   const cv = $("attention"), g = cv.getContext("2d");
   g.clearRect(0, 0, cv.width, cv.height);
-  const A = state.attention, T = state.frames;
+  const A = state.attention, T = state.frames, L = attentionLayout(cv), H = L.heat, B = L.bar;
+  state.heatRect = H;
+  state.colorbarRect = B;
+  // the frame of the map, always there
+  g.strokeStyle = "#ced4da";
+  g.lineWidth = 1;
+  g.strokeRect(H.x - 0.5, H.y - 0.5, H.w + 1, H.h + 1);
   if (!A || !T) {
+    state.attentionTicks = null;
     g.fillStyle = "#adb5bd";
     g.font = "13px system-ui, sans-serif";
     g.textAlign = "center";
-    g.fillText(state.mode === "live" ? "waiting for frames…" : "no attention yet", cv.width / 2, cv.height / 2);
+    g.fillText(state.mode === "live" ? "waiting for frames…" : "no attention yet", H.x + H.w / 2, H.y + H.h / 2);
     g.textAlign = "start";
     return;
   }
@@ -450,13 +677,55 @@ function drawAttention() {
   }
   hg.putImageData(img, 0, 0);
   g.imageSmoothingEnabled = false;
-  g.drawImage(heat, 0, 0, cv.width, cv.height);
+  g.drawImage(heat, H.x, H.y, H.w, H.h);
   // the current frame's row
-  const rh = cv.height / T, y = state.currentFrame * rh;
+  const rh = H.h / T, y = H.y + state.currentFrame * rh;
   g.strokeStyle = "#ff3b30";
   g.lineWidth = 2;
-  g.strokeRect(1, y - 1, cv.width - 2, Math.max(2, rh) + 2);
+  g.strokeRect(H.x + 1, y - 1, H.w - 2, Math.max(2, rh) + 2);
   state.attentionRow = state.currentFrame;
+  // frame axes: ticks at the centres of 1-based frames
+  g.fillStyle = g.strokeStyle = "#495057";
+  g.lineWidth = 1;
+  g.font = "11px system-ui, sans-serif";
+  const ticks = { x: [], y: [] };
+  for (const k of frameTicks(T)) {
+    const px = H.x + (k - 0.5) * H.w / T, py = H.y + (k - 0.5) * H.h / T;
+    g.beginPath(); g.moveTo(px, H.y + H.h + 1); g.lineTo(px, H.y + H.h + 6); g.stroke();
+    g.beginPath(); g.moveTo(H.x - 1, py); g.lineTo(H.x - 6, py); g.stroke();
+    g.textAlign = "center";
+    g.fillText(String(k), px, H.y + H.h + 17);
+    g.textAlign = "right";
+    g.fillText(String(k), H.x - 8, py + 4);
+    ticks.x.push({ frame: k, px });
+    ticks.y.push({ frame: k, px: py });
+  }
+  g.textAlign = "center";
+  g.fillText("actor frame s", H.x + H.w / 2, H.y + H.h + 33);
+  g.save();
+  g.translate(9, H.y + H.h / 2);
+  g.rotate(-Math.PI / 2);
+  g.fillText("reaction frame t", 0, 0);
+  g.restore();
+  // the colour bar: the ramp bottom (1/n^2 and less) to top (1)
+  for (let k = 0; k < B.h; k++) {
+    const c = colour(1 - k / (B.h - 1));
+    g.fillStyle = "rgb(" + c.join(",") + ")";
+    g.fillRect(B.x, B.y + k, B.w, 1);
+  }
+  g.strokeStyle = "#495057";
+  g.strokeRect(B.x - 0.5, B.y - 0.5, B.w + 1, B.h + 1);
+  g.fillStyle = "#495057";
+  g.textAlign = "left";
+  // offline every row weighs T frames; live, row t weighs t + 1 (n)
+  const n = A.every((r) => r && r.length === T) ? String(T) : "n";
+  for (const [v, label] of [[1, "1"], [0.5, "1/" + n], [0, "≤1/" + n + "²"]]) {
+    const py = B.y + (1 - v) * (B.h - 1);
+    g.beginPath(); g.moveTo(B.x + B.w, py); g.lineTo(B.x + B.w + 4, py); g.stroke();
+    g.fillText(label, B.x + B.w + 6, Math.min(B.y + B.h, Math.max(B.y + 9, py + 4)));
+  }
+  g.textAlign = "start";
+  state.attentionTicks = ticks;
 }
 
 /* ---- class bars ------------------------------------------------------------ */
@@ -492,6 +761,7 @@ function orbitControls() {
   cv.addEventListener("pointerdown", (e) => { drag = [e.clientX, e.clientY]; cv.setPointerCapture(e.pointerId); cv.classList.add("dragging"); });
   cv.addEventListener("pointermove", (e) => {
     if (!drag) return;
+    state.cameraTouched = true;
     state.camera.yaw += (e.clientX - drag[0]) * 0.01;
     state.camera.pitch = Math.max(-1.4, Math.min(1.4, state.camera.pitch + (e.clientY - drag[1]) * 0.01));
     drag = [e.clientX, e.clientY];
@@ -502,6 +772,7 @@ function orbitControls() {
   cv.addEventListener("pointercancel", up);
   cv.addEventListener("wheel", (e) => {
     e.preventDefault();
+    state.cameraTouched = true;
     state.camera.zoom = Math.max(0.3, Math.min(5, state.camera.zoom * Math.exp(-e.deltaY * 0.001)));
     draw();
   }, { passive: false });
@@ -528,29 +799,71 @@ async function health() {
   }
 }
 
+/* The reaction as a BVH file (the model's skeleton at the reaction's mean
+ * bone lengths, rotations solved per bone: reactd-client.js's bvhFromPoses,
+ * the same file `reactgan bvh export` writes). */
+function saveBVH() {
+  const m = currentModel();
+  if (!m || !state.reaction.length) return;
+  const text = bvhFromPoses(state.reaction, m.skeleton, { fps: m.fps });
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(new Blob([text], { type: "application/octet-stream" }));
+  a.download = (state.inputName || "reaction").replace(/\.[^.]*$/, "").replace(/[^\w.-]+/g, "_") + "-" + m.name + ".bvh";
+  document.body.appendChild(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(a.href), 1000);
+}
+
+function dropTarget(el) {
+  el.addEventListener("dragover", (e) => { e.preventDefault(); $("drop").classList.add("over"); });
+  el.addEventListener("dragleave", (e) => { if (e.target === el) $("drop").classList.remove("over"); });
+  el.addEventListener("drop", (e) => {
+    e.preventDefault();
+    $("drop").classList.remove("over");
+    const f = e.dataTransfer && e.dataTransfer.files[0];
+    if (!f) return;
+    if (e.target && e.target.closest && e.target.closest("#start-box")) loadPartner(f);
+    else loadFile(f);
+  });
+}
+
+async function loadPartner(file) {
+  try {
+    const body = parseMotion(await file.text(), file.name);
+    state.partnerStart = body.actor[0];
+    state.start = "partner";
+    fillStarts();
+    message("reactor start: the first frame of " + file.name, "info");
+  } catch (e) {
+    message(e.message, "error");
+  }
+}
+
 async function init() {
   $("model").addEventListener("change", async (e) => {
     state.model = e.target.value;
+    message("model " + state.model, "info"); // an error about the last model is gone
     fillExamples();
     try { await loadExample($("example").value); } catch (err) { message(err.message, "error"); }
   });
   $("example").addEventListener("change", async (e) => {
+    if (!e.target.value) return; // the dropped file's own option
     try { await loadExample(e.target.value); } catch (err) { message(err.message, "error"); }
   });
+  $("start").addEventListener("change", (e) => {
+    state.start = e.target.value;
+    if (state.start === "partner" && !state.partnerStart) $("start-file").click();
+  });
+  $("start-file").addEventListener("change", (e) => { if (e.target.files[0]) loadPartner(e.target.files[0]); });
+  $("save-bvh").addEventListener("click", saveBVH);
   $("react").addEventListener("click", react);
   $("live").addEventListener("click", live);
   $("play").addEventListener("click", () => play());
   $("scrub").addEventListener("input", (e) => { pause(); setFrame(+e.target.value); });
   $("speed").addEventListener("change", (e) => { state.speed = +e.target.value; });
   $("file").addEventListener("change", (e) => { if (e.target.files[0]) loadFile(e.target.files[0]); });
-  const drop = $("drop");
-  drop.addEventListener("dragover", (e) => { e.preventDefault(); drop.classList.add("over"); });
-  drop.addEventListener("dragleave", () => drop.classList.remove("over"));
-  drop.addEventListener("drop", (e) => {
-    e.preventDefault();
-    drop.classList.remove("over");
-    if (e.dataTransfer.files[0]) loadFile(e.dataTransfer.files[0]);
-  });
+  dropTarget(document.body); // a file dropped anywhere on the page (on the start box: a partner)
   orbitControls();
   drawAttention();
   drawClasses();
@@ -573,5 +886,5 @@ async function init() {
 }
 
 // the page's functions, for tests and the console
-window.viewer = { react, live, play, pause, setFrame, loadExample, parseMotion };
+window.viewer = { react, live, play, pause, setFrame, loadExample, parseMotion, facingStart, saveBVH };
 init();

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# tests/browser/run.sh -- the web viewer in headless Chromium: makes three
-# small models with `reactgan init`, starts reactd on a free port, runs
-# viewer.test.js (playwright-core, /usr/bin/chromium), stops the daemon.
+# tests/browser/run.sh -- the web viewer in headless Chromium: starts reactd
+# with the shipped models on a free port, runs viewer.test.js
+# (playwright-core, /usr/bin/chromium), stops the daemon.
 # Screenshots go to build/artifacts/.  The last line is "N passed, M failed".
 #
-#   REACTD_BIN  the daemon (default build/reactd)
+#   REACTD_BIN     the daemon (default build/reactd)
+#   REACTD_MODELS  its models (default model/weights)
 #   CHROMIUM    the browser (default /usr/bin/chromium)
 set -u
 cd "$(dirname "$0")/../.."
@@ -32,14 +33,13 @@ cleanup() {
 }
 trap cleanup EXIT
 
-small=(--he 8 --ha 8 --hd 8 --hdisc 4)
-"$REACTGAN" init --skeleton hh8 "${small[@]}" --seed 1 -o "$tmp/hh8.safetensors" >/dev/null 2>&1 &&
-"$REACTGAN" init --skeleton hh8 --causal --start seeded "${small[@]}" --seed 2 \
-    -o "$tmp/hh8-online.safetensors" >/dev/null 2>&1 &&
-"$REACTGAN" init --skeleton sbu15 "${small[@]}" --seed 3 -o "$tmp/sbu15-synth.safetensors" \
-    >/dev/null 2>&1 || fail "reactgan init failed"
+# the shipped (trained) models, as `./build/reactd` serves them: what a
+# person sees, so that the figures' shape can be judged (random models'
+# reactors are not bodies)
+MODELS=${REACTD_MODELS:-model/weights}
+ls "$MODELS"/*.safetensors >/dev/null 2>&1 || fail "no models in $MODELS"
 
-OPENBLAS_NUM_THREADS=1 "$BIN" --models "$tmp" --port 0 --threads 2 2>"$tmp/reactd.log" >/dev/null &
+OPENBLAS_NUM_THREADS=1 "$BIN" --models "$MODELS" --port 0 --threads 2 2>"$tmp/reactd.log" >/dev/null &
 pid=$!
 port=
 for _ in $(seq 1 300); do

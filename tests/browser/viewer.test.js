@@ -125,25 +125,104 @@ async function shot(page, name) {
     await shot(page, "offline");
   });
 
+  // Each figure drawn as a person: a head above a trunk from the shoulders
+  // down, the shoulders apart on screen (the default camera does not see
+  // a figure edge-on), the two figures apart, a marker at every joint.
+  async function checkPeople(label) {
+    const s = await page.evaluate(() => ({ screen: viewerState.screen, joints: viewerState.models
+      .find((m) => m.name === viewerState.model).skeleton.joints }));
+    assert(s.screen.length === 2, `${label}: ${s.screen.length} figures drawn`);
+    const ix = Object.fromEntries(s.joints.map((n, i) => [n, i]));
+    const boxes = [];
+    for (const f of s.screen) {
+      assert(f.head && f.trunk && f.trunk.length === 4, `${label} ${f.who}: head ${!!f.head}, trunk ${f.trunk && f.trunk.length}`);
+      const sl = f.joints[ix.shoulder_l], sr = f.joints[ix.shoulder_r];
+      const waistY = (f.trunk[2][1] + f.trunk[3][1]) / 2, shoulderY = (sl[1] + sr[1]) / 2;
+      assert(f.head[1] < shoulderY && shoulderY < waistY, `${label} ${f.who}: head ${f.head[1]}, shoulders ${shoulderY}, waist ${waistY} (y down)`);
+      const width = Math.hypot(sl[0] - sr[0], sl[1] - sr[1]), height = waistY - f.head[1];
+      assert(width > 0.3 * height, `${label} ${f.who}: shoulders ${width.toFixed(1)} px apart for a ${height.toFixed(1)} px body: edge-on`);
+      const area = Math.abs(f.trunk.reduce((a, p, k) => { const q = f.trunk[(k + 1) % 4]; return a + p[0] * q[1] - q[0] * p[1]; }, 0)) / 2;
+      assert(area > 0.1 * height * height, `${label} ${f.who}: a trunk of ${area.toFixed(0)} px²`);
+      if ("hip_l" in ix) // sbu15: the trunk is shoulders and hips
+        for (const [k, n] of [[2, "hip_r"], [3, "hip_l"]])
+          close(Math.hypot(f.trunk[k][0] - f.joints[ix[n]][0], f.trunk[k][1] - f.joints[ix[n]][1]), 0, 0.01, `${f.who} trunk at ${n}`);
+      const xs = f.joints.map((p) => p[0]);
+      boxes.push([Math.min(...xs), Math.max(...xs)]);
+    }
+    const overlap = Math.max(0, Math.min(boxes[0][1], boxes[1][1]) - Math.max(boxes[0][0], boxes[1][0]));
+    const narrow = Math.min(boxes[0][1] - boxes[0][0], boxes[1][1] - boxes[1][0]);
+    assert(overlap < 0.5 * narrow, `${label}: the figures overlap by ${overlap.toFixed(0)} of ${narrow.toFixed(0)} px`);
+    // joint markers: white centres; the nearer figure (drawn last) shows every one
+    const seen = await page.evaluate((screen) => {
+      const g = document.getElementById("view").getContext("2d");
+      return screen.map((f) => f.joints.map((p) => Array.from(g.getImageData(Math.round(p[0]), Math.round(p[1]), 1, 1).data.slice(0, 3))));
+    }, s.screen);
+    const white = (c) => c.every((v) => v > 235);
+    const near = seen[1].filter((c, j) => j !== ix.head && white(c)).length, far = seen[0].filter((c, j) => j !== ix.head && white(c)).length;
+    const J = s.joints.length - 1;
+    assert(near === J, `${label}: ${near} of ${J} joint markers of the nearer figure`);
+    assert(far >= 0.7 * J, `${label}: ${far} of ${J} joint markers of the farther figure`);
+  }
+
+  await test("the figures read as people from the default camera (head, shoulders, trunk, joint markers)", async () => {
+    for (const t of [0, Math.floor(st.frames / 2)]) {
+      await page.evaluate((t) => viewer.setFrame(t), t);
+      await checkPeople(`hh8 frame ${t}`);
+    }
+    await page.evaluate(() => viewer.setFrame(5));
+    await shot(page, "people");
+  });
+
   await test("the heatmap is drawn and its highlighted row follows the current frame", async () => {
-    const rowY = (t) => page.evaluate((t) => { viewer.setFrame(t); const c = document.getElementById("attention");
+    const R = await page.evaluate(() => viewerState.heatRect);
+    const rowY = (t) => page.evaluate(([t, R]) => { viewer.setFrame(t); const c = document.getElementById("attention");
       const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data, T = viewerState.frames;
-      // the red outline's top edge: the first row of mostly red pixels
-      for (let y = 0; y < c.height; y++) {
+      // the red outline's top edge: the first row of the map's columns that is mostly red
+      for (let y = R.y; y < R.y + R.h + 2; y++) {
         let red = 0;
-        for (let x = 0; x < c.width; x++) { const i = 4 * (y * c.width + x); if (d[i] > 220 && d[i + 1] < 90 && d[i + 2] < 80) red++; }
-        if (red > c.width * 0.8) return { y, expect: t * c.height / T, rowAt: viewerState.attentionRow };
+        for (let x = R.x; x < R.x + R.w; x++) { const i = 4 * (y * c.width + x); if (d[i] > 220 && d[i + 1] < 90 && d[i + 2] < 80) red++; }
+        if (red > R.w * 0.8) return { y, expect: R.y + t * R.h / T, rowAt: viewerState.attentionRow };
       }
-      return null; }, t);
-    const coloured = await page.evaluate(() => { const c = document.getElementById("attention");
-      const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data; let n = 0;
-      for (let i = 0; i < d.length; i += 4) if (d[i + 3] === 255) n++; return n / (d.length / 4); });
-    assert(coloured > 0.9, `heatmap covers ${coloured} of the canvas`);
+      return null; }, [t, R]);
+    const coloured = await page.evaluate((R) => { const c = document.getElementById("attention");
+      const d = c.getContext("2d").getImageData(R.x, R.y, R.w, R.h).data; let n = 0;
+      for (let i = 0; i < d.length; i += 4) if (d[i + 3] === 255) n++; return n / (d.length / 4); }, R);
+    assert(coloured > 0.9, `heatmap covers ${coloured} of its square`);
     for (const t of [0, Math.floor(st.frames / 2), st.frames - 1]) {
       const r = await rowY(t);
       assert(r && r.rowAt === t, `row for frame ${t}: ${JSON.stringify(r)}`);
       assert(Math.abs(r.y - r.expect) <= 3, `outline at y=${r.y}, expected ${r.expect}`);
     }
+  });
+
+  await test("the heatmap has frame axes (1..T both ways) and a colour bar of its ramp", async () => {
+    const s = await page.evaluate(() => ({ ticks: viewerState.attentionTicks, R: viewerState.heatRect,
+      B: viewerState.colorbarRect, T: viewerState.frames }));
+    const { ticks, R, B, T } = s;
+    for (const axis of ["x", "y"]) {
+      const tk = ticks[axis];
+      assert(tk.length >= 3 && tk[0].frame === 1 && tk[tk.length - 1].frame === T, `${axis} ticks ${JSON.stringify(tk)}`);
+      const lo = axis === "x" ? R.x : R.y, size = axis === "x" ? R.w : R.h;
+      tk.forEach((k, i) => {
+        close(k.px, lo + (k.frame - 0.5) * size / T, 0.01, `${axis} tick ${k.frame}`);
+        if (i) assert(k.px > tk[i - 1].px, `${axis} ticks in order`);
+      });
+    }
+    const px = await page.evaluate(([R, B, ticks]) => {
+      const c = document.getElementById("attention"), g = c.getContext("2d");
+      const at = (x, y) => Array.from(g.getImageData(Math.round(x), Math.round(y), 1, 1).data.slice(0, 3));
+      return { top: at(B.x + B.w / 2, B.y + 1), mid: at(B.x + B.w / 2, B.y + B.h / 2), bottom: at(B.x + B.w / 2, B.y + B.h - 2),
+        xtick: at(ticks.x[1].px, R.y + R.h + 4), ytick: at(R.x - 4, ticks.y[1].px),
+        // the axis titles are ink: dark pixels left of the map and below its ticks
+        ink: (() => { let n = 0; const d = g.getImageData(0, R.y, R.x - 22, R.h).data;
+          for (let i = 0; i < d.length; i += 4) if (d[i + 3] > 100) n++; return n; })() };
+    }, [R, B, ticks]);
+    const near = (a, b, tol) => a.every((v, k) => Math.abs(v - b[k]) <= tol);
+    assert(near(px.top, [253, 231, 37], 12), "bar top (weight 1): " + px.top);
+    assert(near(px.mid, [33, 145, 140], 20), "bar middle (1/n): " + px.mid);
+    assert(near(px.bottom, [68, 1, 84], 12), "bar bottom (1/n^2): " + px.bottom);
+    assert(near(px.xtick, [73, 80, 87], 60) && near(px.ytick, [73, 80, 87], 60), `tick marks ${px.xtick} ${px.ytick}`);
+    assert(px.ink > 50, "no y-axis title drawn");
   });
 
   await test("the class bars match the API's probabilities", async () => {
@@ -242,6 +321,7 @@ async function shot(page, name) {
     const s = await page.evaluate(() => viewerState);
     assert(s.reaction[0].length === 15, "sbu15 joints");
     assert(await colourCount(page, "view", ACTOR) > 100 && await colourCount(page, "view", REACTOR) > 100, "figures");
+    await checkPeople("sbu15 frame 10");
     await shot(page, "sbu15");
   });
 
