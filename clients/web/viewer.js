@@ -44,6 +44,7 @@ const state = {
   fileStart: null,       // the reactor start a dropped file carries, or null
   start: null,           // what a seeded model starts from: "file" | "facing" | "partner" | an example url
   partnerStart: null,    // the first pose of a partner file
+  startChosen: false,    // the person picked the start in its select
   screen: [],            // per figure drawn: {who, joints: [[x, y, depth]], head: [x, y, r], trunk: [[x, y]...]}
   heatRect: null,        // where the heatmap is on its canvas {x, y, w, h}
   colorbarRect: null,    // and its colour bar
@@ -155,6 +156,13 @@ function setInput(body, name, detail) {
   state.actor = body.actor;
   state.frames = body.actor.length;
   state.fileStart = state.example ? null : body.reactor_start || null;
+  // an input that brings its own reactor start (an example, a file with both
+  // people) starts from it; one that does not keeps a start the person chose
+  // in the select, else faces the actor
+  if (state.example || state.fileStart || !state.startChosen) {
+    state.start = null;
+    state.startChosen = false;
+  }
   state.reaction = [];
   state.attention = null;
   state.probabilities = state.labels = state.predicted = state.realism = null;
@@ -833,6 +841,7 @@ async function loadPartner(file) {
     const body = parseMotion(await file.text(), file.name);
     state.partnerStart = body.actor[0];
     state.start = "partner";
+    state.startChosen = true;
     fillStarts();
     message("reactor start: the first frame of " + file.name, "info");
   } catch (e) {
@@ -853,6 +862,7 @@ async function init() {
   });
   $("start").addEventListener("change", (e) => {
     state.start = e.target.value;
+    state.startChosen = true;
     if (state.start === "partner" && !state.partnerStart) $("start-file").click();
   });
   $("start-file").addEventListener("change", (e) => { if (e.target.files[0]) loadPartner(e.target.files[0]); });

@@ -51,6 +51,26 @@ async function colourCount(page, id, rgb, tol = 40) {
   }, [id, rgb, tol]);
 }
 
+// A real drop of a file on an element (a DataTransfer with a File, as a
+// browser builds one when a file is dragged from the desktop).
+async function dropFile(page, selector, name, text) {
+  const dt = await page.evaluateHandle(([name, text]) => {
+    const dt = new DataTransfer();
+    dt.items.add(new File([text], name, { type: "" }));
+    return dt;
+  }, [name, text]);
+  await page.dispatchEvent(selector, "drop", { dataTransfer: dt });
+}
+
+const REPO = path.join(__dirname, "..", "..");
+function reactgan(args, input) {
+  const p = require("child_process").spawnSync(path.join(REPO, "build", "reactgan"), args.map(String),
+    { input, encoding: "utf8", timeout: 60000 });
+  if (p.status !== 0) throw new Error("reactgan " + args.join(" ") + ": " + p.stderr);
+  return p.stdout;
+}
+const maxdiff = (a, b) => Math.max(...a.flatMap((p, t) => p.flatMap((j, k) => j.map((x, c) => Math.abs(x - b[t][k][c])))));
+
 async function shot(page, name) {
   fs.mkdirSync(ART, { recursive: true });
   await page.screenshot({ path: path.join(ART, `viewer-${name}.png`) });
@@ -323,6 +343,141 @@ async function shot(page, name) {
     assert(await colourCount(page, "view", ACTOR) > 100 && await colourCount(page, "view", REACTOR) > 100, "figures");
     await checkPeople("sbu15 frame 10");
     await shot(page, "sbu15");
+  });
+
+  await test("drag and drop: a BVH take, mapped onto the model's skeleton as reactgan maps it, reacted to", async () => {
+    await page.selectOption("#model", models.default);
+    await page.waitForFunction((m) => viewerState.model === m && viewerState.example, models.default);
+    const file = path.join(REPO, "tests", "fixtures", "bvh", "cmu_wave.bvh");
+    await dropFile(page, "#view", "cmu_wave.bvh", fs.readFileSync(file, "utf8"));
+    await page.waitForFunction(() => viewerState.example === null && viewerState.inputName === "cmu_wave.bvh");
+    const s = await page.evaluate(() => viewerState);
+    const want = JSON.parse(reactgan(["bvh", "import", file, "--skeleton", "hh8", "-o", "-"])).actor;
+    assert(s.frames === want.length && s.frames === 31, `${s.frames} frames (120 fps to 30)`);
+    assert(maxdiff(s.actor, want) < 1e-6, "not reactgan's mapping: " + maxdiff(s.actor, want));
+    assert(/BVH mapped onto hh8/.test(await page.textContent("#message")), "message");
+    assert((await page.$eval("#example", (e) => e.selectedOptions[0].textContent)) === "file: cmu_wave.bvh",
+      "the example select does not name the file");
+    const n0 = s.reactCount;
+    await page.click("#react");
+    await page.waitForFunction((n0) => viewerState.reactCount === n0 + 1, n0, { timeout: 20000 });
+    await page.evaluate(() => { viewer.pause(); viewer.setFrame(15); });
+    await checkPeople("the BVH take's reaction");
+    await shot(page, "bvh");
+  });
+
+  await test("the reaction downloads as a BVH that reactgan reads back", async () => {
+    const [dl] = await Promise.all([page.waitForEvent("download"), page.click("#save-bvh")]);
+    assert(dl.suggestedFilename() === "cmu_wave-hh8.bvh", dl.suggestedFilename());
+    const text = fs.readFileSync(await dl.path(), "utf8");
+    const back = JSON.parse(reactgan(["bvh", "import", "-", "--units", "cm", "--fps", "0", "-o", "-"], text)).actor;
+    const s = await page.evaluate(() => viewerState);
+    assert(back.length === s.reaction.length, `${back.length} frames`);
+    // the root (torso) is placed exactly; the rest within the reaction's bone-length changes
+    close(maxdiff(back.map((p) => [p[0]]), s.reaction.map((p) => [p[0]])), 0, 1e-5, "torso");
+    assert(text.startsWith("HIERARCHY\nROOT torso"), text.slice(0, 40));
+  });
+
+  await test("drag and drop: the datasets' .txt and a CSV, dropped on the page", async () => {
+    const T = 12;
+    const real = path.join(REPO, "..", "shared", "data", "hh", "waving", "pair_1_rec_0_user_1.txt");
+    const lines = fs.existsSync(real) ? fs.readFileSync(real, "utf8").split("\n").filter((l) => l.trim()).slice(0, T)
+      : direct.reaction.slice(0, T).map((p) => "0.033 8 " + p.flat().map((x) => (1000 * x).toFixed(3)).join(" "));
+    await dropFile(page, "#drop", "pair_1_rec_0_user_1.txt", lines.join("\n") + "\n");
+    await page.waitForFunction((T) => viewerState.frames === T && viewerState.inputName === "pair_1_rec_0_user_1.txt", T);
+    const v = lines[0].trim().split(/\s+/).map(Number);
+    close(await page.evaluate(() => viewerState.actor[0][0][0]), v[2] / 1000, 1e-9, "torso x in metres");
+    const csv = direct.reaction.slice(0, 9).map((p) => p.flat().join(",")).join("\n") + "\n";
+    await dropFile(page, "header", "motion.csv", csv);
+    await page.waitForFunction(() => viewerState.frames === 9 && viewerState.inputName === "motion.csv");
+    assert(await page.evaluate(() => viewerState.lastError === null), "an error after the drops");
+  });
+
+  await test("a CSV with a seeded model: the reactor start from the file, an example, facing the actor, a partner file", async () => {
+    const seeded = models.models.find((m) => m.start === "seeded" && m.skeleton.name === "hh8");
+    assert(seeded, "no seeded hh8 model");
+    await page.selectOption("#model", seeded.name);
+    await page.waitForFunction((m) => viewerState.model === m && viewerState.example, seeded.name);
+    assert(await page.isVisible("#start-box"), "no reactor start choice for a seeded model");
+    const J = 8, T = 10, actor = direct.reaction.slice(0, T);
+    const reactWith = async (choice) => {
+      if (choice) await page.selectOption("#start", choice);
+      const n0 = await page.evaluate(() => viewerState.reactCount);
+      await page.click("#react");
+      await page.waitForFunction((n0) => viewerState.reactCount === n0 + 1 || viewerState.lastError, n0, { timeout: 20000 });
+      const s = await page.evaluate(() => viewerState);
+      assert(s.reactCount === n0 + 1, "React failed: " + s.lastError);
+      return s;
+    };
+    // a CSV of the actor alone: the start defaults to a person facing the actor
+    await page.setInputFiles("#file", { name: "a.csv", mimeType: "text/csv", buffer: Buffer.from(actor.map((p) => p.flat().join(",")).join("\n")) });
+    await page.waitForFunction(() => viewerState.inputName === "a.csv");
+    assert(await page.inputValue("#start") === "facing", "default start " + await page.inputValue("#start"));
+    let s = await reactWith(null);
+    const facing = await page.evaluate(() => viewer.facingStart());
+    assert(JSON.stringify(s.lastRequest.reactor_start) === JSON.stringify(facing), "not the facing start");
+    assert(s.reaction.length === T, "reaction frames");
+    // the facing start is a person 1.2 m in front, turned to the actor
+    const a0 = actor[0], f0 = facing;
+    close(Math.hypot(f0[0][0] - a0[0][0], f0[0][2] - a0[0][2]), 1.2, 1e-6, "facing distance");
+    // an example's start
+    s = await reactWith("example:/v1/examples/hh8/rocket");
+    const ex = (await api("/v1/examples/hh8/rocket?model=" + seeded.name)).json;
+    assert(JSON.stringify(s.lastRequest.reactor_start) === JSON.stringify(ex.reactor_start), "not the rocket example's start");
+    const viaApi = (await api("/v1/react", { model: seeded.name, actor, reactor_start: ex.reactor_start })).json;
+    assert(JSON.stringify(s.reaction) === JSON.stringify(viaApi.reaction), "not the API's reaction");
+    // a CSV of both people, 2J joints a line: the start from the file
+    const both = actor.map((p, t) => p.concat(direct.reaction[T + t]).flat().join(",")).join("\n");
+    await page.setInputFiles("#file", { name: "ab.csv", mimeType: "text/csv", buffer: Buffer.from(both) });
+    await page.waitForFunction(() => viewerState.inputName === "ab.csv");
+    assert(await page.inputValue("#start") === "file", "a file with the reactor: start " + await page.inputValue("#start"));
+    s = await reactWith(null);
+    assert(JSON.stringify(s.lastRequest.reactor_start) === JSON.stringify(direct.reaction[T]), "not the file's reactor");
+    assert(s.actor[0].length === J, "the actor keeps J joints");
+    // a partner file, its first frame
+    await page.setInputFiles("#start-file", { name: "b.csv", mimeType: "text/csv", buffer: Buffer.from(direct.reaction.slice(20, 22).map((p) => p.flat().join(",")).join("\n")) });
+    await page.waitForFunction(() => viewerState.start === "partner");
+    s = await reactWith(null);
+    assert(JSON.stringify(s.lastRequest.reactor_start) === JSON.stringify(direct.reaction[20]), "not the partner's first frame");
+    await shot(page, "seeded-csv");
+  });
+
+  await test("an error clears when the model changes", async () => {
+    await page.setInputFiles("#file", { name: "bad.txt", mimeType: "text/plain", buffer: Buffer.from("1 2 oops\n") });
+    await page.waitForFunction(() => viewerState.lastError !== null);
+    assert(await page.getAttribute("#message", "class") === "error", "no error shown");
+    await page.selectOption("#model", models.default);
+    await page.waitForFunction((m) => viewerState.model === m && viewerState.example, models.default);
+    assert(await page.evaluate(() => viewerState.lastError) === null, "the error stayed");
+    assert(await page.getAttribute("#message", "class") !== "error", "the error is still shown");
+    assert(!/oops/.test(await page.textContent("#message")), "the old message is still shown");
+  });
+
+  await test("the chosen example's name is what is shown, also after fast changes and a dropped file", async () => {
+    const opts = await page.$$eval("#example option", (o) => o.map((x) => ({ value: x.value, text: x.textContent })));
+    const cls = (text) => text.split(" · ")[0];
+    for (const o of [opts[2], opts[0]]) {
+      await page.selectOption("#example", o.value);
+      await page.waitForFunction((u) => viewerState.example === u, o.value);
+      const info = await page.textContent("#input-info");
+      assert(info.startsWith(cls(o.text) + " "), `chose ${o.text}, shown ${info}`);
+      assert(await page.evaluate(() => viewerState.inputName) === cls(o.text), "inputName");
+    }
+    // three choices in a row, without waiting: the last one is what is shown
+    await page.evaluate((v) => { const s = document.getElementById("example");
+      for (const x of v) { s.value = x; s.dispatchEvent(new Event("change")); } }, [opts[1].value, opts[3].value, opts[2].value]);
+    await page.waitForTimeout(800);
+    const s = await page.evaluate(() => ({ example: viewerState.example, info: document.getElementById("input-info").textContent,
+      value: document.getElementById("example").value }));
+    assert(s.example === opts[2].value && s.value === opts[2].value && s.info.startsWith(cls(opts[2].text) + " "),
+      "after fast changes: " + JSON.stringify(s));
+    // a dropped file is named by the select; an example again removes that name
+    await dropFile(page, "#view", "mine.csv", direct.reaction.slice(0, 5).map((p) => p.flat().join(",")).join("\n"));
+    await page.waitForFunction(() => viewerState.inputName === "mine.csv");
+    assert((await page.$eval("#example", (e) => e.selectedOptions[0].textContent)) === "file: mine.csv", "select after a drop");
+    await page.selectOption("#example", opts[1].value);
+    await page.waitForFunction((u) => viewerState.example === u, opts[1].value);
+    assert(!(await page.$$eval("#example option", (o) => o.some((x) => x.textContent.startsWith("file:")))), "the file's option stayed");
   });
 
   if (streaming) {
