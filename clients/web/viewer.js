@@ -493,7 +493,8 @@ function bones() {
  * lines across the view (not edge-on, in profile) and the two figures
  * apart (not one behind the other), the actor's front rather than its
  * back on a tie; a little from above.  Without a reactor, the actor from
- * 55 degrees off its front.  Kept once the person orbits or zooms. */
+ * 35 degrees off its front (its shoulders at 80 % of their width).  Kept
+ * once the person orbits or zooms. */
 function defaultView(reactorPose) {
   const m = currentModel(), a = state.actor[0];
   if (!m || !a || state.cameraTouched) return;
@@ -516,7 +517,7 @@ function defaultView(reactorPose) {
       const apart = n > 1e-6 ? Math.abs(d[0] * c[1] - d[1] * c[0]) / n : 1;
       score = Math.min(side(fa), side(fb), apart) + 0.05 * front;
     } else {
-      score = -Math.abs(Math.acos(Math.max(-1, Math.min(1, front))) - 55 * Math.PI / 180);
+      score = -Math.abs(Math.acos(Math.max(-1, Math.min(1, front))) - 35 * Math.PI / 180);
     }
     if (score > best + 1e-9) { best = score; view = c; }
   }
