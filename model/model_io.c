@@ -102,7 +102,7 @@ static int parse_fps(const st_file *f, double *fps, char *err, size_t errlen)
     return 0;
 }
 
-/* "output" (docs/extensions.md): absent = absolute. */
+/* "output" (docs/model.md §3.5): absent = absolute. */
 static int parse_output(const st_file *f, int *out, char *err, size_t errlen)
 {
     static const char *const words[] = {"absolute", "residual", "anchored"};
@@ -120,7 +120,7 @@ static int parse_output(const st_file *f, int *out, char *err, size_t errlen)
                    st_printable(v, buf, sizeof buf));
 }
 
-/* "noise": the size of the noise input (docs/extensions.md); absent = 0. */
+/* "noise": the size of the noise input (docs/model.md §3.7); absent = 0. */
 static int parse_noise(const st_file *f, int *noise, char *err, size_t errlen)
 {
     const char *v = st_meta_get(f, "noise");
@@ -304,7 +304,7 @@ err:
 
 /* ---- files ----------------------------------------------------------------- */
 
-static unsigned char *read_file(const char *path, size_t *len, char *err, size_t errlen)
+unsigned char *rg_model_file_read(const char *path, size_t *len, char *err, size_t errlen)
 {
     unsigned char *buf = NULL;
     struct stat sb;
@@ -344,7 +344,7 @@ rg_model *rg_model_load(const char *path, char *err, size_t errlen)
         rg_fail(err, errlen, "no model path");
         return NULL;
     }
-    unsigned char *buf = read_file(path, &len, msg, sizeof msg);
+    unsigned char *buf = rg_model_file_read(path, &len, msg, sizeof msg);
     rg_model *m = buf ? rg_model_from_memory(buf, len, msg, sizeof msg) : NULL;
     free(buf);
     if (!m)
@@ -419,7 +419,7 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
                                                          : "absolute"},
     };
     /* "output" is written only for the extensions, so that files of the
-     * model.md layout stay exactly that */
+     * original contract's layout stay exactly that (docs/model.md §3.5) */
     int n_meta = m->cfg.output != RG_OUTPUT_ABSOLUTE ? 7 : 6, n_t = m->lay.n_tensors;
     if (m->cfg.noise) /* likewise only for the extension */
         meta[n_meta++] = (st_meta){"noise", noise};

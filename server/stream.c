@@ -36,6 +36,8 @@ typedef struct streams {
     atomic_ullong ids;
     int stopfd;          /* an eventfd, readable from the drain on */
     atomic_int stopping;
+    int closed;          /* under mu: stream_close ran, no session may start */
+    int reaping;         /* under mu: a session thread is joining ended ones */
 } streams;
 
 struct session {
@@ -152,6 +154,37 @@ static void reap(streams *m, int all)
     }
 }
 
+/* At a session thread's end: join the sessions that ended before it, so
+ * their threads' stacks go now rather than at the next session's start
+ * (200 ended sessions kept 16 MB of stacks).  One thread reaps at a time,
+ * so no two ever join each other; the last to end waits for the next. */
+static void reap_ended(streams *m, session *self)
+{
+    pthread_mutex_lock(&m->mu);
+    if (m->reaping) {
+        pthread_mutex_unlock(&m->mu);
+        return;
+    }
+    m->reaping = 1;
+    for (;;) {
+        session *found = NULL, **pp;
+        for (pp = &m->head; *pp; pp = &(*pp)->next)
+            if ((*pp)->done && *pp != self) {
+                found = *pp;
+                *pp = found->next;
+                break;
+            }
+        if (!found)
+            break;
+        pthread_mutex_unlock(&m->mu);
+        pthread_join(found->th, NULL);
+        session_free(found);
+        pthread_mutex_lock(&m->mu);
+    }
+    m->reaping = 0;
+    pthread_mutex_unlock(&m->mu);
+}
+
 void stream_drain(server *s)
 {
     streams *m = s->streams;
@@ -163,13 +196,32 @@ void stream_drain(server *s)
     }
 }
 
-void stream_shutdown(server *s)
+void stream_close(server *s)
 {
     streams *m = s->streams;
     if (!m)
         return;
     stream_drain(s);
-    reap(m, 1);
+    for (;;) {
+        reap(m, 1);
+        /* a session that started while we joined is joined on the next
+         * turn; once the list is empty under the lock, none can start */
+        pthread_mutex_lock(&m->mu);
+        int empty = m->head == NULL;
+        if (empty)
+            m->closed = 1;
+        pthread_mutex_unlock(&m->mu);
+        if (empty)
+            return;
+    }
+}
+
+void stream_free(server *s)
+{
+    streams *m = s->streams;
+    if (!m)
+        return;
+    stream_close(s);
     close(m->stopfd);
     pthread_mutex_destroy(&m->mu);
     free(m);
@@ -261,7 +313,8 @@ static int flush(session *ss)
             continue;
         if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
             struct pollfd p = {.fd = ss->fd, .events = POLLOUT};
-            int r = poll(&p, 1, WRITE_TIMEOUT_MS);
+            /* shutting down: a client that reads nothing holds it up less */
+            int r = poll(&p, 1, atomic_load(&ss->mgr->stopping) ? CLOSE_WAIT_MS : WRITE_TIMEOUT_MS);
             if (r > 0 || (r < 0 && errno == EINTR))
                 continue;
         }
@@ -428,7 +481,8 @@ static void on_start(session *ss, const cJSON *root)
         bad(ss, "reactor_start: not accepted by this model");
         goto fail;
     }
-    if (js && pj_parse_pose(js, J, "reactor_start", rs, &e) < 0) {
+    pj_limits plim = {.max_coord = s->cfg->max_coord};
+    if (js && pj_parse_pose_lim(js, J, "reactor_start", &plim, rs, &e) < 0) {
         queue_pj_error(ss, &e);
         goto fail;
     }
@@ -506,6 +560,21 @@ static int step(session *ss)
         }
         return -1;
     }
+    /* never a NaN to the client: a model that makes one (weights that
+     * overflow) ends the session with a named error */
+    size_t n = (size_t)ss->joints * 3;
+    for (size_t i = 0; i < n + (ss->want_attention ? (size_t)rg_stream_frames(ss->st) : 0); i++) {
+        rg_real x = i < n ? ss->reaction[i] : ss->attn[i - n];
+        if (!isfinite(x)) {
+            snprintf(err, sizeof err,
+                     "model %.64s: produced a non-finite number (%s, value %zu); its weights are "
+                     "likely corrupt",
+                     ss->v->name, i < n ? "reaction" : "attention", i < n ? i : i - n);
+            queue_error(ss, 500, "internal_error", err);
+            end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
+            return -1;
+        }
+    }
     met_stream_frames(1);
     ss->pending_frames++;
     return 0;
@@ -528,7 +597,8 @@ static void on_frame(session *ss, const cJSON *root)
         bad(ss, "pose: missing, expected a list of %d joints", ss->joints);
         return;
     }
-    if (pj_parse_pose(jp, ss->joints, "pose", ss->pose, &e) < 0) {
+    pj_limits plim = {.max_coord = ss->srv->cfg->max_coord};
+    if (pj_parse_pose_lim(jp, ss->joints, "pose", &plim, ss->pose, &e) < 0) {
         queue_pj_error(ss, &e);
         return;
     }
@@ -570,6 +640,17 @@ static void on_end(session *ss)
     }
     const rg_config *c = rg_model_config(ss->v->m);
     int N = c->n_classes, best = 0;
+    int finite = isfinite(realism);
+    for (int k = 0; k <= N; k++)
+        finite &= isfinite(probs[k]) != 0;
+    if (!finite) {
+        snprintf(err, sizeof err,
+                 "model %.64s: produced a non-finite number (summary); its weights are likely corrupt",
+                 ss->v->name);
+        queue_error(ss, 500, "internal_error", err);
+        end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
+        return;
+    }
     for (int k = 1; k < N; k++)
         if (probs[k] > probs[best])
             best = k;
@@ -598,7 +679,8 @@ static void on_text(session *ss, const uint8_t *data, size_t len)
 {
     cJSON *root = NULL;
     pj_error e;
-    pj_limits lim = {.max_body = STREAM_MAX_MESSAGE};
+    /* a message holds a pose at most: J lists of 3 numbers, and a few keys */
+    pj_limits lim = {.max_body = STREAM_MAX_MESSAGE, .max_values = RG_MAX_JOINTS * 4 + 1024};
     char q[400];
     if (pj_parse_json((const char *)data, len, &lim, &root, &e) < 0) {
         if (strncmp(e.message, "body: ", 6) == 0) { /* a message here, not a body */
@@ -651,6 +733,12 @@ static void on_binary(session *ss, const uint8_t *data, size_t len)
         if (!isfinite(f)) {
             bad(ss, "binary frame: value %zu (joint %zu, coordinate %zu) is not a finite number",
                 i, i / 3, i % 3);
+            return;
+        }
+        if (fabsf(f) > (float)ss->srv->cfg->max_coord) {
+            bad(ss, "binary frame: value %zu (joint %zu, coordinate %zu): %.9g is out of range, "
+                    "|x| <= %d",
+                i, i / 3, i % 3, (double)f, ss->srv->cfg->max_coord);
             return;
         }
         ss->pose[i] = (rg_real)f;
@@ -868,6 +956,7 @@ static void *session_main(void *arg)
     pthread_mutex_lock(&m->mu);
     ss->done = 1;
     pthread_mutex_unlock(&m->mu);
+    reap_ended(m, ss);
     return NULL;
 }
 
@@ -908,9 +997,13 @@ void stream_start(server *s, const char *request_id, const char *extra_in, size_
     int fl = fcntl(sock, F_GETFL);
     if (fl >= 0)
         fcntl(sock, F_SETFL, fl | O_NONBLOCK);
+    pthread_mutex_lock(&m->mu);
+    if (m->closed) { /* the daemon is stopping: no thread may start now */
+        pthread_mutex_unlock(&m->mu);
+        goto fail;
+    }
     atomic_fetch_add(&m->running, 1);
     met_stream_session(1);
-    pthread_mutex_lock(&m->mu);
     if (pthread_create(&ss->th, NULL, session_main, ss) != 0) {
         pthread_mutex_unlock(&m->mu);
         atomic_fetch_sub(&m->running, 1);

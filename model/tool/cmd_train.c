@@ -65,6 +65,8 @@ typedef struct train_run {
     rg_augment aug;
     int epochs, batch, window, stride, val_stride, holdout, val_subject, every, first_epoch;
     int lr_schedule, warmup, keep_best, select;
+    int stop_after; /* stop (with a checkpoint) after this epoch; 0: run to --epochs */
+    int stopped;
     double lr, lr_d, lr_min;
     unsigned long long seed;
     rg_rng shuffle, aug_rng;
@@ -76,6 +78,9 @@ typedef struct train_run {
     int *order;
     rg_real *x0;
     int noise_k;          /* noise models: candidates per window (variety loss) */
+    double teacher;       /* scheduled sampling: the first epoch's teacher-forcing probability */
+    double teacher_now;   /* this epoch's */
+    unsigned char *force; /* [batch][T] */
     rg_real *cand, *z;    /* [K][batch][Z], [batch][Z] */
 } train_run;
 
@@ -191,6 +196,7 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         opts_int(o, "--checkpoint-every", 0, 1000000, &r->every) ||
         opts_int(o, "--warmup", 0, 1000000, &r->warmup) ||
         opts_int(o, "--noise-k", 1, 64, &r->noise_k) ||
+        opts_int(o, "--stop-after", 0, 1000000, &r->stop_after) ||
         opts_int(o, "--threads", 1, 16, &r->to.threads) || opts_u64(o, "--seed", &r->seed) ||
         opts_double(o, "--lr", 0, 10, &r->lr) || opts_double(o, "--lr-d", 0, 10, &r->lr_d) ||
         opts_double(o, "--lr-min", 0, 1, &r->lr_min) ||
@@ -200,6 +206,7 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         opts_double(o, "--beta", 0, 1e6, &r->to.beta) ||
         opts_double(o, "--gamma", 0, 1e6, &r->to.gamma) ||
         opts_double(o, "--vel", 0, 1e6, &r->to.vel) ||
+        opts_double(o, "--teacher", 0, 1, &r->teacher) ||
         opts_double(o, "--guide", 0, 1e6, &r->to.guide) ||
         opts_double(o, "--guide-width", 0.01, 10, &r->to.guide_width))
         return rg_fail(err, errlen, "bad option");
@@ -291,7 +298,12 @@ static int train_epoch(train_run *r, rg_losses *mean, char *err, size_t errlen)
             memcpy(r->x0 + (size_t)b * D, r->train.b + w * per, D * sizeof *xb);
             y[b] = r->train.label[w];
         }
-        rg_batch bt = {B, T, xa, xb, seeded ? r->x0 : NULL, y, NULL};
+        rg_batch bt = {B, T, xa, xb, seeded ? r->x0 : NULL, y, NULL, NULL};
+        if (r->teacher_now > 0) { /* each step of each window forced with this probability */
+            for (int i = 0; i < B * T; i++)
+                r->force[i] = rg_rng_uniform(&r->aug_rng) < r->teacher_now;
+            bt.force = r->force;
+        }
         const int Z = rg_model_config(r->m)->noise;
         if (Z) { /* K draws per window, drawn here so that threads do not change them */
             for (size_t i = 0; i < (size_t)r->noise_k * B * Z; i++)
@@ -382,6 +394,8 @@ static void curve_report(FILE *f, const char *name, const rg_val_report *v)
     fputs(", ", f);
     json_num(f, "jitter_ratio", rg_motion_jitter_ratio(m));
     fputs(", ", f);
+    json_num(f, "slow_hand_ratio", rg_motion_slow_ratio(m));
+    fputs(", ", f);
     json_num(f, "att_entropy", rg_motion_mean(m->att_entropy, m->n_att));
     fputs(", ", f);
     json_num(f, "att_variation", rg_motion_mean(m->att_variation, m->n_att));
@@ -446,6 +460,8 @@ static int run_epochs(train_run *r, char *err, size_t errlen)
     double t_start = now();
     for (int e = r->first_epoch; e < r->epochs; e++) {
         double t0 = now(), lr = lr_at(r, e, r->lr);
+        /* scheduled sampling (Bengio et al. 2015): linearly down to 0 by the last epoch */
+        r->teacher_now = r->epochs > 1 ? r->teacher * (1 - (double)e / (r->epochs - 1)) : 0;
         rg_trainer_set_lr(r->tr, lr, r->lr_d > 0 ? lr_at(r, e, r->lr_d) : 0);
         rg_losses l;
         if (train_epoch(r, &l, err, errlen) < 0)
@@ -473,9 +489,16 @@ static int run_epochs(train_run *r, char *err, size_t errlen)
         double secs = now() - t0, per = (now() - t_start) / (e + 1 - r->first_epoch);
         progress(r, e + 1, lr, &l, have_val ? &val : NULL, best, secs, per * (r->epochs - e - 1));
         curve_line(r, e + 1, lr, secs, &l, have_val ? &val : NULL, have_test ? &test : NULL, best);
-        if (((r->every && (e + 1) % r->every == 0) || e + 1 == r->epochs) &&
+        int stop = r->stop_after && e + 1 == r->stop_after && e + 1 < r->epochs;
+        if (((r->every && (e + 1) % r->every == 0) || e + 1 == r->epochs || stop) &&
             save_ckpt(r, e + 1, err, errlen) < 0)
             return -1;
+        if (stop) {
+            fprintf(stderr, "train: stopped after epoch %d of %d; continue with --resume %s\n",
+                    e + 1, r->epochs, r->ckpt_path);
+            r->stopped = 1;
+            return 0;
+        }
     }
     if (r->keep_best && r->best_epoch)
         return 0; /* the kept epoch is already in OUT */
@@ -516,6 +539,7 @@ static void run_free(train_run *r)
     free(r->x0);
     free(r->cand);
     free(r->z);
+    free(r->force);
 }
 
 /* The normalization statistics of the training set as augmentation will
@@ -655,7 +679,8 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
         return -1;
     r->order = malloc((size_t)r->train.n * sizeof *r->order);
     r->x0 = malloc((size_t)r->batch * r->train.D * sizeof *r->x0);
-    if (!r->order || !r->x0)
+    r->force = malloc((size_t)r->batch * r->window);
+    if (!r->order || !r->x0 || !r->force)
         return rg_fail(err, errlen, "out of memory");
     const int Z = rg_model_config(r->m)->noise;
     if (Z && (!(r->cand = malloc((size_t)r->noise_k * r->batch * Z * sizeof *r->cand)) ||
@@ -715,8 +740,12 @@ int cmd_train(int argc, char **argv)
          "weight of the guided-attention term (attention far from the concurrent actor frame costs; 0: off)",
          NULL},
         {"--guide-width", NULL, "G", "0.2", "guided attention: the free band, as a fraction of the window", NULL},
+        {"--teacher", NULL, "P", "0",
+         "scheduled sampling: feed the decoder B's true previous pose with probability P, "
+         "decaying to 0 at the last epoch (0: its own output always, model.md)",
+         NULL},
         {"--reduce", NULL, "sum|mean", "sum",
-         "reconstruction terms summed over a window (model.md) or divided by their count", NULL},
+         "reconstruction terms summed over a window (docs/model.md §5) or divided by their count", NULL},
         {"--terms", NULL, "LIST", "adv,cls,bone,con,l1", "loss terms in use (ablations; vel: --vel)", NULL},
         {"--augment", NULL, "LIST", "none",
          "re-draw the training windows every epoch: swap,mirror,warp,noise (or none)", NULL},
@@ -739,11 +768,11 @@ int cmd_train(int argc, char **argv)
         {"--start", NULL, "zero|seeded", "zero", "new model: x̂_0 zero or B's first pose", NULL},
         {"--skeleton", NULL, "NAME", NULL, "new model: checked against the data's skeleton", NULL},
         {"--output", NULL, "absolute|residual|anchored", "absolute",
-         "new model: absolute pose (model.md), residual x̂_t = x̂_{t-1} + W ĥ_t + b, or anchored "
-         "x̂_t = x̂_0 + W ĥ_t + b",
+         "new model: absolute pose, residual x̂_t = x̂_{t-1} + W ĥ_t + b, or anchored "
+         "x̂_t = x̂_0 + W ĥ_t + b (docs/model.md §3.5)",
          NULL},
         {"--noise", NULL, "Z", "0",
-         "new model: a noise input of Z values, one reaction per draw (docs/extensions.md)", NULL},
+         "new model: a noise input of Z values, one reaction per draw (docs/model.md §3.7)", NULL},
         {"--noise-k", NULL, "K", "4",
          "noise models: draws per window, the best-reconstructing one trained (variety loss)", NULL},
         {"--he", NULL, "N", "60", "new model: encoder size per part", NULL},
@@ -752,6 +781,8 @@ int cmd_train(int argc, char **argv)
         {"--hdisc", NULL, "N", "64", "new model: discriminator size", NULL},
         {"--actor-travel", NULL, NULL, NULL, "SBU: the person who travels farther is A", NULL},
         {"--checkpoint-every", NULL, "K", "10", "write the checkpoint every K epochs (0: at the end)", NULL},
+        {"--stop-after", NULL, "E", "0",
+         "stop after epoch E with a checkpoint, to go on later with --resume (0: run to --epochs)", NULL},
         {"--seed", NULL, "S", "1", "seed of the weights, the shuffling and the augmentation", NULL},
         {"--threads", NULL, "N", "2", "threads (the batch is split between them)", NULL},
         {0},
@@ -785,6 +816,10 @@ int cmd_train(int argc, char **argv)
             rg_augment_active(&r.aug) ? ", augmented every epoch" : "");
     if (run_epochs(&r, err, sizeof err) < 0)
         goto done;
+    if (r.stopped) {
+        status = 0;
+        goto done;
+    }
     if (r.keep_best && r.best_epoch)
         fprintf(stderr, "train: kept epoch %d (best validation %s %.4f)\n", r.best_epoch,
                 r.select == SEL_AFD ? "AFD" : "motion score", r.best_score);

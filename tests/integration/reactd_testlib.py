@@ -15,14 +15,41 @@ import signal
 import subprocess
 import time
 
+import pytest
 import requests
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# The real recordings (docs/data.md) are read in place, outside the repository.
+DATA = os.path.join(os.path.dirname(REPO), "shared", "data")
 REACTGAN = os.path.join(REPO, "build", "reactgan")  # makes the test models
 SANITIZER_MARKS = ("ERROR: AddressSanitizer", "LeakSanitizer", "runtime error:",
                    # valgrind (tests/valgrind/reactd)
                    "Invalid read", "Invalid write", "uninitialised value", "definitely lost")
 SMALL = ["--he", "8", "--ha", "8", "--hd", "8", "--hdisc", "4"]
+
+# The environments the signal, reload and drain tests run in: the one the
+# deployment files set (one OpenBLAS thread), and the one a user has, where
+# OpenBLAS starts its pool thread before main() with no signal blocked.
+# Daemon(env=...) removes a variable whose value is None.
+BLAS_ENVS = {"blas1": {"OPENBLAS_NUM_THREADS": "1"},
+             "user-env": {"OPENBLAS_NUM_THREADS": None, "OMP_NUM_THREADS": None,
+                          "GOTO_NUM_THREADS": None}}
+
+
+def real_data(*parts):
+    """The path of a file or directory of the real recordings, for a test
+    whose name says it needs them (test_*real*).  Missing, the test is
+    skipped with where the data comes from -- or fails when
+    REACTD_REQUIRE_DATA=1, which CI sets where the data is present, so that a
+    broken setup cannot pass as a skip."""
+    path = os.path.join(DATA, *parts)
+    if os.path.exists(path):
+        return path
+    if os.environ.get("REACTD_REQUIRE_DATA") == "1":
+        pytest.fail(f"{path} is missing, and REACTD_REQUIRE_DATA=1 says the real data must be there")
+    pytest.skip(f"{path} is missing: this test reads the real recordings from {DATA} (the hh "
+                "interactions of Buetepage et al. 2020, an SBU Kinect Interaction file); "
+                "docs/data.md says where to obtain them")
 
 
 def actor(T, joints=8, seed=0):
@@ -71,16 +98,21 @@ def make_models(d):
 
 
 class Daemon:
-    """One reactd process."""
+    """One reactd process.  env: variables to set on top of the test's own
+    environment (OPENBLAS_NUM_THREADS=1 unless it says otherwise); a value of
+    None removes the variable (BLAS_ENVS)."""
 
-    def __init__(self, args, log_path, env=None, cwd=None):
+    def __init__(self, args, log_path, env=None, cwd=None, port="0"):
         self.log_path = str(log_path)
-        self.args = [reactd_bin(), "--port", "0", *args]
+        self.args = [reactd_bin(), "--port", str(port), *args]
         e = dict(os.environ)
         e.setdefault("ASAN_OPTIONS", "detect_leaks=1")
         e.setdefault("OPENBLAS_NUM_THREADS", "1")
-        if env:
-            e.update(env)
+        for k, v in (env or {}).items():
+            if v is None:
+                e.pop(k, None)
+            else:
+                e[k] = v
         self.logf = open(self.log_path, "wb")
         self.proc = subprocess.Popen(self.args, stdout=subprocess.DEVNULL, stderr=self.logf,
                                      env=e, cwd=cwd or REPO)

@@ -26,7 +26,8 @@ import pytest
 import requests
 import websockets
 
-from reactd_testlib import actor, copy_models, make_model, pose, reactgan_for_daemon
+from reactd_testlib import (BLAS_ENVS, actor, copy_models, make_model, pose, reactd_bin,
+                            reactgan_for_daemon)
 
 GUID = "258EAFA5-E914-47DA-95CA-C5AB0DC85B11"
 KEY = base64.b64encode(b"0123456789abcdef").decode()
@@ -617,8 +618,9 @@ def test_frame_limit_and_idle(start_daemon, models_dir):
     assert metric(d, 'reactd_stream_sessions_total{outcome="frame_limit"}') == 1
 
 
-def test_drain(start_daemon, models_dir):
-    d = start_daemon(["--models", models_dir])
+@pytest.mark.parametrize("blas", list(BLAS_ENVS))
+def test_drain(start_daemon, models_dir, blas):
+    d = start_daemon(["--models", models_dir], env=BLAS_ENVS[blas])
     raws = [Raw(d.port).open() for _ in range(3)]
     raws[0].start("hh8-online")
     raws[0].text({"type": "frame", "pose": pose()})
@@ -635,9 +637,10 @@ def test_drain(start_daemon, models_dir):
     assert "streaming sessions" in d.log()
 
 
-def test_reload_keeps_the_session_model(start_daemon, models_dir, tmp_path):
+@pytest.mark.parametrize("blas", list(BLAS_ENVS))
+def test_reload_keeps_the_session_model(start_daemon, models_dir, tmp_path, blas):
     md = copy_models(models_dir, tmp_path / "models")
-    d = start_daemon(["--models", md])
+    d = start_daemon(["--models", md], env=BLAS_ENVS[blas])
     seq = actor(12, 8, seed=21)
     _, ref, _ = run(stream_text(d, "hh8-online", seq, ret=()))
     r = Raw(d.port).open()
@@ -737,17 +740,35 @@ def test_load_64_sessions(sd):
     wait_sessions(sd, 0)
 
 
-def test_latency_one_session(sd):
-    """Per-frame round trip of one session, from the client (reported)."""
+def test_long_session_in_lockstep(sd, models_dir, tmp_path):
+    """300 frames in one session, each sent once the previous one is answered:
+    one reaction per frame, in order, equal to `reactgan infer --causal` on the
+    whole sequence (the session's state carried over 300 steps), a summary of
+    300 frames, and 300 frames counted by /metrics.  The round trip is printed
+    for information only: timing is `make bench`'s business, not a test's."""
+    wait_sessions(sd, 0)
+    f0 = metric(sd, "reactd_stream_frames_total")
+    seq = actor(300, 8, seed=5)
     r = Raw(sd.port).open()
     r.start("hh8-online")
-    lat = []
-    for p in actor(300, 8, seed=5):
+    out, lat = [], []
+    for p in seq:
         ts = time.perf_counter()
         r.text({"type": "frame", "pose": p})
-        r.json()
+        out.append(r.json())
         lat.append(time.perf_counter() - ts)
+    r.text({"type": "end"})
+    summary = r.json()
     r.close()
+    assert [m["type"] for m in out] == ["reaction"] * 300
+    assert [m["t"] for m in out] == list(range(300))
+    want = reactgan_infer(models_dir, "hh8-online", {"model": "hh8-online", "actor": seq,
+                                                      "reactor_start": pose(8, seed=99)}, tmp_path)
+    for t, m in enumerate(out):
+        assert close_all(m["pose"], want["reaction"][t], 1e-5), t
+    assert summary["type"] == "summary" and summary["frames"] == 300, summary
+    wait_sessions(sd, 0)
+    assert metric(sd, "reactd_stream_frames_total") - f0 == 300
     lat.sort()
     print(f"\nstream one session: 300 frames, round trip median "
           f"{statistics.median(lat) * 1e3:.3f} ms, p99 {lat[int(0.99 * len(lat))] * 1e3:.3f} ms",
@@ -780,3 +801,80 @@ def test_interactive_client(sd):
     assert '"message":"pose: expected 8 joints, got 1"' in out
     assert '< {"type":"summary","frames":1,' in out
     assert "Connection closed: 1000 (OK)." in out
+
+
+# ---- issue #12: coordinates out of range, non-finite outputs, message size ------------------
+
+
+def test_coordinates_out_of_range(sd):
+    """A far pose is refused with a named error and the session goes on (a
+    first f32 frame of 3.4e38 used to answer NaN and poison the session)."""
+    far = pose()
+    far[3][1] = 3.4e38
+    r = Raw(sd.port).open()
+    r.start("hh8", encoding="f32")
+    r.binary(pack(far))
+    assert r.error() == ("binary frame: value 10 (joint 3, coordinate 1): 3.39999995e+38 is out "
+                         "of range, |x| <= 10000")
+    r.binary(pack(pose()))
+    op, b = r.recv()
+    assert op == 2 and all(abs(x) < 100 for x in struct.unpack("<24f", b))
+    r.close()
+    r = Raw(sd.port).open()
+    r.start("hh8")
+    r.text({"type": "frame", "pose": far})
+    assert r.error() == "pose[3][1]: 3.4e+38 is out of range, |x| <= 10000"
+    r.text({"type": "frame", "pose": pose()})
+    assert r.json()["t"] == 0
+    rs = pose(8, seed=99)
+    rs[0][0] = -2e4
+    r2 = Raw(sd.port).open()
+    r2.text({"type": "start", "model": "hh8-online", "reactor_start": rs})
+    assert r2.error() == "reactor_start[0][0]: -20000 is out of range, |x| <= 10000"
+    r.close()
+    r2.close()
+
+
+def test_a_message_of_many_values_is_refused(sd):
+    r = Raw(sd.port).open()
+    r.start("hh8")
+    r.text('{"type": "frame", "pose": [' + ",".join(["0"] * 30000) + "]}")
+    assert r.error(413).startswith("message: more than ")
+    r.text({"type": "frame", "pose": pose()})
+    assert r.json()["t"] == 0
+    r.close()
+
+
+def test_non_finite_output_ends_the_session(start_daemon, tmp_path):
+    from test_server import huge_weights_model
+    huge_weights_model(tmp_path, "hh8-online", ("--skeleton", "hh8", "--causal", "--start",
+                                                "seeded"))
+    d = start_daemon(["--models", str(tmp_path)])
+    for enc in ("json", "f32"):
+        r = Raw(d.port).open()
+        r.start("hh8-online", encoding=enc)
+        if enc == "f32":
+            r.binary(pack(pose()))
+        else:
+            r.text({"type": "frame", "pose": pose()})
+        m = r.error(500)
+        assert m.startswith("model hh8-online: produced a non-finite number (reaction, value "), m
+        assert r.closed()[0] == 1011
+        r.close()
+
+
+def test_memory_after_sessions_end(start_daemon, models_dir):
+    """Issue #12: RSS after rounds of concurrent sessions comes back down.
+    It used to rise and stay: ended sessions' threads were joined only when
+    the next session started (their stacks stayed), and glibc's moving mmap
+    threshold put the next round's stream states on the heap.  Normal build
+    only (the sanitizers' memory would swamp the figures)."""
+    if any(x in reactd_bin() for x in ("asan", "valgrind")):
+        pytest.skip("RSS figures on the normal build only")
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "bench"))
+    import session_rss
+    d = start_daemon(["--models", models_dir, "--max-sessions", "64", "--max-frames", "4096"])
+    start = session_rss.rss_mb(d.proc.pid)
+    rounds = [session_rss.round_(d.port, d.proc.pid, 64, 5) for _ in range(3)]
+    print(f"\nRSS {start} MB at start; with 64 sessions open / after: {rounds}", file=sys.stderr)
+    assert rounds[-1][1] - start < 8, (start, rounds)

@@ -10,7 +10,7 @@
 
 #include <stdlib.h>
 
-#define HH_FILE "../shared/data/hh/shaking/pair_2_rec_1_user_1.txt"
+#define HH_FILE TEST_DATA_DIR "/hh/shaking/pair_2_rec_1_user_1.txt"
 
 static int parse(const char *text, rg_bvh *b, char *err, size_t errlen)
 {
@@ -601,9 +601,10 @@ static void test_solve_errors(void)
  * lengths' deviation, summed along the chain from the root. */
 static void test_round_trip_real(void)
 {
+    TEST_NEED_DATA(HH_FILE);
     FILE *f = fopen(HH_FILE, "r");
     if (!f) {
-        CHECK(0, "%s is missing: run from the repository root beside ../shared/data", HH_FILE);
+        CHECK(0, "%s: cannot open", HH_FILE);
         return;
     }
     enum { T = 200, J = 8 };

@@ -1,10 +1,16 @@
 /* test_gradcheck.c -- analytic gradients of every parameter tensor of G and
- * D, for each loss term on its own and for L_D and L_G whole, against
- * central finite differences.  In the double-precision build (make f64) the
- * maximum relative error must be <= 1e-6 (relative to the larger of the two
- * values, or to a thousandth of the tensor's largest gradient entry when
- * both are smaller); the float build runs the same checks with a
- * float-sized tolerance. */
+ * D, for each loss term on its own and for L_D and L_G whole (causal,
+ * seeded, with the velocity term, mean-reduced terms and a noise input too),
+ * against fourth-order central finite differences at sampled entries of each
+ * tensor (the first, the last and three at random).
+ *
+ * The checks run in the double-precision build (make f64, build-f64/): the
+ * largest relative error must be <= 1e-6, relative to the larger of the two
+ * values, or to a thousandth of the tensor's largest gradient entry when both
+ * are smaller.  test_wrong_gradient_is_caught shows that one entry off by 1%
+ * fails them.  In the float build, float rounding swamps a finite
+ * difference, so only test_threads_agree runs there (two threads give the
+ * one-thread gradient); the checks are compiled but not run. */
 #include "generator.h"
 #include "model.h"
 #include "rng.h"
@@ -18,7 +24,7 @@
 #ifdef RG_DOUBLE
 #define FD_STEP 3e-4
 #define FD_TOL 1e-6
-#else
+#else /* compiled, not run (main) */
 #define FD_STEP 1e-2
 #define FD_TOL 1
 #endif
@@ -29,12 +35,13 @@ static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 
 /* Variants the next fixture_init makes: a noise input of this size, the
  * mean-reduced terms (--reduce mean). */
-static int fx_noise, fx_mean_terms, fx_anchored;
+static int fx_noise, fx_mean_terms, fx_anchored, fx_force;
 
 typedef struct fixture {
     rg_model *m;
     rg_trainer *tr;
     rg_real xa[B * T * 24], xb[B * T * 24], x0[B * 24], z[B * 4];
+    unsigned char force[B * T];
     int y[B];
     rg_batch batch;
 } fixture;
@@ -119,7 +126,10 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     o.guide_width = 0.3;
     o.mean_terms = fx_mean_terms;
     f->tr = rg_trainer_new(f->m, B, T, &o, err, sizeof err);
-    f->batch = (rg_batch){B, T, f->xa, f->xb, seeded ? f->x0 : NULL, f->y, fx_noise ? f->z : NULL};
+    for (int i = 0; i < B * T; i++)
+        f->force[i] = (i * 7 + 3) % 5 < 2; /* about 2 steps in 5 forced */
+    f->batch = (rg_batch){B, T, f->xa, f->xb, seeded ? f->x0 : NULL, f->y, fx_noise ? f->z : NULL,
+                          fx_force ? f->force : NULL};
 }
 
 static void fixture_free(fixture *f)
@@ -221,6 +231,17 @@ static void test_g_all_noise(void)
     gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, noise, causal seeded");
     fx_noise = 0;
 }
+/* teacher forcing: a forced step's input is B's frame, a constant */
+static void test_g_teacher_forcing(void)
+{
+    fx_force = 1;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 0, 1, "L_G all + vel, forced, residual");
+    fx_anchored = 1;
+    gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, forced, anchored causal");
+    fx_anchored = 0;
+    gradcheck(1, RG_TERM_ALL, 0, 0, "L_G all, forced, zero start");
+    fx_force = 0;
+}
 static void test_g_guided(void)
 {
     gradcheck(1, RG_TERM_ATT, 0, 0, "L_G guided attention");
@@ -312,6 +333,7 @@ int main(void)
     RUN(test_g_all_noise);
     RUN(test_g_anchored);
     RUN(test_g_guided);
+    RUN(test_g_teacher_forcing);
     RUN(test_d_adv);
     RUN(test_d_cls);
     RUN(test_d_all);
