@@ -51,6 +51,26 @@ async function colourCount(page, id, rgb, tol = 40) {
   }, [id, rgb, tol]);
 }
 
+// A real drop of a file on an element (a DataTransfer with a File, as a
+// browser builds one when a file is dragged from the desktop).
+async function dropFile(page, selector, name, text) {
+  const dt = await page.evaluateHandle(([name, text]) => {
+    const dt = new DataTransfer();
+    dt.items.add(new File([text], name, { type: "" }));
+    return dt;
+  }, [name, text]);
+  await page.dispatchEvent(selector, "drop", { dataTransfer: dt });
+}
+
+const REPO = path.join(__dirname, "..", "..");
+function reactgan(args, input) {
+  const p = require("child_process").spawnSync(path.join(REPO, "build", "reactgan"), args.map(String),
+    { input, encoding: "utf8", timeout: 60000 });
+  if (p.status !== 0) throw new Error("reactgan " + args.join(" ") + ": " + p.stderr);
+  return p.stdout;
+}
+const maxdiff = (a, b) => Math.max(...a.flatMap((p, t) => p.flatMap((j, k) => j.map((x, c) => Math.abs(x - b[t][k][c])))));
+
 async function shot(page, name) {
   fs.mkdirSync(ART, { recursive: true });
   await page.screenshot({ path: path.join(ART, `viewer-${name}.png`) });
@@ -125,25 +145,104 @@ async function shot(page, name) {
     await shot(page, "offline");
   });
 
+  // Each figure drawn as a person: a head above a trunk from the shoulders
+  // down, the shoulders apart on screen (the default camera does not see
+  // a figure edge-on), the two figures apart, a marker at every joint.
+  async function checkPeople(label) {
+    const s = await page.evaluate(() => ({ screen: viewerState.screen, joints: viewerState.models
+      .find((m) => m.name === viewerState.model).skeleton.joints }));
+    assert(s.screen.length === 2, `${label}: ${s.screen.length} figures drawn`);
+    const ix = Object.fromEntries(s.joints.map((n, i) => [n, i]));
+    const boxes = [];
+    for (const f of s.screen) {
+      assert(f.head && f.trunk && f.trunk.length === 4, `${label} ${f.who}: head ${!!f.head}, trunk ${f.trunk && f.trunk.length}`);
+      const sl = f.joints[ix.shoulder_l], sr = f.joints[ix.shoulder_r];
+      const waistY = (f.trunk[2][1] + f.trunk[3][1]) / 2, shoulderY = (sl[1] + sr[1]) / 2;
+      assert(f.head[1] < shoulderY && shoulderY < waistY, `${label} ${f.who}: head ${f.head[1]}, shoulders ${shoulderY}, waist ${waistY} (y down)`);
+      const width = Math.hypot(sl[0] - sr[0], sl[1] - sr[1]), height = waistY - f.head[1];
+      assert(width > 0.3 * height, `${label} ${f.who}: shoulders ${width.toFixed(1)} px apart for a ${height.toFixed(1)} px body: edge-on`);
+      const area = Math.abs(f.trunk.reduce((a, p, k) => { const q = f.trunk[(k + 1) % 4]; return a + p[0] * q[1] - q[0] * p[1]; }, 0)) / 2;
+      assert(area > 0.1 * height * height, `${label} ${f.who}: a trunk of ${area.toFixed(0)} px²`);
+      if ("hip_l" in ix) // sbu15: the trunk is shoulders and hips
+        for (const [k, n] of [[2, "hip_r"], [3, "hip_l"]])
+          close(Math.hypot(f.trunk[k][0] - f.joints[ix[n]][0], f.trunk[k][1] - f.joints[ix[n]][1]), 0, 0.01, `${f.who} trunk at ${n}`);
+      const xs = f.joints.map((p) => p[0]);
+      boxes.push([Math.min(...xs), Math.max(...xs)]);
+    }
+    const overlap = Math.max(0, Math.min(boxes[0][1], boxes[1][1]) - Math.max(boxes[0][0], boxes[1][0]));
+    const narrow = Math.min(boxes[0][1] - boxes[0][0], boxes[1][1] - boxes[1][0]);
+    assert(overlap < 0.5 * narrow, `${label}: the figures overlap by ${overlap.toFixed(0)} of ${narrow.toFixed(0)} px`);
+    // joint markers: white centres; the nearer figure (drawn last) shows every one
+    const seen = await page.evaluate((screen) => {
+      const g = document.getElementById("view").getContext("2d");
+      return screen.map((f) => f.joints.map((p) => Array.from(g.getImageData(Math.round(p[0]), Math.round(p[1]), 1, 1).data.slice(0, 3))));
+    }, s.screen);
+    const white = (c) => c.every((v) => v > 235);
+    const near = seen[1].filter((c, j) => j !== ix.head && white(c)).length, far = seen[0].filter((c, j) => j !== ix.head && white(c)).length;
+    const J = s.joints.length - 1;
+    assert(near === J, `${label}: ${near} of ${J} joint markers of the nearer figure`);
+    assert(far >= 0.7 * J, `${label}: ${far} of ${J} joint markers of the farther figure`);
+  }
+
+  await test("the figures read as people from the default camera (head, shoulders, trunk, joint markers)", async () => {
+    for (const t of [0, Math.floor(st.frames / 2)]) {
+      await page.evaluate((t) => viewer.setFrame(t), t);
+      await checkPeople(`hh8 frame ${t}`);
+    }
+    await page.evaluate(() => viewer.setFrame(5));
+    await shot(page, "people");
+  });
+
   await test("the heatmap is drawn and its highlighted row follows the current frame", async () => {
-    const rowY = (t) => page.evaluate((t) => { viewer.setFrame(t); const c = document.getElementById("attention");
+    const R = await page.evaluate(() => viewerState.heatRect);
+    const rowY = (t) => page.evaluate(([t, R]) => { viewer.setFrame(t); const c = document.getElementById("attention");
       const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data, T = viewerState.frames;
-      // the red outline's top edge: the first row of mostly red pixels
-      for (let y = 0; y < c.height; y++) {
+      // the red outline's top edge: the first row of the map's columns that is mostly red
+      for (let y = R.y; y < R.y + R.h + 2; y++) {
         let red = 0;
-        for (let x = 0; x < c.width; x++) { const i = 4 * (y * c.width + x); if (d[i] > 220 && d[i + 1] < 90 && d[i + 2] < 80) red++; }
-        if (red > c.width * 0.8) return { y, expect: t * c.height / T, rowAt: viewerState.attentionRow };
+        for (let x = R.x; x < R.x + R.w; x++) { const i = 4 * (y * c.width + x); if (d[i] > 220 && d[i + 1] < 90 && d[i + 2] < 80) red++; }
+        if (red > R.w * 0.8) return { y, expect: R.y + t * R.h / T, rowAt: viewerState.attentionRow };
       }
-      return null; }, t);
-    const coloured = await page.evaluate(() => { const c = document.getElementById("attention");
-      const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data; let n = 0;
-      for (let i = 0; i < d.length; i += 4) if (d[i + 3] === 255) n++; return n / (d.length / 4); });
-    assert(coloured > 0.9, `heatmap covers ${coloured} of the canvas`);
+      return null; }, [t, R]);
+    const coloured = await page.evaluate((R) => { const c = document.getElementById("attention");
+      const d = c.getContext("2d").getImageData(R.x, R.y, R.w, R.h).data; let n = 0;
+      for (let i = 0; i < d.length; i += 4) if (d[i + 3] === 255) n++; return n / (d.length / 4); }, R);
+    assert(coloured > 0.9, `heatmap covers ${coloured} of its square`);
     for (const t of [0, Math.floor(st.frames / 2), st.frames - 1]) {
       const r = await rowY(t);
       assert(r && r.rowAt === t, `row for frame ${t}: ${JSON.stringify(r)}`);
       assert(Math.abs(r.y - r.expect) <= 3, `outline at y=${r.y}, expected ${r.expect}`);
     }
+  });
+
+  await test("the heatmap has frame axes (1..T both ways) and a colour bar of its ramp", async () => {
+    const s = await page.evaluate(() => ({ ticks: viewerState.attentionTicks, R: viewerState.heatRect,
+      B: viewerState.colorbarRect, T: viewerState.frames }));
+    const { ticks, R, B, T } = s;
+    for (const axis of ["x", "y"]) {
+      const tk = ticks[axis];
+      assert(tk.length >= 3 && tk[0].frame === 1 && tk[tk.length - 1].frame === T, `${axis} ticks ${JSON.stringify(tk)}`);
+      const lo = axis === "x" ? R.x : R.y, size = axis === "x" ? R.w : R.h;
+      tk.forEach((k, i) => {
+        close(k.px, lo + (k.frame - 0.5) * size / T, 0.01, `${axis} tick ${k.frame}`);
+        if (i) assert(k.px > tk[i - 1].px, `${axis} ticks in order`);
+      });
+    }
+    const px = await page.evaluate(([R, B, ticks]) => {
+      const c = document.getElementById("attention"), g = c.getContext("2d");
+      const at = (x, y) => Array.from(g.getImageData(Math.round(x), Math.round(y), 1, 1).data.slice(0, 3));
+      return { top: at(B.x + B.w / 2, B.y + 1), mid: at(B.x + B.w / 2, B.y + B.h / 2), bottom: at(B.x + B.w / 2, B.y + B.h - 2),
+        xtick: at(ticks.x[1].px, R.y + R.h + 4), ytick: at(R.x - 4, ticks.y[1].px),
+        // the axis titles are ink: dark pixels left of the map and below its ticks
+        ink: (() => { let n = 0; const d = g.getImageData(0, R.y, R.x - 22, R.h).data;
+          for (let i = 0; i < d.length; i += 4) if (d[i + 3] > 100) n++; return n; })() };
+    }, [R, B, ticks]);
+    const near = (a, b, tol) => a.every((v, k) => Math.abs(v - b[k]) <= tol);
+    assert(near(px.top, [253, 231, 37], 12), "bar top (weight 1): " + px.top);
+    assert(near(px.mid, [33, 145, 140], 20), "bar middle (1/n): " + px.mid);
+    assert(near(px.bottom, [68, 1, 84], 12), "bar bottom (1/n^2): " + px.bottom);
+    assert(near(px.xtick, [73, 80, 87], 60) && near(px.ytick, [73, 80, 87], 60), `tick marks ${px.xtick} ${px.ytick}`);
+    assert(px.ink > 50, "no y-axis title drawn");
   });
 
   await test("the class bars match the API's probabilities", async () => {
@@ -242,7 +341,143 @@ async function shot(page, name) {
     const s = await page.evaluate(() => viewerState);
     assert(s.reaction[0].length === 15, "sbu15 joints");
     assert(await colourCount(page, "view", ACTOR) > 100 && await colourCount(page, "view", REACTOR) > 100, "figures");
+    await checkPeople("sbu15 frame 10");
     await shot(page, "sbu15");
+  });
+
+  await test("drag and drop: a BVH take, mapped onto the model's skeleton as reactgan maps it, reacted to", async () => {
+    await page.selectOption("#model", models.default);
+    await page.waitForFunction((m) => viewerState.model === m && viewerState.example, models.default);
+    const file = path.join(REPO, "tests", "fixtures", "bvh", "cmu_wave.bvh");
+    await dropFile(page, "#view", "cmu_wave.bvh", fs.readFileSync(file, "utf8"));
+    await page.waitForFunction(() => viewerState.example === null && viewerState.inputName === "cmu_wave.bvh");
+    const s = await page.evaluate(() => viewerState);
+    const want = JSON.parse(reactgan(["bvh", "import", file, "--skeleton", "hh8", "-o", "-"])).actor;
+    assert(s.frames === want.length && s.frames === 31, `${s.frames} frames (120 fps to 30)`);
+    assert(maxdiff(s.actor, want) < 1e-6, "not reactgan's mapping: " + maxdiff(s.actor, want));
+    assert(/BVH mapped onto hh8/.test(await page.textContent("#message")), "message");
+    assert((await page.$eval("#example", (e) => e.selectedOptions[0].textContent)) === "file: cmu_wave.bvh",
+      "the example select does not name the file");
+    const n0 = s.reactCount;
+    await page.click("#react");
+    await page.waitForFunction((n0) => viewerState.reactCount === n0 + 1, n0, { timeout: 20000 });
+    await page.evaluate(() => { viewer.pause(); viewer.setFrame(15); });
+    await checkPeople("the BVH take's reaction");
+    await shot(page, "bvh");
+  });
+
+  await test("the reaction downloads as a BVH that reactgan reads back", async () => {
+    const [dl] = await Promise.all([page.waitForEvent("download"), page.click("#save-bvh")]);
+    assert(dl.suggestedFilename() === "cmu_wave-hh8.bvh", dl.suggestedFilename());
+    const text = fs.readFileSync(await dl.path(), "utf8");
+    const back = JSON.parse(reactgan(["bvh", "import", "-", "--units", "cm", "--fps", "0", "-o", "-"], text)).actor;
+    const s = await page.evaluate(() => viewerState);
+    assert(back.length === s.reaction.length, `${back.length} frames`);
+    // the root (torso) is placed exactly; the rest within the reaction's bone-length changes
+    close(maxdiff(back.map((p) => [p[0]]), s.reaction.map((p) => [p[0]])), 0, 1e-5, "torso");
+    assert(text.startsWith("HIERARCHY\nROOT torso"), text.slice(0, 40));
+  });
+
+  await test("drag and drop: the datasets' .txt and a CSV, dropped on the page", async () => {
+    const T = 12;
+    const real = path.join(REPO, "..", "shared", "data", "hh", "waving", "pair_1_rec_0_user_1.txt");
+    const lines = fs.existsSync(real) ? fs.readFileSync(real, "utf8").split("\n").filter((l) => l.trim()).slice(0, T)
+      : direct.reaction.slice(0, T).map((p) => "0.033 8 " + p.flat().map((x) => (1000 * x).toFixed(3)).join(" "));
+    await dropFile(page, "#drop", "pair_1_rec_0_user_1.txt", lines.join("\n") + "\n");
+    await page.waitForFunction((T) => viewerState.frames === T && viewerState.inputName === "pair_1_rec_0_user_1.txt", T);
+    const v = lines[0].trim().split(/\s+/).map(Number);
+    close(await page.evaluate(() => viewerState.actor[0][0][0]), v[2] / 1000, 1e-9, "torso x in metres");
+    const csv = direct.reaction.slice(0, 9).map((p) => p.flat().join(",")).join("\n") + "\n";
+    await dropFile(page, "header", "motion.csv", csv);
+    await page.waitForFunction(() => viewerState.frames === 9 && viewerState.inputName === "motion.csv");
+    assert(await page.evaluate(() => viewerState.lastError === null), "an error after the drops");
+  });
+
+  await test("a CSV with a seeded model: the reactor start from the file, an example, facing the actor, a partner file", async () => {
+    const seeded = models.models.find((m) => m.start === "seeded" && m.skeleton.name === "hh8");
+    assert(seeded, "no seeded hh8 model");
+    await page.selectOption("#model", seeded.name);
+    await page.waitForFunction((m) => viewerState.model === m && viewerState.example, seeded.name);
+    assert(await page.isVisible("#start-box"), "no reactor start choice for a seeded model");
+    const J = 8, T = 10, actor = direct.reaction.slice(0, T);
+    const reactWith = async (choice) => {
+      if (choice) await page.selectOption("#start", choice);
+      const n0 = await page.evaluate(() => viewerState.reactCount);
+      await page.click("#react");
+      await page.waitForFunction((n0) => viewerState.reactCount === n0 + 1 || viewerState.lastError, n0, { timeout: 20000 });
+      const s = await page.evaluate(() => viewerState);
+      assert(s.reactCount === n0 + 1, "React failed: " + s.lastError);
+      return s;
+    };
+    // a CSV of the actor alone: the start defaults to a person facing the actor
+    await page.setInputFiles("#file", { name: "a.csv", mimeType: "text/csv", buffer: Buffer.from(actor.map((p) => p.flat().join(",")).join("\n")) });
+    await page.waitForFunction(() => viewerState.inputName === "a.csv");
+    assert(await page.inputValue("#start") === "facing", "default start " + await page.inputValue("#start"));
+    let s = await reactWith(null);
+    const facing = await page.evaluate(() => viewer.facingStart());
+    assert(JSON.stringify(s.lastRequest.reactor_start) === JSON.stringify(facing), "not the facing start");
+    assert(s.reaction.length === T, "reaction frames");
+    // the facing start is a person 1.2 m in front, turned to the actor
+    const a0 = actor[0], f0 = facing;
+    close(Math.hypot(f0[0][0] - a0[0][0], f0[0][2] - a0[0][2]), 1.2, 1e-6, "facing distance");
+    // an example's start
+    s = await reactWith("example:/v1/examples/hh8/rocket");
+    const ex = (await api("/v1/examples/hh8/rocket?model=" + seeded.name)).json;
+    assert(JSON.stringify(s.lastRequest.reactor_start) === JSON.stringify(ex.reactor_start), "not the rocket example's start");
+    const viaApi = (await api("/v1/react", { model: seeded.name, actor, reactor_start: ex.reactor_start })).json;
+    assert(JSON.stringify(s.reaction) === JSON.stringify(viaApi.reaction), "not the API's reaction");
+    // a CSV of both people, 2J joints a line: the start from the file
+    const both = actor.map((p, t) => p.concat(direct.reaction[T + t]).flat().join(",")).join("\n");
+    await page.setInputFiles("#file", { name: "ab.csv", mimeType: "text/csv", buffer: Buffer.from(both) });
+    await page.waitForFunction(() => viewerState.inputName === "ab.csv");
+    assert(await page.inputValue("#start") === "file", "a file with the reactor: start " + await page.inputValue("#start"));
+    s = await reactWith(null);
+    assert(JSON.stringify(s.lastRequest.reactor_start) === JSON.stringify(direct.reaction[T]), "not the file's reactor");
+    assert(s.actor[0].length === J, "the actor keeps J joints");
+    // a partner file, its first frame
+    await page.setInputFiles("#start-file", { name: "b.csv", mimeType: "text/csv", buffer: Buffer.from(direct.reaction.slice(20, 22).map((p) => p.flat().join(",")).join("\n")) });
+    await page.waitForFunction(() => viewerState.start === "partner");
+    s = await reactWith(null);
+    assert(JSON.stringify(s.lastRequest.reactor_start) === JSON.stringify(direct.reaction[20]), "not the partner's first frame");
+    await shot(page, "seeded-csv");
+  });
+
+  await test("an error clears when the model changes", async () => {
+    await page.setInputFiles("#file", { name: "bad.txt", mimeType: "text/plain", buffer: Buffer.from("1 2 oops\n") });
+    await page.waitForFunction(() => viewerState.lastError !== null);
+    assert(await page.getAttribute("#message", "class") === "error", "no error shown");
+    await page.selectOption("#model", models.default);
+    await page.waitForFunction((m) => viewerState.model === m && viewerState.example, models.default);
+    assert(await page.evaluate(() => viewerState.lastError) === null, "the error stayed");
+    assert(await page.getAttribute("#message", "class") !== "error", "the error is still shown");
+    assert(!/oops/.test(await page.textContent("#message")), "the old message is still shown");
+  });
+
+  await test("the chosen example's name is what is shown, also after fast changes and a dropped file", async () => {
+    const opts = await page.$$eval("#example option", (o) => o.map((x) => ({ value: x.value, text: x.textContent })));
+    const cls = (text) => text.split(" · ")[0];
+    for (const o of [opts[2], opts[0]]) {
+      await page.selectOption("#example", o.value);
+      await page.waitForFunction((u) => viewerState.example === u, o.value);
+      const info = await page.textContent("#input-info");
+      assert(info.startsWith(cls(o.text) + " "), `chose ${o.text}, shown ${info}`);
+      assert(await page.evaluate(() => viewerState.inputName) === cls(o.text), "inputName");
+    }
+    // three choices in a row, without waiting: the last one is what is shown
+    await page.evaluate((v) => { const s = document.getElementById("example");
+      for (const x of v) { s.value = x; s.dispatchEvent(new Event("change")); } }, [opts[1].value, opts[3].value, opts[2].value]);
+    await page.waitForTimeout(800);
+    const s = await page.evaluate(() => ({ example: viewerState.example, info: document.getElementById("input-info").textContent,
+      value: document.getElementById("example").value }));
+    assert(s.example === opts[2].value && s.value === opts[2].value && s.info.startsWith(cls(opts[2].text) + " "),
+      "after fast changes: " + JSON.stringify(s));
+    // a dropped file is named by the select; an example again removes that name
+    await dropFile(page, "#view", "mine.csv", direct.reaction.slice(0, 5).map((p) => p.flat().join(",")).join("\n"));
+    await page.waitForFunction(() => viewerState.inputName === "mine.csv");
+    assert((await page.$eval("#example", (e) => e.selectedOptions[0].textContent)) === "file: mine.csv", "select after a drop");
+    await page.selectOption("#example", opts[1].value);
+    await page.waitForFunction((u) => viewerState.example === u, opts[1].value);
+    assert(!(await page.$$eval("#example option", (o) => o.some((x) => x.textContent.startsWith("file:")))), "the file's option stayed");
   });
 
   if (streaming) {
