@@ -137,6 +137,48 @@ async function shot(page, name) {
     assert(st.predicted === direct.classes.predicted, "predicted differs");
   });
 
+  // What a game developer sees first: the reactor's hands move on screen
+  // while the reaction plays, about as far as the actor's do (the shipped
+  // models of the first round extended an arm and froze: their hands moved
+  // a fifth as far as a real reactor's).
+  await test("during playback the reactor's hands move on screen, as the actor's do", async () => {
+    const ix = await page.evaluate(() => {
+      const j = viewerState.models.find((m) => m.name === viewerState.model).skeleton.joints;
+      return [j.indexOf("hand_l"), j.indexOf("hand_r")];
+    });
+    const hands = () => page.evaluate((ix) => Object.fromEntries(viewerState.screen.map((f) =>
+      [f.who, ix.map((j) => f.joints[j].slice(0, 2))])), ix);
+    const path = { actor: 0, reactor: 0 };
+    let prev = null;
+    for (let t = 0; t < st.frames; t++) { // frame by frame, as playback draws them
+      await page.evaluate((t) => viewer.setFrame(t), t);
+      const h = await hands();
+      if (prev)
+        for (const who of ["actor", "reactor"])
+          for (let k = 0; k < 2; k++)
+            path[who] += Math.hypot(h[who][k][0] - prev[who][k][0], h[who][k][1] - prev[who][k][1]);
+      prev = h;
+    }
+    assert(path.reactor > 0.5 * path.actor,
+      `the reactor's hands travel ${path.reactor.toFixed(0)} px, the actor's ${path.actor.toFixed(0)} px`);
+    // and playback itself advances the frames and moves them
+    await page.evaluate(() => { viewer.setFrame(0); viewer.play(); });
+    const seen = [];
+    for (let i = 0; i < 12; i++) {
+      await page.waitForTimeout(120);
+      seen.push({ frame: await page.evaluate(() => viewerState.currentFrame), h: await hands() });
+    }
+    await page.evaluate(() => viewer.pause());
+    const frames = new Set(seen.map((s) => s.frame));
+    assert(frames.size >= 4, `playback showed ${frames.size} distinct frames`);
+    let moved = 0;
+    for (let i = 1; i < seen.length; i++)
+      for (let k = 0; k < 2; k++)
+        moved += Math.hypot(seen[i].h.reactor[k][0] - seen[i - 1].h.reactor[k][0], seen[i].h.reactor[k][1] - seen[i - 1].h.reactor[k][1]);
+    assert(moved > 10, `the reactor's hands moved ${moved.toFixed(1)} px during playback`);
+    console.log(`    hands' paths over the example: reactor ${path.reactor.toFixed(0)} px, actor ${path.actor.toFixed(0)} px`);
+  });
+
   await test("the canvas shows both figures: actor blue and reactor red pixels", async () => {
     await page.evaluate(() => { viewer.pause(); viewer.setFrame(5); });
     const a = await colourCount(page, "view", ACTOR), b = await colourCount(page, "view", REACTOR);
