@@ -46,8 +46,9 @@ declare -A RECIPE=(
     [hh8]="$SIZES --lr 0.01 --guide 5"
     [hh8-seeded]="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
     [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
+    [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
 )
-SHIPPED=(hh8 hh8-seeded hh8-online)
+SHIPPED=(hh8 hh8-seeded hh8-online hh8-sampled)
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
