@@ -182,12 +182,18 @@ if [[ " $STAGES " == *" eval "* ]]; then
     "$TOOL" eval --data "$DATA" --format hh --models "$models" \
         --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/eval.json" | tee "$RUNS/eval.txt"
     if [ -d "$RUNS/levers" ]; then
-        models=""
-        for c in "${LEVERS[@]}"; do models+="${models:+,}$c=$RUNS/levers/$c/fold{k}.safetensors"; done
-        "$TOOL" eval --data "$DATA" --format hh --models "$models" \
+        models="" # the levers whose five folds are done
+        for c in "${LEVERS[@]}"; do
+            n=$(for k in 1 2 3 4 5; do [ -f "$RUNS/levers/$c/fold$k.safetensors" ] &&
+                [ ! -f "$RUNS/levers/$c/fold$k.safetensors.ckpt" ] && echo "$k"; done | wc -l)
+            [ "$n" -eq 5 ] && models+="${models:+,}$c=$RUNS/levers/$c/fold{k}.safetensors"
+        done
+        [ -n "$models" ] && "$TOOL" eval --data "$DATA" --format hh --models "$models" \
             --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/levers.json" > "$RUNS/levers.txt"
     fi
-    "$PY" scripts/results_tables.py "$RUNS/eval.json" ${RUNS}/levers.json > "$RUNS/tables.md"
+    # shellcheck disable=SC2046
+    "$PY" scripts/results_tables.py "$RUNS/eval.json" $([ -f "$RUNS/levers.json" ] && echo "$RUNS/levers.json") \
+        > "$RUNS/tables.md"
 fi
 
 if [[ " $STAGES " == *" plot "* ]]; then
