@@ -162,7 +162,7 @@ async function shot(page, name) {
     assert(path.reactor > 0.5 * path.actor,
       `the reactor's hands travel ${path.reactor.toFixed(0)} px, the actor's ${path.actor.toFixed(0)} px`);
     // and playback itself advances the frames and moves them
-    await page.evaluate(() => { viewer.setFrame(0); viewer.play(); });
+    await page.evaluate(() => { viewer.setFrame(0); viewer.play(true); });
     const seen = [];
     for (let i = 0; i < 12; i++) {
       await page.waitForTimeout(120);
@@ -202,7 +202,10 @@ async function shot(page, name) {
       const waistY = (f.trunk[2][1] + f.trunk[3][1]) / 2, shoulderY = (sl[1] + sr[1]) / 2;
       assert(f.head[1] < shoulderY && shoulderY < waistY, `${label} ${f.who}: head ${f.head[1]}, shoulders ${shoulderY}, waist ${waistY} (y down)`);
       const width = Math.hypot(sl[0] - sr[0], sl[1] - sr[1]), height = waistY - f.head[1];
-      assert(width > 0.3 * height, `${label} ${f.who}: shoulders ${width.toFixed(1)} px apart for a ${height.toFixed(1)} px body: edge-on`);
+      // 0.2: a reactor who turns 15-20 degrees towards the actor's hand (the
+      // retrained hh8 does, as the recorded reactors do) narrows its shoulders
+      // to about 0.3 of its height from this camera; edge-on is below 0.1
+      assert(width > 0.2 * height, `${label} ${f.who}: shoulders ${width.toFixed(1)} px apart for a ${height.toFixed(1)} px body: edge-on`);
       const area = Math.abs(f.trunk.reduce((a, p, k) => { const q = f.trunk[(k + 1) % 4]; return a + p[0] * q[1] - q[0] * p[1]; }, 0)) / 2;
       assert(area > 0.1 * height * height, `${label} ${f.who}: a trunk of ${area.toFixed(0)} px²`);
       if ("hip_l" in ix) // sbu15: the trunk is shoulders and hips
