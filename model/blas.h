@@ -7,6 +7,13 @@
 
 #include <cblas.h>
 
+/* OpenBLAS on the calling thread only, set once per process (blas.c): the
+ * model's matrices are small, and OpenBLAS's own threads only spin and
+ * yield around them.  Parallelism is the caller's (a batch split over
+ * workers, one request per server thread).  Everything that makes a model
+ * or a classifier calls it first. */
+void rg_blas_single_thread(void);
+
 /* C[M][N] = alpha * op(A) op(B) + beta * C, op chosen by ta / tb. */
 static inline void rg_gemm(int ta, int tb, int M, int N, int K, rg_real alpha, const rg_real *A,
                            int lda, const rg_real *B, int ldb, rg_real beta, rg_real *C, int ldc)

@@ -7,22 +7,19 @@
 #include "losses.h"
 #include "lstm.h"
 #include "mathx.h"
-#include "model.h"
+#include "names.h"
+#include "norm.h"
+#include "pool.h"
 #include "rng.h"
-#include "safetensors.h"
-
-#include <cjson/cJSON.h>
+#include "skeleton.h"
+#include "tensor_file.h"
 
 #include <errno.h>
 #include <math.h>
-#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 
-/* Far above any classifier of sensible size (H = 512 is 13 MB). */
-#define CLS_MAX_FILE ((size_t)2 << 30)
 /* Values of activations one inference worker may hold: bounds the chunk of
  * windows that rg_cls_logits runs at once. */
 #define CLS_INFER_BUDGET ((size_t)8 << 20)
@@ -31,24 +28,12 @@
 
 static void add(rg_classifier *c, const char *name, int rows, int cols, int group)
 {
-    rg_tensor_spec *t = &c->t[c->n_tensors++];
-    snprintf(t->name, sizeof t->name, "%s", name);
-    t->rows = rows;
-    t->cols = cols;
-    t->group = group;
-    t->offset = c->total;
-    c->total += (size_t)rows * (size_t)(cols ? cols : 1);
+    rg_spec_add(c->t, &c->n_tensors, &c->total, name, rows, cols, group);
 }
 
 static void add_lstm(rg_classifier *c, const char *prefix, int in, int H)
 {
-    char name[64];
-    snprintf(name, sizeof name, "%s.weight_ih", prefix);
-    add(c, name, 4 * H, in, 0);
-    snprintf(name, sizeof name, "%s.weight_hh", prefix);
-    add(c, name, 4 * H, H, 0);
-    snprintf(name, sizeof name, "%s.bias", prefix);
-    add(c, name, 4 * H, 0, 0);
+    rg_spec_add_lstm(c->t, &c->n_tensors, &c->total, prefix, in, H, 0);
 }
 
 /* The size table of c->D, c->H, c->N. */
@@ -69,24 +54,18 @@ static void make_layout(rg_classifier *c)
 
 const rg_tensor_spec *rg_cls_find(const rg_classifier *c, const char *name)
 {
-    for (int i = 0; i < c->n_tensors; i++)
-        if (strcmp(c->t[i].name, name) == 0)
-            return &c->t[i];
-    return NULL;
+    return rg_spec_find(c->t, c->n_tensors, name);
 }
 
 static rg_real *at(const rg_classifier *c, rg_real *buf, const char *name)
 {
-    const rg_tensor_spec *t = rg_cls_find(c, name);
-    return t ? buf + t->offset : NULL;
+    return rg_spec_at(c->t, c->n_tensors, buf, name);
 }
 
 void rg_cls_bind(const rg_classifier *c, rg_real *buf, rg_cls_weights *w)
 {
-    w->l0 = (rg_lstm_w){at(c, buf, "cls.l0.weight_ih"), at(c, buf, "cls.l0.weight_hh"),
-                        at(c, buf, "cls.l0.bias")};
-    w->l1 = (rg_lstm_w){at(c, buf, "cls.l1.weight_ih"), at(c, buf, "cls.l1.weight_hh"),
-                        at(c, buf, "cls.l1.bias")};
+    w->l0 = rg_spec_lstm(c->t, c->n_tensors, buf, "cls.l0");
+    w->l1 = rg_spec_lstm(c->t, c->n_tensors, buf, "cls.l1");
     w->out_w = at(c, buf, "cls.out.weight");
     w->out_b = at(c, buf, "cls.out.bias");
     w->a_mean = at(c, buf, "cls.norm.a_mean");
@@ -109,42 +88,27 @@ static int check_sizes(int D, int H, int N, char *err, size_t errlen)
     return 0;
 }
 
-static int check_name(const char *what, const char *s, char *err, size_t errlen)
+/* The skeleton's name: one name, checked as class names are. */
+static int check_skeleton_name(const char *what, const char *skeleton, char *err, size_t errlen)
 {
-    size_t n = s ? strlen(s) : 0;
-    if (n == 0 || n >= RG_NAME_LEN)
-        return rg_fail(err, errlen, "%s: expected a name of 1..%d characters", what,
-                       RG_NAME_LEN - 1);
-    for (size_t i = 0; i < n; i++)
-        if ((unsigned char)s[i] < 0x20 || s[i] == 0x7f)
-            return rg_fail(err, errlen, "%s: control character in the name", what);
+    char msg[160];
+    if (rg_names_check(what, &skeleton, 1, msg, sizeof msg) < 0) /* "WHAT[0]: ..." */
+        return rg_fail(err, errlen, "%s%s", what, strchr(msg, ':'));
     return 0;
 }
-
-static void blas_single_thread(void) { openblas_set_num_threads(1); }
 
 /* A classifier with its layout and a zeroed buffer. */
 static rg_classifier *cls_alloc(const char *skeleton, int D, int H, const char *const *classes,
                                 int N, char *err, size_t errlen)
 {
-    static pthread_once_t once = PTHREAD_ONCE_INIT;
-    pthread_once(&once, blas_single_thread); /* as rg_model_alloc: BLAS on the caller */
-    if (check_sizes(D, H, N, err, errlen) < 0 || check_name("skeleton", skeleton, err, errlen) < 0)
+    rg_blas_single_thread(); /* as rg_model_alloc: BLAS on the caller */
+    if (check_sizes(D, H, N, err, errlen) < 0 ||
+        check_skeleton_name("skeleton", skeleton, err, errlen) < 0 ||
+        rg_names_check("classes", classes, N, err, errlen) < 0)
         return NULL;
-    for (int k = 0; k < N; k++) {
-        char what[32];
-        snprintf(what, sizeof what, "classes[%d]", k);
-        if (check_name(what, classes[k], err, errlen) < 0)
-            return NULL;
-        for (int j = 0; j < k; j++)
-            if (strcmp(classes[j], classes[k]) == 0) {
-                rg_fail(err, errlen, "classes[%d]: \"%s\" appears twice", k, classes[k]);
-                return NULL;
-            }
-    }
     rg_classifier *c = calloc(1, sizeof *c);
     if (!c) {
-        rg_fail(err, errlen, "out of memory");
+        rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a classifier");
         return NULL;
     }
     snprintf(c->skeleton, sizeof c->skeleton, "%s", skeleton);
@@ -155,7 +119,7 @@ static rg_classifier *cls_alloc(const char *skeleton, int D, int H, const char *
         snprintf(c->classes[k], RG_NAME_LEN, "%s", classes[k]);
     make_layout(c);
     if (!(c->buf = calloc(c->total, sizeof *c->buf))) {
-        rg_fail(err, errlen, "out of memory for %zu classifier values", c->total);
+        rg_errorf(err, errlen, RG_ENOMEM, "out of memory for %zu classifier values", c->total);
         free(c);
         return NULL;
     }
@@ -201,20 +165,6 @@ void rg_cls_free(rg_classifier *c)
     free(c);
 }
 
-static void moments(size_t rows, int D, const rg_real *x, rg_real *mean, rg_real *std)
-{
-    for (int i = 0; i < D; i++) {
-        double s = 0, s2 = 0;
-        for (size_t r = 0; r < rows; r++)
-            s += x[r * D + i];
-        double mu = s / rows;
-        for (size_t r = 0; r < rows; r++)
-            s2 += (x[r * D + i] - mu) * (x[r * D + i] - mu);
-        mean[i] = (rg_real)mu;
-        std[i] = (rg_real)fmax(sqrt(s2 / rows), 1e-3);
-    }
-}
-
 void rg_cls_set_norm(rg_classifier *c, int n, int T, const rg_real *a, const rg_real *b)
 {
     if (n < 1 || T < 1) {
@@ -222,185 +172,60 @@ void rg_cls_set_norm(rg_classifier *c, int n, int T, const rg_real *a, const rg_
         return;
     }
     size_t rows = (size_t)n * T;
-    moments(rows, c->D, a, c->w.a_mean, c->w.a_std);
-    moments(rows, c->D, b, c->w.b_mean, c->w.b_std);
+    rg_moments(a, rows, c->D, c->w.a_mean, c->w.a_std);
+    rg_moments(b, rows, c->D, c->w.b_mean, c->w.b_std);
 }
 
 /* ---- file -------------------------------------------------------------- */
-
-static char *classes_json(const rg_classifier *c)
-{
-    cJSON *a = cJSON_CreateArray();
-    char *txt = NULL;
-    for (int k = 0; a && k < c->N; k++) {
-        cJSON *s = cJSON_CreateString(c->classes[k]);
-        if (!s || !cJSON_AddItemToArray(a, s)) {
-            cJSON_Delete(s);
-            goto err;
-        }
-    }
-    txt = a ? cJSON_PrintUnformatted(a) : NULL;
-err:
-    cJSON_Delete(a);
-    return txt; /* freed with cJSON_free */
-}
 
 int rg_cls_save(const rg_classifier *c, const char *path, char *err, size_t errlen)
 {
     if (!c || !path)
         return rg_fail(err, errlen, "no classifier or no path to save to");
-    float *v = malloc(c->total * sizeof *v);
-    char *classes = classes_json(c);
-    int rc = -1;
-    if (!v || !classes) {
-        rg_fail(err, errlen, "out of memory saving the classifier");
+    st_out_tensor t[RG_CLS_N_TENSORS];
+    char *classes = rg_names_to_json(c->classes, c->N);
+    float *v = NULL;
+    int rc;
+    if (!classes) {
+        rc = rg_errorf(err, errlen, RG_ENOMEM, "out of memory saving the classifier");
         goto done;
     }
-    st_out_tensor t[RG_CLS_N_TENSORS];
-    for (int i = 0; i < c->n_tensors; i++) {
-        const rg_tensor_spec *s = &c->t[i];
-        size_t n = (size_t)s->rows * (size_t)(s->cols ? s->cols : 1);
-        for (size_t k = 0; k < n; k++) {
-            v[s->offset + k] = (float)c->buf[s->offset + k];
-            if (!isfinite(v[s->offset + k])) {
-                rg_fail(err, errlen, "tensor %s: value %zu is not finite as F32", s->name, k);
-                goto done;
-            }
-        }
-        t[i] = (st_out_tensor){.name = s->name,
-                               .ndim = s->cols ? 2 : 1,
-                               .shape = {(uint64_t)s->rows, (uint64_t)s->cols},
-                               .data = v + s->offset};
-    }
+    if ((rc = rg_tf_to_f32(c->t, c->n_tensors, c->total, c->buf, &v, t, err, errlen)) < 0)
+        goto done;
     char window[24];
     snprintf(window, sizeof window, "%d", c->window);
-    st_meta meta[4] = {
-        {"format", RG_CLS_FORMAT}, {"skeleton", c->skeleton}, {"classes", classes}, {"window", window}};
+    st_meta meta[4] = {{"format", RG_CLS_FORMAT},
+                       {"skeleton", c->skeleton},
+                       {"classes", classes},
+                       {"window", window}};
     rc = st_write(path, meta, c->window > 0 ? 4 : 3, t, c->n_tensors, err, errlen);
 done:
     free(v);
-    cJSON_free(classes);
+    free(classes);
     return rc;
-}
-
-static const char *meta_need(const st_file *f, const char *key, char *err, size_t errlen)
-{
-    const char *v = st_meta_get(f, key);
-    if (!v)
-        rg_fail(err, errlen, "metadata: missing %s", key);
-    return v;
-}
-
-/* classes into names[] (pointing into the parsed JSON *tree). */
-static int parse_classes(const char *json, cJSON **tree, const char **names, int *n, char *err,
-                         size_t errlen)
-{
-    cJSON *a = *tree = cJSON_Parse(json);
-    int k = 0;
-    *n = cJSON_IsArray(a) ? cJSON_GetArraySize(a) : -1;
-    if (*n < 0)
-        return rg_fail(err, errlen, "metadata classes: not a JSON list of names");
-    if (*n < 2 || *n > RG_MAX_CLASSES)
-        return rg_fail(err, errlen, "metadata classes: %d classes, expected 2..%d", *n,
-                       RG_MAX_CLASSES);
-    for (const cJSON *v = a->child; v; v = v->next, k++) {
-        if (!cJSON_IsString(v))
-            return rg_fail(err, errlen, "metadata classes[%d]: not a string", k);
-        names[k] = v->valuestring;
-    }
-    return 0;
-}
-
-static const char *shape_str(int ndim, const uint64_t *shape, char *buf, size_t n)
-{
-    size_t at_ = (size_t)snprintf(buf, n, "[");
-    for (int i = 0; i < ndim && at_ < n; i++)
-        at_ += (size_t)snprintf(buf + at_, n - at_, "%s%llu", i ? ", " : "",
-                                (unsigned long long)shape[i]);
-    if (at_ < n)
-        snprintf(buf + at_, n - at_, "]");
-    return buf;
-}
-
-static const st_tensor *need_tensor(const st_file *f, const char *name, char *err, size_t errlen)
-{
-    const st_tensor *t = st_find(f, name);
-    if (!t)
-        rg_fail(err, errlen, "missing tensor %s", name);
-    return t;
 }
 
 /* H off cls.l0.weight_hh [4H, H] and D off cls.norm.a_mean [D]. */
 static int read_sizes(const st_file *f, int *D, int *H, char *err, size_t errlen)
 {
     char s[96];
-    const st_tensor *t = need_tensor(f, "cls.l0.weight_hh", err, errlen);
+    const st_tensor *t = rg_tf_tensor_need(f, "cls.l0.weight_hh", err, errlen);
     if (!t)
-        return -1;
+        return RG_EINVAL;
     uint64_t h = t->ndim == 2 ? t->shape[1] : 0;
     if (t->ndim != 2 || t->shape[0] != 4 * h || h < 1 || h > RG_MAX_HIDDEN)
         return rg_fail(err, errlen, "tensor cls.l0.weight_hh: shape %s, expected [4H, H] with H "
-                                    "in 1..%d", shape_str(t->ndim, t->shape, s, sizeof s),
+                                    "in 1..%d", rg_tf_shape_str(t->ndim, t->shape, s, sizeof s),
                        RG_MAX_HIDDEN);
-    if (!(t = need_tensor(f, "cls.norm.a_mean", err, errlen)))
-        return -1;
+    if (!(t = rg_tf_tensor_need(f, "cls.norm.a_mean", err, errlen)))
+        return RG_EINVAL;
     uint64_t d = t->ndim == 1 ? t->shape[0] : 0;
     if (t->ndim != 1 || d < 3 || d > 3 * RG_MAX_JOINTS || d % 3)
         return rg_fail(err, errlen, "tensor cls.norm.a_mean: shape %s, expected [D] with D = 3 J, "
-                                    "J in 1..%d", shape_str(t->ndim, t->shape, s, sizeof s),
+                                    "J in 1..%d", rg_tf_shape_str(t->ndim, t->shape, s, sizeof s),
                        RG_MAX_JOINTS);
     *H = (int)h;
     *D = (int)d;
-    return 0;
-}
-
-/* Every tensor of the layout there with its exact shape, nothing else. */
-static int check_tensors(const st_file *f, const rg_classifier *lay, char *err, size_t errlen)
-{
-    for (int i = 0; i < f->n_tensors; i++)
-        if (!rg_cls_find(lay, f->tensors[i].name)) {
-            char buf[80];
-            return rg_fail(err, errlen, "unexpected tensor %s",
-                           st_printable(f->tensors[i].name, buf, sizeof buf));
-        }
-    for (int i = 0; i < lay->n_tensors; i++) {
-        const rg_tensor_spec *s = &lay->t[i];
-        const st_tensor *t = need_tensor(f, s->name, err, errlen);
-        if (!t)
-            return -1;
-        int ndim = s->cols ? 2 : 1;
-        uint64_t want[2] = {(uint64_t)s->rows, (uint64_t)s->cols};
-        int same = t->ndim == ndim;
-        for (int k = 0; k < ndim && same; k++)
-            same = t->shape[k] == want[k];
-        if (!same) {
-            char a[96], b[96];
-            return rg_fail(err, errlen, "tensor %s: shape %s, expected %s", s->name,
-                           shape_str(t->ndim, t->shape, a, sizeof a),
-                           shape_str(ndim, want, b, sizeof b));
-        }
-    }
-    return 0;
-}
-
-static int load_values(const st_file *f, rg_classifier *c, char *err, size_t errlen)
-{
-    for (int i = 0; i < c->n_tensors; i++) {
-        const rg_tensor_spec *s = &c->t[i];
-        const st_tensor *t = st_find(f, s->name);
-        int is_std = strstr(s->name, "_std") != NULL;
-        rg_real *p = c->buf + s->offset;
-        for (uint64_t k = 0; k < t->numel; k++) {
-            float v = st_f32_at(t, k);
-            if (!isfinite(v))
-                return rg_fail(err, errlen, "tensor %s: value %llu is not finite", s->name,
-                               (unsigned long long)k);
-            if (is_std && !(v > 0))
-                return rg_fail(err, errlen, "tensor %s: value %llu is %g, expected a positive std",
-                               s->name, (unsigned long long)k, v);
-            p[k] = (rg_real)v;
-        }
-    }
     return 0;
 }
 
@@ -420,63 +245,75 @@ static int parse_window(const st_file *f, int *window, char *err, size_t errlen)
     return 0;
 }
 
+/* What the metadata says, and the sizes the tensors show. */
+typedef struct cls_meta {
+    const char *skeleton;
+    char classes[RG_MAX_CLASSES][RG_NAME_LEN];
+    int N, D, H, window;
+} cls_meta;
+
+static int read_meta(const st_file *f, cls_meta *cm, char *err, size_t errlen)
+{
+    char pbuf[80];
+    const char *v = rg_tf_meta_need(f, "format", err, errlen);
+    if (!v)
+        return RG_EINVAL;
+    if (strcmp(v, RG_CLS_FORMAT) != 0)
+        return rg_fail(err, errlen, "metadata format: \"%s\", expected \"%s\"",
+                       st_printable(v, pbuf, sizeof pbuf), RG_CLS_FORMAT);
+    if (!(cm->skeleton = rg_tf_meta_need(f, "skeleton", err, errlen)) ||
+        check_skeleton_name("metadata skeleton", cm->skeleton, err, errlen) < 0)
+        return RG_EINVAL;
+    const char *cls = rg_tf_meta_need(f, "classes", err, errlen);
+    if (!cls ||
+        rg_names_from_json(cls, "metadata classes", 2, RG_MAX_CLASSES, cm->classes, &cm->N, err,
+                           errlen) < 0 ||
+        parse_window(f, &cm->window, err, errlen) < 0 ||
+        read_sizes(f, &cm->D, &cm->H, err, errlen) < 0)
+        return RG_EINVAL;
+    const rg_skeleton *known = rg_skeleton_builtin(cm->skeleton);
+    if (known && 3 * known->n_joints != cm->D)
+        return rg_fail(err, errlen, "tensor cls.norm.a_mean: %d values, but skeleton %s has D = %d",
+                       cm->D, cm->skeleton, 3 * known->n_joints);
+    return check_sizes(cm->D, cm->H, cm->N, err, errlen);
+}
+
 rg_classifier *rg_cls_from_memory(const unsigned char *buf, size_t len, char *err, size_t errlen)
 {
     st_file f;
-    cJSON *tree = NULL;
+    cls_meta cm;
     rg_classifier *c = NULL, *lay = NULL;
     const char *names[RG_MAX_CLASSES];
-    char pbuf[80];
-    int N = 0, D = 0, H = 0, window = 0;
+    memset(&cm, 0, sizeof cm);
     if (!buf) {
         rg_fail(err, errlen, "no classifier data");
         return NULL;
     }
     if (st_parse(buf, len, &f, err, errlen) < 0)
         return NULL;
-    const char *v = meta_need(&f, "format", err, errlen);
-    if (!v)
-        goto done;
-    if (strcmp(v, RG_CLS_FORMAT) != 0) {
-        rg_fail(err, errlen, "metadata format: \"%s\", expected \"%s\"",
-                st_printable(v, pbuf, sizeof pbuf), RG_CLS_FORMAT);
-        goto done;
-    }
-    const char *skel = meta_need(&f, "skeleton", err, errlen);
-    if (!skel || check_name("metadata skeleton", skel, err, errlen) < 0)
-        goto done;
-    const char *cls = meta_need(&f, "classes", err, errlen);
-    if (!cls || parse_classes(cls, &tree, names, &N, err, errlen) < 0 ||
-        parse_window(&f, &window, err, errlen) < 0 || read_sizes(&f, &D, &H, err, errlen) < 0)
-        goto done;
-    const rg_skeleton *known = rg_skeleton_builtin(skel);
-    if (known && 3 * known->n_joints != D) {
-        rg_fail(err, errlen, "tensor cls.norm.a_mean: %d values, but skeleton %s has D = %d", D,
-                skel, 3 * known->n_joints);
-        goto done;
-    }
-    if (check_sizes(D, H, N, err, errlen) < 0)
+    if (read_meta(&f, &cm, err, errlen) < 0)
         goto done;
     /* The layout alone first: the buffer is allocated only once the file
      * has shown tensors of all its sizes. */
     if (!(lay = calloc(1, sizeof *lay))) {
-        rg_fail(err, errlen, "out of memory");
+        rg_errorf(err, errlen, RG_ENOMEM, "out of memory");
         goto done;
     }
-    lay->D = D, lay->H = H, lay->N = N;
+    lay->D = cm.D, lay->H = cm.H, lay->N = cm.N;
     make_layout(lay);
-    if (check_tensors(&f, lay, err, errlen) < 0)
+    if (rg_tf_check(&f, lay->t, lay->n_tensors, RG_TF_EXACT, err, errlen) < 0)
         goto done;
-    if (!(c = cls_alloc(skel, D, H, names, N, err, errlen)))
+    for (int k = 0; k < cm.N; k++)
+        names[k] = cm.classes[k];
+    if (!(c = cls_alloc(cm.skeleton, cm.D, cm.H, names, cm.N, err, errlen)))
         goto done;
-    c->window = window;
-    if (load_values(&f, c, err, errlen) < 0) {
+    c->window = cm.window;
+    if (rg_tf_load(&f, c->t, c->n_tensors, c->buf, RG_TF_STD_POSITIVE, err, errlen) < 0) {
         rg_cls_free(c);
         c = NULL;
     }
 done:
     free(lay);
-    cJSON_Delete(tree);
     st_free(&f);
     return c;
 }
@@ -484,31 +321,13 @@ done:
 rg_classifier *rg_cls_load(const char *path, char *err, size_t errlen)
 {
     char msg[512] = "";
-    unsigned char *buf = NULL;
-    rg_classifier *c = NULL;
-    struct stat sb;
+    size_t len = 0;
     if (!path) {
         rg_fail(err, errlen, "no classifier path");
         return NULL;
     }
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        rg_fail(err, errlen, "%s: %s", path, strerror(errno));
-        return NULL;
-    }
-    size_t len = 0;
-    if (fstat(fileno(f), &sb) != 0)
-        rg_fail(msg, sizeof msg, "%s", strerror(errno));
-    else if (!S_ISREG(sb.st_mode) || sb.st_size < 0 ||
-             (unsigned long long)sb.st_size > CLS_MAX_FILE)
-        rg_fail(msg, sizeof msg, "not a regular file of at most %zu bytes", CLS_MAX_FILE);
-    else if (!(buf = malloc((len = (size_t)sb.st_size) ? len : 1)))
-        rg_fail(msg, sizeof msg, "out of memory for %zu bytes", len);
-    else if (fread(buf, 1, len, f) != len || ferror(f))
-        rg_fail(msg, sizeof msg, "read failed (%zu bytes expected)", len);
-    else
-        c = rg_cls_from_memory(buf, len, msg, sizeof msg);
-    fclose(f);
+    unsigned char *buf = rg_tf_read(path, RG_MAX_FILE, &len, NULL, msg, sizeof msg);
+    rg_classifier *c = buf ? rg_cls_from_memory(buf, len, msg, sizeof msg) : NULL;
     free(buf);
     if (!c)
         rg_fail(err, errlen, "%s: %s", path, msg);
@@ -751,27 +570,13 @@ static void pool_run(cls_pool *p, const cls_job *job, rg_real *grad, double *los
 {
     const rg_cls_batch *b = job->batch;
     int nw = p->n_workers < b->B ? p->n_workers : b->B;
-    int per = (b->B + nw - 1) / nw;
-    pthread_t th[RG_CLS_MAX_THREADS];
-    int started[RG_CLS_MAX_THREADS] = {0};
     for (int i = 0; i < nw; i++) {
         cls_worker *wk = &p->w[i];
         wk->c = p->c;
         wk->job = job;
-        wk->first = i * per;
-        wk->count = b->B - wk->first < per ? b->B - wk->first : per;
-        if (wk->count <= 0 || i == 0)
-            continue;
-        /* a failed create falls back to running the slice inline */
-        started[i] = pthread_create(&th[i], NULL, worker_run, wk) == 0;
-        if (!started[i])
-            worker_run(wk);
+        rg_pool_slice(b->B, nw, i, &wk->first, &wk->count);
     }
-    if (p->w[0].count > 0)
-        worker_run(&p->w[0]);
-    for (int i = 1; i < nw; i++)
-        if (started[i])
-            pthread_join(th[i], NULL);
+    rg_pool_run(p->w, sizeof p->w[0], rg_pool_busy(b->B, nw), worker_run);
     double l = 0;
     int ok = 0;
     if (job->want_grad)

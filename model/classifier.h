@@ -46,7 +46,7 @@
 
 #define RG_CLS_FORMAT "reactgan-classifier-1"
 #define RG_CLS_N_TENSORS 12
-#define RG_CLS_MAX_THREADS 16
+#define RG_CLS_MAX_THREADS RG_MAX_THREADS
 
 /* Pointers into the parameter buffer (or a gradient buffer of its layout). */
 typedef struct rg_cls_weights {

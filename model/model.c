@@ -1,74 +1,50 @@
 /* model.c -- allocation, random initialization and accessors of rg_model. */
 #include "blas.h"
 #include "model.h"
+#include "names.h"
 #include "rng.h"
 
-#include <pthread.h>
-
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-int rg_fail(char *err, size_t errlen, const char *fmt, ...)
+/* The config's choices and the class names; RG_EINVAL naming the first bad one. */
+static int check_config(const rg_config *c, const char *const *classes, char *err,
+                        size_t errlen)
 {
-    if (err && errlen) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(err, errlen, fmt, ap);
-        va_end(ap);
-    }
-    return -1;
+    if (c->attention != RG_ATT_OFFLINE && c->attention != RG_ATT_CAUSAL)
+        return rg_fail(err, errlen, "attention: expected offline or causal");
+    if (c->start != RG_START_ZERO && c->start != RG_START_SEEDED)
+        return rg_fail(err, errlen, "start: expected zero or seeded");
+    if (c->output != RG_OUTPUT_ABSOLUTE && c->output != RG_OUTPUT_RESIDUAL &&
+        c->output != RG_OUTPUT_ANCHORED)
+        return rg_fail(err, errlen, "output: expected absolute, residual or anchored");
+    if (!(c->fps > 0 && c->fps <= 1000))
+        return rg_fail(err, errlen, "fps: %g, expected a number in (0, 1000]", c->fps);
+    if (c->n_classes > 0 && !classes)
+        return rg_fail(err, errlen, "classes: missing, expected %d names", c->n_classes);
+    return rg_names_check("classes", classes, c->n_classes, err, errlen);
 }
 
-/* The model's matrices are small: OpenBLAS's own threads only spin and
- * yield around them.  Parallelism is the caller's (batch split, one
- * request per server thread), so BLAS runs on the calling thread. */
-static void blas_single_thread(void) { openblas_set_num_threads(1); }
-
 rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const rg_config *c,
-                         char *err, size_t errlen)
+                         rg_status *status, char *err, size_t errlen)
 {
-    static pthread_once_t once = PTHREAD_ONCE_INIT;
-    pthread_once(&once, blas_single_thread);
+    rg_blas_single_thread();
     rg_dims d;
-    if (rg_skeleton_check(s, err, errlen) < 0 || rg_dims_make(s, c, &d, err, errlen) < 0)
-        return NULL;
-    if (c->attention != RG_ATT_OFFLINE && c->attention != RG_ATT_CAUSAL) {
-        rg_fail(err, errlen, "attention: expected offline or causal");
-        return NULL;
+    int rc;
+    rg_model *m = NULL;
+    if (!s || !c) {
+        rc = rg_fail(err, errlen, "model: no skeleton or no config");
+        goto fail;
     }
-    if (c->start != RG_START_ZERO && c->start != RG_START_SEEDED) {
-        rg_fail(err, errlen, "start: expected zero or seeded");
-        return NULL;
-    }
-    if (c->output != RG_OUTPUT_ABSOLUTE && c->output != RG_OUTPUT_RESIDUAL &&
-        c->output != RG_OUTPUT_ANCHORED) {
-        rg_fail(err, errlen, "output: expected absolute, residual or anchored");
-        return NULL;
-    }
-    if (!(c->fps > 0 && c->fps <= 1000)) {
-        rg_fail(err, errlen, "fps: %g, expected a number in (0, 1000]", c->fps);
-        return NULL;
-    }
-    for (int k = 0; k < c->n_classes; k++) {
-        size_t n = classes[k] ? strlen(classes[k]) : 0;
-        if (n == 0 || n >= RG_NAME_LEN) {
-            rg_fail(err, errlen, "classes[%d]: expected a name of 1..%d characters", k,
-                    RG_NAME_LEN - 1);
-            return NULL;
-        }
-        for (int j = 0; j < k; j++)
-            if (strcmp(classes[j], classes[k]) == 0) {
-                rg_fail(err, errlen, "classes[%d]: \"%s\" appears twice", k, classes[k]);
-                return NULL;
-            }
-    }
-    rg_model *m = calloc(1, sizeof *m);
-    if (!m) {
-        rg_fail(err, errlen, "out of memory");
-        return NULL;
+    if ((rc = rg_skeleton_check(s, err, errlen)) < 0 ||
+        (rc = rg_dims_make(s, c, &d, err, errlen)) < 0 ||
+        (rc = check_config(c, classes, err, errlen)) < 0)
+        goto fail;
+    if (!(m = calloc(1, sizeof *m))) {
+        rc = rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a model");
+        goto fail;
     }
     m->skel = *s;
     m->cfg = *c;
@@ -77,11 +53,16 @@ rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const
     rg_layout_make(&d, &m->lay);
     m->buf = calloc(m->lay.total, sizeof *m->buf);
     if (!m->buf) {
-        rg_fail(err, errlen, "out of memory for %zu parameters", m->lay.total);
+        rc = rg_errorf(err, errlen, RG_ENOMEM, "out of memory for %zu parameters", m->lay.total);
         free(m);
-        return NULL;
+        m = NULL;
+        goto fail;
     }
     rg_weights_bind(&m->lay, m->buf, &m->w);
+    rc = RG_OK;
+fail:
+    if (status)
+        *status = (rg_status)rc;
     return m;
 }
 
@@ -116,7 +97,13 @@ static void init_tensor(const rg_tensor_spec *t, const rg_dims *d, rg_real *p, r
 rg_model *rg_model_init(const rg_skeleton *s, const char *const *classes, const rg_config *c,
                         unsigned long long seed, char *err, size_t errlen)
 {
-    rg_model *m = rg_model_alloc(s, classes, c, err, errlen);
+    return rg_model_init_ex(s, classes, c, seed, NULL, err, errlen);
+}
+
+rg_model *rg_model_init_ex(const rg_skeleton *s, const char *const *classes, const rg_config *c,
+                           unsigned long long seed, rg_status *status, char *err, size_t errlen)
+{
+    rg_model *m = rg_model_alloc(s, classes, c, status, err, errlen);
     if (!m)
         return NULL;
     rg_rng r = {seed};
@@ -176,15 +163,16 @@ const char *rg_model_info(const rg_model *m, const char *key)
     return i >= 0 && m->info[i][0] ? m->info[i] : NULL;
 }
 
-int rg_model_set_info(rg_model *m, const char *key, const char *value, char *err, size_t errlen)
+rg_status rg_model_set_info(rg_model *m, const char *key, const char *value, char *err,
+                            size_t errlen)
 {
     int i = info_slot(key);
     if (i < 0)
         return rg_fail(err, errlen, "model info: unknown key %s", key ? key : "(null)");
     size_t n = value ? strlen(value) : 0;
     if (n >= RG_INFO_LEN)
-        return rg_fail(err, errlen, "model info %s: %zu bytes, at most %d", key, n,
-                       RG_INFO_LEN - 1);
+        return rg_errorf(err, errlen, RG_ERANGE, "model info %s: %zu bytes, at most %d", key, n,
+                         RG_INFO_LEN - 1);
     memcpy(m->info[i], value ? value : "", n + 1);
     return 0;
 }

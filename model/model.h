@@ -1,11 +1,12 @@
-/* model.h -- the rg_model struct, shared by the library's own files. */
+/* model.h -- the rg_model struct, shared by the library's own files.  It
+ * includes base.h (rg_fail, the limits) and skeleton.h (rg_skeleton_check)
+ * for the files that have always reached those through it. */
 #ifndef RG_MODEL_H
 #define RG_MODEL_H
 
+#include "base.h"
 #include "params.h"
-
-/* Upper bounds that keep allocation from a model file bounded. */
-#define RG_MAX_HIDDEN 4096
+#include "skeleton.h"
 
 /* The training provenance a model file may carry (metadata keys, a project
  * extension): kept on load and written back on save. */
@@ -23,9 +24,10 @@ struct rg_model {
     char info[RG_INFO_KEYS][RG_INFO_LEN]; /* "" when absent */
 };
 
-/* An empty model with the layout for s and c and a zeroed buffer. */
+/* An empty model with the layout for s and c and a zeroed buffer; NULL
+ * with the reason in *status (when not NULL) and err. */
 rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const rg_config *c,
-                         char *err, size_t errlen);
+                         rg_status *status, char *err, size_t errlen);
 
 /* For the *_walk functions that lay several buffers out in one allocation:
  * with mem NULL count `count` more values in n; otherwise also point ptr at
@@ -37,10 +39,4 @@ rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const
         (n) += (count);                                                                  \
     } while (0)
 
-/* printf into err when it is usable; always returns -1. */
-int rg_fail(char *err, size_t errlen, const char *fmt, ...)
-    __attribute__((format(printf, 3, 4)));
-
-/* Joint, bone, part and facing indices in range; -1 with a message if not. */
-int rg_skeleton_check(const rg_skeleton *s, char *err, size_t errlen);
 #endif

@@ -6,7 +6,9 @@
  * whatever sizes the file claims. */
 #include "model.h"
 #include "model_io.h"
+#include "names.h"
 #include "safetensors.h"
+#include "tensor_file.h"
 
 #include <cjson/cJSON.h>
 
@@ -15,12 +17,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 
 #define RG_FORMAT "reactgan-1"
-/* Far above any model of the contract's sizes; keeps a bad path (a device,
- * a huge file) from exhausting memory. */
-#define RG_MAX_FILE ((size_t)2 << 30)
 
 /* What the metadata says, before the model exists. */
 typedef struct model_meta {
@@ -33,39 +31,14 @@ typedef struct model_meta {
 
 static const char *meta_need(const st_file *f, const char *key, char *err, size_t errlen)
 {
-    const char *v = st_meta_get(f, key);
-    if (!v)
-        rg_fail(err, errlen, "metadata: missing %s", key);
-    return v;
+    return rg_tf_meta_need(f, key, err, errlen);
 }
 
+/* 1..N names: the last label of the N + 1 is "synthesized". */
 static int parse_classes(const char *json, model_meta *mm, char *err, size_t errlen)
 {
-    cJSON *a = cJSON_Parse(json);
-    int rc = -1, n = cJSON_IsArray(a) ? cJSON_GetArraySize(a) : -1, k = 0;
-    if (n < 0) {
-        rg_fail(err, errlen, "metadata classes: not a JSON list of names");
-        goto err;
-    }
-    if (n < 1 || n > RG_MAX_CLASSES - 1) {
-        rg_fail(err, errlen, "metadata classes: %d classes, expected 1..%d", n,
-                RG_MAX_CLASSES - 1);
-        goto err;
-    }
-    for (const cJSON *v = a->child; v; v = v->next, k++) {
-        size_t len = cJSON_IsString(v) ? strlen(v->valuestring) : 0;
-        if (len == 0 || len >= RG_NAME_LEN) {
-            rg_fail(err, errlen, "metadata classes[%d]: expected a name of 1..%d characters", k,
-                    RG_NAME_LEN - 1);
-            goto err;
-        }
-        memcpy(mm->classes[k], v->valuestring, len + 1);
-    }
-    mm->cfg.n_classes = n;
-    rc = 0;
-err:
-    cJSON_Delete(a);
-    return rc;
+    return rg_names_from_json(json, "metadata classes", 1, RG_MAX_CLASSES - 1, mm->classes,
+                              &mm->cfg.n_classes, err, errlen);
 }
 
 /* One of two words, or the default when absent (dflt < 0: required). */
@@ -167,22 +140,13 @@ static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
 
 static const char *shape_str(const st_tensor *t, char *buf, size_t n)
 {
-    size_t at = (size_t)snprintf(buf, n, "[");
-    for (int i = 0; i < t->ndim && at < n; i++)
-        at += (size_t)snprintf(buf + at, n - at, "%s%llu", i ? ", " : "",
-                               (unsigned long long)t->shape[i]);
-    if (at < n)
-        snprintf(buf + at, n - at, "]");
-    return buf;
+    return rg_tf_shape_str(t->ndim, t->shape, buf, n);
 }
 
 static const st_tensor *need_tensor(const st_file *f, const char *name, char *err,
                                     size_t errlen)
 {
-    const st_tensor *t = st_find(f, name);
-    if (!t)
-        rg_fail(err, errlen, "missing tensor %s", name);
-    return t;
+    return rg_tf_tensor_need(f, name, err, errlen);
 }
 
 /* A hidden size read off a tensor: [4H, H] when square_gates, else [H]. */
@@ -215,45 +179,16 @@ static int read_sizes(const st_file *f, rg_config *c, char *err, size_t errlen)
 }
 
 /* Every tensor of the layout present with exactly its shape; this is where
- * sizes that disagree with each other are caught. */
+ * sizes that disagree with each other are caught.  More tensors may follow
+ * (a checkpoint's optimizer state, docs/model.md §7.5). */
 static int check_layout(const st_file *f, const rg_layout *l, char *err, size_t errlen)
 {
-    for (int i = 0; i < l->n_tensors; i++) {
-        const rg_tensor_spec *s = &l->t[i];
-        const st_tensor *t = need_tensor(f, s->name, err, errlen);
-        if (!t)
-            return -1;
-        st_tensor want = {.ndim = s->cols ? 2 : 1,
-                          .shape = {(uint64_t)s->rows, (uint64_t)s->cols}};
-        int same = t->ndim == want.ndim;
-        for (int k = 0; k < want.ndim && same; k++)
-            same = t->shape[k] == want.shape[k];
-        if (!same) {
-            char a[96], b[96];
-            return rg_fail(err, errlen, "tensor %s: shape %s, expected %s", s->name,
-                           shape_str(t, a, sizeof a), shape_str(&want, b, sizeof b));
-        }
-    }
-    return 0;
+    return rg_tf_check(f, l->t, l->n_tensors, 0, err, errlen);
 }
 
-/* Value by value: rg_real may be double, and the file's bytes are neither
- * aligned nor necessarily in the host's byte order. */
 static int load_values(const st_file *f, rg_model *m, char *err, size_t errlen)
 {
-    for (int i = 0; i < m->lay.n_tensors; i++) {
-        const rg_tensor_spec *s = &m->lay.t[i];
-        const st_tensor *t = st_find(f, s->name);
-        rg_real *p = m->buf + s->offset;
-        for (uint64_t k = 0; k < t->numel; k++) {
-            float v = st_f32_at(t, k);
-            if (!isfinite(v))
-                return rg_fail(err, errlen, "tensor %s: value %llu is not finite", s->name,
-                               (unsigned long long)k);
-            p[k] = (rg_real)v;
-        }
-    }
-    return 0;
+    return rg_tf_load(f, m->lay.t, m->lay.n_tensors, m->buf, 0, err, errlen);
 }
 
 /* The provenance keys, when present (model.h).  Provenance is advisory: a
@@ -270,35 +205,49 @@ static int load_info(const st_file *f, rg_model *m, char *err, size_t errlen)
 
 rg_model *rg_model_from_memory(const unsigned char *buf, size_t len, char *err, size_t errlen)
 {
+    return rg_model_from_memory_ex(buf, len, NULL, err, errlen);
+}
+
+rg_model *rg_model_from_memory_ex(const unsigned char *buf, size_t len, rg_status *status,
+                                  char *err, size_t errlen)
+{
     st_file f;
     model_meta mm;
     rg_dims d;
     rg_layout lay;
     rg_model *m = NULL;
     const char *names[RG_MAX_CLASSES];
+    int rc;
     memset(&mm, 0, sizeof mm);
     if (!buf) {
-        rg_fail(err, errlen, "no model data");
-        return NULL;
+        rc = rg_fail(err, errlen, "no model data");
+        goto out;
     }
-    if (st_parse(buf, len, &f, err, errlen) < 0)
-        return NULL;
-    if (read_meta(&f, &mm, err, errlen) < 0 || read_sizes(&f, &mm.cfg, err, errlen) < 0 ||
-        rg_dims_make(&mm.skel, &mm.cfg, &d, err, errlen) < 0)
+    if ((rc = st_parse(buf, len, &f, err, errlen)) < 0)
+        goto out;
+    if ((rc = read_meta(&f, &mm, err, errlen)) < 0 ||
+        (rc = read_sizes(&f, &mm.cfg, err, errlen)) < 0 ||
+        (rc = rg_dims_make(&mm.skel, &mm.cfg, &d, err, errlen)) < 0)
         goto err;
     rg_layout_make(&d, &lay);
-    if (check_layout(&f, &lay, err, errlen) < 0)
+    if ((rc = check_layout(&f, &lay, err, errlen)) < 0)
         goto err;
     for (int k = 0; k < mm.cfg.n_classes; k++)
         names[k] = mm.classes[k];
-    if (!(m = rg_model_alloc(&mm.skel, names, &mm.cfg, err, errlen)))
+    rg_status st;
+    if (!(m = rg_model_alloc(&mm.skel, names, &mm.cfg, &st, err, errlen))) {
+        rc = st;
         goto err;
-    if (load_values(&f, m, err, errlen) < 0 || load_info(&f, m, err, errlen) < 0) {
+    }
+    if ((rc = load_values(&f, m, err, errlen)) < 0 || (rc = load_info(&f, m, err, errlen)) < 0) {
         rg_model_free(m);
         m = NULL;
     }
 err:
     st_free(&f);
+out:
+    if (status)
+        *status = m ? RG_OK : (rg_status)rc;
     return m;
 }
 
@@ -306,49 +255,33 @@ err:
 
 unsigned char *rg_model_file_read(const char *path, size_t *len, char *err, size_t errlen)
 {
-    unsigned char *buf = NULL;
-    struct stat sb;
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        rg_fail(err, errlen, "%s", strerror(errno));
-        return NULL;
-    }
-    if (fstat(fileno(f), &sb) != 0) {
-        rg_fail(err, errlen, "%s", strerror(errno));
-        goto err;
-    }
-    if (!S_ISREG(sb.st_mode) || sb.st_size < 0 || (unsigned long long)sb.st_size > RG_MAX_FILE) {
-        rg_fail(err, errlen, "not a regular file of at most %zu bytes", RG_MAX_FILE);
-        goto err;
-    }
-    *len = (size_t)sb.st_size;
-    if (!(buf = malloc(*len ? *len : 1))) {
-        rg_fail(err, errlen, "out of memory for %zu bytes", *len);
-        goto err;
-    }
-    if (fread(buf, 1, *len, f) != *len || ferror(f)) {
-        rg_fail(err, errlen, "read failed (%zu bytes expected)", *len);
-        free(buf);
-        buf = NULL;
-    }
-err:
-    fclose(f); /* read-only: nothing to lose on a failed close */
-    return buf;
+    return rg_tf_read(path, RG_MAX_FILE, len, NULL, err, errlen);
 }
 
 rg_model *rg_model_load(const char *path, char *err, size_t errlen)
 {
+    return rg_model_load_ex(path, NULL, err, errlen);
+}
+
+rg_model *rg_model_load_ex(const char *path, rg_status *status, char *err, size_t errlen)
+{
     char msg[512] = "";
     size_t len = 0;
+    rg_status st = RG_OK;
+    rg_model *m = NULL;
     if (!path) {
-        rg_fail(err, errlen, "no model path");
-        return NULL;
+        st = rg_fail(err, errlen, "no model path");
+        goto out;
     }
-    unsigned char *buf = rg_model_file_read(path, &len, msg, sizeof msg);
-    rg_model *m = buf ? rg_model_from_memory(buf, len, msg, sizeof msg) : NULL;
+    unsigned char *buf = rg_tf_read(path, RG_MAX_FILE, &len, &st, msg, sizeof msg);
+    if (buf)
+        m = rg_model_from_memory_ex(buf, len, &st, msg, sizeof msg);
     free(buf);
     if (!m)
-        rg_fail(err, errlen, "%s: %s", path, msg);
+        rg_errorf(err, errlen, st, "%s: %s", path, msg);
+out:
+    if (status)
+        *status = st;
     return m;
 }
 
@@ -360,48 +293,8 @@ static void fmt_double(char *buf, size_t n, double v)
         snprintf(buf, n, "%.17g", v);
 }
 
-static char *classes_json(const rg_model *m)
-{
-    cJSON *a = cJSON_CreateArray();
-    char *txt = NULL;
-    for (int k = 0; a && k < m->cfg.n_classes; k++) {
-        cJSON *s = cJSON_CreateString(m->classes[k]);
-        if (!s || !cJSON_AddItemToArray(a, s)) {
-            cJSON_Delete(s);
-            goto err;
-        }
-    }
-    txt = a ? cJSON_PrintUnformatted(a) : NULL;
-err:
-    cJSON_Delete(a);
-    return txt; /* freed with cJSON_free */
-}
-
-/* The weights as F32, refusing what the loader would refuse. */
-static float *to_f32(const rg_model *m, char *err, size_t errlen)
-{
-    float *v = malloc((m->lay.total ? m->lay.total : 1) * sizeof *v);
-    if (!v) {
-        rg_fail(err, errlen, "out of memory for %zu parameters", m->lay.total);
-        return NULL;
-    }
-    for (int i = 0; i < m->lay.n_tensors; i++) {
-        const rg_tensor_spec *s = &m->lay.t[i];
-        size_t n = (size_t)s->rows * (size_t)(s->cols ? s->cols : 1);
-        for (size_t k = 0; k < n; k++) {
-            v[s->offset + k] = (float)m->buf[s->offset + k];
-            if (!isfinite(v[s->offset + k])) {
-                rg_fail(err, errlen, "tensor %s: value %zu is not finite as F32", s->name, k);
-                free(v);
-                return NULL;
-            }
-        }
-    }
-    return v;
-}
-
 static int write_model(const rg_model *m, const char *skel, const char *classes,
-                       const float *v, const rg_save_extra *x, const char *path, char *err,
+                       st_out_tensor *t, const rg_save_extra *x, const char *path, char *err,
                        size_t errlen)
 {
     char fps[40], noise[16];
@@ -423,7 +316,6 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
     int n_meta = m->cfg.output != RG_OUTPUT_ABSOLUTE ? 7 : 6, n_t = m->lay.n_tensors;
     if (m->cfg.noise) /* likewise only for the extension */
         meta[n_meta++] = (st_meta){"noise", noise};
-    st_out_tensor t[RG_MAX_TENSORS + RG_SAVE_MAX_EXTRA];
     for (int i = 0; i < RG_INFO_KEYS; i++)
         if (m->info[i][0])
             meta[n_meta++] = (st_meta){rg_info_keys[i], m->info[i]};
@@ -431,17 +323,10 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
         meta[n_meta++] = x->meta[i];
     for (int i = 0; x && i < x->n_tensors && i < RG_SAVE_MAX_EXTRA; i++)
         t[n_t++] = x->tensors[i];
-    for (int i = 0; i < m->lay.n_tensors; i++) {
-        const rg_tensor_spec *s = &m->lay.t[i];
-        t[i] = (st_out_tensor){.name = s->name,
-                               .ndim = s->cols ? 2 : 1,
-                               .shape = {(uint64_t)s->rows, (uint64_t)s->cols},
-                               .data = v + s->offset};
-    }
     return st_write(path, meta, n_meta, t, n_t, err, errlen);
 }
 
-int rg_model_save(const rg_model *m, const char *path, char *err, size_t errlen)
+rg_status rg_model_save(const rg_model *m, const char *path, char *err, size_t errlen)
 {
     return rg_model_save_ex(m, NULL, path, err, errlen);
 }
@@ -452,21 +337,24 @@ int rg_model_save_ex(const rg_model *m, const rg_save_extra *extra, const char *
     if (!m || !path)
         return rg_fail(err, errlen, "no model or no path to save to");
     /* rg_skeleton_to_json also fails on an invalid skeleton: say which. */
-    if (rg_skeleton_check(&m->skel, err, errlen) < 0)
-        return -1;
-    char *skel = rg_skeleton_to_json(&m->skel), *classes = classes_json(m);
+    int rc = rg_skeleton_check(&m->skel, err, errlen);
+    if (rc < 0)
+        return rc;
+    char *skel = rg_skeleton_to_json(&m->skel);
+    char *classes = rg_names_to_json(m->classes, m->cfg.n_classes);
     float *v = NULL;
-    int rc = -1;
+    st_out_tensor t[RG_MAX_TENSORS + RG_SAVE_MAX_EXTRA];
     if (!skel || !classes) {
-        rg_fail(err, errlen, "out of memory for the metadata");
+        rc = rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the metadata");
         goto err;
     }
-    if (!(v = to_f32(m, err, errlen)))
+    if ((rc = rg_tf_to_f32(m->lay.t, m->lay.n_tensors, m->lay.total, m->buf, &v, t, err,
+                           errlen)) < 0)
         goto err;
-    rc = write_model(m, skel, classes, v, extra, path, err, errlen);
+    rc = write_model(m, skel, classes, t, extra, path, err, errlen);
 err:
     free(skel);
-    cJSON_free(classes);
+    free(classes);
     free(v);
     return rc;
 }

@@ -16,7 +16,7 @@ typedef struct rg_save_extra {
 } rg_save_extra;
 
 /* The whole of a model file, malloc'd (its length in *len): a regular
- * file of at most RG_MAX_FILE bytes.  NULL with the reason in err. */
+ * file of at most RG_MAX_FILE bytes (rg_tf_read).  NULL with the reason in err. */
 unsigned char *rg_model_file_read(const char *path, size_t *len, char *err, size_t errlen);
 
 int rg_model_save_ex(const rg_model *m, const rg_save_extra *extra, const char *path, char *err,

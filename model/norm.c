@@ -1,11 +1,11 @@
 /* norm.c -- the canonical frame and standardization of docs/model.md §2. */
-#include "model.h"
 #include "norm.h"
+#include "base.h"
 
 #include <math.h>
 
-int rg_frame_from_pose(const rg_skeleton *s, const rg_real *pose, rg_frame *f, char *err,
-                       size_t errlen)
+rg_status rg_frame_from_pose(const rg_skeleton *s, const rg_real *pose, rg_frame *f, char *err,
+                             size_t errlen)
 {
     const rg_real *l = pose + 3 * s->facing[0], *r = pose + 3 * s->facing[1];
     double ax = (double)l[0] - r[0], az = (double)l[2] - r[2];
@@ -64,8 +64,7 @@ void rg_destandardize(int n, int D, const rg_real *mean, const rg_real *std, con
             out[(size_t)r * D + i] = in[(size_t)r * D + i] * std[i] + mean[i];
 }
 
-int rg_check_finite(const rg_real *x, size_t n, const char *what, int J, char *err,
-                    size_t errlen)
+int rg_check_finite(const rg_real *x, size_t n, const char *what, int J, char *err, size_t errlen)
 {
     for (size_t i = 0; i < n; i++)
         if (!isfinite(x[i])) {
@@ -73,4 +72,18 @@ int rg_check_finite(const rg_real *x, size_t n, const char *what, int J, char *e
             return rg_fail(err, errlen, "%s[%zu][%zu][%zu]: not a finite number", what, t, j, c);
         }
     return 0;
+}
+
+void rg_moments(const rg_real *x, size_t rows, int D, rg_real *mean, rg_real *std)
+{
+    for (int i = 0; i < D; i++) {
+        double s = 0, s2 = 0;
+        for (size_t r = 0; r < rows; r++)
+            s += x[r * D + i];
+        double mu = s / rows;
+        for (size_t r = 0; r < rows; r++)
+            s2 += (x[r * D + i] - mu) * (x[r * D + i] - mu);
+        mean[i] = (rg_real)mu;
+        std[i] = (rg_real)fmax(sqrt(s2 / rows), 1e-3);
+    }
 }

@@ -1,6 +1,5 @@
 /* params.c -- the parameter table of docs/model.md §7. */
 #include "params.h"
-#include "model.h"
 
 #include <stdio.h>
 #include <string.h>
@@ -39,26 +38,71 @@ int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err
     return 0;
 }
 
+/* ---- tensor tables ------------------------------------------------------------ */
+
+void rg_spec_add(rg_tensor_spec *t, int *n, size_t *total, const char *name, int rows, int cols,
+                 int group)
+{
+    rg_tensor_spec *s = &t[(*n)++];
+    snprintf(s->name, sizeof s->name, "%s", name);
+    s->rows = rows;
+    s->cols = cols;
+    s->group = group;
+    s->offset = *total;
+    *total += rg_spec_numel(s);
+}
+
+void rg_spec_add_lstm(rg_tensor_spec *t, int *n, size_t *total, const char *prefix, int in,
+                      int H, int group)
+{
+    char name[64];
+    snprintf(name, sizeof name, "%s.weight_ih", prefix);
+    rg_spec_add(t, n, total, name, 4 * H, in, group);
+    snprintf(name, sizeof name, "%s.weight_hh", prefix);
+    rg_spec_add(t, n, total, name, 4 * H, H, group);
+    snprintf(name, sizeof name, "%s.bias", prefix);
+    rg_spec_add(t, n, total, name, 4 * H, 0, group);
+}
+
+const rg_tensor_spec *rg_spec_find(const rg_tensor_spec *t, int n, const char *name)
+{
+    for (int i = 0; i < n; i++)
+        if (strcmp(t[i].name, name) == 0)
+            return &t[i];
+    return NULL;
+}
+
+size_t rg_spec_numel(const rg_tensor_spec *s)
+{
+    return (size_t)s->rows * (size_t)(s->cols ? s->cols : 1);
+}
+
+rg_real *rg_spec_at(const rg_tensor_spec *t, int n, rg_real *buf, const char *name)
+{
+    const rg_tensor_spec *s = rg_spec_find(t, n, name);
+    return s ? buf + s->offset : NULL;
+}
+
+rg_lstm_w rg_spec_lstm(const rg_tensor_spec *t, int n, rg_real *buf, const char *prefix)
+{
+    char ih[64], hh[64], b[64];
+    snprintf(ih, sizeof ih, "%s.weight_ih", prefix);
+    snprintf(hh, sizeof hh, "%s.weight_hh", prefix);
+    snprintf(b, sizeof b, "%s.bias", prefix);
+    return (rg_lstm_w){rg_spec_at(t, n, buf, ih), rg_spec_at(t, n, buf, hh),
+                       rg_spec_at(t, n, buf, b)};
+}
+
+/* ---- the model's layout ----------------------------------------------------------- */
+
 static void add(rg_layout *l, const char *name, int rows, int cols, int group)
 {
-    rg_tensor_spec *t = &l->t[l->n_tensors++];
-    snprintf(t->name, sizeof t->name, "%s", name);
-    t->rows = rows;
-    t->cols = cols;
-    t->group = group;
-    t->offset = l->total;
-    l->total += (size_t)rows * (size_t)(cols ? cols : 1);
+    rg_spec_add(l->t, &l->n_tensors, &l->total, name, rows, cols, group);
 }
 
 static void add_lstm(rg_layout *l, const char *prefix, int in, int H, int group)
 {
-    char name[64];
-    snprintf(name, sizeof name, "%s.weight_ih", prefix);
-    add(l, name, 4 * H, in, group);
-    snprintf(name, sizeof name, "%s.weight_hh", prefix);
-    add(l, name, 4 * H, H, group);
-    snprintf(name, sizeof name, "%s.bias", prefix);
-    add(l, name, 4 * H, 0, group);
+    rg_spec_add_lstm(l->t, &l->n_tensors, &l->total, prefix, in, H, group);
 }
 
 void rg_layout_make(const rg_dims *d, rg_layout *l)
@@ -99,27 +143,17 @@ void rg_layout_make(const rg_dims *d, rg_layout *l)
 
 const rg_tensor_spec *rg_layout_find(const rg_layout *l, const char *name)
 {
-    for (int i = 0; i < l->n_tensors; i++)
-        if (strcmp(l->t[i].name, name) == 0)
-            return &l->t[i];
-    return NULL;
+    return rg_spec_find(l->t, l->n_tensors, name);
 }
 
 static rg_real *at(const rg_layout *l, rg_real *buf, const char *name)
 {
-    const rg_tensor_spec *t = rg_layout_find(l, name);
-    return t ? buf + t->offset : NULL;
+    return rg_spec_at(l->t, l->n_tensors, buf, name);
 }
 
 static void bind_lstm(const rg_layout *l, rg_real *buf, const char *prefix, rg_lstm_w *w)
 {
-    char name[64];
-    snprintf(name, sizeof name, "%s.weight_ih", prefix);
-    w->w_ih = at(l, buf, name);
-    snprintf(name, sizeof name, "%s.weight_hh", prefix);
-    w->w_hh = at(l, buf, name);
-    snprintf(name, sizeof name, "%s.bias", prefix);
-    w->b = at(l, buf, name);
+    *w = rg_spec_lstm(l->t, l->n_tensors, buf, prefix);
 }
 
 void rg_weights_bind(const rg_layout *l, rg_real *buf, rg_weights *w)

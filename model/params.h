@@ -7,9 +7,7 @@
 #ifndef RG_PARAMS_H
 #define RG_PARAMS_H
 
-#include "react.h"
-
-#define RG_MAX_TENSORS (3 * RG_MAX_PARTS + 40)
+#include "base.h"
 
 enum { RG_GROUP_G = 0, RG_GROUP_D = 1, RG_GROUP_NORM = 2 };
 
@@ -58,7 +56,29 @@ typedef struct rg_layout {
     size_t g_begin, g_end, d_begin, d_end, norm_begin, total; /* ranges in values */
 } rg_layout;
 
-/* Fill dims from a skeleton and config; -1 when sizes are out of range. */
+/* ---- tensor tables ---------------------------------------------------------
+ * Tensors laid out one after another in one buffer, as a table of specs:
+ * a model's layout below and a classifier's (classifier.h) are both made,
+ * searched and bound with these. */
+
+/* Append NAME [rows][cols] (cols 0: a vector) at offset *total to t[*n]. */
+void rg_spec_add(rg_tensor_spec *t, int *n, size_t *total, const char *name, int rows, int cols,
+                 int group);
+/* An LSTM's PREFIX.weight_ih [4H][in], PREFIX.weight_hh [4H][H], PREFIX.bias [4H]. */
+void rg_spec_add_lstm(rg_tensor_spec *t, int *n, size_t *total, const char *prefix, int in,
+                      int H, int group);
+/* NULL when the table has no tensor of that name. */
+const rg_tensor_spec *rg_spec_find(const rg_tensor_spec *t, int n, const char *name);
+/* Values of one tensor: rows x max(cols, 1). */
+size_t rg_spec_numel(const rg_tensor_spec *s);
+/* buf + the tensor's offset; NULL when the table has no such tensor. */
+rg_real *rg_spec_at(const rg_tensor_spec *t, int n, rg_real *buf, const char *name);
+/* The three tensors of rg_spec_add_lstm's PREFIX in buf. */
+rg_lstm_w rg_spec_lstm(const rg_tensor_spec *t, int n, rg_real *buf, const char *prefix);
+
+/* ---- the model's layout ---------------------------------------------------- */
+
+/* Fill dims from a skeleton and config; RG_EINVAL when sizes are out of range. */
 int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err, size_t errlen);
 void rg_layout_make(const rg_dims *d, rg_layout *l);
 /* Point w at the tensors of buf, a buffer of l->total values. */

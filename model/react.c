@@ -24,20 +24,52 @@ struct rg_workspace {
 
 rg_workspace *rg_workspace_new(const rg_model *m, int max_batch, int max_frames)
 {
-    if (max_batch < 1 || max_frames < 1)
-        return NULL;
+    return rg_workspace_new_ex(m, max_batch, max_frames, NULL, NULL, 0);
+}
+
+/* Far beyond any workspace that fits in memory (the activations of G grow
+ * with frames squared): sizes past it are refused before their products
+ * could overflow size_t. */
+#define WS_MAX_VALUES ((size_t)1 << 40)
+
+rg_workspace *rg_workspace_new_ex(const rg_model *m, int max_batch, int max_frames,
+                                  rg_status *status, char *err, size_t errlen)
+{
+    rg_status st = RG_OK;
+    rg_workspace *ws = NULL;
+    if (!m) {
+        st = rg_fail(err, errlen, "workspace: no model");
+        goto out;
+    }
+    if (max_batch < 1 || max_frames < 1) {
+        st = rg_fail(err, errlen, "workspace: %d sequences of %d frames, expected at least 1 of 1",
+                     max_batch, max_frames);
+        goto out;
+    }
     const rg_dims *d = &m->lay.d;
+    /* the attention's values per (sequence, frame pair), the layers' per
+     * (sequence, frame): well above what the _size functions add up, and
+     * computed in double, so that it cannot overflow itself */
+    double bound = (double)max_batch * max_frames *
+                   (4.0 * max_frames + 16.0 * (d->E + d->ha + d->hd + d->hdisc + d->D + 1));
+    if (bound > (double)WS_MAX_VALUES) {
+        st = rg_errorf(err, errlen, RG_ERANGE,
+                       "workspace: %d sequences of %d frames need more memory than a process "
+                       "can address", max_batch, max_frames);
+        goto out;
+    }
     size_t ng = gen_acts_size(d, max_batch, max_frames);
     size_t nd = disc_acts_size(d, max_batch, max_frames);
     size_t nx = (size_t)max_frames * max_batch * d->D, n0 = (size_t)max_batch * d->D,
            nz = (size_t)max_batch * d->nz;
-    rg_workspace *ws = calloc(1, sizeof *ws);
-    if (!ws)
-        return NULL;
-    ws->mem = malloc((ng + nd + nx + n0 + nz + 1) * sizeof *ws->mem);
-    if (!ws->mem) {
+    size_t total = ng + nd + nx + n0 + nz + 1;
+    if (!(ws = calloc(1, sizeof *ws)) || !(ws->mem = malloc(total * sizeof *ws->mem))) {
         free(ws);
-        return NULL;
+        ws = NULL;
+        st = rg_errorf(err, errlen, RG_ENOMEM,
+                       "out of memory for a workspace of %d sequences of %d frames (%zu MiB)",
+                       max_batch, max_frames, total * sizeof(rg_real) >> 20);
+        goto out;
     }
     ws->m = m;
     ws->max_b = max_batch;
@@ -47,6 +79,9 @@ rg_workspace *rg_workspace_new(const rg_model *m, int max_batch, int max_frames)
     ws->xa = ws->mem + ng + nd;
     ws->x0 = ws->xa + nx;
     ws->z = ws->x0 + n0;
+out:
+    if (status)
+        *status = st;
     return ws;
 }
 
@@ -80,8 +115,8 @@ static int check_inputs(const rg_model *m, const rg_workspace *ws, int T, const 
     if (T < 1)
         return rg_fail(err, errlen, "%s: expected at least one frame", aname);
     if (T > ws->max_t)
-        return rg_fail(err, errlen, "%s: %d frames, more than the workspace's %d", aname, T,
-                       ws->max_t);
+        return rg_errorf(err, errlen, RG_ERANGE, "%s: %d frames, more than the workspace's %d",
+                         aname, T, ws->max_t);
     if (!actor)
         return rg_fail(err, errlen, "%s: missing", aname);
     if (rg_check_finite(actor, (size_t)T * J * 3, aname, J, err, errlen) < 0)
@@ -114,8 +149,9 @@ static int prepare_one(const rg_model *m, rg_workspace *ws, int n, int i, int T,
         snprintf(aname, sizeof aname, "actor %d", i);
         snprintf(rname, sizeof rname, "reactor_start %d", i);
     }
-    if (check_inputs(m, ws, T, actor, reactor_start, aname, rname, err, errlen) < 0)
-        return -1;
+    int rc = check_inputs(m, ws, T, actor, reactor_start, aname, rname, err, errlen);
+    if (rc < 0)
+        return rc;
     if (rg_frame_from_pose(&m->skel, actor, f, why, sizeof why) < 0)
         return rg_fail(err, errlen, "%s[0]: %s", aname, why);
     for (int t = 0; t < T; t++) {
@@ -165,7 +201,7 @@ static int finish_one(const rg_model *m, const rg_workspace *ws, int n, int i, i
     return 0;
 oom:
     rg_reaction_free(out);
-    return rg_fail(err, errlen, "out of memory for a reaction of %d frames", T);
+    return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a reaction of %d frames", T);
 }
 
 /* The common path of rg_react (n = 1) and rg_react_batch. */
@@ -184,7 +220,7 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
     const rg_dims *d = &m->lay.d;
     const rg_weights *w = &m->w;
     rg_frame one, *f = &one;
-    int seeded = 0, rc = -1;
+    int seeded = 0, rc;
     if (n < 1)
         return rg_fail(err, errlen, "batch: expected at least one sequence, got %d", n);
     for (int i = 0; i < n; i++)
@@ -192,13 +228,13 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
     if (ws->m != m)
         return rg_fail(err, errlen, "workspace: made for another model");
     if (n > ws->max_b)
-        return rg_fail(err, errlen, "batch: %d sequences, more than the workspace's %d", n,
-                       ws->max_b);
+        return rg_errorf(err, errlen, RG_ERANGE, "batch: %d sequences, more than the workspace's %d",
+                         n, ws->max_b);
     if (n > 1 && !(f = malloc((size_t)n * sizeof *f)))
-        return rg_fail(err, errlen, "out of memory for a batch of %d", n);
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a batch of %d", n);
     for (int i = 0; i < n; i++) {
         const rg_real *rs = reactor_starts ? reactor_starts[i] : NULL;
-        if (prepare_one(m, ws, n, i, T, actors[i], rs, &f[i], err, errlen) < 0)
+        if ((rc = prepare_one(m, ws, n, i, T, actors[i], rs, &f[i], err, errlen)) < 0)
             goto out;
         seeded |= rs != NULL;
     }
@@ -210,7 +246,7 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
     if (want & RG_WANT_CLASSES)
         disc_forward(w, d, &ws->dsc, n, T, ws->g.xhat);
     for (int i = 0; i < n; i++)
-        if (finish_one(m, ws, n, i, T, &f[i], want, &out[i], err, errlen) < 0) {
+        if ((rc = finish_one(m, ws, n, i, T, &f[i], want, &out[i], err, errlen)) < 0) {
             for (int k = 0; k < i; k++)
                 rg_reaction_free(&out[k]);
             goto out;
@@ -222,32 +258,32 @@ out:
     return rc;
 }
 
-int rg_react(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
-             const rg_real *reactor_start, int causal, int want, rg_reaction *out, char *err,
-             size_t errlen)
+rg_status rg_react(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
+                   const rg_real *reactor_start, int causal, int want, rg_reaction *out, char *err,
+                   size_t errlen)
 {
     return react_n(m, ws, 1, T, &actor, &reactor_start, causal, want, NULL, out, err, errlen);
 }
 
-int rg_react_sampled(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
-                     const rg_real *reactor_start, int causal, int want,
-                     unsigned long long seed, rg_reaction *out, char *err, size_t errlen)
+rg_status rg_react_sampled(const rg_model *m, rg_workspace *ws, int T, const rg_real *actor,
+                           const rg_real *reactor_start, int causal, int want,
+                           unsigned long long seed, rg_reaction *out, char *err, size_t errlen)
 {
     return react_n(m, ws, 1, T, &actor, &reactor_start, causal, want, &seed, out, err, errlen);
 }
 
-int rg_react_batch_sampled(const rg_model *m, rg_workspace *ws, int n, int frames,
-                           const rg_real *const *actors, const rg_real *const *reactor_starts,
-                           int causal, int want, const unsigned long long *seeds,
-                           rg_reaction *out, char *err, size_t errlen)
+rg_status rg_react_batch_sampled(const rg_model *m, rg_workspace *ws, int n, int frames,
+                                 const rg_real *const *actors, const rg_real *const *reactor_starts,
+                                 int causal, int want, const unsigned long long *seeds,
+                                 rg_reaction *out, char *err, size_t errlen)
 {
     return react_n(m, ws, n, frames, actors, reactor_starts, causal, want, seeds, out, err,
                    errlen);
 }
 
-int rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
-                   const rg_real *const *actors, const rg_real *const *reactor_starts,
-                   int causal, int want, rg_reaction *out, char *err, size_t errlen)
+rg_status rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
+                         const rg_real *const *actors, const rg_real *const *reactor_starts,
+                         int causal, int want, rg_reaction *out, char *err, size_t errlen)
 {
     return react_n(m, ws, n, frames, actors, reactor_starts, causal, want, NULL, out, err,
                    errlen);

@@ -16,9 +16,14 @@
  * batch slices instead.
  *
  * Poses handed to the rg_react / rg_stream functions are metres, y up, in the
- * caller's world frame, laid out [T][J][3].  Functions that can fail return 0
- * on success and -1 on failure with a one-line message in err (when err is
- * not NULL and errlen > 0). */
+ * caller's world frame, laid out [T][J][3].
+ *
+ * Errors (the "errors" section below): a function that can fail returns an
+ * rg_status, RG_OK (0) on success and a negative code on failure, with a
+ * one-line message in err (when err is not NULL and errlen > 0) that names
+ * what was wrong.  Constructors return the object or NULL with the message;
+ * each has an _ex form that also says why, through an rg_status out-parameter.
+ * Code written for the 0 / -1 convention keeps working: failure is < 0. */
 #ifndef REACT_H
 #define REACT_H
 
@@ -66,6 +71,28 @@ RG_API extern const int RG_ABI_REAL;
 __attribute__((used)) static const int *const rg_abi_guard_ = &RG_ABI_REAL;
 #endif
 
+/* ---- errors -------------------------------------------------------------- */
+
+/* What went wrong.  The kind is for the program (a server answers 400 for
+ * RG_EINVAL and 500 for RG_ENOMEM, a tool picks its exit status); the
+ * message in err is for the person.  The values are fixed: a later release
+ * may add codes, never renumber one.  RG_EINVAL is -1, the failure value of
+ * the 0 / -1 convention, since invalid input is the common case. */
+typedef enum rg_status {
+    RG_OK = 0,
+    RG_EINVAL = -1,    /* invalid input: an argument, a pose, a skeleton, a file's contents */
+    RG_ENOMEM = -2,    /* out of memory */
+    RG_EIO = -3,       /* a file could not be read or written (the message has errno's text) */
+    RG_ENOTFOUND = -4, /* no such file or directory */
+    RG_ERANGE = -5,    /* over a limit: more frames than a workspace or a stream holds, a
+                        * file or a value too large */
+    RG_EINTERNAL = -6  /* a state the library should never reach: a bug to report */
+} rg_status;
+
+/* "ok", "invalid input", "out of memory", "input/output error", "not found",
+ * "over a limit", "internal error"; "unknown status" for any other value. */
+RG_API const char *rg_status_str(rg_status status);
+
 /* The library's version string, RG_VERSION of the header it was built from. */
 RG_API const char *rg_version(void);
 /* sizeof(rg_real) in the library: equal to this header's unless something
@@ -97,7 +124,8 @@ typedef struct rg_skeleton {
 /* Built-in skeletons: "hh8" and "sbu15".  NULL when the name is unknown. */
 RG_API const rg_skeleton *rg_skeleton_builtin(const char *name);
 /* Parse the skeleton JSON of a model file's metadata and validate it. */
-RG_API int rg_skeleton_from_json(const char *json, rg_skeleton *out, char *err, size_t errlen);
+RG_API rg_status rg_skeleton_from_json(const char *json, rg_skeleton *out, char *err,
+                                       size_t errlen);
 /* The same JSON, malloc'd (caller frees); NULL on allocation failure. */
 RG_API char *rg_skeleton_to_json(const rg_skeleton *s);
 
@@ -108,9 +136,9 @@ typedef struct rg_frame {
     rg_real rot[9]; /* row-major R: canonical = R (world - origin) */
 } rg_frame;
 
-/* The frame fixed by the actor's first pose [J][3]; -1 if degenerate. */
-RG_API int rg_frame_from_pose(const rg_skeleton *s, const rg_real *pose, rg_frame *f, char *err,
-                              size_t errlen);
+/* The frame fixed by the actor's first pose [J][3]; RG_EINVAL if degenerate. */
+RG_API rg_status rg_frame_from_pose(const rg_skeleton *s, const rg_real *pose, rg_frame *f,
+                                    char *err, size_t errlen);
 /* n poses of J joints: world -> canonical, and back. In and out may alias. */
 RG_API void rg_frame_apply(const rg_frame *f, int n_points, const rg_real *in, rg_real *out);
 RG_API void rg_frame_invert(const rg_frame *f, int n_points, const rg_real *in, rg_real *out);
@@ -146,7 +174,17 @@ RG_API rg_model *rg_model_load(const char *path, char *err, size_t errlen);
 /* Parse a model from memory (the loader's core; used by the fuzzer). */
 RG_API rg_model *rg_model_from_memory(const unsigned char *buf, size_t len, char *err,
                                       size_t errlen);
-RG_API int rg_model_save(const rg_model *m, const char *path, char *err, size_t errlen);
+/* The same three with the reason of a failure in *status (when status is not
+ * NULL; RG_OK on success): RG_EINVAL (bad sizes or names; a file that is not
+ * a valid model), RG_ENOMEM, and for a file RG_ENOTFOUND, RG_EIO, RG_ERANGE
+ * (larger than the loader takes). */
+RG_API rg_model *rg_model_init_ex(const rg_skeleton *s, const char *const *classes,
+                                  const rg_config *cfg, unsigned long long seed,
+                                  rg_status *status, char *err, size_t errlen);
+RG_API rg_model *rg_model_load_ex(const char *path, rg_status *status, char *err, size_t errlen);
+RG_API rg_model *rg_model_from_memory_ex(const unsigned char *buf, size_t len, rg_status *status,
+                                         char *err, size_t errlen);
+RG_API rg_status rg_model_save(const rg_model *m, const char *path, char *err, size_t errlen);
 RG_API void rg_model_free(rg_model *m);
 
 RG_API const rg_skeleton *rg_model_skeleton(const rg_model *m);
@@ -158,15 +196,21 @@ RG_API size_t rg_model_param_count(const rg_model *m); /* trainable parameters, 
  * command), "train.kept" (which epoch was kept and why).  NULL when the file
  * has none; set_info fails on another key or a value of 1024 bytes or more. */
 RG_API const char *rg_model_info(const rg_model *m, const char *key);
-RG_API int rg_model_set_info(rg_model *m, const char *key, const char *value, char *err,
-                             size_t errlen);
+RG_API rg_status rg_model_set_info(rg_model *m, const char *key, const char *value, char *err,
+                                   size_t errlen);
 
 /* ---- whole-sequence inference ----------------------------------------- */
 
 typedef struct rg_workspace rg_workspace;
 
-/* A workspace for up to max_batch sequences of up to max_frames frames. */
+/* A workspace for up to max_batch sequences of up to max_frames frames;
+ * NULL when a size is below 1 or memory is short (the _ex form says which). */
 RG_API rg_workspace *rg_workspace_new(const rg_model *m, int max_batch, int max_frames);
+/* The same with the reason of a failure: RG_EINVAL (no model, a size below
+ * 1), RG_ERANGE (sizes whose buffers would not fit in memory's address
+ * range), RG_ENOMEM; in *status when not NULL, and the message in err. */
+RG_API rg_workspace *rg_workspace_new_ex(const rg_model *m, int max_batch, int max_frames,
+                                         rg_status *status, char *err, size_t errlen);
 RG_API void rg_workspace_free(rg_workspace *ws);
 
 enum { RG_WANT_CLASSES = 1, RG_WANT_ATTENTION = 2 };
@@ -183,18 +227,19 @@ typedef struct rg_reaction {
  * required by seeded models and must be NULL for the others.  causal < 0
  * uses the model's attention mode, 0 forces offline, 1 causal.  The result's
  * arrays are malloc'd; rg_reaction_free releases them. */
-RG_API int rg_react(const rg_model *m, rg_workspace *ws, int frames, const rg_real *actor,
-                    const rg_real *reactor_start, int causal, int want, rg_reaction *out, char *err,
-                    size_t errlen);
+RG_API rg_status rg_react(const rg_model *m, rg_workspace *ws, int frames,
+                          const rg_real *actor, const rg_real *reactor_start, int causal,
+                          int want, rg_reaction *out, char *err, size_t errlen);
 /* n sequences of the same length in one pass (G, and D when classes are
  * wanted, with batch size n): out[i] is what rg_react would give for
  * actors[i] and reactor_starts[i] alone, up to float rounding.  Each is
  * canonicalized in its own frame.  reactor_starts is NULL for zero-start
  * models.  The workspace needs max_batch >= n.  On failure nothing is left
  * in out and the message names the sequence ("actor 3: ..."). */
-RG_API int rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
-                          const rg_real *const *actors, const rg_real *const *reactor_starts,
-                          int causal, int want, rg_reaction *out, char *err, size_t errlen);
+RG_API rg_status rg_react_batch(const rg_model *m, rg_workspace *ws, int n, int frames,
+                                const rg_real *const *actors,
+                                const rg_real *const *reactor_starts, int causal, int want,
+                                rg_reaction *out, char *err, size_t errlen);
 RG_API void rg_reaction_free(rg_reaction *r);
 
 /* Models with a noise input (rg_config.noise > 0, docs/model.md §3.7) give
@@ -203,15 +248,15 @@ RG_API void rg_reaction_free(rg_reaction *r);
  * seed 0 is z = 0 (what rg_react and rg_react_batch give: the mean sample).
  * For a model without noise the seed changes nothing.  seeds: one per
  * sequence (NULL: all 0). */
-RG_API int rg_react_sampled(const rg_model *m, rg_workspace *ws, int frames,
-                            const rg_real *actor, const rg_real *reactor_start, int causal,
-                            int want, unsigned long long seed, rg_reaction *out, char *err,
-                            size_t errlen);
-RG_API int rg_react_batch_sampled(const rg_model *m, rg_workspace *ws, int n, int frames,
-                                  const rg_real *const *actors,
-                                  const rg_real *const *reactor_starts, int causal, int want,
-                                  const unsigned long long *seeds, rg_reaction *out, char *err,
-                                  size_t errlen);
+RG_API rg_status rg_react_sampled(const rg_model *m, rg_workspace *ws, int frames,
+                                  const rg_real *actor, const rg_real *reactor_start,
+                                  int causal, int want, unsigned long long seed,
+                                  rg_reaction *out, char *err, size_t errlen);
+RG_API rg_status rg_react_batch_sampled(const rg_model *m, rg_workspace *ws, int n,
+                                        int frames, const rg_real *const *actors,
+                                        const rg_real *const *reactor_starts, int causal,
+                                        int want, const unsigned long long *seeds,
+                                        rg_reaction *out, char *err, size_t errlen);
 /* The noise vector of a seed: Z values, 0 for seed 0, else N(0, 1) draws of
  * splitmix64 seeded with the seed. */
 RG_API void rg_noise_from_seed(unsigned long long seed, int Z, rg_real *z);
@@ -223,18 +268,28 @@ typedef struct rg_stream rg_stream;
 /* A session of at most max_frames frames.  reactor_start as for rg_react. */
 RG_API rg_stream *rg_stream_new(const rg_model *m, int max_frames, const rg_real *reactor_start,
                                 char *err, size_t errlen);
-/* Feed actor pose [J][3]; writes reactor pose [J][3] and, when attn is not
- * NULL, the t+1 attention weights of this frame over actor frames 0..t. */
 /* The same for a noise model, its noise drawn from seed (rg_noise_from_seed). */
 RG_API rg_stream *rg_stream_new_sampled(const rg_model *m, int max_frames,
                                         const rg_real *reactor_start, unsigned long long seed,
                                         char *err, size_t errlen);
-RG_API int rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reactor_pose,
-                          rg_real *attn, char *err, size_t errlen);
+/* rg_stream_new_sampled with the reason of a failure in *status (when not
+ * NULL): RG_EINVAL (max_frames below 1, a reactor_start the model refuses
+ * or lacks, a non-finite one), RG_ENOMEM. */
+RG_API rg_stream *rg_stream_new_ex(const rg_model *m, int max_frames,
+                                   const rg_real *reactor_start, unsigned long long seed,
+                                   rg_status *status, char *err, size_t errlen);
+/* Feed actor pose [J][3]; writes reactor pose [J][3] and, when attn is not
+ * NULL, the t+1 attention weights of this frame over actor frames 0..t.
+ * RG_ERANGE once max_frames frames have been fed; RG_EINVAL for a
+ * non-finite pose or a degenerate first one (nothing changes on a failure:
+ * a session waits for a usable first frame). */
+RG_API rg_status rg_stream_step(rg_stream *st, const rg_real *actor_pose,
+                                rg_real *reactor_pose, rg_real *attn, char *err, size_t errlen);
 RG_API int rg_stream_frames(const rg_stream *st);
-/* Dm probabilities [N+1] and realism of the reaction generated so far. */
-RG_API int rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *realism, char *err,
-                             size_t errlen);
+/* Dm probabilities [N+1] and realism of the reaction generated so far;
+ * RG_EINVAL when no frame has been fed yet. */
+RG_API rg_status rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *realism,
+                                   char *err, size_t errlen);
 RG_API void rg_stream_free(rg_stream *st);
 
 /* ---- synthetic interactions ------------------------------------------- */
@@ -260,8 +315,9 @@ RG_API const char *rg_synth_class(const char *skeleton, int k);
  * a loader would return (for hh the annotated part only).  label =
  * class_index, subject = 0.  The same seed gives the same poses.  Release
  * with rg_sequence_free. */
-RG_API int rg_synth_sequence(const char *skeleton, int class_index, unsigned long long seed,
-                             rg_sequence *out, char *err, size_t errlen);
+RG_API rg_status rg_synth_sequence(const char *skeleton, int class_index,
+                                   unsigned long long seed, rg_sequence *out, char *err,
+                                   size_t errlen);
 /* Release the arrays of a sequence (one not owned by a dataset). */
 RG_API void rg_sequence_free(rg_sequence *s);
 

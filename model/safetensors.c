@@ -1,10 +1,10 @@
 /* safetensors.c -- the strict reader and the writer of safetensors.h. */
 #include "safetensors.h"
+#include "base.h"
 
 #include <cjson/cJSON.h>
 
 #include <errno.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,20 +16,6 @@ _Static_assert(sizeof(float) == 4, "float must be IEEE-754 binary32");
 /* JSON numbers are doubles: above 2^53 integers are no longer exact, and no
  * buffer we can hold in memory is that large anyway. */
 #define ST_MAX_INT 9007199254740992.0
-
-static int st_fail(char *err, size_t errlen, const char *fmt, ...)
-    __attribute__((format(printf, 3, 4)));
-
-static int st_fail(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (err && errlen) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(err, errlen, fmt, ap);
-        va_end(ap);
-    }
-    return -1;
-}
 
 const char *st_printable(const char *s, char *out, size_t outlen)
 {
@@ -106,10 +92,10 @@ static int check_text(const unsigned char *s, size_t n, char *err, size_t errlen
 {
     for (size_t i = 0; i < n;) {
         if (s[i] < 0x20 && s[i] != '\t' && s[i] != '\n' && s[i] != '\r')
-            return st_fail(err, errlen, "header: control byte 0x%02x at offset %zu", s[i], i);
+            return rg_fail(err, errlen, "header: control byte 0x%02x at offset %zu", s[i], i);
         size_t k = utf8_seq(s + i, n - i);
         if (!k)
-            return st_fail(err, errlen, "header: invalid UTF-8 at offset %zu", i);
+            return rg_fail(err, errlen, "header: invalid UTF-8 at offset %zu", i);
         i += k;
     }
     return 0;
@@ -125,25 +111,25 @@ static cJSON *parse_header(const char *hdr, size_t n, char *err, size_t errlen)
     cJSON *root = cJSON_ParseWithLengthOpts(hdr, n, &end, 0);
     if (!root) {
         size_t at = (end && end >= hdr && end <= hdr + n) ? (size_t)(end - hdr) : 0;
-        st_fail(err, errlen, "header is not valid JSON (near offset %zu)", at);
+        rg_fail(err, errlen, "header is not valid JSON (near offset %zu)", at);
         return NULL;
     }
     for (const char *p = end; p < hdr + n; p++)
         if (!is_ws(*p)) {
-            st_fail(err, errlen, "header: unexpected text after the JSON at offset %zu",
+            rg_fail(err, errlen, "header: unexpected text after the JSON at offset %zu",
                     (size_t)(p - hdr));
             cJSON_Delete(root);
             return NULL;
         }
     if (!cJSON_IsObject(root)) {
-        st_fail(err, errlen, "header is not a JSON object");
+        rg_fail(err, errlen, "header is not a JSON object");
         cJSON_Delete(root);
         return NULL;
     }
     /* As the reference: no leading whitespace, and no byte-order mark
      * (which cJSON would skip). */
     if (hdr[0] != '{') {
-        st_fail(err, errlen, "header does not start with '{'");
+        rg_fail(err, errlen, "header does not start with '{'");
         cJSON_Delete(root);
         return NULL;
     }
@@ -166,21 +152,21 @@ static int parse_shape(const cJSON *shape, st_tensor *t, const char *nm, char *e
                        size_t errlen)
 {
     if (!cJSON_IsArray(shape))
-        return st_fail(err, errlen, "tensor %s: shape is not an array", nm);
+        return rg_fail(err, errlen, "tensor %s: shape is not an array", nm);
     int n = cJSON_GetArraySize(shape);
     if (n > ST_MAX_DIMS)
-        return st_fail(err, errlen, "tensor %s: shape has %d dimensions, at most %d", nm, n,
+        return rg_fail(err, errlen, "tensor %s: shape has %d dimensions, at most %d", nm, n,
                        ST_MAX_DIMS);
     t->ndim = n;
     t->numel = 1;
     int i = 0;
     for (const cJSON *v = shape->child; v; v = v->next, i++) {
         if (json_uint(v, &t->shape[i]) < 0)
-            return st_fail(err, errlen, "tensor %s: shape[%d] is not a non-negative integer",
+            return rg_fail(err, errlen, "tensor %s: shape[%d] is not a non-negative integer",
                            nm, i);
         /* The byte count numel * 4 must fit too. */
         if (t->shape[i] && t->numel > (UINT64_MAX / 4) / t->shape[i])
-            return st_fail(err, errlen, "tensor %s: shape overflows", nm);
+            return rg_fail(err, errlen, "tensor %s: shape overflows", nm);
         t->numel *= t->shape[i];
     }
     return 0;
@@ -191,19 +177,19 @@ static int parse_offsets(const cJSON *off, st_tensor *t, uint64_t data_len, cons
 {
     if (!cJSON_IsArray(off) || cJSON_GetArraySize(off) != 2 ||
         json_uint(off->child, &t->begin) < 0 || json_uint(off->child->next, &t->end) < 0)
-        return st_fail(err, errlen,
+        return rg_fail(err, errlen,
                        "tensor %s: data_offsets is not [begin, end] of non-negative integers",
                        nm);
     if (t->begin > t->end)
-        return st_fail(err, errlen, "tensor %s: data_offsets [%llu, %llu] end before they begin",
+        return rg_fail(err, errlen, "tensor %s: data_offsets [%llu, %llu] end before they begin",
                        nm, (unsigned long long)t->begin, (unsigned long long)t->end);
     if (t->end > data_len)
-        return st_fail(err, errlen,
+        return rg_fail(err, errlen,
                        "tensor %s: data_offsets [%llu, %llu] past the end of the data (%llu bytes)",
                        nm, (unsigned long long)t->begin, (unsigned long long)t->end,
                        (unsigned long long)data_len);
     if (t->end - t->begin != t->numel * 4)
-        return st_fail(err, errlen,
+        return rg_fail(err, errlen,
                        "tensor %s: data_offsets [%llu, %llu] hold %llu bytes, its shape needs %llu",
                        nm, (unsigned long long)t->begin, (unsigned long long)t->end,
                        (unsigned long long)(t->end - t->begin),
@@ -219,13 +205,13 @@ static int parse_tensor(const cJSON *item, const st_file *f, st_tensor *t, char 
     memset(t, 0, sizeof *t);
     t->name = item->string;
     if (!cJSON_IsObject(item))
-        return st_fail(err, errlen, "tensor %s: not a JSON object", nm);
+        return rg_fail(err, errlen, "tensor %s: not a JSON object", nm);
     const cJSON *dtype = cJSON_GetObjectItemCaseSensitive(item, "dtype");
     if (!cJSON_IsString(dtype))
-        return st_fail(err, errlen, "tensor %s: no dtype", nm);
+        return rg_fail(err, errlen, "tensor %s: no dtype", nm);
     if (strcmp(dtype->valuestring, "F32") != 0) {
         char dt[80];
-        return st_fail(err, errlen, "tensor %s: dtype %s, expected F32", nm,
+        return rg_fail(err, errlen, "tensor %s: dtype %s, expected F32", nm,
                        st_printable(dtype->valuestring, dt, sizeof dt));
     }
     if (parse_shape(cJSON_GetObjectItemCaseSensitive(item, "shape"), t, nm, err, errlen) < 0 ||
@@ -239,15 +225,15 @@ static int parse_tensor(const cJSON *item, const st_file *f, st_tensor *t, char 
 static int parse_metadata(const cJSON *md, st_file *f, char *err, size_t errlen)
 {
     if (!cJSON_IsObject(md))
-        return st_fail(err, errlen, "__metadata__ is not a JSON object");
+        return rg_fail(err, errlen, "__metadata__ is not a JSON object");
     int n = cJSON_GetArraySize(md);
     f->meta = calloc(n ? (size_t)n : 1, sizeof *f->meta);
     if (!f->meta)
-        return st_fail(err, errlen, "out of memory for %d metadata entries", n);
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for %d metadata entries", n);
     for (const cJSON *v = md->child; v; v = v->next) {
         char nm[80];
         if (!cJSON_IsString(v))
-            return st_fail(err, errlen, "__metadata__ %s: value is not a string",
+            return rg_fail(err, errlen, "__metadata__ %s: value is not a string",
                            st_printable(v->string, nm, sizeof nm));
         f->meta[f->n_meta].key = v->string;
         f->meta[f->n_meta++].value = v->valuestring;
@@ -268,7 +254,7 @@ static int check_unique(const cJSON *obj, const char *what, char *err, size_t er
         return 0;
     const char **k = malloc((size_t)n * sizeof *k);
     if (!k)
-        return st_fail(err, errlen, "out of memory for %d %s", n, what);
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for %d %s", n, what);
     for (const cJSON *v = obj->child; v; v = v->next)
         k[i++] = v->string;
     qsort(k, (size_t)n, sizeof *k, cmp_str);
@@ -276,7 +262,7 @@ static int check_unique(const cJSON *obj, const char *what, char *err, size_t er
     for (i = 1; i < n && rc == 0; i++)
         if (strcmp(k[i - 1], k[i]) == 0) {
             char nm[80];
-            rc = st_fail(err, errlen, "%s %s appears twice", what,
+            rc = rg_fail(err, errlen, "%s %s appears twice", what,
                          st_printable(k[i], nm, sizeof nm));
         }
     free(k);
@@ -298,12 +284,12 @@ static int report_tiling(const st_tensor *prev, const st_tensor *t, uint64_t at,
 {
     char a[80], b[80];
     if (t->begin < at)
-        return st_fail(err, errlen, "tensors %s and %s overlap: data_offsets [%llu, %llu] and "
+        return rg_fail(err, errlen, "tensors %s and %s overlap: data_offsets [%llu, %llu] and "
                                     "[%llu, %llu]",
                        st_printable(prev->name, a, sizeof a), st_printable(t->name, b, sizeof b),
                        (unsigned long long)prev->begin, (unsigned long long)prev->end,
                        (unsigned long long)t->begin, (unsigned long long)t->end);
-    return st_fail(err, errlen, "data bytes [%llu, %llu) before tensor %s belong to no tensor",
+    return rg_fail(err, errlen, "data bytes [%llu, %llu) before tensor %s belong to no tensor",
                    (unsigned long long)at, (unsigned long long)t->begin,
                    st_printable(t->name, b, sizeof b));
 }
@@ -315,7 +301,7 @@ static int check_tiling(const st_file *f, char *err, size_t errlen)
     int n = f->n_tensors, rc = 0;
     const st_tensor **s = malloc((n ? (size_t)n : 1) * sizeof *s);
     if (!s)
-        return st_fail(err, errlen, "out of memory for %d tensors", n);
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for %d tensors", n);
     for (int i = 0; i < n; i++)
         s[i] = &f->tensors[i];
     qsort(s, (size_t)n, sizeof *s, cmp_span);
@@ -326,7 +312,7 @@ static int check_tiling(const st_file *f, char *err, size_t errlen)
         at = s[i]->end;
     }
     if (rc == 0 && at != f->data_len)
-        rc = st_fail(err, errlen, "data bytes [%llu, %llu) after the last tensor belong to no "
+        rc = rg_fail(err, errlen, "data bytes [%llu, %llu) after the last tensor belong to no "
                                   "tensor",
                      (unsigned long long)at, (unsigned long long)f->data_len);
     free(s);
@@ -338,14 +324,14 @@ static int split_file(const unsigned char *buf, size_t len, uint64_t *hlen, char
                       size_t errlen)
 {
     if (len < 8)
-        return st_fail(err, errlen, "file of %zu bytes is shorter than the 8-byte header length",
+        return rg_fail(err, errlen, "file of %zu bytes is shorter than the 8-byte header length",
                        len);
     uint64_t n = get_le64(buf);
     if (n > ST_MAX_HEADER)
-        return st_fail(err, errlen, "header length %llu exceeds the limit of %llu bytes",
+        return rg_fail(err, errlen, "header length %llu exceeds the limit of %llu bytes",
                        (unsigned long long)n, (unsigned long long)ST_MAX_HEADER);
     if (n > len - 8)
-        return st_fail(err, errlen, "header length %llu is past the end of the file (%zu bytes)",
+        return rg_fail(err, errlen, "header length %llu is past the end of the file (%zu bytes)",
                        (unsigned long long)n, len);
     *hlen = n;
     return 0;
@@ -356,13 +342,13 @@ static int parse_entries(const cJSON *root, st_file *f, char *err, size_t errlen
     int n = cJSON_GetArraySize(root);
     f->tensors = calloc(n ? (size_t)n : 1, sizeof *f->tensors);
     if (!f->tensors)
-        return st_fail(err, errlen, "out of memory for %d tensors", n);
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for %d tensors", n);
     for (const cJSON *v = root->child; v; v = v->next) {
-        if (strcmp(v->string, "__metadata__") == 0) {
-            if (parse_metadata(v, f, err, errlen) < 0)
-                return -1;
-        } else if (parse_tensor(v, f, &f->tensors[f->n_tensors++], err, errlen) < 0)
-            return -1;
+        int rc = strcmp(v->string, "__metadata__") == 0
+                     ? parse_metadata(v, f, err, errlen)
+                     : parse_tensor(v, f, &f->tensors[f->n_tensors++], err, errlen);
+        if (rc < 0)
+            return rc;
     }
     return 0;
 }
@@ -378,8 +364,8 @@ int st_parse(const unsigned char *buf, size_t len, st_file *out, char *err, size
      * whatever it contains. */
     char *hdr = malloc((size_t)n + 1);
     if (!hdr)
-        return st_fail(err, errlen, "out of memory for a header of %llu bytes",
-                       (unsigned long long)n);
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a header of %llu bytes",
+                         (unsigned long long)n);
     memcpy(hdr, buf + 8, (size_t)n);
     hdr[n] = '\0';
     cJSON *root = parse_header(hdr, (size_t)n, err, errlen);
@@ -389,13 +375,14 @@ int st_parse(const unsigned char *buf, size_t len, st_file *out, char *err, size
     out->json = root;
     out->data = buf + 8 + n;
     out->data_len = len - 8 - n;
-    if (check_unique(root, "header key", err, errlen) < 0 ||
-        parse_entries(root, out, err, errlen) < 0 ||
-        check_unique(cJSON_GetObjectItemCaseSensitive(root, "__metadata__"), "__metadata__ key",
-                     err, errlen) < 0 ||
-        check_tiling(out, err, errlen) < 0) {
+    int rc;
+    if ((rc = check_unique(root, "header key", err, errlen)) < 0 ||
+        (rc = parse_entries(root, out, err, errlen)) < 0 ||
+        (rc = check_unique(cJSON_GetObjectItemCaseSensitive(root, "__metadata__"),
+                           "__metadata__ key", err, errlen)) < 0 ||
+        (rc = check_tiling(out, err, errlen)) < 0) {
         st_free(out);
-        return -1;
+        return rc;
     }
     return 0;
 }
@@ -446,21 +433,21 @@ static int check_out_tensor(const st_out_tensor *t, int i, uint64_t *bytes, char
 {
     char nm[80];
     if (!t->name)
-        return st_fail(err, errlen, "tensor %d: no name", i);
+        return rg_fail(err, errlen, "tensor %d: no name", i);
     if (strcmp(t->name, "__metadata__") == 0)
-        return st_fail(err, errlen, "tensor %d: the name __metadata__ is reserved", i);
+        return rg_fail(err, errlen, "tensor %d: the name __metadata__ is reserved", i);
     st_printable(t->name, nm, sizeof nm);
     if (t->ndim < 0 || t->ndim > ST_MAX_DIMS)
-        return st_fail(err, errlen, "tensor %s: %d dimensions, expected 0..%d", nm, t->ndim,
+        return rg_fail(err, errlen, "tensor %s: %d dimensions, expected 0..%d", nm, t->ndim,
                        ST_MAX_DIMS);
     uint64_t numel = 1;
     for (int d = 0; d < t->ndim; d++) {
         if (t->shape[d] && numel > (uint64_t)(ST_MAX_INT / 4) / t->shape[d])
-            return st_fail(err, errlen, "tensor %s: shape overflows", nm);
+            return rg_fail(err, errlen, "tensor %s: shape overflows", nm);
         numel *= t->shape[d];
     }
     if (numel && !t->data)
-        return st_fail(err, errlen, "tensor %s: no data", nm);
+        return rg_fail(err, errlen, "tensor %s: no data", nm);
     *bytes = numel * 4;
     return 0;
 }
@@ -522,17 +509,17 @@ static int check_inputs(const st_meta *meta, int n_meta, const st_out_tensor *t,
                         uint64_t *bytes, uint64_t *total, char *err, size_t errlen)
 {
     if (n < 0 || n_meta < 0)
-        return st_fail(err, errlen, "negative count of tensors or metadata");
+        return rg_fail(err, errlen, "negative count of tensors or metadata");
     for (int i = 0; i < n_meta; i++)
         if (!meta[i].key || !meta[i].value)
-            return st_fail(err, errlen, "metadata entry %d: NULL key or value", i);
+            return rg_fail(err, errlen, "metadata entry %d: NULL key or value", i);
     *total = 0;
     for (int i = 0; i < n; i++) {
         if (check_out_tensor(&t[i], i, &bytes[i], err, errlen) < 0)
             return -1;
         *total += bytes[i];
         if (*total > (uint64_t)ST_MAX_INT || *total > SIZE_MAX / 2)
-            return st_fail(err, errlen, "tensors too large to write");
+            return rg_fail(err, errlen, "tensors too large to write");
     }
     return 0;
 }
@@ -577,21 +564,21 @@ int st_build(const st_meta *meta, int n_meta, const st_out_tensor *t, int n_tens
     cJSON *root = NULL;
     char *hdr = NULL;
     if (!bytes) {
-        st_fail(err, errlen, "out of memory");
+        rc = rg_errorf(err, errlen, RG_ENOMEM, "out of memory");
         goto err;
     }
-    if (check_inputs(meta, n_meta, t, n_tensors, bytes, &total, err, errlen) < 0)
+    if ((rc = check_inputs(meta, n_meta, t, n_tensors, bytes, &total, err, errlen)) < 0)
         goto err;
     root = header_json(meta, n_meta, t, n_tensors, bytes);
     if (!root || !(hdr = cJSON_PrintUnformatted(root))) {
-        st_fail(err, errlen, "out of memory building the header");
+        rc = rg_errorf(err, errlen, RG_ENOMEM, "out of memory building the header");
         goto err;
     }
-    if (check_built(root, err, errlen) < 0)
+    if ((rc = check_built(root, err, errlen)) < 0)
         goto err;
     if (!(*out = pack(hdr, t, n_tensors, bytes, total, outlen))) {
-        st_fail(err, errlen, "out of memory for a file of %llu bytes",
-                (unsigned long long)total);
+        rc = rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a file of %llu bytes",
+                       (unsigned long long)total);
         goto err;
     }
     rc = 0;
@@ -607,15 +594,15 @@ static int write_all(const char *tmp, const unsigned char *buf, size_t len, char
 {
     FILE *f = fopen(tmp, "wb");
     if (!f)
-        return st_fail(err, errlen, "%s: %s", tmp, strerror(errno));
+        return rg_errorf(err, errlen, rg_status_of_errno(errno), "%s: %s", tmp, strerror(errno));
     int rc = 0;
     if (fwrite(buf, 1, len, f) != len || fflush(f) != 0)
-        rc = st_fail(err, errlen, "%s: write failed: %s", tmp, strerror(errno));
+        rc = rg_errorf(err, errlen, RG_EIO, "%s: write failed: %s", tmp, strerror(errno));
     /* The data must be on disk before the rename makes it the model. */
     else if (fsync(fileno(f)) != 0)
-        rc = st_fail(err, errlen, "%s: fsync failed: %s", tmp, strerror(errno));
+        rc = rg_errorf(err, errlen, RG_EIO, "%s: fsync failed: %s", tmp, strerror(errno));
     if (fclose(f) != 0 && rc == 0)
-        rc = st_fail(err, errlen, "%s: close failed: %s", tmp, strerror(errno));
+        rc = rg_errorf(err, errlen, RG_EIO, "%s: close failed: %s", tmp, strerror(errno));
     return rc;
 }
 
@@ -627,19 +614,19 @@ int st_write(const char *path, const st_meta *meta, int n_meta, const st_out_ten
     char *tmp = malloc(plen + 5);
     int rc = -1;
     if (!tmp) {
-        st_fail(err, errlen, "out of memory");
+        rc = rg_errorf(err, errlen, RG_ENOMEM, "out of memory");
         goto err;
     }
     memcpy(tmp, path, plen);
     memcpy(tmp + plen, ".tmp", 5);
-    if (st_build(meta, n_meta, t, n_tensors, &buf, &len, err, errlen) < 0)
+    if ((rc = st_build(meta, n_meta, t, n_tensors, &buf, &len, err, errlen)) < 0)
         goto err;
-    if (write_all(tmp, buf, len, err, errlen) < 0) {
+    if ((rc = write_all(tmp, buf, len, err, errlen)) < 0) {
         remove(tmp);
         goto err;
     }
     if (rename(tmp, path) != 0) {
-        st_fail(err, errlen, "rename %s to %s: %s", tmp, path, strerror(errno));
+        rc = rg_errorf(err, errlen, RG_EIO, "rename %s to %s: %s", tmp, path, strerror(errno));
         remove(tmp);
         goto err;
     }

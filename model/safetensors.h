@@ -10,7 +10,8 @@
  * checks (header size cap, valid UTF-8 JSON object, offsets that tile the
  * byte buffer exactly, sizes that match the shapes) and never reads outside
  * the buffer it is given.  Functions that can fail return 0 on success and
- * -1 with a one-line message in err. */
+ * a negative rg_status (react.h) with a one-line message in err: RG_EINVAL
+ * for a file that breaks the format, RG_ENOMEM, RG_EIO for a failed write. */
 #ifndef RG_SAFETENSORS_H
 #define RG_SAFETENSORS_H
 

@@ -1,6 +1,6 @@
 /* skeleton.c -- the built-in skeletons of docs/model.md §1 and their checks. */
-#include "react.h"
-#include "model.h"
+#include "skeleton.h"
+#include "base.h"
 
 #include <string.h>
 

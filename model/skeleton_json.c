@@ -2,8 +2,9 @@
  * (docs/model.md §7): {"name", "joints": [names], "bones": [[p, c], ...],
  * "parts": [[...], ...], "root", "facing": [l, r]}.  Unknown keys are
  * ignored so that the contract can grow by adding. */
-#include "model.h"
+#include "base.h"
 #include "safetensors.h"
+#include "skeleton.h"
 
 #include <cjson/cJSON.h>
 
@@ -124,7 +125,7 @@ static int get_fields(const cJSON *o, rg_skeleton *s, char *err, size_t errlen)
     return 0;
 }
 
-int rg_skeleton_from_json(const char *json, rg_skeleton *out, char *err, size_t errlen)
+rg_status rg_skeleton_from_json(const char *json, rg_skeleton *out, char *err, size_t errlen)
 {
     memset(out, 0, sizeof *out);
     cJSON *o = json ? cJSON_Parse(json) : NULL;

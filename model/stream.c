@@ -62,32 +62,46 @@ static size_t stream_walk(rg_stream *st, const rg_dims *d, int T, rg_real *mem)
     return n;
 }
 
-rg_stream *rg_stream_new(const rg_model *m, int max_frames, const rg_real *reactor_start,
-                         char *err, size_t errlen)
+rg_stream *rg_stream_new(const rg_model *m, int max_frames, const rg_real *reactor_start, char *err,
+                         size_t errlen)
 {
-    return rg_stream_new_sampled(m, max_frames, reactor_start, 0, err, errlen);
+    return rg_stream_new_ex(m, max_frames, reactor_start, 0, NULL, err, errlen);
 }
 
-rg_stream *rg_stream_new_sampled(const rg_model *m, int max_frames,
-                                 const rg_real *reactor_start, unsigned long long seed,
-                                 char *err, size_t errlen)
+rg_stream *rg_stream_new_sampled(const rg_model *m, int max_frames, const rg_real *reactor_start,
+                                 unsigned long long seed, char *err, size_t errlen)
 {
+    return rg_stream_new_ex(m, max_frames, reactor_start, seed, NULL, err, errlen);
+}
+
+/* The arguments of a new stream; RG_EINVAL naming the first bad one. */
+static int check_new(const rg_model *m, int max_frames, const rg_real *reactor_start,
+                     char *err, size_t errlen)
+{
+    if (!m)
+        return rg_fail(err, errlen, "stream: no model");
+    if (max_frames < 1)
+        return rg_fail(err, errlen, "max_frames: %d, expected at least 1", max_frames);
+    if (m->cfg.start == RG_START_SEEDED && !reactor_start)
+        return rg_fail(err, errlen, "reactor_start: required by this seeded model");
+    if (m->cfg.start == RG_START_ZERO && reactor_start)
+        return rg_fail(err, errlen, "reactor_start: not accepted by this model (zero start)");
+    if (reactor_start)
+        return rg_check_finite(reactor_start, (size_t)m->lay.d.D, "reactor_start", m->lay.d.J,
+                               err, errlen);
+    return 0;
+}
+
+rg_stream *rg_stream_new_ex(const rg_model *m, int max_frames, const rg_real *reactor_start,
+                            unsigned long long seed, rg_status *status, char *err, size_t errlen)
+{
+    int rc = check_new(m, max_frames, reactor_start, err, errlen);
+    if (rc < 0) {
+        if (status)
+            *status = (rg_status)rc;
+        return NULL;
+    }
     const rg_dims *d = &m->lay.d;
-    if (max_frames < 1) {
-        rg_fail(err, errlen, "max_frames: %d, expected at least 1", max_frames);
-        return NULL;
-    }
-    if (m->cfg.start == RG_START_SEEDED && !reactor_start) {
-        rg_fail(err, errlen, "reactor_start: required by this seeded model");
-        return NULL;
-    }
-    if (m->cfg.start == RG_START_ZERO && reactor_start) {
-        rg_fail(err, errlen, "reactor_start: not accepted by this model (zero start)");
-        return NULL;
-    }
-    if (reactor_start &&
-        rg_check_finite(reactor_start, (size_t)d->D, "reactor_start", d->J, err, errlen) < 0)
-        return NULL;
     rg_stream *st = calloc(1, sizeof *st);
     if (!st)
         goto oom;
@@ -104,10 +118,14 @@ rg_stream *rg_stream_new_sampled(const rg_model *m, int max_frames,
         rg_noise_from_seed(seed, d->nz, z);
         rg_matmul_xwt(1, 4 * d->hd, d->nz, z, d->nz, m->w.dec_wz, 0, st->zg, 4 * d->hd);
     }
+    if (status)
+        *status = RG_OK;
     return st;
 oom:
     free(st);
-    rg_fail(err, errlen, "out of memory for a stream of %d frames", max_frames);
+    rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a stream of %d frames", max_frames);
+    if (status)
+        *status = RG_ENOMEM;
     return NULL;
 }
 
@@ -183,15 +201,15 @@ static void disc_step(const rg_model *m, const rg_lstm_w *lw, rg_real *const h[2
                       c[cur], h[cur], d->hdisc);
 }
 
-int rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reactor_pose,
-                   rg_real *attn, char *err, size_t errlen)
+rg_status rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reactor_pose,
+                         rg_real *attn, char *err, size_t errlen)
 {
     const rg_model *m = st->m;
     const rg_dims *d = &m->lay.d;
     const rg_weights *w = &m->w;
     if (st->t >= st->max_t)
-        return rg_fail(err, errlen, "stream: the session's limit of %d frames is reached",
-                       st->max_t);
+        return rg_errorf(err, errlen, RG_ERANGE,
+                         "stream: the session's limit of %d frames is reached", st->max_t);
     if (rg_check_finite(actor_pose, (size_t)d->D, "pose", d->J, err, errlen) < 0)
         return -1;
     if (st->t == 0) {
@@ -216,8 +234,8 @@ int rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reactor_po
     return 0;
 }
 
-int rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *realism, char *err,
-                      size_t errlen)
+rg_status rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *realism, char *err,
+                            size_t errlen)
 {
     const rg_model *m = st->m;
     const rg_dims *d = &m->lay.d;

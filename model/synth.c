@@ -1235,8 +1235,8 @@ const char *rg_synth_class(const char *skeleton, int k)
 
 static int act_of(int kind, int cls) { return kind == K_HH ? hh_acts[cls] : sbu_acts[cls]; }
 
-int rg_synth_sequence(const char *skeleton, int class_index, unsigned long long seed,
-                      rg_sequence *out, char *err, size_t errlen)
+rg_status rg_synth_sequence(const char *skeleton, int class_index, unsigned long long seed,
+                            rg_sequence *out, char *err, size_t errlen)
 {
     int kind = kind_of(skeleton);
     memset(out, 0, sizeof *out);

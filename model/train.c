@@ -4,14 +4,12 @@
 #include "discriminator.h"
 #include "generator.h"
 #include "mathx.h"
+#include "pool.h"
 
 #include <math.h>
 #include <stddef.h>
-#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
-
-#define RG_MAX_THREADS 16
 
 /* Everything one thread needs for its slice of the batch. */
 typedef struct worker {
@@ -122,7 +120,8 @@ rg_trainer *rg_trainer_new(rg_model *m, int max_b, int T, const rg_train_opts *o
     return tr;
 oom:
     rg_trainer_free(tr);
-    rg_fail(err, errlen, "out of memory for a trainer of batch %d, window %d", max_b, T);
+    rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a trainer of batch %d, window %d", max_b,
+              T);
     return NULL;
 }
 
@@ -360,30 +359,16 @@ static void run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_g
                         int g_fresh, rg_losses *sum)
 {
     int nw = tr->n_workers < b->B ? tr->n_workers : b->B;
-    int per = (b->B + nw - 1) / nw;
-    pthread_t th[RG_MAX_THREADS];
-    int started[RG_MAX_THREADS] = {0};
     for (int i = 0; i < nw; i++) {
         worker *wk = &tr->w[i];
         wk->tr = tr;
         wk->batch = b;
-        wk->first = i * per;
-        wk->count = b->B - wk->first < per ? b->B - wk->first : per;
+        rg_pool_slice(b->B, nw, i, &wk->first, &wk->count);
         wk->which = which;
         wk->want_grad = want_grad;
         wk->g_fresh = g_fresh;
-        if (wk->count <= 0)
-            continue;
-        /* thread 0's share runs here; a failed create falls back to inline */
-        started[i] = i > 0 && pthread_create(&th[i], NULL, worker_run, wk) == 0;
-        if (!started[i] && i > 0)
-            worker_run(wk);
     }
-    if (tr->w[0].count > 0)
-        worker_run(&tr->w[0]);
-    for (int i = 1; i < nw; i++)
-        if (started[i])
-            pthread_join(th[i], NULL);
+    rg_pool_run(tr->w, sizeof tr->w[0], rg_pool_busy(b->B, nw), worker_run);
     if (which == 2)
         return;
     const rg_layout *l = &tr->m->lay;

@@ -95,26 +95,11 @@ int rg_windows_make(const rg_dataset *ds, int T, int stride, int (*keep)(int sub
     return 0;
 }
 
-/* mean and std (floored at 1e-3) per value over all frames of x [rows][D] */
-static void moments(const rg_real *x, size_t rows, int D, rg_real *mean, rg_real *std)
-{
-    for (int i = 0; i < D; i++) {
-        double s = 0, s2 = 0;
-        for (size_t r = 0; r < rows; r++)
-            s += x[r * D + i];
-        double mu = s / rows;
-        for (size_t r = 0; r < rows; r++)
-            s2 += (x[r * D + i] - mu) * (x[r * D + i] - mu);
-        mean[i] = (rg_real)mu;
-        std[i] = (rg_real)fmax(sqrt(s2 / rows), 1e-3);
-    }
-}
-
 void rg_windows_stats(const rg_windows *w, const rg_skeleton *s, rg_model *m)
 {
     size_t rows = (size_t)w->n * w->T;
-    moments(w->a, rows, w->D, m->w.a_mean, m->w.a_std);
-    moments(w->b, rows, w->D, m->w.b_mean, m->w.b_std);
+    rg_moments(w->a, rows, w->D, m->w.a_mean, m->w.a_std);
+    rg_moments(w->b, rows, w->D, m->w.b_mean, m->w.b_std);
     for (int k = 0; k < s->n_bones; k++) {
         int p = s->bones[k][0], c = s->bones[k][1];
         double sum = 0;
