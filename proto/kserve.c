@@ -1,10 +1,8 @@
 /* kserve.c -- the KServe v2 infer codec of kserve.h. */
 #include "kserve.h"
 
-#include <float.h>
 #include <limits.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -13,71 +11,11 @@
 static const char *const out_names[KS_N_OUTPUTS] = {"reaction", "class_probabilities",
                                                     "realism", "attention"};
 
-/* Largest magnitude that converts to a finite rg_real (as in pose_json.c). */
-#ifdef RG_DOUBLE
-#define REAL_OK(d) (fabs(d) <= DBL_MAX)
-#else
-#define REAL_OK(d) (fabs(d) < 0x1.ffffffp127)
-#endif
-
 #define KS_MAX_DIMS 8 /* deeper shapes are refused before anything walks them */
 
 const char *ks_output_name(int k)
 {
     return k >= 0 && k < KS_N_OUTPUTS ? out_names[k] : NULL;
-}
-
-static int bad(pj_error *e, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static int bad(pj_error *e, const char *fmt, ...)
-{
-    va_list ap;
-    if (e) {
-        e->status = 400;
-        snprintf(e->type, sizeof e->type, "invalid_request");
-        va_start(ap, fmt);
-        vsnprintf(e->message, sizeof e->message, fmt, ap);
-        va_end(ap);
-    }
-    return -1;
-}
-
-static const char *type_name(const cJSON *n)
-{
-    if (!n)
-        return "nothing";
-    if (cJSON_IsNumber(n))
-        return "a number";
-    if (cJSON_IsString(n))
-        return "a string";
-    if (cJSON_IsArray(n))
-        return "a list";
-    if (cJSON_IsObject(n))
-        return "an object";
-    if (cJSON_IsBool(n))
-        return "a boolean";
-    if (cJSON_IsNull(n))
-        return "null";
-    return "something else";
-}
-
-/* obj[key], refusing a key given twice (so no two readers disagree). */
-static int get1(const cJSON *obj, const char *key, const char *field, const cJSON **out,
-                pj_error *e)
-{
-    const cJSON *it, *found = NULL;
-    *out = NULL;
-    cJSON_ArrayForEach(it, obj) {
-        if (it->string && strcmp(it->string, key) == 0) {
-            if (found) {
-                if (*field)
-                    return bad(e, "%s.%s: duplicate key", field, key);
-                return bad(e, "%s: duplicate key", key);
-            }
-            found = it;
-        }
-    }
-    *out = found;
-    return 0;
 }
 
 void ks_request_free(ks_request *rq)
@@ -101,27 +39,27 @@ static int parse_outputs(ks_request *rq, const cJSON *node, pj_error *e)
         return 0;
     }
     if (!cJSON_IsArray(node))
-        return bad(e, "outputs: expected a list of {\"name\": ...}, got %s", type_name(node));
+        return pj_bad(e, "outputs: expected a list of {\"name\": ...}, got %s", pj_type_name(node));
     cJSON_ArrayForEach(it, node) {
         const cJSON *name;
         char f[48], q[400];
         int k;
         snprintf(f, sizeof f, "outputs[%d]", i);
         if (!cJSON_IsObject(it))
-            return bad(e, "%s: expected an object, got %s", f, type_name(it));
-        if (get1(it, "name", f, &name, e) < 0)
+            return pj_bad(e, "%s: expected an object, got %s", f, pj_type_name(it));
+        if (pj_member(it, "name", f, &name, e) < 0)
             return -1;
         if (!cJSON_IsString(name))
-            return bad(e, "%s.name: expected a string, got %s", f, type_name(name));
+            return pj_bad(e, "%s.name: expected a string, got %s", f, pj_type_name(name));
         for (k = 0; k < KS_N_OUTPUTS; k++)
             if (strcmp(name->valuestring, out_names[k]) == 0)
                 break;
         if (k == KS_N_OUTPUTS) {
             pj_quote(q, sizeof q, name->valuestring, 40);
-            return bad(e,
-                       "%s.name: unknown output \"%s\" (expected reaction, "
-                       "class_probabilities, realism or attention)",
-                       f, q);
+            return pj_bad(e,
+                          "%s.name: unknown output \"%s\" (expected reaction, "
+                          "class_probabilities, realism or attention)",
+                          f, q);
         }
         int dup = 0;
         for (int j = 0; j < rq->n_outputs; j++)
@@ -144,22 +82,23 @@ int ks_parse_infer(const char *body, size_t len, const pj_limits *lim, ks_reques
     out->actor_index = out->reactor_start_index = -1;
     if (pj_parse_json(body, len, lim, &out->root, e) < 0)
         return -1;
-    if (get1(out->root, "id", "", &id, e) < 0 || get1(out->root, "inputs", "", &inputs, e) < 0 ||
-        get1(out->root, "outputs", "", &outputs, e) < 0)
+    if (pj_member(out->root, "id", "", &id, e) < 0 ||
+        pj_member(out->root, "inputs", "", &inputs, e) < 0 ||
+        pj_member(out->root, "outputs", "", &outputs, e) < 0)
         goto fail;
     if (id) {
         if (!cJSON_IsString(id)) {
-            bad(e, "id: expected a string, got %s", type_name(id));
+            pj_bad(e, "id: expected a string, got %s", pj_type_name(id));
             goto fail;
         }
         out->id = id->valuestring;
     }
     if (!inputs) {
-        bad(e, "inputs: missing, expected a list of tensors");
+        pj_bad(e, "inputs: missing, expected a list of tensors");
         goto fail;
     }
     if (!cJSON_IsArray(inputs)) {
-        bad(e, "inputs: expected a list of tensors, got %s", type_name(inputs));
+        pj_bad(e, "inputs: expected a list of tensors, got %s", pj_type_name(inputs));
         goto fail;
     }
     cJSON_ArrayForEach(it, inputs) {
@@ -167,22 +106,22 @@ int ks_parse_infer(const char *body, size_t len, const pj_limits *lim, ks_reques
         char f[48], q[400];
         snprintf(f, sizeof f, "inputs[%d]", i);
         if (!cJSON_IsObject(it)) {
-            bad(e, "%s: expected an object, got %s", f, type_name(it));
+            pj_bad(e, "%s: expected an object, got %s", f, pj_type_name(it));
             goto fail;
         }
-        if (get1(it, "name", f, &name, e) < 0 || get1(it, "datatype", f, &dt, e) < 0)
+        if (pj_member(it, "name", f, &name, e) < 0 || pj_member(it, "datatype", f, &dt, e) < 0)
             goto fail;
         if (!cJSON_IsString(name)) {
-            bad(e, "%s.name: expected a string, got %s", f, type_name(name));
+            pj_bad(e, "%s.name: expected a string, got %s", f, pj_type_name(name));
             goto fail;
         }
         if (!cJSON_IsString(dt)) {
-            bad(e, "%s.datatype: expected \"FP32\", got %s", f, type_name(dt));
+            pj_bad(e, "%s.datatype: expected \"FP32\", got %s", f, pj_type_name(dt));
             goto fail;
         }
         if (strcmp(dt->valuestring, "FP32") != 0) {
             pj_quote(q, sizeof q, dt->valuestring, 40);
-            bad(e, "%s.datatype: expected \"FP32\", got \"%s\"", f, q);
+            pj_bad(e, "%s.datatype: expected \"FP32\", got \"%s\"", f, q);
             goto fail;
         }
         const cJSON **slot;
@@ -195,11 +134,11 @@ int ks_parse_infer(const char *body, size_t len, const pj_limits *lim, ks_reques
             slot_i = &out->reactor_start_index;
         } else {
             pj_quote(q, sizeof q, name->valuestring, 40);
-            bad(e, "%s.name: unknown input \"%s\" (expected actor or reactor_start)", f, q);
+            pj_bad(e, "%s.name: unknown input \"%s\" (expected actor or reactor_start)", f, q);
             goto fail;
         }
         if (*slot) {
-            bad(e, "%s.name: duplicate input \"%s\"", f, name->valuestring);
+            pj_bad(e, "%s.name: duplicate input \"%s\"", f, name->valuestring);
             goto fail;
         }
         *slot = it;
@@ -207,7 +146,7 @@ int ks_parse_infer(const char *body, size_t len, const pj_limits *lim, ks_reques
         i++;
     }
     if (!out->actor_json) {
-        bad(e, "inputs: missing the \"actor\" tensor");
+        pj_bad(e, "inputs: missing the \"actor\" tensor");
         goto fail;
     }
     if (parse_outputs(out, outputs, e) < 0)
@@ -224,19 +163,19 @@ static int parse_shape(const cJSON *t, const char *f, long long *dims, int *nd, 
 {
     const cJSON *shape, *it;
     int n = 0;
-    if (get1(t, "shape", f, &shape, e) < 0)
+    if (pj_member(t, "shape", f, &shape, e) < 0)
         return -1;
     if (!shape)
-        return bad(e, "%s.shape: missing, expected a list of integers", f);
+        return pj_bad(e, "%s.shape: missing, expected a list of integers", f);
     if (!cJSON_IsArray(shape))
-        return bad(e, "%s.shape: expected a list of integers, got %s", f, type_name(shape));
+        return pj_bad(e, "%s.shape: expected a list of integers, got %s", f, pj_type_name(shape));
     cJSON_ArrayForEach(it, shape) {
         double d = it->valuedouble;
         if (n == KS_MAX_DIMS)
-            return bad(e, "%s.shape: more than %d dimensions", f, KS_MAX_DIMS);
+            return pj_bad(e, "%s.shape: more than %d dimensions", f, KS_MAX_DIMS);
         if (!cJSON_IsNumber(it) || !isfinite(d) || d < 0 || d != floor(d) || d > (1 << 30))
-            return bad(e, "%s.shape[%d]: expected an integer >= 0, got %s", f, n,
-                       cJSON_IsNumber(it) ? "another number" : type_name(it));
+            return pj_bad(e, "%s.shape[%d]: expected an integer >= 0, got %s", f, n,
+                          cJSON_IsNumber(it) ? "another number" : pj_type_name(it));
         dims[n++] = (long long)d;
     }
     *nd = n;
@@ -257,14 +196,11 @@ static void shape_text(char *out, size_t cap, const long long *dims, int nd)
 static int number(const cJSON *n, const char *field, const pj_limits *lim, rg_real *out,
                   size_t *pos, pj_error *e)
 {
-    if (!cJSON_IsNumber(n))
-        return bad(e, "%s: expected a number, got %s", field, type_name(n));
-    double d = n->valuedouble;
-    if (!isfinite(d) || !REAL_OK(d))
-        return bad(e, "%s: not a finite number", field);
-    if (lim && lim->max_coord > 0 && fabs(d) > lim->max_coord)
-        return bad(e, "%s: %.9g is out of range, |x| <= %g", field, d, lim->max_coord);
-    out[(*pos)++] = (rg_real)d;
+    double max_coord = lim && lim->max_coord > 0 ? lim->max_coord : 0;
+    int why = pj_real(n, max_coord, &out[*pos]);
+    if (why != PJ_REAL_OK)
+        return pj_real_error(e, why, n, max_coord, field);
+    (*pos)++;
     return 0;
 }
 
@@ -278,12 +214,12 @@ static int nested(const cJSON *node, const long long *dims, int nd, int k, char 
     if (k == nd)
         return number(node, field, lim, out, pos, e);
     if (!cJSON_IsArray(node))
-        return bad(e, "%s: expected a list of %lld items, got %s", field, dims[k],
-                   type_name(node));
+        return pj_bad(e, "%s: expected a list of %lld items, got %s", field, dims[k],
+                      pj_type_name(node));
     cJSON_ArrayForEach(it, node)
         n++;
     if (n != dims[k])
-        return bad(e, "%s: expected %lld items, got %lld", field, dims[k], n);
+        return pj_bad(e, "%s: expected %lld items, got %lld", field, dims[k], n);
     n = 0;
     cJSON_ArrayForEach(it, node) {
         size_t len = strlen(field);
@@ -321,33 +257,32 @@ static int tensor(const cJSON *t, int index, const long long *want, int nd_want,
             for (int i = 1; i < nd; i++)
                 rest &= dims[i] == want[i];
             if (rest)
-                return bad(e, "%s.shape: empty sequence, expected at least 1 frame", f);
+                return pj_bad(e, "%s.shape: empty sequence, expected at least 1 frame", f);
         }
-        return bad(e, "%s.shape: expected %s, got %s", f, want_text, got);
+        return pj_bad(e, "%s.shape: expected %s, got %s", f, want_text, got);
     }
     if (want[0] < 0 && lim && lim->max_frames > 0 && dims[0] > lim->max_frames) {
-        pj_errorf(e, 413, "too_large", "%s.shape: %lld frames, more than the limit of %d", f,
-                  dims[0], lim->max_frames);
-        return -1;
+        return pj_fail(e, RG_ERANGE, "%s.shape: %lld frames, more than the limit of %d", f, dims[0],
+                       lim->max_frames);
     }
     for (int i = 0; i < nd; i++)
         count *= (size_t)dims[i]; /* bounded: T <= max_frames or 2^30, J <= 32 */
-    if (get1(t, "data", f, &data, e) < 0)
+    if (pj_member(t, "data", f, &data, e) < 0)
         return -1;
     if (!data)
-        return bad(e, "%s.data: missing, expected a list of %zu numbers", f, count);
+        return pj_bad(e, "%s.data: missing, expected a list of %zu numbers", f, count);
     if (!cJSON_IsArray(data))
-        return bad(e, "%s.data: expected a list of numbers, got %s", f, type_name(data));
+        return pj_bad(e, "%s.data: expected a list of numbers, got %s", f, pj_type_name(data));
     int flat = !cJSON_IsArray(data->child);
     if (flat) {
         size_t n = 0;
         cJSON_ArrayForEach(it, data)
             n++;
         if (n != count)
-            return bad(e, "%s.data: expected %zu numbers, got %zu", f, count, n);
+            return pj_bad(e, "%s.data: expected %zu numbers, got %zu", f, count, n);
     }
     if (!(buf = malloc(count * sizeof *buf))) {
-        pj_errorf(e, 500, "internal_error", "%s.data: out of memory", f);
+        pj_fail(e, RG_ENOMEM, "%s.data: out of memory", f);
         return -1;
     }
     snprintf(field, sizeof field, "%s.data", f);
@@ -378,11 +313,11 @@ int ks_request_decode(ks_request *rq, int joints, int seeded, const pj_limits *l
     rq->actor = rq->reactor_start = NULL;
     rq->frames = rq->joints = 0;
     if (joints < 1 || joints > RG_MAX_JOINTS) {
-        pj_errorf(e, 500, "internal_error", "model: bad joint count %d", joints);
+        pj_fail(e, RG_EINTERNAL, "model: bad joint count %d", joints);
         return -1;
     }
     if (!rq->actor_json)
-        return bad(e, "inputs: missing the \"actor\" tensor");
+        return pj_bad(e, "inputs: missing the \"actor\" tensor");
     long long want_a[3] = {-1, joints, 3}, want_r[2] = {joints, 3};
     snprintf(want_text, sizeof want_text, "[T, %d, 3]", joints);
     if (tensor(rq->actor_json, rq->actor_index, want_a, 3, want_text, lim, &rq->actor, dims,
@@ -391,8 +326,8 @@ int ks_request_decode(ks_request *rq, int joints, int seeded, const pj_limits *l
     rq->frames = (int)dims[0];
     if (rq->reactor_start_json) {
         if (seeded == 0) {
-            bad(e, "inputs[%d]: \"reactor_start\" is not accepted by this model",
-                rq->reactor_start_index);
+            pj_bad(e, "inputs[%d]: \"reactor_start\" is not accepted by this model",
+                   rq->reactor_start_index);
             goto fail;
         }
         snprintf(want_text, sizeof want_text, "[%d, 3]", joints);
@@ -400,7 +335,7 @@ int ks_request_decode(ks_request *rq, int joints, int seeded, const pj_limits *l
                    &rq->reactor_start, dims, e) < 0)
             goto fail;
     } else if (seeded == 1) {
-        bad(e, "inputs: \"reactor_start\" [%d, 3] is required by this model", joints);
+        pj_bad(e, "inputs: \"reactor_start\" [%d, 3] is required by this model", joints);
         goto fail;
     }
     rq->joints = joints;

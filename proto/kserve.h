@@ -17,9 +17,10 @@
  * flat (row-major) or nested exactly as the shape says.  Outputs: "reaction",
  * "class_probabilities", "realism", "attention"; absent means all four.
  *
- * Errors are pj_error's: 400 "invalid_request" naming the field and index
- * ("inputs[0].data[17]: not a finite number"), 413 "too_large" for T over
- * the limit or a body over max_body, 500 on allocation failure.  Every
+ * Errors are pj_error's (json_read.h): RG_EINVAL naming the field and index
+ * ("inputs[0].data[17]: not a finite number"), RG_ERANGE for T over the
+ * limit or a body over max_body, RG_ENOMEM on allocation failure.  The
+ * reading pieces are json_read.h's, the same as pose_json.c's.  Every
  * function is reentrant. */
 #ifndef KSERVE_H
 #define KSERVE_H

@@ -16,19 +16,23 @@ proto/), and fails when
 
   - a file includes a header of a module its line does not allow,
   - an include resolves to no file of the tree,
-  - files of two different modules are on one include cycle.
-
-Cycles between the units (x.c with x.h) of one module are listed as notes:
-the flat model/ has some that its later split removes.
+  - files of two different modules are on one include cycle,
+  - units of one module are on one include cycle (a unit is x.c with x.h:
+    x.c including y.h and y.c including x.h make the two one unit in all
+    but name, which is what struct server in http.h did to http, routes and
+    stream, and rg_fail in model.h to model and params).
 
     scripts/check_deps.py            prints the module graph and the verdict,
                                      "N passed, M failed" last (tests/run)
+    scripts/check_deps.py --root D   the same for the tree at D
 """
 import os
 import re
 import sys
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if len(sys.argv) == 3 and sys.argv[1] == "--root":  # another tree (tests/integration/test_deps.py)
+    REPO = os.path.abspath(sys.argv[2])
 # module name -> directory whose *.c / *.h belong to it (not recursive)
 MODULES = {
     "model": "model",
@@ -138,15 +142,16 @@ def main():
             edges[f].add(t)
             tm = known[t]
             if tm != mod:
-                mod_edges.add((mod, t if t == "model/react.h" else tm))
+                # a header the rule names by path is shown by path
+                mod_edges.add((mod, t if t in rules[mod] else tm))
             if not allowed(rules[mod] + [mod], t, tm):
                 problems.append(f'{f} ({mod}) includes {t} ({tm}): not in "{mod}: '
                                 f'{" ".join(rules[mod])}"')
     checks = []
     checks.append(("every include follows docs/architecture.md's deps block", not problems))
 
-    # Units: x.c and x.h of one directory are one unit; a cycle of units
-    # within a module is a note, one across modules a failure.
+    # Units: x.c and x.h of one directory are one unit; any cycle of units
+    # fails, one across modules and one within a module alike.
     # (the public header is a unit of its own: react.c is one implementation
     # behind it among several, not its owner)
     unit = {f: f if f == "model/react.h" else f.rsplit(".", 1)[0] for f in known}
@@ -156,11 +161,12 @@ def main():
     for u in list(ugraph):
         for t in ugraph[u]:
             ugraph.setdefault(t, set())
-    cross, notes = [], []
+    cross, within = [], []
     for comp in sccs(ugraph):
         mods = {known.get(u, known.get(u + ".h", known.get(u + ".c"))) for u in comp}
-        (cross if len(mods) > 1 else notes).append(comp)
+        (cross if len(mods) > 1 else within).append(comp)
     checks.append(("no include cycle between files of different modules", not cross))
+    checks.append(("no include cycle between the units of one module", not within))
 
     print("module dependencies found (module -> what it includes):")
     for mod in MODULES:
@@ -170,8 +176,8 @@ def main():
         print("  !! " + p)
     for comp in cross:
         print("  !! cycle across modules: " + " -> ".join(comp))
-    for comp in notes:
-        print("  note: cycle of units inside one module: " + " ".join(comp))
+    for comp in within:
+        print("  !! cycle of units inside one module: " + " -> ".join(comp))
     for name, ok in checks:
         print(("ok   " if ok else "FAIL ") + name)
     failed = sum(not ok for _, ok in checks)

@@ -8,6 +8,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "errors.h"
 #include "metrics.h"
 
 /* One request, on its HTTP thread's stack while it waits. */
@@ -63,11 +64,12 @@ static double run(job **jb, int n)
         want |= jb[i]->want;
     }
     clock_gettime(CLOCK_MONOTONIC, &t0);
-    rg_workspace *ws = reg_ws_get(v);
+    rg_status st;
+    rg_workspace *ws = reg_ws_get(v, &st, err, sizeof err);
     if (!ws) {
         for (int i = 0; i < n; i++) {
-            snprintf(jb[i]->err, jb[i]->errlen, "server: out of memory for a workspace");
-            jb[i]->rc = -1;
+            snprintf(jb[i]->err, jb[i]->errlen, "server: %s", err);
+            jb[i]->rc = st;
         }
         return 0;
     }
@@ -243,13 +245,13 @@ int bat_react(batcher *b, reg_model *v, int frames, const rg_real *actor,
               size_t errlen, double *seconds)
 {
     job me = {.v = v, .frames = frames, .actor = actor, .reactor_start = reactor_start,
-              .want = want, .out = out, .err = err, .errlen = errlen, .rc = -1};
+              .want = want, .out = out, .err = err, .errlen = errlen, .rc = RD_E_INTERNAL};
     me.causal = rg_model_config(v->m)->attention == RG_ATT_CAUSAL;
     *seconds = 0;
     memset(out, 0, sizeof *out);
     if (pthread_cond_init(&me.cv, NULL) != 0) {
         snprintf(err, errlen, "server: pthread_cond_init failed");
-        return -1;
+        return RD_E_INTERNAL;
     }
     clock_gettime(CLOCK_MONOTONIC, &me.arrived);
     pthread_mutex_lock(&b->mu);
@@ -257,7 +259,7 @@ int bat_react(batcher *b, reg_model *v, int frames, const rg_real *actor,
         pthread_mutex_unlock(&b->mu);
         pthread_cond_destroy(&me.cv);
         snprintf(err, errlen, "server: the batcher has stopped");
-        return -1;
+        return RD_E_INTERNAL;
     }
     *b->tail = &me;
     b->tail = &me.next;

@@ -1,6 +1,9 @@
 /* config.c -- flags, environment twins and --help, in the llama.cpp-server
- * style: one table drives parsing, the environment and the help text, so the
- * three can never disagree. */
+ * style: one table drives the defaults, parsing, the environment and the
+ * help text, so none of them can disagree with another.  A default is the
+ * text a flag would be given, parsed by the same set() as the flag (--help
+ * prints that text); the few that depend on other settings (--max-inflight
+ * is 2 x --threads) have none, and a note of how they are computed. */
 #include "config.h"
 
 #include <errno.h>
@@ -17,7 +20,10 @@
 enum { T_STR, T_INT, T_SIZE, T_LOGFMT, T_KEY, T_KEYFILE, T_BOOL };
 
 typedef struct opt {
-    const char *flag, *env, *arg, *def, *help;
+    const char *flag, *env, *arg;
+    const char *def;  /* the default as a flag's value; NULL: computed after parsing */
+    const char *note; /* --help's default when def is NULL, or a note after def */
+    const char *help;
     int type;
     size_t off, cap; /* T_STR: buffer size; T_INT: upper bound */
     long min;
@@ -25,74 +31,74 @@ typedef struct opt {
 
 #define STR(f, cap_) offsetof(cfg, f), cap_
 static const opt opts[] = {
-    {"--host", "REACTD_HOST", "ADDR", "127.0.0.1", "address to listen on (IPv4 or IPv6)", T_STR,
+    {"--host", "REACTD_HOST", "ADDR", "127.0.0.1", NULL, "address to listen on (IPv4 or IPv6)", T_STR,
      STR(host, sizeof ((cfg *)0)->host), 0},
-    {"--port", "REACTD_PORT", "N", "8080", "port; 0 picks a free one (printed at startup)", T_INT,
+    {"--port", "REACTD_PORT", "N", "8080", NULL, "port; 0 picks a free one (printed at startup)", T_INT,
      offsetof(cfg, port), 65535, 0},
-    {"--threads", "REACTD_THREADS", "N", "2", "HTTP worker threads (each runs inferences)", T_INT,
+    {"--threads", "REACTD_THREADS", "N", "2", NULL, "HTTP worker threads (each runs inferences)", T_INT,
      offsetof(cfg, threads), 256, 1},
-    {"--models", "REACTD_MODELS", "DIR", "model/weights", "directory of *.safetensors models",
+    {"--models", "REACTD_MODELS", "DIR", "model/weights", NULL, "directory of *.safetensors models",
      T_STR, STR(models, sizeof ((cfg *)0)->models), 0},
-    {"--default-model", "REACTD_DEFAULT_MODEL", "NAME", "hh8 or the first",
+    {"--default-model", "REACTD_DEFAULT_MODEL", "NAME", NULL, "hh8 or the first",
      "model used when a request names none", T_STR,
      STR(default_model, sizeof ((cfg *)0)->default_model), 0},
-    {"--api-key", "REACTD_API_KEY", "KEY", "none",
+    {"--api-key", "REACTD_API_KEY", "KEY", NULL, "none",
      "require \"Authorization: Bearer KEY\" (health endpoints exempt; 1-511 characters)",
      T_KEY, STR(api_key, sizeof ((cfg *)0)->api_key), 0},
-    {"--api-key-file", "REACTD_API_KEY_FILE", "FILE", "none",
+    {"--api-key-file", "REACTD_API_KEY_FILE", "FILE", NULL, "none",
      "the API key is FILE's first line (a warning when others may read FILE)", T_KEYFILE,
      STR(api_key, sizeof ((cfg *)0)->api_key), 0},
-    {"--max-body", "REACTD_MAX_BODY", "BYTES", "8388608", "largest request body (413 above)",
+    {"--max-body", "REACTD_MAX_BODY", "BYTES", "8388608", "(8 MiB)", "largest request body (413 above)",
      T_SIZE, offsetof(cfg, max_body), 0, 1},
-    {"--max-frames", "REACTD_MAX_FRAMES", "N", "1024", "longest actor sequence (413 above)",
+    {"--max-frames", "REACTD_MAX_FRAMES", "N", "1024", NULL, "longest actor sequence (413 above)",
      T_INT, offsetof(cfg, max_frames), 1 << 16, 1},
-    {"--max-inflight", "REACTD_MAX_INFLIGHT", "N", "2 x threads",
+    {"--max-inflight", "REACTD_MAX_INFLIGHT", "N", NULL, "2 x --threads",
      "concurrent inferences; more get 503 at once", T_INT, offsetof(cfg, max_inflight), 4096, 1},
-    {"--timeout", "REACTD_TIMEOUT", "SECONDS", "30", "idle timeout of a connection", T_INT,
+    {"--timeout", "REACTD_TIMEOUT", "SECONDS", "30", NULL, "idle timeout of a connection", T_INT,
      offsetof(cfg, timeout), 86400, 1},
-    {"--header-timeout", "REACTD_HEADER_TIMEOUT", "SECONDS", "10",
+    {"--header-timeout", "REACTD_HEADER_TIMEOUT", "SECONDS", "10", NULL,
      "a request's headers must be in within this time (408 after)", T_INT,
      offsetof(cfg, header_timeout), 86400, 1},
-    {"--body-timeout", "REACTD_BODY_TIMEOUT", "SECONDS", "60",
+    {"--body-timeout", "REACTD_BODY_TIMEOUT", "SECONDS", "60", NULL,
      "a request's body must be in within this time of its headers (408 after)", T_INT,
      offsetof(cfg, body_timeout), 86400, 1},
-    {"--max-connections", "REACTD_MAX_CONNECTIONS", "N", "256",
+    {"--max-connections", "REACTD_MAX_CONNECTIONS", "N", "256", NULL,
      "open connections at most (the slowest are closed for new ones; a few more for "
      "health probes)",
      T_INT, offsetof(cfg, max_connections), 65536, 1},
-    {"--max-inflight-bytes", "REACTD_MAX_INFLIGHT_BYTES", "BYTES", "8 x --max-body",
+    {"--max-inflight-bytes", "REACTD_MAX_INFLIGHT_BYTES", "BYTES", NULL, "8 x --max-body",
      "request bodies and responses held in memory at once (503 above)", T_SIZE,
      offsetof(cfg, max_inflight_bytes), 0, 1},
-    {"--max-coord", "REACTD_MAX_COORD", "METRES", "10000",
+    {"--max-coord", "REACTD_MAX_COORD", "METRES", "10000", NULL,
      "largest |x|, |y|, |z| of a pose coordinate (400 above)", T_INT, offsetof(cfg, max_coord),
      1000000, 1},
-    {"--reuse-port", "REACTD_REUSE_PORT", "[0|1]", "0",
+    {"--reuse-port", "REACTD_REUSE_PORT", "[0|1]", "0", NULL,
      "share the port with other processes that set it too (SO_REUSEPORT; zero-downtime "
      "restarts); off: a port in use is an error",
      T_BOOL, offsetof(cfg, reuse_port), 0, 0},
-    {"--cors-origin", "REACTD_CORS_ORIGIN", "LIST", "off",
+    {"--cors-origin", "REACTD_CORS_ORIGIN", "LIST", NULL, "off",
      "comma-separated origins allowed by CORS", T_STR,
      STR(cors_origin, sizeof ((cfg *)0)->cors_origin), 0},
-    {"--log-format", "REACTD_LOG_FORMAT", "text|json", "text", "stderr log format", T_LOGFMT,
+    {"--log-format", "REACTD_LOG_FORMAT", "text|json", "text", NULL, "stderr log format", T_LOGFMT,
      offsetof(cfg, log_format), 0, 0},
-    {"--drain-timeout", "REACTD_DRAIN_TIMEOUT", "SECONDS", "10",
+    {"--drain-timeout", "REACTD_DRAIN_TIMEOUT", "SECONDS", "10", NULL,
      "on SIGTERM, how long requests in flight may take to finish", T_INT,
      offsetof(cfg, drain_timeout), 3600, 0},
-    {"--max-sessions", "REACTD_MAX_SESSIONS", "N", "64",
+    {"--max-sessions", "REACTD_MAX_SESSIONS", "N", "64", NULL,
      "WebSocket sessions (GET /v1/stream) at once; more get 503", T_INT,
      offsetof(cfg, max_sessions), 65536, 1},
-    {"--stream-idle-timeout", "REACTD_STREAM_IDLE_TIMEOUT", "SECONDS", "--timeout",
+    {"--stream-idle-timeout", "REACTD_STREAM_IDLE_TIMEOUT", "SECONDS", NULL, "--timeout",
      "a WebSocket session with no frame for this long is closed (1008)", T_INT,
      offsetof(cfg, stream_idle_timeout), 86400, 0},
-    {"--batch-max", "REACTD_BATCH_MAX", "N", "1 (off)",
+    {"--batch-max", "REACTD_BATCH_MAX", "N", "1", "(off)",
      "run up to N requests of one model and length as one batch (batches hold at most "
      "--threads requests)",
      T_INT,
      offsetof(cfg, batch_max), 256, 1},
-    {"--batch-delay-us", "REACTD_BATCH_DELAY_US", "US", "2000",
+    {"--batch-delay-us", "REACTD_BATCH_DELAY_US", "US", "2000", NULL,
      "with --batch-max > 1, how long a batch's first request waits for more", T_INT,
      offsetof(cfg, batch_delay_us), 1000000, 0},
-    {"--batch-threads", "REACTD_BATCH_THREADS", "N", "the number of cores",
+    {"--batch-threads", "REACTD_BATCH_THREADS", "N", NULL, "the number of cores",
      "with --batch-max > 1, threads that run the batches (HTTP threads only wait)", T_INT,
      offsetof(cfg, batch_threads), 256, 1},
 };
@@ -104,10 +110,11 @@ static void help(void)
            "The HTTP/JSON reaction service (docs/api.md).  Every flag has an environment\n"
            "variable twin; the flag wins.  SIGHUP reloads the models; SIGTERM drains.\n\n");
     for (size_t i = 0; i < N_OPTS; i++) {
+        const opt *o = &opts[i];
         char left[64];
-        snprintf(left, sizeof left, "%s %s", opts[i].flag, opts[i].arg);
-        printf("  %-30s %s\n  %-30s env %s, default %s\n", left, opts[i].help, "", opts[i].env,
-               opts[i].def);
+        snprintf(left, sizeof left, "%s %s", o->flag, o->arg);
+        printf("  %-30s %s\n  %-30s env %s, default %s%s%s\n", left, o->help, "", o->env,
+               o->def ? o->def : "", o->def && o->note ? " " : "", o->note ? o->note : "");
     }
     printf("  %-30s this text\n  %-30s the version\n", "--help, -h", "--version");
 }
@@ -251,28 +258,12 @@ static int set(cfg *c, const opt *o, const char *v, const char *from)
 
 int cfg_parse(cfg *c, int argc, char **argv)
 {
+    /* The defaults of the table, as if each were given as its flag; the
+     * computed ones stay 0 (or "") until everything else is known. */
     memset(c, 0, sizeof *c);
-    snprintf(c->host, sizeof c->host, "127.0.0.1");
-    c->port = 8080;
-    c->threads = 2;
-    snprintf(c->models, sizeof c->models, "model/weights");
-    c->max_body = 8u << 20;
-    c->max_frames = 1024;
-    c->max_inflight = 0; /* 2 x threads, once threads is known */
-    c->timeout = 30;
-    c->max_connections = 256;
-    c->log_format = LOG_TEXT;
-    c->drain_timeout = 10;
-    c->max_sessions = 64;
-    c->stream_idle_timeout = 0; /* --timeout */
-    c->batch_max = 1;
-    c->batch_delay_us = 2000;
-    c->batch_threads = 0; /* the number of cores, once parsed */
-    c->header_timeout = 10;
-    c->body_timeout = 60;
-    c->max_inflight_bytes = 0; /* 8 x max_body, once parsed */
-    c->max_coord = 10000;
-    c->reuse_port = 0;
+    for (size_t k = 0; k < N_OPTS; k++)
+        if (opts[k].def && set(c, &opts[k], opts[k].def, opts[k].flag) < 0)
+            return -1; /* a default its own flag refuses: a bug in the table */
 
     for (int i = 1; i < argc; i++)
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {

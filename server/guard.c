@@ -17,7 +17,7 @@
 
 #include "log.h"
 #include "metrics.h"
-#include "pose_json.h"
+#include "errors.h"
 
 #define TICK_MS 100
 #define GRACE_S 1.0 /* a connection this young is never pushed out */
@@ -59,8 +59,7 @@ static void close_conn(guard *g, guard_conn *gc, int why)
 {
     char msg[200];
     size_t len;
-    int status = 408;
-    const char *type = "timeout";
+    int kind = RD_E_TIMEOUT;
     if (why == WHY_HEADERS)
         snprintf(msg, sizeof msg, "request: the headers took longer than --header-timeout (%d s)",
                  g->cfg->header_timeout);
@@ -68,8 +67,7 @@ static void close_conn(guard *g, guard_conn *gc, int why)
         snprintf(msg, sizeof msg, "request: the body took longer than --body-timeout (%d s)",
                  g->cfg->body_timeout);
     else {
-        status = 503;
-        type = "overloaded";
+        kind = RD_E_OVERLOADED;
         snprintf(msg, sizeof msg,
                  "server: %d connections open, the limit (--max-connections); this one waited "
                  "longest on its client",
@@ -77,7 +75,8 @@ static void close_conn(guard *g, guard_conn *gc, int why)
     }
     /* A connection between requests has asked nothing: it just closes. */
     if (gc->phase == GP_HEADERS || gc->phase == GP_BODY) {
-        char *body = pj_encode_error(status, type, msg, &len);
+        char *body = rd_err_json(kind, msg, &len);
+        int status = rd_err_status(kind);
         if (body) {
             char head[256];
             int n = snprintf(head, sizeof head,

@@ -80,8 +80,7 @@ typedef struct conn_ctx {
     char method[16];
     char *path;         /* as routed: percent-decoded by libmicrohttpd */
     char *raw_path;     /* as sent, for the log */
-    int bad_status;     /* the request line is refused: status, type, message */
-    const char *bad_type;
+    int bad_kind;       /* the request line is refused: the error kind (0: not), message */
     char bad_msg[128];
     char request_id[72];
     char *body;
@@ -130,63 +129,58 @@ static enum MHD_Result queue(struct MHD_Connection *conn, unsigned status, struc
     return rc;
 }
 
-static void mhd_error_text(unsigned status, const char *log, const char **type, const char **msg)
+/* What an error answer of libmicrohttpd's own is about, from its status and
+ * the line it logged; the kind (errors.h) is the status's. */
+static const char *mhd_error_text(unsigned status, const char *log)
 {
-    *type = "invalid_request";
     switch (status) {
     case 400:
         if (strstr(log, "chunked encoding"))
-            *msg = "body: malformed chunked encoding";
-        else if (strstr(log, "Content-Length"))
-            *msg = "content-length: not a valid length";
-        else if (strstr(log, "Host"))
-            *msg = "host: missing (HTTP/1.1 requires a Host header)";
-        else
-            *msg = "request: malformed HTTP (a request or header line that does not parse)";
-        return;
+            return "body: malformed chunked encoding";
+        if (strstr(log, "Content-Length"))
+            return "content-length: not a valid length";
+        if (strstr(log, "Host"))
+            return "host: missing (HTTP/1.1 requires a Host header)";
+        return "request: malformed HTTP (a request or header line that does not parse)";
     case 413:
-        *type = "too_large";
-        *msg = strstr(log, "chunk size") ? "body: a chunk is too large"
+        return strstr(log, "chunk size") ? "body: a chunk is too large"
                                          : "content-length: too large";
-        return;
     case 414:
-        *type = "too_large";
-        *msg = "uri: too long";
-        return;
+        return "uri: too long";
     case 431:
-        *type = "too_large";
-        *msg = "headers: too large or too many";
-        return;
+        return "headers: too large or too many";
     case 505:
-        *type = "unsupported";
-        *msg = "http version: not supported (HTTP/1.0 and HTTP/1.1 are)";
-        return;
+        return "http version: not supported (HTTP/1.0 and HTTP/1.1 are)";
     case 500:
-        *type = "internal_error";
-        *msg = "server: out of memory for the request";
-        return;
+        return "server: out of memory for the request";
     default:
-        *msg = "request: refused";
+        return "request: refused";
     }
 }
 
-enum MHD_Result MHD_queue_response(struct MHD_Connection *connection, unsigned int status_code,
-                                   struct MHD_Response *response)
+/* Default visibility: objects are compiled with -fvisibility=hidden (only
+ * libreact's API is exported), and a hidden definition is not in the
+ * executable's dynamic symbol table, where libmicrohttpd's call must find it. */
+__attribute__((visibility("default"))) enum MHD_Result
+MHD_queue_response(struct MHD_Connection *connection, unsigned int status_code,
+                   struct MHD_Response *response)
 {
     if (!real_queue)
         return MHD_NO; /* http_start resolves it before any connection */
     if (tl_ours || status_code < 400)
         return real_queue(connection, status_code, response);
-    const char *type, *msg;
+    const char *msg = mhd_error_text(status_code, tl_mhd_msg);
     size_t len;
-    mhd_error_text(status_code, tl_mhd_msg, &type, &msg);
     /* A bad Content-Length is found while libmicrohttpd 0.9.75 takes the
      * headers in, and an answer queued then has its status line and
      * headers sent twice.  That one is written here, and the connection
      * closed (MHD_NO); nothing else has been sent on it yet. */
     int direct = strstr(tl_mhd_msg, "Content-Length") != NULL;
     tl_mhd_msg[0] = '\0';
-    char *body = pj_encode_error((int)status_code, type, msg, &len);
+    /* the status is libmicrohttpd's, which "code" keeps even where the
+     * table has no row of its own for it; the type is its kind's */
+    char *body = pj_encode_error((int)status_code, rd_err_type(rd_err_of_status((int)status_code)),
+                                 msg, &len);
     if (direct && body) {
         const union MHD_ConnectionInfo *ci =
             MHD_get_connection_info(connection, MHD_CONNECTION_INFO_CONNECTION_FD);
@@ -221,57 +215,6 @@ enum MHD_Result MHD_queue_response(struct MHD_Connection *connection, unsigned i
 }
 
 /* ---- small helpers ---------------------------------------------------------- */
-
-void http_quote(char *out, size_t cap, const char *s) { pj_quote(out, cap, s, 64); }
-
-void http_reply(http_req *rq, int status, const char *ctype, char *body, size_t len)
-{
-    free(rq->resp);
-    if (!body) { /* an allocation failed somewhere on the way */
-        status = 500;
-        ctype = "application/json";
-        body = pj_encode_error(500, "internal_error", "server: out of memory", &len);
-    }
-    rq->status = status;
-    rq->ctype = ctype;
-    rq->resp = body;
-    rq->resp_len = body ? len : 0;
-}
-
-void http_error(http_req *rq, int status, const char *type, const char *fmt, ...)
-{
-    char msg[256];
-    size_t len;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    char *body = pj_encode_error(status, type, msg, &len);
-    http_reply(rq, status, "application/json", body, len);
-}
-
-void http_pj_error(http_req *rq, const pj_error *e)
-{
-    size_t len;
-    char *body = pj_encode_pj_error(e, &len);
-    http_reply(rq, e->status, "application/json", body, len);
-}
-
-int http_inference_begin(server *s)
-{
-    /* No queue: a request that finds every slot taken is turned away at
-     * once (503), so latency stays bounded under overload. */
-    if (atomic_fetch_add(&s->inferences, 1) >= s->cfg->max_inflight) {
-        atomic_fetch_sub(&s->inferences, 1);
-        return 0;
-    }
-    return 1;
-}
-
-void http_inference_end(server *s)
-{
-    atomic_fetch_sub(&s->inferences, 1);
-}
 
 static double seconds_since(const struct timespec *t0)
 {
@@ -380,8 +323,7 @@ static enum MHD_Result send_reply(server *s, conn_ctx *c, struct MHD_Connection 
         if (guard_bytes_take(s->guard, rq->resp_len)) {
             c->resp_charged = rq->resp_len;
         } else {
-            http_error(rq, 503, "overloaded",
-                       "server: %zu MiB of requests and answers in memory, the limit "
+            rd_error(rq, RD_E_OVERLOADED, "server: %zu MiB of requests and answers in memory, the limit "
                        "(--max-inflight-bytes); retry later",
                        s->cfg->max_inflight_bytes >> 20);
         }
@@ -474,8 +416,8 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
     int is_get = strcmp(c->method, "GET") == 0 || strcmp(c->method, "HEAD") == 0;
     int is_post = strcmp(c->method, "POST") == 0;
     if (!r) {
-        http_quote(q, sizeof q, c->path);
-        http_error(rq, 404, "not_found", "path: no endpoint \"%s\"", q);
+        rd_quote(q, sizeof q, c->path);
+        rd_error(rq, RD_E_NOT_FOUND, "path: no endpoint \"%s\"", q);
         return 1;
     }
     if (strcmp(c->method, "OPTIONS") == 0) {
@@ -487,8 +429,8 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
             return 1;
         }
         if (!origin_allowed(s, origin)) {
-            http_quote(q, sizeof q, origin);
-            http_error(rq, 403, "forbidden", "origin: \"%s\" is not allowed", q);
+            rd_quote(q, sizeof q, origin);
+            rd_error(rq, RD_E_FORBIDDEN, "origin: \"%s\" is not allowed", q);
             return 1;
         }
         *preflight = 1;
@@ -497,9 +439,9 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
         return 1;
     }
     if (!((r->method == M_GET && is_get) || (r->method == M_POST && is_post))) {
-        http_quote(q, sizeof q, c->method);
+        rd_quote(q, sizeof q, c->method);
         *allow = allow_of(r);
-        http_error(rq, 405, "method_not_allowed", "method: %s not allowed on %s (allowed: %s)",
+        rd_error(rq, RD_E_METHOD, "method: %s not allowed on %s (allowed: %s)",
                    q, r->pattern, r->method == M_POST ? "POST" : "GET, HEAD");
         return 1;
     }
@@ -512,17 +454,16 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
                                : NULL;
         if (!auth && qkey) {
             if (!key_ok(s->cfg->api_key, qkey)) {
-                http_error(rq, 401, "unauthorized", "api_key: wrong API key");
+                rd_error(rq, RD_E_UNAUTHORIZED, "api_key: wrong API key");
                 return 1;
             }
         } else if (!auth || strncasecmp(auth, "Bearer", 6) != 0 ||
                    (auth[6] != ' ' && auth[6] != '\t')) {
             /* the scheme is case-insensitive (RFC 7235 2.1) */
-            http_error(rq, 401, "unauthorized",
-                       "authorization: missing, expected \"Authorization: Bearer KEY\"");
+            rd_error(rq, RD_E_UNAUTHORIZED, "authorization: missing, expected \"Authorization: Bearer KEY\"");
             return 1;
         } else if (!key_ok(s->cfg->api_key, auth + 6 + strspn(auth + 6, " \t"))) {
-            http_error(rq, 401, "unauthorized", "authorization: wrong API key");
+            rd_error(rq, RD_E_UNAUTHORIZED, "authorization: wrong API key");
             return 1;
         }
     }
@@ -535,7 +476,7 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
             unsigned long long n = strtoull(cl, &end, 10);
             /* 413 before reading a byte of a body announced too large */
             if ((errno == ERANGE || (end != cl && n > s->cfg->max_body))) {
-                http_error(rq, 413, "too_large", "body: %s bytes, more than the limit of %zu",
+                rd_error(rq, RD_E_TOO_LARGE, "body: %s bytes, more than the limit of %zu",
                            errno == ERANGE ? "too many" : cl, s->cfg->max_body);
                 return 1;
             }
@@ -553,16 +494,15 @@ static int has_body_length(struct MHD_Connection *conn)
     return cl && strspn(cl, "0") != strlen(cl);
 }
 
-static void refuse(conn_ctx *c, int status, const char *type, const char *fmt, ...)
-    __attribute__((format(printf, 4, 5)));
-static void refuse(conn_ctx *c, int status, const char *type, const char *fmt, ...)
+static void refuse(conn_ctx *c, int kind, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+static void refuse(conn_ctx *c, int kind, const char *fmt, ...)
 {
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(c->bad_msg, sizeof c->bad_msg, fmt, ap);
     va_end(ap);
-    c->bad_status = status;
-    c->bad_type = type;
+    c->bad_kind = kind;
 }
 
 /* The request line is in (MHD_OPTION_URI_LOG_CALLBACK): uri is the raw
@@ -585,18 +525,18 @@ static void *on_uri(void *cls, const char *uri, struct MHD_Connection *conn)
     int params = 0;
     for (const char *p = uri; *p; p++) {
         if (p[0] == '%' && p[1] == '0' && p[2] == '0') {
-            refuse(c, 400, "invalid_request", "uri: %%00 (a NUL byte) is not allowed");
+            refuse(c, RD_E_INVALID, "uri: %%00 (a NUL byte) is not allowed");
             break;
         }
         if ((size_t)(p - uri) < plen && p[0] == '%' && p[1] == '2' && (p[2] == 'f' || p[2] == 'F')) {
-            refuse(c, 400, "invalid_request", "path: an encoded slash (%%2F) is not allowed");
+            refuse(c, RD_E_INVALID, "path: an encoded slash (%%2F) is not allowed");
             break;
         }
         if (*p == '&')
             params++;
     }
     if (params >= MAX_QUERY_PARAMS && uri[plen] == '?') {
-        refuse(c, 400, "invalid_request", "query: more than %d parameters", MAX_QUERY_PARAMS);
+        refuse(c, RD_E_INVALID, "query: more than %d parameters", MAX_QUERY_PARAMS);
         /* libmicrohttpd parses the query right after this call, from this
          * buffer (its own, writable): an empty one it cannot choke on */
         ((char *)uri)[plen + 1] = '\0';
@@ -657,31 +597,29 @@ static int protocol_checks(server *s, conn_ctx *c, struct MHD_Connection *conn,
 {
     http_req *rq = &c->rq;
     char q[400];
-    if (c->bad_status) {
-        http_error(rq, c->bad_status, c->bad_type, "%s", c->bad_msg);
+    if (c->bad_kind) {
+        rd_error(rq, c->bad_kind, "%s", c->bad_msg);
         return 1;
     }
     const char *te =
         MHD_lookup_connection_value(conn, MHD_HEADER_KIND, MHD_HTTP_HEADER_TRANSFER_ENCODING);
     if (te && strcasecmp(te, "chunked") != 0) {
-        http_quote(q, sizeof q, te);
-        http_error(rq, 501, "unsupported",
-                   "transfer-encoding: \"%s\" is not supported (only chunked)", q);
+        rd_quote(q, sizeof q, te);
+        rd_error(rq, RD_E_NOT_IMPLEMENTED, "transfer-encoding: \"%s\" is not supported (only chunked)", q);
         return 1;
     }
     if (version && strcmp(version, MHD_HTTP_VERSION_1_1) == 0 &&
         !MHD_lookup_connection_value(conn, MHD_HEADER_KIND, MHD_HTTP_HEADER_HOST)) {
-        http_error(rq, 400, "invalid_request", "host: missing (HTTP/1.1 requires a Host header)");
+        rd_error(rq, RD_E_INVALID, "host: missing (HTTP/1.1 requires a Host header)");
         return 1;
     }
     if (header_has_nul(conn, method, version)) {
-        http_error(rq, 400, "invalid_request", "headers: a header value has a NUL byte");
+        rd_error(rq, RD_E_INVALID, "headers: a header value has a NUL byte");
         return 1;
     }
     int ep = c->route ? c->route->endpoint : EP_OTHER;
     if (guard_is_reserve(c->gc) && ep != EP_HEALTHZ && ep != EP_V2_LIVE && ep != EP_V2_READY) {
-        http_error(rq, 503, "overloaded",
-                   "server: %d connections open, the limit (--max-connections); retry later",
+        rd_error(rq, RD_E_OVERLOADED, "server: %d connections open, the limit (--max-connections); retry later",
                    s->cfg->max_connections);
         return 1;
     }
@@ -723,8 +661,7 @@ static enum MHD_Result on_headers(server *s, conn_ctx *c, struct MHD_Connection 
     if (!answer && c->route->endpoint == EP_V1_STREAM && body) {
         /* RFC 6455 handshakes have no body; one that announces a body
          * would hold a session slot until the body came */
-        http_error(&c->rq, 400, "invalid_request",
-                   "stream: an upgrade request has no body (Content-Length or "
+        rd_error(&c->rq, RD_E_INVALID, "stream: an upgrade request has no body (Content-Length or "
                    "Transfer-Encoding given)");
         answer = 1;
     }
@@ -824,13 +761,12 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
         return send_reply(s, c, conn, c->allow, c->preflight);
     /* the whole request is in */
     if (c->too_large) {
-        http_error(&c->rq, 413, "too_large", "body: more than the limit of %zu bytes",
+        rd_error(&c->rq, RD_E_TOO_LARGE, "body: more than the limit of %zu bytes",
                    s->cfg->max_body);
         return send_reply(s, c, conn, NULL, 0);
     }
     if (c->too_busy) {
-        http_error(&c->rq, 503, "overloaded",
-                   "server: %zu MiB of requests and answers in memory, the limit "
+        rd_error(&c->rq, RD_E_OVERLOADED, "server: %zu MiB of requests and answers in memory, the limit "
                    "(--max-inflight-bytes); retry later",
                    s->cfg->max_inflight_bytes >> 20);
         return send_reply(s, c, conn, NULL, 0);
@@ -839,7 +775,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
     c->rq.body_len = c->len;
     c->route->fn(&c->rq);
     if (!c->rq.status)
-        http_error(&c->rq, 500, "internal_error", "server: no answer");
+        rd_error(&c->rq, RD_E_INTERNAL, "server: no answer");
     return send_reply(s, c, conn, NULL, 0);
 }
 

@@ -7,7 +7,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "pose_json.h"
+#include "json_write.h"
 
 static int log_format = LOG_TEXT;
 

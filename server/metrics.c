@@ -5,7 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "pose_json.h"
+#include "json_write.h"
 
 static const char *const ep_names[EP_COUNT] = {
     "/", "/v1/react", "/v1/models", "/v1/models/{name}", "/healthz", "/metrics", "/v2",

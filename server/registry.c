@@ -49,7 +49,7 @@ void reg_release_all(reg_model **v, int n)
     free(v);
 }
 
-rg_workspace *reg_ws_get(reg_model *v)
+rg_workspace *reg_ws_get(reg_model *v, rg_status *status, char *err, size_t errlen)
 {
     rg_workspace *ws = NULL;
     pthread_mutex_lock(&v->pool_mu);
@@ -57,7 +57,9 @@ rg_workspace *reg_ws_get(reg_model *v)
         ws = v->pool[--v->pool_n];
     pthread_mutex_unlock(&v->pool_mu);
     if (!ws) /* only while the pool fills up to the concurrency level */
-        ws = rg_workspace_new(v->m, v->max_batch, v->max_frames);
+        ws = rg_workspace_new_ex(v->m, v->max_batch, v->max_frames, status, err, errlen);
+    else if (status)
+        *status = RG_OK;
     return ws;
 }
 
@@ -112,8 +114,13 @@ static reg_model *version_load(registry *r, const char *name, const char *path,
         goto oom;
     /* One workspace now: a model too big for max_frames fails here, at
      * load time, rather than on its first request. */
-    if (!(v->pool[0] = rg_workspace_new(v->m, v->max_batch, v->max_frames)))
-        goto oom;
+    char why[256];
+    if (!(v->pool[0] = rg_workspace_new_ex(v->m, v->max_batch, v->max_frames, NULL, why,
+                                           sizeof why))) {
+        snprintf(err, errlen, "workspaces of %d x %d frames: %s", v->max_batch, v->max_frames,
+                 why);
+        goto err;
+    }
     v->pool_n = 1;
     return v;
 oom:

@@ -64,8 +64,9 @@ void reg_release_all(reg_model **v, int n);
 int reg_count(registry *r);
 
 /* A workspace of v for up to v->max_batch sequences of v->max_frames frames: from the pool, or a new
- * one while the pool is still filling up; NULL when out of memory. */
-rg_workspace *reg_ws_get(reg_model *v);
+ * one while the pool is still filling up; NULL with the library's reason in *status and err
+ * (out of memory, in practice: the first one was made when v was loaded). */
+rg_workspace *reg_ws_get(reg_model *v, rg_status *status, char *err, size_t errlen);
 void reg_ws_put(reg_model *v, rg_workspace *ws);
 
 #endif

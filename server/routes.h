@@ -1,9 +1,9 @@
 /* routes.h -- the endpoint handlers (routes_v1.c: native API, routes_v2.c:
- * KServe v2).  Each answers through http_reply / http_error. */
+ * KServe v2), over server.h.  Each answers through rd_reply / rd_error. */
 #ifndef RD_ROUTES_H
 #define RD_ROUTES_H
 
-#include "http.h"
+#include "server.h"
 
 void v1_react(http_req *rq);
 void v1_models(http_req *rq);

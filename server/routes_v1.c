@@ -49,18 +49,18 @@ int rd_check_reaction(const reg_model *v, const rg_reaction *r, int frames, int 
         what = "attention";
     if (!what)
         return 0;
-    pj_errorf(e, 500, "internal_error",
-              "model %s: produced a non-finite number (%s, value %zu); its weights are likely "
-              "corrupt",
-              v->name, what, at);
+    pj_fail(e, RD_E_INTERNAL,
+            "model %s: produced a non-finite number (%s, value %zu); its weights are likely "
+            "corrupt",
+            v->name, what, at);
     return -1;
 }
 
 void rd_unknown_model(http_req *rq, const char *name)
 {
     char q[400];
-    http_quote(q, sizeof q, name);
-    http_error(rq, 404, "not_found", "model: unknown model \"%s\"", q);
+    rd_quote(q, sizeof q, name);
+    rd_error(rq, RD_E_NOT_FOUND, "model: unknown model \"%s\"", q);
 }
 
 int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
@@ -68,42 +68,37 @@ int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
 {
     char err[256];
     struct timespec t0, t1;
-    if (!http_inference_begin(s)) {
-        pj_errorf(e, 503, "overloaded", "server: %d inferences in flight, the limit; retry later",
-                  s->cfg->max_inflight);
-        return -1;
-    }
+    if (!rd_inference_begin(s))
+        return pj_fail(e, RD_E_OVERLOADED,
+                       "server: %d inferences in flight, the limit; retry later",
+                       s->cfg->max_inflight);
     int rc;
     if (s->batcher) {
         double sec;
         rc = bat_react(s->batcher, v, frames, actor, reactor_start, want, out, err, sizeof err,
                        &sec);
-        http_inference_end(s);
+        rd_inference_end(s);
         if (sec > 0)
             met_inference(sec);
     } else {
-        rg_workspace *ws = reg_ws_get(v);
+        rg_status st;
+        rg_workspace *ws = reg_ws_get(v, &st, err, sizeof err);
         if (!ws) {
-            http_inference_end(s);
-            pj_errorf(e, 500, "internal_error", "server: out of memory for a workspace");
-            return -1;
+            rd_inference_end(s);
+            return pj_fail(e, st, "server: %s", err);
         }
         clock_gettime(CLOCK_MONOTONIC, &t0);
         rc = rg_react(v->m, ws, frames, actor, reactor_start, -1, want, out, err, sizeof err);
         clock_gettime(CLOCK_MONOTONIC, &t1);
         reg_ws_put(v, ws);
-        http_inference_end(s);
+        rd_inference_end(s);
         met_inference((double)(t1.tv_sec - t0.tv_sec) + (double)(t1.tv_nsec - t0.tv_nsec) / 1e9);
     }
-    if (rc < 0) {
-        /* the codec checked shapes and numbers; what is left is the model's
-         * own verdict on the poses (a degenerate first frame) or memory */
-        if (strstr(err, "out of memory") || strncmp(err, "server: ", 8) == 0)
-            pj_errorf(e, 500, "internal_error", "%s", err);
-        else
-            pj_errorf(e, 400, "invalid_request", "%s", err);
-        return -1;
-    }
+    /* the codec checked shapes and numbers; what is left is the model's own
+     * verdict on the poses (a degenerate first frame, RG_EINVAL) or memory
+     * (RG_ENOMEM): the status says which, and the table what to answer */
+    if (rc < 0)
+        return pj_fail(e, rc, "%s", err);
     return 0;
 }
 
@@ -117,7 +112,7 @@ void v1_react(http_req *rq)
     rg_reaction r = {0};
     size_t len;
     if (pj_parse_react_request(rq->body, rq->body_len, &lim, &pr, &e) < 0) {
-        http_pj_error(rq, &e);
+        rd_error_pj(rq, &e);
         return;
     }
     if (!(v = reg_acquire(s->reg, pr.model))) {
@@ -129,13 +124,13 @@ void v1_react(http_req *rq)
                           &lim, &e) < 0 ||
         rd_infer(s, v, pr.frames, pr.actor, pr.reactor_start, pr.want, &r, &e) < 0 ||
         rd_check_reaction(v, &r, pr.frames, pr.want, &e) < 0) {
-        http_pj_error(rq, &e);
+        rd_error_pj(rq, &e);
         goto out;
     }
     /* the same encoder as `reactgan infer`, so the bytes are the same */
     char *body = pj_encode_react_response(pr.model ? pr.model : v->name, &r, v->labels, pr.want,
                                           &len);
-    http_reply(rq, 200, JSON, body, len);
+    rd_reply(rq, 200, JSON, body, len);
 out:
     rg_reaction_free(&r);
     reg_release(v);
@@ -202,7 +197,7 @@ void v1_models(http_req *rq)
     pj_buf b;
     size_t len;
     if (n < 0) {
-        http_reply(rq, 500, JSON, NULL, 0);
+        rd_reply(rq, 500, JSON, NULL, 0);
         return;
     }
     pj_buf_init(&b);
@@ -217,7 +212,7 @@ void v1_models(http_req *rq)
     pj_buf_puts(&b, "]}");
     reg_release_all(v, n);
     char *body = pj_buf_finish(&b, &len);
-    http_reply(rq, 200, JSON, body, len);
+    rd_reply(rq, 200, JSON, body, len);
 }
 
 void v1_model(http_req *rq)
@@ -227,7 +222,7 @@ void v1_model(http_req *rq)
     pj_buf b;
     size_t len;
     if (n < 0) {
-        http_reply(rq, 500, JSON, NULL, 0);
+        rd_reply(rq, 500, JSON, NULL, 0);
         return;
     }
     for (int i = 0; i < n; i++)
@@ -236,7 +231,7 @@ void v1_model(http_req *rq)
             model_json(&b, v[i], i == def);
             reg_release_all(v, n);
             char *body = pj_buf_finish(&b, &len);
-            http_reply(rq, 200, JSON, body, len);
+            rd_reply(rq, 200, JSON, body, len);
             return;
         }
     reg_release_all(v, n);
@@ -247,7 +242,7 @@ void v1_healthz(http_req *rq)
 {
     int draining = atomic_load(&rq->srv->draining);
     const char *txt = draining ? "{\"status\":\"draining\"}" : "{\"status\":\"ok\"}";
-    http_reply(rq, draining ? 503 : 200, JSON, strdup(txt), strlen(txt));
+    rd_reply(rq, draining ? 503 : 200, JSON, strdup(txt), strlen(txt));
 }
 
 void v1_metrics(http_req *rq)
@@ -255,5 +250,5 @@ void v1_metrics(http_req *rq)
     size_t len;
     met_set_models(reg_count(rq->srv->reg));
     char *body = met_render(&len);
-    http_reply(rq, 200, "text/plain; version=0.0.4; charset=utf-8", body, len);
+    rd_reply(rq, 200, "text/plain; version=0.0.4; charset=utf-8", body, len);
 }

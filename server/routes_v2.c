@@ -11,7 +11,7 @@ static const char JSON[] = "application/json";
 
 static void reply_text(http_req *rq, int status, const char *txt)
 {
-    http_reply(rq, status, JSON, strdup(txt), strlen(txt));
+    rd_reply(rq, status, JSON, strdup(txt), strlen(txt));
 }
 
 void v2_server(http_req *rq)
@@ -82,7 +82,7 @@ void v2_model(http_req *rq)
     pj_buf_puts(&b, "]}");
     reg_release(v);
     char *body = pj_buf_finish(&b, &len);
-    http_reply(rq, 200, JSON, body, len);
+    rd_reply(rq, 200, JSON, body, len);
 }
 
 void v2_model_ready(http_req *rq)
@@ -101,7 +101,7 @@ void v2_model_ready(http_req *rq)
     pj_buf_puts(&b, ready ? ",\"ready\":true}" : ",\"ready\":false}");
     reg_release(v);
     char *body = pj_buf_finish(&b, &len);
-    http_reply(rq, ready ? 200 : 503, JSON, body, len);
+    rd_reply(rq, ready ? 200 : 503, JSON, body, len);
 }
 
 void v2_infer(http_req *rq)
@@ -121,7 +121,7 @@ void v2_infer(http_req *rq)
         return;
     }
     if (ks_parse_infer(rq->body, rq->body_len, &lim, &kr, &e) < 0) {
-        http_pj_error(rq, &e);
+        rd_error_pj(rq, &e);
         goto out;
     }
     const rg_config *c = rg_model_config(v->m);
@@ -129,12 +129,12 @@ void v2_infer(http_req *rq)
                           &lim, &e) < 0 ||
         rd_infer(s, v, kr.frames, kr.actor, kr.reactor_start, ks_want(&kr), &r, &e) < 0 ||
         rd_check_reaction(v, &r, kr.frames, ks_want(&kr), &e) < 0) {
-        http_pj_error(rq, &e);
+        rd_error_pj(rq, &e);
         goto out;
     }
     snprintf(ver, sizeof ver, "%lu", v->generation);
     char *body = ks_encode_infer_response(v->name, ver, &kr, &r, &len);
-    http_reply(rq, 200, JSON, body, len);
+    rd_reply(rq, 200, JSON, body, len);
 out:
     rg_reaction_free(&r);
     ks_request_free(&kr);

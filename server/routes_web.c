@@ -59,12 +59,12 @@ static void serve_asset(http_req *rq, const char *name)
             char *body = malloc(web_lens[i] + 1u);
             if (body)
                 memcpy(body, web_data[i], web_lens[i]);
-            http_reply(rq, 200, content_type(name), body, web_lens[i]);
+            rd_reply(rq, 200, content_type(name), body, web_lens[i]);
             return;
         }
     char q[400];
-    http_quote(q, sizeof q, name);
-    http_error(rq, 404, "not_found", "path: no file \"%s\" in the web viewer", q);
+    rd_quote(q, sizeof q, name);
+    rd_error(rq, RD_E_NOT_FOUND, "path: no file \"%s\" in the web viewer", q);
 }
 
 void web_root(http_req *rq)
@@ -102,7 +102,7 @@ void web_examples(http_req *rq)
     size_t len;
     char err[256];
     if (n < 0) {
-        http_reply(rq, 500, JSON, NULL, 0);
+        rd_reply(rq, 500, JSON, NULL, 0);
         return;
     }
     pj_buf_init(&b);
@@ -149,7 +149,7 @@ void web_examples(http_req *rq)
     pj_buf_puts(&b, "]}");
     reg_release_all(v, n);
     char *body = pj_buf_finish(&b, &len);
-    http_reply(rq, 200, JSON, body, len);
+    rd_reply(rq, 200, JSON, body, len);
 }
 
 /* Split "/v1/examples/{skeleton}/{class}" (the route matched it, so both
@@ -173,22 +173,22 @@ void web_example(http_req *rq)
     const char *frames_arg = MHD_lookup_connection_value(rq->conn, MHD_GET_ARGUMENT_KIND, "frames");
     reg_model *v = NULL;
     if (example_path(rq->path, skeleton, cls, sizeof skeleton) < 0) {
-        http_quote(q, sizeof q, rq->path);
-        http_error(rq, 404, "not_found", "path: no example \"%s\"", q);
+        rd_quote(q, sizeof q, rq->path);
+        rd_error(rq, RD_E_NOT_FOUND, "path: no example \"%s\"", q);
         return;
     }
     int n_classes = rg_synth_n_classes(skeleton), k;
     if (n_classes == 0) {
-        http_quote(q, sizeof q, skeleton);
-        http_error(rq, 404, "not_found", "skeleton: no examples for \"%s\" (hh8, sbu15)", q);
+        rd_quote(q, sizeof q, skeleton);
+        rd_error(rq, RD_E_NOT_FOUND, "skeleton: no examples for \"%s\" (hh8, sbu15)", q);
         return;
     }
     for (k = 0; k < n_classes; k++)
         if (strcmp(rg_synth_class(skeleton, k), cls) == 0)
             break;
     if (k == n_classes) {
-        http_quote(q, sizeof q, cls);
-        http_error(rq, 404, "not_found", "class: no example \"%s\" for %s (see /v1/examples)", q,
+        rd_quote(q, sizeof q, cls);
+        rd_error(rq, RD_E_NOT_FOUND, "class: no example \"%s\" for %s (see /v1/examples)", q,
                    skeleton);
         return;
     }
@@ -197,8 +197,8 @@ void web_example(http_req *rq)
         char *end;
         max = strtol(frames_arg, &end, 10);
         if (end == frames_arg || *end || max < 1 || max > 1 << 16) {
-            http_quote(q, sizeof q, frames_arg);
-            http_error(rq, 400, "invalid_request", "frames: expected an integer >= 1, got \"%s\"",
+            rd_quote(q, sizeof q, frames_arg);
+            rd_error(rq, RD_E_INVALID, "frames: expected an integer >= 1, got \"%s\"",
                        q);
             return;
         }
@@ -209,8 +209,8 @@ void web_example(http_req *rq)
             return;
         }
         if (!synth_skeleton(v) || strcmp(synth_skeleton(v), skeleton) != 0) {
-            http_quote(q, sizeof q, want_model);
-            http_error(rq, 400, "invalid_request", "model: \"%s\" has skeleton %s, not %s", q,
+            rd_quote(q, sizeof q, want_model);
+            rd_error(rq, RD_E_INVALID, "model: \"%s\" has skeleton %s, not %s", q,
                        rg_model_skeleton(v->m)->name, skeleton);
             reg_release(v);
             return;
@@ -219,7 +219,7 @@ void web_example(http_req *rq)
         reg_model **all;
         int def, n = reg_snapshot(rq->srv->reg, &all, &def);
         if (n < 0) {
-            http_reply(rq, 500, JSON, NULL, 0);
+            rd_reply(rq, 500, JSON, NULL, 0);
             return;
         }
         char name[sizeof all[0]->name] = "";
@@ -234,13 +234,13 @@ void web_example(http_req *rq)
         if (name[0])
             v = reg_acquire(rq->srv->reg, name);
         if (!v) {
-            http_error(rq, 404, "not_found", "model: no model of skeleton %s is loaded", skeleton);
+            rd_error(rq, RD_E_NOT_FOUND, "model: no model of skeleton %s is loaded", skeleton);
             return;
         }
     }
     rg_sequence s;
     if (rg_synth_sequence(skeleton, k, EXAMPLE_SEED, &s, err, sizeof err) < 0) {
-        http_error(rq, 500, "internal_error", "%s", err);
+        rd_error(rq, RD_E_INTERNAL, "%s", err);
         reg_release(v);
         return;
     }
@@ -271,5 +271,5 @@ void web_example(http_req *rq)
     rg_sequence_free(&s);
     reg_release(v);
     char *body = pj_buf_finish(&b, &len);
-    http_reply(rq, 200, JSON, body, len);
+    rd_reply(rq, 200, JSON, body, len);
 }

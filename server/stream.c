@@ -1,7 +1,7 @@
 /* stream.c -- WebSocket sessions of GET /v1/stream (proto/streaming.md):
- * the handshake checks, one thread per session reading frames with the
- * proto/ws.h codec, the start/frame/end messages over rg_stream, binary f32
- * poses, limits, drain. */
+ * the session table, the handshake checks, one thread per session reading
+ * frames with the proto/ws.h codec and answering the messages of
+ * proto/stream_msg.h over an rg_stream, limits, drain. */
 #include "stream.h"
 
 #include <errno.h>
@@ -22,6 +22,7 @@
 
 #include "log.h"
 #include "metrics.h"
+#include "stream_msg.h"
 
 #define WRITE_TIMEOUT_MS 10000 /* a client that reads nothing for this long is dropped */
 #define CLOSE_WAIT_MS 1000     /* after our Close, how long the client's may take */
@@ -250,8 +251,8 @@ int stream_check_upgrade(server *s, struct MHD_Connection *conn, http_req *rq,
     const char *origin = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Origin");
     *hname = *hvalue = NULL;
     if (!origin_ok(s, origin)) {
-        http_quote(q, sizeof q, origin);
-        http_error(rq, 403, "forbidden", "origin: \"%s\" is not allowed", q);
+        rd_quote(q, sizeof q, origin);
+        rd_error(rq, RD_E_FORBIDDEN, "origin: \"%s\" is not allowed", q);
         return 1;
     }
     ws_handshake h = {
@@ -263,28 +264,27 @@ int stream_check_upgrade(server *s, struct MHD_Connection *conn, http_req *rq,
         .key = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Sec-WebSocket-Key"),
     };
     if (ws_check_handshake(&h, &e) < 0) {
-        if (e.status == 426) {
+        /* the codec's statuses are RFC 6455's (400, 405, 426); the kind and
+         * so the type are the table's */
+        int kind = rd_err_of_status(e.status ? e.status : 400);
+        if (kind == RD_E_UPGRADE) {
             *hname = "Sec-WebSocket-Version";
             *hvalue = "13";
-            http_error(rq, 426, "upgrade_required", "%s", e.message);
-        } else if (e.status == 405) {
+        } else if (kind == RD_E_METHOD) {
             *hname = "Allow";
             *hvalue = "GET";
-            http_error(rq, 405, "method_not_allowed", "%s", e.message);
-        } else {
-            http_error(rq, e.status ? e.status : 400, "invalid_request", "%s", e.message);
         }
+        rd_error(rq, kind, "%s", e.message);
         return 1;
     }
     if (!m || atomic_load(&m->stopping) || atomic_load(&s->draining)) {
-        http_error(rq, 503, "overloaded", "server: shutting down");
+        rd_error(rq, RD_E_OVERLOADED, "server: shutting down");
         return 1;
     }
     if (atomic_fetch_add(&m->reserved, 1) >= s->cfg->max_sessions) {
         atomic_fetch_sub(&m->reserved, 1);
-        http_error(rq, 503, "overloaded",
-                   "server: %d streaming sessions open, the limit; retry later",
-                   s->cfg->max_sessions);
+        rd_error(rq, RD_E_OVERLOADED, "server: %d streaming sessions open, the limit; retry later",
+                 s->cfg->max_sessions);
         return 1;
     }
     ws_accept_key(h.key, accept);
@@ -293,7 +293,7 @@ int stream_check_upgrade(server *s, struct MHD_Connection *conn, http_req *rq,
 
 void stream_http(http_req *rq)
 {
-    http_error(rq, 400, "invalid_request", "stream: expected a WebSocket upgrade");
+    rd_error(rq, RD_E_INVALID, "stream: expected a WebSocket upgrade");
 }
 
 /* ---- output ----------------------------------------------------------------------- */
@@ -339,10 +339,19 @@ static void queue(session *ss, int opcode, const void *p, size_t n)
         ss->close_code = ss->close_code ? ss->close_code : -WS_CLOSE_INTERNAL;
 }
 
-static void queue_text(session *ss, pj_buf *b)
+/* {"type":"error",...} of an error kind (errors.h); a fatal one (the
+ * server's fault: 500, or a limit of the session) is followed by a Close. */
+static void queue_error(session *ss, int kind, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+static void queue_error(session *ss, int kind, const char *fmt, ...)
 {
+    char msg[256];
     size_t len;
-    char *txt = pj_buf_finish(b, &len);
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    char *txt = sm_encode_error(rd_err_status(kind), rd_err_type(kind), msg, &len);
     if (!txt) {
         ss->close_code = ss->close_code ? ss->close_code : -WS_CLOSE_INTERNAL;
         return;
@@ -351,24 +360,20 @@ static void queue_text(session *ss, pj_buf *b)
     free(txt);
 }
 
-static void queue_error(session *ss, int status, const char *type, const char *msg)
-{
-    size_t len;
-    char *e = pj_encode_error(status, type, msg, &len); /* {"error":{...}} */
-    pj_buf b;
-    pj_buf_init(&b);
-    pj_buf_puts(&b, "{\"type\":\"error\",");
-    if (e)
-        pj_buf_raw(&b, e + 1, len - 1);
-    else
-        b.failed = 1;
-    free(e);
-    queue_text(ss, &b);
-}
-
 static void queue_pj_error(session *ss, const pj_error *e)
 {
-    queue_error(ss, e->status, e->type, e->message);
+    queue_error(ss, e->code, "%s", e->message);
+}
+
+/* A server message (NULL: its encoding ran out of memory). */
+static void queue_msg(session *ss, char *txt, size_t len)
+{
+    if (!txt) {
+        ss->close_code = ss->close_code ? ss->close_code : -WS_CLOSE_INTERNAL;
+        return;
+    }
+    queue(ss, WS_OP_TEXT, txt, len);
+    free(txt);
 }
 
 /* Ask for the session to end with a Close of this code (sent by the loop). */
@@ -390,110 +395,64 @@ static const char *close_reason(int code)
     }
 }
 
-/* ---- messages --------------------------------------------------------------------- */
+/* ---- messages ---------------------------------------------------------------------
+ * The wire format is proto/stream_msg.h's; what is left here is what a
+ * message means for the session: whether it has started, its model, its
+ * limits, and which errors end it. */
 
-/* The one child of obj called key; *dup set when it occurs twice. */
-static const cJSON *field(const cJSON *obj, const char *key, int *dup)
+/* A failure of the library for this session: the status's error, and the
+ * end of the session when it is the server's fault (500). */
+static void library_error(session *ss, int status, const char *err)
 {
-    const cJSON *found = NULL, *c;
-    cJSON_ArrayForEach(c, obj) {
-        if (c->string && strcmp(c->string, key) == 0) {
-            if (found)
-                *dup = 1;
-            found = c;
-        }
-    }
-    return found;
+    queue_error(ss, status, "%s", err);
+    if (rd_err_status(status) >= 500)
+        end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
 }
 
-static void bad(session *ss, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static void bad(session *ss, const char *fmt, ...)
-{
-    char msg[256];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    queue_error(ss, 400, "invalid_request", msg);
-}
-
-static void on_start(session *ss, const cJSON *root)
+static void on_start(session *ss, const sm_msg *m)
 {
     server *s = ss->srv;
-    int dup = 0, want = 0;
     pj_error e;
+    sm_start st;
     char err[512], q[400];
-    const cJSON *jm = field(root, "model", &dup), *jr = field(root, "return", &dup),
-                *js = field(root, "reactor_start", &dup), *je = field(root, "encoding", &dup);
+    rg_real rs[3 * RG_MAX_JOINTS];
     if (ss->st) {
-        bad(ss, "start: the session has already started (model %s)", ss->v->name);
+        queue_error(ss, RD_E_INVALID, "start: the session has already started (model %s)",
+                    ss->v->name);
         return;
     }
-    if (dup) {
-        bad(ss, "start: a key is given twice");
-        return;
-    }
-    if (jm && !cJSON_IsString(jm)) {
-        bad(ss, "model: expected a string");
-        return;
-    }
-    if (pj_parse_return(jr, "return", &want, &e) < 0) {
+    if (sm_parse_start(m, &st, &e) < 0) {
         queue_pj_error(ss, &e);
         return;
     }
-    int f32 = 0;
-    if (je) {
-        if (cJSON_IsString(je) && strcmp(je->valuestring, "json") == 0)
-            f32 = 0;
-        else if (cJSON_IsString(je) && strcmp(je->valuestring, "f32") == 0)
-            f32 = 1;
-        else {
-            if (cJSON_IsString(je)) {
-                http_quote(q, sizeof q, je->valuestring);
-                bad(ss, "encoding: expected \"json\" or \"f32\", got \"%s\"", q);
-            } else {
-                bad(ss, "encoding: expected \"json\" or \"f32\"");
-            }
-            return;
-        }
-    }
-    int want_att = (want & RG_WANT_ATTENTION) != 0;
-    if (f32 && want_att) {
-        bad(ss, "return: \"attention\" is not sent in f32 encoding; use \"encoding\":\"json\"");
-        return;
-    }
-    reg_model *v = reg_acquire(s->reg, jm ? jm->valuestring : NULL);
+    reg_model *v = reg_acquire(s->reg, st.model);
     if (!v) {
-        http_quote(q, sizeof q, jm->valuestring);
-        snprintf(err, sizeof err, "model: unknown model \"%s\"", q);
-        queue_error(ss, 404, "not_found", err);
+        rd_quote(q, sizeof q, st.model);
+        queue_error(ss, RD_E_NOT_FOUND, "model: unknown model \"%s\"", q);
         return;
     }
     const rg_config *c = rg_model_config(v->m);
-    int J = rg_model_skeleton(v->m)->n_joints;
-    rg_real rs[3 * RG_MAX_JOINTS];
-    int seeded = c->start == RG_START_SEEDED;
-    if (seeded && !js) {
-        bad(ss, "reactor_start: required by this model");
-        goto fail;
-    }
-    if (!seeded && js) {
-        bad(ss, "reactor_start: not accepted by this model");
-        goto fail;
-    }
+    int J = rg_model_skeleton(v->m)->n_joints, seeded = c->start == RG_START_SEEDED;
+    int want_att = (st.want & RG_WANT_ATTENTION) != 0;
     pj_limits plim = {.max_coord = s->cfg->max_coord};
-    if (js && pj_parse_pose_lim(js, J, "reactor_start", &plim, rs, &e) < 0) {
+    if (seeded && !st.reactor_start) {
+        queue_error(ss, RD_E_INVALID, "reactor_start: required by this model");
+        goto fail;
+    }
+    if (!seeded && st.reactor_start) {
+        queue_error(ss, RD_E_INVALID, "reactor_start: not accepted by this model");
+        goto fail;
+    }
+    if (st.reactor_start &&
+        pj_parse_pose_lim(st.reactor_start, J, "reactor_start", &plim, rs, &e) < 0) {
         queue_pj_error(ss, &e);
         goto fail;
     }
-    rg_stream *st = rg_stream_new(v->m, ss->max_frames, js ? rs : NULL, err, sizeof err);
-    if (!st) {
-        if (strstr(err, "out of memory")) {
-            queue_error(ss, 500, "internal_error", err);
-            end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
-        } else {
-            queue_error(ss, 400, "invalid_request", err);
-        }
+    rg_status status;
+    rg_stream *stream = rg_stream_new_ex(v->m, ss->max_frames, st.reactor_start ? rs : NULL, 0,
+                                         &status, err, sizeof err);
+    if (!stream) {
+        library_error(ss, status, err);
         goto fail;
     }
     size_t n = (size_t)J * 3;
@@ -501,39 +460,25 @@ static void on_start(session *ss, const cJSON *root)
         !(ss->reaction = malloc(n * sizeof *ss->reaction)) ||
         !(ss->fbuf = malloc(n * sizeof *ss->fbuf)) ||
         (want_att && !(ss->attn = malloc((size_t)ss->max_frames * sizeof *ss->attn)))) {
-        rg_stream_free(st);
+        rg_stream_free(stream);
         free(ss->pose);
         free(ss->reaction);
         free(ss->fbuf);
         ss->pose = ss->reaction = NULL;
         ss->fbuf = NULL;
-        queue_error(ss, 500, "internal_error", "server: out of memory");
-        end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
+        library_error(ss, RG_ENOMEM, "server: out of memory");
         goto fail;
     }
     ss->v = v;
-    ss->st = st;
+    ss->st = stream;
     ss->joints = J;
     ss->want_attention = want_att;
-    ss->f32 = f32;
-    pj_buf b;
-    pj_buf_init(&b);
-    pj_buf_puts(&b, "{\"type\":\"ready\",\"session\":");
-    pj_buf_string(&b, ss->id);
-    pj_buf_puts(&b, ",\"model\":");
-    pj_buf_string(&b, v->name);
-    pj_buf_puts(&b, ",\"joints\":");
-    pj_buf_int(&b, J);
-    pj_buf_puts(&b, ",\"fps\":");
-    pj_buf_double(&b, c->fps);
-    pj_buf_puts(&b, ",\"max_frames\":");
-    pj_buf_int(&b, ss->max_frames);
-    pj_buf_puts(&b, ",\"encoding\":");
-    pj_buf_string(&b, f32 ? "f32" : "json");
-    pj_buf_char(&b, '}');
-    queue_text(ss, &b);
+    ss->f32 = st.f32;
+    size_t len;
+    char *ready = sm_encode_ready(ss->id, v->name, J, c->fps, ss->max_frames, st.f32, &len);
+    queue_msg(ss, ready, len);
     log_msg("info", "stream %s: started (request %s, model %s version %lu, %s)", ss->id,
-            ss->request_id, v->name, v->generation, f32 ? "f32" : "json");
+            ss->request_id, v->name, v->generation, st.f32 ? "f32" : "json");
     return;
 fail:
     reg_release(v);
@@ -545,19 +490,14 @@ static int step(session *ss)
 {
     char err[256];
     if (rg_stream_frames(ss->st) >= ss->max_frames) {
-        snprintf(err, sizeof err, "stream: the session's limit of %d frames is reached",
-                 ss->max_frames);
-        queue_error(ss, 413, "too_large", err);
+        queue_error(ss, RD_E_TOO_LARGE, "stream: the session's limit of %d frames is reached",
+                    ss->max_frames);
         end_with(ss, WS_CLOSE_POLICY, MET_SO_FRAME_LIMIT);
         return -1;
     }
-    if (rg_stream_step(ss->st, ss->pose, ss->reaction, ss->attn, err, sizeof err) < 0) {
-        if (strstr(err, "out of memory")) {
-            queue_error(ss, 500, "internal_error", err);
-            end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
-        } else {
-            queue_error(ss, 400, "invalid_request", err);
-        }
+    rg_status rc = rg_stream_step(ss->st, ss->pose, ss->reaction, ss->attn, err, sizeof err);
+    if (rc < 0) {
+        library_error(ss, rc, err);
         return -1;
     }
     /* never a NaN to the client: a model that makes one (weights that
@@ -566,11 +506,10 @@ static int step(session *ss)
     for (size_t i = 0; i < n + (ss->want_attention ? (size_t)rg_stream_frames(ss->st) : 0); i++) {
         rg_real x = i < n ? ss->reaction[i] : ss->attn[i - n];
         if (!isfinite(x)) {
-            snprintf(err, sizeof err,
-                     "model %.64s: produced a non-finite number (%s, value %zu); its weights are "
-                     "likely corrupt",
-                     ss->v->name, i < n ? "reaction" : "attention", i < n ? i : i - n);
-            queue_error(ss, 500, "internal_error", err);
+            queue_error(ss, RD_E_INTERNAL,
+                        "model %.64s: produced a non-finite number (%s, value %zu); its weights "
+                        "are likely corrupt",
+                        ss->v->name, i < n ? "reaction" : "attention", i < n ? i : i - n);
             end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
             return -1;
         }
@@ -580,43 +519,25 @@ static int step(session *ss)
     return 0;
 }
 
-static void on_frame(session *ss, const cJSON *root)
+static void on_frame(session *ss, const sm_msg *m)
 {
-    int dup = 0;
     pj_error e;
-    const cJSON *jp = field(root, "pose", &dup);
     if (!ss->st) {
-        bad(ss, "frame: the session has not started; send {\"type\":\"start\"} first");
+        queue_error(ss, RD_E_INVALID,
+                    "frame: the session has not started; send {\"type\":\"start\"} first");
         return;
     }
-    if (dup) {
-        bad(ss, "pose: duplicate key");
-        return;
-    }
-    if (!jp) {
-        bad(ss, "pose: missing, expected a list of %d joints", ss->joints);
-        return;
-    }
-    pj_limits plim = {.max_coord = ss->srv->cfg->max_coord};
-    if (pj_parse_pose_lim(jp, ss->joints, "pose", &plim, ss->pose, &e) < 0) {
+    if (sm_parse_frame(m, ss->joints, ss->srv->cfg->max_coord, ss->pose, &e) < 0) {
         queue_pj_error(ss, &e);
         return;
     }
     int t = rg_stream_frames(ss->st);
     if (step(ss) < 0)
         return;
-    pj_buf b;
-    pj_buf_init(&b);
-    pj_buf_puts(&b, "{\"type\":\"reaction\",\"t\":");
-    pj_buf_int(&b, t);
-    pj_buf_puts(&b, ",\"pose\":");
-    pj_buf_pose(&b, ss->reaction, ss->joints);
-    if (ss->want_attention) {
-        pj_buf_puts(&b, ",\"attention\":");
-        pj_buf_reals(&b, ss->attn, t + 1);
-    }
-    pj_buf_char(&b, '}');
-    queue_text(ss, &b);
+    size_t len;
+    char *txt = sm_encode_reaction(t, ss->reaction, ss->joints,
+                                   ss->want_attention ? ss->attn : NULL, &len);
+    queue_msg(ss, txt, len);
 }
 
 static void on_end(session *ss)
@@ -624,138 +545,72 @@ static void on_end(session *ss)
     char err[256];
     rg_real probs[RG_MAX_CLASSES + 1], realism = 0;
     if (!ss->st) {
-        bad(ss, "end: the session has not started");
+        queue_error(ss, RD_E_INVALID, "end: the session has not started");
         return;
     }
     int n = rg_stream_frames(ss->st);
     if (n == 0) {
-        bad(ss, "end: no frames in this session, so no summary");
+        queue_error(ss, RD_E_INVALID, "end: no frames in this session, so no summary");
         end_with(ss, WS_CLOSE_NORMAL, MET_SO_COMPLETED);
         return;
     }
-    if (rg_stream_summary(ss->st, probs, &realism, err, sizeof err) < 0) {
-        queue_error(ss, 500, "internal_error", err);
+    rg_status rc = rg_stream_summary(ss->st, probs, &realism, err, sizeof err);
+    if (rc < 0) { /* there are frames: not the client's doing */
+        queue_error(ss, RD_E_INTERNAL, "%s", err);
         end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
         return;
     }
-    const rg_config *c = rg_model_config(ss->v->m);
-    int N = c->n_classes, best = 0;
+    int N = rg_model_config(ss->v->m)->n_classes;
     int finite = isfinite(realism);
     for (int k = 0; k <= N; k++)
         finite &= isfinite(probs[k]) != 0;
     if (!finite) {
-        snprintf(err, sizeof err,
-                 "model %.64s: produced a non-finite number (summary); its weights are likely corrupt",
-                 ss->v->name);
-        queue_error(ss, 500, "internal_error", err);
+        queue_error(ss, RD_E_INTERNAL,
+                    "model %.64s: produced a non-finite number (summary); its weights are "
+                    "likely corrupt",
+                    ss->v->name);
         end_with(ss, WS_CLOSE_INTERNAL, MET_SO_ERROR);
         return;
     }
-    for (int k = 1; k < N; k++)
-        if (probs[k] > probs[best])
-            best = k;
-    pj_buf b;
-    pj_buf_init(&b);
-    pj_buf_puts(&b, "{\"type\":\"summary\",\"frames\":");
-    pj_buf_int(&b, n);
-    pj_buf_puts(&b, ",\"classes\":{\"labels\":[");
-    for (int k = 0; k <= N; k++) {
-        if (k)
-            pj_buf_char(&b, ',');
-        pj_buf_string(&b, ss->v->labels[k]);
-    }
-    pj_buf_puts(&b, "],\"probabilities\":");
-    pj_buf_reals(&b, probs, N + 1);
-    pj_buf_puts(&b, ",\"predicted\":");
-    pj_buf_string(&b, N > 0 ? ss->v->labels[best] : NULL);
-    pj_buf_puts(&b, "},\"realism\":");
-    pj_buf_real(&b, realism);
-    pj_buf_char(&b, '}');
-    queue_text(ss, &b);
+    size_t len;
+    char *txt = sm_encode_summary(n, ss->v->labels, N + 1, probs, realism, &len);
+    queue_msg(ss, txt, len);
     end_with(ss, WS_CLOSE_NORMAL, MET_SO_COMPLETED);
 }
 
 static void on_text(session *ss, const uint8_t *data, size_t len)
 {
-    cJSON *root = NULL;
+    sm_msg m;
     pj_error e;
-    /* a message holds a pose at most: J lists of 3 numbers, and a few keys */
-    pj_limits lim = {.max_body = STREAM_MAX_MESSAGE, .max_values = RG_MAX_JOINTS * 4 + 1024};
-    char q[400];
-    if (pj_parse_json((const char *)data, len, &lim, &root, &e) < 0) {
-        if (strncmp(e.message, "body: ", 6) == 0) { /* a message here, not a body */
-            char m[300];
-            snprintf(m, sizeof m, "message: %s", e.message + 6);
-            queue_error(ss, e.status, e.type, m);
-        } else {
-            queue_pj_error(ss, &e);
-        }
+    if (sm_parse((const char *)data, len, STREAM_MAX_MESSAGE, &m, &e) < 0) {
+        queue_pj_error(ss, &e);
         return;
     }
-    int dup = 0;
-    const cJSON *jt = field(root, "type", &dup);
-    if (dup)
-        bad(ss, "type: duplicate key");
-    else if (!jt)
-        bad(ss, "type: missing, expected \"start\", \"frame\" or \"end\"");
-    else if (!cJSON_IsString(jt))
-        bad(ss, "type: expected a string: \"start\", \"frame\" or \"end\"");
-    else if (strcmp(jt->valuestring, "frame") == 0)
-        on_frame(ss, root);
-    else if (strcmp(jt->valuestring, "start") == 0)
-        on_start(ss, root);
-    else if (strcmp(jt->valuestring, "end") == 0)
+    if (m.type == SM_FRAME)
+        on_frame(ss, &m);
+    else if (m.type == SM_START)
+        on_start(ss, &m);
+    else
         on_end(ss);
-    else {
-        http_quote(q, sizeof q, jt->valuestring);
-        bad(ss, "type: unknown message type \"%s\" (expected start, frame or end)", q);
-    }
-    cJSON_Delete(root);
+    sm_msg_free(&m);
 }
 
 static void on_binary(session *ss, const uint8_t *data, size_t len)
 {
+    pj_error e;
     if (!ss->st || !ss->f32) {
         end_with(ss, WS_CLOSE_UNSUPPORTED, MET_SO_PROTOCOL);
         return;
     }
-    size_t n = (size_t)ss->joints * 3;
-    if (len != n * 4) {
-        bad(ss, "binary frame: %zu bytes, expected %zu (%d joints x 3 float32)", len, n * 4,
-            ss->joints);
+    if (sm_parse_f32(data, len, ss->joints, ss->srv->cfg->max_coord, ss->pose, &e) < 0) {
+        queue_pj_error(ss, &e);
         return;
-    }
-    for (size_t i = 0; i < n; i++) {
-        uint32_t u = (uint32_t)data[4 * i] | (uint32_t)data[4 * i + 1] << 8 |
-                     (uint32_t)data[4 * i + 2] << 16 | (uint32_t)data[4 * i + 3] << 24;
-        float f;
-        memcpy(&f, &u, sizeof f);
-        if (!isfinite(f)) {
-            bad(ss, "binary frame: value %zu (joint %zu, coordinate %zu) is not a finite number",
-                i, i / 3, i % 3);
-            return;
-        }
-        if (fabsf(f) > (float)ss->srv->cfg->max_coord) {
-            bad(ss, "binary frame: value %zu (joint %zu, coordinate %zu): %.9g is out of range, "
-                    "|x| <= %d",
-                i, i / 3, i % 3, (double)f, ss->srv->cfg->max_coord);
-            return;
-        }
-        ss->pose[i] = (rg_real)f;
     }
     if (step(ss) < 0)
         return;
     uint8_t *o = (uint8_t *)ss->fbuf;
-    for (size_t i = 0; i < n; i++) {
-        float f = (float)ss->reaction[i];
-        uint32_t u;
-        memcpy(&u, &f, sizeof u);
-        o[4 * i] = (uint8_t)u;
-        o[4 * i + 1] = (uint8_t)(u >> 8);
-        o[4 * i + 2] = (uint8_t)(u >> 16);
-        o[4 * i + 3] = (uint8_t)(u >> 24);
-    }
-    queue(ss, WS_OP_BINARY, o, n * 4);
+    sm_encode_f32(ss->reaction, ss->joints, o);
+    queue(ss, WS_OP_BINARY, o, (size_t)ss->joints * 3 * 4);
 }
 
 static void on_message(session *ss, const ws_message *m)
@@ -878,7 +733,7 @@ static void run(session *ss)
             break;
         }
         if (p[1].revents & POLLIN) {
-            queue_error(ss, 503, "overloaded", "server: shutting down");
+            queue_error(ss, RD_E_OVERLOADED, "server: shutting down");
             end_with(ss, WS_CLOSE_GOING_AWAY, MET_SO_SHUTDOWN);
             send_close(ss, NULL);
             break;

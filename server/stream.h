@@ -21,7 +21,7 @@
 
 #include <microhttpd.h>
 
-#include "http.h"
+#include "server.h"
 #include "ws.h"
 
 /* Largest WebSocket frame and message (after reassembly) a session takes. */

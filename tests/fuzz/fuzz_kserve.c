@@ -29,7 +29,7 @@
 static void check_error(const pj_error *e)
 {
     size_t n = strnlen(e->message, sizeof e->message);
-    REQUIRE(e->status == 400 || e->status == 413);
+    REQUIRE(e->code == RG_EINVAL || e->code == RG_ERANGE);
     REQUIRE(n > 0 && n < sizeof e->message);
     REQUIRE(strstr(e->message, ": ") != NULL);
     for (size_t i = 0; i < n; i++) /* one printable line */

@@ -71,15 +71,15 @@ static void check_error(const pj_error *e)
     size_t n = nul ? (size_t)(nul - e->message) : sizeof e->message, i, len;
     char *txt;
     cJSON *root;
-    REQUIRE(e->status == 400 || e->status == 413 || e->status == 500);
-    REQUIRE(e->status != 500); /* only allocation failure, which the fuzzer never sees */
+    /* no RG_ENOMEM (the fuzzer never runs out) and no RG_EINTERNAL (a caller's bug) */
+    REQUIRE(e->code == RG_EINVAL || e->code == RG_ERANGE);
     REQUIRE(n > 0 && n < sizeof e->message);
     REQUIRE(strstr(e->message, ": ") != NULL);
     for (i = 0; i < n; i++) /* one printable line */
         REQUIRE((unsigned char)e->message[i] >= 0x20 && e->message[i] != 0x7f);
     REQUIRE(valid_utf8((const unsigned char *)e->message, n));
 
-    txt = pj_encode_pj_error(e, &len);
+    txt = pj_encode_error(e->code == RG_ERANGE ? 413 : 400, "t", e->message, &len);
     REQUIRE(txt != NULL && strlen(txt) == len);
     REQUIRE(valid_utf8((const unsigned char *)txt, len));
     root = cJSON_ParseWithLength(txt, len);
@@ -89,7 +89,7 @@ static void check_error(const pj_error *e)
         cJSON *msg = cJSON_GetObjectItemCaseSensitive(er, "message");
         cJSON *code = cJSON_GetObjectItemCaseSensitive(er, "code");
         REQUIRE(cJSON_IsString(msg) && strcmp(msg->valuestring, e->message) == 0);
-        REQUIRE(cJSON_IsNumber(code) && code->valueint == e->status);
+        REQUIRE(cJSON_IsNumber(code) && code->valueint == (e->code == RG_ERANGE ? 413 : 400));
     }
     cJSON_Delete(root);
     free(txt);

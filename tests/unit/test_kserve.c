@@ -15,13 +15,14 @@ static int decode(const char *body, int seeded, int max_frames, ks_request *rq, 
     return ks_request_decode(rq, 2, seeded, &lim, e);
 }
 
-static void expect_error(const char *body, int seeded, int status, const char *message)
+/* code: the rg_status the codec refuses with (RG_EINVAL, RG_ERANGE) */
+static void expect_error(const char *body, int seeded, int code, const char *message)
 {
     ks_request rq;
     pj_error e;
     int rc = decode(body, seeded, 10, &rq, &e);
     CHECK(rc < 0, "accepted %s", body);
-    CHECK(e.status == status, "%s: status %d, expected %d", body, e.status, status);
+    CHECK(e.code == code, "%s: code %d, expected %d", body, e.code, code);
     CHECK(strcmp(e.message, message) == 0, "%s:\n    got  %s\n    want %s", body, e.message,
           message);
     CHECK(rq.actor == NULL && rq.reactor_start == NULL, "arrays left behind");
@@ -97,56 +98,56 @@ static void test_reactor_start(void)
     CHECK(decode(body, 1, 10, &rq, &e) == 0, "%s", e.message);
     CHECK(rq.reactor_start && rq.reactor_start[5] == 5, "reactor_start");
     ks_request_free(&rq);
-    expect_error(body, 0, 400, "inputs[0]: \"reactor_start\" is not accepted by this model");
-    expect_error("{\"inputs\":[" ACTOR_FLAT "]}", 1, 400,
+    expect_error(body, 0, RG_EINVAL, "inputs[0]: \"reactor_start\" is not accepted by this model");
+    expect_error("{\"inputs\":[" ACTOR_FLAT "]}", 1, RG_EINVAL,
                  "inputs: \"reactor_start\" [2, 3] is required by this model");
 }
 
 static void test_errors(void)
 {
-    expect_error("", 0, 400, "body: empty, expected a JSON object");
-    expect_error("[]", 0, 400, "body: expected a JSON object, got a list");
-    expect_error("{}", 0, 400, "inputs: missing, expected a list of tensors");
-    expect_error("{\"inputs\":{}}", 0, 400, "inputs: expected a list of tensors, got an object");
-    expect_error("{\"inputs\":[]}", 0, 400, "inputs: missing the \"actor\" tensor");
-    expect_error("{\"inputs\":[1]}", 0, 400, "inputs[0]: expected an object, got a number");
-    expect_error("{\"id\":5,\"inputs\":[]}", 0, 400, "id: expected a string, got a number");
-    expect_error("{\"inputs\":[],\"inputs\":[]}", 0, 400, "inputs: duplicate key");
-    expect_error("{\"inputs\":[{\"name\":\"actor\"}]}", 0, 400,
+    expect_error("", 0, RG_EINVAL, "body: empty, expected a JSON object");
+    expect_error("[]", 0, RG_EINVAL, "body: expected a JSON object, got a list");
+    expect_error("{}", 0, RG_EINVAL, "inputs: missing, expected a list of tensors");
+    expect_error("{\"inputs\":{}}", 0, RG_EINVAL, "inputs: expected a list of tensors, got an object");
+    expect_error("{\"inputs\":[]}", 0, RG_EINVAL, "inputs: missing the \"actor\" tensor");
+    expect_error("{\"inputs\":[1]}", 0, RG_EINVAL, "inputs[0]: expected an object, got a number");
+    expect_error("{\"id\":5,\"inputs\":[]}", 0, RG_EINVAL, "id: expected a string, got a number");
+    expect_error("{\"inputs\":[],\"inputs\":[]}", 0, RG_EINVAL, "inputs: duplicate key");
+    expect_error("{\"inputs\":[{\"name\":\"actor\"}]}", 0, RG_EINVAL,
                  "inputs[0].datatype: expected \"FP32\", got nothing");
-    expect_error("{\"inputs\":[" ACTOR_FLAT "," ACTOR_FLAT "]}", 0, 400,
+    expect_error("{\"inputs\":[" ACTOR_FLAT "," ACTOR_FLAT "]}", 0, RG_EINVAL,
                  "inputs[1].name: duplicate input \"actor\"");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[2,3,3],"
                  "\"data\":[]}]}",
-                 0, 400, "inputs[0].shape: expected [T, 2, 3], got [2, 3, 3]");
+                 0, RG_EINVAL, "inputs[0].shape: expected [T, 2, 3], got [2, 3, 3]");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1.5,2,3],"
                  "\"data\":[]}]}",
-                 0, 400, "inputs[0].shape[0]: expected an integer >= 0, got another number");
+                 0, RG_EINVAL, "inputs[0].shape[0]: expected an integer >= 0, got another number");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[11,2,3],"
                  "\"data\":[]}]}",
-                 0, 413, "inputs[0].shape: 11 frames, more than the limit of 10");
+                 0, RG_ERANGE, "inputs[0].shape: 11 frames, more than the limit of 10");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1,2,3],"
                  "\"data\":[1,2,3,4,5]}]}",
-                 0, 400, "inputs[0].data: expected 6 numbers, got 5");
+                 0, RG_EINVAL, "inputs[0].data: expected 6 numbers, got 5");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1,2,3],"
                  "\"data\":[1,2,3,4,5,1e999]}]}",
-                 0, 400, "inputs[0].data[5]: not a finite number");
+                 0, RG_EINVAL, "inputs[0].data[5]: not a finite number");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1,2,3],"
                  "\"data\":[1,2,3,4,5,\"x\"]}]}",
-                 0, 400, "inputs[0].data[5]: expected a number, got a string");
+                 0, RG_EINVAL, "inputs[0].data[5]: expected a number, got a string");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1,2,3],"
                  "\"data\":[[[1,2,3],[4,5]]]}]}",
-                 0, 400, "inputs[0].data[0][1]: expected 3 items, got 2");
+                 0, RG_EINVAL, "inputs[0].data[0][1]: expected 3 items, got 2");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1,2,3],"
                  "\"data\":[[[1,2,3],[4,5,-1e999]]]}]}",
-                 0, 400, "inputs[0].data[0][1][2]: not a finite number");
+                 0, RG_EINVAL, "inputs[0].data[0][1][2]: not a finite number");
 #ifndef RG_DOUBLE
     /* finite for the parser, infinite as a float */
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1,2,3],"
                  "\"data\":[1e300,2,3,4,5,6]}]}",
-                 0, 400, "inputs[0].data[0]: not a finite number");
+                 0, RG_EINVAL, "inputs[0].data[0]: not a finite number");
 #endif
-    expect_error("{\"inputs\":[" ACTOR_FLAT "],\"outputs\":[{\"name\":\"x\\ny\"}]}", 0, 400,
+    expect_error("{\"inputs\":[" ACTOR_FLAT "],\"outputs\":[{\"name\":\"x\\ny\"}]}", 0, RG_EINVAL,
                  "outputs[0].name: unknown output \"x\\x0ay\" (expected reaction, "
                  "class_probabilities, realism or attention)");
 }

@@ -86,16 +86,15 @@ static int run_req(const char *body, int joints, int seeded, const pj_limits *li
 
 static const pj_limits LIM = {1 << 24, 1024, 0, 0};
 
-#define EXPECT_ERR(body, status_, msg)                                                    \
+/* code_: the rg_status the codec refuses with (RG_EINVAL, RG_ERANGE) */
+#define EXPECT_ERR(body, code_, msg)                                                      \
     do {                                                                                  \
         pj_error e_;                                                                      \
         int rc_ = run_req((body), J8, -1, &LIM, &e_);                                     \
         CHECK(rc_ == -1, "rc %d for %s", rc_, (body));                                    \
-        CHECK(e_.status == (status_), "status %d for %s", e_.status, (body));              \
+        CHECK(e_.code == (code_), "code %d for %s", e_.code, (body));                     \
         CHECK(strcmp(e_.message, (msg)) == 0, "message \"%s\", want \"%s\"", e_.message,   \
               (msg));                                                                     \
-        CHECK(strcmp(e_.type, (status_) == 413 ? "too_large" : "invalid_request") == 0,    \
-              "type %s", e_.type);                                                        \
     } while (0)
 
 /* ---- request parsing --------------------------------------------------------- */
@@ -178,27 +177,27 @@ static void test_body_errors(void)
     pj_request rq;
     char big[64];
 
-    EXPECT_ERR("", 400, "body: empty, expected a JSON object");
-    EXPECT_ERR(" \n", 400, "body: empty, expected a JSON object");
-    EXPECT_ERR("{\"actor\": [}", 400, "body: not valid JSON near byte 11");
-    EXPECT_ERR("hello", 400, "body: not valid JSON near byte 0");
-    EXPECT_ERR("{} {}", 400, "body: not valid JSON near byte 3");
-    EXPECT_ERR("{\"actor\":[]}x", 400, "body: not valid JSON near byte 12");
-    EXPECT_ERR("[1,2,3]", 400, "body: expected a JSON object, got a list");
-    EXPECT_ERR("\"actor\"", 400, "body: expected a JSON object, got a string");
-    EXPECT_ERR("null", 400, "body: expected a JSON object, got null");
+    EXPECT_ERR("", RG_EINVAL, "body: empty, expected a JSON object");
+    EXPECT_ERR(" \n", RG_EINVAL, "body: empty, expected a JSON object");
+    EXPECT_ERR("{\"actor\": [}", RG_EINVAL, "body: not valid JSON near byte 11");
+    EXPECT_ERR("hello", RG_EINVAL, "body: not valid JSON near byte 0");
+    EXPECT_ERR("{} {}", RG_EINVAL, "body: not valid JSON near byte 3");
+    EXPECT_ERR("{\"actor\":[]}x", RG_EINVAL, "body: not valid JSON near byte 12");
+    EXPECT_ERR("[1,2,3]", RG_EINVAL, "body: expected a JSON object, got a list");
+    EXPECT_ERR("\"actor\"", RG_EINVAL, "body: expected a JSON object, got a string");
+    EXPECT_ERR("null", RG_EINVAL, "body: expected a JSON object, got null");
     /* NaN and Infinity are not JSON */
-    EXPECT_ERR("{\"actor\":[[[NaN,0,0]]]}", 400, "body: not valid JSON near byte 12");
-    EXPECT_ERR("{\"actor\":[[[0,Infinity,0]]]}", 400, "body: not valid JSON near byte 14");
-    EXPECT_ERR("{\"actor\":[[[0,0,-Infinity]]]}", 400, "body: not valid JSON near byte 16");
-    EXPECT_ERR("{\"actor\":[[[nan,0,0]]]}", 400, "body: not valid JSON near byte 12");
+    EXPECT_ERR("{\"actor\":[[[NaN,0,0]]]}", RG_EINVAL, "body: not valid JSON near byte 12");
+    EXPECT_ERR("{\"actor\":[[[0,Infinity,0]]]}", RG_EINVAL, "body: not valid JSON near byte 14");
+    EXPECT_ERR("{\"actor\":[[[0,0,-Infinity]]]}", RG_EINVAL, "body: not valid JSON near byte 16");
+    EXPECT_ERR("{\"actor\":[[[nan,0,0]]]}", RG_EINVAL, "body: not valid JSON near byte 12");
     /* too big */
     {
         pj_limits lim = {10, 0, 0, 0};
         memset(&e, 0, sizeof e);
         CHECK(pj_parse_react_request("{\"actor\":[[[1,2,3]]]}", 21, &lim, &rq, &e) == -1,
               "too big");
-        CHECK(e.status == 413 && strcmp(e.type, "too_large") == 0, "%d %s", e.status, e.type);
+        CHECK(e.code == RG_ERANGE, "%d %s", e.code, e.message);
         CHECK(strcmp(e.message, "body: 21 bytes, more than the limit of 10") == 0, "%s",
               e.message);
         CHECK(rq.root == NULL, "nothing held");
@@ -222,7 +221,7 @@ static void test_body_errors(void)
     }
     /* the error offset counts from the start of the body, not a copy */
     snprintf(big, sizeof big, "{\"model\":\"x\",\"actor\":[1,]}");
-    EXPECT_ERR(big, 400, "body: not valid JSON near byte 24");
+    EXPECT_ERR(big, RG_EINVAL, "body: not valid JSON near byte 24");
 }
 
 static void test_number_errors(void)
@@ -238,23 +237,23 @@ static void test_number_errors(void)
                    "[0,0,0],[0,0,0]]]}");                                                 \
     } while (0)
     WITH_VALUE("1e999");
-    EXPECT_ERR(b.s, 400, "actor[0][1][2]: not a finite number");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[0][1][2]: not a finite number");
     WITH_VALUE("-1e999");
-    EXPECT_ERR(b.s, 400, "actor[0][1][2]: not a finite number");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[0][1][2]: not a finite number");
 #ifndef RG_DOUBLE
     WITH_VALUE("1e300"); /* finite double, infinite float */
-    EXPECT_ERR(b.s, 400, "actor[0][1][2]: not a finite number");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[0][1][2]: not a finite number");
     WITH_VALUE("3.40282347e+38"); /* FLT_MAX as %.9g writes it: fine */
     CHECK(run_req(b.s, J8, -1, &LIM, &e) == 0, "%s", e.message);
     WITH_VALUE("3.5e38");
-    EXPECT_ERR(b.s, 400, "actor[0][1][2]: not a finite number");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[0][1][2]: not a finite number");
 #endif
     WITH_VALUE("\"1\"");
-    EXPECT_ERR(b.s, 400, "actor[0][1][2]: expected a number, got a string");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[0][1][2]: expected a number, got a string");
     WITH_VALUE("null");
-    EXPECT_ERR(b.s, 400, "actor[0][1][2]: expected a number, got null");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[0][1][2]: expected a number, got null");
     WITH_VALUE("true");
-    EXPECT_ERR(b.s, 400, "actor[0][1][2]: expected a number, got a boolean");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[0][1][2]: expected a number, got a boolean");
     WITH_VALUE("1e-400"); /* underflows to 0: fine */
     CHECK(run_req(b.s, J8, -1, &LIM, &e) == 0, "%s", e.message);
     /* coordinate limit */
@@ -277,25 +276,25 @@ static void test_shape_errors(void)
     int t;
 
     /* wrong depth */
-    EXPECT_ERR("{\"actor\":[[1,2,3]]}", 400, "actor[0]: expected 8 joints, got 3");
-    EXPECT_ERR("{\"actor\":[1,2,3]}", 400,
+    EXPECT_ERR("{\"actor\":[[1,2,3]]}", RG_EINVAL, "actor[0]: expected 8 joints, got 3");
+    EXPECT_ERR("{\"actor\":[1,2,3]}", RG_EINVAL,
                "actor[0]: expected a list of 8 joints, got a number");
-    EXPECT_ERR("{\"actor\":{\"0\":[]}}", 400,
+    EXPECT_ERR("{\"actor\":{\"0\":[]}}", RG_EINVAL,
                "actor: expected a non-empty list of frames, got an object");
-    EXPECT_ERR("{\"actor\":\"walk\"}", 400,
+    EXPECT_ERR("{\"actor\":\"walk\"}", RG_EINVAL,
                "actor: expected a non-empty list of frames, got a string");
     b.n = 0;
     sb_add(&b, "{\"actor\":[[");
     for (t = 0; t < J8; t++)
         sb_add(&b, "%s[[1,2,3]]", t ? "," : "");
     sb_add(&b, "]]}");
-    EXPECT_ERR(b.s, 400, "actor[0][0]: expected 3 numbers, got 1");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[0][0]: expected 3 numbers, got 1");
     b.n = 0;
     sb_add(&b, "{\"actor\":[[");
     for (t = 0; t < J8; t++)
         sb_add(&b, "%s%s", t ? "," : "", t == 6 ? "7" : "[1,2,3]");
     sb_add(&b, "]]}");
-    EXPECT_ERR(b.s, 400, "actor[0][6]: expected a list of 3 numbers, got a number");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[0][6]: expected a list of 3 numbers, got a number");
     {
         /* one joint per frame, each coordinate a list */
         pj_error e;
@@ -314,7 +313,7 @@ static void test_shape_errors(void)
         sb_pose(&b, t, t == 5 ? 7 : J8);
     }
     sb_add(&b, "]}");
-    EXPECT_ERR(b.s, 400, "actor[5]: expected 8 joints, got 7");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[5]: expected 8 joints, got 7");
 
     /* frame 3 joint 2 has 2 numbers */
     b.n = 0;
@@ -328,12 +327,12 @@ static void test_shape_errors(void)
             sb_pose(&b, t, J8);
     }
     sb_add(&b, "]}");
-    EXPECT_ERR(b.s, 400, "actor[3][2]: expected 3 numbers, got 2");
+    EXPECT_ERR(b.s, RG_EINVAL, "actor[3][2]: expected 3 numbers, got 2");
 
     /* empty and missing */
-    EXPECT_ERR("{\"actor\":[]}", 400, "actor: expected a non-empty list of frames");
-    EXPECT_ERR("{\"model\":\"hh8\"}", 400, "actor: missing, expected a non-empty list of frames");
-    EXPECT_ERR("{\"actor\":[[]]}", 400, "actor[0]: expected 8 joints, got 0");
+    EXPECT_ERR("{\"actor\":[]}", RG_EINVAL, "actor: expected a non-empty list of frames");
+    EXPECT_ERR("{\"model\":\"hh8\"}", RG_EINVAL, "actor: missing, expected a non-empty list of frames");
+    EXPECT_ERR("{\"actor\":[[]]}", RG_EINVAL, "actor[0]: expected 8 joints, got 0");
 
     /* too many frames: 413, checked before anything is decoded */
     b.n = 0;
@@ -342,17 +341,17 @@ static void test_shape_errors(void)
         sb_add(&b, "%s[[0,0,0],[0,0,0],[0,0,0],[0,0,0],[0,0,0],[0,0,0],[0,0,0],[0,0,0]]",
                t ? "," : "");
     sb_add(&b, "]}");
-    EXPECT_ERR(b.s, 413, "actor: 5000 frames, more than the limit of 1024");
+    EXPECT_ERR(b.s, RG_ERANGE, "actor: 5000 frames, more than the limit of 1024");
     b.n = 0;
     sb_add(&b, "{\"actor\":[");
     for (t = 0; t < 1025; t++)
         sb_add(&b, "%s\"not even a pose\"", t ? "," : "");
     sb_add(&b, "]}");
-    EXPECT_ERR(b.s, 413, "actor: 1025 frames, more than the limit of 1024");
+    EXPECT_ERR(b.s, RG_ERANGE, "actor: 1025 frames, more than the limit of 1024");
 
     /* duplicate keys */
-    EXPECT_ERR("{\"actor\":[],\"actor\":[]}", 400, "actor: duplicate key");
-    EXPECT_ERR("{\"model\":\"a\",\"model\":\"b\",\"actor\":[]}", 400, "model: duplicate key");
+    EXPECT_ERR("{\"actor\":[],\"actor\":[]}", RG_EINVAL, "actor: duplicate key");
+    EXPECT_ERR("{\"model\":\"a\",\"model\":\"b\",\"actor\":[]}", RG_EINVAL, "model: duplicate key");
     free(b.s);
 }
 
@@ -369,15 +368,15 @@ static void test_reactor_start(void)
         sb_add(&b, ",\"reactor_start\":%s}", s);                                          \
     } while (0)
     WITH_START("[[1,2,3],[4,5,6]]");
-    EXPECT_ERR(b.s, 400, "reactor_start: expected 8 joints, got 2");
+    EXPECT_ERR(b.s, RG_EINVAL, "reactor_start: expected 8 joints, got 2");
     WITH_START("[[1,2,3],[1,2,3,4],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3]]");
-    EXPECT_ERR(b.s, 400, "reactor_start[1]: expected 3 numbers, got 4");
+    EXPECT_ERR(b.s, RG_EINVAL, "reactor_start[1]: expected 3 numbers, got 4");
     WITH_START("[[[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3]]]");
-    EXPECT_ERR(b.s, 400, "reactor_start: expected 8 joints, got 1");
+    EXPECT_ERR(b.s, RG_EINVAL, "reactor_start: expected 8 joints, got 1");
     WITH_START("[[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,1e999],[1,2,3]]");
-    EXPECT_ERR(b.s, 400, "reactor_start[6][2]: not a finite number");
+    EXPECT_ERR(b.s, RG_EINVAL, "reactor_start[6][2]: not a finite number");
     WITH_START("{}");
-    EXPECT_ERR(b.s, 400, "reactor_start: expected a list of 8 joints, got an object");
+    EXPECT_ERR(b.s, RG_EINVAL, "reactor_start: expected a list of 8 joints, got an object");
 
     /* required / refused */
     WITH_START("[[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3],[1,2,3]]");
@@ -401,24 +400,24 @@ static void test_model_and_return(void)
     pj_error e;
     const char *ok = "{\"return\":[\"attention\",\"attention\"],\"actor\":[]}";
 
-    EXPECT_ERR("{\"model\":42,\"actor\":[]}", 400, "model: expected a string");
-    EXPECT_ERR("{\"model\":null,\"actor\":[]}", 400, "model: expected a string");
-    EXPECT_ERR("{\"model\":[\"hh8\"],\"actor\":[]}", 400, "model: expected a string");
-    EXPECT_ERR("{\"return\":[\"classes\",\"foo\"],\"actor\":[]}", 400,
+    EXPECT_ERR("{\"model\":42,\"actor\":[]}", RG_EINVAL, "model: expected a string");
+    EXPECT_ERR("{\"model\":null,\"actor\":[]}", RG_EINVAL, "model: expected a string");
+    EXPECT_ERR("{\"model\":[\"hh8\"],\"actor\":[]}", RG_EINVAL, "model: expected a string");
+    EXPECT_ERR("{\"return\":[\"classes\",\"foo\"],\"actor\":[]}", RG_EINVAL,
                "return[1]: unknown output \"foo\", expected classes or attention");
-    EXPECT_ERR("{\"return\":[\"Classes\"]}", 400,
+    EXPECT_ERR("{\"return\":[\"Classes\"]}", RG_EINVAL,
                "return[0]: unknown output \"Classes\", expected classes or attention");
-    EXPECT_ERR("{\"return\":\"classes\"}", 400,
+    EXPECT_ERR("{\"return\":\"classes\"}", RG_EINVAL,
                "return: expected a list of outputs (classes, attention), got a string");
-    EXPECT_ERR("{\"return\":[\"classes\",3]}", 400, "return[1]: expected a string, got a number");
+    EXPECT_ERR("{\"return\":[\"classes\",3]}", RG_EINVAL, "return[1]: expected a string, got a number");
     /* user text in a message is escaped and cut short */
-    EXPECT_ERR("{\"return\":[\"a\\\"b\\n\\u0001\\\\\"]}", 400,
+    EXPECT_ERR("{\"return\":[\"a\\\"b\\n\\u0001\\\\\"]}", RG_EINVAL,
                "return[0]: unknown output \"a\\\"b\\x0a\\x01\\\\\", expected classes or attention");
-    EXPECT_ERR("{\"return\":[\"caf\u00e9\",\"x\"]}", 400,
+    EXPECT_ERR("{\"return\":[\"caf\u00e9\",\"x\"]}", RG_EINVAL,
                "return[0]: unknown output \"caf\xc3\xa9\", expected classes or attention");
-    EXPECT_ERR("{\"return\":[\"\xff\xc3\"]}", 400,
+    EXPECT_ERR("{\"return\":[\"\xff\xc3\"]}", RG_EINVAL,
                "return[0]: unknown output \"\\xff\\xc3\", expected classes or attention");
-    EXPECT_ERR("{\"return\":[\"0123456789012345678901234567890123456789abcdefgh\"]}", 400,
+    EXPECT_ERR("{\"return\":[\"0123456789012345678901234567890123456789abcdefgh\"]}", RG_EINVAL,
                "return[0]: unknown output \"0123456789012345678901234567890123456789...\", "
                "expected classes or attention");
 
@@ -450,7 +449,7 @@ static void test_parse_pose(void)
           "validate only");
     CHECK(pj_parse_pose(cJSON_GetObjectItem(root, "b"), 3, "pose", out, &e) == -1, "b");
     CHECK(strcmp(e.message, "pose: expected 3 joints, got 2") == 0, "%s", e.message);
-    CHECK(e.status == 400 && strcmp(e.type, "invalid_request") == 0, "type");
+    CHECK(e.code == RG_EINVAL, "code %d", e.code);
     CHECK(pj_parse_pose(cJSON_GetObjectItem(root, "c"), 3, "pose", out, &e) == -1, "c");
     CHECK(strcmp(e.message, "pose[1][1]: not a finite number") == 0, "%s", e.message);
     CHECK(pj_parse_pose(cJSON_GetObjectItem(root, "d"), 3, "frame.pose", out, &e) == -1, "d");
@@ -459,7 +458,7 @@ static void test_parse_pose(void)
     CHECK(strcmp(e.message, "pose: expected a list of 3 joints, got nothing") == 0, "%s",
           e.message);
     CHECK(pj_parse_pose(cJSON_GetObjectItem(root, "a"), 0, "pose", out, &e) == -1, "J=0");
-    CHECK(e.status == 500, "bad J is the caller's fault");
+    CHECK(e.code == RG_EINTERNAL, "bad J is the caller's fault");
     CHECK(pj_parse_pose(cJSON_GetObjectItem(root, "a"), RG_MAX_JOINTS + 1, "pose", out, &e) ==
               -1,
           "J too big");
@@ -490,7 +489,7 @@ static void test_parse_json_generic(void)
     CHECK(pj_parse_json("{\"a\": [1, 2, 3]}", 16, &few, &root, &e) == 0, "5 values: %s",
           e.message);
     cJSON_Delete(root);
-    CHECK(pj_parse_json("{\"a\": [1, 2, 3, 4]}", 19, &few, &root, &e) == -1 && e.status == 413,
+    CHECK(pj_parse_json("{\"a\": [1, 2, 3, 4]}", 19, &few, &root, &e) == -1 && e.code == RG_ERANGE,
           "6 values");
     CHECK(strncmp(e.message, "body: more than 5 JSON values", 29) == 0, "%s", e.message);
     CHECK(pj_parse_json("{\"a\": \"[,,,,,\\\",,,\"}", 20, &few, &root, &e) == 0,
@@ -718,15 +717,16 @@ static void test_encode_error(void)
     CHECK(txt && strstr(txt, "\"ab\\ufffd\\ufffd\"") != NULL, "%s", txt ? txt : "(null)");
     free(txt);
 
-    /* from a pj_error */
+    /* a pj_error: the code and the message, formatted once */
     {
         pj_error e;
-        pj_errorf(&e, 413, "too_large", "actor: %d frames, more than the limit of %d", 5000, 1024);
-        txt = pj_encode_pj_error(&e, &len);
-        CHECK(txt && strcmp(txt, "{\"error\":{\"code\":413,\"type\":\"too_large\",\"message\":"
-                                 "\"actor: 5000 frames, more than the limit of 1024\"}}") == 0,
-              "%s", txt ? txt : "(null)");
-        free(txt);
+        CHECK(pj_fail(&e, RG_ERANGE, "actor: %d frames, more than the limit of %d", 5000,
+                      1024) == -1 &&
+                  e.code == RG_ERANGE &&
+                  strcmp(e.message, "actor: 5000 frames, more than the limit of 1024") == 0,
+              "%d %s", e.code, e.message);
+        CHECK(pj_bad(&e, "x") == -1 && e.code == RG_EINVAL, "%d", e.code);
+        CHECK(pj_fail(NULL, RG_EINVAL, "no error struct") == -1, "NULL e");
     }
 }
 
