@@ -197,7 +197,7 @@ void v1_models(http_req *rq)
     pj_buf b;
     size_t len;
     if (n < 0) {
-        rd_reply(rq, 500, JSON, NULL, 0);
+        rd_error(rq, RG_ENOMEM, "server: out of memory");
         return;
     }
     pj_buf_init(&b);
@@ -222,7 +222,7 @@ void v1_model(http_req *rq)
     pj_buf b;
     size_t len;
     if (n < 0) {
-        rd_reply(rq, 500, JSON, NULL, 0);
+        rd_error(rq, RG_ENOMEM, "server: out of memory");
         return;
     }
     for (int i = 0; i < n; i++)

@@ -102,7 +102,7 @@ void web_examples(http_req *rq)
     size_t len;
     char err[256];
     if (n < 0) {
-        rd_reply(rq, 500, JSON, NULL, 0);
+        rd_error(rq, RG_ENOMEM, "server: out of memory");
         return;
     }
     pj_buf_init(&b);
@@ -219,7 +219,7 @@ void web_example(http_req *rq)
         reg_model **all;
         int def, n = reg_snapshot(rq->srv->reg, &all, &def);
         if (n < 0) {
-            rd_reply(rq, 500, JSON, NULL, 0);
+            rd_error(rq, RG_ENOMEM, "server: out of memory");
             return;
         }
         char name[sizeof all[0]->name] = "";
