@@ -29,11 +29,6 @@ typedef struct model_meta {
 
 /* ---- metadata ------------------------------------------------------------ */
 
-static const char *meta_need(const st_file *f, const char *key, char *err, size_t errlen)
-{
-    return rg_tf_meta_need(f, key, err, errlen);
-}
-
 /* 1..N names: the last label of the N + 1 is "synthesized". */
 static int parse_classes(const char *json, model_meta *mm, char *err, size_t errlen)
 {
@@ -63,7 +58,7 @@ static int parse_choice(const st_file *f, const char *key, const char *w0, const
 
 static int parse_fps(const st_file *f, double *fps, char *err, size_t errlen)
 {
-    const char *v = meta_need(f, "fps", err, errlen);
+    const char *v = rg_tf_meta_need(f, "fps", err, errlen);
     if (!v)
         return -1;
     char *end, buf[80];
@@ -113,16 +108,16 @@ static int parse_noise(const st_file *f, int *noise, char *err, size_t errlen)
 static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
 {
     char buf[80];
-    const char *v = meta_need(f, "format", err, errlen);
+    const char *v = rg_tf_meta_need(f, "format", err, errlen);
     if (!v)
         return -1;
     if (strcmp(v, RG_FORMAT) != 0)
         return rg_fail(err, errlen, "metadata format: \"%s\", expected \"%s\"",
                        st_printable(v, buf, sizeof buf), RG_FORMAT);
-    const char *skel = meta_need(f, "skeleton", err, errlen);
+    const char *skel = rg_tf_meta_need(f, "skeleton", err, errlen);
     if (!skel || rg_skeleton_from_json(skel, &mm->skel, err, errlen) < 0)
         return -1;
-    const char *classes = meta_need(f, "classes", err, errlen);
+    const char *classes = rg_tf_meta_need(f, "classes", err, errlen);
     if (!classes || parse_classes(classes, mm, err, errlen) < 0)
         return -1;
     if (parse_choice(f, "attention", "offline", "causal", -1, &mm->cfg.attention, err, errlen) <
@@ -138,22 +133,12 @@ static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
 
 /* ---- sizes and shapes ---------------------------------------------------- */
 
-static const char *shape_str(const st_tensor *t, char *buf, size_t n)
-{
-    return rg_tf_shape_str(t->ndim, t->shape, buf, n);
-}
-
-static const st_tensor *need_tensor(const st_file *f, const char *name, char *err,
-                                    size_t errlen)
-{
-    return rg_tf_tensor_need(f, name, err, errlen);
-}
 
 /* A hidden size read off a tensor: [4H, H] when square_gates, else [H]. */
 static int hidden_of(const st_file *f, const char *name, int square_gates, int *h, char *err,
                      size_t errlen)
 {
-    const st_tensor *t = need_tensor(f, name, err, errlen);
+    const st_tensor *t = rg_tf_tensor_need(f, name, err, errlen);
     if (!t)
         return -1;
     uint64_t H = t->ndim >= 1 ? t->shape[t->ndim - 1] : 0;
@@ -161,8 +146,8 @@ static int hidden_of(const st_file *f, const char *name, int square_gates, int *
     if (!ok || H < 1 || H > RG_MAX_HIDDEN) {
         char s[96];
         return rg_fail(err, errlen, "tensor %s: shape %s, expected %s with H in 1..%d", name,
-                       shape_str(t, s, sizeof s), square_gates ? "[4H, H]" : "[H]",
-                       RG_MAX_HIDDEN);
+                       rg_tf_shape_str(t->ndim, t->shape, s, sizeof s),
+                       square_gates ? "[4H, H]" : "[H]", RG_MAX_HIDDEN);
     }
     *h = (int)H;
     return 0;

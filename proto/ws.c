@@ -1,5 +1,6 @@
 /* ws.c -- the RFC 6455 WebSocket codec (see ws.h). */
 #include "ws.h"
+#include "base.h"
 
 #include <stdarg.h>
 #include <stdio.h>
@@ -19,7 +20,7 @@ __attribute__((format(printf, 4, 5))) static int fail(ws_error *e, int status, i
         e->status = status;
         e->close_code = close_code;
         va_start(ap, fmt);
-        vsnprintf(e->message, sizeof e->message, fmt, ap);
+        rg_verrorf(e->message, sizeof e->message, RG_EINVAL, fmt, ap); /* the one formatter */
         va_end(ap);
     }
     return -1;
