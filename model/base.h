@@ -24,10 +24,10 @@
 /* ---- limits ----------------------------------------------------------------
  * Upper bounds that keep what a file or a caller asks for bounded: a model
  * file claims its sizes, and memory is allocated from them only within these. */
-#define RG_MAX_HIDDEN 4096                      /* any hidden size (He, Ha, Hd, Hdisc, classifier H) */
-#define RG_MAX_TENSORS (3 * RG_MAX_PARTS + 40)  /* tensors of one model's layout */
-#define RG_MAX_FILE ((size_t)2 << 30)           /* bytes of a model or classifier file */
-#define RG_MAX_THREADS 16                       /* workers of one training or scoring pool */
+#define RG_MAX_HIDDEN 4096                     /* a hidden size: He, Ha, Hd, Hdisc, classifier H */
+#define RG_MAX_TENSORS (3 * RG_MAX_PARTS + 40) /* tensors of one model's layout */
+#define RG_MAX_FILE ((size_t)2 << 30)          /* bytes of a model or classifier file */
+#define RG_MAX_THREADS 16                      /* workers of one training or scoring pool */
 
 /* ---- errors ---------------------------------------------------------------- */
 

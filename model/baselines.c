@@ -14,7 +14,7 @@ int rg_baseline_mean(const rg_windows *train, const rg_windows *test, rg_real *p
     size_t rows = (size_t)train->n * train->T;
     double *mean = calloc((size_t)D, sizeof *mean);
     if (!mean)
-        return rg_fail(err, errlen, "out of memory");
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory");
     for (size_t r = 0; r < rows; r++)
         for (int i = 0; i < D; i++)
             mean[i] += train->b[r * D + i];
@@ -113,14 +113,16 @@ static int nn_frames(const rg_windows *train, const rg_windows *test, int seeded
     size_t *best = malloc(q * sizeof *best);
     int rc = -1;
     if (!mean || !xa || !qa || !best) {
-        rg_fail(err, errlen, "out of memory for the nearest-neighbour search (%zu frames)", n);
+        rg_errorf(err, errlen, RG_ENOMEM,
+                  "out of memory for the nearest-neighbour search (%zu frames)", n);
         goto done;
     }
     actor_moments(train, mean, inv_std);
     standardize_a(train, mean, inv_std, xa);
     standardize_a(test, mean, inv_std, qa);
     if (nearest_rows(xa, n, qa, q, D, best) < 0) {
-        rg_fail(err, errlen, "out of memory for the nearest-neighbour search (%zu frames)", n);
+        rg_errorf(err, errlen, RG_ENOMEM,
+                  "out of memory for the nearest-neighbour search (%zu frames)", n);
         goto done;
     }
     for (size_t r = 0; r < q; r++) {
@@ -167,7 +169,8 @@ int rg_baseline_nn_seq(const rg_windows *train, const rg_windows *test, int seed
     size_t *best = malloc((size_t)test->n * sizeof *best);
     int rc = -1;
     if (!mean || !xa || !qa || !best) {
-        rg_fail(err, errlen, "out of memory for the nearest-sequence search (%d windows)", train->n);
+        rg_errorf(err, errlen, RG_ENOMEM,
+                  "out of memory for the nearest-sequence search (%d windows)", train->n);
         goto done;
     }
     actor_moments(train, mean, inv_std);
@@ -175,7 +178,8 @@ int rg_baseline_nn_seq(const rg_windows *train, const rg_windows *test, int seed
     standardize_a(test, mean, inv_std, qa);
     /* a window is one row of T·D values: the sum over its frames */
     if (nearest_rows(xa, (size_t)train->n, qa, (size_t)test->n, (int)per, best) < 0) {
-        rg_fail(err, errlen, "out of memory for the nearest-sequence search (%d windows)", train->n);
+        rg_errorf(err, errlen, RG_ENOMEM,
+                  "out of memory for the nearest-sequence search (%d windows)", train->n);
         goto done;
     }
     for (int w = 0; w < test->n; w++) {

@@ -19,7 +19,7 @@ int rg_ckpt_save(const rg_model *m, const rg_ckpt *ck, const char *path, char *e
     snprintf(best_score, sizeof best_score, "%.17g", ck->best_score);
     float *rms = malloc((ck->n_rms ? ck->n_rms : 1) * sizeof *rms);
     if (!rms)
-        return rg_fail(err, errlen, "out of memory for the optimizer state");
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the optimizer state");
     for (size_t i = 0; i < ck->n_rms; i++)
         rms[i] = (float)ck->rms[i];
     st_meta meta[] = {{"train.epoch", epoch},           {"train.shuffle", shuffle},
@@ -74,7 +74,7 @@ static int read_state(const st_file *f, const rg_model *m, rg_ckpt *ck, char *er
     if (t->ndim != 1 || t->shape[0] != m->lay.total)
         return rg_fail(err, errlen, "tensor optim.rms: expected [%zu] values", m->lay.total);
     if (!(ck->rms = malloc((m->lay.total ? m->lay.total : 1) * sizeof *ck->rms)))
-        return rg_fail(err, errlen, "out of memory for the optimizer state");
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the optimizer state");
     ck->n_rms = m->lay.total;
     for (size_t i = 0; i < ck->n_rms; i++)
         ck->rms[i] = st_f32_at(t, i);

@@ -214,16 +214,18 @@ static int read_sizes(const st_file *f, int *D, int *H, char *err, size_t errlen
         return RG_EINVAL;
     uint64_t h = t->ndim == 2 ? t->shape[1] : 0;
     if (t->ndim != 2 || t->shape[0] != 4 * h || h < 1 || h > RG_MAX_HIDDEN)
-        return rg_fail(err, errlen, "tensor cls.l0.weight_hh: shape %s, expected [4H, H] with H "
-                                    "in 1..%d", rg_tf_shape_str(t->ndim, t->shape, s, sizeof s),
-                       RG_MAX_HIDDEN);
+        return rg_fail(err, errlen,
+                       "tensor cls.l0.weight_hh: shape %s, expected [4H, H] with H "
+                       "in 1..%d",
+                       rg_tf_shape_str(t->ndim, t->shape, s, sizeof s), RG_MAX_HIDDEN);
     if (!(t = rg_tf_tensor_need(f, "cls.norm.a_mean", err, errlen)))
         return RG_EINVAL;
     uint64_t d = t->ndim == 1 ? t->shape[0] : 0;
     if (t->ndim != 1 || d < 3 || d > 3 * RG_MAX_JOINTS || d % 3)
-        return rg_fail(err, errlen, "tensor cls.norm.a_mean: shape %s, expected [D] with D = 3 J, "
-                                    "J in 1..%d", rg_tf_shape_str(t->ndim, t->shape, s, sizeof s),
-                       RG_MAX_JOINTS);
+        return rg_fail(err, errlen,
+                       "tensor cls.norm.a_mean: shape %s, expected [D] with D = 3 J, "
+                       "J in 1..%d",
+                       rg_tf_shape_str(t->ndim, t->shape, s, sizeof s), RG_MAX_JOINTS);
     *H = (int)h;
     *D = (int)d;
     return 0;
@@ -634,7 +636,8 @@ int rg_cls_logits(const rg_classifier *c, int n, int T, const rg_real *a, const 
         chunk = n;
     cls_pool p;
     if (pool_init(&p, c, (int)chunk, T, threads, 0) < 0)
-        return rg_fail(err, errlen, "out of memory scoring %ld windows of %d frames", chunk, T);
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory scoring %ld windows of %d frames",
+                         chunk, T);
     size_t per = (size_t)T * c->D;
     for (int first = 0; first < n; first += (int)chunk) {
         int cnt = n - first < chunk ? n - first : (int)chunk;
@@ -703,8 +706,8 @@ rg_cls_trainer *rg_cls_trainer_new(rg_classifier *c, int max_b, int T,
     return tr;
 oom:
     rg_cls_trainer_free(tr);
-    rg_fail(err, errlen, "out of memory for a classifier trainer of batch %d, window %d", max_b,
-            T);
+    rg_errorf(err, errlen, RG_ENOMEM,
+              "out of memory for a classifier trainer of batch %d, window %d", max_b, T);
     return NULL;
 }
 

@@ -27,7 +27,7 @@ int rg_lines_open(rg_lines *r, const char *path, char *err, size_t errlen)
     if (!r->buf) {
         fclose(r->f);
         r->f = NULL;
-        return rg_fail(err, errlen, "%s: out of memory", path);
+        return rg_errorf(err, errlen, RG_ENOMEM, "%s: out of memory", path);
     }
     return 0;
 }
@@ -189,7 +189,7 @@ rg_sequence *rg_dataset_push(rg_dataset *d, char *err, size_t errlen)
             ;
     void *p = d->seq;
     if (rg_grow(&p, &cap, (size_t)d->n + 1, sizeof *d->seq) < 0) {
-        rg_fail(err, errlen, "out of memory for %d sequences", d->n + 1);
+        rg_errorf(err, errlen, RG_ENOMEM, "out of memory for %d sequences", d->n + 1);
         return NULL;
     }
     d->seq = p;

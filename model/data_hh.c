@@ -46,7 +46,7 @@ static int add_frame(const rg_lines *r, const double *v, int nv, hh_user *u, siz
                        3 * HH_JOINTS);
     void *p = u->p;
     if (rg_grow(&p, cap, ((size_t)u->frames + 1) * 3 * HH_JOINTS, sizeof(rg_real)) < 0)
-        return rg_fail(err, errlen, "%s:%ld: out of memory", r->path, r->line);
+        return rg_errorf(err, errlen, RG_ENOMEM, "%s:%ld: out of memory", r->path, r->line);
     u->p = p;
     rg_real *dst = u->p + (size_t)u->frames * 3 * HH_JOINTS;
     for (int i = 0; i < 3 * HH_JOINTS; i++)
@@ -163,7 +163,7 @@ static int read_notes(const char *path, hh_note **notes, long **lines, int *coun
         void *p = *notes, *q = *lines;
         if (rc > 0 && (rg_grow(&p, &cap, (size_t)*count + 1, sizeof n) < 0 ||
                        rg_grow(&q, &lcap, (size_t)*count + 1, sizeof(long)) < 0))
-            rc = rg_fail(err, errlen, "%s:%ld: out of memory", path, r.line);
+            rc = rg_errorf(err, errlen, RG_ENOMEM, "%s:%ld: out of memory", path, r.line);
         *notes = p;
         *lines = q;
         if (rc < 0)
@@ -226,7 +226,7 @@ static int load_note(const char *dir, const char *notes_path, long line, const h
     s->a = window(lead, a->start, a->stop);
     s->b = window(other, a->start, a->stop);
     if (!s->a || !s->b) {
-        rg_fail(err, errlen, "%s: out of memory", p1);
+        rg_errorf(err, errlen, RG_ENOMEM, "%s: out of memory", p1);
         goto out;
     }
     snprintf(s->source, sizeof s->source, "%s/%s/pair_%d_rec_%d_user_{1,2}.txt", dir,

@@ -68,7 +68,7 @@ static int add_frame(const rg_lines *r, const double *v, int nv, sbu_people *pp,
         void *q = pp->p[k];
         if (rg_grow(&q, &pp->cap[k], ((size_t)pp->frames + 1) * 3 * SBU_JOINTS,
                     sizeof(rg_real)) < 0)
-            return rg_fail(err, errlen, "%s:%ld: out of memory", r->path, r->line);
+            return rg_errorf(err, errlen, RG_ENOMEM, "%s:%ld: out of memory", r->path, r->line);
         pp->p[k] = q;
         rg_real *dst = pp->p[k] + (size_t)pp->frames * 3 * SBU_JOINTS;
         for (int j = 0; j < SBU_JOINTS; j++)
@@ -186,8 +186,8 @@ static int list_dir(const char *dir, names *l, char *err, size_t errlen)
     int rc = 0;
     while (rc == 0 && (e = readdir(d)) != NULL)
         if (e->d_name[0] != '.' && add_name(l, e->d_name) < 0)
-            rc = rg_fail(err, errlen, "%s: out of memory or more than %d entries", dir,
-                         SBU_MAX_ENTRIES);
+            rc = rg_errorf(err, errlen, RG_ENOMEM, "%s: out of memory or more than %d entries", dir,
+                           SBU_MAX_ENTRIES);
     closedir(d);
     if (rc < 0) {
         names_free(l);

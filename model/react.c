@@ -55,7 +55,8 @@ rg_workspace *rg_workspace_new_ex(const rg_model *m, int max_batch, int max_fram
     if (bound > (double)WS_MAX_VALUES) {
         st = rg_errorf(err, errlen, RG_ERANGE,
                        "workspace: %d sequences of %d frames need more memory than a process "
-                       "can address", max_batch, max_frames);
+                       "can address",
+                       max_batch, max_frames);
         goto out;
     }
     size_t ng = gen_acts_size(d, max_batch, max_frames);
@@ -228,8 +229,8 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
     if (ws->m != m)
         return rg_fail(err, errlen, "workspace: made for another model");
     if (n > ws->max_b)
-        return rg_errorf(err, errlen, RG_ERANGE, "batch: %d sequences, more than the workspace's %d",
-                         n, ws->max_b);
+        return rg_errorf(err, errlen, RG_ERANGE,
+                         "batch: %d sequences, more than the workspace's %d", n, ws->max_b);
     if (n > 1 && !(f = malloc((size_t)n * sizeof *f)))
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a batch of %d", n);
     for (int i = 0; i < n; i++) {

@@ -1253,14 +1253,14 @@ rg_status rg_synth_sequence(const char *skeleton, int class_index, unsigned long
     int side = rg_rng_uniform(&r) < 0.5;
     take k;
     if (make_take(kind, act_of(kind, class_index), &r, &ba, &bb, kind == K_SBU || side, &k) < 0)
-        return rg_fail(err, errlen, "synth: out of memory");
+        return rg_errorf(err, errlen, RG_ENOMEM, "synth: out of memory");
     int T = k.stop - k.start, J = k.J;
     out->a = malloc((size_t)T * J * 3 * sizeof *out->a);
     out->b = malloc((size_t)T * J * 3 * sizeof *out->b);
     if (!out->a || !out->b) {
         take_free(&k);
         rg_sequence_free(out);
-        return rg_fail(err, errlen, "synth: out of memory");
+        return rg_errorf(err, errlen, RG_ENOMEM, "synth: out of memory");
     }
     for (size_t i = 0; i < (size_t)T * J * 3; i++) {
         out->a[i] = (rg_real)k.p[0][(size_t)k.start * J * 3 + i];
@@ -1366,7 +1366,7 @@ static int write_hh_take(const char *dir, int c, int i, unsigned long long seed,
     }
     take k;
     if (make_take(K_HH, hh_acts[c], &r, &users[leader], &users[1 - leader], side, &k) < 0)
-        return rg_fail(err, errlen, "synth: out of memory");
+        return rg_errorf(err, errlen, RG_ENOMEM, "synth: out of memory");
     int rc = 0;
     for (int u = 0; u < 2 && rc == 0; u++) {
         char path[4096];
@@ -1462,7 +1462,7 @@ static int write_sbu_take(const char *dir, int c, int i, unsigned long long seed
         return -1;
     take k;
     if (make_take(K_SBU, sbu_acts[c], &r, &person[0], &person[1], 1, &k) < 0)
-        return rg_fail(err, errlen, "synth: out of memory");
+        return rg_errorf(err, errlen, RG_ENOMEM, "synth: out of memory");
     int rc = write_sbu_file(path, &k, err, errlen);
     take_free(&k);
     return rc;

@@ -62,7 +62,7 @@ int rg_windows_make(const rg_dataset *ds, int T, int stride, int (*keep)(int sub
     out->start = malloc((size_t)n * sizeof *out->start);
     if (!out->a || !out->b || !out->label || !out->seq || !out->start) {
         rg_windows_free(out);
-        return rg_fail(err, errlen, "out of memory for %d windows", n);
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for %d windows", n);
     }
     int w = 0;
     int per_class[RG_MAX_CLASSES] = {0};

@@ -323,9 +323,10 @@ static enum MHD_Result send_reply(server *s, conn_ctx *c, struct MHD_Connection 
         if (guard_bytes_take(s->guard, rq->resp_len)) {
             c->resp_charged = rq->resp_len;
         } else {
-            rd_error(rq, RD_E_OVERLOADED, "server: %zu MiB of requests and answers in memory, the limit "
-                       "(--max-inflight-bytes); retry later",
-                       s->cfg->max_inflight_bytes >> 20);
+            rd_error(rq, RD_E_OVERLOADED,
+                     "server: %zu MiB of requests and answers in memory, the limit "
+                     "(--max-inflight-bytes); retry later",
+                     s->cfg->max_inflight_bytes >> 20);
         }
     }
     if (rq->resp)
@@ -441,8 +442,8 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
     if (!((r->method == M_GET && is_get) || (r->method == M_POST && is_post))) {
         rd_quote(q, sizeof q, c->method);
         *allow = allow_of(r);
-        rd_error(rq, RD_E_METHOD, "method: %s not allowed on %s (allowed: %s)",
-                   q, r->pattern, r->method == M_POST ? "POST" : "GET, HEAD");
+        rd_error(rq, RD_E_METHOD, "method: %s not allowed on %s (allowed: %s)", q, r->pattern,
+                 r->method == M_POST ? "POST" : "GET, HEAD");
         return 1;
     }
     if (s->cfg->api_key[0] && !r->public) {
@@ -460,7 +461,8 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
         } else if (!auth || strncasecmp(auth, "Bearer", 6) != 0 ||
                    (auth[6] != ' ' && auth[6] != '\t')) {
             /* the scheme is case-insensitive (RFC 7235 2.1) */
-            rd_error(rq, RD_E_UNAUTHORIZED, "authorization: missing, expected \"Authorization: Bearer KEY\"");
+            rd_error(rq, RD_E_UNAUTHORIZED,
+                     "authorization: missing, expected \"Authorization: Bearer KEY\"");
             return 1;
         } else if (!key_ok(s->cfg->api_key, auth + 6 + strspn(auth + 6, " \t"))) {
             rd_error(rq, RD_E_UNAUTHORIZED, "authorization: wrong API key");
@@ -477,7 +479,7 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
             /* 413 before reading a byte of a body announced too large */
             if ((errno == ERANGE || (end != cl && n > s->cfg->max_body))) {
                 rd_error(rq, RD_E_TOO_LARGE, "body: %s bytes, more than the limit of %zu",
-                           errno == ERANGE ? "too many" : cl, s->cfg->max_body);
+                         errno == ERANGE ? "too many" : cl, s->cfg->max_body);
                 return 1;
             }
             if (end != cl && n > 0 && n <= s->cfg->max_body)
@@ -605,7 +607,8 @@ static int protocol_checks(server *s, conn_ctx *c, struct MHD_Connection *conn,
         MHD_lookup_connection_value(conn, MHD_HEADER_KIND, MHD_HTTP_HEADER_TRANSFER_ENCODING);
     if (te && strcasecmp(te, "chunked") != 0) {
         rd_quote(q, sizeof q, te);
-        rd_error(rq, RD_E_NOT_IMPLEMENTED, "transfer-encoding: \"%s\" is not supported (only chunked)", q);
+        rd_error(rq, RD_E_NOT_IMPLEMENTED,
+                 "transfer-encoding: \"%s\" is not supported (only chunked)", q);
         return 1;
     }
     if (version && strcmp(version, MHD_HTTP_VERSION_1_1) == 0 &&
@@ -619,8 +622,9 @@ static int protocol_checks(server *s, conn_ctx *c, struct MHD_Connection *conn,
     }
     int ep = c->route ? c->route->endpoint : EP_OTHER;
     if (guard_is_reserve(c->gc) && ep != EP_HEALTHZ && ep != EP_V2_LIVE && ep != EP_V2_READY) {
-        rd_error(rq, RD_E_OVERLOADED, "server: %d connections open, the limit (--max-connections); retry later",
-                   s->cfg->max_connections);
+        rd_error(rq, RD_E_OVERLOADED,
+                 "server: %d connections open, the limit (--max-connections); retry later",
+                 s->cfg->max_connections);
         return 1;
     }
     return 0;
@@ -661,8 +665,9 @@ static enum MHD_Result on_headers(server *s, conn_ctx *c, struct MHD_Connection 
     if (!answer && c->route->endpoint == EP_V1_STREAM && body) {
         /* RFC 6455 handshakes have no body; one that announces a body
          * would hold a session slot until the body came */
-        rd_error(&c->rq, RD_E_INVALID, "stream: an upgrade request has no body (Content-Length or "
-                   "Transfer-Encoding given)");
+        rd_error(&c->rq, RD_E_INVALID,
+                 "stream: an upgrade request has no body (Content-Length or "
+                 "Transfer-Encoding given)");
         answer = 1;
     }
     if (answer) {
@@ -762,13 +767,14 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
     /* the whole request is in */
     if (c->too_large) {
         rd_error(&c->rq, RD_E_TOO_LARGE, "body: more than the limit of %zu bytes",
-                   s->cfg->max_body);
+                 s->cfg->max_body);
         return send_reply(s, c, conn, NULL, 0);
     }
     if (c->too_busy) {
-        rd_error(&c->rq, RD_E_OVERLOADED, "server: %zu MiB of requests and answers in memory, the limit "
-                   "(--max-inflight-bytes); retry later",
-                   s->cfg->max_inflight_bytes >> 20);
+        rd_error(&c->rq, RD_E_OVERLOADED,
+                 "server: %zu MiB of requests and answers in memory, the limit "
+                 "(--max-inflight-bytes); retry later",
+                 s->cfg->max_inflight_bytes >> 20);
         return send_reply(s, c, conn, NULL, 0);
     }
     c->rq.body = c->body ? c->body : "";

@@ -115,10 +115,9 @@ static reg_model *version_load(registry *r, const char *name, const char *path,
     /* One workspace now: a model too big for max_frames fails here, at
      * load time, rather than on its first request. */
     char why[256];
-    if (!(v->pool[0] = rg_workspace_new_ex(v->m, v->max_batch, v->max_frames, NULL, why,
-                                           sizeof why))) {
-        snprintf(err, errlen, "workspaces of %d x %d frames: %s", v->max_batch, v->max_frames,
-                 why);
+    if (!(v->pool[0] =
+              rg_workspace_new_ex(v->m, v->max_batch, v->max_frames, NULL, why, sizeof why))) {
+        snprintf(err, errlen, "workspaces of %d x %d frames: %s", v->max_batch, v->max_frames, why);
         goto err;
     }
     v->pool_n = 1;

@@ -189,7 +189,7 @@ void web_example(http_req *rq)
     if (k == n_classes) {
         rd_quote(q, sizeof q, cls);
         rd_error(rq, RD_E_NOT_FOUND, "class: no example \"%s\" for %s (see /v1/examples)", q,
-                   skeleton);
+                 skeleton);
         return;
     }
     long max = 0;
@@ -198,8 +198,7 @@ void web_example(http_req *rq)
         max = strtol(frames_arg, &end, 10);
         if (end == frames_arg || *end || max < 1 || max > 1 << 16) {
             rd_quote(q, sizeof q, frames_arg);
-            rd_error(rq, RD_E_INVALID, "frames: expected an integer >= 1, got \"%s\"",
-                       q);
+            rd_error(rq, RD_E_INVALID, "frames: expected an integer >= 1, got \"%s\"", q);
             return;
         }
     }
@@ -211,7 +210,7 @@ void web_example(http_req *rq)
         if (!synth_skeleton(v) || strcmp(synth_skeleton(v), skeleton) != 0) {
             rd_quote(q, sizeof q, want_model);
             rd_error(rq, RD_E_INVALID, "model: \"%s\" has skeleton %s, not %s", q,
-                       rg_model_skeleton(v->m)->name, skeleton);
+                     rg_model_skeleton(v->m)->name, skeleton);
             reg_release(v);
             return;
         }

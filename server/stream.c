@@ -535,8 +535,8 @@ static void on_frame(session *ss, const sm_msg *m)
     if (step(ss) < 0)
         return;
     size_t len;
-    char *txt = sm_encode_reaction(t, ss->reaction, ss->joints,
-                                   ss->want_attention ? ss->attn : NULL, &len);
+    char *txt =
+        sm_encode_reaction(t, ss->reaction, ss->joints, ss->want_attention ? ss->attn : NULL, &len);
     queue_msg(ss, txt, len);
 }
 

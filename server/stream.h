@@ -3,7 +3,7 @@
  *
  * http.c runs the opening handshake through stream_check_upgrade (origin,
  * RFC 6455 checks, drain, the --max-sessions slot) and, on the access
- * handler's next call, answers 101 with stream_upgrade_response.  Once
+ * handler's next call, answers 101.  Once
  * libmicrohttpd hands over the socket, stream_start runs the session on a
  * thread of its own: the session owns the socket, an rg_stream (only state,
  * never a model copy) and a reference to the model version it started
@@ -13,7 +13,12 @@
  * model step of some microseconds to a millisecond of CPU, so sessions
  * spread over the cores on their own and one slow client or model step
  * never delays another session; a thread parked in poll() costs no CPU.
- * The MHD worker threads only ever run the handshake. */
+ * The MHD worker threads only ever run the handshake.
+ *
+ * The messages themselves (start, frame, end; ready, reaction, summary,
+ * error; binary f32 poses) are proto/stream_msg.h's: this module is the
+ * session table, the threads and the socket I/O, and what a message means
+ * for a session. */
 #ifndef RD_STREAM_H
 #define RD_STREAM_H
 

@@ -108,7 +108,8 @@ static void test_errors(void)
     expect_error("", 0, RG_EINVAL, "body: empty, expected a JSON object");
     expect_error("[]", 0, RG_EINVAL, "body: expected a JSON object, got a list");
     expect_error("{}", 0, RG_EINVAL, "inputs: missing, expected a list of tensors");
-    expect_error("{\"inputs\":{}}", 0, RG_EINVAL, "inputs: expected a list of tensors, got an object");
+    expect_error("{\"inputs\":{}}", 0, RG_EINVAL,
+                 "inputs: expected a list of tensors, got an object");
     expect_error("{\"inputs\":[]}", 0, RG_EINVAL, "inputs: missing the \"actor\" tensor");
     expect_error("{\"inputs\":[1]}", 0, RG_EINVAL, "inputs[0]: expected an object, got a number");
     expect_error("{\"id\":5,\"inputs\":[]}", 0, RG_EINVAL, "id: expected a string, got a number");

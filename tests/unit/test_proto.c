@@ -87,14 +87,13 @@ static int run_req(const char *body, int joints, int seeded, const pj_limits *li
 static const pj_limits LIM = {1 << 24, 1024, 0, 0};
 
 /* code_: the rg_status the codec refuses with (RG_EINVAL, RG_ERANGE) */
-#define EXPECT_ERR(body, code_, msg)                                                      \
-    do {                                                                                  \
-        pj_error e_;                                                                      \
-        int rc_ = run_req((body), J8, -1, &LIM, &e_);                                     \
-        CHECK(rc_ == -1, "rc %d for %s", rc_, (body));                                    \
-        CHECK(e_.code == (code_), "code %d for %s", e_.code, (body));                     \
-        CHECK(strcmp(e_.message, (msg)) == 0, "message \"%s\", want \"%s\"", e_.message,   \
-              (msg));                                                                     \
+#define EXPECT_ERR(body, code_, msg)                                                               \
+    do {                                                                                           \
+        pj_error e_;                                                                               \
+        int rc_ = run_req((body), J8, -1, &LIM, &e_);                                              \
+        CHECK(rc_ == -1, "rc %d for %s", rc_, (body));                                             \
+        CHECK(e_.code == (code_), "code %d for %s", e_.code, (body));                              \
+        CHECK(strcmp(e_.message, (msg)) == 0, "message \"%s\", want \"%s\"", e_.message, (msg));   \
     } while (0)
 
 /* ---- request parsing --------------------------------------------------------- */
@@ -331,7 +330,8 @@ static void test_shape_errors(void)
 
     /* empty and missing */
     EXPECT_ERR("{\"actor\":[]}", RG_EINVAL, "actor: expected a non-empty list of frames");
-    EXPECT_ERR("{\"model\":\"hh8\"}", RG_EINVAL, "actor: missing, expected a non-empty list of frames");
+    EXPECT_ERR("{\"model\":\"hh8\"}", RG_EINVAL,
+               "actor: missing, expected a non-empty list of frames");
     EXPECT_ERR("{\"actor\":[[]]}", RG_EINVAL, "actor[0]: expected 8 joints, got 0");
 
     /* too many frames: 413, checked before anything is decoded */
@@ -409,7 +409,8 @@ static void test_model_and_return(void)
                "return[0]: unknown output \"Classes\", expected classes or attention");
     EXPECT_ERR("{\"return\":\"classes\"}", RG_EINVAL,
                "return: expected a list of outputs (classes, attention), got a string");
-    EXPECT_ERR("{\"return\":[\"classes\",3]}", RG_EINVAL, "return[1]: expected a string, got a number");
+    EXPECT_ERR("{\"return\":[\"classes\",3]}", RG_EINVAL,
+               "return[1]: expected a string, got a number");
     /* user text in a message is escaped and cut short */
     EXPECT_ERR("{\"return\":[\"a\\\"b\\n\\u0001\\\\\"]}", RG_EINVAL,
                "return[0]: unknown output \"a\\\"b\\x0a\\x01\\\\\", expected classes or attention");
@@ -720,8 +721,8 @@ static void test_encode_error(void)
     /* a pj_error: the code and the message, formatted once */
     {
         pj_error e;
-        CHECK(pj_fail(&e, RG_ERANGE, "actor: %d frames, more than the limit of %d", 5000,
-                      1024) == -1 &&
+        CHECK(pj_fail(&e, RG_ERANGE, "actor: %d frames, more than the limit of %d", 5000, 1024) ==
+                      -1 &&
                   e.code == RG_ERANGE &&
                   strcmp(e.message, "actor: 5000 frames, more than the limit of 1024") == 0,
               "%d %s", e.code, e.message);
