@@ -88,22 +88,13 @@ static int check_sizes(int D, int H, int N, char *err, size_t errlen)
     return 0;
 }
 
-/* The skeleton's name: one name, checked as class names are. */
-static int check_skeleton_name(const char *what, const char *skeleton, char *err, size_t errlen)
-{
-    char msg[160];
-    if (rg_names_check(what, &skeleton, 1, msg, sizeof msg) < 0) /* "WHAT[0]: ..." */
-        return rg_fail(err, errlen, "%s%s", what, strchr(msg, ':'));
-    return 0;
-}
-
 /* A classifier with its layout and a zeroed buffer. */
 static rg_classifier *cls_alloc(const char *skeleton, int D, int H, const char *const *classes,
                                 int N, char *err, size_t errlen)
 {
     rg_blas_single_thread(); /* as rg_model_alloc: BLAS on the caller */
     if (check_sizes(D, H, N, err, errlen) < 0 ||
-        check_skeleton_name("skeleton", skeleton, err, errlen) < 0 ||
+        rg_name_check("skeleton", skeleton, err, errlen) < 0 ||
         rg_names_check("classes", classes, N, err, errlen) < 0)
         return NULL;
     rg_classifier *c = calloc(1, sizeof *c);
@@ -264,7 +255,7 @@ static int read_meta(const st_file *f, cls_meta *cm, char *err, size_t errlen)
         return rg_fail(err, errlen, "metadata format: \"%s\", expected \"%s\"",
                        st_printable(v, pbuf, sizeof pbuf), RG_CLS_FORMAT);
     if (!(cm->skeleton = rg_tf_meta_need(f, "skeleton", err, errlen)) ||
-        check_skeleton_name("metadata skeleton", cm->skeleton, err, errlen) < 0)
+        rg_name_check("metadata skeleton", cm->skeleton, err, errlen) < 0)
         return RG_EINVAL;
     const char *cls = rg_tf_meta_need(f, "classes", err, errlen);
     if (!cls ||

@@ -4,19 +4,30 @@
 
 #include <cjson/cJSON.h>
 
+#include <stdio.h>
 #include <string.h>
+
+int rg_name_check(const char *what, const char *s, char *err, size_t errlen)
+{
+    size_t len = s ? strlen(s) : 0;
+    if (len == 0 || len >= RG_NAME_LEN)
+        return rg_fail(err, errlen, "%s: expected a name of 1..%d characters", what,
+                       RG_NAME_LEN - 1);
+    for (size_t i = 0; i < len; i++)
+        if ((unsigned char)s[i] < 0x20 || s[i] == 0x7f)
+            return rg_fail(err, errlen, "%s: control character in the name", what);
+    return 0;
+}
 
 int rg_names_check(const char *what, const char *const *names, int n, char *err, size_t errlen)
 {
     for (int k = 0; k < n; k++) {
         const char *s = names[k];
-        size_t len = s ? strlen(s) : 0;
-        if (len == 0 || len >= RG_NAME_LEN)
-            return rg_fail(err, errlen, "%s[%d]: expected a name of 1..%d characters", what, k,
-                           RG_NAME_LEN - 1);
-        for (size_t i = 0; i < len; i++)
-            if ((unsigned char)s[i] < 0x20 || s[i] == 0x7f)
-                return rg_fail(err, errlen, "%s[%d]: control character in the name", what, k);
+        char item[64];
+        snprintf(item, sizeof item, "%s[%d]", what, k);
+        int rc = rg_name_check(item, s, err, errlen);
+        if (rc < 0)
+            return rc;
         for (int j = 0; j < k; j++)
             if (strcmp(names[j], s) == 0)
                 return rg_fail(err, errlen, "%s[%d]: \"%s\" appears twice", what, k, s);

@@ -7,6 +7,9 @@
 
 #include <stddef.h>
 
+/* One name: 1..RG_NAME_LEN-1 bytes without control characters; RG_EINVAL
+ * "WHAT: expected a name of 1..47 characters" if not. */
+int rg_name_check(const char *what, const char *s, char *err, size_t errlen);
 /* n names: each 1..RG_NAME_LEN-1 bytes without control characters (names
  * end up in JSON answers and log lines), none twice.  RG_EINVAL naming the
  * first bad one: "classes[2]: \"a\" appears twice" (what = "classes"). */
