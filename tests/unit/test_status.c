@@ -126,7 +126,8 @@ static void test_workspace_and_react(void)
     CHECK(rc == RG_OK, "%d %s", rc, err);
     rg_reaction_free(&r);
     const rg_real *actors[3] = {actor, actor, actor};
-    rc = rg_react_batch(m, ws, 3, 4, actors, NULL, -1, 0, &r, err, sizeof err);
+    rg_reaction rs[3]; /* out has n entries, whatever the outcome */
+    rc = rg_react_batch(m, ws, 3, 4, actors, NULL, -1, 0, rs, err, sizeof err);
     CHECK(rc == RG_ERANGE && strstr(err, "batch: 3 sequences"), "%d %s", rc, err);
     rg_real flat[J * 3] = {0};
     rc = rg_react(m, ws, 1, flat, NULL, -1, 0, &r, err, sizeof err);
