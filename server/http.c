@@ -158,9 +158,9 @@ static const char *mhd_error_text(unsigned status, const char *log)
     }
 }
 
-/* Default visibility: objects are compiled with -fvisibility=hidden (only
- * libreact's API is exported), and a hidden definition is not in the
- * executable's dynamic symbol table, where libmicrohttpd's call must find it. */
+/* Default visibility: the build hides every symbol (-fvisibility=hidden),
+ * and a hidden definition is not in the executable's dynamic symbol table,
+ * so libmicrohttpd's PLT would bind to its own. */
 __attribute__((visibility("default"))) enum MHD_Result
 MHD_queue_response(struct MHD_Connection *connection, unsigned int status_code,
                    struct MHD_Response *response)
