@@ -5,7 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-void rd_quote(char *out, size_t cap, const char *s) { pj_quote(out, cap, s, 64); }
+void rd_quote(char *out, size_t cap, const char *s) { pj_quote(out, cap, s ? s : "", 64); }
 
 void rd_reply(http_req *rq, int status, const char *ctype, char *body, size_t len)
 {
