@@ -128,10 +128,16 @@ f64:
 portable:
 	$(MAKE) B=build-portable SIMD= all
 
-clean:
-	rm -rf build build-asan build-f64 build-fuzz build-portable
+# reactgan train over MPI ranks (Debian's openmpi-bin, libopenmpi-dev;
+# docs/training.md), in build-mpi/: mpicc, and RG_MPI for model/tool/dist.c.
+# The library is the same; only the tool talks to MPI.
+mpi:
+	$(MAKE) B=build-mpi CC=mpicc OPT="-O2 -DRG_MPI" build-mpi/reactgan
 
-.PHONY: all test unit asan f64 portable clean
+clean:
+	rm -rf build build-asan build-f64 build-fuzz build-portable build-mpi
+
+.PHONY: all test unit asan f64 portable mpi clean
 
 # ---- installing -------------------------------------------------------------
 # `make install PREFIX=/usr/local DESTDIR=`: the public header, the static and

@@ -43,6 +43,7 @@ struct rg_trainer {
     int max_b, T, n_workers;
     worker w[RG_MAX_THREADS];
     rg_real *grad, *rms; /* full layout */
+    int lost;            /* a distributed reduce failed */
 };
 
 void rg_train_opts_default(rg_train_opts *o)
@@ -369,23 +370,50 @@ static void *worker_run(void *arg)
     return NULL;
 }
 
-/* Splits the batch over the workers, runs them, sums losses and gradients. */
-static void run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_grad,
-                        int g_fresh, rg_losses *sum)
+/* The loss sums a distributed reduce carries after the gradient. */
+enum { N_LOSS = 9 };
+
+static void losses_pack(const rg_losses *l, double *v)
 {
-    int nw = tr->n_workers < b->B ? tr->n_workers : b->B;
+    const double t[N_LOSS] = {l->d_adv, l->d_cls, l->g_adv, l->g_cls, l->skl,
+                              l->con,   l->l1,    l->vel,   l->att};
+    memcpy(v, t, sizeof t);
+}
+
+static void losses_unpack(const double *v, rg_losses *l)
+{
+    l->d_adv = v[0], l->d_cls = v[1], l->g_adv = v[2], l->g_cls = v[3], l->skl = v[4];
+    l->con = v[5], l->l1 = v[6], l->vel = v[7], l->att = v[8];
+}
+
+/* Splits this rank's share of the batch over the workers, runs them, sums
+ * losses and gradients (over the ranks too, when distributed).  -1 when a
+ * distributed reduce failed. */
+static int run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_grad,
+                       int g_fresh, rg_losses *sum)
+{
+    int first = 0, count = b->B;
+    if (tr->o.n_ranks > 1) /* the rank's slice, then the threads' slices of it */
+        rg_pool_slice(b->B, tr->o.n_ranks, tr->o.rank, &first, &count);
+    if (count < 0)
+        count = 0;
+    int nw = tr->n_workers < count ? tr->n_workers : count;
     for (int i = 0; i < nw; i++) {
         worker *wk = &tr->w[i];
         wk->tr = tr;
         wk->batch = b;
-        rg_pool_slice(b->B, nw, i, &wk->first, &wk->count);
+        rg_pool_slice(count, nw, i, &wk->first, &wk->count);
+        wk->first += first;
         wk->which = which;
         wk->want_grad = want_grad;
         wk->g_fresh = g_fresh;
     }
-    rg_pool_run(tr->w, sizeof tr->w[0], rg_pool_busy(b->B, nw), worker_run);
+    for (int i = nw; i < tr->n_workers; i++)
+        tr->w[i].count = 0;
+    if (nw > 0)
+        rg_pool_run(tr->w, sizeof tr->w[0], rg_pool_busy(count, nw), worker_run);
     if (which == 2)
-        return;
+        return 0;
     const rg_layout *l = &tr->m->lay;
     size_t lo = which ? l->g_begin : l->d_begin, hi = which ? l->g_end : l->d_end;
     memset(sum, 0, sizeof *sum);
@@ -408,9 +436,20 @@ static void run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_g
             for (size_t j = lo; j < hi; j++)
                 tr->grad[j] += wk->grad[j];
     }
+    if (tr->o.n_ranks > 1) {
+        double v[N_LOSS];
+        losses_pack(sum, v);
+        if (tr->o.reduce(tr->o.reduce_ctx, want_grad ? tr->grad + lo : NULL,
+                         want_grad ? hi - lo : 0, v, N_LOSS) < 0) {
+            tr->lost = 1;
+            return -1;
+        }
+        losses_unpack(v, sum);
+    }
     double inv = 1.0 / b->B;
     sum->d_adv *= inv, sum->d_cls *= inv, sum->g_adv *= inv, sum->g_cls *= inv;
     sum->skl *= inv, sum->con *= inv, sum->l1 *= inv, sum->vel *= inv, sum->att *= inv;
+    return 0;
 }
 
 static double total_d(const rg_train_opts *o, const rg_losses *l)
@@ -428,10 +467,12 @@ static double total_g(const rg_train_opts *o, const rg_losses *l)
            ((o->terms & RG_TERM_ATT) ? o->guide * l->att : 0);
 }
 
+/* NAN when a distributed reduce failed. */
 double rg_trainer_loss_d(rg_trainer *tr, const rg_batch *b, int want_grad, rg_losses *out)
 {
     rg_losses l;
-    run_workers(tr, b, 0, want_grad, 0, &l);
+    if (run_workers(tr, b, 0, want_grad, 0, &l) < 0)
+        return NAN;
     l.total_d = total_d(&tr->o, &l);
     if (out)
         *out = l;
@@ -442,7 +483,8 @@ static double loss_g(rg_trainer *tr, const rg_batch *b, int want_grad, int g_fre
                      rg_losses *out)
 {
     rg_losses l;
-    run_workers(tr, b, 1, want_grad, g_fresh, &l);
+    if (run_workers(tr, b, 1, want_grad, g_fresh, &l) < 0)
+        return NAN;
     l.total_g = total_g(&tr->o, &l);
     if (out)
         *out = l;
@@ -495,13 +537,17 @@ void rg_trainer_set_lr(rg_trainer *tr, double lr, double lr_d)
     tr->o.lr_d = lr_d;
 }
 
-void rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out)
+int rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out)
 {
     rg_losses ld, lg;
     const rg_layout *l = &tr->m->lay;
     rg_trainer_loss_d(tr, b, 1, &ld);
+    if (tr->lost)
+        return -1;
     rmsprop(tr, l->d_begin, l->d_end, tr->o.lr_d > 0 ? tr->o.lr_d : tr->o.lr);
     loss_g(tr, b, 1, 1, &lg); /* G is unchanged since the D step's forward pass */
+    if (tr->lost)
+        return -1;
     rmsprop(tr, l->g_begin, l->g_end, tr->o.lr);
     if (out) {
         *out = lg;
@@ -509,4 +555,5 @@ void rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out)
         out->d_cls = ld.d_cls;
         out->total_d = ld.total_d;
     }
+    return 0;
 }

@@ -36,6 +36,17 @@ typedef struct rg_train_opts {
     int mean_terms;
     loss_con_cfg con;
     int terms;  /* RG_TERM_* in use: ADV and CLS also select L_D's terms */
+    /* Data-parallel training over n_ranks processes (reactgan train built
+     * with MPI, docs/training.md): this process computes the gradient of
+     * its rank's slice of every batch only (rg_pool_slice of the batch over
+     * the ranks, then over this rank's threads), and reduce sums the ranks'
+     * gradients -- and the loss sums, `n_loss` doubles after the gradient --
+     * in rank order, in place, before each update.  n_ranks <= 1: the whole
+     * batch here, reduce unused.  reduce returns 0, or -1 when the job is
+     * lost (the trainer then leaves the step undone). */
+    int rank, n_ranks;
+    int (*reduce)(void *ctx, rg_real *grad, size_t n, double *loss, int n_loss);
+    void *reduce_ctx;
     int causal; /* attention mode of the generator during training */
     int threads;
 } rg_train_opts;
@@ -89,8 +100,10 @@ void rg_trainer_pick_noise(rg_trainer *tr, const rg_batch *b, int K, const rg_re
 /* Learning rates from now on (a schedule sets them every epoch); lr_d <= 0: lr. */
 void rg_trainer_set_lr(rg_trainer *tr, double lr, double lr_d);
 
-/* One D step then one G step; out gets the losses before the updates. */
-void rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out);
+/* One D step then one G step; out gets the losses before the updates.
+ * Returns 0, or -1 when a distributed reduce failed (the job is lost:
+ * the weights are then no longer those of the other ranks). */
+int rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out);
 
 /* RMSprop state, for checkpoints: the mean squares over G and D, in layout. */
 rg_real *rg_trainer_rms(rg_trainer *tr);

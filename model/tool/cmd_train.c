@@ -2,6 +2,7 @@
 #include "augment.h"
 #include "checkpoint.h"
 #include "data.h"
+#include "dist.h"
 #include "metrics.h"
 #include "motion.h"
 #include "opts.h"
@@ -66,6 +67,8 @@ typedef struct train_run {
     int epochs, batch, window, stride, val_stride, holdout, val_subject, every, first_epoch;
     int lr_schedule, warmup, keep_best, select;
     int stop_after; /* stop (with a checkpoint) after this epoch; 0: run to --epochs */
+    int exact_reduce; /* distributed: add the ranks' gradients in rank order (dist.h); else
+                         MPI_Allreduce (--allreduce) */
     int stopped;
     double lr, lr_d, lr_min;
     unsigned long long seed;
@@ -313,7 +316,11 @@ static int train_epoch(train_run *r, rg_losses *mean, char *err, size_t errlen)
             bt.z = r->z;
         }
         rg_losses l;
-        rg_trainer_step(r->tr, &bt, &l);
+        if (rg_trainer_step(r->tr, &bt, &l) < 0) {
+            rg_fail(err, errlen, "rank %d of %d: the job lost a rank (see the MPI message above); "
+                    "the last checkpoint is %s", dist_rank(), dist_size(), r->ckpt_path);
+            goto done;
+        }
         mean->d_adv += l.d_adv, mean->d_cls += l.d_cls, mean->total_d += l.total_d;
         mean->g_adv += l.g_adv, mean->g_cls += l.g_cls, mean->skl += l.skl;
         mean->con += l.con, mean->l1 += l.l1, mean->vel += l.vel, mean->att += l.att;
@@ -454,6 +461,10 @@ static int save_kept(train_run *r, int epoch, const char *why, char *err, size_t
     return rg_model_save(r->m, r->out, err, errlen);
 }
 
+/* In a distributed job, rank 0 alone validates, writes files and prints:
+ * every rank holds the same weights. */
+static int leader(void) { return dist_rank() == 0; }
+
 static int run_epochs(train_run *r, char *err, size_t errlen)
 {
     int causal = r->to.causal;
@@ -467,7 +478,7 @@ static int run_epochs(train_run *r, char *err, size_t errlen)
         if (train_epoch(r, &l, err, errlen) < 0)
             return -1;
         rg_val_report val, test;
-        int have_val = r->val.n > 0, have_test = r->test.n > 0, best = 0;
+        int have_val = leader() && r->val.n > 0, have_test = leader() && r->test.n > 0, best = 0;
         if (have_val && rg_validate(r->m, &r->val, causal, &val, err, errlen) < 0)
             return -1;
         if (have_test && rg_validate(r->m, &r->test, causal, &test, err, errlen) < 0)
@@ -487,20 +498,28 @@ static int run_epochs(train_run *r, char *err, size_t errlen)
             }
         }
         double secs = now() - t0, per = (now() - t_start) / (e + 1 - r->first_epoch);
-        progress(r, e + 1, lr, &l, have_val ? &val : NULL, best, secs, per * (r->epochs - e - 1));
-        curve_line(r, e + 1, lr, secs, &l, have_val ? &val : NULL, have_test ? &test : NULL, best);
+        if (leader()) {
+            progress(r, e + 1, lr, &l, have_val ? &val : NULL, best, secs,
+                     per * (r->epochs - e - 1));
+            curve_line(r, e + 1, lr, secs, &l, have_val ? &val : NULL, have_test ? &test : NULL,
+                       best);
+        }
         int stop = r->stop_after && e + 1 == r->stop_after && e + 1 < r->epochs;
-        if (((r->every && (e + 1) % r->every == 0) || e + 1 == r->epochs || stop) &&
+        if (leader() && ((r->every && (e + 1) % r->every == 0) || e + 1 == r->epochs || stop) &&
             save_ckpt(r, e + 1, err, errlen) < 0)
             return -1;
-        if (stop) {
+        if (stop && leader()) {
             fprintf(stderr, "train: stopped after epoch %d of %d; continue with --resume %s\n",
                     e + 1, r->epochs, r->ckpt_path);
             r->stopped = 1;
             return 0;
         }
+        if (stop) {
+            r->stopped = 1;
+            return 0;
+        }
     }
-    if (r->keep_best && r->best_epoch)
+    if (!leader() || (r->keep_best && r->best_epoch))
         return 0; /* the kept epoch is already in OUT */
     return save_kept(r, r->epochs, "the last", err, errlen);
 }
@@ -665,6 +684,16 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
     if (!r->m)
         return -1;
     r->to.causal = rg_model_config(r->m)->attention == RG_ATT_CAUSAL;
+    if (dist_size() > 1) { /* every rank its slice of every batch (dist.h) */
+        r->to.rank = dist_rank();
+        r->to.n_ranks = dist_size();
+        r->to.reduce = dist_reduce;
+        r->exact_reduce = opts_get(o, "--allreduce") == NULL;
+        r->to.reduce_ctx = &r->exact_reduce;
+        if (r->batch < dist_size())
+            return rg_fail(err, errlen, "--batch %d: fewer windows than the job's %d ranks",
+                           r->batch, dist_size());
+    }
     if (make_sets(r, err, errlen) < 0)
         return -1;
     if (!resume && !opts_get(o, "--model") && set_stats(r, err, errlen) < 0)
@@ -708,7 +737,7 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
         snprintf(curve, sizeof curve, "%s.curve.jsonl", r->out);
         cp = curve;
     }
-    if (strcmp(cp, "none") != 0 && open_curve(r, cp, resume != NULL, err, errlen) < 0)
+    if (leader() && strcmp(cp, "none") != 0 && open_curve(r, cp, resume != NULL, err, errlen) < 0)
         return -1;
     return 0;
 }
@@ -785,6 +814,11 @@ int cmd_train(int argc, char **argv)
          "stop after epoch E with a checkpoint, to go on later with --resume (0: run to --epochs)", NULL},
         {"--seed", NULL, "S", "1", "seed of the weights, the shuffling and the augmentation", NULL},
         {"--threads", NULL, "N", "2", "threads (the batch is split between them)", NULL},
+        {"--allreduce", NULL, NULL, NULL,
+         "MPI jobs: sum the ranks' gradients with MPI_Allreduce (less traffic for many ranks; "
+         "reproducible for a given rank count) instead of in rank order (exactly one process with "
+         "as many threads)",
+         NULL},
         {0},
     };
     int rc = opts_parse("usage: reactgan train --data DIR --format hh|sbu [--model FILE | "
@@ -802,6 +836,10 @@ int cmd_train(int argc, char **argv)
     r.out = opts_get(o, "--out");
     snprintf(r.ckpt_path, sizeof r.ckpt_path, "%s.ckpt", r.out);
     int status = 1;
+    if (dist_init(NULL, NULL, err, sizeof err) < 0) {
+        fprintf(stderr, "reactgan: %s\n", err);
+        return 1;
+    }
     if (setup(o, &r, argc, argv, err, sizeof err) < 0)
         goto done;
     const char *sk = opts_get(o, "--skeleton");
@@ -809,25 +847,35 @@ int cmd_train(int argc, char **argv)
         snprintf(err, sizeof err, "--skeleton %s, but the data is %s", sk, r.ds.skeleton);
         goto done;
     }
-    fprintf(stderr, "train: %d windows of %d frames (%d validation%s), batch %d, %d threads, %zu "
-                    "parameters%s\n",
-            r.train.n, r.window, r.val.n, r.test.n ? ", held-out test reported" : "", r.batch,
-            r.to.threads, rg_model_param_count(r.m),
-            rg_augment_active(&r.aug) ? ", augmented every epoch" : "");
+    if (leader())
+        fprintf(stderr, "train: %d windows of %d frames (%d validation%s), batch %d, %d threads, %zu "
+                        "parameters%s\n",
+                r.train.n, r.window, r.val.n, r.test.n ? ", held-out test reported" : "", r.batch,
+                r.to.threads, rg_model_param_count(r.m),
+                rg_augment_active(&r.aug) ? ", augmented every epoch" : "");
+    if (leader() && dist_size() > 1)
+        fprintf(stderr, "train: %d ranks (%s), each %d thread%s on its slice of every batch; "
+                        "gradients summed by %s\n",
+                dist_size(), dist_library(), r.to.threads, r.to.threads == 1 ? "" : "s",
+                r.exact_reduce ? "rank order (exact)" : "MPI_Allreduce");
     if (run_epochs(&r, err, sizeof err) < 0)
         goto done;
     if (r.stopped) {
         status = 0;
         goto done;
     }
-    if (r.keep_best && r.best_epoch)
+    if (leader() && r.keep_best && r.best_epoch)
         fprintf(stderr, "train: kept epoch %d (best validation %s %.4f)\n", r.best_epoch,
                 r.select == SEL_AFD ? "AFD" : "motion score", r.best_score);
-    report_baseline(&r);
+    if (leader())
+        report_baseline(&r);
     status = 0;
 done:
     if (status)
-        fprintf(stderr, "reactgan: %s\n", err);
+        fprintf(stderr, "reactgan: %s%s\n", dist_size() > 1 ? "rank failed: " : "", err);
     run_free(&r);
+    if (status && dist_size() > 1)
+        dist_abort(status); /* the other ranks would wait for this one forever */
+    dist_finalize();
     return status;
 }
