@@ -24,8 +24,8 @@ cd "$(dirname "$0")/.."
 RUNS=${1:-runs}
 DATA=${DATA:-../shared/data/hh}
 EPOCHS=${EPOCHS:-100}       # the shipped models
-CV_EPOCHS=${CV_EPOCHS:-100} # the folds, at CV_STRIDE
-LEVER_EPOCHS=${LEVER_EPOCHS:-40}
+CV_EPOCHS=${CV_EPOCHS:-60}  # the folds, at CV_STRIDE
+LEVER_EPOCHS=${LEVER_EPOCHS:-25}
 CV_STRIDE=${CV_STRIDE:-10}
 CLS_EPOCHS=${CLS_EPOCHS:-20}
 THREADS=${THREADS:-1}
@@ -49,6 +49,10 @@ declare -A RECIPE=(
     [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
 )
 SHIPPED=(hh8 hh8-seeded hh8-online hh8-sampled)
+# The recipes the folds run (CV_RECIPES="..." to choose): hh8-sampled's
+# variety loss makes three forward passes a window (4x the time of hh8), more
+# than two cores give in a session, so it is not among the defaults.
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
@@ -79,6 +83,8 @@ declare -A LEVER=(
 )
 LEVERS=(z_ref z_cosine z_guide z_vel z_swap_warp z_mirror z_mean_terms z_teacher z_noise
         s_ref s_cosine s_anchored s_vel s_guide s_swap_warp s_mean_terms s_teacher s_best_val)
+# LEVER_SET="z_ref z_guide" runs some of them (two invocations can share the list)
+read -r -a LEVER_RUN <<< "${LEVER_SET:-${LEVERS[*]}}"
 
 # ---- running ----------------------------------------------------------------
 now() { date +%s; }
@@ -112,7 +118,7 @@ pool() {
 }
 
 if [[ " $STAGES " == *" cv "* ]]; then
-    for c in "${SHIPPED[@]}"; do
+    for c in "${CV_SET[@]}"; do
         mkdir -p "$RUNS/$c"
         for k in 1 2 3 4 5; do
             # shellcheck disable=SC2086
@@ -124,7 +130,7 @@ if [[ " $STAGES " == *" cv "* ]]; then
 fi
 
 if [[ " $STAGES " == *" levers "* ]]; then
-    for c in "${LEVERS[@]}"; do
+    for c in "${LEVER_RUN[@]}"; do
         mkdir -p "$RUNS/levers/$c"
         for k in 1 2 3 4 5; do
             # shellcheck disable=SC2086
@@ -178,7 +184,7 @@ fi
 
 if [[ " $STAGES " == *" eval "* ]]; then
     models=""
-    for c in "${SHIPPED[@]}"; do models+="${models:+,}$c=$RUNS/$c/fold{k}.safetensors"; done
+    for c in "${CV_SET[@]}"; do models+="${models:+,}$c=$RUNS/$c/fold{k}.safetensors"; done
     "$TOOL" eval --data "$DATA" --format hh --models "$models" \
         --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/eval.json" | tee "$RUNS/eval.txt"
     if [ -d "$RUNS/levers" ]; then
@@ -201,8 +207,8 @@ if [[ " $STAGES " == *" plot "* ]]; then
     curves=() folds=()
     for c in "${SHIPPED[@]}"; do
         curves+=("$RUNS/ship/$c.safetensors.curve.jsonl")
-        folds+=("$RUNS/$c/fold5.safetensors.curve.jsonl")
     done
+    for c in "${CV_SET[@]}"; do folds+=("$RUNS/$c/fold5.safetensors.curve.jsonl"); done
     "$PY" scripts/plot_curves.py "${curves[@]}" -o docs/img/curves-shipped.png
     "$PY" scripts/plot_curves.py "${folds[@]}" -o docs/img/curves-fold5.png
 fi
