@@ -9,8 +9,8 @@ SIMD    ?= -mavx2 -mfma
 B       ?= build
 PKG_CONFIG ?= pkg-config
 
-# The version is model/react.h's RG_VERSION_*; the SONAME carries the major.
-rg_version_part = $(shell sed -n 's/^\#define RG_VERSION_$(1) \([0-9][0-9]*\)$$/\1/p' model/react.h)
+# The version is model/core/react.h's RG_VERSION_*; the SONAME carries the major.
+rg_version_part = $(shell sed -n 's/^\#define RG_VERSION_$(1) \([0-9][0-9]*\)$$/\1/p' model/core/react.h)
 MAJOR   := $(call rg_version_part,MAJOR)
 VERSION := $(MAJOR).$(call rg_version_part,MINOR).$(call rg_version_part,PATCH)
 
@@ -44,23 +44,28 @@ SERVER_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(SERVER_PKGS) 2>/dev/null)
 SERVER_LIBS := $(or $(shell $(PKG_CONFIG) --libs $(SERVER_PKGS) 2>/dev/null),-lmicrohttpd)
 LDLIBS  += $(TOOL_LIBS) $(LIB_LIBS)
 
+# The library's folders (docs/architecture.md): each is an -I directory, so
+# that includes stay bare names ("lstm.h").
+MODEL_DIRS := core nn infer train data eval
+
 # -fvisibility=hidden: the shared library exports what model/react.h marks
 # RG_API and nothing else (tests/install checks the list); static linking
 # (the tools, the tests) sees every symbol as before.  -MMD -MP: each object
 # depends on the headers it includes, listed in its .d file.
 RG_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(SIMD) \
              -Wall -Wextra -Werror -Wshadow -Wno-unused-function -fPIC -fvisibility=hidden \
-             -Imodel -Iproto $(DEP_CFLAGS)
+             $(addprefix -Imodel/,$(MODEL_DIRS)) -Iproto $(DEP_CFLAGS)
 ALL_CFLAGS = $(CFLAGS) $(RG_CFLAGS) $(CPPFLAGS)
 DEPFLAGS   = -MMD -MP -MF $(basename $@).d
 
-LIB_SRC   := $(wildcard model/*.c)
+LIB_SRC   := $(foreach d,$(MODEL_DIRS),$(wildcard model/$(d)/*.c))
 PROTO_SRC := $(wildcard proto/*.c)
 LIB_OBJ   := $(LIB_SRC:%.c=$(B)/%.o) $(PROTO_SRC:%.c=$(B)/%.o)
-TOOL_SRC  := $(wildcard model/tool/*.c)
+TOOL_SRC  := $(wildcard tools/reactgan/*.c)
 TEST_SRC  := $(wildcard tests/unit/test_*.c)
 TESTS     := $(TEST_SRC:tests/unit/%.c=$(B)/tests/%)
-HDRS      := $(wildcard model/*.h proto/*.h model/tool/*.h server/*.h tests/unit/*.h)
+HDRS      := $(foreach d,$(MODEL_DIRS),$(wildcard model/$(d)/*.h)) \
+             $(wildcard proto/*.h tools/reactgan/*.h server/*.h tests/unit/*.h)
 
 SERVER_SRC := $(wildcard server/*.c)
 SERVER     := $(if $(SERVER_SRC),$(B)/reactd)
@@ -129,7 +134,7 @@ portable:
 	$(MAKE) B=build-portable SIMD= all
 
 # reactgan train over MPI ranks (Debian's openmpi-bin, libopenmpi-dev;
-# docs/training.md), in build-mpi/: mpicc, and RG_MPI for model/tool/dist.c.
+# docs/training.md), in build-mpi/: mpicc, and RG_MPI for tools/reactgan/dist.c.
 # The library is the same; only the tool talks to MPI.
 mpi:
 	$(MAKE) B=build-mpi CC=mpicc OPT="-O2 -DRG_MPI" build-mpi/reactgan
@@ -160,7 +165,7 @@ install: $(LIB_A) $(LIB_SOS) $(PROGRAMS) model/libreact.pc.in
 	    -e 's|@REQUIRES@|$(LIB_PKGS)|' model/libreact.pc.in > $(B)/lib$(LIBNAME).pc
 	install -d $(DESTDIR)$(BINDIR) $(DESTDIR)$(LIBDIR) $(DESTDIR)$(PC_DIR) \
 	    $(DESTDIR)$(INCLUDEDIR)/libreact $(DESTDIR)$(MODEL_DIR)
-	install -m 644 model/react.h $(DESTDIR)$(INCLUDEDIR)/libreact/react.h
+	install -m 644 model/core/react.h $(DESTDIR)$(INCLUDEDIR)/libreact/react.h
 	install -m 644 $(LIB_A) $(DESTDIR)$(LIBDIR)/
 	install -m 755 $(LIB_SO) $(DESTDIR)$(LIBDIR)/
 	ln -sf $(notdir $(LIB_SO)) $(DESTDIR)$(LIBDIR)/$(SONAME)
@@ -271,7 +276,7 @@ bench-peer: $(BENCH_DIR)/bench $(BENCH_MODEL)
 .PHONY: bench bench-peer
 
 # The header dependencies -MMD wrote (none before the first build).
--include $(wildcard $(B)/model/*.d $(B)/model/tool/*.d $(B)/proto/*.d $(B)/server/*.d \
+-include $(wildcard $(B)/model/*/*.d $(B)/tools/reactgan/*.d $(B)/proto/*.d $(B)/server/*.d \
                     $(B)/tests/*.d $(B)/examples/*.d $(B)/bench/*.d)
 %.d: ;
 .PRECIOUS: %.d

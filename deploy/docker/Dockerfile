@@ -20,6 +20,7 @@ RUN apt-get update \
 WORKDIR /src
 COPY Makefile ./
 COPY model/ model/
+COPY tools/ tools/
 COPY proto/ proto/
 COPY server/ server/
 COPY clients/web/ clients/web/
