@@ -25,28 +25,40 @@ LIBNAME := react
 PC_CFLAGS :=
 endif
 
-# Dependencies by their pkg-config names: the library's, the tool's (the
-# attention PNGs), the daemon's.  Without pkg-config, plain -l flags.
-LIB_PKGS    := libcjson nettle openblas
+# Dependencies by their pkg-config names: libreact's (inference: cJSON for
+# the model files, OpenBLAS), the codecs' (libreact-proto: cJSON, nettle for
+# the WebSocket handshake), the tool's (the attention PNGs), the daemon's.
+# libreact-train needs nothing more than libreact.  Without pkg-config, plain
+# -l flags.
+LIB_PKGS    := libcjson openblas
+PROTO_PKGS  := libcjson nettle
 TOOL_PKGS   := libpng
 SERVER_PKGS := libmicrohttpd
-ifeq ($(shell $(PKG_CONFIG) --exists $(LIB_PKGS) $(TOOL_PKGS) && echo yes),yes)
-DEP_CFLAGS  := $(shell $(PKG_CONFIG) --cflags $(LIB_PKGS) $(TOOL_PKGS))
+ifeq ($(shell $(PKG_CONFIG) --exists $(LIB_PKGS) $(PROTO_PKGS) $(TOOL_PKGS) && echo yes),yes)
+DEP_CFLAGS  := $(shell $(PKG_CONFIG) --cflags $(LIB_PKGS) $(PROTO_PKGS) $(TOOL_PKGS))
 LIB_LIBS    := $(shell $(PKG_CONFIG) --libs $(LIB_PKGS)) -lm -lpthread
+PROTO_LIBS  := $(shell $(PKG_CONFIG) --libs $(PROTO_PKGS))
 TOOL_LIBS   := $(shell $(PKG_CONFIG) --libs $(TOOL_PKGS))
 else
-$(warning $(PKG_CONFIG) does not know $(LIB_PKGS) $(TOOL_PKGS): using plain -l flags)
+$(warning $(PKG_CONFIG) does not know $(LIB_PKGS) $(PROTO_PKGS) $(TOOL_PKGS): using plain -l flags)
 DEP_CFLAGS  := -I/usr/include/x86_64-linux-gnu
-LIB_LIBS    := -lcjson -lnettle -lopenblas -lm -lpthread
+LIB_LIBS    := -lcjson -lopenblas -lm -lpthread
+PROTO_LIBS  := -lcjson -lnettle
 TOOL_LIBS   := -lpng
 endif
 SERVER_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(SERVER_PKGS) 2>/dev/null)
 SERVER_LIBS := $(or $(shell $(PKG_CONFIG) --libs $(SERVER_PKGS) 2>/dev/null),-lmicrohttpd)
-LDLIBS  += $(TOOL_LIBS) $(LIB_LIBS)
+# What a program over all three libraries links (the tool, the unit tests).
+LDLIBS  += $(TOOL_LIBS) $(PROTO_LIBS) $(LIB_LIBS)
 
 # The library's folders (docs/architecture.md): each is an -I directory, so
-# that includes stay bare names ("lstm.h").
-MODEL_DIRS := core nn infer train data eval
+# that includes stay bare names ("lstm.h").  core, nn and infer are libreact
+# (what an embedder links: inference, streaming, model files, the synthetic
+# actors); train, data and eval are libreact-train (training, the dataset
+# loaders, the metrics), for the tool and the tests.
+REACT_DIRS := core nn infer
+TRAIN_DIRS := train data eval
+MODEL_DIRS := $(REACT_DIRS) $(TRAIN_DIRS)
 
 # -fvisibility=hidden: the shared library exports what model/react.h marks
 # RG_API and nothing else (tests/install checks the list); static linking
@@ -58,9 +70,13 @@ RG_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(SIMD) \
 ALL_CFLAGS = $(CFLAGS) $(RG_CFLAGS) $(CPPFLAGS)
 DEPFLAGS   = -MMD -MP -MF $(basename $@).d
 
-LIB_SRC   := $(foreach d,$(MODEL_DIRS),$(wildcard model/$(d)/*.c))
+REACT_SRC := $(foreach d,$(REACT_DIRS),$(wildcard model/$(d)/*.c))
+TRAIN_SRC := $(foreach d,$(TRAIN_DIRS),$(wildcard model/$(d)/*.c))
+LIB_SRC   := $(REACT_SRC) $(TRAIN_SRC)
 PROTO_SRC := $(wildcard proto/*.c)
-LIB_OBJ   := $(LIB_SRC:%.c=$(B)/%.o) $(PROTO_SRC:%.c=$(B)/%.o)
+LIB_OBJ   := $(REACT_SRC:%.c=$(B)/%.o)
+TRAIN_OBJ := $(TRAIN_SRC:%.c=$(B)/%.o)
+PROTO_OBJ := $(PROTO_SRC:%.c=$(B)/%.o)
 TOOL_SRC  := $(wildcard tools/reactgan/*.c)
 TEST_SRC  := $(wildcard tests/unit/test_*.c)
 TESTS     := $(TEST_SRC:tests/unit/%.c=$(B)/tests/%)
@@ -71,11 +87,15 @@ SERVER_SRC := $(wildcard server/*.c)
 SERVER     := $(if $(SERVER_SRC),$(B)/reactd)
 
 LIB_A   := $(B)/lib$(LIBNAME).a
+TRAIN_A := $(B)/lib$(LIBNAME)-train.a
+PROTO_A := $(B)/lib$(LIBNAME)-proto.a
+# Link order: a library before the ones it uses.
+ALL_A   := $(TRAIN_A) $(PROTO_A) $(LIB_A)
 SONAME  := lib$(LIBNAME).so.$(MAJOR)
 LIB_SO  := $(B)/lib$(LIBNAME).so.$(VERSION)
 LIB_SOS := $(LIB_SO) $(B)/$(SONAME) $(B)/lib$(LIBNAME).so
 
-all: $(LIB_A) $(LIB_SOS) $(B)/reactgan $(SERVER) $(TESTS)
+all: $(ALL_A) $(LIB_SOS) $(B)/reactgan $(SERVER) $(TESTS)
 
 # An object whose .d is missing (a build dir from before -MMD) is made
 # again: the empty rule `%.d: ;` at the end "makes" the missing .d.
@@ -86,6 +106,14 @@ $(B)/%.o: %.c $(B)/%.d
 $(B)/server/%.o: ALL_CFLAGS += $(SERVER_CFLAGS)
 
 $(LIB_A): $(LIB_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(TRAIN_A): $(TRAIN_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(PROTO_A): $(PROTO_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 
@@ -101,16 +129,17 @@ $(B)/$(SONAME): $(LIB_SO)
 $(B)/lib$(LIBNAME).so: $(B)/$(SONAME)
 	ln -sf $(SONAME) $@
 
-$(B)/reactgan: $(TOOL_SRC:%.c=$(B)/%.o) $(LIB_A)
+$(B)/reactgan: $(TOOL_SRC:%.c=$(B)/%.o) $(ALL_A)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
 
-# The daemon: server/*.c over libreact and libmicrohttpd.
-$(B)/reactd: $(SERVER_SRC:%.c=$(B)/%.o) $(LIB_A)
-	$(CC) $(LDFLAGS) -o $@ $^ $(SERVER_LIBS) $(LDLIBS)
+# The daemon: server/*.c over libreact, the codecs and libmicrohttpd (no
+# training, no loaders, no libpng).
+$(B)/reactd: $(SERVER_SRC:%.c=$(B)/%.o) $(PROTO_A) $(LIB_A)
+	$(CC) $(LDFLAGS) -o $@ $^ $(SERVER_LIBS) $(PROTO_LIBS) $(LIB_LIBS)
 
-$(B)/tests/%: tests/unit/%.c $(LIB_A) $(B)/tests/%.d
+$(B)/tests/%: tests/unit/%.c $(ALL_A) $(B)/tests/%.d
 	@mkdir -p $(dir $@)
-	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -Itests/unit -Iserver -o $@ $< $(LIB_A) $(LDFLAGS) $(LDLIBS)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -Itests/unit -Iserver -o $@ $< $(ALL_A) $(LDFLAGS) $(LDLIBS)
 
 # Unit tests in the normal build, the double-precision build, the sanitizer
 # build, then the integration tests.  tests/run adds up "N passed, M failed".
@@ -240,9 +269,9 @@ EXAMPLES := $(patsubst clients/c/%.c,$(B)/examples/%,$(wildcard clients/c/*.c))
 all: $(EXAMPLES)
 examples: $(EXAMPLES)
 
-$(B)/examples/%: clients/c/%.c $(LIB_A) $(B)/examples/%.d
+$(B)/examples/%: clients/c/%.c $(PROTO_A) $(LIB_A) $(B)/examples/%.d
 	@mkdir -p $(dir $@)
-	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(LIB_A) $(LDFLAGS) $(LDLIBS)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(PROTO_A) $(LIB_A) $(LDFLAGS) $(PROTO_LIBS) $(LIB_LIBS)
 
 .PHONY: examples
 
@@ -258,9 +287,9 @@ BENCH_DATA  ?= ../shared/data/hh
 BENCH_FIGS  ?= peak,flops,offline,stream,batch,threads,train
 BENCH_PY    ?= /usr/bin/python3
 
-$(BENCH_DIR)/bench: tests/bench/bench.c $(LIB_A) $(BENCH_DIR)/bench.d
+$(BENCH_DIR)/bench: tests/bench/bench.c $(ALL_A) $(BENCH_DIR)/bench.d
 	@mkdir -p $(dir $@)
-	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(LIB_A) $(LDFLAGS) $(LDLIBS)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(ALL_A) $(LDFLAGS) $(LDLIBS)
 
 $(BENCH_MODEL): $(BENCH_DIR)/bench
 	$(BENCH_DIR)/bench --figures none --save-model $@

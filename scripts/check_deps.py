@@ -9,10 +9,10 @@ docs/architecture.md holds a block
     ```
 
 where each entry on the right is a module (all its headers) or one header
-given by path (model/react.h).  A module is a set of files by directory
-(MODULES below).  The check resolves every `#include "x.h"` the way the
-Makefile's -I flags do (the file's own directory first, then model/,
-proto/), and fails when
+given by path (model/core/react.h).  A module is a set of files by
+directory (MODULES below).  The check resolves every `#include "x.h"` the way
+the Makefile's -I flags do (the file's own directory first, then the
+folders of model/, then proto/), and fails when
 
   - a file includes a header of a module its line does not allow,
   - an include resolves to no file of the tree,
@@ -35,13 +35,21 @@ if len(sys.argv) == 3 and sys.argv[1] == "--root":  # another tree (tests/integr
     REPO = os.path.abspath(sys.argv[2])
 # module name -> directory whose *.c / *.h belong to it (not recursive)
 MODULES = {
-    "model": "model",
+    "core": "model/core",
+    "nn": "model/nn",
+    "infer": "model/infer",
+    "train": "model/train",
+    "data": "model/data",
+    "eval": "model/eval",
     "proto": "proto",
-    "tool": "model/tool",
+    "tools": "tools/reactgan",
     "server": "server",
     "clients": "clients/c",
 }
-SEARCH = ["model", "proto"]  # the Makefile's -Imodel -Iproto, after the file's own dir
+# the Makefile's -Imodel/core ... -Imodel/eval -Iproto, after the file's own dir
+SEARCH = ["model/core", "model/nn", "model/infer", "model/train", "model/data", "model/eval",
+          "proto"]
+PUBLIC = "model/core/react.h"
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 
 
@@ -154,7 +162,7 @@ def main():
     # fails, one across modules and one within a module alike.
     # (the public header is a unit of its own: react.c is one implementation
     # behind it among several, not its owner)
-    unit = {f: f if f == "model/react.h" else f.rsplit(".", 1)[0] for f in known}
+    unit = {f: f if f == PUBLIC else f.rsplit(".", 1)[0] for f in known}
     ugraph = {}
     for f, ts in edges.items():
         ugraph.setdefault(unit[f], set()).update(unit[t] for t in ts if unit[t] != unit[f])

@@ -198,15 +198,7 @@ rg_sequence *rg_dataset_push(rg_dataset *d, char *err, size_t errlen)
     return s;
 }
 
-void rg_sequence_free(rg_sequence *s)
-{
-    if (!s)
-        return;
-    free(s->a);
-    free(s->b);
-    s->a = s->b = NULL;
-    s->frames = 0;
-}
+/* rg_sequence_free is public and in libreact (model/infer/synth.c). */
 
 void rg_dataset_free(rg_dataset *d)
 {

@@ -62,18 +62,9 @@ int rg_sbu_fold(const char *set);
  * measure of actor_rule RG_ACTOR_TRAVEL. */
 double rg_data_travel(const rg_real *p, int frames, int joints);
 
-/* ---- synthetic interactions (synth.c) ---------------------------------- */
-
-/* rg_synth_n_classes, rg_synth_class, rg_synth_sequence: react.h. */
-
-/* Write per_class procedurally animated recordings of every class into dir
- * (created if missing), in the on-disk format of the real dataset:
- * hh8 -> the hh layout, sbu15 -> the SBU layout.  Recordings are spread over
- * pairs 1..5 (hh) or the participant sets of all 5 SBU folds, so that
- * leave-one-subject-out cross-validation has data in every fold.  In SBU
- * files person 1 is always the actor.  The same seed gives the same bytes. */
-int rg_synth_write(const char *skeleton, const char *dir, int per_class, unsigned long long seed,
-                   char *err, size_t errlen);
+/* The synthetic generator (model/infer/synth.c) is in libreact, not here:
+ * rg_synth_sequence and rg_sequence_free in react.h, rg_synth_write (the
+ * same recordings written in these formats) in synth.h. */
 
 /* ---- shared by the loaders (data.c); not part of the public API -------- */
 

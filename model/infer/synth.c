@@ -18,7 +18,7 @@
  * Everything is drawn from rg_rng in a fixed order (never two draws in one
  * expression, whose evaluation order C leaves open), so a seed gives the same
  * files everywhere. */
-#include "data.h"
+#include "synth.h"
 #include "model.h"
 #include "rng.h"
 
@@ -1234,6 +1234,19 @@ const char *rg_synth_class(const char *skeleton, int k)
 }
 
 static int act_of(int kind, int cls) { return kind == K_HH ? hh_acts[cls] : sbu_acts[cls]; }
+
+/* Here rather than beside the loaders (model/data/data.c, which calls it for
+ * every sequence of a dataset): it is public, and libreact, which has the
+ * generator, has no loaders. */
+void rg_sequence_free(rg_sequence *s)
+{
+    if (!s)
+        return;
+    free(s->a);
+    free(s->b);
+    s->a = s->b = NULL;
+    s->frames = 0;
+}
 
 rg_status rg_synth_sequence(const char *skeleton, int class_index, unsigned long long seed,
                             rg_sequence *out, char *err, size_t errlen)

@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
 # tests/install/run.sh [BUILD_DIR] -- libreact as an installed library:
 #
-#   - libreact.so exports exactly the functions model/react.h declares RG_API
+#   - libreact.so exports exactly the functions model/core/react.h declares RG_API
 #     (plus the ABI guard's variable and the symbol version node), and its
 #     SONAME is libreact.so.MAJOR;
+#   - libreact (core, nn, infer) stands alone: the .so needs none of libpng,
+#     nettle, libmicrohttpd, and a program of the public API links against
+#     libreact.a or .so with only cJSON and OpenBLAS (no libreact-train,
+#     libreact-proto);
 #   - `make install DESTDIR=... PREFIX=...` stages every file, and the
 #     embedding example (clients/c/embed.c) builds against the staged
 #     libreact.pc with pkg-config, dynamically and statically, and runs on a
@@ -39,7 +43,7 @@ check() { # $1: name, rest: a command that must succeed
     fi
 }
 
-part() { sed -n "s/^#define RG_VERSION_$1 \([0-9][0-9]*\)$/\1/p" model/react.h; }
+part() { sed -n "s/^#define RG_VERSION_$1 \([0-9][0-9]*\)$/\1/p" model/core/react.h; }
 major=$(part MAJOR)
 version=$major.$(part MINOR).$(part PATCH)
 so=$B/libreact.so.$version
@@ -49,7 +53,7 @@ so=$B/libreact.so.$version
 # The RG_API declarations of react.h: a declaration may span lines, so join
 # the file and take the name before the first "(" after each RG_API.
 declared() {
-    tr '\n' ' ' <model/react.h | grep -oE 'RG_API [^;(]*\(' | grep -oE 'rg_[a-z0-9_]+ *\($' |
+    tr '\n' ' ' <model/core/react.h | grep -oE 'RG_API [^;(]*\(' | grep -oE 'rg_[a-z0-9_]+ *\($' |
         tr -d ' (' | sort -u
 }
 exported() { nm -D --defined-only "$so" | awk '{print $3}' | sed 's/@.*//' | sort -u; }
@@ -75,14 +79,51 @@ check "SONAME libreact.so.$major, links, version node LIBREACT_$major" soname_is
 resolves() { ! ldd -r "$so" 2>&1 | grep -i "undefined symbol"; }
 check "libreact.so resolves every symbol it uses (ldd -r)" resolves
 
+# ---- libreact alone: inference without training, loaders, codecs -------------
+
+# What the .so asks the loader for (NEEDED) and what it and libreact.a leave
+# undefined: nothing of libpng, nettle or libmicrohttpd, and nothing that
+# libreact-train.a or libreact-proto.a define (the archive needs neither).
+syms() { nm "$@" 2>/dev/null | awk 'NF >= 2 {print $NF}' | sort -u; }
+no_foreign_deps() {
+    local needed undef others
+    needed=$(readelf -d "$so" | grep NEEDED)
+    echo "$needed"
+    ! grep -Ei 'png|nettle|microhttpd' <<<"$needed" || return 1
+    undef=$( (syms -D --undefined-only "$so"
+        comm -23 <(syms --undefined-only "$B/libreact.a") <(syms --defined-only "$B/libreact.a")) |
+        sort -u)
+    ! grep -E '^(png_|nettle_|MHD_)' <<<"$undef" || return 1
+    others=$(syms --defined-only "$B/libreact-train.a" "$B/libreact-proto.a")
+    [ -n "$others" ] || { echo "no symbols in libreact-train.a, libreact-proto.a"; return 1; }
+    ! comm -12 <(echo "$undef") <(echo "$others") | grep .
+}
+check "libreact.so needs no libpng, nettle, libmicrohttpd (readelf, nm)" no_foreign_deps
+
+# clients/c/embed.c uses only react.h: it links against libreact alone, with
+# the flags of libreact's own dependencies and no -lpng, -lnettle,
+# -lmicrohttpd, no libreact-train.a or libreact-proto.a.
+alone_flags() { "$PKG_CONFIG" --libs libcjson openblas 2>/dev/null || echo -lcjson -lopenblas; }
+embed_alone() {
+    # shellcheck disable=SC2046
+    "$CC" -std=c11 -Wall -Wextra -Werror -Imodel/core clients/c/embed.c "$B/libreact.a"         $(alone_flags) -lm -lpthread -o "$tmp/embed-alone" || return 1
+    ! ldd "$tmp/embed-alone" | grep -Ei 'png|nettle|microhttpd' || return 1
+    "$tmp/embed-alone" model/weights/hh8-online.safetensors 2 7 | tail -1 | grep -qx ok || return 1
+    # shellcheck disable=SC2046
+    "$CC" -std=c11 -Wall -Wextra -Werror -Imodel/core clients/c/embed.c -L"$B" -lreact         -Wl,-rpath,"$(cd "$B" && pwd)" -o "$tmp/embed-alone-so" || return 1
+    ! ldd "$tmp/embed-alone-so" | grep -Ei 'png|nettle|microhttpd' || return 1
+    "$tmp/embed-alone-so" model/weights/hh8-online.safetensors 2 7 | tail -1 | grep -qx ok
+}
+check "embed.c links against libreact alone (.a and .so), no -lpng -lnettle -lmicrohttpd" embed_alone
+
 # ---- the header on its own ---------------------------------------------------
 
 header_alone() {
     printf '#include "react.h"\nint main(void) { return rg_real_size() == sizeof(rg_real) ? 0 : 1; }\n' \
         >"$tmp/h.c"
-    "$CC" -std=c11 -pedantic -Wall -Wextra -Werror -Imodel -c "$tmp/h.c" -o "$tmp/h.o" || return 1
+    "$CC" -std=c11 -pedantic -Wall -Wextra -Werror -Imodel/core -c "$tmp/h.c" -o "$tmp/h.o" || return 1
     if command -v c++ >/dev/null; then
-        c++ -std=c++11 -pedantic -Wall -Wextra -Werror -Imodel -x c++ -c "$tmp/h.c" -o "$tmp/hpp.o"
+        c++ -std=c++11 -pedantic -Wall -Wextra -Werror -Imodel/core -x c++ -c "$tmp/h.c" -o "$tmp/hpp.o"
     fi
 }
 check "react.h compiles alone (C11 -pedantic, and C++)" header_alone
@@ -122,7 +163,8 @@ pc_fields() {
     [ "$(spc --modversion libreact)" = "$version" ] &&
         spc --cflags libreact | grep -q -- "-I$stage$pfx/include/libreact" &&
         spc --libs libreact | grep -q -- "-L$stage$pfx/lib -lreact" &&
-        spc --static --libs libreact | grep -q -- "-lopenblas"
+        spc --static --libs libreact | grep -q -- "-lopenblas" &&
+        ! spc --static --libs libreact | grep -Eq -- "-l(nettle|png|microhttpd)"
 }
 check "libreact.pc: version $version, include and lib paths, static deps" pc_fields
 

@@ -8,7 +8,8 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-DIRS = ["model", "model/tool", "proto", "server", "clients/c"]
+DIRS = ["model/core", "model/nn", "model/infer", "model/train", "model/data", "model/eval",
+        "tools/reactgan", "proto", "server", "clients/c"]
 
 
 def copy_tree(dst):
@@ -53,4 +54,4 @@ def test_an_include_outside_the_rules_fails(tmp_path):
     copy_tree(tmp_path)
     prepend(tmp_path / "server" / "routes_v1.c", '#include "model.h"')
     rc, out = check(tmp_path)
-    assert rc == 1 and "server/routes_v1.c (server) includes model/model.h (model)" in out, out
+    assert rc == 1 and "server/routes_v1.c (server) includes model/core/model.h (core)" in out, out

@@ -7,6 +7,7 @@
  * tests are skipped, with where to get the data (docs/data.md); with
  * REACTD_REQUIRE_DATA=1 (CI) they fail instead. */
 #include "data.h"
+#include "synth.h"
 #include "test.h"
 
 #include <dirent.h>

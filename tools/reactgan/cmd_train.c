@@ -7,6 +7,7 @@
 #include "motion.h"
 #include "opts.h"
 #include "rng.h"
+#include "synth.h"
 #include "tool.h"
 #include "train.h"
 #include "windows.h"
