@@ -3,8 +3,7 @@
  * windows of the training folds and scored on the held-out fold. */
 #include "augment.h"
 #include "classifier.h"
-#include "data.h"
-#include "opts.h"
+#include "data_opts.h"
 #include "rng.h"
 #include "tool.h"
 #include "windows.h"
@@ -22,18 +21,6 @@ static double now(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-static int load_data(const tool_opt *o, rg_dataset *ds, char *err, size_t errlen)
-{
-    rg_data_opts dopt = {0};
-    if (opts_get(o, "--actor-travel"))
-        dopt.actor_rule = RG_ACTOR_TRAVEL;
-    if (!opts_get(o, "--data")) {
-        snprintf(err, errlen, "--data DIR is required");
-        return -1;
-    }
-    return rg_data_load(opts_get(o, "--data"), opts_get(o, "--format"), &dopt, ds, err, errlen);
 }
 
 /* Accuracy overall, per class and the confusion matrix of pred against the
@@ -129,7 +116,7 @@ static int setup(const tool_opt *o, cls_run *r, char *err, size_t errlen)
         return -1;
     }
     if (rg_augment_parse(opts_get(o, "--augment"), &r->aug, err, errlen) < 0 ||
-        load_data(o, &r->ds, err, errlen) < 0)
+        tool_data_load(o, &r->ds, err, errlen) < 0)
         return -1;
     if (rg_windows_make(&r->ds, r->window, r->stride, r->holdout ? keep_train : NULL, &r->holdout,
                         &r->train, err, errlen) < 0)
@@ -210,8 +197,7 @@ static int train_epoch(cls_run *r, rg_rng *shuffle, double *loss, double *acc, c
 static int cls_train(int argc, char **argv)
 {
     tool_opt o[] = {
-        {"--data", NULL, "DIR", NULL, "dataset directory", NULL},
-        {"--format", NULL, "hh|sbu", "hh", "dataset layout", NULL},
+        TOOL_DATA_OPTS,
         {"--holdout", NULL, "K", "0", "subject (hh pair, SBU fold) left out and scored; 0 none", NULL},
         {"--out", "-o", "FILE", NULL, "the trained classifier (written after every epoch)", NULL},
         {"--hidden", NULL, "H", "512", "units of each LSTM layer (the paper's 512)", NULL},
@@ -221,9 +207,7 @@ static int cls_train(int argc, char **argv)
         {"--clip", NULL, "NORM", "5", "clip each step's gradient norm (0: off)", NULL},
         {"--window", NULL, "T", "40", "frames per window", NULL},
         {"--stride", NULL, "S", "5", "frames between window starts", NULL},
-        {"--augment", NULL, "LIST", "none",
-         "re-draw the training windows every epoch: swap,mirror,warp,noise (or none)", NULL},
-        {"--actor-travel", NULL, NULL, NULL, "SBU: the person who travels farther is A", NULL},
+        TOOL_AUGMENT_OPT,
         {"--seed", NULL, "S", "1", "seed of the weights, the shuffling and the augmentation", NULL},
         {"--threads", NULL, "N", "2", "threads (the batch is split between them)", NULL},
         {0},
@@ -288,13 +272,11 @@ done:
 static int cls_eval(int argc, char **argv)
 {
     tool_opt o[] = {
-        {"--data", NULL, "DIR", NULL, "dataset directory", NULL},
-        {"--format", NULL, "hh|sbu", "hh", "dataset layout", NULL},
+        TOOL_DATA_OPTS,
         {"--holdout", NULL, "K", "0", "score the windows of this subject only; 0 all", NULL},
         {"--classifier", "-c", "FILE", NULL, "the classifier (reactgan classifier train)", NULL},
         {"--window", NULL, "T", NULL, "frames per window (default: the classifier's)", NULL},
         {"--stride", NULL, "S", "5", "frames between window starts", NULL},
-        {"--actor-travel", NULL, NULL, NULL, "SBU: the person who travels farther is A", NULL},
         {"--threads", NULL, "N", "2", "threads", NULL},
         {0},
     };
@@ -323,7 +305,7 @@ static int cls_eval(int argc, char **argv)
             goto quiet;
     } else if (c->window > 0)
         window = c->window;
-    if (load_data(o, &ds, err, sizeof err) < 0)
+    if (tool_data_load(o, &ds, err, sizeof err) < 0)
         goto done;
     if (strcmp(ds.skeleton, c->skeleton) != 0) {
         snprintf(err, sizeof err, "the classifier is for skeleton %s, the data is %s", c->skeleton,

@@ -1,11 +1,10 @@
 /* cmd_train.c -- reactgan train (reactgan synth: cmd_synth.c). */
 #include "augment.h"
 #include "checkpoint.h"
-#include "data.h"
+#include "data_opts.h"
 #include "dist.h"
 #include "metrics.h"
 #include "motion.h"
-#include "opts.h"
 #include "rng.h"
 #include "tool.h"
 #include "train.h"
@@ -638,11 +637,7 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
                  size_t errlen)
 {
     const char *resume = opts_get(o, "--resume");
-    rg_data_opts dopt = {0};
-    if (opts_get(o, "--actor-travel"))
-        dopt.actor_rule = RG_ACTOR_TRAVEL;
-    if (read_train_opts(o, r, err, errlen) < 0 ||
-        rg_data_load(opts_get(o, "--data"), opts_get(o, "--format"), &dopt, &r->ds, err, errlen) < 0)
+    if (read_train_opts(o, r, err, errlen) < 0 || tool_data_load(o, &r->ds, err, errlen) < 0)
         return -1;
     rg_ckpt ck = {0};
     if (resume)
@@ -713,8 +708,7 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
 int cmd_train(int argc, char **argv)
 {
     tool_opt o[] = {
-        {"--data", NULL, "DIR", NULL, "dataset directory", NULL},
-        {"--format", NULL, "hh|sbu", "hh", "dataset layout", NULL},
+        TOOL_DATA_OPTS,
         {"--model", NULL, "FILE", NULL, "start from this model (its normalization is kept)", NULL},
         {"--resume", NULL, "CKPT", NULL, "continue a run from its checkpoint (OUT.ckpt of that run)", NULL},
         {"--out", "-o", "FILE", NULL, "the trained model; the checkpoint goes to FILE.ckpt", NULL},
@@ -744,8 +738,7 @@ int cmd_train(int argc, char **argv)
         {"--reduce", NULL, "sum|mean", "sum",
          "reconstruction terms summed over a window (docs/model.md §5) or divided by their count", NULL},
         {"--terms", NULL, "LIST", "adv,cls,bone,con,l1", "loss terms in use (ablations; vel: --vel)", NULL},
-        {"--augment", NULL, "LIST", "none",
-         "re-draw the training windows every epoch: swap,mirror,warp,noise (or none)", NULL},
+        TOOL_AUGMENT_OPT,
         {"--actor-noise", NULL, "M", NULL, "std of the actor noise in metres (augment noise: 0.01)", NULL},
         {"--window", NULL, "T", "40", "frames per training window", NULL},
         {"--stride", NULL, "S", "5", "frames between window starts", NULL},
@@ -776,7 +769,6 @@ int cmd_train(int argc, char **argv)
         {"--ha", NULL, "N", "300", "new model: attention size", NULL},
         {"--hd", NULL, "N", "300", "new model: decoder size", NULL},
         {"--hdisc", NULL, "N", "64", "new model: discriminator size", NULL},
-        {"--actor-travel", NULL, NULL, NULL, "SBU: the person who travels farther is A", NULL},
         {"--checkpoint-every", NULL, "K", "10", "write the checkpoint every K epochs (0: at the end)", NULL},
         {"--stop-after", NULL, "E", "0",
          "stop after epoch E with a checkpoint, to go on later with --resume (0: run to --epochs)", NULL},
