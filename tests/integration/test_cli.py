@@ -117,3 +117,49 @@ def test_bad_options(tmp_path):
     p = run("frobnicate", check=False)
     assert p.returncode == 2 and "unknown command" in p.stderr
     assert "(default: 60)" in run("init", "--help").stdout
+
+
+# reactgan's exit statuses (reactgan --help, tools/reactgan/tool.h): the
+# kind of each failure, not just "non-zero".
+EXIT = {"invalid": 1, "usage": 2, "io": 3, "not found": 4, "range": 6}
+
+
+def test_exit_status_names_the_kind(model, tmp_path):
+    (tmp_path / "req.json").write_text(json.dumps({"actor": [pose(t) for t in range(3)]}))
+    (tmp_path / "bad.json").write_text('{"actor": [[[0, 1]]]}')
+    cases = [
+        (("info", tmp_path / "missing.safetensors"), "not found", "No such file"),
+        (("infer", "-m", model, "-i", tmp_path / "missing.json"), "not found", "No such file"),
+        (("infer", "-m", model, "-i", tmp_path / "bad.json"), "invalid", "actor"),
+        (("infer", "-m", model, "-i", tmp_path / "req.json", "--max-frames", "2"), "range",
+         "more than the limit of 2"),
+        (("infer", "-m", model, "-i", tmp_path / "req.json", "-o", "/dev/full"), "io",
+         "write failed"),
+        (("init", "-o", tmp_path / "no-such-dir" / "m.safetensors"), "not found", "No such file"),
+        (("infer", "--frobnicate"), "usage", "unknown option"),
+    ]
+    for args, kind, want in cases:
+        p = run(*args, check=False)
+        assert p.returncode == EXIT[kind] and want in p.stderr, (args, p.returncode, p.stderr)
+
+
+def test_help_lists_the_exit_statuses():
+    out = run("--help").stdout
+    listed = {}
+    for line in out[out.index("exit status:"):].splitlines()[1:]:
+        code, _, what = line.strip().partition("  ")
+        listed[int(code)] = what
+    assert sorted(listed) == list(range(8)), out
+    assert listed[4] == "no such file or directory" and listed[2].startswith("usage")
+
+
+def test_data_options_are_one_table():
+    """train, classifier train and classifier eval list --data, --format and
+    --actor-travel with the same words (tools/reactgan/data_opts.h)."""
+    def data_lines(*cmd):
+        return [ln for ln in run(*cmd, "--help").stdout.splitlines()
+                if ln.strip().startswith(("--data ", "--format ", "--actor-travel "))]
+    want = data_lines("train")
+    assert len(want) == 3, want
+    assert data_lines("classifier", "train") == want
+    assert data_lines("classifier", "eval") == want

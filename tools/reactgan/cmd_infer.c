@@ -51,6 +51,7 @@ int cmd_infer(int argc, char **argv)
     pj_error e;
     rg_reaction r = {0};
     int status = 1;
+    rg_status st = RG_EINVAL; /* the kind of a failure below, for the exit status */
     const char *out = opts_get(o, "--output");
     int bvh = opts_get(o, "--bvh") != NULL, bvh_in = bvh || tool_is_bvh(in),
         bvh_out = bvh || tool_is_bvh(out);
@@ -60,8 +61,9 @@ int cmd_infer(int argc, char **argv)
                 opts_get(o, "--units"));
         return 2;
     }
-    if (!(m = rg_model_load(mpath, err, sizeof err)))
+    if (!(m = rg_model_load_ex(mpath, &st, err, sizeof err)))
         goto fail;
+    st = RG_EINVAL;
     pj_limits lim = {.max_frames = max_frames};
     const rg_config *c = rg_model_config(m);
     const rg_skeleton *sk = rg_model_skeleton(m);
@@ -89,22 +91,21 @@ int cmd_infer(int argc, char **argv)
             goto fail;
         rq.want = bvh_out ? 0 : RG_WANT_CLASSES;
     } else {
-        body = tool_read_file(strcmp(in, "-") == 0 ? "/dev/stdin" : in, 256u << 20, &len, err,
-                              sizeof err);
+        body = tool_read_file_ex(strcmp(in, "-") == 0 ? "/dev/stdin" : in, 256u << 20, &len, &st,
+                                 err, sizeof err);
         if (!body)
             goto fail;
         if (pj_parse_react_request(body, len, &lim, &rq, &e) < 0 ||
             pj_request_decode(&rq, sk->n_joints, c->start == RG_START_SEEDED, &lim, &e) < 0) {
+            st = e.code < 0 ? (rg_status)e.code : RG_EINVAL;
             snprintf(err, sizeof err, "%s: %s", in, e.message);
             goto fail;
         }
     }
-    if (!(ws = rg_workspace_new(m, 1, rq.frames))) {
-        snprintf(err, sizeof err, "out of memory for %d frames", rq.frames);
+    if (!(ws = rg_workspace_new_ex(m, 1, rq.frames, &st, err, sizeof err)))
         goto fail;
-    }
-    if (rg_react(m, ws, rq.frames, rq.actor, rq.reactor_start, opts_get(o, "--causal") ? 1 : -1,
-                 rq.want, &r, err, sizeof err) < 0)
+    if ((st = rg_react(m, ws, rq.frames, rq.actor, rq.reactor_start,
+                       opts_get(o, "--causal") ? 1 : -1, rq.want, &r, err, sizeof err)) < 0)
         goto fail;
     const char *labels[RG_MAX_CLASSES + 1];
     for (int k = 0; k <= c->n_classes; k++)
@@ -119,15 +120,18 @@ int cmd_infer(int argc, char **argv)
             goto fail;
     } else if (!(resp = pj_encode_react_response(rq.model ? rq.model : name, &r, labels, rq.want,
                                                  &len))) {
+        st = RG_ENOMEM;
         snprintf(err, sizeof err, "out of memory encoding the response");
         goto fail;
     }
-    if (tool_write_file(out, resp, len, err, sizeof err) < 0)
+    if ((st = tool_write_file(out, resp, len, err, sizeof err)) < 0)
         goto fail;
     status = 0;
 fail:
-    if (status)
+    if (status) {
         fprintf(stderr, "reactgan: %s\n", err);
+        status = tool_exit(st);
+    }
     free(resp);
     rg_reaction_free(&r);
     rg_workspace_free(ws);

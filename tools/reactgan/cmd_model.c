@@ -90,11 +90,14 @@ int cmd_init(int argc, char **argv)
         return 2;
     }
     char err[512];
-    rg_model *m = rg_model_init(s, (const char *const *)names, &c, seed, err, sizeof err);
-    if (!m || rg_model_save(m, out, err, sizeof err) < 0) {
+    rg_status st;
+    rg_model *m = rg_model_init_ex(s, (const char *const *)names, &c, seed, &st, err, sizeof err);
+    if (m)
+        st = rg_model_save(m, out, err, sizeof err);
+    if (st != RG_OK) {
         fprintf(stderr, "reactgan: %s\n", err);
         rg_model_free(m);
-        return 1;
+        return tool_exit(st);
     }
     fprintf(stderr, "reactgan: wrote %s (%zu parameters)\n", out, rg_model_param_count(m));
     rg_model_free(m);
@@ -114,10 +117,11 @@ int cmd_info(int argc, char **argv)
         return 2;
     }
     char err[512];
-    rg_model *m = rg_model_load(argv[0], err, sizeof err);
+    rg_status st;
+    rg_model *m = rg_model_load_ex(argv[0], &st, err, sizeof err);
     if (!m) {
         fprintf(stderr, "reactgan: %s\n", err);
-        return 1;
+        return tool_exit(st);
     }
     const rg_skeleton *s = rg_model_skeleton(m);
     const rg_config *c = rg_model_config(m);

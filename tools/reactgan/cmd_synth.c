@@ -31,9 +31,10 @@ int cmd_synth(int argc, char **argv)
     if (opts_int(o, "--per-class", 1, 10000, &per) || opts_u64(o, "--seed", &seed))
         return 2;
     char err[512];
-    if (rg_synth_write(opts_get(o, "--skeleton"), dir, per, seed, err, sizeof err) < 0) {
+    int st = rg_synth_write(opts_get(o, "--skeleton"), dir, per, seed, err, sizeof err);
+    if (st < 0) {
         fprintf(stderr, "reactgan: %s\n", err);
-        return 1;
+        return tool_exit((rg_status)st);
     }
     fprintf(stderr, "reactgan: wrote %d recordings per class to %s\n", per, dir);
     return 0;

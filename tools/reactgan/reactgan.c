@@ -1,5 +1,6 @@
 /* reactgan -- the command-line tool of libreact: make, inspect, train and
  * run reactive-motion models (docs/model.md). */
+#include "base.h"
 #include "react.h"
 #include "tool.h"
 
@@ -24,15 +25,57 @@ static const struct {
     {"bvh", cmd_bvh, "BVH motion files: import an actor, export a reaction, show the joint map"},
 };
 
+/* The exit status of each library status: one table for tool_exit and
+ * --help, so that what is documented is what is returned. */
+static const struct {
+    rg_status st;
+    int code;
+    const char *what;
+} exit_codes[] = {
+    {RG_OK, TOOL_EXIT_OK, "done"},
+    {RG_EINVAL, TOOL_EXIT_INVALID, "invalid input (a file's or a request's contents), or a "
+                                   "failure of no finer kind"},
+    /* no library status is a usage error: tool_exit skips this line */
+    {RG_OK, TOOL_EXIT_USAGE, "usage: an unknown command or option, a missing or bad value"},
+    {RG_EIO, TOOL_EXIT_IO, "a file could not be read or written"},
+    {RG_ENOTFOUND, TOOL_EXIT_NOTFOUND, "no such file or directory"},
+    {RG_ENOMEM, TOOL_EXIT_NOMEM, "out of memory"},
+    {RG_ERANGE, TOOL_EXIT_RANGE, "over a limit (frames, a file's size)"},
+    {RG_EINTERNAL, TOOL_EXIT_INTERNAL, "internal error (a bug to report)"},
+};
+#define N_EXIT_CODES (sizeof exit_codes / sizeof exit_codes[0])
+
+int tool_exit(rg_status st)
+{
+    for (size_t i = 0; i < N_EXIT_CODES; i++)
+        if (exit_codes[i].st == st && exit_codes[i].code != TOOL_EXIT_USAGE)
+            return exit_codes[i].code;
+    return TOOL_EXIT_INVALID;
+}
+
+void tool_print_exit_codes(FILE *f)
+{
+    fprintf(f, "\nexit status:\n");
+    for (size_t i = 0; i < N_EXIT_CODES; i++)
+        fprintf(f, "  %d  %s\n", exit_codes[i].code, exit_codes[i].what);
+}
+
 static void usage(FILE *f)
 {
     fprintf(f, "usage: reactgan COMMAND [options]   (reactgan COMMAND --help for its options)\n"
                "       reactgan --version\n\n");
     for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
         fprintf(f, "  %-11s %s\n", commands[i].name, commands[i].help);
+    tool_print_exit_codes(f);
 }
 
 char *tool_read_file(const char *path, size_t max, size_t *len, char *err, size_t errlen)
+{
+    return tool_read_file_ex(path, max, len, NULL, err, errlen);
+}
+
+char *tool_read_file_ex(const char *path, size_t max, size_t *len, rg_status *st, char *err,
+                        size_t errlen)
 {
     /* "-" is stdin, read as it comes (a pipe or a socket, which /dev/stdin
      * cannot always be opened as) */
@@ -40,7 +83,11 @@ char *tool_read_file(const char *path, size_t max, size_t *len, char *err, size_
     FILE *f = is_stdin ? stdin : fopen(path, "rb");
     char *buf = NULL;
     size_t cap = 0, n = 0;
+    rg_status dummy;
+    st = st ? st : &dummy;
+    *st = RG_OK;
     if (!f) {
+        *st = rg_status_of_errno(errno);
         snprintf(err, errlen, "%s: %s", path, strerror(errno));
         return NULL;
     }
@@ -53,7 +100,11 @@ char *tool_read_file(const char *path, size_t max, size_t *len, char *err, size_
                 nb = realloc(buf, ncap);
             }
             if (!nb) {
-                snprintf(err, errlen, "%s: larger than %zu bytes", path, max);
+                *st = ncap > max + 1 ? RG_ERANGE : RG_ENOMEM;
+                if (*st == RG_ERANGE)
+                    snprintf(err, errlen, "%s: larger than %zu bytes", path, max);
+                else
+                    snprintf(err, errlen, "%s: out of memory (%zu bytes)", path, ncap);
                 goto fail;
             }
             buf = nb;
@@ -64,11 +115,13 @@ char *tool_read_file(const char *path, size_t max, size_t *len, char *err, size_
         if (r == 0)
             break;
         if (n > max) {
+            *st = RG_ERANGE;
             snprintf(err, errlen, "%s: larger than %zu bytes", path, max);
             goto fail;
         }
     }
     if (ferror(f)) {
+        *st = RG_EIO;
         snprintf(err, errlen, "%s: read error", is_stdin ? "stdin" : path);
         goto fail;
     }
@@ -89,14 +142,15 @@ int tool_write_file(const char *path, const char *buf, size_t len, char *err, si
     int to_stdout = !path || strcmp(path, "-") == 0;
     FILE *f = to_stdout ? stdout : fopen(path, "wb");
     if (!f) {
+        rg_status st = rg_status_of_errno(errno);
         snprintf(err, errlen, "%s: %s", path, strerror(errno));
-        return -1;
+        return st;
     }
     int bad = fwrite(buf, 1, len, f) != len;
     bad |= to_stdout ? fflush(f) != 0 : fclose(f) != 0;
     if (bad) {
-        snprintf(err, errlen, "%s: write failed", to_stdout ? "stdout" : path);
-        return -1;
+        snprintf(err, errlen, "%s: write failed: %s", to_stdout ? "stdout" : path, strerror(errno));
+        return RG_EIO;
     }
     return 0;
 }
