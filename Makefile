@@ -3,7 +3,7 @@
 CC      ?= cc
 OPT     ?= -O2
 CFLAGS  ?= $(OPT) -g
-# The vector kernels of model/mathx.h use AVX2 + FMA when the compiler may;
+# The vector kernels of model/core/mathx.h use AVX2 + FMA when the compiler may;
 # `make SIMD=` builds for any CPU of the architecture (the scalar code path).
 SIMD    ?= -mavx2 -mfma
 B       ?= build
@@ -60,7 +60,7 @@ REACT_DIRS := core nn infer
 TRAIN_DIRS := train data eval
 MODEL_DIRS := $(REACT_DIRS) $(TRAIN_DIRS)
 
-# -fvisibility=hidden: the shared library exports what model/react.h marks
+# -fvisibility=hidden: the shared library exports what model/core/react.h marks
 # RG_API and nothing else (tests/install checks the list); static linking
 # (the tools, the tests) sees every symbol as before.  -MMD -MP: each object
 # depends on the headers it includes, listed in its .d file.

@@ -16,7 +16,7 @@ static int vfail(pj_error *e, int code, const char *fmt, va_list ap)
     if (e == NULL)
         return -1;
     e->code = code;
-    /* the library's one formatter (model/base.h); the code is kept here, in
+    /* the library's one formatter (model/core/base.h); the code is kept here, in
      * e, where it may also be one of the daemon's own */
     rg_verrorf(e->message, sizeof e->message, RG_EINVAL, fmt, ap);
     return -1;

@@ -163,7 +163,7 @@ paths:
     get:
       summary: Synthetic example actor sequences, one per class of each loaded skeleton
       description: |
-        Made in memory by the synthetic generator (rg_synth_sequence, model/data.h)
+        Made in memory by the synthetic generator (rg_synth_sequence, model/core/react.h)
         with a fixed seed, so they are the same on every call; never real data.
         Only skeletons the generator knows (hh8, sbu15) with a model loaded are listed.
       operationId: listExamples

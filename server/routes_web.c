@@ -12,7 +12,7 @@
  * container with nothing but the binary and the models), and no request
  * path ever reaches the file system: only the embedded names are served.
  *
- * Examples are made by rg_synth_sequence (model/data.h) with a fixed seed,
+ * Examples are made by rg_synth_sequence (model/core/react.h) with a fixed seed,
  * so the same daemon build always answers the same bytes, and no real data
  * is ever served.  Query parameters of the example body: model=NAME picks
  * the model (default: the default model when its skeleton matches, else

@@ -215,7 +215,7 @@ export interface MotionOptions {
 export declare function parseMotion(text: string, opts?: MotionOptions): ReactRequest;
 export declare function toCSV(frames: Motion): string;
 
-/* ---- BVH (model/bvh.h's rules) ---- */
+/* ---- BVH (model/data/bvh.h's rules) ---- */
 
 export type SkeletonName = "hh8" | "sbu15";
 

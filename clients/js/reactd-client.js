@@ -371,7 +371,7 @@ export function toCSV(frames) {
   return frames.map((p) => p.map((j) => j.join(",")).join(",")).join("\n") + "\n";
 }
 
-/* ---- BVH (the rules of model/bvh.h, in JavaScript) ---------------------------------
+/* ---- BVH (the rules of model/data/bvh.h, in JavaScript) ---------------------------------
  * parseBVH reads a BVH file's text (one ROOT, JOINTs, End Sites, OFFSET,
  * CHANNELS of Xposition..Zrotation in any order, MOTION); bvhToPoses maps
  * its joints onto a skeleton of the model (hh8, sbu15, or any whose joint
@@ -408,7 +408,7 @@ const LANDMARKS = {
   knee_r: ["rightleg", "rightlowerleg", "rightlowleg", "shinr", "lowerlegr", "rshin", "rightshin", "rightknee", "rknee", "calfr"],
   foot_r: ["rightfoot", "footr", "rfoot", "rightankle", "rankle"],
 };
-// a nominal adult: metres, T-pose, facing +z, left +x, y up (model/bvh.c's)
+// a nominal adult: metres, T-pose, facing +z, left +x, y up (model/data/bvh.c's)
 const NOMINAL = {
   head: [0, 1.66, 0], neck: [0, 1.45, 0], shoulder_l: [0.14, 1.45, 0], shoulder_r: [-0.14, 1.45, 0],
   elbow_l: [0.43, 1.45, 0], elbow_r: [-0.43, 1.45, 0], hand_l: [0.67, 1.45, 0], hand_r: [-0.67, 1.45, 0],
@@ -578,7 +578,7 @@ export function bvhFK(b, frame) {
 
 const normName = (s) => s.split(":").pop().replace(/[_.\- ]/g, "").toLowerCase();
 
-/** For each skeleton joint, [[BVH joint, weight, its End Site?], ...]: the joint map of model/bvh.h. */
+/** For each skeleton joint, [[BVH joint, weight, its End Site?], ...]: the joint map of model/data/bvh.h. */
 export function bvhMap(b, skeleton) {
   const sk = skeletonOf(skeleton), lm = {};
   b.joints.forEach((j, idx) => {

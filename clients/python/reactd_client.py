@@ -60,7 +60,7 @@ is any of (told apart by their content, not their names):
     of person 1 and of person 2 in normalized image coordinates, read in
     metres with the dataset's own conversion (--person 2 for the second);
   - BVH (a file starting with HIERARCHY): its joints mapped onto the model's
-    skeleton (CMU, Mixamo, Blender, DAZ names; model/bvh.h has the map),
+    skeleton (CMU, Mixamo, Blender, DAZ names; model/data/bvh.h has the map),
     in metres (its units told from its bones, or --units cm|m|mm|in|cmu),
     resampled to the model's frame rate.  An output named .bvh is the
     reaction as a BVH (the model's skeleton at the reaction's mean bone
@@ -451,7 +451,7 @@ SBU_JOINTS = 15
 def _sbu_metres(x: float, y: float, z: float) -> Joint:
     """SBU's normalized image coordinates to metres, y up: the dataset's own
     conversion to millimetres (X = 1280 - 2560 x, Y = 960 - 1920 y,
-    Z = z 10000 / 7.8125), as reactgan's loader (model/data_sbu.c) does."""
+    Z = z 10000 / 7.8125), as reactgan's loader (model/data/data_sbu.c) does."""
     return [(1280.0 - 2560.0 * x) * 0.001, (960.0 - 1920.0 * y) * 0.001,
             z * (10000.0 / 7.8125) * 0.001]
 
@@ -596,7 +596,7 @@ def read_pose(path: str, units: Optional[str] = None, person: int = 1,
                              skeleton=skeleton)["actor"][0]
 
 
-# ---- BVH (the rules of model/bvh.h, in Python) ----------------------------------
+# ---- BVH (the rules of model/data/bvh.h, in Python) ----------------------------------
 #
 # In: parse_bvh reads a BVH file's text (one ROOT, JOINTs, End Sites, OFFSET,
 # CHANNELS of Xposition..Zrotation in any order, MOTION), bvh_to_poses maps
@@ -651,7 +651,7 @@ _LANDMARKS: Dict[str, Tuple[str, ...]] = {
                "rightshin", "rightknee", "rknee", "calfr"),
     "foot_r": ("rightfoot", "footr", "rfoot", "rightankle", "rankle"),
 }
-# a nominal adult: metres, T-pose, facing +z, left +x, y up (model/bvh.c's)
+# a nominal adult: metres, T-pose, facing +z, left +x, y up (model/data/bvh.c's)
 _NOMINAL: Dict[str, Tuple[float, float, float]] = {
     "head": (0, 1.66, 0), "neck": (0, 1.45, 0),
     "shoulder_l": (0.14, 1.45, 0), "shoulder_r": (-0.14, 1.45, 0),
@@ -913,7 +913,7 @@ def _norm_name(s: str) -> str:
 
 def bvh_map(b: Bvh, skeleton: Union[str, JSON] = "hh8") -> List[List[Tuple[int, float, bool]]]:
     """For each skeleton joint, [(BVH joint, weight, its End Site?)]: the
-    joint map of model/bvh.h."""
+    joint map of model/data/bvh.h."""
     sk = _skeleton(skeleton)
     lm: Dict[str, int] = {}
     for idx, j in enumerate(b.joints):
@@ -1114,7 +1114,7 @@ def bvh_from_poses(frames: Sequence3D, skeleton: Union[str, JSON] = "hh8", fps: 
                    stretch: bool = False) -> str:
     """A BVH (text) of poses [T][J][3] in metres on a skeleton (hh8, sbu15 or
     a model's from GET /v1/models/NAME): the hierarchy and rotations of
-    model/bvh.h.  bone_lengths (metres, the skeleton's bone order; None:
+    model/data/bvh.h.  bone_lengths (metres, the skeleton's bone order; None:
     each bone's mean) fix the rigid skeleton; stretch adds position
     channels that keep every frame's own bone lengths."""
     sk = _skeleton(skeleton)

@@ -1,4 +1,4 @@
-/* fuzz_bvh.c -- libFuzzer target for the BVH reader (model/bvh.c): whatever
+/* fuzz_bvh.c -- libFuzzer target for the BVH reader (model/data/bvh.c): whatever
  * the bytes, rg_bvh_parse reads a file or fails with a message naming
  * file:line, without reading out of bounds, leaking, allocating beyond what
  * the input can hold, or undefined behaviour.  What it reads goes on

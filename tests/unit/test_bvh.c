@@ -1,4 +1,4 @@
-/* test_bvh.c -- BVH files (model/bvh.c): forward kinematics against answers
+/* test_bvh.c -- BVH files (model/data/bvh.c): forward kinematics against answers
  * worked out by hand, the joint map and the units on a CMU-named body, the
  * resampling, every error of the parser (each naming file:line), and the
  * round trip positions -> BVH -> positions for hh8 and sbu15 (exact bone

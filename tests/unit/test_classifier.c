@@ -1,4 +1,4 @@
-/* test_classifier.c -- the recognition classifier (model/classifier.h):
+/* test_classifier.c -- the recognition classifier (model/train/classifier.h):
  * its forward pass against a scalar reference written here, its gradients
  * against finite differences (4th-order central differences in the double
  * build, make f64: max relative error <= 1e-6 on every tensor), that a

@@ -1,4 +1,4 @@
-/* cmd_bvh.c -- reactgan bvh: BVH motion files in and out (model/bvh.h).
+/* cmd_bvh.c -- reactgan bvh: BVH motion files in and out (model/data/bvh.h).
  *
  *   reactgan bvh import actor.bvh --skeleton hh8 -o request.json
  *       a POST /v1/react body: the BVH's joints mapped onto the skeleton,

@@ -1,5 +1,5 @@
 /* cmd_infer.c -- reactgan infer: a POST /v1/react request in, its response out.
- * An input FILE.bvh (or --bvh) is an actor in BVH (model/bvh.h: mapped onto
+ * An input FILE.bvh (or --bvh) is an actor in BVH (model/data/bvh.h: mapped onto
  * the model's skeleton, resampled to its frame rate); an output FILE.bvh (or
  * --bvh) is the reaction as a BVH at the model's reference bone lengths. */
 #include "bvh.h"
