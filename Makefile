@@ -3,14 +3,14 @@
 CC      ?= cc
 OPT     ?= -O2
 CFLAGS  ?= $(OPT) -g
-# The vector kernels of model/mathx.h use AVX2 + FMA when the compiler may;
+# The vector kernels of model/core/mathx.h use AVX2 + FMA when the compiler may;
 # `make SIMD=` builds for any CPU of the architecture (the scalar code path).
 SIMD    ?= -mavx2 -mfma
 B       ?= build
 PKG_CONFIG ?= pkg-config
 
-# The version is model/react.h's RG_VERSION_*; the SONAME carries the major.
-rg_version_part = $(shell sed -n 's/^\#define RG_VERSION_$(1) \([0-9][0-9]*\)$$/\1/p' model/react.h)
+# The version is model/core/react.h's RG_VERSION_*; the SONAME carries the major.
+rg_version_part = $(shell sed -n 's/^\#define RG_VERSION_$(1) \([0-9][0-9]*\)$$/\1/p' model/core/react.h)
 MAJOR   := $(call rg_version_part,MAJOR)
 VERSION := $(MAJOR).$(call rg_version_part,MINOR).$(call rg_version_part,PATCH)
 
@@ -25,52 +25,77 @@ LIBNAME := react
 PC_CFLAGS :=
 endif
 
-# Dependencies by their pkg-config names: the library's, the tool's (the
-# attention PNGs), the daemon's.  Without pkg-config, plain -l flags.
-LIB_PKGS    := libcjson nettle openblas
+# Dependencies by their pkg-config names: libreact's (inference: cJSON for
+# the model files, OpenBLAS), the codecs' (libreact-proto: cJSON, nettle for
+# the WebSocket handshake), the tool's (the attention PNGs), the daemon's.
+# libreact-train needs nothing more than libreact.  Without pkg-config, plain
+# -l flags.
+LIB_PKGS    := libcjson openblas
+PROTO_PKGS  := libcjson nettle
 TOOL_PKGS   := libpng
 SERVER_PKGS := libmicrohttpd
-ifeq ($(shell $(PKG_CONFIG) --exists $(LIB_PKGS) $(TOOL_PKGS) && echo yes),yes)
-DEP_CFLAGS  := $(shell $(PKG_CONFIG) --cflags $(LIB_PKGS) $(TOOL_PKGS))
+ifeq ($(shell $(PKG_CONFIG) --exists $(LIB_PKGS) $(PROTO_PKGS) $(TOOL_PKGS) && echo yes),yes)
+DEP_CFLAGS  := $(shell $(PKG_CONFIG) --cflags $(LIB_PKGS) $(PROTO_PKGS) $(TOOL_PKGS))
 LIB_LIBS    := $(shell $(PKG_CONFIG) --libs $(LIB_PKGS)) -lm -lpthread
+PROTO_LIBS  := $(shell $(PKG_CONFIG) --libs $(PROTO_PKGS))
 TOOL_LIBS   := $(shell $(PKG_CONFIG) --libs $(TOOL_PKGS))
 else
-$(warning $(PKG_CONFIG) does not know $(LIB_PKGS) $(TOOL_PKGS): using plain -l flags)
+$(warning $(PKG_CONFIG) does not know $(LIB_PKGS) $(PROTO_PKGS) $(TOOL_PKGS): using plain -l flags)
 DEP_CFLAGS  := -I/usr/include/x86_64-linux-gnu
-LIB_LIBS    := -lcjson -lnettle -lopenblas -lm -lpthread
+LIB_LIBS    := -lcjson -lopenblas -lm -lpthread
+PROTO_LIBS  := -lcjson -lnettle
 TOOL_LIBS   := -lpng
 endif
 SERVER_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(SERVER_PKGS) 2>/dev/null)
 SERVER_LIBS := $(or $(shell $(PKG_CONFIG) --libs $(SERVER_PKGS) 2>/dev/null),-lmicrohttpd)
-LDLIBS  += $(TOOL_LIBS) $(LIB_LIBS)
+# What a program over all three libraries links (the tool, the unit tests).
+LDLIBS  += $(TOOL_LIBS) $(PROTO_LIBS) $(LIB_LIBS)
 
-# -fvisibility=hidden: the shared library exports what model/react.h marks
+# The library's folders (docs/architecture.md): each is an -I directory, so
+# that includes stay bare names ("lstm.h").  core, nn and infer are libreact
+# (what an embedder links: inference, streaming, model files, the synthetic
+# actors); train, data and eval are libreact-train (training, the dataset
+# loaders, the metrics), for the tool and the tests.
+REACT_DIRS := core nn infer
+TRAIN_DIRS := train data eval
+MODEL_DIRS := $(REACT_DIRS) $(TRAIN_DIRS)
+
+# -fvisibility=hidden: the shared library exports what model/core/react.h marks
 # RG_API and nothing else (tests/install checks the list); static linking
 # (the tools, the tests) sees every symbol as before.  -MMD -MP: each object
 # depends on the headers it includes, listed in its .d file.
 RG_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(SIMD) \
              -Wall -Wextra -Werror -Wshadow -Wno-unused-function -fPIC -fvisibility=hidden \
-             -Imodel -Iproto $(DEP_CFLAGS)
+             $(addprefix -Imodel/,$(MODEL_DIRS)) -Iproto $(DEP_CFLAGS)
 ALL_CFLAGS = $(CFLAGS) $(RG_CFLAGS) $(CPPFLAGS)
 DEPFLAGS   = -MMD -MP -MF $(basename $@).d
 
-LIB_SRC   := $(wildcard model/*.c)
+REACT_SRC := $(foreach d,$(REACT_DIRS),$(wildcard model/$(d)/*.c))
+TRAIN_SRC := $(foreach d,$(TRAIN_DIRS),$(wildcard model/$(d)/*.c))
+LIB_SRC   := $(REACT_SRC) $(TRAIN_SRC)
 PROTO_SRC := $(wildcard proto/*.c)
-LIB_OBJ   := $(LIB_SRC:%.c=$(B)/%.o) $(PROTO_SRC:%.c=$(B)/%.o)
-TOOL_SRC  := $(wildcard model/tool/*.c)
+LIB_OBJ   := $(REACT_SRC:%.c=$(B)/%.o)
+TRAIN_OBJ := $(TRAIN_SRC:%.c=$(B)/%.o)
+PROTO_OBJ := $(PROTO_SRC:%.c=$(B)/%.o)
+TOOL_SRC  := $(wildcard tools/reactgan/*.c)
 TEST_SRC  := $(wildcard tests/unit/test_*.c)
 TESTS     := $(TEST_SRC:tests/unit/%.c=$(B)/tests/%)
-HDRS      := $(wildcard model/*.h proto/*.h model/tool/*.h server/*.h tests/unit/*.h)
+HDRS      := $(foreach d,$(MODEL_DIRS),$(wildcard model/$(d)/*.h)) \
+             $(wildcard proto/*.h tools/reactgan/*.h server/*.h tests/unit/*.h)
 
 SERVER_SRC := $(wildcard server/*.c)
 SERVER     := $(if $(SERVER_SRC),$(B)/reactd)
 
 LIB_A   := $(B)/lib$(LIBNAME).a
+TRAIN_A := $(B)/lib$(LIBNAME)-train.a
+PROTO_A := $(B)/lib$(LIBNAME)-proto.a
+# Link order: a library before the ones it uses.
+ALL_A   := $(TRAIN_A) $(PROTO_A) $(LIB_A)
 SONAME  := lib$(LIBNAME).so.$(MAJOR)
 LIB_SO  := $(B)/lib$(LIBNAME).so.$(VERSION)
 LIB_SOS := $(LIB_SO) $(B)/$(SONAME) $(B)/lib$(LIBNAME).so
 
-all: $(LIB_A) $(LIB_SOS) $(B)/reactgan $(SERVER) $(TESTS)
+all: $(ALL_A) $(LIB_SOS) $(B)/reactgan $(SERVER) $(TESTS)
 
 # An object whose .d is missing (a build dir from before -MMD) is made
 # again: the empty rule `%.d: ;` at the end "makes" the missing .d.
@@ -81,6 +106,14 @@ $(B)/%.o: %.c $(B)/%.d
 $(B)/server/%.o: ALL_CFLAGS += $(SERVER_CFLAGS)
 
 $(LIB_A): $(LIB_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(TRAIN_A): $(TRAIN_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(PROTO_A): $(PROTO_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 
@@ -96,16 +129,17 @@ $(B)/$(SONAME): $(LIB_SO)
 $(B)/lib$(LIBNAME).so: $(B)/$(SONAME)
 	ln -sf $(SONAME) $@
 
-$(B)/reactgan: $(TOOL_SRC:%.c=$(B)/%.o) $(LIB_A)
+$(B)/reactgan: $(TOOL_SRC:%.c=$(B)/%.o) $(ALL_A)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
 
-# The daemon: server/*.c over libreact and libmicrohttpd.
-$(B)/reactd: $(SERVER_SRC:%.c=$(B)/%.o) $(LIB_A)
-	$(CC) $(LDFLAGS) -o $@ $^ $(SERVER_LIBS) $(LDLIBS)
+# The daemon: server/*.c over libreact, the codecs and libmicrohttpd (no
+# training, no loaders, no libpng).
+$(B)/reactd: $(SERVER_SRC:%.c=$(B)/%.o) $(PROTO_A) $(LIB_A)
+	$(CC) $(LDFLAGS) -o $@ $^ $(SERVER_LIBS) $(PROTO_LIBS) $(LIB_LIBS)
 
-$(B)/tests/%: tests/unit/%.c $(LIB_A) $(B)/tests/%.d
+$(B)/tests/%: tests/unit/%.c $(ALL_A) $(B)/tests/%.d
 	@mkdir -p $(dir $@)
-	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -Itests/unit -Iserver -o $@ $< $(LIB_A) $(LDFLAGS) $(LDLIBS)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -Itests/unit -Iserver -o $@ $< $(ALL_A) $(LDFLAGS) $(LDLIBS)
 
 # Unit tests in the normal build, the double-precision build, the sanitizer
 # build, then the integration tests.  tests/run adds up "N passed, M failed".
@@ -129,7 +163,7 @@ portable:
 	$(MAKE) B=build-portable SIMD= all
 
 # reactgan train over MPI ranks (Debian's openmpi-bin, libopenmpi-dev;
-# docs/training.md), in build-mpi/: mpicc, and RG_MPI for model/tool/dist.c.
+# docs/training.md), in build-mpi/: mpicc, and RG_MPI for tools/reactgan/dist.c.
 # The library is the same; only the tool talks to MPI.
 mpi:
 	$(MAKE) B=build-mpi CC=mpicc OPT="-O2 -DRG_MPI" build-mpi/reactgan
@@ -160,7 +194,7 @@ install: $(LIB_A) $(LIB_SOS) $(PROGRAMS) model/libreact.pc.in
 	    -e 's|@REQUIRES@|$(LIB_PKGS)|' model/libreact.pc.in > $(B)/lib$(LIBNAME).pc
 	install -d $(DESTDIR)$(BINDIR) $(DESTDIR)$(LIBDIR) $(DESTDIR)$(PC_DIR) \
 	    $(DESTDIR)$(INCLUDEDIR)/libreact $(DESTDIR)$(MODEL_DIR)
-	install -m 644 model/react.h $(DESTDIR)$(INCLUDEDIR)/libreact/react.h
+	install -m 644 model/core/react.h $(DESTDIR)$(INCLUDEDIR)/libreact/react.h
 	install -m 644 $(LIB_A) $(DESTDIR)$(LIBDIR)/
 	install -m 755 $(LIB_SO) $(DESTDIR)$(LIBDIR)/
 	ln -sf $(notdir $(LIB_SO)) $(DESTDIR)$(LIBDIR)/$(SONAME)
@@ -235,9 +269,9 @@ EXAMPLES := $(patsubst clients/c/%.c,$(B)/examples/%,$(wildcard clients/c/*.c))
 all: $(EXAMPLES)
 examples: $(EXAMPLES)
 
-$(B)/examples/%: clients/c/%.c $(LIB_A) $(B)/examples/%.d
+$(B)/examples/%: clients/c/%.c $(PROTO_A) $(LIB_A) $(B)/examples/%.d
 	@mkdir -p $(dir $@)
-	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(LIB_A) $(LDFLAGS) $(LDLIBS)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(PROTO_A) $(LIB_A) $(LDFLAGS) $(PROTO_LIBS) $(LIB_LIBS)
 
 .PHONY: examples
 
@@ -253,9 +287,9 @@ BENCH_DATA  ?= ../shared/data/hh
 BENCH_FIGS  ?= peak,flops,offline,stream,batch,threads,train
 BENCH_PY    ?= /usr/bin/python3
 
-$(BENCH_DIR)/bench: tests/bench/bench.c $(LIB_A) $(BENCH_DIR)/bench.d
+$(BENCH_DIR)/bench: tests/bench/bench.c $(ALL_A) $(BENCH_DIR)/bench.d
 	@mkdir -p $(dir $@)
-	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(LIB_A) $(LDFLAGS) $(LDLIBS)
+	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -o $@ $< $(ALL_A) $(LDFLAGS) $(LDLIBS)
 
 $(BENCH_MODEL): $(BENCH_DIR)/bench
 	$(BENCH_DIR)/bench --figures none --save-model $@
@@ -271,7 +305,7 @@ bench-peer: $(BENCH_DIR)/bench $(BENCH_MODEL)
 .PHONY: bench bench-peer
 
 # The header dependencies -MMD wrote (none before the first build).
--include $(wildcard $(B)/model/*.d $(B)/model/tool/*.d $(B)/proto/*.d $(B)/server/*.d \
+-include $(wildcard $(B)/model/*/*.d $(B)/tools/reactgan/*.d $(B)/proto/*.d $(B)/server/*.d \
                     $(B)/tests/*.d $(B)/examples/*.d $(B)/bench/*.d)
 %.d: ;
 .PRECIOUS: %.d
