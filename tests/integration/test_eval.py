@@ -52,7 +52,7 @@ def test_short_evaluation_on_real_hh(tmp_path):
     assert rows["nearest neighbour"]["overall"]["afd_m"] < rows["mean pose"]["overall"]["afd_m"]
 
 
-SHIPPED = ["hh8", "hh8-seeded", "hh8-online", "sbu15-synth"]
+SHIPPED = ["hh8", "hh8-seeded", "hh8-online", "hh8-sampled", "sbu15-synth"]
 
 
 @pytest.mark.parametrize("name", SHIPPED)
