@@ -246,7 +246,7 @@ $(B)/examples/%: clients/c/%.c $(LIB_A) $(B)/examples/%.d
 # and the daemon (tests/bench/daemon_bench.py: wrk, or a bounded Python client),
 # for hh8 at He 60, Ha = Hd 300, Hdisc 64, T = 40.  `make bench-peer`: the
 # same figures for the PyTorch peer (tests/bench/peer/bench_peer.py) on the
-# same model file.  BENCH_FIGS picks figures, BENCH_DATA the hh data.
+# same model file, and ONNX Runtime's (offline, batch) beside them.  BENCH_FIGS picks figures, BENCH_DATA the hh data.
 BENCH_DIR   := $(B)/bench
 BENCH_MODEL := $(BENCH_DIR)/hh8-bench.safetensors
 BENCH_DATA  ?= ../shared/data/hh
@@ -264,11 +264,28 @@ bench: $(BENCH_DIR)/bench $(BENCH_MODEL) $(SERVER)
 	$(BENCH_DIR)/bench --model $(BENCH_MODEL) --data $(BENCH_DATA) --figures $(BENCH_FIGS)
 	$(BENCH_PY) tests/bench/daemon_bench.py --reactd $(B)/reactd --model $(BENCH_MODEL)
 
-bench-peer: $(BENCH_DIR)/bench $(BENCH_MODEL)
-	$(BENCH_PY) tests/bench/peer/bench_peer.py --model $(BENCH_MODEL) --data $(BENCH_DATA) \
-	    --figures $(BENCH_FIGS)
+# The ONNX Runtime peer: the same model exported by tests/ref/export_onnx.py
+# (T = 40, opset 13), run by npm's onnxruntime-node (tests/bench/onnx/, pinned
+# by its package-lock.json; --ignore-scripts: its install script only fetches
+# GPU binaries, the CPU build ships in the package).
+ORT_DIR     := tests/bench/onnx
+ORT_STAMP   := $(ORT_DIR)/node_modules/onnxruntime-node/package.json
+BENCH_ONNX  := $(BENCH_DIR)/hh8-bench.onnx
 
-.PHONY: bench bench-peer
+$(ORT_STAMP): $(ORT_DIR)/package.json $(ORT_DIR)/package-lock.json
+	cd $(ORT_DIR) && npm ci --ignore-scripts --no-audit --no-fund --loglevel=error
+	@touch $@
+
+$(BENCH_ONNX): $(BENCH_MODEL) tests/ref/export_onnx.py tests/ref/reactgan_ref.py
+	$(BENCH_PY) tests/ref/export_onnx.py --model $(BENCH_MODEL) --out $@
+
+onnx-peer: $(ORT_STAMP)
+
+bench-peer: $(BENCH_DIR)/bench $(BENCH_MODEL) $(BENCH_ONNX) $(ORT_STAMP)
+	$(BENCH_PY) tests/bench/peer/bench_peer.py --model $(BENCH_MODEL) --data $(BENCH_DATA) \
+	    --figures $(BENCH_FIGS) --onnx $(BENCH_ONNX)
+
+.PHONY: bench bench-peer onnx-peer
 
 # The header dependencies -MMD wrote (none before the first build).
 -include $(wildcard $(B)/model/*.d $(B)/model/tool/*.d $(B)/proto/*.d $(B)/server/*.d \

@@ -597,7 +597,7 @@ static void fig_train(const char *data, int nt, int n_batches)
             memcpy(xb + b * per, w.b + k * per, per * sizeof *xb);
             y[b] = w.label[k];
         }
-        rg_batch bt = {B, T_FRAMES, xa, xb, NULL, y};
+        rg_batch bt = {B, T_FRAMES, xa, xb, NULL, y, NULL, NULL};
         rg_losses ls;
         double t0 = now(), c0 = proc_cpu_now();
         rg_trainer_step(tr, &bt, &ls);

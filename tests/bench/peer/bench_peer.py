@@ -17,11 +17,20 @@ the CPU model, the torch thread count and the 1-minute load average.
            on G, reusing the D step's x̂ as the C trainer does) per batch of
            32, one thread and all cores; 4 batches, scaled to the epoch's window count
            (taken from `build/bench/bench --figures windows`)
+
+With --onnx FILE (the same model exported by tests/ref/export_onnx.py; `make
+bench-peer` makes it), ONNX Runtime's figures too, from
+tests/bench/onnx/ort_peer.js (npm's onnxruntime-node, CPU), at 1 thread and
+at all cores (up to 2), each right after the PyTorch figure of the same name:
+  offline  one sequence, median and p99 ms ("impl": "onnxruntime")
+  batch    B sequences per run, sequences per second
+A missing node or onnxruntime-node gives one "skipped" line instead.
 """
 import argparse
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -185,6 +194,32 @@ def fig_train(model, threads, windows, n_batches, seed=1):
          note="random standardized windows of the hh shape; loss_d + loss_g, RMSprop")
 
 
+ORT_PEER = os.path.join(REPO, "tests", "bench", "onnx", "ort_peer.js")
+
+
+def fig_onnx(onnx, figure, threads, seconds):
+    """ONNX Runtime's lines for one figure, relayed as they come."""
+    if not onnx:
+        return
+    node = shutil.which("node")
+    if not node:
+        benchlib.emit("onnxruntime", figure, threads, load1(), skipped="node not installed")
+        return
+    cmd = [node, ORT_PEER, "bench", onnx, "--threads", str(threads), "--seconds", str(seconds),
+           "--figures", figure]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        benchlib.emit("onnxruntime", figure, threads, load1(), skipped=f"ort_peer.js: {e}")
+        return
+    if proc.returncode != 0:
+        why = (proc.stderr.strip().splitlines() or [f"rc {proc.returncode}"])[-1]
+        benchlib.emit("onnxruntime", figure, threads, load1(), skipped=why)
+        return
+    sys.stdout.write(proc.stdout)
+    sys.stdout.flush()
+
+
 def count_windows(data):
     exe = os.path.join(REPO, "build", "bench", "bench")
     try:
@@ -205,13 +240,18 @@ def main():
     ap.add_argument("--seconds", type=float, default=1.5)
     ap.add_argument("--train-batches", type=int, default=4)
     ap.add_argument("--windows", type=int, default=0, help="epoch size (default: counted)")
+    ap.add_argument("--onnx", default="", help="the model as ONNX: ONNX Runtime's figures too")
     args = ap.parse_args()
     figs = set(args.figures.split(","))
     torch.manual_seed(0)
     model = R.Model.load(args.model, dtype=torch.float32)
     model.eval()
+    # ONNX Runtime at 1 thread and at all cores, up to 2 (the C figures').
+    ort_threads = sorted({1, min(args.threads, 2)})
     if "offline" in figs:
         fig_offline(model, args.seconds)
+        for nt in ort_threads:
+            fig_onnx(args.onnx, "offline", nt, args.seconds)
     if "stream" in figs:
         fig_stream(model, args.seconds)
     # All cores as intra-op threads, and one thread: on a loaded machine
@@ -221,6 +261,8 @@ def main():
     if "batch" in figs:
         for nt in tlist:
             fig_batch(model, nt, args.seconds)
+        for nt in ort_threads:
+            fig_onnx(args.onnx, "batch", nt, args.seconds)
     if "train" in figs:
         n = args.windows or count_windows(args.data)
         if not n:
