@@ -3,9 +3,12 @@
 CC      ?= cc
 OPT     ?= -O2
 CFLAGS  ?= $(OPT) -g
-# The vector kernels of model/mathx.h use AVX2 + FMA when the compiler may;
-# `make SIMD=` builds for any CPU of the architecture (the scalar code path).
-SIMD    ?= -mavx2 -mfma
+# The vector kernels (model/kern.h) exist in portable C, AVX2 + FMA and
+# AVX-512F; only their files get target flags, everything else is built for
+# the architecture's baseline, and the variant is chosen at run time from
+# cpuid (REACTD_KERNELS overrides).  `make SIMD=` leaves the variants out
+# (the portable kernels only); on a non-x86 machine they are left out anyway.
+SIMD    ?= auto
 B       ?= build
 PKG_CONFIG ?= pkg-config
 
@@ -48,7 +51,7 @@ LDLIBS  += $(TOOL_LIBS) $(LIB_LIBS)
 # RG_API and nothing else (tests/install checks the list); static linking
 # (the tools, the tests) sees every symbol as before.  -MMD -MP: each object
 # depends on the headers it includes, listed in its .d file.
-RG_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(SIMD) \
+RG_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE \
              -Wall -Wextra -Werror -Wshadow -Wno-unused-function -fPIC -fvisibility=hidden \
              -Imodel -Iproto $(DEP_CFLAGS)
 ALL_CFLAGS = $(CFLAGS) $(RG_CFLAGS) $(CPPFLAGS)
@@ -79,6 +82,18 @@ $(B)/%.o: %.c $(B)/%.d
 	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -c $< -o $@
 
 $(B)/server/%.o: ALL_CFLAGS += $(SERVER_CFLAGS)
+
+# The kernel variants' target flags: x86 only, AVX-512 where the compiler
+# knows it.  A file compiled without its flags has no table (kern.h).
+ifeq ($(SIMD),auto)
+ifneq ($(filter x86_64% i686% i386%,$(shell $(CC) -dumpmachine)),)
+KERN_AVX2_FLAGS   := -mavx2 -mfma
+KERN_AVX512_FLAGS := $(shell $(CC) -mavx512f -mavx2 -mfma -x c -c /dev/null -o /dev/null \
+                       2>/dev/null && echo -mavx512f -mavx2 -mfma)
+endif
+endif
+$(B)/model/kern_avx2.o: ALL_CFLAGS += $(KERN_AVX2_FLAGS)
+$(B)/model/kern_avx512.o: ALL_CFLAGS += $(KERN_AVX512_FLAGS)
 
 $(LIB_A): $(LIB_OBJ)
 	@rm -f $@
@@ -124,7 +139,8 @@ asan:
 f64:
 	$(MAKE) B=build-f64 OPT="-O2 -DRG_DOUBLE" all
 
-# A build for any x86-64 (or other) CPU: no -mavx2 -mfma, in build-portable/.
+# The portable kernels only (no AVX2 or AVX-512 variant), in build-portable/:
+# the build a non-x86 machine gets, checkable on x86.
 portable:
 	$(MAKE) B=build-portable SIMD= all
 

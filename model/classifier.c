@@ -93,7 +93,7 @@ static rg_classifier *cls_alloc(const char *skeleton, int D, int H, const char *
                                 int N, char *err, size_t errlen)
 {
     rg_blas_single_thread(); /* as rg_model_alloc: BLAS on the caller */
-    if (check_sizes(D, H, N, err, errlen) < 0 ||
+    if (rg_kernels_init(err, errlen) < 0 || check_sizes(D, H, N, err, errlen) < 0 ||
         rg_name_check("skeleton", skeleton, err, errlen) < 0 ||
         rg_names_check("classes", classes, N, err, errlen) < 0)
         return NULL;

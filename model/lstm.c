@@ -2,6 +2,7 @@
 #include "lstm.h"
 #include "model.h"
 #include "blas.h"
+#include "kern.h"
 #include "mathx.h"
 
 #include <string.h>

@@ -1,4 +1,8 @@
-/* mathx.h -- elementwise nonlinearities in rg_real precision. */
+/* mathx.h -- elementwise nonlinearities in rg_real precision.
+ *
+ * The vector forms (rg_sigmoid_v, rg_tanh_v) are kern.h's, chosen at run
+ * time; the 8-wide AVX2 math below is compiled only where the unit's flags
+ * allow it, i.e. in kern_avx2.c and kern_avx512.c. */
 #ifndef RG_MATHX_H
 #define RG_MATHX_H
 
@@ -24,7 +28,6 @@ static inline rg_real rg_sigmoid(rg_real x) { return 1 / (1 + rg_exp(-x)); }
 
 #if defined(__AVX2__) && defined(__FMA__) && !defined(RG_DOUBLE)
 #include <immintrin.h>
-#define RG_FAST_VECTOR_MATH 1
 
 /* e^x for 8 floats: Cephes' range reduction and polynomial, relative error
  * about 2e-7 over the clamped range [-87, 88]. */
@@ -88,30 +91,6 @@ static inline __m256 rg_tanh8(__m256 x)
     return _mm256_mul_ps(p, rg_recip8(q)); /* q >= 4.9e-3 */
 }
 #endif
-
-/* In place over n values: 8 at a time where AVX2 is there (float build),
- * libm otherwise (and always in the double build, for the gradient checks). */
-static inline void rg_sigmoid_v(rg_real *x, int n)
-{
-    int i = 0;
-#ifdef RG_FAST_VECTOR_MATH
-    for (; i + 8 <= n; i += 8)
-        _mm256_storeu_ps(x + i, rg_sigmoid8(_mm256_loadu_ps(x + i)));
-#endif
-    for (; i < n; i++)
-        x[i] = rg_sigmoid(x[i]);
-}
-
-static inline void rg_tanh_v(rg_real *x, int n)
-{
-    int i = 0;
-#ifdef RG_FAST_VECTOR_MATH
-    for (; i + 8 <= n; i += 8)
-        _mm256_storeu_ps(x + i, rg_tanh8(_mm256_loadu_ps(x + i)));
-#endif
-    for (; i < n; i++)
-        x[i] = rg_tanh(x[i]);
-}
 
 /* p = softmax(logits), n values; p may alias logits. */
 static inline void rg_softmax(const rg_real *logits, int n, rg_real *p)

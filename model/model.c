@@ -34,6 +34,8 @@ rg_model *rg_model_alloc(const rg_skeleton *s, const char *const *classes, const
     rg_dims d;
     int rc;
     rg_model *m = NULL;
+    if ((rc = rg_kernels_init(err, errlen)) < 0)
+        goto fail;
     if (!s || !c) {
         rc = rg_fail(err, errlen, "model: no skeleton or no config");
         goto fail;

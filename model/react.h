@@ -99,6 +99,18 @@ RG_API const char *rg_version(void);
  * went wrong around the guard above (e.g. a dlopen'ed library). */
 RG_API size_t rg_real_size(void);
 
+/* The vector kernels (docs/performance.md, "Runtime CPU dispatch"): chosen
+ * once per process, from the environment variable REACTD_KERNELS (portable,
+ * avx2, avx512; auto or unset: the best the CPU runs).  RG_EINVAL, with a
+ * message that names the variable, for an unknown value or a variant this
+ * build or this CPU lacks; every later call returns the same.  Making a
+ * model calls it (and fails with its error); a program calls it first to
+ * report the error before anything else. */
+RG_API rg_status rg_kernels_init(char *err, size_t errlen);
+/* The name of the kernels in use ("portable", "avx2", "avx512"), after
+ * rg_kernels_init (which it calls; "portable" if that failed). */
+RG_API const char *rg_kernels(void);
+
 #define RG_MAX_JOINTS 32
 #define RG_MAX_BONES 64
 #define RG_MAX_PARTS 8

@@ -269,8 +269,14 @@ int cfg_parse(cfg *c, int argc, char **argv)
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             help();
             return 1;
-        } else if (strcmp(argv[i], "--version") == 0)
-            return printf("reactd %s\n", rg_version()) > 0 ? 1 : -1;
+        } else if (strcmp(argv[i], "--version") == 0) {
+            char kerr[256];
+            if (rg_kernels_init(kerr, sizeof kerr) < 0) {
+                fprintf(stderr, "reactd: %s\n", kerr);
+                return -1;
+            }
+            return printf("reactd %s\nkernels %s\n", rg_version(), rg_kernels()) > 0 ? 1 : -1;
+        }
     /* The environment first, so that flags override it.  --api-key and
      * --api-key-file write the same field; the file comes second. */
     for (size_t k = 0; k < N_OPTS; k++) {

@@ -150,7 +150,13 @@ int main(int argc, char **argv)
     if (pr != 0)
         return pr > 0 ? 0 : 2;
     log_set_format(c.log_format);
+    /* An unusable REACTD_KERNELS stops the daemon before it listens. */
+    if (rg_kernels_init(err, sizeof err) < 0) {
+        log_msg("error", "%s", err);
+        return 2;
+    }
     s.cfg = &c;
+    log_msg("info", "reactd %s, kernels %s", rg_version(), rg_kernels());
     if (c.warn[0])
         log_msg("warn", "%s", c.warn);
     if (!mmap_fixed) /* another allocator (a sanitizer's) has its own policy */

@@ -1,5 +1,6 @@
 /* metrics.c -- the /metrics numbers, kept in fixed arrays of atomics. */
 #include "metrics.h"
+#include "react.h"
 
 #include <stdatomic.h>
 #include <stdio.h>
@@ -252,6 +253,12 @@ char *met_render(size_t *len)
     pj_buf b;
     char line[256];
     pj_buf_init(&b);
+    snprintf(line, sizeof line,
+             "# HELP reactd_build_info The library's version and the vector kernels in use.\n"
+             "# TYPE reactd_build_info gauge\n"
+             "reactd_build_info{version=\"%s\",kernels=\"%s\"} 1\n",
+             rg_version(), rg_kernels());
+    pj_buf_puts(&b, line);
     pj_buf_puts(&b, "# HELP reactd_requests_total HTTP requests by endpoint and status.\n"
                     "# TYPE reactd_requests_total counter\n");
     for (int ep = 0; ep < EP_COUNT; ep++)

@@ -134,8 +134,14 @@ int main(int argc, char **argv)
         usage(argc < 2 ? stderr : stdout);
         return argc < 2 ? 2 : 0;
     }
+    /* An unusable REACTD_KERNELS is a usage error, before any command runs. */
+    char kerr[256];
+    if (rg_kernels_init(kerr, sizeof kerr) < 0) {
+        fprintf(stderr, "reactgan: %s\n", kerr);
+        return 2;
+    }
     if (strcmp(argv[1], "--version") == 0) {
-        printf("reactgan %s\n", rg_version());
+        printf("reactgan %s\nkernels %s\n", rg_version(), rg_kernels());
         return fflush(stdout) == 0 ? 0 : 1;
     }
     for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)

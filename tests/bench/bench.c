@@ -112,8 +112,8 @@ static double quantile(double *v, int n, double q)
 static void head(const char *figure, int threads, double load)
 {
     printf("{\"impl\": \"c\", \"figure\": \"%s\", \"cpu\": \"%s\", \"cores\": %d, \"threads\": %d, "
-           "\"load1\": %.2f",
-           figure, cpu_model, n_cores, threads, load);
+           "\"load1\": %.2f, \"kernels\": \"%s\"",
+           figure, cpu_model, n_cores, threads, load, rg_kernels());
 }
 
 /* ---- analytic FLOPs (multiply-adds count 2) -------------------------- */
@@ -641,7 +641,13 @@ static void fig_windows(const char *data)
 
 /* ---- GEMV probe: OpenBLAS sgemm at M = 1 vs a plain AVX2 loop --------- */
 
-static void gemv_avx2(int N, int K, const float *x, const float *W, float *y)
+/* Its own target: the rest of the build is for the baseline ISA (the
+ * library's kernels are chosen at run time); run only where the CPU has it. */
+#if defined(__x86_64__) && !defined(RG_DOUBLE)
+#include <immintrin.h>
+#define HAVE_GEMV_AVX2 1
+__attribute__((target("avx2,fma"))) static void gemv_avx2(int N, int K, const float *x,
+                                                         const float *W, float *y)
 {
     for (int n = 0; n < N; n++) {
         const float *w = W + (size_t)n * K;
@@ -658,6 +664,7 @@ static void gemv_avx2(int N, int K, const float *x, const float *W, float *y)
         y[n] += r;
     }
 }
+#endif
 
 static void fig_gemv(void)
 {
@@ -681,10 +688,15 @@ static void fig_gemv(void)
             for (int i = 0; i < reps; i++)
                 cblas_sgemv(CblasRowMajor, CblasNoTrans, N, K, 1, W, K, x, 1, 1, y, 1);
             b[r] = (now() - t0) / reps * 1e6;
-            t0 = now();
-            for (int i = 0; i < reps; i++)
-                gemv_avx2(N, K, x, W, y);
-            c[r] = (now() - t0) / reps * 1e6;
+            c[r] = -1;
+#ifdef HAVE_GEMV_AVX2
+            if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) {
+                t0 = now();
+                for (int i = 0; i < reps; i++)
+                    gemv_avx2(N, K, x, W, y);
+                c[r] = (now() - t0) / reps * 1e6;
+            }
+#endif
         }
         head("gemv_probe", 1, load1());
         printf(", \"N\": %d, \"K\": %d, \"sgemm_m1_us\": %.2f, \"sgemv_us\": %.2f, "

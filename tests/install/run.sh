@@ -9,7 +9,7 @@
 #     libreact.pc with pkg-config, dynamically and statically, and runs on a
 #     shipped model;
 #   - `make install PREFIX=...` works the same without DESTDIR, the installed
-#     programs answer --version with the header's RG_VERSION;
+#     programs answer --version with the header's RG_VERSION (and the kernels);
 #   - a program built for the other rg_real (-DRG_DOUBLE) does not link;
 #   - `make uninstall` leaves no file and none of the project's directories.
 #
@@ -178,9 +178,11 @@ prefix_install() {
 }
 check "make install PREFIX=TMP installs every file" prefix_install
 
+# The first line is the version, the second the kernels chosen at run time.
 versions() {
-    [ "$("$prefix/bin/reactgan" --version)" = "reactgan $version" ] &&
-        [ "$("$prefix/bin/reactd" --version)" = "reactd $version" ]
+    [ "$("$prefix/bin/reactgan" --version | head -1)" = "reactgan $version" ] &&
+        [ "$("$prefix/bin/reactd" --version | head -1)" = "reactd $version" ] &&
+        "$prefix/bin/reactgan" --version | grep -Eqx 'kernels (portable|avx2|avx512)'
 }
 check "installed reactgan and reactd --version print $version" versions
 

@@ -1,6 +1,8 @@
 /* test_mathx.c -- the vector exp/tanh/sigmoid of mathx.h against libm in
- * double precision, over a dense grid and the extremes (the float build runs
- * the AVX2 kernels, the double build libm itself). */
+ * double precision, over a dense grid and the extremes, under every kernel
+ * variant this build and CPU have (kern.h: AVX-512, AVX2, portable; the
+ * double build has libm itself only). */
+#include "kern.h"
 #include "mathx.h"
 #include "test.h"
 
@@ -92,8 +94,15 @@ static void test_fixed_points(void)
 
 int main(void)
 {
-    RUN(test_tanh);
-    RUN(test_sigmoid);
-    RUN(test_fixed_points);
+    for (int id = 0; id < RG_KERN_COUNT; id++) {
+        const rg_kern_ops *k = rg_kern_get((rg_kern_id)id);
+        if (!k)
+            continue;
+        rg_kern = k;
+        printf("kernels %s\n", k->name);
+        RUN(test_tanh);
+        RUN(test_sigmoid);
+        RUN(test_fixed_points);
+    }
     TEST_END();
 }

@@ -101,6 +101,7 @@ class PeerStream:
         self.dec = None
         self.disc = None
         self.x = torch.zeros(1, self.g.D)
+        self.x0 = self.x  # the start pose, for the anchored output layer
 
     def step(self, frame):  # frame [1, D], standardized
         g = self.g
@@ -121,7 +122,8 @@ class PeerStream:
         r = torch.einsum("bs,bse->be", alpha, H)
         h, c = g.dec.cell(torch.cat([self.x, r], dim=1), h, c)
         self.dec = (h, c)
-        x = h @ g.out_weight.T + g.out_bias + (self.x if g.residual else 0)
+        base = {"absolute": 0, "residual": self.x, "anchored": self.x0}[g.output]
+        x = h @ g.out_weight.T + g.out_bias + base
         self.x = x
         hd, cd = self.disc if self.disc is not None else self.d.fwd.zero_state(1, x)
         self.disc = self.d.fwd.cell(x, hd, cd)

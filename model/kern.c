@@ -1,0 +1,158 @@
+/* kern.c -- the portable kernels, and the choice of a variant (kern.h). */
+#include "kern.h"
+#include "base.h"
+#include "mathx.h"
+
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- portable C: libm's tanh and exp, one value at a time ------------ */
+
+static void p_sigmoid_v(rg_real *x, int n)
+{
+    for (int i = 0; i < n; i++)
+        x[i] = rg_sigmoid(x[i]);
+}
+
+static void p_tanh_v(rg_real *x, int n)
+{
+    for (int i = 0; i < n; i++)
+        x[i] = rg_tanh(x[i]);
+}
+
+static rg_real p_att_score(int Ha, const rg_real *k, const rg_real *q, const rg_real *v)
+{
+    rg_real s = 0;
+    for (int j = 0; j < Ha; j++)
+        s += v[j] * rg_tanh(k[j] + q[j]);
+    return s;
+}
+
+static void p_axpy(int n, rg_real a, const rg_real *x, rg_real *y)
+{
+    for (int i = 0; i < n; i++)
+        y[i] += a * x[i];
+}
+
+static rg_real p_dot_axpy(int n, const rg_real *dr, const rg_real *h, rg_real al, rg_real *dh)
+{
+    rg_real s = 0;
+    for (int e = 0; e < n; e++) {
+        s += dr[e] * h[e];
+        dh[e] += al * dr[e];
+    }
+    return s;
+}
+
+static void p_score_backward(int Ha, const rg_real *k, const rg_real *q, const rg_real *v,
+                             rg_real ds, rg_real *dv, rg_real *dk, rg_real *dq)
+{
+    for (int j = 0; j < Ha; j++) {
+        rg_real a = rg_tanh(k[j] + q[j]);
+        rg_real dpre = ds * v[j] * (1 - a * a);
+        dv[j] += ds * a;
+        dk[j] += dpre;
+        dq[j] += dpre;
+    }
+}
+
+static const rg_kern_ops portable = {"portable", p_sigmoid_v, p_tanh_v, p_att_score,
+                                     p_axpy,     p_dot_axpy,  p_score_backward};
+
+const rg_kern_ops *rg_kern_portable(void) { return &portable; }
+
+const rg_kern_ops *rg_kern = &portable;
+
+/* ---- the choice ------------------------------------------------------ */
+
+static const char *const kern_names[RG_KERN_COUNT] = {"portable", "avx2", "avx512"};
+
+static const rg_kern_ops *built(rg_kern_id id)
+{
+    switch (id) {
+    case RG_KERN_PORTABLE:
+        return rg_kern_portable();
+    case RG_KERN_AVX2:
+        return rg_kern_avx2();
+    case RG_KERN_AVX512:
+        return rg_kern_avx512();
+    default:
+        return NULL;
+    }
+}
+
+/* What the CPU runs; the kernels' instructions are all the check needs
+ * (the OS's saving of the wider registers is part of what
+ * __builtin_cpu_supports reports on x86). */
+static int cpu_has(rg_kern_id id)
+{
+    if (id == RG_KERN_PORTABLE)
+        return 1;
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+    __builtin_cpu_init();
+    if (id == RG_KERN_AVX2)
+        return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    if (id == RG_KERN_AVX512)
+        return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx2") &&
+               __builtin_cpu_supports("fma");
+#endif
+    return 0;
+}
+
+int rg_kern_available(rg_kern_id id) { return built(id) && cpu_has(id); }
+
+const rg_kern_ops *rg_kern_get(rg_kern_id id) { return rg_kern_available(id) ? built(id) : NULL; }
+
+rg_status rg_kern_use(const char *name, char *err, size_t errlen)
+{
+    if (!name || !*name || strcmp(name, "auto") == 0) {
+        for (int id = RG_KERN_COUNT - 1; id >= 0; id--)
+            if (rg_kern_available((rg_kern_id)id)) {
+                rg_kern = built((rg_kern_id)id);
+                return RG_OK;
+            }
+        return rg_errorf(err, errlen, RG_EINTERNAL, "no kernel variant available");
+    }
+    for (int id = 0; id < RG_KERN_COUNT; id++) {
+        if (strcmp(name, kern_names[id]) != 0)
+            continue;
+        if (!built((rg_kern_id)id))
+            return rg_fail(err, errlen,
+                           "%s is not in this build (compiled without its target "
+                           "flags: not x86-64, `make portable` or the double build)", name);
+        if (!cpu_has((rg_kern_id)id))
+            return rg_fail(err, errlen, "%s is not supported by this CPU", name);
+        rg_kern = built((rg_kern_id)id);
+        return RG_OK;
+    }
+    return rg_fail(err, errlen, "unknown variant \"%.40s\", expected portable, avx2, "
+                   "avx512 or auto", name);
+}
+
+static rg_status init_status = RG_OK;
+static char init_err[256];
+
+static void init_once(void)
+{
+    const char *v = getenv("REACTD_KERNELS");
+    /* the message names the variable: it is what the person set */
+    memcpy(init_err, "REACTD_KERNELS: ", 16);
+    init_status = rg_kern_use(v, init_err + 16, sizeof init_err - 16);
+}
+
+rg_status rg_kernels_init(char *err, size_t errlen)
+{
+    static pthread_once_t once = PTHREAD_ONCE_INIT;
+    pthread_once(&once, init_once);
+    if (init_status < 0)
+        return rg_errorf(err, errlen, init_status, "%s", init_err);
+    return RG_OK;
+}
+
+const char *rg_kernels(void)
+{
+    rg_kernels_init(NULL, 0);
+    return rg_kern->name;
+}
