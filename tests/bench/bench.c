@@ -26,6 +26,7 @@
 #include "windows.h"
 
 #include <pthread.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -639,7 +640,7 @@ static void fig_windows(const char *data)
     printf(", \"T\": %d, \"stride\": 5, \"windows\": %d}\n", T_FRAMES, n);
 }
 
-/* ---- GEMV probe: OpenBLAS sgemm at M = 1 vs a plain AVX2 loop --------- */
+/* ---- GEMV probe: OpenBLAS sgemm at M = 1 vs SGEMV vs plain AVX2 and AVX-512 loops (f32, bf16) */
 
 /* Its own target: the rest of the build is for the baseline ISA (the
  * library's kernels are chosen at run time); run only where the CPU has it. */
@@ -664,7 +665,61 @@ __attribute__((target("avx2,fma"))) static void gemv_avx2(int N, int K, const fl
         y[n] += r;
     }
 }
+
+/* The probe of issue #15's step 3 (not used by the library): the same
+ * one-row-at-a-time GEMV in AVX-512, with W in f32 and in bf16 (the upper
+ * 16 bits of the f32, widened by a shift), so that the two differ only in
+ * the bytes read: 1200x300 is 1.44 MB in f32, 0.72 MB in bf16, and the
+ * L2 of a core here is 1 MB. */
+#define HAVE_GEMV_AVX512 1
+/* Four rows at a time, four independent FMA chains (one chain is bound
+ * by the FMA latency, not by the bytes); rows past a multiple of 4 one by
+ * one.  LOADW(m, p) loads 16 weights of a row as floats. */
+#define GEMV512(NAME, WT, TARGET, LOADW)                                                      \
+    __attribute__((target(TARGET))) static void NAME(int N, int K, const float *x,           \
+                                                     const WT *W, float *y)                   \
+    {                                                                                        \
+        int n = 0;                                                                           \
+        for (; n + 4 <= N; n += 4) {                                                         \
+            const WT *w0 = W + (size_t)n * K, *w1 = w0 + K, *w2 = w1 + K, *w3 = w2 + K;      \
+            __m512 a0 = _mm512_setzero_ps(), a1 = a0, a2 = a0, a3 = a0;                      \
+            for (int k = 0; k < K; k += 16) {                                                \
+                __mmask16 m = K - k >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << (K - k)) - 1); \
+                __m512 xv = _mm512_maskz_loadu_ps(m, x + k);                                 \
+                a0 = _mm512_fmadd_ps(LOADW(m, w0 + k), xv, a0);                              \
+                a1 = _mm512_fmadd_ps(LOADW(m, w1 + k), xv, a1);                              \
+                a2 = _mm512_fmadd_ps(LOADW(m, w2 + k), xv, a2);                              \
+                a3 = _mm512_fmadd_ps(LOADW(m, w3 + k), xv, a3);                              \
+            }                                                                                \
+            y[n] += _mm512_reduce_add_ps(a0);                                                \
+            y[n + 1] += _mm512_reduce_add_ps(a1);                                            \
+            y[n + 2] += _mm512_reduce_add_ps(a2);                                            \
+            y[n + 3] += _mm512_reduce_add_ps(a3);                                            \
+        }                                                                                    \
+        for (; n < N; n++) {                                                                 \
+            const WT *w = W + (size_t)n * K;                                                 \
+            __m512 acc = _mm512_setzero_ps();                                                \
+            for (int k = 0; k < K; k += 16) {                                                \
+                __mmask16 m = K - k >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << (K - k)) - 1); \
+                acc = _mm512_fmadd_ps(LOADW(m, w + k), _mm512_maskz_loadu_ps(m, x + k), acc); \
+            }                                                                                \
+            y[n] += _mm512_reduce_add_ps(acc);                                               \
+        }                                                                                    \
+    }
+#define LOAD_F32(m, p) _mm512_maskz_loadu_ps(m, p)
+#define LOAD_BF16(m, p) \
+    _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(m, p)), 16))
+GEMV512(gemv_avx512_f32, float, "avx512f", LOAD_F32)
+GEMV512(gemv_avx512_bf16, uint16_t, "avx512f,avx512bw,avx512vl", LOAD_BF16)
 #endif
+
+/* f32 -> bf16, round to nearest even (finite values only: the probe's) */
+static uint16_t to_bf16(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    return (uint16_t)((u + 0x7fffu + ((u >> 16) & 1u)) >> 16);
+}
 
 static void fig_gemv(void)
 {
@@ -677,7 +732,10 @@ static void fig_gemv(void)
             W[i] = (float)((i * 37) % 101) * 0.01f;
         for (int i = 0; i < K; i++)
             x[i] = (float)i * 0.001f;
-        double a[41], b[41], c[41];
+        uint16_t *W16 = malloc(sizeof(uint16_t) * N * K);
+        for (int i = 0; i < N * K; i++)
+            W16[i] = to_bf16(W[i]);
+        double a[41], b[41], c[41], e[41], f[41];
         int reps = 2000;
         for (int r = 0; r < 41; r++) {
             double t0 = now();
@@ -697,13 +755,29 @@ static void fig_gemv(void)
                 c[r] = (now() - t0) / reps * 1e6;
             }
 #endif
+            e[r] = f[r] = -1;
+#ifdef HAVE_GEMV_AVX512
+            if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                __builtin_cpu_supports("avx512vl")) {
+                t0 = now();
+                for (int i = 0; i < reps; i++)
+                    gemv_avx512_f32(N, K, x, W, y);
+                e[r] = (now() - t0) / reps * 1e6;
+                t0 = now();
+                for (int i = 0; i < reps; i++)
+                    gemv_avx512_bf16(N, K, x, W16, y);
+                f[r] = (now() - t0) / reps * 1e6;
+            }
+#endif
         }
         head("gemv_probe", 1, load1());
         printf(", \"N\": %d, \"K\": %d, \"sgemm_m1_us\": %.2f, \"sgemv_us\": %.2f, "
-               "\"avx2_loop_us\": %.2f, \"unit\": \"us\"}\n",
-               N, K, quantile(a, 41, 0.5), quantile(b, 41, 0.5), quantile(c, 41, 0.5));
+               "\"avx2_loop_us\": %.2f, \"avx512_f32_loop_us\": %.2f, "
+               "\"avx512_bf16_loop_us\": %.2f, \"unit\": \"us\"}\n",
+               N, K, quantile(a, 41, 0.5), quantile(b, 41, 0.5), quantile(c, 41, 0.5),
+               quantile(e, 41, 0.5), quantile(f, 41, 0.5));
         fflush(stdout);
-        free(W), free(x), free(y);
+        free(W), free(W16), free(x), free(y);
     }
 }
 
