@@ -3,9 +3,12 @@
 CC      ?= cc
 OPT     ?= -O2
 CFLAGS  ?= $(OPT) -g
-# The vector kernels of model/core/mathx.h use AVX2 + FMA when the compiler may;
-# `make SIMD=` builds for any CPU of the architecture (the scalar code path).
-SIMD    ?= -mavx2 -mfma
+# The vector kernels (model/core/kern.h) exist in portable C, AVX2 + FMA and
+# AVX-512F; only their files get target flags, everything else is built for
+# the architecture's baseline, and the variant is chosen at run time from
+# cpuid (REACTD_KERNELS overrides).  `make SIMD=` leaves the variants out
+# (the portable kernels only); on a non-x86 machine they are left out anyway.
+SIMD    ?= auto
 B       ?= build
 PKG_CONFIG ?= pkg-config
 
@@ -64,7 +67,7 @@ MODEL_DIRS := $(REACT_DIRS) $(TRAIN_DIRS)
 # RG_API and nothing else (tests/install checks the list); static linking
 # (the tools, the tests) sees every symbol as before.  -MMD -MP: each object
 # depends on the headers it includes, listed in its .d file.
-RG_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE $(SIMD) \
+RG_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE \
              -Wall -Wextra -Werror -Wshadow -Wno-unused-function -fPIC -fvisibility=hidden \
              $(addprefix -Imodel/,$(MODEL_DIRS)) -Iproto $(DEP_CFLAGS)
 ALL_CFLAGS = $(CFLAGS) $(RG_CFLAGS) $(CPPFLAGS)
@@ -104,6 +107,18 @@ $(B)/%.o: %.c $(B)/%.d
 	$(CC) $(ALL_CFLAGS) $(DEPFLAGS) -c $< -o $@
 
 $(B)/server/%.o: ALL_CFLAGS += $(SERVER_CFLAGS)
+
+# The kernel variants' target flags: x86 only, AVX-512 where the compiler
+# knows it.  A file compiled without its flags has no table (kern.h).
+ifeq ($(SIMD),auto)
+ifneq ($(filter x86_64% i686% i386%,$(shell $(CC) -dumpmachine)),)
+KERN_AVX2_FLAGS   := -mavx2 -mfma
+KERN_AVX512_FLAGS := $(shell $(CC) -mavx512f -mavx2 -mfma -x c -c /dev/null -o /dev/null \
+                       2>/dev/null && echo -mavx512f -mavx2 -mfma)
+endif
+endif
+$(B)/model/core/kern_avx2.o: ALL_CFLAGS += $(KERN_AVX2_FLAGS)
+$(B)/model/core/kern_avx512.o: ALL_CFLAGS += $(KERN_AVX512_FLAGS)
 
 $(LIB_A): $(LIB_OBJ)
 	@rm -f $@
@@ -158,7 +173,8 @@ asan:
 f64:
 	$(MAKE) B=build-f64 OPT="-O2 -DRG_DOUBLE" all
 
-# A build for any x86-64 (or other) CPU: no -mavx2 -mfma, in build-portable/.
+# The portable kernels only (no AVX2 or AVX-512 variant), in build-portable/:
+# the build a non-x86 machine gets, checkable on x86.
 portable:
 	$(MAKE) B=build-portable SIMD= all
 
@@ -280,7 +296,7 @@ $(B)/examples/%: clients/c/%.c $(PROTO_A) $(LIB_A) $(B)/examples/%.d
 # and the daemon (tests/bench/daemon_bench.py: wrk, or a bounded Python client),
 # for hh8 at He 60, Ha = Hd 300, Hdisc 64, T = 40.  `make bench-peer`: the
 # same figures for the PyTorch peer (tests/bench/peer/bench_peer.py) on the
-# same model file.  BENCH_FIGS picks figures, BENCH_DATA the hh data.
+# same model file, and ONNX Runtime's (offline, batch) beside them.  BENCH_FIGS picks figures, BENCH_DATA the hh data.
 BENCH_DIR   := $(B)/bench
 BENCH_MODEL := $(BENCH_DIR)/hh8-bench.safetensors
 BENCH_DATA  ?= ../shared/data/hh
@@ -298,11 +314,28 @@ bench: $(BENCH_DIR)/bench $(BENCH_MODEL) $(SERVER)
 	$(BENCH_DIR)/bench --model $(BENCH_MODEL) --data $(BENCH_DATA) --figures $(BENCH_FIGS)
 	$(BENCH_PY) tests/bench/daemon_bench.py --reactd $(B)/reactd --model $(BENCH_MODEL)
 
-bench-peer: $(BENCH_DIR)/bench $(BENCH_MODEL)
-	$(BENCH_PY) tests/bench/peer/bench_peer.py --model $(BENCH_MODEL) --data $(BENCH_DATA) \
-	    --figures $(BENCH_FIGS)
+# The ONNX Runtime peer: the same model exported by tests/ref/export_onnx.py
+# (T = 40, opset 13), run by npm's onnxruntime-node (tests/bench/onnx/, pinned
+# by its package-lock.json; --ignore-scripts: its install script only fetches
+# GPU binaries, the CPU build ships in the package).
+ORT_DIR     := tests/bench/onnx
+ORT_STAMP   := $(ORT_DIR)/node_modules/onnxruntime-node/package.json
+BENCH_ONNX  := $(BENCH_DIR)/hh8-bench.onnx
 
-.PHONY: bench bench-peer
+$(ORT_STAMP): $(ORT_DIR)/package.json $(ORT_DIR)/package-lock.json
+	cd $(ORT_DIR) && npm ci --ignore-scripts --no-audit --no-fund --loglevel=error
+	@touch $@
+
+$(BENCH_ONNX): $(BENCH_MODEL) tests/ref/export_onnx.py tests/ref/reactgan_ref.py
+	$(BENCH_PY) tests/ref/export_onnx.py --model $(BENCH_MODEL) --out $@
+
+onnx-peer: $(ORT_STAMP)
+
+bench-peer: $(BENCH_DIR)/bench $(BENCH_MODEL) $(BENCH_ONNX) $(ORT_STAMP)
+	$(BENCH_PY) tests/bench/peer/bench_peer.py --model $(BENCH_MODEL) --data $(BENCH_DATA) \
+	    --figures $(BENCH_FIGS) --onnx $(BENCH_ONNX)
+
+.PHONY: bench bench-peer onnx-peer
 
 # The header dependencies -MMD wrote (none before the first build).
 -include $(wildcard $(B)/model/*/*.d $(B)/tools/reactgan/*.d $(B)/proto/*.d $(B)/server/*.d \
