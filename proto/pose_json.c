@@ -154,11 +154,39 @@ int pj_parse_return(const cJSON *node, const char *field, int *want, pj_error *e
     return 0;
 }
 
+int pj_parse_seed(const cJSON *node, const char *field, unsigned long long *seed, pj_error *e)
+{
+    if (node == NULL)
+        return 0;
+    double d = cJSON_IsNumber(node) ? node->valuedouble : -1;
+    /* an integer in a double's exact range: the seed a client sent is the
+     * seed it gets back, whatever its JSON library does with numbers */
+    if (!(d >= 0 && d <= (double)PJ_MAX_SEED && d == floor(d)))
+        return pj_bad(e, "%s: expected an integer from 0 to %llu", field, PJ_MAX_SEED);
+    *seed = (unsigned long long)d;
+    return 0;
+}
+
+static int parse_samples(const cJSON *node, int *samples, pj_error *e)
+{
+    if (node == NULL)
+        return 0;
+    double d = cJSON_IsNumber(node) ? node->valuedouble : 0;
+    if (!cJSON_IsNumber(node) || d != floor(d) || d < 1)
+        return pj_bad(e, "samples: expected an integer from 1 to %d", PJ_MAX_SAMPLES);
+    if (d > PJ_MAX_SAMPLES)
+        return pj_bad(e, "samples: %g is more than the limit of %d reactions a request", d,
+                      PJ_MAX_SAMPLES);
+    *samples = (int)d;
+    return 0;
+}
+
 int pj_parse_react_request(const char *body, size_t len, const pj_limits *lim, pj_request *out,
                            pj_error *e)
 {
     cJSON *root, *it;
-    const cJSON *model = NULL, *ret = NULL, *actor = NULL, *rstart = NULL;
+    const cJSON *model = NULL, *ret = NULL, *actor = NULL, *rstart = NULL, *samples = NULL,
+                *seed = NULL;
 
     memset(out, 0, sizeof *out);
     if (pj_parse_json(body, len, lim, &root, e) < 0)
@@ -176,6 +204,10 @@ int pj_parse_react_request(const char *body, size_t len, const pj_limits *lim, p
             slot = &actor;
         else if (strcmp(k, "reactor_start") == 0)
             slot = &rstart;
+        else if (strcmp(k, "samples") == 0)
+            slot = &samples;
+        else if (strcmp(k, "seed") == 0)
+            slot = &seed;
         if (slot == NULL)
             continue; /* unknown keys are ignored */
         if (*slot != NULL) {
@@ -190,8 +222,11 @@ int pj_parse_react_request(const char *body, size_t len, const pj_limits *lim, p
         cJSON_Delete(root);
         return -1;
     }
-    if (pj_parse_return(ret, "return", &out->want, e) < 0) {
+    if (pj_parse_return(ret, "return", &out->want, e) < 0 ||
+        parse_samples(samples, &out->samples, e) < 0 ||
+        pj_parse_seed(seed, "seed", &out->seed, e) < 0) {
         cJSON_Delete(root);
+        memset(out, 0, sizeof *out);
         return -1;
     }
     out->root = root;
@@ -253,58 +288,111 @@ void pj_request_free(pj_request *rq)
 
 /* ---- responses ---------------------------------------------------------------- */
 
-char *pj_encode_react_response(const char *model_name, const rg_reaction *r,
-                               const char *const *labels, int want, size_t *len)
+/* What one reaction adds after "reaction": classes and realism, attention,
+ * as want asks and r has them. */
+static void put_outputs(pj_buf *b, const rg_reaction *r, const char *const *labels, int want)
 {
-    pj_buf b;
-    int T, J, k, t;
-
-    if (len != NULL)
-        *len = 0;
-    if (r == NULL || r->frames < 0 || r->joints < 0 ||
-        (r->reaction == NULL && r->frames > 0 && r->joints > 0))
-        return NULL;
-    T = r->frames;
-    J = r->joints;
-    pj_buf_init(&b);
-    pj_buf_puts(&b, "{\"model\":");
-    pj_buf_string(&b, model_name);
-    pj_buf_puts(&b, ",\"frames\":");
-    pj_buf_int(&b, T);
-    pj_buf_puts(&b, ",\"joints\":");
-    pj_buf_int(&b, J);
-    pj_buf_puts(&b, ",\"reaction\":");
-    pj_buf_poses(&b, r->reaction, T, J);
+    int T = r->frames, k, t;
     if ((want & RG_WANT_CLASSES) && r->probabilities != NULL && r->n_labels > 0) {
         int n = r->n_labels, best = -1;
-        pj_buf_puts(&b, ",\"classes\":{\"labels\":[");
+        pj_buf_puts(b, ",\"classes\":{\"labels\":[");
         for (k = 0; k < n; k++) {
             if (k)
-                pj_buf_char(&b, ',');
-            pj_buf_string(&b, labels ? labels[k] : NULL);
+                pj_buf_char(b, ',');
+            pj_buf_string(b, labels ? labels[k] : NULL);
         }
-        pj_buf_puts(&b, "],\"probabilities\":");
-        pj_buf_reals(&b, r->probabilities, n);
+        pj_buf_puts(b, "],\"probabilities\":");
+        pj_buf_reals(b, r->probabilities, n);
         /* the most probable real class: the last label is "synthesized" */
         for (k = 0; k < n - 1; k++)
             if (isfinite(r->probabilities[k]) &&
                 (best < 0 || r->probabilities[k] > r->probabilities[best]))
                 best = k;
-        pj_buf_puts(&b, ",\"predicted\":");
-        pj_buf_string(&b, best >= 0 && labels ? labels[best] : NULL);
-        pj_buf_puts(&b, "},\"realism\":");
-        pj_buf_real(&b, r->realism);
+        pj_buf_puts(b, ",\"predicted\":");
+        pj_buf_string(b, best >= 0 && labels ? labels[best] : NULL);
+        pj_buf_puts(b, "},\"realism\":");
+        pj_buf_real(b, r->realism);
     }
     if ((want & RG_WANT_ATTENTION) && r->attention != NULL) {
-        pj_buf_puts(&b, ",\"attention\":[");
+        pj_buf_puts(b, ",\"attention\":[");
         for (t = 0; t < T; t++) {
             if (t)
-                pj_buf_char(&b, ',');
-            pj_buf_reals(&b, r->attention + (size_t)t * T, T);
+                pj_buf_char(b, ',');
+            pj_buf_reals(b, r->attention + (size_t)t * T, T);
         }
-        pj_buf_char(&b, ']');
+        pj_buf_char(b, ']');
     }
+}
+
+static int bad_reaction(const rg_reaction *r)
+{
+    return r == NULL || r->frames < 0 || r->joints < 0 ||
+           (r->reaction == NULL && r->frames > 0 && r->joints > 0);
+}
+
+static void put_head(pj_buf *b, const char *model_name, const rg_reaction *r)
+{
+    pj_buf_puts(b, "{\"model\":");
+    pj_buf_string(b, model_name);
+    pj_buf_puts(b, ",\"frames\":");
+    pj_buf_int(b, r->frames);
+    pj_buf_puts(b, ",\"joints\":");
+    pj_buf_int(b, r->joints);
+}
+
+char *pj_encode_react_response(const char *model_name, const rg_reaction *r,
+                               const char *const *labels, int want, size_t *len)
+{
+    pj_buf b;
+
+    if (len != NULL)
+        *len = 0;
+    if (bad_reaction(r))
+        return NULL;
+    pj_buf_init(&b);
+    put_head(&b, model_name, r);
+    pj_buf_puts(&b, ",\"reaction\":");
+    pj_buf_poses(&b, r->reaction, r->frames, r->joints);
+    put_outputs(&b, r, labels, want);
     pj_buf_char(&b, '}');
+    return pj_buf_finish(&b, len);
+}
+
+char *pj_encode_react_samples(const char *model_name, const rg_reaction *r, int n,
+                              const unsigned long long *seeds, const char *const *labels,
+                              int want, size_t *len)
+{
+    pj_buf b;
+    char num[32];
+
+    if (len != NULL)
+        *len = 0;
+    if (n < 1 || seeds == NULL)
+        return NULL;
+    for (int i = 0; i < n; i++)
+        if (bad_reaction(&r[i]) || r[i].frames != r[0].frames || r[i].joints != r[0].joints)
+            return NULL;
+    pj_buf_init(&b);
+    put_head(&b, model_name, &r[0]);
+    pj_buf_puts(&b, ",\"samples\":");
+    pj_buf_int(&b, n);
+    /* seeds are at most 2^53 - 1 (pj_parse_seed): exact as JSON numbers */
+    snprintf(num, sizeof num, "%llu", seeds[0]);
+    pj_buf_puts(&b, ",\"seed\":");
+    pj_buf_puts(&b, num);
+    pj_buf_puts(&b, ",\"reactions\":[");
+    for (int i = 0; i < n; i++) {
+        if (i)
+            pj_buf_char(&b, ',');
+        snprintf(num, sizeof num, "%llu", seeds[i]);
+        pj_buf_puts(&b, "{\"seed\":");
+        pj_buf_puts(&b, num);
+        pj_buf_puts(&b, ",\"reaction\":");
+        pj_buf_poses(&b, r[i].reaction, r[i].frames, r[i].joints);
+        put_outputs(&b, &r[i], labels, want);
+        pj_buf_char(&b, '}');
+    }
+    pj_buf_puts(&b, "]}");
     return pj_buf_finish(&b, len);
 }
 

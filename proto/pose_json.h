@@ -20,7 +20,10 @@
  *     pj_request_free(&rq);
  *
  * Stage 1 checks the body is a JSON object, that "model" (optional) is a
- * string and that "return" (optional) is a list of "classes" / "attention".
+ * string, that "return" (optional) is a list of "classes" / "attention",
+ * "samples" (optional) an integer 1..PJ_MAX_SAMPLES and "seed" (optional)
+ * one of pj_parse_seed.  Whether the model has the noise input that makes
+ * samples differ is the caller's check (it knows the model).
  * Stage 2 checks "actor" is a non-empty list of at most lim->max_frames
  * frames of J [x,y,z] triples of finite numbers, and "reactor_start" a list
  * of J triples, and converts them into malloc'd rg_real arrays.
@@ -85,10 +88,22 @@ int pj_parse_sequence(const cJSON *node, int joints, const char *field, const pj
  * RG_WANT_* bits in *want.  node NULL (absent) gives 0. */
 int pj_parse_return(const cJSON *node, const char *field, int *want, pj_error *e);
 
+/* Reactions one request may ask for ("samples"): each is a whole inference,
+ * so the bound keeps one request's cost within a small multiple of one. */
+#define PJ_MAX_SAMPLES 16
+/* The largest "seed": JSON numbers are doubles, exact up to 2^53. */
+#define PJ_MAX_SEED 9007199254740991ULL
+
+/* A "seed" (absent: *seed untouched): an integer 0..PJ_MAX_SEED ("seed:
+ * expected an integer from 0 to 9007199254740991"). */
+int pj_parse_seed(const cJSON *node, const char *field, unsigned long long *seed, pj_error *e);
+
 typedef struct pj_request {
     cJSON *root;                     /* the whole body; owned */
     const char *model;               /* NULL: the default model; points into root */
     int want;                        /* RG_WANT_* from "return" */
+    int samples;                     /* "samples", 1..PJ_MAX_SAMPLES; 0: absent (one reaction) */
+    unsigned long long seed;         /* "seed" (0 when absent): sample i is drawn with seed + i */
     const cJSON *actor_json;         /* NULL when absent */
     const cJSON *reactor_start_json; /* NULL when absent */
     /* filled by pj_request_decode: */
@@ -97,7 +112,7 @@ typedef struct pj_request {
     rg_real *reactor_start; /* [joints][3], malloc'd; NULL when not given */
 } pj_request;
 
-/* Stage 1: JSON, "model", "return".  On failure *out holds nothing (it is
+/* Stage 1: JSON, "model", "return", "samples", "seed".  On failure *out holds nothing (it is
  * zeroed; pj_request_free on it is harmless).  lim may be NULL. */
 int pj_parse_react_request(const char *body, size_t len, const pj_limits *lim, pj_request *out,
                            pj_error *e);
@@ -127,6 +142,14 @@ void pj_request_free(pj_request *rq);
  * failure or when r is NULL or lacks its reaction. */
 char *pj_encode_react_response(const char *model_name, const rg_reaction *r,
                                const char *const *labels, int want, size_t *len);
+
+/* The 200 response of a request with "samples": {"model","frames","joints",
+ * "samples":n,"seed":seeds[0],"reactions":[...]}, each item {"seed",
+ * "reaction"} and, as for one, "classes", "realism" and "attention" when
+ * want asks for them.  r[i] was drawn with seeds[i]. */
+char *pj_encode_react_samples(const char *model_name, const rg_reaction *r, int n,
+                              const unsigned long long *seeds, const char *const *labels,
+                              int want, size_t *len);
 
 /* {"error":{"code":status,"type":type,"message":message}}, escaped: the
  * error body of docs/api.md (the daemon picks status and type, server/errors.h). */

@@ -18,6 +18,7 @@ typedef struct job {
     int frames, causal;
     const rg_real *actor, *reactor_start;
     int want;
+    unsigned long long seed;
     rg_reaction *out;
     char *err;
     size_t errlen;
@@ -48,19 +49,21 @@ static int same_key(const job *a, const job *b)
     return a->v == b->v && a->frames == b->frames && a->causal == b->causal;
 }
 
-/* Run n jobs of one key (no lock held): one rg_react_batch for all; if it
+/* Run n jobs of one key (no lock held): one rg_react_batch_sampled for all; if it
  * fails, every job alone, so that each gets its own answer or error. */
 static double run(job **jb, int n)
 {
     reg_model *v = jb[0]->v;
     int want = 0;
     const rg_real *actors[n], *starts[n];
+    unsigned long long seeds[n];
     rg_reaction outs[n];
     char err[256];
     struct timespec t0, t1;
     for (int i = 0; i < n; i++) {
         actors[i] = jb[i]->actor;
         starts[i] = jb[i]->reactor_start;
+        seeds[i] = jb[i]->seed;
         want |= jb[i]->want;
     }
     clock_gettime(CLOCK_MONOTONIC, &t0);
@@ -74,8 +77,9 @@ static double run(job **jb, int n)
         return 0;
     }
     int seeded = rg_model_config(v->m)->start == RG_START_SEEDED;
-    if (n > 1 && rg_react_batch(v->m, ws, n, jb[0]->frames, actors, seeded ? starts : NULL,
-                                jb[0]->causal, want, outs, err, sizeof err) == 0) {
+    if (n > 1 && rg_react_batch_sampled(v->m, ws, n, jb[0]->frames, actors,
+                                        seeded ? starts : NULL, jb[0]->causal, want, seeds, outs,
+                                        err, sizeof err) == 0) {
         for (int i = 0; i < n; i++) {
             job *j = jb[i];
             /* only what this request asked for, as if it ran alone */
@@ -94,8 +98,8 @@ static double run(job **jb, int n)
     } else {
         for (int i = 0; i < n; i++) {
             job *j = jb[i];
-            j->rc = rg_react(v->m, ws, j->frames, j->actor, j->reactor_start, j->causal, j->want,
-                             j->out, j->err, j->errlen);
+            j->rc = rg_react_sampled(v->m, ws, j->frames, j->actor, j->reactor_start, j->causal,
+                                     j->want, j->seed, j->out, j->err, j->errlen);
         }
     }
     reg_ws_put(v, ws);
@@ -241,11 +245,11 @@ void bat_free(batcher *b)
 }
 
 int bat_react(batcher *b, reg_model *v, int frames, const rg_real *actor,
-              const rg_real *reactor_start, int want, rg_reaction *out, char *err,
-              size_t errlen, double *seconds)
+              const rg_real *reactor_start, int want, unsigned long long seed, rg_reaction *out,
+              char *err, size_t errlen, double *seconds)
 {
     job me = {.v = v, .frames = frames, .actor = actor, .reactor_start = reactor_start,
-              .want = want, .out = out, .err = err, .errlen = errlen, .rc = RD_E_INTERNAL};
+              .want = want, .seed = seed, .out = out, .err = err, .errlen = errlen, .rc = RD_E_INTERNAL};
     me.causal = rg_model_config(v->m)->attention == RG_ATT_CAUSAL;
     *seconds = 0;
     memset(out, 0, sizeof *out);

@@ -27,14 +27,15 @@ batcher *bat_new(int max_batch, int delay_us, int threads, int http_threads, int
 /* Answers every job still queued, joins the batcher threads, frees. */
 void bat_free(batcher *b);
 
-/* rg_react for one request, run in a batch with others of the same key:
+/* rg_react_sampled for one request (seed: its noise; jobs of one batch may
+ * have different seeds), run in a batch with others of the same key:
  * the same result, status and error message it would get alone (an error
  * kind of errors.h: the library's rg_status, or RD_E_INTERNAL when the
  * batcher itself failed).  The caller holds its inference slot and a
  * reference to v.  *seconds: the batch's compute time (for the inference
  * histogram; 0 for all but the batch's first job). */
 int bat_react(batcher *b, reg_model *v, int frames, const rg_real *actor,
-              const rg_real *reactor_start, int want, rg_reaction *out, char *err,
-              size_t errlen, double *seconds);
+              const rg_real *reactor_start, int want, unsigned long long seed, rg_reaction *out,
+              char *err, size_t errlen, double *seconds);
 
 #endif

@@ -24,10 +24,12 @@ void v2_model(http_req *rq);
 void v2_model_ready(http_req *rq);
 void v2_infer(http_req *rq);
 
-/* Run rg_react on version v with an inference slot and a pooled workspace;
- * -1 with e filled (503 when no slot is free). */
+/* Run rg_react_sampled (noise drawn from seed; 0 is z = 0, and a model
+ * without noise ignores it) on version v with an inference slot and a
+ * pooled workspace; -1 with e filled (503 when no slot is free). */
 int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
-             const rg_real *reactor_start, int want, rg_reaction *out, pj_error *e);
+             const rg_real *reactor_start, int want, unsigned long long seed, rg_reaction *out,
+             pj_error *e);
 /* The codec's limits for a request body: --max-body, --max-frames,
  * --max-coord, and as many JSON values as a request within them can hold. */
 pj_limits rd_limits(const server *s);

@@ -64,7 +64,8 @@ void rd_unknown_model(http_req *rq, const char *name)
 }
 
 int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
-             const rg_real *reactor_start, int want, rg_reaction *out, pj_error *e)
+             const rg_real *reactor_start, int want, unsigned long long seed, rg_reaction *out,
+             pj_error *e)
 {
     char err[256];
     struct timespec t0, t1;
@@ -75,8 +76,8 @@ int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
     int rc;
     if (s->batcher) {
         double sec;
-        rc = bat_react(s->batcher, v, frames, actor, reactor_start, want, out, err, sizeof err,
-                       &sec);
+        rc = bat_react(s->batcher, v, frames, actor, reactor_start, want, seed, out, err,
+                       sizeof err, &sec);
         rd_inference_end(s);
         if (sec > 0)
             met_inference(sec);
@@ -88,7 +89,8 @@ int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
             return pj_fail(e, st, "server: %s", err);
         }
         clock_gettime(CLOCK_MONOTONIC, &t0);
-        rc = rg_react(v->m, ws, frames, actor, reactor_start, -1, want, out, err, sizeof err);
+        rc = rg_react_sampled(v->m, ws, frames, actor, reactor_start, -1, want, seed, out, err,
+                              sizeof err);
         clock_gettime(CLOCK_MONOTONIC, &t1);
         reg_ws_put(v, ws);
         rd_inference_end(s);
@@ -102,6 +104,23 @@ int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
     return 0;
 }
 
+/* A request with "samples": n reactions drawn with seeds seed, seed + 1, ...,
+ * one inference each (each takes its own slot, so n samples cost what n
+ * requests cost and never hold more than one slot).  0, or -1 with e. */
+static int react_samples(server *s, reg_model *v, const pj_request *pr, rg_reaction *r,
+                         unsigned long long *seeds, pj_error *e)
+{
+    for (int i = 0; i < pr->samples; i++) {
+        /* seeds stay within 2^53 + PJ_MAX_SAMPLES: no wrap */
+        seeds[i] = pr->seed + (unsigned long long)i;
+        if (rd_infer(s, v, pr->frames, pr->actor, pr->reactor_start, pr->want, seeds[i], &r[i],
+                     e) < 0 ||
+            rd_check_reaction(v, &r[i], pr->frames, pr->want, e) < 0)
+            return -1;
+    }
+    return 0;
+}
+
 void v1_react(http_req *rq)
 {
     server *s = rq->srv;
@@ -109,8 +128,11 @@ void v1_react(http_req *rq)
     pj_request pr;
     pj_error e;
     reg_model *v = NULL;
-    rg_reaction r = {0};
+    rg_reaction r[PJ_MAX_SAMPLES];
+    unsigned long long seeds[PJ_MAX_SAMPLES];
     size_t len;
+    char *body;
+    memset(r, 0, sizeof r);
     if (pj_parse_react_request(rq->body, rq->body_len, &lim, &pr, &e) < 0) {
         rd_error_pj(rq, &e);
         return;
@@ -120,19 +142,41 @@ void v1_react(http_req *rq)
         goto out;
     }
     const rg_config *c = rg_model_config(v->m);
+    if (pr.samples > 1 && c->noise == 0) {
+        /* a model without noise gives one reaction per actor: n copies of
+         * it would look like n samples and be none */
+        rd_error(rq, RG_EINVAL,
+                 "samples: model %s has no noise input, so it has one reaction per actor; "
+                 "ask for 1 sample or use a model trained with --noise",
+                 v->name);
+        goto out;
+    }
     if (pj_request_decode(&pr, rg_model_skeleton(v->m)->n_joints, c->start == RG_START_SEEDED,
-                          &lim, &e) < 0 ||
-        rd_infer(s, v, pr.frames, pr.actor, pr.reactor_start, pr.want, &r, &e) < 0 ||
-        rd_check_reaction(v, &r, pr.frames, pr.want, &e) < 0) {
+                          &lim, &e) < 0) {
         rd_error_pj(rq, &e);
         goto out;
     }
-    /* the same encoder as `reactgan infer`, so the bytes are the same */
-    char *body = pj_encode_react_response(pr.model ? pr.model : v->name, &r, v->labels, pr.want,
-                                          &len);
+    const char *name = pr.model ? pr.model : v->name;
+    if (pr.samples) {
+        if (react_samples(s, v, &pr, r, seeds, &e) < 0) {
+            rd_error_pj(rq, &e);
+            goto out;
+        }
+        body = pj_encode_react_samples(name, r, pr.samples, seeds, v->labels, pr.want, &len);
+    } else {
+        if (rd_infer(s, v, pr.frames, pr.actor, pr.reactor_start, pr.want, pr.seed, &r[0], &e) <
+                0 ||
+            rd_check_reaction(v, &r[0], pr.frames, pr.want, &e) < 0) {
+            rd_error_pj(rq, &e);
+            goto out;
+        }
+        /* the same encoder as `reactgan infer`, so the bytes are the same */
+        body = pj_encode_react_response(name, &r[0], v->labels, pr.want, &len);
+    }
     rd_reply(rq, 200, JSON, body, len);
 out:
-    rg_reaction_free(&r);
+    for (int i = 0; i < PJ_MAX_SAMPLES; i++)
+        rg_reaction_free(&r[i]);
     reg_release(v);
     pj_request_free(&pr);
 }
@@ -175,6 +219,10 @@ static void model_json(pj_buf *b, const reg_model *v, int is_default)
     pj_buf_string(b, c->start == RG_START_SEEDED ? "seeded" : "zero");
     pj_buf_puts(b, ",\"fps\":");
     pj_buf_double(b, c->fps);
+    /* the size of the noise input: 0, one reaction per actor; Z > 0,
+     * "samples" and "seed" draw different ones */
+    pj_buf_puts(b, ",\"noise\":");
+    pj_buf_int(b, c->noise);
     pj_buf_puts(b, ",\"sizes\":{\"he\":");
     pj_buf_int(b, c->he);
     pj_buf_puts(b, ",\"ha\":");

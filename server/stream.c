@@ -449,8 +449,8 @@ static void on_start(session *ss, const sm_msg *m)
         goto fail;
     }
     rg_status status;
-    rg_stream *stream = rg_stream_new_ex(v->m, ss->max_frames, st.reactor_start ? rs : NULL, 0,
-                                         &status, err, sizeof err);
+    rg_stream *stream = rg_stream_new_ex(v->m, ss->max_frames, st.reactor_start ? rs : NULL,
+                                         st.seed, &status, err, sizeof err);
     if (!stream) {
         library_error(ss, status, err);
         goto fail;
@@ -475,7 +475,8 @@ static void on_start(session *ss, const sm_msg *m)
     ss->want_attention = want_att;
     ss->f32 = st.f32;
     size_t len;
-    char *ready = sm_encode_ready(ss->id, v->name, J, c->fps, ss->max_frames, st.f32, &len);
+    char *ready = sm_encode_ready(ss->id, v->name, J, c->fps, ss->max_frames, st.f32, c->noise,
+                                  st.seed, &len);
     queue_msg(ss, ready, len);
     log_msg("info", "stream %s: started (request %s, model %s version %lu, %s)", ss->id,
             ss->request_id, v->name, v->generation, st.f32 ? "f32" : "json");

@@ -175,7 +175,11 @@ class Client:
 
     def react(self, actor: Sequence3D, model: Optional[str] = None,
               want: Optional[Iterable[str]] = None,
-              reactor_start: Optional[Pose] = None) -> JSON:
+              reactor_start: Optional[Pose] = None, samples: Optional[int] = None,
+              seed: Optional[int] = None) -> JSON:
+        """The reaction; with samples=N (a model with a noise input) the
+        answer's "reactions" holds N of them, drawn with seeds seed, seed + 1,
+        ... (seed: default 0, the mean reaction)."""
         body: JSON = {"actor": actor}
         if model is not None:
             body["model"] = model
@@ -183,14 +187,20 @@ class Client:
             body["return"] = list(want)
         if reactor_start is not None:
             body["reactor_start"] = reactor_start
+        if samples is not None:
+            body["samples"] = samples
+        if seed is not None:
+            body["seed"] = seed
         return self.request("POST", "/v1/react", body)
 
     def stream(self, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
-               reactor_start: Optional[Pose] = None, encoding: str = "json") -> "Stream":
+               reactor_start: Optional[Pose] = None, encoding: str = "json",
+               seed: Optional[int] = None) -> "Stream":
         """A started streaming session (Stream.ready holds the ready message)."""
         s = Stream(self.url, api_key=self.api_key, timeout=self.timeout)
         try:
-            s.start(model=model, want=want, reactor_start=reactor_start, encoding=encoding)
+            s.start(model=model, want=want, reactor_start=reactor_start, encoding=encoding,
+                    seed=seed)
         except BaseException:
             s.close()
             raise
@@ -212,8 +222,10 @@ def examples(url: Optional[str] = None) -> JSON:
 
 
 def react(actor: Sequence3D, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
-          reactor_start: Optional[Pose] = None, url: Optional[str] = None) -> JSON:
-    return Client(url).react(actor, model=model, want=want, reactor_start=reactor_start)
+          reactor_start: Optional[Pose] = None, url: Optional[str] = None,
+          samples: Optional[int] = None, seed: Optional[int] = None) -> JSON:
+    return Client(url).react(actor, model=model, want=want, reactor_start=reactor_start,
+                             samples=samples, seed=seed)
 
 
 # ---- WebSocket (RFC 6455, client side) ------------------------------------------
@@ -399,7 +411,8 @@ class Stream:
         return j
 
     def start(self, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
-              reactor_start: Optional[Pose] = None, encoding: str = "json") -> JSON:
+              reactor_start: Optional[Pose] = None, encoding: str = "json",
+              seed: Optional[int] = None) -> JSON:
         msg: JSON = {"type": "start"}
         if model is not None:
             msg["model"] = model
@@ -409,6 +422,8 @@ class Stream:
             msg["reactor_start"] = reactor_start
         if encoding != "json":
             msg["encoding"] = encoding
+        if seed is not None:
+            msg["seed"] = seed
         self.ws.send(json.dumps(msg))
         ready: JSON = self._recv_json()
         self.ready = ready

@@ -20,6 +20,10 @@ int cmd_infer(int argc, char **argv)
         {"--output", "-o", "FILE", "-", "where the response JSON goes", NULL},
         {"--causal", NULL, NULL, NULL, "causal attention even if the model is offline", NULL},
         {"--max-frames", NULL, "N", "4096", "longest actor sequence accepted", NULL},
+        {"--samples", NULL, "N", NULL, "N reactions drawn with seeds S, S+1, ... (noise models; "
+         "default: the request's \"samples\", else one in the single-reaction shape)", NULL},
+        {"--seed", NULL, "S", NULL, "the noise draw, 0 = the mean reaction (default: the "
+         "request's \"seed\", else 0)", NULL},
         {"--bvh", NULL, NULL, NULL, "the input is an actor in BVH and the output the reaction in "
          "BVH (also chosen by a name ending in .bvh)", NULL},
         {"--units", NULL, "U", "auto", "a BVH input's units: auto, m, cm, mm, in or cmu", NULL},
@@ -49,8 +53,18 @@ int cmd_infer(int argc, char **argv)
     char *body = NULL, *resp = NULL;
     pj_request rq = {0};
     pj_error e;
-    rg_reaction r = {0};
-    int status = 1;
+    rg_reaction r[PJ_MAX_SAMPLES];
+    unsigned long long seeds[PJ_MAX_SAMPLES];
+    int status = 1, samples = 0;
+    unsigned long long seed = 0;
+    int seed_given = opts_get(o, "--seed") != NULL;
+    memset(r, 0, sizeof r);
+    if (opts_get(o, "--samples") && opts_int(o, "--samples", 1, PJ_MAX_SAMPLES, &samples))
+        return 2;
+    if (seed_given && (opts_u64(o, "--seed", &seed) || seed > PJ_MAX_SEED)) {
+        fprintf(stderr, "reactgan: --seed: expected an integer from 0 to %llu\n", PJ_MAX_SEED);
+        return 2;
+    }
     const char *out = opts_get(o, "--output");
     int bvh = opts_get(o, "--bvh") != NULL, bvh_in = bvh || tool_is_bvh(in),
         bvh_out = bvh || tool_is_bvh(out);
@@ -99,13 +113,32 @@ int cmd_infer(int argc, char **argv)
             goto fail;
         }
     }
+    /* the flags win over the request's own "samples" and "seed" */
+    if (!samples)
+        samples = rq.samples;
+    if (!seed_given)
+        seed = rq.seed;
+    if (samples > 1 && c->noise == 0) {
+        snprintf(err, sizeof err, "--samples %d: %s has no noise input, so it has one reaction "
+                 "per actor", samples, mpath);
+        goto fail;
+    }
+    if (samples > 1 && bvh_out) {
+        snprintf(err, sizeof err, "--samples %d: a BVH output holds one reaction", samples);
+        goto fail;
+    }
     if (!(ws = rg_workspace_new(m, 1, rq.frames))) {
         snprintf(err, sizeof err, "out of memory for %d frames", rq.frames);
         goto fail;
     }
-    if (rg_react(m, ws, rq.frames, rq.actor, rq.reactor_start, opts_get(o, "--causal") ? 1 : -1,
-                 rq.want, &r, err, sizeof err) < 0)
-        goto fail;
+    /* sample i is drawn with seed + i, as the daemon draws it */
+    for (int i = 0; i < (samples ? samples : 1); i++) {
+        seeds[i] = seed + (unsigned long long)i;
+        if (rg_react_sampled(m, ws, rq.frames, rq.actor, rq.reactor_start,
+                             opts_get(o, "--causal") ? 1 : -1, rq.want, seeds[i], &r[i], err,
+                             sizeof err) < 0)
+            goto fail;
+    }
     const char *labels[RG_MAX_CLASSES + 1];
     for (int k = 0; k <= c->n_classes; k++)
         labels[k] = rg_model_class(m, k);
@@ -113,12 +146,14 @@ int cmd_infer(int argc, char **argv)
     if (bvh_out) {
         double bl[RG_MAX_BONES];
         tool_model_bone_lengths(m, bl);
-        resp = tool_bvh_text(sk, bl, r.frames, r.reaction, c->fps, RG_BVH_CENTIMETRES,
+        resp = tool_bvh_text(sk, bl, r[0].frames, r[0].reaction, c->fps, RG_BVH_CENTIMETRES,
                              opts_get(o, "--stretch") != NULL, &len, NULL, err, sizeof err);
         if (!resp)
             goto fail;
-    } else if (!(resp = pj_encode_react_response(rq.model ? rq.model : name, &r, labels, rq.want,
-                                                 &len))) {
+    } else if (!(resp = samples ? pj_encode_react_samples(rq.model ? rq.model : name, r, samples,
+                                                          seeds, labels, rq.want, &len)
+                                : pj_encode_react_response(rq.model ? rq.model : name, &r[0],
+                                                           labels, rq.want, &len))) {
         snprintf(err, sizeof err, "out of memory encoding the response");
         goto fail;
     }
@@ -129,7 +164,8 @@ fail:
     if (status)
         fprintf(stderr, "reactgan: %s\n", err);
     free(resp);
-    rg_reaction_free(&r);
+    for (int i = 0; i < PJ_MAX_SAMPLES; i++)
+        rg_reaction_free(&r[i]);
     rg_workspace_free(ws);
     pj_request_free(&rq);
     free(body);

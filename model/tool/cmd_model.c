@@ -43,6 +43,8 @@ int cmd_init(int argc, char **argv)
          "output layer: the paper's absolute pose, or the residual or anchored extension "
          "(docs/model.md §3.5)", NULL},
         {"--fps", NULL, "F", NULL, "frames per second (default: 30 for hh8, 15 for sbu15)", NULL},
+        {"--noise", NULL, "Z", "0",
+         "a noise input of Z values, one reaction per draw (docs/model.md §3.7)", NULL},
         {"--seed", NULL, "S", "1", "random seed of the weights", NULL},
         {"--out", "-o", "FILE", NULL, "the model file to write", NULL},
         {0},
@@ -66,7 +68,8 @@ int cmd_init(int argc, char **argv)
     const char *start = opts_get(o, "--start");
     if (opts_int(o, "--he", 1, RG_MAX_HIDDEN, &c.he) || opts_int(o, "--ha", 1, RG_MAX_HIDDEN, &c.ha) ||
         opts_int(o, "--hd", 1, RG_MAX_HIDDEN, &c.hd) ||
-        opts_int(o, "--hdisc", 1, RG_MAX_HIDDEN, &c.hdisc) || opts_u64(o, "--seed", &seed))
+        opts_int(o, "--hdisc", 1, RG_MAX_HIDDEN, &c.hdisc) ||
+        opts_int(o, "--noise", 0, RG_MAX_NOISE, &c.noise) || opts_u64(o, "--seed", &seed))
         return 2;
     c.fps = strcmp(skel_name, "sbu15") == 0 ? 15 : 30;
     if (opts_get(o, "--fps") && opts_double(o, "--fps", 0.1, 1000, &c.fps))

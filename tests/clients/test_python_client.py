@@ -421,3 +421,27 @@ def test_cli_bvh_in_and_out(shipped_url, tmp_path):
     bad.write_text("HIERARCHY\nROOT r\n{\nOFFSET 0 x 0\n")
     p = run([*CLI, "--url", shipped_url, "react", "-i", str(bad)])
     assert p.returncode == 2 and "bad.bvh:4: OFFSET: expected a number" in p.stderr
+
+
+@pytest.fixture(scope="module")
+def noise_url(start_daemon, tmp_path_factory):
+    """A daemon with a small noise model (`reactgan init --noise 8`)."""
+    d = tmp_path_factory.mktemp("noise")
+    p = run([REACTGAN, "init", "--skeleton", "hh8", "--noise", "8", "--causal", "--he", "8",
+             "--ha", "8", "--hd", "8", "--hdisc", "4", "-o", str(d / "hh8-noise.safetensors")])
+    assert p.returncode == 0, p.stderr
+    return start_daemon(["--models", str(d), "--threads", "2"]).url("")
+
+
+def test_samples_and_seed(noise_url):
+    c = rc.Client(noise_url)
+    a = [[[0.1 * j, 1 + 0.01 * t, 0.05 * j] for j in range(8)] for t in range(6)]
+    r = c.react(a, samples=3, seed=4, want=["classes"])
+    assert r["samples"] == 3 and [s["seed"] for s in r["reactions"]] == [4, 5, 6]
+    assert c.react(a, seed=5)["reaction"] == r["reactions"][1]["reaction"]
+    assert rc.react(a, url=noise_url, seed=5)["reaction"] == r["reactions"][1]["reaction"]
+    with c.stream(seed=9) as s:
+        assert s.ready["seed"] == 9 and s.ready["noise"] == 8
+        first = s.step(a[0])["pose"]
+    with c.stream(seed=9) as s:
+        assert s.step(a[0])["pose"] == first

@@ -172,6 +172,25 @@ static void check_encode(const pj_request *rq)
         REQUIRE(cJSON_GetArraySize(it) == T);
     cJSON_Delete(root);
     free(txt);
+    /* a request with "samples": that many copies, each with its seed */
+    if (rq->samples > 0) {
+        rg_reaction rs[PJ_MAX_SAMPLES];
+        unsigned long long seeds[PJ_MAX_SAMPLES];
+        REQUIRE(rq->samples <= PJ_MAX_SAMPLES && rq->seed <= PJ_MAX_SEED);
+        for (i = 0; i < rq->samples; i++) {
+            rs[i] = r;
+            seeds[i] = rq->seed + (unsigned long long)i;
+        }
+        txt = pj_encode_react_samples(rq->model, rs, rq->samples, seeds, labels, rq->want, &len);
+        REQUIRE(txt != NULL && strlen(txt) == len);
+        root = cJSON_ParseWithLength(txt, len);
+        REQUIRE(root != NULL);
+        it = cJSON_GetObjectItemCaseSensitive(root, "reactions");
+        REQUIRE(cJSON_GetArraySize(it) == rq->samples);
+        REQUIRE(cJSON_GetObjectItemCaseSensitive(root, "seed")->valuedouble == (double)rq->seed);
+        cJSON_Delete(root);
+        free(txt);
+    }
     free(r.attention);
 }
 

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 
 #include "pose_json.h"
+#include "stream_msg.h"
 #include "test.h"
 
 #define J8 8
@@ -817,6 +818,104 @@ static void test_buf(void)
     free(p);
 }
 
+
+/* "samples" and "seed": parsed, bounded, named when wrong; the samples
+ * encoder writes every reaction with its seed; a stream start's "seed". */
+static void test_samples_and_seed(void)
+{
+    pj_request rq;
+    pj_error e;
+    const char *ok = "{\"actor\":[[[0,1,0]]],\"samples\":4,\"seed\":9007199254740991}";
+    CHECK(pj_parse_react_request(ok, strlen(ok), &LIM, &rq, &e) == 0, "%s", e.message);
+    CHECK(rq.samples == 4, "samples %d", rq.samples);
+    CHECK(rq.seed == 9007199254740991ULL, "seed %llu", rq.seed);
+    pj_request_free(&rq);
+    const char *none = "{\"actor\":[[[0,1,0]]]}";
+    CHECK(pj_parse_react_request(none, strlen(none), &LIM, &rq, &e) == 0, "%s", e.message);
+    CHECK(rq.samples == 0 && rq.seed == 0, "defaults: samples %d seed %llu", rq.samples, rq.seed);
+    pj_request_free(&rq);
+    static const struct {
+        const char *body, *msg;
+    } bad[] = {
+        {"{\"samples\":0}", "samples: expected an integer from 1 to 16"},
+        {"{\"samples\":2.5}", "samples: expected an integer from 1 to 16"},
+        {"{\"samples\":\"3\"}", "samples: expected an integer from 1 to 16"},
+        {"{\"samples\":17}", "samples: 17 is more than the limit of 16 reactions a request"},
+        {"{\"samples\":1e300}", "samples: 1e+300 is more than the limit of 16 reactions a request"},
+        {"{\"samples\":1,\"samples\":2}", "samples: duplicate key"},
+        {"{\"seed\":-1}", "seed: expected an integer from 0 to 9007199254740991"},
+        {"{\"seed\":1.5}", "seed: expected an integer from 0 to 9007199254740991"},
+        {"{\"seed\":9007199254740992}", "seed: expected an integer from 0 to 9007199254740991"},
+        {"{\"seed\":null}", "seed: expected an integer from 0 to 9007199254740991"},
+        {"{\"seed\":1,\"seed\":1}", "seed: duplicate key"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        int rc = pj_parse_react_request(bad[i].body, strlen(bad[i].body), &LIM, &rq, &e);
+        CHECK(rc == -1 && e.code == RG_EINVAL, "%s: rc %d code %d", bad[i].body, rc, e.code);
+        CHECK(rc == 0 || strcmp(e.message, bad[i].msg) == 0, "%s: \"%s\", want \"%s\"",
+              bad[i].body, e.message, bad[i].msg);
+        CHECK(rq.root == NULL, "nothing held");
+        pj_request_free(&rq);
+    }
+
+    enum { T = 2, J = 1, NL = 2 };
+    const char *labels[NL] = {"waving", "synthesized"};
+    rg_real pose[2][T * J * 3] = {{1, 2, 3, 4, 5, 6}, {-1, -2, -3, -4, -5, -6}};
+    rg_real probs[NL] = {(rg_real)0.75, (rg_real)0.25};
+    rg_reaction r[2];
+    memset(r, 0, sizeof r);
+    for (int i = 0; i < 2; i++) {
+        r[i].frames = T;
+        r[i].joints = J;
+        r[i].n_labels = NL;
+        r[i].reaction = pose[i];
+        r[i].probabilities = probs;
+        r[i].realism = (rg_real)0.5;
+    }
+    unsigned long long seeds[2] = {7, 8};
+    size_t len;
+    char *txt = pj_encode_react_samples("m", r, 2, seeds, labels, RG_WANT_CLASSES, &len);
+    const char *want =
+        "{\"model\":\"m\",\"frames\":2,\"joints\":1,\"samples\":2,\"seed\":7,\"reactions\":["
+        "{\"seed\":7,\"reaction\":[[[1,2,3]],[[4,5,6]]],\"classes\":{\"labels\":[\"waving\","
+        "\"synthesized\"],\"probabilities\":[0.75,0.25],\"predicted\":\"waving\"},"
+        "\"realism\":0.5},"
+        "{\"seed\":8,\"reaction\":[[[-1,-2,-3]],[[-4,-5,-6]]],\"classes\":{\"labels\":[\"waving\","
+        "\"synthesized\"],\"probabilities\":[0.75,0.25],\"predicted\":\"waving\"},"
+        "\"realism\":0.5}]}";
+    CHECK(txt && strcmp(txt, want) == 0 && len == strlen(want), "%s", txt ? txt : "(null)");
+    free(txt);
+    /* without classes asked for, none are written */
+    txt = pj_encode_react_samples("m", r, 1, seeds, labels, 0, &len);
+    CHECK(txt && strcmp(txt, "{\"model\":\"m\",\"frames\":2,\"joints\":1,\"samples\":1,\"seed\":7,"
+                             "\"reactions\":[{\"seed\":7,\"reaction\":[[[1,2,3]],[[4,5,6]]]}]}") == 0,
+          "%s", txt ? txt : "(null)");
+    free(txt);
+    r[1].frames = 1; /* samples of one request have one length */
+    CHECK(pj_encode_react_samples("m", r, 2, seeds, labels, 0, &len) == NULL, "mixed lengths");
+    CHECK(pj_encode_react_samples("m", r, 0, seeds, labels, 0, &len) == NULL, "no samples");
+
+    /* the stream's start message and its ready answer */
+    sm_msg m;
+    sm_start st;
+    const char *start = "{\"type\":\"start\",\"seed\":42}";
+    CHECK(sm_parse(start, strlen(start), 4096, &m, &e) == 0, "%s", e.message);
+    CHECK(sm_parse_start(&m, &st, &e) == 0 && st.seed == 42, "%s seed %llu", e.message, st.seed);
+    sm_msg_free(&m);
+    const char *bad_start = "{\"type\":\"start\",\"seed\":\"x\"}";
+    CHECK(sm_parse(bad_start, strlen(bad_start), 4096, &m, &e) == 0, "%s", e.message);
+    CHECK(sm_parse_start(&m, &st, &e) == -1 &&
+              strcmp(e.message, "seed: expected an integer from 0 to 9007199254740991") == 0,
+          "%s", e.message);
+    sm_msg_free(&m);
+    txt = sm_encode_ready("s1", "m", 8, 30, 1024, 0, 8, 42, &len);
+    CHECK(txt && strcmp(txt, "{\"type\":\"ready\",\"session\":\"s1\",\"model\":\"m\",\"joints\":8,"
+                             "\"fps\":30,\"max_frames\":1024,\"encoding\":\"json\",\"noise\":8,"
+                             "\"seed\":42}") == 0,
+          "%s", txt ? txt : "(null)");
+    free(txt);
+}
+
 int main(void)
 {
     RUN(test_valid_round_trip);
@@ -829,6 +928,7 @@ int main(void)
     RUN(test_parse_json_generic);
     RUN(test_encode_response);
     RUN(test_encode_error);
+    RUN(test_samples_and_seed);
 #ifndef RG_DOUBLE
     RUN(test_float_format);
 #endif
