@@ -219,8 +219,9 @@ fuzz-model: $(FUZZ_B)/fuzz_model
 # ---- clients (clients/): the web viewer compiled into reactd, the C examples.
 # clients/web/embed.sh turns the viewer's files into C arrays that
 # server/routes_web.c serves at / and /web/NAME.  `make examples` builds the
-# C programs of clients/c/ into $(B)/examples/.
-WEB_FILES := $(wildcard clients/web/*.html clients/web/*.js clients/web/*.css)
+# C programs of clients/c/ into $(B)/examples/.  proto/openapi.yaml rides
+# along, served at /openapi.yaml: the document the daemon was built with.
+WEB_FILES := $(wildcard clients/web/*.html clients/web/*.js clients/web/*.css) proto/openapi.yaml
 
 $(B)/gen/web_assets.c: $(WEB_FILES) clients/web/embed.sh
 	@mkdir -p $(dir $@)

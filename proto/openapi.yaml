@@ -88,7 +88,7 @@ paths:
                 type: object
                 required: [default, models]
                 properties:
-                  default: {type: string, description: the model used when a request names none}
+                  default: {type: string, description: 'the model used when a request names none'}
                   models:
                     type: array
                     items: {$ref: '#/components/schemas/Model'}
@@ -110,6 +110,7 @@ paths:
   /healthz:
     get:
       summary: Liveness and readiness in one
+      operationId: healthz
       security: []
       responses:
         '200':
@@ -122,9 +123,11 @@ paths:
           content:
             application/json:
               schema: {type: object, properties: {status: {type: string, enum: [draining]}}}
+        '405': {$ref: '#/components/responses/MethodNotAllowed'}
   /metrics:
     get:
       summary: Prometheus metrics
+      operationId: metrics
       description: |
         reactd_requests_total{endpoint,status} (counter),
         reactd_request_duration_seconds{endpoint} (histogram),
@@ -140,6 +143,7 @@ paths:
   /:
     get:
       summary: The web viewer (clients/web/index.html, compiled into the daemon)
+      operationId: viewer
       description: |
         Public (no API key needed for the page itself; the viewer's API calls
         send the key typed into its "API key" field).
@@ -149,9 +153,11 @@ paths:
           description: 'HTML'
           content:
             text/html: {schema: {type: string}}
+        '405': {$ref: '#/components/responses/MethodNotAllowed'}
   /web/{file}:
     get:
       summary: The web viewer's other files (viewer.js, viewer.css), compiled in
+      operationId: viewerFile
       security: []
       parameters:
         - {name: file, in: path, required: true, schema: {type: string}}
@@ -206,9 +212,73 @@ paths:
         '400': {$ref: '#/components/responses/Invalid'}
         '401': {$ref: '#/components/responses/Unauthorized'}
         '404': {$ref: '#/components/responses/NotFound'}
+  /v1/stream:
+    get:
+      summary: 'A streaming session: the WebSocket upgrade (proto/streaming.md)'
+      operationId: stream
+      description: |
+        One connection is one session (RFC 6455; proto/streaming.md has the
+        whole protocol: messages, binary f32 poses, limits, close codes).
+        After the 101 every answer is a WebSocket message: the client sends
+        `{"type":"start"}` (model, return, reactor_start, encoding, seed),
+        then one `{"type":"frame","pose":[...]}` per actor pose, each
+        answered at once by `{"type":"reaction","t","pose"}`, then
+        `{"type":"end"}`, answered by the summary.  Errors before the
+        upgrade are this document's error JSON; the API key may also come
+        as `?api_key=KEY`, because a browser cannot set headers on a
+        WebSocket.
+      parameters:
+        - {name: Upgrade, in: header, required: true, schema: {type: string, enum: [websocket]}}
+        - {name: Connection, in: header, required: true, schema: {type: string, example: Upgrade}}
+        - name: Sec-WebSocket-Key
+          in: header
+          required: true
+          description: '16 random bytes in base64 (RFC 6455 4.1)'
+          schema: {type: string, example: dGhlIHNhbXBsZSBub25jZQ==}
+        - {name: Sec-WebSocket-Version, in: header, required: true, schema: {type: string, enum: ['13']}}
+        - {name: api_key, in: query, required: false, schema: {type: string},
+           description: 'the API key, for clients that cannot send Authorization'}
+      responses:
+        '101':
+          description: 'Switching Protocols: the session runs over the WebSocket from here on'
+          headers:
+            Upgrade: {schema: {type: string, enum: [websocket]}}
+            Connection: {schema: {type: string, enum: [Upgrade]}}
+            Sec-WebSocket-Accept:
+              description: 'base64 of SHA-1 of the key and the RFC 6455 GUID'
+              schema: {type: string}
+        '400': {$ref: '#/components/responses/Invalid'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '403':
+          description: 'An Origin not in --cors-origin'
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Error'}
+        '405': {$ref: '#/components/responses/MethodNotAllowed'}
+        '426':
+          description: 'Not a WebSocket handshake of version 13 (Sec-WebSocket-Version: 13 in the answer)'
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Error'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+  /openapi.yaml:
+    get:
+      summary: This document, as the daemon was built with it
+      operationId: openapi
+      description: |
+        proto/openapi.yaml, compiled into the daemon at build time (as the
+        web viewer is); public, like the viewer.
+      security: []
+      responses:
+        '200':
+          description: 'The OpenAPI document'
+          content:
+            application/yaml: {schema: {type: string}}
+        '405': {$ref: '#/components/responses/MethodNotAllowed'}
   /v2:
     get:
       summary: KServe v2 server metadata
+      operationId: v2ServerMetadata
       responses:
         '200':
           description: 'Server metadata'
@@ -220,9 +290,11 @@ paths:
                   name: {type: string, example: reactd}
                   version: {type: string}
                   extensions: {type: array, items: {type: string}}
+        '405': {$ref: '#/components/responses/MethodNotAllowed'}
   /v2/health/live:
     get:
       summary: KServe v2 liveness
+      operationId: v2Live
       security: []
       responses:
         '200':
@@ -230,9 +302,11 @@ paths:
           content:
             application/json:
               schema: {type: object, properties: {live: {type: boolean}}}
+        '405': {$ref: '#/components/responses/MethodNotAllowed'}
   /v2/health/ready:
     get:
       summary: KServe v2 readiness
+      operationId: v2Ready
       security: []
       responses:
         '200':
@@ -242,9 +316,11 @@ paths:
               schema: {type: object, properties: {ready: {type: boolean}}}
         '503':
           description: 'Draining; {"ready": false}'
+        '405': {$ref: '#/components/responses/MethodNotAllowed'}
   /v2/models/{name}:
     get:
       summary: KServe v2 model metadata
+      operationId: v2ModelMetadata
       parameters:
         - {name: name, in: path, required: true, schema: {type: string}}
       responses:
@@ -256,7 +332,7 @@ paths:
                 type: object
                 properties:
                   name: {type: string}
-                  versions: {type: array, items: {type: string}, description: the load generation}
+                  versions: {type: array, items: {type: string}, description: 'the load generation'}
                   platform: {type: string, example: reactd}
                   inputs: {type: array, items: {$ref: '#/components/schemas/TensorMetadata'}}
                   outputs: {type: array, items: {$ref: '#/components/schemas/TensorMetadata'}}
@@ -264,6 +340,7 @@ paths:
   /v2/models/{name}/ready:
     get:
       summary: KServe v2 model readiness
+      operationId: v2ModelReady
       parameters:
         - {name: name, in: path, required: true, schema: {type: string}}
       responses:
@@ -277,6 +354,7 @@ paths:
   /v2/models/{name}/infer:
     post:
       summary: KServe v2 inference
+      operationId: v2Infer
       parameters:
         - {name: name, in: path, required: true, schema: {type: string}}
       requestBody:
@@ -325,10 +403,30 @@ components:
         return:
           type: array
           items: {type: string, enum: [classes, attention]}
+        samples:
+          type: integer
+          minimum: 1
+          maximum: 16
+          description: >-
+            [extension] N reactions drawn with seeds seed, seed + 1, and so on;
+            the answer then has `reactions` instead of `reaction`. N > 1 needs a
+            model with a noise input (`noise` > 0 in the model list; else 400).
+        seed:
+          type: integer
+          minimum: 0
+          maximum: 9007199254740991
+          default: 0
+          description: >-
+            [extension] the noise draw of a noise model; the same seed gives the
+            same reaction, 0 (the default) is the mean reaction (noise z = 0).
+            A model without noise ignores it.
       example: {model: hh8, actor: [[[0, 1, 0], [0, 1.5, 0]]], return: [classes]}
     ReactResponse:
       type: object
-      required: [model, frames, joints, reaction]
+      required: [model, frames, joints]
+      description: >-
+        `reaction` (and what `return` asked for) without `samples` in the
+        request; `samples`, `seed` and `reactions` with it.
       properties:
         model: {type: string}
         frames: {type: integer}
@@ -336,23 +434,42 @@ components:
         reaction:
           type: array
           items: {$ref: '#/components/schemas/Pose'}
-        classes:
-          type: object
-          properties:
-            labels: {type: array, items: {type: string}, description: 'N classes, then "synthesized"'}
-            probabilities: {type: array, items: {type: number}, description: softmax of Dm, N+1}
-            predicted: {type: string, description: the most probable of the N real classes}
-        realism: {type: number, description: sigmoid of Db}
-        attention:
+        samples: {type: integer, description: '[extension] how many reactions `reactions` holds'}
+        seed: {type: integer, description: '[extension] the seed of the first sample'}
+        reactions:
           type: array
-          description: 'attention[t][s] = alpha(s, t); each row sums to 1'
-          items: {type: array, items: {type: number}}
+          description: '[extension] one item a sample, each with its seed'
+          items: {$ref: '#/components/schemas/Sample'}
+        classes: {$ref: '#/components/schemas/Classes'}
+        realism: {type: number, description: 'sigmoid of Db'}
+        attention: {$ref: '#/components/schemas/Attention'}
+    Sample:
+      type: object
+      required: [seed, reaction]
+      properties:
+        seed: {type: integer}
+        reaction:
+          type: array
+          items: {$ref: '#/components/schemas/Pose'}
+        classes: {$ref: '#/components/schemas/Classes'}
+        realism: {type: number, description: 'sigmoid of Db'}
+        attention: {$ref: '#/components/schemas/Attention'}
+    Classes:
+      type: object
+      properties:
+        labels: {type: array, items: {type: string}, description: 'N classes, then "synthesized"'}
+        probabilities: {type: array, items: {type: number}, description: 'softmax of Dm, N+1'}
+        predicted: {type: string, description: 'the most probable of the N real classes'}
+    Attention:
+      type: array
+      description: 'attention[t][s] = alpha(s, t); each row sums to 1'
+      items: {type: array, items: {type: number}}
     Model:
       type: object
       properties:
         name: {type: string}
         default: {type: boolean}
-        version: {type: integer, description: load generation; grows on each reload of a changed file}
+        version: {type: integer, description: 'load generation; grows on each reload of a changed file'}
         joints: {type: integer}
         skeleton:
           type: object
@@ -363,10 +480,10 @@ components:
             parts: {type: array, items: {type: array, items: {type: integer}}}
             root: {type: integer}
             facing: {type: array, items: {type: integer}}
-        classes: {type: array, items: {type: string}, description: the N real classes}
-        labels: {type: array, items: {type: string}, description: the N+1 labels of the probabilities}
+        classes: {type: array, items: {type: string}, description: 'the N real classes'}
+        labels: {type: array, items: {type: string}, description: 'the N+1 labels of the probabilities'}
         attention: {type: string, enum: [offline, causal]}
-        start: {type: string, enum: [zero, seeded], description: seeded models need reactor_start}
+        start: {type: string, enum: [zero, seeded], description: 'seeded models need reactor_start'}
         fps: {type: number}
         sizes:
           type: object
@@ -377,12 +494,13 @@ components:
             hdisc: {type: integer}
         parameters: {type: integer}
         max_frames: {type: integer}
+        noise: {type: integer, description: '[extension] size of the noise input; 0: one reaction per actor'}
     TensorMetadata:
       type: object
       properties:
         name: {type: string}
         datatype: {type: string, enum: [FP32]}
-        shape: {type: array, items: {type: integer}, description: -1 is any size}
+        shape: {type: array, items: {type: integer}, description: '-1 is any size'}
     InferInput:
       type: object
       required: [name, datatype, shape, data]
@@ -414,7 +532,7 @@ components:
         name: {type: string}
         datatype: {type: string, enum: [FP32]}
         shape: {type: array, items: {type: integer}}
-        data: {type: array, items: {type: number}, description: flat, row-major}
+        data: {type: array, items: {type: number}, description: 'flat, row-major'}
     InferResponse:
       type: object
       properties:

@@ -52,6 +52,7 @@ static const route routes[] = {
      * so a browser can load the page; its API calls still need the key */
     {"/", EP_ROOT, M_GET, web_root, 1},
     {"/web/*", EP_OTHER, M_GET, web_file, 1},
+    {"/openapi.yaml", EP_OTHER, M_GET, web_openapi, 1}, /* the schema: public, as the page */
     {"/v1/examples", EP_OTHER, M_GET, web_examples, 0},
     {"/v1/examples/*/*", EP_OTHER, M_GET, web_example, 0},
     {"/v1/react", EP_V1_REACT, M_POST, v1_react, 0},

@@ -14,6 +14,7 @@ void v1_metrics(http_req *rq);
 /* routes_web.c: the web viewer (compiled-in files) and synthetic examples */
 void web_root(http_req *rq);     /* GET /: clients/web/index.html */
 void web_file(http_req *rq);     /* GET /web/{file} */
+void web_openapi(http_req *rq);  /* GET /openapi.yaml: proto/openapi.yaml */
 void web_examples(http_req *rq); /* GET /v1/examples */
 void web_example(http_req *rq);  /* GET /v1/examples/{skeleton}/{class} */
 

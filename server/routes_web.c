@@ -2,6 +2,7 @@
  *
  *   GET /                              clients/web/index.html
  *   GET /web/{file}                    clients/web/{file} (viewer.js, viewer.css)
+ *   GET /openapi.yaml                  proto/openapi.yaml, the API's schema
  *   GET /v1/examples                   the example list
  *   GET /v1/examples/{skeleton}/{class}  a ready-to-POST /v1/react body
  *
@@ -44,6 +45,7 @@ static const char *content_type(const char *name)
         {".html", "text/html; charset=utf-8"}, {".js", "text/javascript; charset=utf-8"},
         {".css", "text/css; charset=utf-8"},   {".json", "application/json"},
         {".svg", "image/svg+xml"},             {".png", "image/png"},
+        {".yaml", "application/yaml"}, /* RFC 9512 */
     };
     const char *dot = strrchr(name, '.');
     for (size_t i = 0; dot && i < sizeof types / sizeof types[0]; i++)
@@ -75,6 +77,13 @@ void web_root(http_req *rq)
 void web_file(http_req *rq)
 {
     serve_asset(rq, rq->param);
+}
+
+/* Embedded at build time like the viewer: the schema of this very binary,
+ * whatever the working directory. */
+void web_openapi(http_req *rq)
+{
+    serve_asset(rq, "openapi.yaml");
 }
 
 /* ---- examples ---------------------------------------------------------------- */
