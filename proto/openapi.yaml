@@ -420,6 +420,15 @@ components:
             [extension] the noise draw of a noise model; the same seed gives the
             same reaction, 0 (the default) is the mean reaction (noise z = 0).
             A model without noise ignores it.
+        units:
+          type: string
+          enum: [m, cm, mm]
+          default: m
+          description: >-
+            [extension] the unit of the poses, scaled to metres before anything
+            else; the reaction comes back in it. Without it, poses whose median
+            bone length (first frame) is over 3 m are refused (400, "bone
+            lengths look like millimetres").
       example: {model: hh8, actor: [[[0, 1, 0], [0, 1.5, 0]]], return: [classes]}
     ReactResponse:
       type: object

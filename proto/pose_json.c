@@ -181,12 +181,87 @@ static int parse_samples(const cJSON *node, int *samples, pj_error *e)
     return 0;
 }
 
+static const struct {
+    const char *name;
+    double scale;
+} UNITS[] = {{"m", 1.0}, {"cm", 0.01}, {"mm", 0.001}};
+
+const char *pj_units_name(double scale)
+{
+    for (size_t i = 0; i < sizeof UNITS / sizeof UNITS[0]; i++)
+        if (UNITS[i].scale == scale)
+            return UNITS[i].name;
+    return "?";
+}
+
+static int parse_units(const cJSON *node, double *scale, pj_error *e)
+{
+    char q[200];
+    *scale = 1.0;
+    if (node == NULL)
+        return 0;
+    if (!cJSON_IsString(node) || node->valuestring == NULL)
+        return pj_bad(e, "units: expected \"m\", \"cm\" or \"mm\", got %s", pj_type_name(node));
+    for (size_t i = 0; i < sizeof UNITS / sizeof UNITS[0]; i++)
+        if (strcmp(node->valuestring, UNITS[i].name) == 0) {
+            *scale = UNITS[i].scale;
+            return 0;
+        }
+    pj_quote(q, sizeof q, node->valuestring, 32);
+    return pj_bad(e, "units: expected \"m\", \"cm\" or \"mm\", got \"%s\"", q);
+}
+
+void pj_unscale_reaction(rg_reaction *r, double scale)
+{
+    if (r == NULL || r->reaction == NULL || scale <= 0 || scale == 1.0)
+        return;
+    size_t n = (size_t)r->frames * (size_t)r->joints * 3;
+    for (size_t i = 0; i < n; i++)
+        r->reaction[i] = (rg_real)(r->reaction[i] / scale);
+}
+
+static int cmp_real(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+int pj_check_scale(const rg_real *poses, const rg_skeleton *sk, const char *field, int units_ok,
+                   pj_error *e)
+{
+    double len[RG_MAX_BONES];
+    int n = 0;
+    if (poses == NULL || sk == NULL)
+        return 0;
+    for (int b = 0; b < sk->n_bones && b < RG_MAX_BONES; b++) {
+        const rg_real *p = poses + 3 * sk->bones[b][0], *c = poses + 3 * sk->bones[b][1];
+        double dx = (double)p[0] - c[0], dy = (double)p[1] - c[1], dz = (double)p[2] - c[2];
+        len[n++] = sqrt(dx * dx + dy * dy + dz * dz);
+    }
+    if (n == 0)
+        return 0;
+    qsort(len, (size_t)n, sizeof len[0], cmp_real);
+    double med = len[n / 2];
+    if (!(med > PJ_MAX_BONE))
+        return 0;
+    /* a person's bones: 0.05 to 0.6 m, their median about 0.25 m: about
+     * 250 in millimetres, 25 in centimetres; 80 lies between the two */
+    int mm = med > 80;
+    char hint[64] = "";
+    if (units_ok)
+        snprintf(hint, sizeof hint, "send \"units\": \"%s\" or ", mm ? "mm" : "cm");
+    return pj_bad(e,
+                  "%s: bone lengths look like %s (median %.4g in frame 0, a person's are 0.05 "
+                  "to 0.6 m); poses are metres: %sdivide by %s",
+                  field, mm ? "millimetres" : "centimetres", med, hint, mm ? "1000" : "100");
+}
+
 int pj_parse_react_request(const char *body, size_t len, const pj_limits *lim, pj_request *out,
                            pj_error *e)
 {
     cJSON *root, *it;
     const cJSON *model = NULL, *ret = NULL, *actor = NULL, *rstart = NULL, *samples = NULL,
-                *seed = NULL;
+                *seed = NULL, *units = NULL;
 
     memset(out, 0, sizeof *out);
     if (pj_parse_json(body, len, lim, &root, e) < 0)
@@ -208,6 +283,8 @@ int pj_parse_react_request(const char *body, size_t len, const pj_limits *lim, p
             slot = &samples;
         else if (strcmp(k, "seed") == 0)
             slot = &seed;
+        else if (strcmp(k, "units") == 0)
+            slot = &units;
         if (slot == NULL)
             continue; /* unknown keys are ignored */
         if (*slot != NULL) {
@@ -224,7 +301,8 @@ int pj_parse_react_request(const char *body, size_t len, const pj_limits *lim, p
     }
     if (pj_parse_return(ret, "return", &out->want, e) < 0 ||
         parse_samples(samples, &out->samples, e) < 0 ||
-        pj_parse_seed(seed, "seed", &out->seed, e) < 0) {
+        pj_parse_seed(seed, "seed", &out->seed, e) < 0 ||
+        parse_units(units, &out->scale, e) < 0) {
         cJSON_Delete(root);
         memset(out, 0, sizeof *out);
         return -1;
@@ -247,6 +325,15 @@ int pj_request_decode(pj_request *rq, int joints, int seeded, const pj_limits *l
         pj_fail(e, RG_EINTERNAL, "model: bad joint count %d", joints);
         return -1;
     }
+    /* "units": the numbers are read as sent and bounded in metres, then scaled */
+    double scale = rq->scale > 0 ? rq->scale : 1.0;
+    pj_limits ulim = {0};
+    if (lim != NULL) {
+        ulim = *lim;
+        if (ulim.max_coord > 0)
+            ulim.max_coord /= scale;
+        lim = &ulim;
+    }
     if (pj_parse_sequence(rq->actor_json, joints, "actor", lim, &rq->actor, &rq->frames, e) < 0)
         return -1;
     if (rq->reactor_start_json != NULL) {
@@ -265,6 +352,13 @@ int pj_request_decode(pj_request *rq, int joints, int seeded, const pj_limits *l
     } else if (seeded == 1) {
         pj_bad(e, "reactor_start: required by this model, a list of %d joints", joints);
         goto fail;
+    }
+    if (scale != 1.0) {
+        size_t n = (size_t)rq->frames * (size_t)joints * 3;
+        for (size_t i = 0; i < n; i++)
+            rq->actor[i] = (rg_real)(rq->actor[i] * scale);
+        for (size_t i = 0; rq->reactor_start && i < (size_t)joints * 3; i++)
+            rq->reactor_start[i] = (rg_real)(rq->reactor_start[i] * scale);
     }
     rq->joints = joints;
     return 0;

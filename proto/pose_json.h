@@ -21,8 +21,11 @@
  *
  * Stage 1 checks the body is a JSON object, that "model" (optional) is a
  * string, that "return" (optional) is a list of "classes" / "attention",
- * "samples" (optional) an integer 1..PJ_MAX_SAMPLES and "seed" (optional)
- * one of pj_parse_seed.  Whether the model has the noise input that makes
+ * "samples" (optional) an integer 1..PJ_MAX_SAMPLES, "seed" (optional)
+ * one of pj_parse_seed and "units" (optional) "m", "cm" or "mm": stage 2
+ * scales the poses to metres (and --max-coord bounds them in metres), and
+ * pj_unscale_reaction gives the reaction back in the caller's units.
+ * Whether the model has the noise input that makes
  * samples differ is the caller's check (it knows the model).
  * Stage 2 checks "actor" is a non-empty list of at most lim->max_frames
  * frames of J [x,y,z] triples of finite numbers, and "reactor_start" a list
@@ -104,6 +107,7 @@ typedef struct pj_request {
     int want;                        /* RG_WANT_* from "return" */
     int samples;                     /* "samples", 1..PJ_MAX_SAMPLES; 0: absent (one reaction) */
     unsigned long long seed;         /* "seed" (0 when absent): sample i is drawn with seed + i */
+    double scale;                    /* metres per unit of "units": 1 (m, the default), 0.01, 0.001 */
     const cJSON *actor_json;         /* NULL when absent */
     const cJSON *reactor_start_json; /* NULL when absent */
     /* filled by pj_request_decode: */
@@ -124,6 +128,24 @@ int pj_parse_react_request(const char *body, size_t len, const pj_limits *lim, p
  * NULL; pj_request_free still must be called for rq->root. */
 int pj_request_decode(pj_request *rq, int joints, int seeded, const pj_limits *lim,
                       pj_error *e);
+
+/* Bone lengths far outside a human's: a body given in millimetres (the
+ * datasets' unit) or centimetres instead of metres is squeezed by the model
+ * into a point, so it is refused with a message that says so.  The median
+ * bone length of the first pose of `poses` [frames][J][3] must be at most
+ * PJ_MAX_BONE metres (a human's longest bone is about 0.5 m): "actor: bone
+ * lengths look like millimetres (median 312 in frame 0, a person's are
+ * 0.05 to 0.6 m); poses are metres: send \"units\": \"mm\" or divide by
+ * 1000" (units_ok 0, where there is no "units" to send: "poses are
+ * metres: divide by 1000").  0, or -1 with e (RG_EINVAL). */
+#define PJ_MAX_BONE 3.0
+int pj_check_scale(const rg_real *poses, const rg_skeleton *sk, const char *field,
+                   int units_ok, pj_error *e);
+/* The name of a scale of pj_request ("m", "cm", "mm"). */
+const char *pj_units_name(double scale);
+/* The reaction's poses from metres into the request's units (scale of
+ * pj_request; 0 and 1 change nothing). */
+void pj_unscale_reaction(rg_reaction *r, double scale);
 
 /* Free everything rq holds and zero it.  Safe on a zeroed request, twice. */
 void pj_request_free(pj_request *rq);

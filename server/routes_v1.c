@@ -117,6 +117,7 @@ static int react_samples(server *s, reg_model *v, const pj_request *pr, rg_react
                      e) < 0 ||
             rd_check_reaction(v, &r[i], pr->frames, pr->want, e) < 0)
             return -1;
+        pj_unscale_reaction(&r[i], pr->scale);
     }
     return 0;
 }
@@ -151,8 +152,10 @@ void v1_react(http_req *rq)
                  v->name);
         goto out;
     }
-    if (pj_request_decode(&pr, rg_model_skeleton(v->m)->n_joints, c->start == RG_START_SEEDED,
-                          &lim, &e) < 0) {
+    const rg_skeleton *sk = rg_model_skeleton(v->m);
+    if (pj_request_decode(&pr, sk->n_joints, c->start == RG_START_SEEDED, &lim, &e) < 0 ||
+        pj_check_scale(pr.actor, sk, "actor", 1, &e) < 0 ||
+        pj_check_scale(pr.reactor_start, sk, "reactor_start", 1, &e) < 0) {
         rd_error_pj(rq, &e);
         goto out;
     }
@@ -170,6 +173,7 @@ void v1_react(http_req *rq)
             rd_error_pj(rq, &e);
             goto out;
         }
+        pj_unscale_reaction(&r[0], pr.scale);
         /* the same encoder as `reactgan infer`, so the bytes are the same */
         body = pj_encode_react_response(name, &r[0], v->labels, pr.want, &len);
     }

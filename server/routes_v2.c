@@ -125,8 +125,10 @@ void v2_infer(http_req *rq)
         goto out;
     }
     const rg_config *c = rg_model_config(v->m);
-    if (ks_request_decode(&kr, rg_model_skeleton(v->m)->n_joints, c->start == RG_START_SEEDED,
-                          &lim, &e) < 0 ||
+    const rg_skeleton *sk = rg_model_skeleton(v->m);
+    if (ks_request_decode(&kr, sk->n_joints, c->start == RG_START_SEEDED, &lim, &e) < 0 ||
+        pj_check_scale(kr.actor, sk, "inputs: actor", 0, &e) < 0 ||
+        pj_check_scale(kr.reactor_start, sk, "inputs: reactor_start", 0, &e) < 0 ||
         rd_infer(s, v, kr.frames, kr.actor, kr.reactor_start, ks_want(&kr), 0, &r, &e) < 0 ||
         rd_check_reaction(v, &r, kr.frames, ks_want(&kr), &e) < 0) {
         rd_error_pj(rq, &e);

@@ -496,6 +496,15 @@ static int step(session *ss)
         end_with(ss, WS_CLOSE_POLICY, MET_SO_FRAME_LIMIT);
         return -1;
     }
+    /* the first pose fixes the session's frame: one in millimetres would
+     * squeeze the whole session into a point (the session waits for a
+     * usable first pose, as for a degenerate one) */
+    pj_error e;
+    if (rg_stream_frames(ss->st) == 0 &&
+        pj_check_scale(ss->pose, rg_model_skeleton(ss->v->m), "pose", 0, &e) < 0) {
+        queue_pj_error(ss, &e);
+        return -1;
+    }
     rg_status rc = rg_stream_step(ss->st, ss->pose, ss->reaction, ss->attn, err, sizeof err);
     if (rc < 0) {
         library_error(ss, rc, err);

@@ -108,7 +108,9 @@ int cmd_infer(int argc, char **argv)
         if (!body)
             goto fail;
         if (pj_parse_react_request(body, len, &lim, &rq, &e) < 0 ||
-            pj_request_decode(&rq, sk->n_joints, c->start == RG_START_SEEDED, &lim, &e) < 0) {
+            pj_request_decode(&rq, sk->n_joints, c->start == RG_START_SEEDED, &lim, &e) < 0 ||
+            pj_check_scale(rq.actor, sk, "actor", 1, &e) < 0 ||
+            pj_check_scale(rq.reactor_start, sk, "reactor_start", 1, &e) < 0) {
             snprintf(err, sizeof err, "%s: %s", in, e.message);
             goto fail;
         }
@@ -138,6 +140,9 @@ int cmd_infer(int argc, char **argv)
                              opts_get(o, "--causal") ? 1 : -1, rq.want, seeds[i], &r[i], err,
                              sizeof err) < 0)
             goto fail;
+        /* a JSON answer in the request's units, as the daemon's */
+        if (!bvh_out)
+            pj_unscale_reaction(&r[i], rq.scale);
     }
     const char *labels[RG_MAX_CLASSES + 1];
     for (int k = 0; k <= c->n_classes; k++)

@@ -916,6 +916,73 @@ static void test_samples_and_seed(void)
     free(txt);
 }
 
+/* "units" and the scale check: millimetres and centimetres named, metres
+ * and a scaled request accepted, the scale applied and undone. */
+static void test_units_and_scale(void)
+{
+    const rg_skeleton *sk = rg_skeleton_builtin("hh8");
+    pj_request rq;
+    pj_error e;
+    rg_real pose[8 * 3];
+    /* a standing hh8 in metres: torso, head, shoulders, elbows, hands */
+    static const double m[8][3] = {{0, 1.2, 0},     {0, 1.65, 0},     {0.18, 1.45, 0},
+                                   {-0.18, 1.45, 0}, {0.25, 1.2, 0.1}, {-0.25, 1.2, 0.1},
+                                   {0.3, 1.0, 0.3},  {-0.3, 1.0, 0.3}};
+    for (int j = 0; j < 8; j++)
+        for (int k = 0; k < 3; k++)
+            pose[j * 3 + k] = (rg_real)m[j][k];
+    CHECK(sk != NULL && pj_check_scale(pose, sk, "actor", 1, &e) == 0, "metres: %s", e.message);
+    for (int i = 0; i < 24; i++)
+        pose[i] *= 1000;
+    CHECK(pj_check_scale(pose, sk, "actor", 1, &e) == -1 && e.code == RG_EINVAL, "mm accepted");
+    CHECK(strstr(e.message, "actor: bone lengths look like millimetres (median ") == e.message &&
+              strstr(e.message, "send \"units\": \"mm\" or divide by 1000") != NULL,
+          "%s", e.message);
+    for (int i = 0; i < 24; i++)
+        pose[i] /= 10;
+    CHECK(pj_check_scale(pose, sk, "pose", 0, &e) == -1 &&
+              strstr(e.message, "pose: bone lengths look like centimetres") == e.message &&
+              strstr(e.message, "metres: divide by 100") != NULL,
+          "%s", e.message);
+    CHECK(pj_check_scale(NULL, sk, "reactor_start", 1, &e) == 0, "absent is fine");
+
+    /* the same pose in millimetres with "units": "mm" decodes to metres */
+    char body[1024];
+    size_t n = (size_t)snprintf(body, sizeof body, "{\"units\":\"mm\",\"actor\":[[");
+    for (int j = 0; j < 8; j++)
+        n += (size_t)snprintf(body + n, sizeof body - n, "%s[%g,%g,%g]", j ? "," : "",
+                              m[j][0] * 1000, m[j][1] * 1000, m[j][2] * 1000);
+    n += (size_t)snprintf(body + n, sizeof body - n, "]]}");
+    pj_limits lim = {1 << 20, 16, 10, 0}; /* |x| <= 10 m, so 1650 mm passes */
+    CHECK(pj_parse_react_request(body, n, &lim, &rq, &e) == 0, "%s", e.message);
+    CHECK(rq.scale == 0.001, "scale %g", rq.scale);
+    CHECK(pj_request_decode(&rq, 8, 0, &lim, &e) == 0, "%s", e.message);
+    int bad = 0;
+    for (int i = 0; rq.actor && i < 24; i++)
+        bad += fabs(rq.actor[i] - m[i / 3][i % 3]) > 1e-6;
+    CHECK(bad == 0, "%d values not in metres", bad);
+    CHECK(rq.actor && pj_check_scale(rq.actor, sk, "actor", 1, &e) == 0, "%s", e.message);
+    rg_reaction r = {.frames = 1, .joints = 8, .reaction = rq.actor};
+    pj_unscale_reaction(&r, rq.scale);
+    CHECK(fabs(rq.actor[4] - 1650) < 1e-3, "back in mm: %g", (double)rq.actor[4]);
+    pj_request_free(&rq);
+    CHECK(strcmp(pj_units_name(0.01), "cm") == 0 && strcmp(pj_units_name(1), "m") == 0, "names");
+
+    static const struct {
+        const char *body, *msg;
+    } badu[] = {
+        {"{\"units\":\"km\"}", "units: expected \"m\", \"cm\" or \"mm\", got \"km\""},
+        {"{\"units\":1000}", "units: expected \"m\", \"cm\" or \"mm\", got a number"},
+        {"{\"units\":\"m\",\"units\":\"m\"}", "units: duplicate key"},
+    };
+    for (size_t i = 0; i < sizeof badu / sizeof badu[0]; i++) {
+        int rc = pj_parse_react_request(badu[i].body, strlen(badu[i].body), &LIM, &rq, &e);
+        CHECK(rc == -1 && strcmp(e.message, badu[i].msg) == 0, "%s: \"%s\"", badu[i].body,
+              e.message);
+        pj_request_free(&rq);
+    }
+}
+
 int main(void)
 {
     RUN(test_valid_round_trip);
@@ -929,6 +996,7 @@ int main(void)
     RUN(test_encode_response);
     RUN(test_encode_error);
     RUN(test_samples_and_seed);
+    RUN(test_units_and_scale);
 #ifndef RG_DOUBLE
     RUN(test_float_format);
 #endif
