@@ -28,6 +28,31 @@ void ks_request_free(ks_request *rq)
     memset(rq, 0, sizeof *rq);
 }
 
+/* The protocol's binary tensor extension is not implemented: a request
+ * that asks for it (the "binary_data_size" of an input, "binary_data" of
+ * an output, "binary_data_output" of the request) is refused by name
+ * rather than answered as if it had not asked.  f: the object's field. */
+static int no_binary(const cJSON *obj, const char *f, const char *key, pj_error *e)
+{
+    const cJSON *par, *v;
+    char pf[64];
+    if (pj_member(obj, "parameters", f, &par, e) < 0)
+        return -1;
+    if (!par)
+        return 0;
+    snprintf(pf, sizeof pf, "%s%sparameters", f, f[0] ? "." : "");
+    if (!cJSON_IsObject(par))
+        return pj_bad(e, "%s: expected an object, got %s", pf, pj_type_name(par));
+    if (pj_member(par, key, pf, &v, e) < 0)
+        return -1;
+    if (v && !cJSON_IsFalse(v))
+        return pj_bad(e,
+                      "%s.%s: the binary tensor extension is not supported; send the tensors "
+                      "as JSON \"data\"",
+                      pf, key);
+    return 0;
+}
+
 static int parse_outputs(ks_request *rq, const cJSON *node, pj_error *e)
 {
     const cJSON *it;
@@ -47,7 +72,7 @@ static int parse_outputs(ks_request *rq, const cJSON *node, pj_error *e)
         snprintf(f, sizeof f, "outputs[%d]", i);
         if (!cJSON_IsObject(it))
             return pj_bad(e, "%s: expected an object, got %s", f, pj_type_name(it));
-        if (pj_member(it, "name", f, &name, e) < 0)
+        if (pj_member(it, "name", f, &name, e) < 0 || no_binary(it, f, "binary_data", e) < 0)
             return -1;
         if (!cJSON_IsString(name))
             return pj_bad(e, "%s.name: expected a string, got %s", f, pj_type_name(name));
@@ -84,7 +109,8 @@ int ks_parse_infer(const char *body, size_t len, const pj_limits *lim, ks_reques
         return -1;
     if (pj_member(out->root, "id", "", &id, e) < 0 ||
         pj_member(out->root, "inputs", "", &inputs, e) < 0 ||
-        pj_member(out->root, "outputs", "", &outputs, e) < 0)
+        pj_member(out->root, "outputs", "", &outputs, e) < 0 ||
+        no_binary(out->root, "", "binary_data_output", e) < 0)
         goto fail;
     if (id) {
         if (!cJSON_IsString(id)) {
@@ -109,7 +135,8 @@ int ks_parse_infer(const char *body, size_t len, const pj_limits *lim, ks_reques
             pj_bad(e, "%s: expected an object, got %s", f, pj_type_name(it));
             goto fail;
         }
-        if (pj_member(it, "name", f, &name, e) < 0 || pj_member(it, "datatype", f, &dt, e) < 0)
+        if (pj_member(it, "name", f, &name, e) < 0 || pj_member(it, "datatype", f, &dt, e) < 0 ||
+            no_binary(it, f, "binary_data_size", e) < 0)
             goto fail;
         if (!cJSON_IsString(name)) {
             pj_bad(e, "%s.name: expected a string, got %s", f, pj_type_name(name));
@@ -235,7 +262,7 @@ static int nested(const cJSON *node, const long long *dims, int nd, int k, char 
 /* A tensor of the expected shape (want[i] < 0: any size >= 1 there) into a
  * malloc'd buffer. */
 static int tensor(const cJSON *t, int index, const long long *want, int nd_want,
-                  const char *want_text, const pj_limits *lim, rg_real **out,
+                  const char *want_text, int frames_dim, const pj_limits *lim, rg_real **out,
                   long long *dims, pj_error *e)
 {
     char f[48], got[160], field[160];
@@ -252,19 +279,24 @@ static int tensor(const cJSON *t, int index, const long long *want, int nd_want,
         ok = want[i] < 0 ? dims[i] >= 1 : dims[i] == want[i];
     if (!ok) {
         shape_text(got, sizeof got, dims, nd);
-        if (nd == nd_want && want[0] < 0 && dims[0] == 0 && nd_want > 1) {
+        if (nd == nd_want && frames_dim >= 0 && dims[frames_dim] == 0) {
             int rest = 1;
-            for (int i = 1; i < nd; i++)
-                rest &= dims[i] == want[i];
+            for (int i = 0; i < nd; i++)
+                rest &= i == frames_dim || (want[i] < 0 ? dims[i] >= 1 : dims[i] == want[i]);
             if (rest)
                 return pj_bad(e, "%s.shape: empty sequence, expected at least 1 frame", f);
         }
+        if (nd == nd_want && frames_dim == 1 && dims[0] == 0)
+            return pj_bad(e, "%s.shape: an empty batch, expected at least 1 actor", f);
         return pj_bad(e, "%s.shape: expected %s, got %s", f, want_text, got);
     }
-    if (want[0] < 0 && lim && lim->max_frames > 0 && dims[0] > lim->max_frames) {
-        return pj_fail(e, RG_ERANGE, "%s.shape: %lld frames, more than the limit of %d", f, dims[0],
-                       lim->max_frames);
+    if (frames_dim >= 0 && lim && lim->max_frames > 0 && dims[frames_dim] > lim->max_frames) {
+        return pj_fail(e, RG_ERANGE, "%s.shape: %lld frames, more than the limit of %d", f,
+                       dims[frames_dim], lim->max_frames);
     }
+    if (frames_dim == 1 && dims[0] > KS_MAX_BATCH)
+        return pj_fail(e, RG_ERANGE, "%s.shape: a batch of %lld actors, more than the limit of %d",
+                       f, dims[0], KS_MAX_BATCH);
     for (int i = 0; i < nd; i++)
         count *= (size_t)dims[i]; /* bounded: T <= max_frames or 2^30, J <= 32 */
     if (pj_member(t, "data", f, &data, e) < 0)
@@ -316,23 +348,50 @@ int ks_request_decode(ks_request *rq, int joints, int seeded, const pj_limits *l
         pj_fail(e, RG_EINTERNAL, "model: bad joint count %d", joints);
         return -1;
     }
+    rq->batch = rq->start_batched = 0;
     if (!rq->actor_json)
         return pj_bad(e, "inputs: missing the \"actor\" tensor");
-    long long want_a[3] = {-1, joints, 3}, want_r[2] = {joints, 3};
-    snprintf(want_text, sizeof want_text, "[T, %d, 3]", joints);
-    if (tensor(rq->actor_json, rq->actor_index, want_a, 3, want_text, lim, &rq->actor, dims,
-               e) < 0)
+    /* [T, J, 3], or [N, T, J, 3]: the shape's length says which */
+    int nd = 0;
+    char f[48];
+    snprintf(f, sizeof f, "inputs[%d]", rq->actor_index);
+    if (parse_shape(rq->actor_json, f, dims, &nd, e) < 0)
         return -1;
-    rq->frames = (int)dims[0];
+    int batched = nd == 4;
+    long long want_a[4] = {-1, -1, joints, 3}, want_r[3] = {-1, joints, 3};
+    if (batched)
+        snprintf(want_text, sizeof want_text, "[N, T, %d, 3]", joints);
+    else
+        snprintf(want_text, sizeof want_text, "[T, %d, 3] or [N, T, %d, 3]", joints, joints);
+    if (tensor(rq->actor_json, rq->actor_index, batched ? want_a : want_a + 1, batched ? 4 : 3,
+               want_text, batched ? 1 : 0, lim, &rq->actor, dims, e) < 0)
+        return -1;
+    rq->batch = batched ? (int)dims[0] : 0;
+    rq->frames = (int)dims[batched ? 1 : 0];
     if (rq->reactor_start_json) {
         if (seeded == 0) {
             pj_bad(e, "inputs[%d]: \"reactor_start\" is not accepted by this model",
                    rq->reactor_start_index);
             goto fail;
         }
-        snprintf(want_text, sizeof want_text, "[%d, 3]", joints);
-        if (tensor(rq->reactor_start_json, rq->reactor_start_index, want_r, 2, want_text, lim,
-                   &rq->reactor_start, dims, e) < 0)
+        snprintf(f, sizeof f, "inputs[%d]", rq->reactor_start_index);
+        if (parse_shape(rq->reactor_start_json, f, dims, &nd, e) < 0)
+            goto fail;
+        /* one start for every actor, or one each */
+        rq->start_batched = batched && nd == 3;
+        if (rq->start_batched) {
+            want_r[0] = rq->batch;
+            snprintf(want_text, sizeof want_text, "[%d, 3] or [%d, %d, 3]", joints, rq->batch,
+                     joints);
+        } else if (batched) {
+            snprintf(want_text, sizeof want_text, "[%d, 3] or [%d, %d, 3]", joints, rq->batch,
+                     joints);
+        } else {
+            snprintf(want_text, sizeof want_text, "[%d, 3]", joints);
+        }
+        if (tensor(rq->reactor_start_json, rq->reactor_start_index,
+                   rq->start_batched ? want_r : want_r + 1, rq->start_batched ? 3 : 2, want_text,
+                   -1, lim, &rq->reactor_start, dims, e) < 0)
             goto fail;
     } else if (seeded == 1) {
         pj_bad(e, "inputs: \"reactor_start\" [%d, 3] is required by this model", joints);
@@ -344,8 +403,21 @@ fail:
     free(rq->actor);
     free(rq->reactor_start);
     rq->actor = rq->reactor_start = NULL;
-    rq->frames = 0;
+    rq->frames = rq->batch = rq->start_batched = 0;
     return -1;
+}
+
+const rg_real *ks_actor(const ks_request *rq, int i)
+{
+    return rq->actor + (size_t)i * (size_t)rq->frames * (size_t)rq->joints * 3;
+}
+
+const rg_real *ks_reactor_start(const ks_request *rq, int i)
+{
+    if (!rq->reactor_start)
+        return NULL;
+    return rq->start_batched ? rq->reactor_start + (size_t)i * (size_t)rq->joints * 3
+                             : rq->reactor_start;
 }
 
 int ks_want(const ks_request *rq)
@@ -360,33 +432,61 @@ int ks_want(const ks_request *rq)
     return w;
 }
 
-static void tensor_out(pj_buf *b, const char *name, const long long *dims, int nd,
-                       const rg_real *v, size_t n)
+/* One output tensor: shape [n?, dims...] (n when batched), data the n
+ * arrays of count values at v(r[i]) one after the other. */
+static int tensor_out(pj_buf *b, const char *name, int batched, int n, const long long *dims,
+                      int nd, const rg_reaction *r, const rg_real *(*v)(const rg_reaction *),
+                      size_t count)
 {
     pj_buf_puts(b, "{\"name\":");
     pj_buf_string(b, name);
     pj_buf_puts(b, ",\"datatype\":\"FP32\",\"shape\":[");
+    if (batched) {
+        pj_buf_int(b, n);
+        if (nd)
+            pj_buf_char(b, ',');
+    }
     for (int i = 0; i < nd; i++) {
         if (i)
             pj_buf_char(b, ',');
         pj_buf_int(b, dims[i]);
     }
-    pj_buf_puts(b, "],\"data\":");
-    if (n > INT_MAX) {
-        b->failed = 1;
-        return;
+    pj_buf_puts(b, "],\"data\":[");
+    for (int i = 0; i < n; i++) {
+        const rg_real *x = v(&r[i]);
+        if (!x)
+            return -1;
+        for (size_t k = 0; k < count; k++) {
+            if (i || k)
+                pj_buf_char(b, ',');
+            pj_buf_real(b, x[k]);
+        }
     }
-    pj_buf_reals(b, v, (int)n);
-    pj_buf_char(b, '}');
+    pj_buf_puts(b, "]}");
+    return 0;
 }
 
+static const rg_real *v_reaction(const rg_reaction *r) { return r->reaction; }
+static const rg_real *v_probs(const rg_reaction *r) { return r->probabilities; }
+static const rg_real *v_realism(const rg_reaction *r)
+{
+    return r->probabilities ? &r->realism : NULL;
+}
+static const rg_real *v_attention(const rg_reaction *r) { return r->attention; }
+
 char *ks_encode_infer_response(const char *model_name, const char *version,
-                               const ks_request *rq, const rg_reaction *r, size_t *len)
+                               const ks_request *rq, const rg_reaction *r, int n, size_t *len)
 {
     pj_buf b;
-    if (!r || !r->reaction || r->frames < 1 || r->joints < 1)
+    if (!r || n < 1 || (rq->batch ? n != rq->batch : n != 1))
         return NULL;
+    for (int i = 0; i < n; i++)
+        if (!r[i].reaction || r[i].frames < 1 || r[i].joints < 1 ||
+            r[i].frames != r[0].frames || r[i].joints != r[0].joints ||
+            r[i].n_labels != r[0].n_labels)
+            return NULL;
     long long T = r->frames, J = r->joints;
+    int bt = rq->batch > 0;
     pj_buf_init(&b);
     pj_buf_puts(&b, "{\"model_name\":");
     pj_buf_string(&b, model_name);
@@ -400,36 +500,35 @@ char *ks_encode_infer_response(const char *model_name, const char *version,
     for (int i = 0; i < rq->n_outputs; i++) {
         if (i)
             pj_buf_char(&b, ',');
+        int rc;
         switch (rq->outputs[i]) {
         case KS_OUT_REACTION: {
             long long d[3] = {T, J, 3};
-            tensor_out(&b, "reaction", d, 3, r->reaction, (size_t)(T * J * 3));
+            rc = tensor_out(&b, "reaction", bt, n, d, 3, r, v_reaction, (size_t)(T * J * 3));
             break;
         }
         case KS_OUT_PROBABILITIES: {
             long long d[1] = {r->n_labels};
-            if (!r->probabilities || r->n_labels < 1)
-                goto fail;
-            tensor_out(&b, "class_probabilities", d, 1, r->probabilities, (size_t)r->n_labels);
+            rc = r->n_labels < 1 ? -1
+                                 : tensor_out(&b, "class_probabilities", bt, n, d, 1, r, v_probs,
+                                              (size_t)r->n_labels);
             break;
         }
         case KS_OUT_REALISM: {
             long long d[1] = {1};
-            if (!r->probabilities)
-                goto fail;
-            tensor_out(&b, "realism", d, 1, &r->realism, 1);
+            rc = tensor_out(&b, "realism", bt, n, d, 1, r, v_realism, 1);
             break;
         }
         case KS_OUT_ATTENTION: {
             long long d[2] = {T, T};
-            if (!r->attention)
-                goto fail;
-            tensor_out(&b, "attention", d, 2, r->attention, (size_t)(T * T));
+            rc = tensor_out(&b, "attention", bt, n, d, 2, r, v_attention, (size_t)(T * T));
             break;
         }
         default:
-            goto fail;
+            rc = -1;
         }
+        if (rc < 0)
+            goto fail;
     }
     pj_buf_puts(&b, "]}");
     return pj_buf_finish(&b, len);

@@ -13,7 +13,10 @@
  *
  * Request: {"id"?: string, "parameters"?: object, "inputs": [{"name", "datatype": "FP32",
  * "shape": [...], "data": [...]}...], "outputs"?: [{"name"}...]}.  Inputs: "actor"
- * [T, J, 3] (required) and "reactor_start" [J, 3] (seeded models only).  "data" is
+ * [T, J, 3] or, with a leading batch dimension, [N, T, J, 3] (1 <= N <=
+ * KS_MAX_BATCH: N actors of one length, N reactions), required; and
+ * "reactor_start" [J, 3] (one for every actor) or [N, J, 3] (seeded models
+ * only).  "data" is
  * flat (row-major) or nested exactly as the shape says.  Outputs: "reaction",
  * "class_probabilities", "realism", "attention"; absent means all four.
  *
@@ -41,6 +44,9 @@ enum {
     KS_N_OUTPUTS = 4
 };
 
+/* Actors of one batched request ([N, T, J, 3]): each is one inference. */
+#define KS_MAX_BATCH 16
+
 typedef struct ks_request {
     cJSON *root;              /* the whole body; owned */
     const char *id;           /* NULL when absent; points into root */
@@ -49,10 +55,17 @@ typedef struct ks_request {
     const cJSON *actor_json, *reactor_start_json; /* the input objects; NULL if absent */
     int actor_index, reactor_start_index;         /* their index in "inputs" */
     /* filled by ks_request_decode: */
+    int batch;              /* N of [N, T, J, 3]; 0: the actor has no batch dimension */
     int frames, joints;
-    rg_real *actor;         /* [frames][joints][3], malloc'd */
+    rg_real *actor;         /* [max(batch, 1)][frames][joints][3], malloc'd */
     rg_real *reactor_start; /* [joints][3], malloc'd; NULL when not given */
+    int start_batched;      /* reactor_start is [batch][joints][3] */
 } ks_request;
+
+/* Actor i of a decoded request ([frames][joints][3]) and its reactor start
+ * (NULL when none). */
+const rg_real *ks_actor(const ks_request *rq, int i);
+const rg_real *ks_reactor_start(const ks_request *rq, int i);
 
 /* The output tensor names, by KS_OUT_*. */
 const char *ks_output_name(int k);
@@ -70,9 +83,12 @@ void ks_request_free(ks_request *rq);
 
 /* {"model_name","model_version","id"?,"outputs":[{"name","datatype":"FP32",
  * "shape","data"}...]} with flat data, outputs in the request's order.
+ * r: n reactions (n = rq->batch, or 1 without a batch dimension); with one,
+ * every shape gains the leading N: reaction [N, T, J, 3],
+ * class_probabilities [N, N+1], realism [N, 1], attention [N, T, T].
  * malloc'd; NULL on allocation failure or when r lacks something asked for. */
 char *ks_encode_infer_response(const char *model_name, const char *version,
-                               const ks_request *rq, const rg_reaction *r, size_t *len);
+                               const ks_request *rq, const rg_reaction *r, int n, size_t *len);
 
 #ifdef __cplusplus
 }

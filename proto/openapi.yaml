@@ -290,7 +290,7 @@ paths:
                   name: {type: string, example: reactd}
                   version: {type: string}
                   extensions: {type: array, items: {type: string}}
-        '405': {$ref: '#/components/responses/MethodNotAllowed'}
+        '405': {$ref: '#/components/responses/OipError'}
   /v2/health/live:
     get:
       summary: KServe v2 liveness
@@ -302,7 +302,7 @@ paths:
           content:
             application/json:
               schema: {type: object, properties: {live: {type: boolean}}}
-        '405': {$ref: '#/components/responses/MethodNotAllowed'}
+        '405': {$ref: '#/components/responses/OipError'}
   /v2/health/ready:
     get:
       summary: KServe v2 readiness
@@ -316,7 +316,7 @@ paths:
               schema: {type: object, properties: {ready: {type: boolean}}}
         '503':
           description: 'Draining; {"ready": false}'
-        '405': {$ref: '#/components/responses/MethodNotAllowed'}
+        '405': {$ref: '#/components/responses/OipError'}
   /v2/models/{name}:
     get:
       summary: KServe v2 model metadata
@@ -325,7 +325,7 @@ paths:
         - {name: name, in: path, required: true, schema: {type: string}}
       responses:
         '200':
-          description: 'Inputs actor [-1, J, 3] (and reactor_start [J, 3] for seeded models); outputs reaction [-1, J, 3], class_probabilities [N+1], realism [1], attention [-1, -1]'
+          description: 'Inputs actor [-1, J, 3] (and reactor_start [J, 3] for seeded models; a leading batch dimension N is taken too); outputs reaction [-1, J, 3], class_probabilities [N+1], realism [1], attention [-1, -1]'
           content:
             application/json:
               schema:
@@ -336,7 +336,7 @@ paths:
                   platform: {type: string, example: reactd}
                   inputs: {type: array, items: {$ref: '#/components/schemas/TensorMetadata'}}
                   outputs: {type: array, items: {$ref: '#/components/schemas/TensorMetadata'}}
-        '404': {$ref: '#/components/responses/NotFound'}
+        '404': {$ref: '#/components/responses/OipNotFound'}
   /v2/models/{name}/ready:
     get:
       summary: KServe v2 model readiness
@@ -349,7 +349,7 @@ paths:
           content:
             application/json:
               schema: {type: object, properties: {name: {type: string}, ready: {type: boolean}}}
-        '404': {$ref: '#/components/responses/NotFound'}
+        '404': {$ref: '#/components/responses/OipNotFound'}
         '503': {description: 'Draining; {"name": ..., "ready": false}'}
   /v2/models/{name}/infer:
     post:
@@ -368,12 +368,75 @@ paths:
           content:
             application/json:
               schema: {$ref: '#/components/schemas/InferResponse'}
-        '400': {$ref: '#/components/responses/Invalid'}
-        '401': {$ref: '#/components/responses/Unauthorized'}
-        '404': {$ref: '#/components/responses/NotFound'}
-        '413': {$ref: '#/components/responses/TooLarge'}
-        '500': {$ref: '#/components/responses/Internal'}
-        '503': {$ref: '#/components/responses/Unavailable'}
+        '400': {$ref: '#/components/responses/OipInvalid'}
+        '401': {$ref: '#/components/responses/OipError'}
+        '404': {$ref: '#/components/responses/OipNotFound'}
+        '413': {$ref: '#/components/responses/OipError'}
+        '500': {$ref: '#/components/responses/OipError'}
+        '503': {$ref: '#/components/responses/OipError'}
+  /v2/models/{name}/versions/{version}:
+    get:
+      summary: KServe v2 model metadata, of one version
+      operationId: v2ModelVersionMetadata
+      parameters:
+        - {name: name, in: path, required: true, schema: {type: string}}
+        - {name: version, in: path, required: true, schema: {type: string},
+           description: 'the loaded version (else 404)'}
+      responses:
+        '200':
+          description: 'Inputs actor [-1, J, 3] (and reactor_start [J, 3] for seeded models; a leading batch dimension N is taken too); outputs reaction [-1, J, 3], class_probabilities [N+1], realism [1], attention [-1, -1]'
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  name: {type: string}
+                  versions: {type: array, items: {type: string}, description: 'the load generation'}
+                  platform: {type: string, example: reactd}
+                  inputs: {type: array, items: {$ref: '#/components/schemas/TensorMetadata'}}
+                  outputs: {type: array, items: {$ref: '#/components/schemas/TensorMetadata'}}
+        '404': {$ref: '#/components/responses/OipNotFound'}
+  /v2/models/{name}/versions/{version}/ready:
+    get:
+      summary: KServe v2 model readiness, of one version
+      operationId: v2ModelVersionReady
+      parameters:
+        - {name: name, in: path, required: true, schema: {type: string}}
+        - {name: version, in: path, required: true, schema: {type: string},
+           description: 'the loaded version (else 404)'}
+      responses:
+        '200':
+          description: 'Ready'
+          content:
+            application/json:
+              schema: {type: object, properties: {name: {type: string}, ready: {type: boolean}}}
+        '404': {$ref: '#/components/responses/OipNotFound'}
+        '503': {description: 'Draining; {"name": ..., "ready": false}'}
+  /v2/models/{name}/versions/{version}/infer:
+    post:
+      summary: KServe v2 inference, of one version
+      operationId: v2VersionInfer
+      parameters:
+        - {name: name, in: path, required: true, schema: {type: string}}
+        - {name: version, in: path, required: true, schema: {type: string},
+           description: 'the loaded version (else 404)'}
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: {$ref: '#/components/schemas/InferRequest'}
+      responses:
+        '200':
+          description: 'The requested outputs, in the order asked for (all four when `outputs` is absent or empty); `id` echoed'
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/InferResponse'}
+        '400': {$ref: '#/components/responses/OipInvalid'}
+        '401': {$ref: '#/components/responses/OipError'}
+        '404': {$ref: '#/components/responses/OipNotFound'}
+        '413': {$ref: '#/components/responses/OipError'}
+        '500': {$ref: '#/components/responses/OipError'}
+        '503': {$ref: '#/components/responses/OipError'}
 components:
   securitySchemes:
     bearer: {type: http, scheme: bearer}
@@ -516,7 +579,10 @@ components:
       properties:
         name: {type: string, enum: [actor, reactor_start]}
         datatype: {type: string, enum: [FP32]}
-        shape: {type: array, items: {type: integer}, description: 'actor: [T, J, 3]; reactor_start: [J, 3]'}
+        shape:
+          type: array
+          items: {type: integer}
+          description: 'actor: [T, J, 3] or [N, T, J, 3] (1 <= N <= 16); reactor_start: [J, 3] or [N, J, 3]'
         data:
           type: array
           description: 'flat in row-major order, or nested exactly as the shape says'
@@ -540,7 +606,7 @@ components:
       properties:
         name: {type: string}
         datatype: {type: string, enum: [FP32]}
-        shape: {type: array, items: {type: integer}}
+        shape: {type: array, items: {type: integer}, description: 'with a leading N for a batched actor'}
         data: {type: array, items: {type: number}, description: 'flat, row-major'}
     InferResponse:
       type: object
@@ -564,6 +630,12 @@ components:
                      timeout, too_large, upgrade_required, unsupported, overloaded,
                      internal_error]
             message: {type: string, description: 'one line naming the field and index'}
+    OipError:
+      type: object
+      required: [error]
+      description: 'The Open Inference Protocol''s error body, used under /v2'
+      properties:
+        error: {type: string, description: 'one line naming the field and index'}
     ExampleInfo:
       type: object
       required: [skeleton, class, frames, url, models]
@@ -588,6 +660,23 @@ components:
         actor: {type: array, minItems: 1, items: {$ref: '#/components/schemas/Pose'}}
         reactor_start: {$ref: '#/components/schemas/Pose'}
   responses:
+    OipError:
+      description: 'An error under /v2, in the Open Inference Protocol''s shape; the status is the native table''s (401, 405, 413, 500, 503 as for /v1)'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/OipError'}
+    OipInvalid:
+      description: 'Malformed or invalid input, as for /v1 (the protocol''s error shape)'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/OipError'}
+          example: {error: 'inputs[0].data[17]: not a finite number'}
+    OipNotFound:
+      description: 'Unknown model, version or path'
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/OipError'}
+          example: {error: 'model: unknown model "x"'}
     Invalid:
       description: 'Malformed or invalid input (bad JSON, nesting, joint counts, non-finite numbers, coordinates beyond --max-coord metres, empty or degenerate sequences, reactor_start required/refused)'
       content:

@@ -66,6 +66,10 @@ static const route routes[] = {
     {"/v2/models/*", EP_V2_MODEL, M_GET, v2_model, 0},
     {"/v2/models/*/ready", EP_V2_MODEL_READY, M_GET, v2_model_ready, 0},
     {"/v2/models/*/infer", EP_V2_INFER, M_POST, v2_infer, 0},
+    /* the same three for one version: {version} must be the loaded one */
+    {"/v2/models/*/versions/*", EP_V2_MODEL, M_GET, v2_model, 0},
+    {"/v2/models/*/versions/*/ready", EP_V2_MODEL_READY, M_GET, v2_model_ready, 0},
+    {"/v2/models/*/versions/*/infer", EP_V2_INFER, M_POST, v2_infer, 0},
     {"/v1/stream", EP_V1_STREAM, M_GET, stream_http, 0}, /* WebSocket (stream.c) */
 };
 #define N_ROUTES (sizeof routes / sizeof routes[0])
@@ -265,16 +269,21 @@ static int key_ok(const char *want, const char *given)
     return diff == 0;
 }
 
-static int match(const char *pat, const char *path, char *param, size_t cap)
+/* The first "*" goes to param, a second to param2 (at most two a pattern). */
+static int match(const char *pat, const char *path, char *param, size_t cap, char *param2,
+                 size_t cap2)
 {
+    int star = 0;
     while (*pat && *path) {
         if (*pat == '*') {
             const char *end = strchr(path, '/');
             size_t n = end ? (size_t)(end - path) : strlen(path);
-            if (n == 0 || n >= cap)
+            char *to = star ? param2 : param;
+            if (n == 0 || n >= (star ? cap2 : cap) || star > 1)
                 return 0;
-            memcpy(param, path, n);
-            param[n] = '\0';
+            memcpy(to, path, n);
+            to[n] = '\0';
+            star++;
             path += n;
             pat++;
             continue;
@@ -287,11 +296,15 @@ static int match(const char *pat, const char *path, char *param, size_t cap)
     return *pat == '\0' && *path == '\0';
 }
 
-static const route *find_route(const char *path, char *param, size_t cap)
+static const route *find_route(const char *path, char *param, size_t cap, char *param2,
+                               size_t cap2)
 {
-    for (size_t i = 0; i < N_ROUTES; i++)
-        if (match(routes[i].pattern, path, param, cap))
+    for (size_t i = 0; i < N_ROUTES; i++) {
+        param2[0] = '\0'; /* a pattern that failed after its second star left one */
+        if (match(routes[i].pattern, path, param, cap, param2, cap2))
             return &routes[i];
+    }
+    param2[0] = '\0';
     return NULL;
 }
 
@@ -656,7 +669,8 @@ static enum MHD_Result on_headers(server *s, conn_ctx *c, struct MHD_Connection 
     c->rq.conn = conn;
     c->rq.method = c->method;
     c->rq.path = c->path;
-    c->route = find_route(c->path, c->rq.param, sizeof c->rq.param);
+    c->route = find_route(c->path, c->rq.param, sizeof c->rq.param, c->rq.param2,
+                          sizeof c->rq.param2);
     int body = MHD_lookup_connection_value(conn, MHD_HEADER_KIND,
                                            MHD_HTTP_HEADER_TRANSFER_ENCODING) != NULL ||
                has_body_length(conn);

@@ -4,6 +4,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <microhttpd.h>
+
 #include "kserve.h"
 #include "routes.h"
 
@@ -45,16 +47,40 @@ static void tensor_meta(pj_buf *b, const char *name, const long long *dims, int 
     pj_buf_puts(b, "]}");
 }
 
-void v2_model(http_req *rq)
+/* The model of the path, referenced, or NULL with the 404 answered: an
+ * unknown name, or a {version} (/versions/{v}) other than the one loaded
+ * (a reload replaces a version; the old one is not served). */
+static reg_model *path_model(http_req *rq)
 {
     reg_model *v = reg_acquire(rq->srv->reg, rq->param);
+    char ver[32], q[400];
+    if (!v) {
+        rd_unknown_model(rq, rq->param);
+        return NULL;
+    }
+    snprintf(ver, sizeof ver, "%lu", v->generation);
+    if (rq->param2[0] && strcmp(rq->param2, ver) != 0) {
+        rd_quote(q, sizeof q, rq->param2);
+        rd_error(rq, RD_E_NOT_FOUND, "model %s: no version \"%s\" (the loaded version is %s)",
+                 v->name, q, ver);
+        reg_release(v);
+        return NULL;
+    }
+    return v;
+}
+
+/* Model metadata as the protocol writes it: name, versions, platform,
+ * inputs and outputs with name, datatype and shape (-1: any size).  The
+ * actor's shape is the unbatched one; [N, T, J, 3] is taken too (the
+ * protocol's metadata has one shape per tensor). */
+void v2_model(http_req *rq)
+{
+    reg_model *v = path_model(rq);
     pj_buf b;
     size_t len;
     char ver[32];
-    if (!v) {
-        rd_unknown_model(rq, rq->param);
+    if (!v)
         return;
-    }
     const rg_config *c = rg_model_config(v->m);
     long long J = rg_model_skeleton(v->m)->n_joints;
     snprintf(ver, sizeof ver, "%lu", v->generation);
@@ -87,13 +113,11 @@ void v2_model(http_req *rq)
 
 void v2_model_ready(http_req *rq)
 {
-    reg_model *v = reg_acquire(rq->srv->reg, rq->param);
+    reg_model *v = path_model(rq);
     pj_buf b;
     size_t len;
-    if (!v) {
-        rd_unknown_model(rq, rq->param);
+    if (!v)
         return;
-    }
     int ready = !atomic_load(&rq->srv->draining);
     pj_buf_init(&b);
     pj_buf_puts(&b, "{\"name\":");
@@ -104,41 +128,69 @@ void v2_model_ready(http_req *rq)
     rd_reply(rq, ready ? 200 : 503, JSON, body, len);
 }
 
+/* Actor i of a request: the scale check, one inference, its check. */
+static int infer_one(server *s, reg_model *v, const ks_request *kr, int i, rg_reaction *r,
+                     pj_error *e)
+{
+    const rg_skeleton *sk = rg_model_skeleton(v->m);
+    char field[48];
+    snprintf(field, sizeof field, kr->batch ? "inputs: actor %d" : "inputs: actor", i);
+    if (pj_check_scale(ks_actor(kr, i), sk, field, 0, e) < 0 ||
+        pj_check_scale(ks_reactor_start(kr, i), sk, "inputs: reactor_start", 0, e) < 0 ||
+        rd_infer(s, v, kr->frames, ks_actor(kr, i), ks_reactor_start(kr, i), ks_want(kr), 0, r,
+                 e) < 0 ||
+        rd_check_reaction(v, r, kr->frames, ks_want(kr), e) < 0)
+        return -1;
+    return 0;
+}
+
 void v2_infer(http_req *rq)
 {
     server *s = rq->srv;
     pj_limits lim = rd_limits(s);
     ks_request kr;
     pj_error e;
-    rg_reaction r = {0};
+    rg_reaction r[KS_MAX_BATCH];
     size_t len;
     char ver[32];
+    memset(r, 0, sizeof r);
+    memset(&kr, 0, sizeof kr);
     /* the model comes from the path: look it up first, so an unknown model
      * is a 404 whatever the body says */
-    reg_model *v = reg_acquire(s->reg, rq->param);
-    if (!v) {
-        rd_unknown_model(rq, rq->param);
+    reg_model *v = path_model(rq);
+    if (!v)
         return;
+    /* the binary tensor extension's framing: a JSON header, then raw tensors */
+    if (MHD_lookup_connection_value(rq->conn, MHD_HEADER_KIND,
+                                    "Inference-Header-Content-Length")) {
+        rd_error(rq, RD_E_INVALID,
+                 "Inference-Header-Content-Length: the binary tensor extension is not "
+                 "supported; send the tensors as JSON \"data\"");
+        goto out;
     }
     if (ks_parse_infer(rq->body, rq->body_len, &lim, &kr, &e) < 0) {
         rd_error_pj(rq, &e);
         goto out;
     }
     const rg_config *c = rg_model_config(v->m);
-    const rg_skeleton *sk = rg_model_skeleton(v->m);
-    if (ks_request_decode(&kr, sk->n_joints, c->start == RG_START_SEEDED, &lim, &e) < 0 ||
-        pj_check_scale(kr.actor, sk, "inputs: actor", 0, &e) < 0 ||
-        pj_check_scale(kr.reactor_start, sk, "inputs: reactor_start", 0, &e) < 0 ||
-        rd_infer(s, v, kr.frames, kr.actor, kr.reactor_start, ks_want(&kr), 0, &r, &e) < 0 ||
-        rd_check_reaction(v, &r, kr.frames, ks_want(&kr), &e) < 0) {
+    if (ks_request_decode(&kr, rg_model_skeleton(v->m)->n_joints, c->start == RG_START_SEEDED,
+                          &lim, &e) < 0) {
         rd_error_pj(rq, &e);
         goto out;
     }
+    /* [N, T, J, 3]: N reactions, one inference each (one slot at a time) */
+    int n = kr.batch ? kr.batch : 1;
+    for (int i = 0; i < n; i++)
+        if (infer_one(s, v, &kr, i, &r[i], &e) < 0) {
+            rd_error_pj(rq, &e);
+            goto out;
+        }
     snprintf(ver, sizeof ver, "%lu", v->generation);
-    char *body = ks_encode_infer_response(v->name, ver, &kr, &r, &len);
+    char *body = ks_encode_infer_response(v->name, ver, &kr, r, n, &len);
     rd_reply(rq, 200, JSON, body, len);
 out:
-    rg_reaction_free(&r);
+    for (int i = 0; i < KS_MAX_BATCH; i++)
+        rg_reaction_free(&r[i]);
     ks_request_free(&kr);
     reg_release(v);
 }

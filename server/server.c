@@ -4,6 +4,7 @@
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 void rd_quote(char *out, size_t cap, const char *s) { pj_quote(out, cap, s ? s : "", 64); }
 
@@ -21,6 +22,24 @@ void rd_reply(http_req *rq, int status, const char *ctype, char *body, size_t le
     rq->resp_len = body ? len : 0;
 }
 
+/* Under /v2 errors are the Open Inference Protocol's {"error": "message"}. */
+static int v2_path(const char *p)
+{
+    return p && strncmp(p, "/v2", 3) == 0 && (p[3] == '\0' || p[3] == '/');
+}
+
+static char *error_body(const http_req *rq, int kind, const char *msg, size_t *len)
+{
+    if (!v2_path(rq->path))
+        return rd_err_json(kind, msg, len);
+    pj_buf b;
+    pj_buf_init(&b);
+    pj_buf_puts(&b, "{\"error\":");
+    pj_buf_string(&b, msg);
+    pj_buf_char(&b, '}');
+    return pj_buf_finish(&b, len);
+}
+
 void rd_error(http_req *rq, int kind, const char *fmt, ...)
 {
     char msg[256];
@@ -29,14 +48,14 @@ void rd_error(http_req *rq, int kind, const char *fmt, ...)
     va_start(ap, fmt);
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
-    char *body = rd_err_json(kind, msg, &len);
+    char *body = error_body(rq, kind, msg, &len);
     rd_reply(rq, rd_err_status(kind), "application/json", body, len);
 }
 
 void rd_error_pj(http_req *rq, const pj_error *e)
 {
     size_t len;
-    char *body = rd_err_json(e->code, e->message, &len);
+    char *body = error_body(rq, e->code, e->message, &len);
     rd_reply(rq, rd_err_status(e->code), "application/json", body, len);
 }
 

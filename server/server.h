@@ -36,6 +36,7 @@ typedef struct http_req {
     struct MHD_Connection *conn;
     const char *method, *path;
     char param[256];  /* the {name} segment of the route */
+    char param2[64];  /* a second one ({version} of /v2/models/{m}/versions/{v}); "" if none */
     const char *body; /* the whole request body (not NUL-terminated) */
     size_t body_len;
     /* the answer, filled by rd_reply */
@@ -48,7 +49,8 @@ typedef struct http_req {
 /* Answer with body (malloc'd; taken over, NULL means out of memory: 500). */
 void rd_reply(http_req *rq, int status, const char *ctype, char *body, size_t len);
 /* Answer {"error":{"code","type","message"}} of an error kind (errors.h):
- * its status and type come from the table. */
+ * its status and type come from the table.  Under /v2 the body is the Open
+ * Inference Protocol's {"error": "message"} (same status). */
 void rd_error(http_req *rq, int kind, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 /* The same for a codec's or the daemon's pj_error. */
 void rd_error_pj(http_req *rq, const pj_error *e);

@@ -45,9 +45,14 @@ static void check_encode(const ks_request *rq)
         att[i] = rq->actor[i % n];
     for (int i = 0; i < 3; i++)
         probs[i] = rq->actor[i % n];
-    rg_reaction r = {T, FUZZ_J, 3, rq->actor, probs, rq->actor[0], att};
+    /* a batched request: one reaction per actor, each actor as its own */
+    int nr = rq->batch ? rq->batch : 1;
+    REQUIRE(nr <= KS_MAX_BATCH);
+    rg_reaction rs[KS_MAX_BATCH];
+    for (int i = 0; i < nr; i++)
+        rs[i] = (rg_reaction){T, FUZZ_J, 3, (rg_real *)ks_actor(rq, i), probs, rq->actor[0], att};
     size_t len;
-    char *txt = ks_encode_infer_response("m", "1", rq, &r, &len);
+    char *txt = ks_encode_infer_response("m", "1", rq, rs, nr, &len);
     REQUIRE(txt != NULL && strlen(txt) == len);
     cJSON *root = cJSON_ParseWithLength(txt, len);
     REQUIRE(root != NULL);
@@ -59,10 +64,10 @@ static void check_encode(const ks_request *rq)
         cJSON *data = cJSON_GetObjectItemCaseSensitive(o, "data");
         REQUIRE(cJSON_IsString(name) &&
                 strcmp(name->valuestring, ks_output_name(rq->outputs[k])) == 0);
-        int want = rq->outputs[k] == KS_OUT_REACTION        ? n
-                   : rq->outputs[k] == KS_OUT_PROBABILITIES ? 3
-                   : rq->outputs[k] == KS_OUT_REALISM       ? 1
-                                                            : T * T;
+        int want = nr * (rq->outputs[k] == KS_OUT_REACTION        ? n
+                         : rq->outputs[k] == KS_OUT_PROBABILITIES ? 3
+                         : rq->outputs[k] == KS_OUT_REALISM       ? 1
+                                                                  : T * T);
         REQUIRE(cJSON_GetArraySize(data) == want);
         if (rq->outputs[k] == KS_OUT_REACTION) {
             int i = 0;

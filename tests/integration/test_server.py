@@ -13,6 +13,7 @@ import struct
 import subprocess
 import threading
 import time
+import urllib.parse
 
 import pytest
 import requests
@@ -35,9 +36,15 @@ def get(d, path, **kw):
 
 
 def error_of(r, status):
+    """The message of an error answer: {"error": {"code", "type", "message"}},
+    or under /v2 the Open Inference Protocol's {"error": "message"}."""
     assert r.status_code == status, f"{r.status_code} {r.text[:300]}"
     assert r.headers["Content-Type"].startswith("application/json")
-    e = r.json()["error"]
+    body = r.json()
+    if urllib.parse.urlsplit(r.request.url).path.startswith("/v2"):
+        assert set(body) == {"error"} and isinstance(body["error"], str), body
+        return body["error"]
+    e = body["error"]
     assert e["code"] == status and set(e) == {"code", "type", "message"}
     return e["message"]
 
@@ -365,7 +372,7 @@ def test_v2_outputs_selection(daemon):
 
 @pytest.mark.parametrize("inputs,extra,status,message", [
     ([{"name": "actor", "datatype": "FP32", "shape": [4, 7, 3], "data": [0.5] * 84}], {}, 400,
-     "inputs[0].shape: expected [T, 8, 3], got [4, 7, 3]"),
+     "inputs[0].shape: expected [T, 8, 3] or [N, T, 8, 3], got [4, 7, 3]"),
     ([{"name": "actor", "datatype": "FP32", "shape": [2, 8, 3], "data": [0.5] * 47}], {}, 400,
      "inputs[0].data: expected 48 numbers, got 47"),
     ([{"name": "actor", "datatype": "INT64", "shape": [2, 8, 3], "data": [1] * 48}], {}, 400,

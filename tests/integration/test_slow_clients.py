@@ -196,4 +196,5 @@ def test_a_body_of_many_numbers_is_refused_before_parsing(start_daemon, models_d
         b"0," * ((8 << 20) // 2 - 64) + b"0]}]}"
     st, hdr, b = raw(d.port, b"POST /v2/models/hh8/infer HTTP/1.1\r\nHost: x\r\n"
                      b"Content-Length: %d\r\n\r\n" % len(body) + body)
-    assert error_json(hdr, b, 413)["message"].startswith("body: more than "), b[:300]
+    assert st == 413, hdr
+    assert json.loads(b)["error"].startswith("body: more than "), b[:300]  # the protocol's shape

@@ -71,7 +71,7 @@ static void test_outputs(void)
     rg_real att[4] = {0.25f, 0.75f, 1, 0};
     rg_reaction r = {2, 2, 3, rq.actor, NULL, 0, att};
     size_t len;
-    char *txt = ks_encode_infer_response("m", "3", &rq, &r, &len);
+    char *txt = ks_encode_infer_response("m", "3", &rq, &r, 1, &len);
     CHECK(txt != NULL && strlen(txt) == len, "encode");
     if (txt)
         CHECK(strcmp(txt, "{\"model_name\":\"m\",\"model_version\":\"3\",\"outputs\":["
@@ -83,7 +83,7 @@ static void test_outputs(void)
     free(txt);
     /* asking for probabilities the reaction lacks fails rather than lies */
     rq.outputs[0] = KS_OUT_PROBABILITIES;
-    CHECK(ks_encode_infer_response("m", "3", &rq, &r, &len) == NULL, "encoded missing output");
+    CHECK(ks_encode_infer_response("m", "3", &rq, &r, 1, &len) == NULL, "encoded missing output");
     ks_request_free(&rq);
 }
 
@@ -120,7 +120,7 @@ static void test_errors(void)
                  "inputs[1].name: duplicate input \"actor\"");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[2,3,3],"
                  "\"data\":[]}]}",
-                 0, RG_EINVAL, "inputs[0].shape: expected [T, 2, 3], got [2, 3, 3]");
+                 0, RG_EINVAL, "inputs[0].shape: expected [T, 2, 3] or [N, T, 2, 3], got [2, 3, 3]");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1.5,2,3],"
                  "\"data\":[]}]}",
                  0, RG_EINVAL, "inputs[0].shape[0]: expected an integer >= 0, got another number");
@@ -153,11 +153,70 @@ static void test_errors(void)
                  "class_probabilities, realism or attention)");
 }
 
+/* A leading batch dimension: [N, T, J, 3] is N actors, reactor_start one
+ * for all or one each, the answer's shapes gain N. */
+static void test_batch(void)
+{
+    ks_request rq;
+    pj_error e;
+    const char *body =
+        "{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[2,1,2,3],"
+        "\"data\":[1,2,3,4,5,6,7,8,9,10,11,12]},{\"name\":\"reactor_start\",\"datatype\":"
+        "\"FP32\",\"shape\":[2,2,3],\"data\":[0,0,0,0,0,1,0,0,2,0,0,3]}],"
+        "\"outputs\":[{\"name\":\"reaction\"},{\"name\":\"realism\"}]}";
+    CHECK(decode(body, 1, 10, &rq, &e) == 0, "%s", e.message);
+    CHECK(rq.batch == 2 && rq.frames == 1 && rq.start_batched, "batch %d frames %d", rq.batch,
+          rq.frames);
+    CHECK(ks_actor(&rq, 1)[0] == 7 && ks_reactor_start(&rq, 1)[5] == 3, "second actor");
+    rg_real probs[2] = {(rg_real)0.5, (rg_real)0.5};
+    rg_reaction r[2] = {{1, 2, 2, (rg_real *)ks_actor(&rq, 0), probs, (rg_real)0.25, NULL},
+                        {1, 2, 2, (rg_real *)ks_actor(&rq, 1), probs, (rg_real)0.75, NULL}};
+    size_t len;
+    char *txt = ks_encode_infer_response("m", "1", &rq, r, 2, &len);
+    const char *want = "{\"model_name\":\"m\",\"model_version\":\"1\",\"outputs\":["
+                       "{\"name\":\"reaction\",\"datatype\":\"FP32\",\"shape\":[2,1,2,3],"
+                       "\"data\":[1,2,3,4,5,6,7,8,9,10,11,12]},"
+                       "{\"name\":\"realism\",\"datatype\":\"FP32\",\"shape\":[2,1],"
+                       "\"data\":[0.25,0.75]}]}";
+    CHECK(txt && strcmp(txt, want) == 0, "%s", txt ? txt : "(null)");
+    free(txt);
+    CHECK(ks_encode_infer_response("m", "1", &rq, r, 1, &len) == NULL, "n must be the batch");
+    ks_request_free(&rq);
+    /* one reactor_start for every actor */
+    const char *shared =
+        "{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[2,1,2,3],"
+        "\"data\":[1,2,3,4,5,6,7,8,9,10,11,12]},{\"name\":\"reactor_start\",\"datatype\":"
+        "\"FP32\",\"shape\":[2,3],\"data\":[0,0,0,0,0,9]}]}";
+    CHECK(decode(shared, 1, 10, &rq, &e) == 0, "%s", e.message);
+    CHECK(!rq.start_batched && ks_reactor_start(&rq, 1)[5] == 9, "shared start");
+    ks_request_free(&rq);
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[0,1,2,3],"
+                 "\"data\":[]}]}",
+                 0, RG_EINVAL, "inputs[0].shape: an empty batch, expected at least 1 actor");
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[2,0,2,3],"
+                 "\"data\":[]}]}",
+                 0, RG_EINVAL, "inputs[0].shape: empty sequence, expected at least 1 frame");
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[17,1,2,3],"
+                 "\"data\":[]}]}",
+                 0, RG_ERANGE, "inputs[0].shape: a batch of 17 actors, more than the limit of 16");
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[2,11,2,3],"
+                 "\"data\":[]}]}",
+                 0, RG_ERANGE, "inputs[0].shape: 11 frames, more than the limit of 10");
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[2,1,3,3],"
+                 "\"data\":[]}]}",
+                 0, RG_EINVAL, "inputs[0].shape: expected [N, T, 2, 3], got [2, 1, 3, 3]");
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[2,1,2,3],"
+                 "\"data\":[1,2,3,4,5,6,7,8,9,10,11,12]},{\"name\":\"reactor_start\",\"datatype\":"
+                 "\"FP32\",\"shape\":[3,2,3],\"data\":[]}]}",
+                 1, RG_EINVAL, "inputs[1].shape: expected [2, 3] or [2, 2, 3], got [3, 2, 3]");
+}
+
 int main(void)
 {
     RUN(test_flat_and_nested);
     RUN(test_outputs);
     RUN(test_reactor_start);
     RUN(test_errors);
+    RUN(test_batch);
     TEST_END();
 }
