@@ -129,11 +129,14 @@ paths:
       summary: Prometheus metrics
       operationId: metrics
       description: |
-        reactd_requests_total{endpoint,status} (counter),
-        reactd_request_duration_seconds{endpoint} (histogram),
-        reactd_inference_duration_seconds (histogram), reactd_inflight_requests
-        (gauge), reactd_models_loaded (gauge), reactd_reloads_total{result} (counter).
-        `endpoint` is the route pattern (/v1/models/{name}), never the raw path.
+        reactd_build_info{version,kernels,real} (gauge, 1),
+        reactd_requests_total{endpoint,model,status} (counter),
+        reactd_request_duration_seconds{endpoint,model} (histogram),
+        reactd_inference_duration_seconds{model} (histogram), reactd_inflight_requests
+        (gauge), reactd_models_loaded (gauge), reactd_reloads_total{result} (counter),
+        the streaming metrics (proto/streaming.md) and the standard process_* metrics.
+        `endpoint` is the route pattern (/v1/models/{name}), never the raw path;
+        `model` a loaded model's name ("" when none).
       responses:
         '200':
           description: 'Prometheus text exposition format 0.0.4'

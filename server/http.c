@@ -823,7 +823,7 @@ static void on_completed(void *cls, struct MHD_Connection *conn, void **con_cls,
                    c->bytes, (unsigned long long)(secs * 1e6),
                    c->started ? c->request_id : "-");
     if (c->started || status)
-        met_request(ep, status, secs);
+        met_request(ep, c->rq.met_model, status, secs);
     if (c->started) {
         met_inflight_add(-1);
         if (c->upgrade) /* a 101 that never reached the session */

@@ -137,6 +137,7 @@ int main(int argc, char **argv)
     char err[1024];
     int port = 0, rc = 1;
     sigset_t mask;
+    met_start(); /* process_start_time_seconds */
     memset(&s, 0, sizeof s);
     /* A fixed mmap threshold: every allocation of 128 KiB or more (a
      * session's stream state, a request body, a large answer) is its own

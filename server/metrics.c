@@ -1,11 +1,18 @@
 /* metrics.c -- the /metrics numbers, kept in fixed arrays of atomics. */
 #include "metrics.h"
 
+#include <dirent.h>
+#include <pthread.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <time.h>
+#include <unistd.h>
 
 #include "json_write.h"
+#include "react.h"
 
 static const char *const ep_names[EP_COUNT] = {
     "/", "/v1/react", "/v1/models", "/v1/models/{name}", "/healthz", "/metrics", "/v2",
@@ -28,8 +35,16 @@ typedef struct hist {
     atomic_ullong sum_ns;
 } hist;
 
-static atomic_ullong requests[EP_COUNT][N_STATUS];
-static hist req_hist[EP_COUNT], inf_hist;
+/* model ids: 0 none, 1..MET_MAX_MODELS the names in order of first use,
+ * MET_MAX_MODELS + 1 "other" */
+#define N_MODEL (MET_MAX_MODELS + 2)
+static char model_names[N_MODEL][256];
+static atomic_int n_model_names; /* names 1..n are set and never change */
+static pthread_mutex_t model_mu = PTHREAD_MUTEX_INITIALIZER;
+
+static atomic_ullong requests[N_MODEL][EP_COUNT][N_STATUS];
+static hist req_hist[N_MODEL][EP_COUNT], inf_hist[N_MODEL];
+static double start_time; /* seconds since the epoch */
 static atomic_llong inflight;
 static atomic_int models;
 static atomic_ullong reloads_ok, reloads_failed;
@@ -141,6 +156,36 @@ static void render_stream(pj_buf *b)
     pj_buf_puts(b, line);
 }
 
+int met_model_id(const char *name)
+{
+    if (!name || !*name)
+        return 0;
+    int n = atomic_load(&n_model_names);
+    for (int i = 1; i <= n; i++) /* the common case: no lock */
+        if (strcmp(model_names[i], name) == 0)
+            return i;
+    pthread_mutex_lock(&model_mu);
+    n = atomic_load(&n_model_names);
+    int id = MET_MAX_MODELS + 1;
+    for (int i = 1; i <= n; i++)
+        if (strcmp(model_names[i], name) == 0)
+            id = i;
+    if (id > MET_MAX_MODELS && n < MET_MAX_MODELS && strlen(name) < sizeof model_names[0]) {
+        id = n + 1;
+        snprintf(model_names[id], sizeof model_names[id], "%s", name);
+        atomic_store(&n_model_names, id); /* published after the name is written */
+    }
+    pthread_mutex_unlock(&model_mu);
+    return id;
+}
+
+void met_start(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    start_time = (double)ts.tv_sec + (double)ts.tv_nsec / 1e9;
+}
+
 const char *met_endpoint_name(int ep)
 {
     return ep >= 0 && ep < EP_COUNT ? ep_names[ep] : "other";
@@ -157,21 +202,27 @@ static void observe(hist *h, double s)
     atomic_fetch_add(&h->sum_ns, (unsigned long long)(s * 1e9));
 }
 
-void met_request(int ep, int status, double seconds)
+static int model_ok(int model)
+{
+    return model >= 0 && model < N_MODEL ? model : MET_MAX_MODELS + 1;
+}
+
+void met_request(int ep, int model, int status, double seconds)
 {
     size_t k = 0;
     if (ep < 0 || ep >= EP_COUNT)
         ep = EP_OTHER;
+    model = model_ok(model);
     while (k < N_STATUS - 1 && statuses[k] != status)
         k++;
-    atomic_fetch_add(&requests[ep][k], 1);
+    atomic_fetch_add(&requests[model][ep][k], 1);
     if (status != 101) /* a WebSocket session's life is not a request's duration */
-        observe(&req_hist[ep], seconds);
+        observe(&req_hist[model][ep], seconds);
 }
 
-void met_inference(double seconds)
+void met_inference(int model, double seconds)
 {
-    observe(&inf_hist, seconds);
+    observe(&inf_hist[model_ok(model)], seconds);
 }
 
 /* dynamic batching: requests per rg_react_batch call */
@@ -228,7 +279,7 @@ void met_reload(int ok)
 
 static void render_hist(pj_buf *b, const char *name, const char *labels, hist *h)
 {
-    char line[256];
+    char line[1024];
     unsigned long long cum = 0;
     for (size_t i = 0; i < N_BUCKETS; i++) {
         cum += atomic_load(&h->bucket[i]);
@@ -247,39 +298,163 @@ static void render_hist(pj_buf *b, const char *name, const char *labels, hist *h
     pj_buf_puts(b, line);
 }
 
+/* A model id's label value, escaped for the text format (a file name may
+ * hold a quote or a backslash). */
+static void model_label(char *out, size_t cap, int model)
+{
+    const char *name = model == 0                  ? ""
+                       : model <= MET_MAX_MODELS   ? model_names[model]
+                                                   : "other";
+    size_t o = 0;
+    for (; *name && o + 3 < cap; name++) {
+        if (*name == '"' || *name == '\\')
+            out[o++] = '\\';
+        if (*name == '\n') {
+            out[o++] = '\\';
+            out[o++] = 'n';
+            continue;
+        }
+        out[o++] = *name;
+    }
+    out[o] = '\0';
+}
+
+/* Read one line of /proc/self/FILE's numbers; 0 when it is missing. */
+static int proc_numbers(const char *path, const char *fmt, void *a, void *b)
+{
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return 0;
+    int n = fscanf(f, fmt, a, b);
+    fclose(f);
+    return n;
+}
+
+/* The standard process metrics of Prometheus' client libraries: memory from
+ * /proc/self/statm, CPU from getrusage, descriptors from /proc/self/fd. */
+static void render_process(pj_buf *b)
+{
+    char line[512];
+    unsigned long vm_pages = 0, rss_pages = 0;
+    long page = sysconf(_SC_PAGESIZE);
+    proc_numbers("/proc/self/statm", "%lu %lu", &vm_pages, &rss_pages);
+    struct rusage ru;
+    double cpu = 0;
+    if (getrusage(RUSAGE_SELF, &ru) == 0)
+        cpu = (double)ru.ru_utime.tv_sec + (double)ru.ru_utime.tv_usec / 1e6 +
+              (double)ru.ru_stime.tv_sec + (double)ru.ru_stime.tv_usec / 1e6;
+    long fds = 0;
+    DIR *d = opendir("/proc/self/fd");
+    if (d) {
+        struct dirent *e;
+        while ((e = readdir(d)))
+            fds += e->d_name[0] != '.';
+        fds--; /* the descriptor of the listing itself */
+        closedir(d);
+    }
+    struct rlimit rl;
+    double max_fds = getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY
+                         ? (double)rl.rlim_cur
+                         : -1;
+    snprintf(line, sizeof line,
+             "# HELP process_cpu_seconds_total Total user and system CPU time spent in seconds.\n"
+             "# TYPE process_cpu_seconds_total counter\nprocess_cpu_seconds_total %.6f\n"
+             "# HELP process_resident_memory_bytes Resident memory size in bytes.\n"
+             "# TYPE process_resident_memory_bytes gauge\nprocess_resident_memory_bytes %.0f\n"
+             "# HELP process_virtual_memory_bytes Virtual memory size in bytes.\n"
+             "# TYPE process_virtual_memory_bytes gauge\nprocess_virtual_memory_bytes %.0f\n",
+             cpu, (double)rss_pages * (double)page, (double)vm_pages * (double)page);
+    pj_buf_puts(b, line);
+    snprintf(line, sizeof line,
+             "# HELP process_open_fds Number of open file descriptors.\n"
+             "# TYPE process_open_fds gauge\nprocess_open_fds %ld\n"
+             "# HELP process_start_time_seconds Start time of the process since unix epoch in "
+             "seconds.\n"
+             "# TYPE process_start_time_seconds gauge\nprocess_start_time_seconds %.3f\n",
+             fds, start_time);
+    pj_buf_puts(b, line);
+    if (max_fds >= 0) {
+        snprintf(line, sizeof line,
+                 "# HELP process_max_fds Maximum number of open file descriptors.\n"
+                 "# TYPE process_max_fds gauge\nprocess_max_fds %.0f\n",
+                 max_fds);
+        pj_buf_puts(b, line);
+    }
+}
+
+/* Which build answers: the version, the vector kernels it was compiled
+ * with (model/mathx.h: AVX2 + FMA, or the scalar code path) and rg_real. */
+static void render_build_info(pj_buf *b)
+{
+#if defined(__AVX2__) && defined(__FMA__)
+    const char *kernels = "avx2+fma";
+#else
+    const char *kernels = "scalar";
+#endif
+    char line[320];
+    snprintf(line, sizeof line,
+             "# HELP reactd_build_info The daemon's build: version, vector kernels, float "
+             "type; always 1.\n"
+             "# TYPE reactd_build_info gauge\n"
+             "reactd_build_info{version=\"%s\",kernels=\"%s\",real=\"%s\"} 1\n",
+             rg_version(), kernels, rg_real_size() == sizeof(double) ? "f64" : "f32");
+    pj_buf_puts(b, line);
+}
+
 char *met_render(size_t *len)
 {
     pj_buf b;
-    char line[256];
+    char line[640], model[520];
+    int nm = atomic_load(&n_model_names);
     pj_buf_init(&b);
-    pj_buf_puts(&b, "# HELP reactd_requests_total HTTP requests by endpoint and status.\n"
+    render_build_info(&b);
+    pj_buf_puts(&b, "# HELP reactd_requests_total HTTP requests by endpoint, model and status.\n"
                     "# TYPE reactd_requests_total counter\n");
-    for (int ep = 0; ep < EP_COUNT; ep++)
-        for (size_t k = 0; k < N_STATUS; k++) {
-            unsigned long long n = atomic_load(&requests[ep][k]);
-            if (!n)
-                continue;
-            char st[16];
-            if (k < N_STATUS - 1)
-                snprintf(st, sizeof st, "%d", statuses[k]);
-            else
-                snprintf(st, sizeof st, "other");
-            snprintf(line, sizeof line, "reactd_requests_total{endpoint=\"%s\",status=\"%s\"} %llu\n",
-                     ep_names[ep], st, n);
-            pj_buf_puts(&b, line);
-        }
+    for (int m = 0; m < N_MODEL; m++) {
+        if (m > nm && m <= MET_MAX_MODELS)
+            continue;
+        model_label(model, sizeof model, m);
+        for (int ep = 0; ep < EP_COUNT; ep++)
+            for (size_t k = 0; k < N_STATUS; k++) {
+                unsigned long long n = atomic_load(&requests[m][ep][k]);
+                if (!n)
+                    continue;
+                char st[16];
+                if (k < N_STATUS - 1)
+                    snprintf(st, sizeof st, "%d", statuses[k]);
+                else
+                    snprintf(st, sizeof st, "other");
+                snprintf(line, sizeof line,
+                         "reactd_requests_total{endpoint=\"%s\",model=\"%s\",status=\"%s\"} "
+                         "%llu\n",
+                         ep_names[ep], model, st, n);
+                pj_buf_puts(&b, line);
+            }
+    }
     pj_buf_puts(&b, "# HELP reactd_request_duration_seconds Time from request headers to "
                     "response completion.\n"
                     "# TYPE reactd_request_duration_seconds histogram\n");
-    for (int ep = 0; ep < EP_COUNT; ep++) {
-        if (!atomic_load(&req_hist[ep].count))
+    for (int m = 0; m < N_MODEL; m++) {
+        if (m > nm && m <= MET_MAX_MODELS)
             continue;
-        snprintf(line, sizeof line, "endpoint=\"%s\"", ep_names[ep]);
-        render_hist(&b, "reactd_request_duration_seconds", line, &req_hist[ep]);
+        model_label(model, sizeof model, m);
+        for (int ep = 0; ep < EP_COUNT; ep++) {
+            if (!atomic_load(&req_hist[m][ep].count))
+                continue;
+            snprintf(line, sizeof line, "endpoint=\"%s\",model=\"%s\"", ep_names[ep], model);
+            render_hist(&b, "reactd_request_duration_seconds", line, &req_hist[m][ep]);
+        }
     }
-    pj_buf_puts(&b, "# HELP reactd_inference_duration_seconds Time spent in rg_react.\n"
+    pj_buf_puts(&b, "# HELP reactd_inference_duration_seconds Time spent in rg_react, by "
+                    "model.\n"
                     "# TYPE reactd_inference_duration_seconds histogram\n");
-    render_hist(&b, "reactd_inference_duration_seconds", "", &inf_hist);
+    for (int m = 1; m < N_MODEL; m++) {
+        if ((m > nm && m <= MET_MAX_MODELS) || !atomic_load(&inf_hist[m].count))
+            continue;
+        model_label(model, sizeof model, m);
+        snprintf(line, sizeof line, "model=\"%s\"", model);
+        render_hist(&b, "reactd_inference_duration_seconds", line, &inf_hist[m]);
+    }
     snprintf(line, sizeof line,
              "# HELP reactd_inflight_requests Requests being handled now.\n"
              "# TYPE reactd_inflight_requests gauge\nreactd_inflight_requests %lld\n",
@@ -318,5 +493,6 @@ char *met_render(size_t *len)
     }
     render_batch(&b);
     render_stream(&b);
+    render_process(&b);
     return pj_buf_finish(&b, len);
 }

@@ -13,9 +13,18 @@ enum {
     EP_OTHER, EP_COUNT
 };
 
+/* The "model" label: an id per model name the registry loaded (never a
+ * name a client sent, so clients cannot grow the label set), 0 for none
+ * (model=""), the first MET_MAX_MODELS names, later ones "other". */
+#define MET_MAX_MODELS 64
+int met_model_id(const char *name);
+
+/* When the process started (process_start_time_seconds): call first thing. */
+void met_start(void);
+
 const char *met_endpoint_name(int ep);
-void met_request(int ep, int status, double seconds);
-void met_inference(double seconds);
+void met_request(int ep, int model, int status, double seconds);
+void met_inference(int model, double seconds);
 void met_batch(int n); /* a batch of n requests ran (--batch-max > 1) */
 void met_inflight_add(int delta); /* requests being handled */
 void met_set_models(int n);

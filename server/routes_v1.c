@@ -80,7 +80,7 @@ int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
                        sizeof err, &sec);
         rd_inference_end(s);
         if (sec > 0)
-            met_inference(sec);
+            met_inference(met_model_id(v->name), sec);
     } else {
         rg_status st;
         rg_workspace *ws = reg_ws_get(v, &st, err, sizeof err);
@@ -94,7 +94,8 @@ int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
         clock_gettime(CLOCK_MONOTONIC, &t1);
         reg_ws_put(v, ws);
         rd_inference_end(s);
-        met_inference((double)(t1.tv_sec - t0.tv_sec) + (double)(t1.tv_nsec - t0.tv_nsec) / 1e9);
+        met_inference(met_model_id(v->name),
+                      (double)(t1.tv_sec - t0.tv_sec) + (double)(t1.tv_nsec - t0.tv_nsec) / 1e9);
     }
     /* the codec checked shapes and numbers; what is left is the model's own
      * verdict on the poses (a degenerate first frame, RG_EINVAL) or memory
@@ -142,6 +143,7 @@ void v1_react(http_req *rq)
         rd_unknown_model(rq, pr.model);
         goto out;
     }
+    rq->met_model = met_model_id(v->name); /* a loaded model's name, never the client's */
     const rg_config *c = rg_model_config(v->m);
     if (pr.samples > 1 && c->noise == 0) {
         /* a model without noise gives one reaction per actor: n copies of
@@ -279,6 +281,7 @@ void v1_model(http_req *rq)
     }
     for (int i = 0; i < n; i++)
         if (strcmp(v[i]->name, rq->param) == 0) {
+            rq->met_model = met_model_id(v[i]->name);
             pj_buf_init(&b);
             model_json(&b, v[i], i == def);
             reg_release_all(v, n);

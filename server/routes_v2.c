@@ -7,6 +7,7 @@
 #include <microhttpd.h>
 
 #include "kserve.h"
+#include "metrics.h"
 #include "routes.h"
 
 static const char JSON[] = "application/json";
@@ -66,6 +67,7 @@ static reg_model *path_model(http_req *rq)
         reg_release(v);
         return NULL;
     }
+    rq->met_model = met_model_id(v->name);
     return v;
 }
 

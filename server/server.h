@@ -37,6 +37,7 @@ typedef struct http_req {
     const char *method, *path;
     char param[256];  /* the {name} segment of the route */
     char param2[64];  /* a second one ({version} of /v2/models/{m}/versions/{v}); "" if none */
+    int met_model;    /* the "model" label of its metrics (met_model_id); 0: none */
     const char *body; /* the whole request body (not NUL-terminated) */
     size_t body_len;
     /* the answer, filled by rd_reply */

@@ -42,10 +42,12 @@ BODIES = bodies()
 
 
 def react_count(url):
-    """reactd_requests_total{endpoint="/v1/react",status="200"} of one replica."""
+    """reactd_requests_total{endpoint="/v1/react",status="200"} of one replica, summed
+    over its model label."""
     text = requests.get(url, timeout=10).text
-    m = re.search(r'^reactd_requests_total\{endpoint="/v1/react",status="200"\} (\d+)', text, re.M)
-    return int(m.group(1)) if m else 0
+    return sum(int(n) for n in re.findall(
+        r'^reactd_requests_total\{endpoint="/v1/react",model="[^"]*",status="200"\} (\d+)', text,
+        re.M))
 
 
 def counts(cluster):

@@ -429,12 +429,19 @@ def test_metrics_and_access_log(daemon):
         if re.search(r"^reactd_inflight_requests 1$", t, re.M) or time.time() > deadline:
             break
         time.sleep(0.01)
-    n200 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",status="200"\} (\d+)$', t, re.M)
-    n400 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",status="400"\} (\d+)$', t, re.M)
+    # the model label: the default model's name once it is known, "" for a body
+    # that never named one
+    n200 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",model="hh8",status="200"\} '
+                     r'(\d+)$', t, re.M)
+    n400 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",model="",status="400"\} '
+                     r'(\d+)$', t, re.M)
     assert n200 and int(n200.group(1)) >= 1 and n400 and int(n400.group(1)) >= 1
     assert re.search(r'^reactd_request_duration_seconds_bucket\{endpoint="/v1/react",'
-                     r'le="\+Inf"\} \d+$', t, re.M)
-    assert re.search(r"^reactd_inference_duration_seconds_count [1-9]\d*$", t, re.M)
+                     r'model="hh8",le="\+Inf"\} \d+$', t, re.M)
+    assert re.search(r'^reactd_inference_duration_seconds_count\{model="hh8"\} [1-9]\d*$', t,
+                     re.M)
+    assert re.search(r'^reactd_build_info\{version="[0-9.]+",kernels="[a-z0-9+]+",'
+                     r'real="f(32|64)"\} 1$', t, re.M)
     assert re.search(r"^reactd_inflight_requests 1$", t, re.M)  # this request
     assert re.search(r"^reactd_models_loaded 3$", t, re.M)
     assert 'reactd_reloads_total{result="ok"} 0' in t
