@@ -176,10 +176,11 @@ class Client:
     def react(self, actor: Sequence3D, model: Optional[str] = None,
               want: Optional[Iterable[str]] = None,
               reactor_start: Optional[Pose] = None, samples: Optional[int] = None,
-              seed: Optional[int] = None) -> JSON:
+              seed: Optional[int] = None, units: Optional[str] = None) -> JSON:
         """The reaction; with samples=N (a model with a noise input) the
         answer's "reactions" holds N of them, drawn with seeds seed, seed + 1,
-        ... (seed: default 0, the mean reaction)."""
+        ... (seed: default 0, the mean reaction).  units "mm" or "cm": the
+        poses are in those units, and so is the reaction."""
         body: JSON = {"actor": actor}
         if model is not None:
             body["model"] = model
@@ -191,6 +192,8 @@ class Client:
             body["samples"] = samples
         if seed is not None:
             body["seed"] = seed
+        if units is not None:
+            body["units"] = units
         return self.request("POST", "/v1/react", body)
 
     def stream(self, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
@@ -223,9 +226,10 @@ def examples(url: Optional[str] = None) -> JSON:
 
 def react(actor: Sequence3D, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
           reactor_start: Optional[Pose] = None, url: Optional[str] = None,
-          samples: Optional[int] = None, seed: Optional[int] = None) -> JSON:
+          samples: Optional[int] = None, seed: Optional[int] = None,
+          units: Optional[str] = None) -> JSON:
     return Client(url).react(actor, model=model, want=want, reactor_start=reactor_start,
-                             samples=samples, seed=seed)
+                             samples=samples, seed=seed, units=units)
 
 
 # ---- WebSocket (RFC 6455, client side) ------------------------------------------

@@ -445,3 +445,16 @@ def test_samples_and_seed(noise_url):
         first = s.step(a[0])["pose"]
     with c.stream(seed=9) as s:
         assert s.step(a[0])["pose"] == first
+
+
+def test_units(client):
+    stand = [[0, 1.2, 0], [0, 1.65, 0], [0.18, 1.45, 0], [-0.18, 1.45, 0], [0.25, 1.2, 0.1],
+             [-0.25, 1.2, 0.1], [0.3, 1.0, 0.3], [-0.3, 1.0, 0.3]]
+    a = [[[x + 0.01 * t, y, z] for x, y, z in stand] for t in range(5)]
+    mm = [[[c * 1000 for c in j] for j in p] for p in a]
+    with pytest.raises(rc.ReactdError) as e:
+        client.react(mm, model="hh8")
+    assert e.value.status == 400 and "look like millimetres" in str(e.value)
+    got = client.react(mm, model="hh8", units="mm")["reaction"]
+    ref = client.react(a, model="hh8")["reaction"]
+    assert maxdiff([[[c / 1000 for c in j] for j in p] for p in got], ref) < 1e-4
