@@ -161,6 +161,17 @@ void v1_react(http_req *rq)
         rd_error_pj(rq, &e);
         goto out;
     }
+    /* attention is T x T a sample: the samples of one answer hold no more of
+     * it than one request of --max-frames frames may */
+    size_t mf = (size_t)s->cfg->max_frames;
+    if (pr.samples > 1 && (pr.want & RG_WANT_ATTENTION) &&
+        (size_t)pr.samples * (size_t)pr.frames * (size_t)pr.frames > mf * mf) {
+        rd_error(rq, RG_ERANGE,
+                 "samples: %d samples of %d x %d attention weights are more than the %zu x %zu "
+                 "of one request; ask for fewer samples or no attention",
+                 pr.samples, pr.frames, pr.frames, mf, mf);
+        goto out;
+    }
     const char *name = pr.model ? pr.model : v->name;
     if (pr.samples) {
         if (react_samples(s, v, &pr, r, seeds, &e) < 0) {

@@ -95,6 +95,18 @@ def test_bad_fields(nd, extra, msg):
     assert e == {"code": 400, "type": "invalid_request", "message": msg}
 
 
+def test_samples_of_attention_bounded(nd):
+    """Attention is T x T a sample: no more of it in one answer than one
+    request of --max-frames (1024) frames holds."""
+    long = actor(300, seed=9)
+    e = react(nd, {"model": "hh8-noise", "actor": long, "samples": 16,
+                   "return": ["attention"]}, 413).json()["error"]
+    assert e["message"].startswith("samples: 16 samples of 300 x 300 attention weights are more "
+                                   "than the 1024 x 1024 of one request"), e
+    d = react(nd, {"model": "hh8-noise", "actor": long, "samples": 16}).json()
+    assert len(d["reactions"]) == 16
+
+
 def test_reactgan_same_bytes(nd, noise_models, tmp_path):
     """`reactgan infer --samples --seed` answers the daemon's bytes."""
     body = {"model": "hh8-noise", "actor": ACTOR, "samples": 4, "seed": 5,
