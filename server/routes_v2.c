@@ -180,8 +180,19 @@ void v2_infer(http_req *rq)
         rd_error_pj(rq, &e);
         goto out;
     }
-    /* [N, T, J, 3]: N reactions, one inference each (one slot at a time) */
+    /* [N, T, J, 3]: N reactions, one inference each (one slot at a time);
+     * their T x T attention no more than one --max-frames request's */
     int n = kr.batch ? kr.batch : 1;
+    size_t mf = (size_t)s->cfg->max_frames;
+    if (n > 1 && (ks_want(&kr) & RG_WANT_ATTENTION) &&
+        (size_t)n * (size_t)kr.frames * (size_t)kr.frames > mf * mf) {
+        rd_error(rq, RG_ERANGE,
+                 "inputs: a batch of %d actors of %d frames makes %d x %d x %d attention "
+                 "weights, more than the %zu x %zu of one request; ask for fewer actors or no "
+                 "\"attention\" output",
+                 n, kr.frames, n, kr.frames, kr.frames, mf, mf);
+        goto out;
+    }
     for (int i = 0; i < n; i++)
         if (infer_one(s, v, &kr, i, &r[i], &e) < 0) {
             rd_error_pj(rq, &e);

@@ -162,6 +162,18 @@ def test_batch_seeded_starts(daemon):
     assert shared[:len(alone[0])] == alone[0]
 
 
+def test_batch_attention_bounded(daemon):
+    a = flat([actor(300, seed=i) for i in range(16)])
+    body = {"inputs": [{"name": "actor", "datatype": "FP32", "shape": [16, 300, 8, 3],
+                        "data": a}]}
+    assert oip_error(infer(daemon, "/v2/models/hh8/infer", body), 413).startswith(
+        "inputs: a batch of 16 actors of 300 frames makes 16 x 300 x 300 attention weights, "
+        "more than the 1024 x 1024 of one request")
+    body["outputs"] = [{"name": "reaction"}]
+    r = infer(daemon, "/v2/models/hh8/infer", body)
+    assert r.status_code == 200 and r.json()["outputs"][0]["shape"] == [16, 300, 8, 3]
+
+
 def test_batch_limits(daemon):
     assert oip_error(infer(daemon, "/v2/models/hh8/infer", {"inputs": [
         {"name": "actor", "datatype": "FP32", "shape": [17, 1, 8, 3], "data": []}]}), 413) == \
