@@ -223,7 +223,7 @@ paths:
         One connection is one session (RFC 6455; proto/streaming.md has the
         whole protocol: messages, binary f32 poses, limits, close codes).
         After the 101 every answer is a WebSocket message: the client sends
-        `{"type":"start"}` (model, return, reactor_start, encoding, seed),
+        `{"type":"start"}` (model, return, reactor_start, encoding, seed, units),
         then one `{"type":"frame","pose":[...]}` per actor pose, each
         answered at once by `{"type":"reaction","t","pose"}`, then
         `{"type":"end"}`, answered by the summary.  Errors before the

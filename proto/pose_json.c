@@ -194,7 +194,7 @@ const char *pj_units_name(double scale)
     return "?";
 }
 
-static int parse_units(const cJSON *node, double *scale, pj_error *e)
+int pj_parse_units(const cJSON *node, double *scale, pj_error *e)
 {
     char q[200];
     *scale = 1.0;
@@ -302,7 +302,7 @@ int pj_parse_react_request(const char *body, size_t len, const pj_limits *lim, p
     if (pj_parse_return(ret, "return", &out->want, e) < 0 ||
         parse_samples(samples, &out->samples, e) < 0 ||
         pj_parse_seed(seed, "seed", &out->seed, e) < 0 ||
-        parse_units(units, &out->scale, e) < 0) {
+        pj_parse_units(units, &out->scale, e) < 0) {
         cJSON_Delete(root);
         memset(out, 0, sizeof *out);
         return -1;

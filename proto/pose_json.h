@@ -141,6 +141,9 @@ int pj_request_decode(pj_request *rq, int joints, int seeded, const pj_limits *l
 #define PJ_MAX_BONE 3.0
 int pj_check_scale(const rg_real *poses, const rg_skeleton *sk, const char *field,
                    int units_ok, pj_error *e);
+/* A "units" value (node NULL: absent, metres) into *scale, metres per unit:
+ * "units: expected \"m\", \"cm\" or \"mm\", got \"km\"". */
+int pj_parse_units(const cJSON *node, double *scale, pj_error *e);
 /* The name of a scale of pj_request ("m", "cm", "mm"). */
 const char *pj_units_name(double scale);
 /* The reaction's poses from metres into the request's units (scale of

@@ -76,7 +76,7 @@ int sm_parse_start(const sm_msg *m, sm_start *s, pj_error *e)
     const cJSON *root = m->root;
     const cJSON *jm = field(root, "model", &dup), *jr = field(root, "return", &dup),
                 *js = field(root, "reactor_start", &dup), *je = field(root, "encoding", &dup),
-                *jseed = field(root, "seed", &dup);
+                *jseed = field(root, "seed", &dup), *ju = field(root, "units", &dup);
     memset(s, 0, sizeof *s);
     if (dup)
         return pj_bad(e, "start: a key is given twice");
@@ -98,7 +98,7 @@ int sm_parse_start(const sm_msg *m, sm_start *s, pj_error *e)
     if (s->f32 && (s->want & RG_WANT_ATTENTION))
         return pj_bad(e, "return: \"attention\" is not sent in f32 encoding; use "
                          "\"encoding\":\"json\"");
-    if (pj_parse_seed(jseed, "seed", &s->seed, e) < 0)
+    if (pj_parse_seed(jseed, "seed", &s->seed, e) < 0 || pj_parse_units(ju, &s->scale, e) < 0)
         return -1;
     s->model = jm ? jm->valuestring : NULL;
     s->reactor_start = js;
@@ -161,7 +161,8 @@ void sm_encode_f32(const rg_real *pose, int joints, uint8_t *out)
 /* ---- encoding ----------------------------------------------------------------- */
 
 char *sm_encode_ready(const char *session, const char *model, int joints, double fps,
-                      int max_frames, int f32, int noise, unsigned long long seed, size_t *len)
+                      int max_frames, int f32, int noise, unsigned long long seed,
+                      const char *units, size_t *len)
 {
     char num[32];
     pj_buf b;
@@ -183,6 +184,8 @@ char *sm_encode_ready(const char *session, const char *model, int joints, double
     snprintf(num, sizeof num, "%llu", seed); /* at most 2^53 - 1: exact in JSON */
     pj_buf_puts(&b, ",\"seed\":");
     pj_buf_puts(&b, num);
+    pj_buf_puts(&b, ",\"units\":");
+    pj_buf_string(&b, units ? units : "m");
     pj_buf_char(&b, '}');
     return pj_buf_finish(&b, len);
 }

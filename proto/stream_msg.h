@@ -46,11 +46,12 @@ typedef struct sm_start {
     int f32;                    /* "encoding": "f32" (binary poses) rather than "json" */
     const cJSON *reactor_start; /* NULL when absent; sm_pose checks it against the model */
     unsigned long long seed;    /* "seed" (pj_parse_seed), 0 when absent: a noise model's draw */
+    double scale;               /* "units" (pj_parse_units): metres per unit of the poses, 1 */
 } sm_start;
 
 /* The fields of a start message: "start: a key is given twice", "model:
  * expected a string", the "return" list (pj_parse_return), "encoding:
- * expected \"json\" or \"f32\", got \"f16\"", the "seed" of pj_parse_seed, and "return: \"attention\" is
+ * expected \"json\" or \"f32\", got \"f16\"", the "seed" of pj_parse_seed, the "units" of pj_parse_units, and "return: \"attention\" is
  * not sent in f32 encoding; ...".  Unknown keys are ignored. */
 int sm_parse_start(const sm_msg *m, sm_start *s, pj_error *e);
 /* The "pose" of a frame message: J [x, y, z] triples of finite numbers
@@ -69,14 +70,15 @@ void sm_encode_f32(const rg_real *pose, int joints, uint8_t *out);
 
 /* The server's text messages, malloc'd (length in *len), NULL when out of
  * memory: {"type":"ready","session","model","joints","fps","max_frames",
- * "encoding","noise","seed"} (noise: the model's noise size; seed: the
- * session's draw, echoed); {"type":"reaction","t","pose"[,"attention": t+1 weights]}
+ * "encoding","noise","seed","units"} (noise: the model's noise size; seed:
+ * the session's draw, and units the poses' unit, echoed); {"type":"reaction","t","pose"[,"attention": t+1 weights]}
  * (attention NULL: none); {"type":"summary","frames","classes":{"labels",
  * "probabilities","predicted"},"realism"} over n_labels = N + 1 labels,
  * the last "synthesized", "predicted" the most probable of the N real ones;
  * {"type":"error","error":{"code","type","message"}}. */
 char *sm_encode_ready(const char *session, const char *model, int joints, double fps,
-                      int max_frames, int f32, int noise, unsigned long long seed, size_t *len);
+                      int max_frames, int f32, int noise, unsigned long long seed,
+                      const char *units, size_t *len);
 char *sm_encode_reaction(int t, const rg_real *pose, int joints, const rg_real *attention,
                          size_t *len);
 char *sm_encode_summary(int frames, const char *const *labels, int n_labels,

@@ -60,6 +60,7 @@ struct session {
     reg_model *v;
     rg_stream *st;
     int joints, want_attention, f32, max_frames;
+    double scale;  /* metres per unit of the client's poses ("units" of start) */
     rg_real *pose, *reaction, *attn;
     float *fbuf;
     /* frames answered since the last flush, for the latency histogram */
@@ -434,7 +435,8 @@ static void on_start(session *ss, const sm_msg *m)
     const rg_config *c = rg_model_config(v->m);
     int J = rg_model_skeleton(v->m)->n_joints, seeded = c->start == RG_START_SEEDED;
     int want_att = (st.want & RG_WANT_ATTENTION) != 0;
-    pj_limits plim = {.max_coord = s->cfg->max_coord};
+    /* poses in the start's "units": bounded in metres, scaled to them */
+    pj_limits plim = {.max_coord = s->cfg->max_coord > 0 ? s->cfg->max_coord / st.scale : 0};
     if (seeded && !st.reactor_start) {
         queue_error(ss, RD_E_INVALID, "reactor_start: required by this model");
         goto fail;
@@ -445,6 +447,13 @@ static void on_start(session *ss, const sm_msg *m)
     }
     if (st.reactor_start &&
         pj_parse_pose_lim(st.reactor_start, J, "reactor_start", &plim, rs, &e) < 0) {
+        queue_pj_error(ss, &e);
+        goto fail;
+    }
+    for (int i = 0; st.reactor_start && i < J * 3; i++)
+        rs[i] = (rg_real)(rs[i] * st.scale);
+    if (st.reactor_start &&
+        pj_check_scale(rs, rg_model_skeleton(v->m), "reactor_start", 1, &e) < 0) {
         queue_pj_error(ss, &e);
         goto fail;
     }
@@ -474,15 +483,23 @@ static void on_start(session *ss, const sm_msg *m)
     ss->joints = J;
     ss->want_attention = want_att;
     ss->f32 = st.f32;
+    ss->scale = st.scale;
     size_t len;
     char *ready = sm_encode_ready(ss->id, v->name, J, c->fps, ss->max_frames, st.f32, c->noise,
-                                  st.seed, &len);
+                                  st.seed, pj_units_name(st.scale), &len);
     queue_msg(ss, ready, len);
     log_msg("info", "stream %s: started (request %s, model %s version %lu, %s)", ss->id,
             ss->request_id, v->name, v->generation, st.f32 ? "f32" : "json");
     return;
 fail:
     reg_release(v);
+}
+
+/* --max-coord (metres) in the session's units, for the frame parsers. */
+static double frame_bound(const session *ss)
+{
+    double m = ss->srv->cfg->max_coord;
+    return m > 0 ? m / ss->scale : 0;
 }
 
 /* Run one frame through the model; 0 with ss->reaction filled, -1 when an
@@ -500,8 +517,11 @@ static int step(session *ss)
      * squeeze the whole session into a point (the session waits for a
      * usable first pose, as for a degenerate one) */
     pj_error e;
+    size_t np = (size_t)ss->joints * 3;
+    for (size_t i = 0; ss->scale != 1.0 && i < np; i++)
+        ss->pose[i] = (rg_real)(ss->pose[i] * ss->scale);
     if (rg_stream_frames(ss->st) == 0 &&
-        pj_check_scale(ss->pose, rg_model_skeleton(ss->v->m), "pose", 0, &e) < 0) {
+        pj_check_scale(ss->pose, rg_model_skeleton(ss->v->m), "pose", 1, &e) < 0) {
         queue_pj_error(ss, &e);
         return -1;
     }
@@ -524,6 +544,9 @@ static int step(session *ss)
             return -1;
         }
     }
+    /* the answer in the client's units */
+    for (size_t i = 0; ss->scale != 1.0 && i < n; i++)
+        ss->reaction[i] = (rg_real)(ss->reaction[i] / ss->scale);
     met_stream_frames(1);
     ss->pending_frames++;
     return 0;
@@ -537,7 +560,7 @@ static void on_frame(session *ss, const sm_msg *m)
                     "frame: the session has not started; send {\"type\":\"start\"} first");
         return;
     }
-    if (sm_parse_frame(m, ss->joints, ss->srv->cfg->max_coord, ss->pose, &e) < 0) {
+    if (sm_parse_frame(m, ss->joints, frame_bound(ss), ss->pose, &e) < 0) {
         queue_pj_error(ss, &e);
         return;
     }
@@ -612,7 +635,7 @@ static void on_binary(session *ss, const uint8_t *data, size_t len)
         end_with(ss, WS_CLOSE_UNSUPPORTED, MET_SO_PROTOCOL);
         return;
     }
-    if (sm_parse_f32(data, len, ss->joints, ss->srv->cfg->max_coord, ss->pose, &e) < 0) {
+    if (sm_parse_f32(data, len, ss->joints, frame_bound(ss), ss->pose, &e) < 0) {
         queue_pj_error(ss, &e);
         return;
     }

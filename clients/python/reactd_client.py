@@ -198,12 +198,12 @@ class Client:
 
     def stream(self, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
                reactor_start: Optional[Pose] = None, encoding: str = "json",
-               seed: Optional[int] = None) -> "Stream":
+               seed: Optional[int] = None, units: Optional[str] = None) -> "Stream":
         """A started streaming session (Stream.ready holds the ready message)."""
         s = Stream(self.url, api_key=self.api_key, timeout=self.timeout)
         try:
             s.start(model=model, want=want, reactor_start=reactor_start, encoding=encoding,
-                    seed=seed)
+                    seed=seed, units=units)
         except BaseException:
             s.close()
             raise
@@ -416,7 +416,7 @@ class Stream:
 
     def start(self, model: Optional[str] = None, want: Optional[Iterable[str]] = None,
               reactor_start: Optional[Pose] = None, encoding: str = "json",
-              seed: Optional[int] = None) -> JSON:
+              seed: Optional[int] = None, units: Optional[str] = None) -> JSON:
         msg: JSON = {"type": "start"}
         if model is not None:
             msg["model"] = model
@@ -428,6 +428,8 @@ class Stream:
             msg["encoding"] = encoding
         if seed is not None:
             msg["seed"] = seed
+        if units is not None:
+            msg["units"] = units
         self.ws.send(json.dumps(msg))
         ready: JSON = self._recv_json()
         self.ready = ready

@@ -458,3 +458,9 @@ def test_units(client):
     got = client.react(mm, model="hh8", units="mm")["reaction"]
     ref = client.react(a, model="hh8")["reaction"]
     assert maxdiff([[[c / 1000 for c in j] for j in p] for p in got], ref) < 1e-4
+    with client.stream(model="hh8", units="mm") as s:
+        assert s.ready["units"] == "mm"
+        first = s.step(mm[0])["pose"]
+    with client.stream(model="hh8") as s:
+        ref0 = s.step(a[0])["pose"]
+    assert max(abs(x / 1000 - y) for p, q in zip(first, ref0) for x, y in zip(p, q)) < 1e-4

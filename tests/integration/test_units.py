@@ -6,6 +6,7 @@ in the request's units.  Against the real build/reactd."""
 import asyncio
 import json
 import os
+import struct
 import subprocess
 
 import pytest
@@ -102,6 +103,41 @@ def test_stream_first_pose_in_millimetres(daemon):
     assert err["type"] == "error" and err["error"]["code"] == 400
     assert err["error"]["message"].startswith("pose: bone lengths look like millimetres"), err
     assert ok["type"] == "reaction" and ok["t"] == 0
+
+
+def stream_poses(d, model, poses, start=None, **kw):
+    """One session: the reactions to poses (json, or f32 with encoding)."""
+    async def go():
+        async with websockets.connect(f"ws://127.0.0.1:{d.port}/v1/stream") as ws:
+            msg = {"type": "start", "model": model, **kw}
+            if start is not None:
+                msg["reactor_start"] = start
+            await ws.send(json.dumps(msg))
+            ready = json.loads(await ws.recv())
+            assert ready["type"] == "ready", ready
+            out = []
+            for p in poses:
+                if kw.get("encoding") == "f32":
+                    v = [c for j in p for c in j]
+                    await ws.send(struct.pack("<%df" % len(v), *v))
+                    b = await ws.recv()
+                    f = struct.unpack("<%df" % (len(b) // 4), b)
+                    out.append([list(f[i:i + 3]) for i in range(0, len(f), 3)])
+                else:
+                    await ws.send(json.dumps({"type": "frame", "pose": p}))
+                    out.append(json.loads(await ws.recv())["pose"])
+            return ready, out
+    return asyncio.run(asyncio.wait_for(go(), TIMEOUT))
+
+
+@pytest.mark.parametrize("encoding", ["json", "f32"])
+def test_stream_units(daemon, encoding):
+    start = pose(8, seed=2)
+    _, ref = stream_poses(daemon, "hh8-online", ACTOR[:5], start=start, encoding=encoding)
+    ready, got = stream_poses(daemon, "hh8-online", scaled(ACTOR[:5], 1000),
+                              start=scaled([start], 1000)[0], units="mm", encoding=encoding)
+    assert ready["units"] == "mm"
+    assert maxdiff(scaled(ref, 1000), got) < 0.5  # float32 in and out, in millimetres
 
 
 def test_reactgan_infer_units(models_dir, tmp_path, daemon):

@@ -898,9 +898,10 @@ static void test_samples_and_seed(void)
     /* the stream's start message and its ready answer */
     sm_msg m;
     sm_start st;
-    const char *start = "{\"type\":\"start\",\"seed\":42}";
+    const char *start = "{\"type\":\"start\",\"seed\":42,\"units\":\"cm\"}";
     CHECK(sm_parse(start, strlen(start), 4096, &m, &e) == 0, "%s", e.message);
-    CHECK(sm_parse_start(&m, &st, &e) == 0 && st.seed == 42, "%s seed %llu", e.message, st.seed);
+    CHECK(sm_parse_start(&m, &st, &e) == 0 && st.seed == 42 && st.scale == 0.01,
+          "%s seed %llu scale %g", e.message, st.seed, st.scale);
     sm_msg_free(&m);
     const char *bad_start = "{\"type\":\"start\",\"seed\":\"x\"}";
     CHECK(sm_parse(bad_start, strlen(bad_start), 4096, &m, &e) == 0, "%s", e.message);
@@ -908,10 +909,10 @@ static void test_samples_and_seed(void)
               strcmp(e.message, "seed: expected an integer from 0 to 9007199254740991") == 0,
           "%s", e.message);
     sm_msg_free(&m);
-    txt = sm_encode_ready("s1", "m", 8, 30, 1024, 0, 8, 42, &len);
+    txt = sm_encode_ready("s1", "m", 8, 30, 1024, 0, 8, 42, "mm", &len);
     CHECK(txt && strcmp(txt, "{\"type\":\"ready\",\"session\":\"s1\",\"model\":\"m\",\"joints\":8,"
                              "\"fps\":30,\"max_frames\":1024,\"encoding\":\"json\",\"noise\":8,"
-                             "\"seed\":42}") == 0,
+                             "\"seed\":42,\"units\":\"mm\"}") == 0,
           "%s", txt ? txt : "(null)");
     free(txt);
 }
