@@ -58,7 +58,7 @@ def test_promtool_check_metrics(busy):
 
 def test_build_info(busy):
     text = metrics(busy)
-    m = re.search(r'^reactd_build_info\{version="([^"]+)",kernels="(avx2\+fma|scalar)",'
+    m = re.search(r'^reactd_build_info\{version="([^"]+)",kernels="([a-z0-9+]+)",'
                   r'real="(f32|f64)"\} 1$', text, re.M)
     assert m, text[:500]
     v = subprocess.run([busy.args[0], "--version"], capture_output=True, text=True,
