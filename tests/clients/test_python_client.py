@@ -421,3 +421,46 @@ def test_cli_bvh_in_and_out(shipped_url, tmp_path):
     bad.write_text("HIERARCHY\nROOT r\n{\nOFFSET 0 x 0\n")
     p = run([*CLI, "--url", shipped_url, "react", "-i", str(bad)])
     assert p.returncode == 2 and "bad.bvh:4: OFFSET: expected a number" in p.stderr
+
+
+@pytest.fixture(scope="module")
+def noise_url(start_daemon, tmp_path_factory):
+    """A daemon with a small noise model (`reactgan init --noise 8`)."""
+    d = tmp_path_factory.mktemp("noise")
+    p = run([REACTGAN, "init", "--skeleton", "hh8", "--noise", "8", "--causal", "--he", "8",
+             "--ha", "8", "--hd", "8", "--hdisc", "4", "-o", str(d / "hh8-noise.safetensors")])
+    assert p.returncode == 0, p.stderr
+    return start_daemon(["--models", str(d), "--threads", "2"]).url("")
+
+
+def test_samples_and_seed(noise_url):
+    c = rc.Client(noise_url)
+    a = [[[0.1 * j, 1 + 0.01 * t, 0.05 * j] for j in range(8)] for t in range(6)]
+    r = c.react(a, samples=3, seed=4, want=["classes"])
+    assert r["samples"] == 3 and [s["seed"] for s in r["reactions"]] == [4, 5, 6]
+    assert c.react(a, seed=5)["reaction"] == r["reactions"][1]["reaction"]
+    assert rc.react(a, url=noise_url, seed=5)["reaction"] == r["reactions"][1]["reaction"]
+    with c.stream(seed=9) as s:
+        assert s.ready["seed"] == 9 and s.ready["noise"] == 8
+        first = s.step(a[0])["pose"]
+    with c.stream(seed=9) as s:
+        assert s.step(a[0])["pose"] == first
+
+
+def test_units(client):
+    stand = [[0, 1.2, 0], [0, 1.65, 0], [0.18, 1.45, 0], [-0.18, 1.45, 0], [0.25, 1.2, 0.1],
+             [-0.25, 1.2, 0.1], [0.3, 1.0, 0.3], [-0.3, 1.0, 0.3]]
+    a = [[[x + 0.01 * t, y, z] for x, y, z in stand] for t in range(5)]
+    mm = [[[c * 1000 for c in j] for j in p] for p in a]
+    with pytest.raises(rc.ReactdError) as e:
+        client.react(mm, model="hh8")
+    assert e.value.status == 400 and "look like millimetres" in str(e.value)
+    got = client.react(mm, model="hh8", units="mm")["reaction"]
+    ref = client.react(a, model="hh8")["reaction"]
+    assert maxdiff([[[c / 1000 for c in j] for j in p] for p in got], ref) < 1e-4
+    with client.stream(model="hh8", units="mm") as s:
+        assert s.ready["units"] == "mm"
+        first = s.step(mm[0])["pose"]
+    with client.stream(model="hh8") as s:
+        ref0 = s.step(a[0])["pose"]
+    assert max(abs(x / 1000 - y) for p, q in zip(first, ref0) for x, y in zip(p, q)) < 1e-4

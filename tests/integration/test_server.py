@@ -13,6 +13,7 @@ import struct
 import subprocess
 import threading
 import time
+import urllib.parse
 
 import pytest
 import requests
@@ -35,9 +36,15 @@ def get(d, path, **kw):
 
 
 def error_of(r, status):
+    """The message of an error answer: {"error": {"code", "type", "message"}},
+    or under /v2 the Open Inference Protocol's {"error": "message"}."""
     assert r.status_code == status, f"{r.status_code} {r.text[:300]}"
     assert r.headers["Content-Type"].startswith("application/json")
-    e = r.json()["error"]
+    body = r.json()
+    if urllib.parse.urlsplit(r.request.url).path.startswith("/v2"):
+        assert set(body) == {"error"} and isinstance(body["error"], str), body
+        return body["error"]
+    e = body["error"]
     assert e["code"] == status and set(e) == {"code", "type", "message"}
     return e["message"]
 
@@ -365,7 +372,7 @@ def test_v2_outputs_selection(daemon):
 
 @pytest.mark.parametrize("inputs,extra,status,message", [
     ([{"name": "actor", "datatype": "FP32", "shape": [4, 7, 3], "data": [0.5] * 84}], {}, 400,
-     "inputs[0].shape: expected [T, 8, 3], got [4, 7, 3]"),
+     "inputs[0].shape: expected [T, 8, 3] or [N, T, 8, 3], got [4, 7, 3]"),
     ([{"name": "actor", "datatype": "FP32", "shape": [2, 8, 3], "data": [0.5] * 47}], {}, 400,
      "inputs[0].data: expected 48 numbers, got 47"),
     ([{"name": "actor", "datatype": "INT64", "shape": [2, 8, 3], "data": [1] * 48}], {}, 400,
@@ -422,12 +429,19 @@ def test_metrics_and_access_log(daemon):
         if re.search(r"^reactd_inflight_requests 1$", t, re.M) or time.time() > deadline:
             break
         time.sleep(0.01)
-    n200 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",status="200"\} (\d+)$', t, re.M)
-    n400 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",status="400"\} (\d+)$', t, re.M)
+    # the model label: the default model's name once it is known, "" for a body
+    # that never named one
+    n200 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",model="hh8",status="200"\} '
+                     r'(\d+)$', t, re.M)
+    n400 = re.search(r'^reactd_requests_total\{endpoint="/v1/react",model="",status="400"\} '
+                     r'(\d+)$', t, re.M)
     assert n200 and int(n200.group(1)) >= 1 and n400 and int(n400.group(1)) >= 1
     assert re.search(r'^reactd_request_duration_seconds_bucket\{endpoint="/v1/react",'
-                     r'le="\+Inf"\} \d+$', t, re.M)
-    assert re.search(r"^reactd_inference_duration_seconds_count [1-9]\d*$", t, re.M)
+                     r'model="hh8",le="\+Inf"\} \d+$', t, re.M)
+    assert re.search(r'^reactd_inference_duration_seconds_count\{model="hh8"\} [1-9]\d*$', t,
+                     re.M)
+    assert re.search(r'^reactd_build_info\{version="[0-9.]+",kernels="[a-z0-9+]+",'
+                     r'real="f(32|64)"\} 1$', t, re.M)
     assert re.search(r"^reactd_inflight_requests 1$", t, re.M)  # this request
     assert re.search(r"^reactd_models_loaded 3$", t, re.M)
     assert 'reactd_reloads_total{result="ok"} 0' in t
