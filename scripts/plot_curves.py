@@ -69,7 +69,13 @@ def draw(rows, name, axes):
         if ys:
             ax_afd.plot(xs, ys, style, label=f"{where} AFD", lw=1.2)
     ax_afd.set_ylabel("AFD (m)")
-    ax_afd.legend(fontsize=6)
+    if not series(rows, "val", "afd_m")[1] and not series(rows, "test", "afd_m")[1]:
+        # trained on every subject (the shipped models): nothing held out to score
+        for ax in (ax_afd, ax_motion):
+            ax.text(0.5, 0.5, "no held-out data\n(trained on every subject;\nsee the folds' curves)",
+                    ha="center", va="center", fontsize=8, color="grey", transform=ax.transAxes)
+    else:
+        ax_afd.legend(fontsize=6)
     ax_motion.axhspan(0.8, 1.25, color="tab:green", alpha=0.12, lw=0)
     for key, label in [("hand_ratio", "hand speed"), ("jitter_ratio", "jitter"),
                        ("att_variation", "attention row variation")]:
@@ -79,7 +85,8 @@ def draw(rows, name, axes):
     ax_motion.axhline(1.0, color="grey", lw=0.6)
     ax_motion.set_ylabel("ratio to real B")
     ax_motion.set_xlabel("epoch")
-    ax_motion.legend(fontsize=6)
+    if ax_motion.get_legend_handles_labels()[0]:
+        ax_motion.legend(fontsize=6)
     k = kept_epoch(rows)
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -87,13 +94,20 @@ def draw(rows, name, axes):
             ax.axvline(k, color="tab:red", lw=0.8, ls=":")
 
 
+def run_name(path):
+    """The title of a run: its file's name, with its folder's for a fold
+    (runs/hh8/fold5.safetensors.curve.jsonl -> hh8 fold5)."""
+    name = os.path.basename(path).replace(".safetensors.curve.jsonl", "").replace(".curve.jsonl", "")
+    folder = os.path.basename(os.path.dirname(os.path.abspath(path)))
+    return f"{folder} {name}" if name.startswith("fold") else name
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("curves", nargs="+", help="OUT.curve.jsonl files of reactgan train")
     ap.add_argument("-o", "--out", required=True, help="the PNG to write")
     args = ap.parse_args()
-    runs = [(os.path.basename(p).replace(".safetensors.curve.jsonl", ""), read_curve(p))
-            for p in args.curves]
+    runs = [(run_name(p), read_curve(p)) for p in args.curves]
     fig, axes = plt.subplots(3, len(runs), figsize=(3.2 * len(runs) + 0.6, 7.5), squeeze=False,
                              sharex="col")
     for i, (name, rows) in enumerate(runs):
