@@ -17,7 +17,7 @@
 #include "log.h"
 #include "react.h"
 
-enum { T_STR, T_INT, T_SIZE, T_LOGFMT, T_KEY, T_KEYFILE, T_BOOL };
+enum { T_STR, T_INT, T_SIZE, T_LOGFMT, T_KEY, T_KEYFILE, T_BOOL, T_PRECISION };
 
 typedef struct opt {
     const char *flag, *env, *arg;
@@ -79,6 +79,9 @@ static const opt opts[] = {
     {"--cors-origin", "REACTD_CORS_ORIGIN", "LIST", NULL, "off",
      "comma-separated origins allowed by CORS", T_STR,
      STR(cors_origin, sizeof ((cfg *)0)->cors_origin), 0},
+    {"--precision", "REACTD_PRECISION", "f32|bf16", "f32", NULL,
+     "weights of the per-step products: bf16 copies of the decoder's (docs/performance.md)",
+     T_PRECISION, offsetof(cfg, precision), 0, 0},
     {"--log-format", "REACTD_LOG_FORMAT", "text|json", "text", NULL, "stderr log format", T_LOGFMT,
      offsetof(cfg, log_format), 0, 0},
     {"--drain-timeout", "REACTD_DRAIN_TIMEOUT", "SECONDS", "10", NULL,
@@ -220,6 +223,16 @@ static int set(cfg *c, const opt *o, const char *v, const char *from)
             return -1;
         }
         return 0;
+    case T_PRECISION: {
+        rg_precision pr;
+        char why[128];
+        if (rg_precision_parse(v, &pr, why, sizeof why) < 0) {
+            fprintf(stderr, "reactd: %s: %s\n", from, why);
+            return -1;
+        }
+        *(int *)p = (int)pr;
+        return 0;
+    }
     case T_LOGFMT:
         if (strcmp(v, "text") == 0)
             *(int *)p = LOG_TEXT;

@@ -31,6 +31,7 @@ typedef struct cfg {
     size_t max_inflight_bytes; /* request bodies and responses held at once */
     int max_coord;      /* |x|, |y|, |z| of a pose at most, in metres */
     int reuse_port;     /* SO_REUSEPORT: share the port with another process */
+    int precision;      /* rg_precision of every model loaded (--precision) */
     char warn[600];     /* a warning for the log once it is set up ("" none) */
 } cfg;
 

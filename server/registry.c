@@ -17,6 +17,7 @@ struct registry {
     char dir[4096];
     char want_default[256];
     int max_frames, max_batch, pool_cap;
+    rg_precision precision;
     unsigned long generation;
 };
 
@@ -105,7 +106,8 @@ static reg_model *version_load(registry *r, const char *name, const char *path,
     v->max_frames = r->max_frames;
     v->max_batch = r->max_batch;
     v->pool_cap = r->pool_cap;
-    if (!(v->m = rg_model_load(path, err, errlen)))
+    if (!(v->m = rg_model_load(path, err, errlen)) ||
+        rg_model_set_precision(v->m, r->precision, err, errlen) < 0)
         goto err;
     const rg_config *c = rg_model_config(v->m);
     for (int k = 0; k <= c->n_classes && k <= RG_MAX_CLASSES; k++)
@@ -273,7 +275,7 @@ fail:
 }
 
 registry *reg_open(const char *dir, const char *default_name, int max_frames, int max_batch,
-                   int pool_cap, char *err, size_t errlen)
+                   int pool_cap, rg_precision precision, char *err, size_t errlen)
 {
     registry *r = calloc(1, sizeof *r);
     int failures;
@@ -291,6 +293,7 @@ registry *reg_open(const char *dir, const char *default_name, int max_frames, in
     r->max_frames = max_frames;
     r->max_batch = max_batch < 1 ? 1 : max_batch;
     r->pool_cap = pool_cap < 1 ? 1 : pool_cap;
+    r->precision = precision;
     if (rebuild(r, NULL, 0, &r->models, &r->n, &failures, err, errlen) < 0)
         goto err;
     if (r->n == 0) {

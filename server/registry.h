@@ -37,13 +37,13 @@ typedef struct reg_model {
 
 typedef struct registry registry;
 
-/* Load every DIR/ *.safetensors.  default_name "" picks "hh8" when present,
+/* Load every DIR/ *.safetensors, each set to precision (--precision).  default_name "" picks "hh8" when present,
  * else the first name in order.  pool_cap: workspaces kept per version (the
  * most inferences that can run at once).  NULL with a message on failure,
  * "no models in DIR" when there are none.  max_batch: sequences each pooled
  * workspace holds (1 unless the daemon batches requests). */
 registry *reg_open(const char *dir, const char *default_name, int max_frames, int max_batch,
-                   int pool_cap, char *err, size_t errlen);
+                   int pool_cap, rg_precision precision, char *err, size_t errlen);
 void reg_close(registry *r);
 
 /* Rescan the directory: changed or new files are loaded completely before

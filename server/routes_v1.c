@@ -187,6 +187,8 @@ static void model_json(pj_buf *b, const reg_model *v, int is_default)
     pj_buf_int(b, (long long)rg_model_param_count(v->m));
     pj_buf_puts(b, ",\"max_frames\":");
     pj_buf_int(b, v->max_frames);
+    pj_buf_puts(b, ",\"precision\":");
+    pj_buf_string(b, rg_precision_name(rg_model_precision(v->m)));
     pj_buf_char(b, '}');
 }
 

@@ -58,8 +58,27 @@ static void p_score_backward(int Ha, const rg_real *k, const rg_real *q, const r
     }
 }
 
-static const rg_kern_ops portable = {"portable", p_sigmoid_v, p_tanh_v, p_att_score,
-                                     p_axpy,     p_dot_axpy,  p_score_backward};
+/* One chunk of x, rounded to bf16 and widened back, per pass over W's rows. */
+static void p_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y)
+{
+    float xr[RG_BF16_CHUNK];
+    for (int k0 = 0; k0 < K; k0 += RG_BF16_CHUNK) {
+        int kn = K - k0 < RG_BF16_CHUNK ? K - k0 : RG_BF16_CHUNK;
+        for (int k = 0; k < kn; k++)
+            xr[k] = rg_f32_from_bf16(rg_bf16_from_f32(x[k0 + k]));
+        for (int n = 0; n < N; n++) {
+            const rg_bf16 *w = W + (size_t)n * K + k0;
+            float s = 0;
+            for (int k = 0; k < kn; k++)
+                s += rg_f32_from_bf16(w[k]) * xr[k];
+            y[n] += s;
+        }
+    }
+}
+
+static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
+                                     p_axpy,     p_dot_axpy,       p_score_backward,
+                                     p_gemv_bf16, "portable"};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

@@ -16,6 +16,33 @@
 #include "react.h"
 
 #include <stddef.h>
+#include <stdint.h>
+
+/* bfloat16: the upper 16 bits of an IEEE binary32 (8 exponent bits, 7
+ * mantissa bits), the weight format of --precision bf16 (react.h,
+ * rg_model_set_precision).  A product of two bf16 values is exact in f32
+ * (8 + 8 significant bits), so the bf16 GEMV's only roundings are the two
+ * conversions and the f32 sums. */
+typedef uint16_t rg_bf16;
+
+/* f32 -> bf16, round to nearest even; a NaN stays a (quiet) NaN. */
+static inline rg_bf16 rg_bf16_from_f32(float f)
+{
+    union { float f; uint32_t u; } v = {f};
+    if ((v.u & 0x7fffffffu) > 0x7f800000u)
+        return (rg_bf16)((v.u >> 16) | 0x40u);
+    return (rg_bf16)((v.u + 0x7fffu + ((v.u >> 16) & 1u)) >> 16);
+}
+
+static inline float rg_f32_from_bf16(rg_bf16 h)
+{
+    union { uint32_t u; float f; } v = {(uint32_t)h << 16};
+    return v.f;
+}
+
+/* The bf16 GEMV's x is converted in chunks of this many values (on the
+ * stack); longer rows take several passes over y. */
+#define RG_BF16_CHUNK 512
 
 typedef enum rg_kern_id {
     RG_KERN_PORTABLE,
@@ -39,6 +66,14 @@ typedef struct rg_kern_ops {
      * a = tanh(k + q); dv += ds a; dpre = ds v (1 - a^2); dk += dpre; dq += dpre */
     void (*score_backward)(int Ha, const rg_real *k, const rg_real *q, const rg_real *v,
                            rg_real ds, rg_real *dv, rg_real *dk, rg_real *dq);
+    /* y[n] += sum_k W[n][k] bf16(x[k]) for n < N, W [N][K] row-major bf16:
+     * x rounded to bf16 (nearest even), the products exact, the sums in f32
+     * in the variant's order.  Every variant rounds x the same way, so they
+     * differ only by the order of the f32 sums (tests/unit/test_bf16.c). */
+    void (*gemv_bf16)(int N, int K, const rg_bf16 *W, const float *x, float *y);
+    /* how gemv_bf16 multiplies: "avx512bf16" (vdpbf16ps), "avx512f", "avx2"
+     * (bf16 widened by a shift, then FMA) or "portable" */
+    const char *bf16_isa;
 } rg_kern_ops;
 
 /* The table in use; the portable one until rg_kernels_init (react.h) runs.
@@ -50,11 +85,34 @@ extern const rg_kern_ops *rg_kern;
 static inline void rg_sigmoid_v(rg_real *x, int n) { rg_kern->sigmoid_v(x, n); }
 static inline void rg_tanh_v(rg_real *x, int n) { rg_kern->tanh_v(x, n); }
 
+/* Y[M][N] = (beta ? Y : 0) + X[M][K] bf16(W)[N][K]^T, one row of X at a
+ * time through the bf16 GEMV.  Only a model set to bf16 calls it, which
+ * the double build refuses (rg_model_set_precision), so there it is empty. */
+static inline void rg_matmul_xwt_bf16(int M, int N, int K, const rg_real *X, int ldx,
+                                      const rg_bf16 *W, int beta, rg_real *Y, int ldy)
+{
+#ifdef RG_DOUBLE
+    (void)M, (void)N, (void)K, (void)X, (void)ldx, (void)W, (void)beta, (void)Y, (void)ldy;
+#else
+    for (int r = 0; r < M; r++) {
+        float *y = Y + (size_t)r * ldy;
+        if (!beta)
+            for (int n = 0; n < N; n++)
+                y[n] = 0;
+        rg_kern->gemv_bf16(N, K, W, X + (size_t)r * ldx, y);
+    }
+#endif
+}
+
 /* The variants this build has: NULL where its file was compiled without
  * the target flags (a non-x86 machine, `make portable`, the double build). */
 const rg_kern_ops *rg_kern_portable(void);
 const rg_kern_ops *rg_kern_avx2(void);
 const rg_kern_ops *rg_kern_avx512(void);
+/* The AVX-512 table as a CPU without AVX512_BF16 gets it (gemv_bf16 by
+ * widening and FMA): what rg_kern_avx512() is there, for the tests to reach
+ * on a CPU that has the extension.  NULL where the AVX-512 file is not built. */
+const rg_kern_ops *rg_kern_avx512_nobf16(void);
 
 /* The variant named name ("portable", "avx2", "avx512", or "auto" for the
  * best the CPU has) as rg_kern: RG_EINVAL with a message for an unknown

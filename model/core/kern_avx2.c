@@ -118,8 +118,68 @@ static void a_score_backward(int Ha, const float *k, const float *q, const float
     }
 }
 
+/* 8 bf16 weights widened to f32: a bf16 is the upper half of its f32. */
+static inline __m256 a_bf16x8(const rg_bf16 *w)
+{
+    __m128i h = _mm_loadu_si128((const __m128i *)w);
+    return _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_cvtepu16_epi32(h), 16));
+}
+
+static inline float a_hsum(__m256 v)
+{
+    __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+    s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+    s = _mm_add_ss(s, _mm_movehdup_ps(s));
+    return _mm_cvtss_f32(s);
+}
+
+/* Four rows at a time (four FMA chains, x loaded once for all four); the
+ * k tail of each row and the last rows one value at a time. */
+static void a_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y)
+{
+    float xr[RG_BF16_CHUNK];
+    for (int k0 = 0; k0 < K; k0 += RG_BF16_CHUNK) {
+        int kn = K - k0 < RG_BF16_CHUNK ? K - k0 : RG_BF16_CHUNK, kv = kn & ~7;
+        for (int k = 0; k < kn; k++)
+            xr[k] = rg_f32_from_bf16(rg_bf16_from_f32(x[k0 + k]));
+        int n = 0;
+        for (; n + 4 <= N; n += 4) {
+            const rg_bf16 *w0 = W + (size_t)n * K + k0, *w1 = w0 + K, *w2 = w1 + K, *w3 = w2 + K;
+            __m256 s0 = _mm256_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
+            for (int k = 0; k < kv; k += 8) {
+                __m256 xv = _mm256_loadu_ps(xr + k);
+                s0 = _mm256_fmadd_ps(a_bf16x8(w0 + k), xv, s0);
+                s1 = _mm256_fmadd_ps(a_bf16x8(w1 + k), xv, s1);
+                s2 = _mm256_fmadd_ps(a_bf16x8(w2 + k), xv, s2);
+                s3 = _mm256_fmadd_ps(a_bf16x8(w3 + k), xv, s3);
+            }
+            float r0 = a_hsum(s0), r1 = a_hsum(s1), r2 = a_hsum(s2), r3 = a_hsum(s3);
+            for (int k = kv; k < kn; k++) {
+                r0 += rg_f32_from_bf16(w0[k]) * xr[k];
+                r1 += rg_f32_from_bf16(w1[k]) * xr[k];
+                r2 += rg_f32_from_bf16(w2[k]) * xr[k];
+                r3 += rg_f32_from_bf16(w3[k]) * xr[k];
+            }
+            y[n] += r0;
+            y[n + 1] += r1;
+            y[n + 2] += r2;
+            y[n + 3] += r3;
+        }
+        for (; n < N; n++) {
+            const rg_bf16 *w0 = W + (size_t)n * K + k0;
+            __m256 s0 = _mm256_setzero_ps();
+            for (int k = 0; k < kv; k += 8)
+                s0 = _mm256_fmadd_ps(a_bf16x8(w0 + k), _mm256_loadu_ps(xr + k), s0);
+            float r0 = a_hsum(s0);
+            for (int k = kv; k < kn; k++)
+                r0 += rg_f32_from_bf16(w0[k]) * xr[k];
+            y[n] += r0;
+        }
+    }
+}
+
 static const rg_kern_ops avx2 = {"avx2",  a_sigmoid_v, a_tanh_v,        a_att_score,
-                                 a_axpy, a_dot_axpy,  a_score_backward};
+                                 a_axpy, a_dot_axpy,  a_score_backward, a_gemv_bf16, "avx2"};
 
 const rg_kern_ops *rg_kern_avx2(void) { return &avx2; }
 

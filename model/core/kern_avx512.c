@@ -141,13 +141,164 @@ static void z_score_backward(int Ha, const float *k, const float *q, const float
     }
 }
 
-static const rg_kern_ops avx512 = {"avx512", z_sigmoid_v, z_tanh_v,        z_att_score,
-                                   z_axpy,   z_dot_axpy,  z_score_backward};
+/* ---- the bf16 GEMV (kern.h) ------------------------------------------ */
 
-const rg_kern_ops *rg_kern_avx512(void) { return &avx512; }
+/* 16 bf16 weights widened to f32: a bf16 is the upper half of its f32. */
+static inline __m512 z_bf16x16(const rg_bf16 *w)
+{
+    __m256i h = _mm256_loadu_si256((const __m256i *)w);
+    return _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32(h), 16));
+}
+
+/* AVX-512F alone: the widening loop of bench --figures gemv, four rows at
+ * a time; the k tail of each row one value at a time. */
+static void z_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y)
+{
+    float xr[RG_BF16_CHUNK];
+    for (int k0 = 0; k0 < K; k0 += RG_BF16_CHUNK) {
+        int kn = K - k0 < RG_BF16_CHUNK ? K - k0 : RG_BF16_CHUNK, kv = kn & ~15;
+        for (int k = 0; k < kn; k++)
+            xr[k] = rg_f32_from_bf16(rg_bf16_from_f32(x[k0 + k]));
+        int n = 0;
+        for (; n + 4 <= N; n += 4) {
+            const rg_bf16 *w0 = W + (size_t)n * K + k0, *w1 = w0 + K, *w2 = w1 + K, *w3 = w2 + K;
+            __m512 s0 = _mm512_setzero_ps(), s1 = s0, s2 = s0, s3 = s0;
+            for (int k = 0; k < kv; k += 16) {
+                __m512 xv = _mm512_loadu_ps(xr + k);
+                s0 = _mm512_fmadd_ps(z_bf16x16(w0 + k), xv, s0);
+                s1 = _mm512_fmadd_ps(z_bf16x16(w1 + k), xv, s1);
+                s2 = _mm512_fmadd_ps(z_bf16x16(w2 + k), xv, s2);
+                s3 = _mm512_fmadd_ps(z_bf16x16(w3 + k), xv, s3);
+            }
+            float r0 = _mm512_reduce_add_ps(s0), r1 = _mm512_reduce_add_ps(s1);
+            float r2 = _mm512_reduce_add_ps(s2), r3 = _mm512_reduce_add_ps(s3);
+            for (int k = kv; k < kn; k++) {
+                r0 += rg_f32_from_bf16(w0[k]) * xr[k];
+                r1 += rg_f32_from_bf16(w1[k]) * xr[k];
+                r2 += rg_f32_from_bf16(w2[k]) * xr[k];
+                r3 += rg_f32_from_bf16(w3[k]) * xr[k];
+            }
+            y[n] += r0;
+            y[n + 1] += r1;
+            y[n + 2] += r2;
+            y[n + 3] += r3;
+        }
+        for (; n < N; n++) {
+            const rg_bf16 *w0 = W + (size_t)n * K + k0;
+            __m512 s0 = _mm512_setzero_ps();
+            for (int k = 0; k < kv; k += 16)
+                s0 = _mm512_fmadd_ps(z_bf16x16(w0 + k), _mm512_loadu_ps(xr + k), s0);
+            float r0 = _mm512_reduce_add_ps(s0);
+            for (int k = kv; k < kn; k++)
+                r0 += rg_f32_from_bf16(w0[k]) * xr[k];
+            y[n] += r0;
+        }
+    }
+}
+
+/* AVX512_BF16: vdpbf16ps takes 32 bf16 pairs of W and x per instruction
+ * (no widening), so x is converted to bf16 once per chunk, zero-padded to
+ * a multiple of 32 so that a row's masked tail needs only W's mask.  Four
+ * rows at a time, two accumulators each (eight chains for the two FMA
+ * pipes).  Only this function is compiled for the extension; it runs only
+ * where cpuid says so (rg_kern_avx512). */
+#define Z_BF16_TARGET __attribute__((target("avx512f,avx512bw,avx512bf16")))
+
+static inline Z_BF16_TARGET __m512bh z_ldw(__mmask32 m, const rg_bf16 *w)
+{
+    return (__m512bh)_mm512_maskz_loadu_epi16(m, w);
+}
+
+static Z_BF16_TARGET void zb_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y)
+{
+    rg_bf16 xb[RG_BF16_CHUNK + 32] __attribute__((aligned(64)));
+    for (int k0 = 0; k0 < K; k0 += RG_BF16_CHUNK) {
+        int kn = K - k0 < RG_BF16_CHUNK ? K - k0 : RG_BF16_CHUNK, kp = (kn + 31) & ~31;
+        for (int k = 0; k < kp; k += 32) {
+            __mmask16 lo = k + 16 <= kn ? (__mmask16)0xffff : k < kn ? tail(kn - k) : 0;
+            __mmask16 hi = k + 32 <= kn ? (__mmask16)0xffff : k + 16 < kn ? tail(kn - k - 16) : 0;
+            __m512 a = _mm512_maskz_loadu_ps(lo, x + k0 + k);
+            __m512 b = _mm512_maskz_loadu_ps(hi, x + k0 + k + 16);
+            _mm512_store_si512((__m512i *)(xb + k), (__m512i)_mm512_cvtne2ps_pbh(b, a));
+        }
+        /* full 64-value blocks, then at most one 32-value block, masked */
+        int k64 = kn & ~63;
+        __mmask32 mt = kn - k64 >= 32 ? (__mmask32)0xffffffffu : (__mmask32)((1ull << (kn - k64)) - 1);
+        int k32 = k64 + 32;
+        __mmask32 mt2 = kn > k32 ? (__mmask32)((1ull << (kn - k32)) - 1) : 0;
+        if (kn - k32 >= 32)
+            mt2 = (__mmask32)0xffffffffu;
+        int n = 0;
+        for (; n + 4 <= N; n += 4) {
+            const rg_bf16 *w0 = W + (size_t)n * K + k0, *w1 = w0 + K, *w2 = w1 + K, *w3 = w2 + K;
+            __m512 a0 = _mm512_setzero_ps(), a1 = a0, a2 = a0, a3 = a0;
+            __m512 b0 = a0, b1 = a0, b2 = a0, b3 = a0;
+            for (int k = 0; k < k64; k += 64) {
+                __m512bh x0 = (__m512bh)_mm512_load_si512((const __m512i *)(xb + k));
+                __m512bh x1 = (__m512bh)_mm512_load_si512((const __m512i *)(xb + k + 32));
+                a0 = _mm512_dpbf16_ps(a0, z_ldw(~0u, w0 + k), x0);
+                a1 = _mm512_dpbf16_ps(a1, z_ldw(~0u, w1 + k), x0);
+                a2 = _mm512_dpbf16_ps(a2, z_ldw(~0u, w2 + k), x0);
+                a3 = _mm512_dpbf16_ps(a3, z_ldw(~0u, w3 + k), x0);
+                b0 = _mm512_dpbf16_ps(b0, z_ldw(~0u, w0 + k + 32), x1);
+                b1 = _mm512_dpbf16_ps(b1, z_ldw(~0u, w1 + k + 32), x1);
+                b2 = _mm512_dpbf16_ps(b2, z_ldw(~0u, w2 + k + 32), x1);
+                b3 = _mm512_dpbf16_ps(b3, z_ldw(~0u, w3 + k + 32), x1);
+            }
+            if (k64 < kn) {
+                __m512bh x0 = (__m512bh)_mm512_load_si512((const __m512i *)(xb + k64));
+                a0 = _mm512_dpbf16_ps(a0, z_ldw(mt, w0 + k64), x0);
+                a1 = _mm512_dpbf16_ps(a1, z_ldw(mt, w1 + k64), x0);
+                a2 = _mm512_dpbf16_ps(a2, z_ldw(mt, w2 + k64), x0);
+                a3 = _mm512_dpbf16_ps(a3, z_ldw(mt, w3 + k64), x0);
+            }
+            if (mt2) {
+                __m512bh x1 = (__m512bh)_mm512_load_si512((const __m512i *)(xb + k32));
+                b0 = _mm512_dpbf16_ps(b0, z_ldw(mt2, w0 + k32), x1);
+                b1 = _mm512_dpbf16_ps(b1, z_ldw(mt2, w1 + k32), x1);
+                b2 = _mm512_dpbf16_ps(b2, z_ldw(mt2, w2 + k32), x1);
+                b3 = _mm512_dpbf16_ps(b3, z_ldw(mt2, w3 + k32), x1);
+            }
+            y[n] += _mm512_reduce_add_ps(_mm512_add_ps(a0, b0));
+            y[n + 1] += _mm512_reduce_add_ps(_mm512_add_ps(a1, b1));
+            y[n + 2] += _mm512_reduce_add_ps(_mm512_add_ps(a2, b2));
+            y[n + 3] += _mm512_reduce_add_ps(_mm512_add_ps(a3, b3));
+        }
+        for (; n < N; n++) {
+            const rg_bf16 *w0 = W + (size_t)n * K + k0;
+            __m512 a0 = _mm512_setzero_ps();
+            for (int k = 0; k < kp; k += 32) {
+                __mmask32 m = kn - k >= 32 ? (__mmask32)0xffffffffu : (__mmask32)((1ull << (kn - k)) - 1);
+                a0 = _mm512_dpbf16_ps(a0, z_ldw(m, w0 + k),
+                                      (__m512bh)_mm512_load_si512((const __m512i *)(xb + k)));
+            }
+            y[n] += _mm512_reduce_add_ps(a0);
+        }
+    }
+}
+
+static const rg_kern_ops avx512 = {"avx512",    z_sigmoid_v, z_tanh_v,         z_att_score,
+                                   z_axpy,      z_dot_axpy,  z_score_backward, z_gemv_bf16,
+                                   "avx512f"};
+static const rg_kern_ops avx512_bf16 = {"avx512",     z_sigmoid_v, z_tanh_v,         z_att_score,
+                                        z_axpy,       z_dot_axpy,  z_score_backward, zb_gemv_bf16,
+                                        "avx512bf16"};
+
+/* The same table with vdpbf16ps where cpuid has AVX512_BF16 (and BW, for
+ * the masked 16-bit loads): REACTD_KERNELS=avx512 names both. */
+const rg_kern_ops *rg_kern_avx512(void)
+{
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512bf16") && __builtin_cpu_supports("avx512bw"))
+        return &avx512_bf16;
+    return &avx512;
+}
+
+const rg_kern_ops *rg_kern_avx512_nobf16(void) { return &avx512; }
 
 #else
 
 const rg_kern_ops *rg_kern_avx512(void) { return NULL; }
+const rg_kern_ops *rg_kern_avx512_nobf16(void) { return NULL; }
 
 #endif

@@ -132,8 +132,63 @@ void rg_model_free(rg_model *m)
 {
     if (!m)
         return;
+    free(m->bf16_buf);
     free(m->buf);
     free(m);
+}
+
+const char *rg_precision_name(rg_precision p) { return p == RG_PRECISION_BF16 ? "bf16" : "f32"; }
+
+rg_status rg_precision_parse(const char *name, rg_precision *p, char *err, size_t errlen)
+{
+    if (name && strcmp(name, "f32") == 0)
+        *p = RG_PRECISION_F32;
+    else if (name && strcmp(name, "bf16") == 0)
+        *p = RG_PRECISION_BF16;
+    else
+        return rg_fail(err, errlen, "unknown precision \"%.40s\", expected f32 or bf16",
+                       name ? name : "");
+    return RG_OK;
+}
+
+rg_precision rg_model_precision(const rg_model *m) { return m->precision; }
+
+/* rows x cols values of src as bf16 at *dst; *dst moves past them */
+static rg_bf16 *bf16_copy(rg_bf16 **dst, const rg_real *src, size_t n)
+{
+    rg_bf16 *out = *dst;
+    for (size_t i = 0; i < n; i++)
+        out[i] = rg_bf16_from_f32((float)src[i]);
+    *dst += n;
+    return out;
+}
+
+rg_status rg_model_set_precision(rg_model *m, rg_precision p, char *err, size_t errlen)
+{
+    if (p != RG_PRECISION_F32 && p != RG_PRECISION_BF16)
+        return rg_fail(err, errlen, "unknown precision %d", (int)p);
+    free(m->bf16_buf);
+    m->bf16_buf = NULL;
+    memset(&m->bf16, 0, sizeof m->bf16);
+    m->precision = RG_PRECISION_F32;
+    if (p == RG_PRECISION_F32)
+        return RG_OK;
+#ifdef RG_DOUBLE
+    return rg_fail(err, errlen, "bf16 weights need the float build (this one is double)");
+#else
+    const rg_dims *d = &m->lay.d;
+    size_t G = 4 * (size_t)d->hd, whh = G * d->hd, wd = (size_t)d->ha * d->hd;
+    size_t wih = G * (size_t)(d->D + d->E), wh = (size_t)d->ha * d->E;
+    rg_bf16 *q = m->bf16_buf = malloc((whh + wd + wih + wh) * sizeof *q);
+    if (!q)
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the bf16 weights");
+    m->bf16.dec_whh = bf16_copy(&q, m->w.dec.w_hh, whh);
+    m->bf16.att_wd = bf16_copy(&q, m->w.att_wd, wd);
+    m->bf16.dec_wih = bf16_copy(&q, m->w.dec.w_ih, wih);
+    m->bf16.att_wh = bf16_copy(&q, m->w.att_wh, wh);
+    m->precision = RG_PRECISION_BF16;
+    return RG_OK;
+#endif
 }
 
 const rg_skeleton *rg_model_skeleton(const rg_model *m) { return &m->skel; }

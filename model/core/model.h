@@ -5,6 +5,7 @@
 #define RG_MODEL_H
 
 #include "base.h"
+#include "kern.h"
 #include "params.h"
 #include "skeleton.h"
 
@@ -14,6 +15,18 @@
 #define RG_INFO_LEN 1024
 extern const char *const rg_info_keys[RG_INFO_KEYS];
 
+/* The bf16 copies of --precision bf16 (rg_model_set_precision): the
+ * matrices that every step of one sequence reads, 1.4-1.9 MB of the
+ * 2-3.3 MB a step streams in f32 (docs/performance.md).  NULL pointers
+ * (the whole struct unused) in f32. */
+typedef struct rg_bf16_weights {
+    rg_bf16 *dec_whh; /* [4Hd][Hd]: every decoder step */
+    rg_bf16 *att_wd;  /* [Ha][Hd]: the query, every decoder step */
+    rg_bf16 *dec_wih; /* [4Hd][D+E]: the streaming step's input product
+                       * (offline reads enc_proj instead, generator.c) */
+    rg_bf16 *att_wh;  /* [Ha][E]: the streaming step's key */
+} rg_bf16_weights;
+
 struct rg_model {
     rg_skeleton skel;
     rg_config cfg;
@@ -22,6 +35,9 @@ struct rg_model {
     rg_real *buf; /* lay.total values */
     rg_weights w;
     char info[RG_INFO_KEYS][RG_INFO_LEN]; /* "" when absent */
+    rg_precision precision;               /* RG_PRECISION_F32 unless set */
+    rg_bf16 *bf16_buf;                    /* the copies' one allocation */
+    rg_bf16_weights bf16;
 };
 
 /* An empty model with the layout for s and c and a zeroed buffer; NULL

@@ -199,6 +199,22 @@ RG_API rg_model *rg_model_from_memory_ex(const unsigned char *buf, size_t len, r
 RG_API rg_status rg_model_save(const rg_model *m, const char *path, char *err, size_t errlen);
 RG_API void rg_model_free(rg_model *m);
 
+/* Inference precision of the step products (docs/performance.md, "bf16
+ * weights").  RG_PRECISION_BF16 keeps bf16 copies (round to nearest even)
+ * of the matrices every step of a sequence streams from memory: the
+ * decoder's W_hh and the query's W_d, and for streaming also the decoder's
+ * W_ih and the key's W_h; each product rounds its input vector to bf16 too
+ * and sums in f32.  Everything else, and training, stays f32; so do the
+ * weights in the model (rg_model_save writes f32).  Set it after loading
+ * and before the model is shared between threads: it allocates the copies
+ * (RG_ENOMEM), and RG_EINVAL in the double build.  RG_PRECISION_F32 frees
+ * them; results are then bit for bit those of a model never set. */
+typedef enum rg_precision { RG_PRECISION_F32 = 0, RG_PRECISION_BF16 = 1 } rg_precision;
+RG_API rg_status rg_model_set_precision(rg_model *m, rg_precision p, char *err, size_t errlen);
+RG_API rg_precision rg_model_precision(const rg_model *m);
+/* "f32", "bf16"; and back: RG_EINVAL, with a message, for another name. */
+RG_API const char *rg_precision_name(rg_precision p);
+RG_API rg_status rg_precision_parse(const char *name, rg_precision *p, char *err, size_t errlen);
 RG_API const rg_skeleton *rg_model_skeleton(const rg_model *m);
 RG_API const rg_config *rg_model_config(const rg_model *m);
 RG_API const char *rg_model_class(const rg_model *m, int k); /* k < N; k == N is "synthesized" */

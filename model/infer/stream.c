@@ -156,8 +156,12 @@ static void stream_encode(rg_stream *st, const rg_real *x)
                           st->henc + (size_t)t * E + k * H, E);
     }
     memcpy(st->keys + (size_t)t * d->ha, w->att_b, (size_t)d->ha * sizeof *st->keys);
-    rg_matmul_xwt(1, d->ha, E, st->henc + (size_t)t * E, E, w->att_wh, 1,
-                  st->keys + (size_t)t * d->ha, d->ha);
+    if (st->m->precision == RG_PRECISION_BF16)
+        rg_matmul_xwt_bf16(1, d->ha, E, st->henc + (size_t)t * E, E, st->m->bf16.att_wh, 1,
+                           st->keys + (size_t)t * d->ha, d->ha);
+    else
+        rg_matmul_xwt(1, d->ha, E, st->henc + (size_t)t * E, E, w->att_wh, 1,
+                      st->keys + (size_t)t * d->ha, d->ha);
 }
 
 /* Decoder step t over encoder states 0..t; writes x̂_t. */
@@ -167,18 +171,30 @@ static void stream_decode(rg_stream *st)
     const rg_weights *w = &st->m->w;
     int t = st->t, D = d->D, U = D + d->E, Hd = d->hd, cur = t & 1;
     const rg_real *h_prev = t ? st->dec_h[!cur] : NULL;
-    if (h_prev)
+    const rg_bf16_weights *lp = st->m->precision == RG_PRECISION_BF16 ? &st->m->bf16 : NULL;
+    if (h_prev && lp)
+        rg_matmul_xwt_bf16(1, d->ha, Hd, h_prev, Hd, lp->att_wd, 0, st->q, d->ha);
+    else if (h_prev)
         rg_matmul_xwt(1, d->ha, Hd, h_prev, Hd, w->att_wd, 0, st->q, d->ha);
     else
         memset(st->q, 0, (size_t)d->ha * sizeof *st->q);
     att_dims ad = {t + 1, 1, t + 1, d->ha, d->E};
     att_step_forward(&ad, st->keys, st->henc, st->q, w->att_v, st->alpha, st->u + D, U);
     memcpy(st->u, t ? st->xhat + (size_t)(t - 1) * D : st->x0, (size_t)D * sizeof *st->u);
-    lstm_input_forward(&w->dec, U, Hd, 1, st->u, U, st->z);
+    if (lp) {
+        memcpy(st->z, w->dec.b, (size_t)4 * Hd * sizeof *st->z);
+        rg_matmul_xwt_bf16(1, 4 * Hd, U, st->u, U, lp->dec_wih, 1, st->z, 4 * Hd);
+    } else {
+        lstm_input_forward(&w->dec, U, Hd, 1, st->u, U, st->z);
+    }
     for (int i = 0; d->nz && i < 4 * Hd; i++)
         st->z[i] += st->zg[i];
-    lstm_step_forward(&w->dec, Hd, 1, st->z, h_prev, Hd, t ? st->dec_c[!cur] : NULL,
-                      st->dec_c[cur], st->dec_h[cur], Hd);
+    if (lp)
+        lstm_step_forward_bf16(lp->dec_whh, Hd, 1, st->z, h_prev, Hd, t ? st->dec_c[!cur] : NULL,
+                               st->dec_c[cur], st->dec_h[cur], Hd);
+    else
+        lstm_step_forward(&w->dec, Hd, 1, st->z, h_prev, Hd, t ? st->dec_c[!cur] : NULL,
+                          st->dec_c[cur], st->dec_h[cur], Hd);
     rg_real *x = st->xhat + (size_t)t * D;
     memcpy(x, w->out_b, (size_t)D * sizeof *x);
     rg_matmul_xwt(1, D, Hd, st->dec_h[cur], Hd, w->out_w, 1, x, D);

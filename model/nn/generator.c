@@ -116,7 +116,9 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             }
             x_prev = a->xin;
         }
-        if (h_prev)
+        if (h_prev && a->bf16)
+            rg_matmul_xwt_bf16(B, Ha, Hd, h_prev, Hd, a->bf16->att_wd, 0, q, Ha);
+        else if (h_prev)
             rg_matmul_xwt(B, Ha, Hd, h_prev, Hd, w->att_wd, 0, q, Ha);
         else
             memset(q, 0, (size_t)B * Ha * sizeof *q);
@@ -132,8 +134,13 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         if (d->nz)
             for (size_t i = 0; i < (size_t)B * G; i++)
                 z[i] += a->zg[i];
-        lstm_step_forward(&w->dec, Hd, B, z, h_prev, Hd, t ? a->dec_c + (row - B) * Hd : NULL,
-                          a->dec_c + row * Hd, a->dec_h + row * Hd, Hd);
+        const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
+        if (a->bf16)
+            lstm_step_forward_bf16(a->bf16->dec_whh, Hd, B, z, h_prev, Hd, c_prev,
+                                   a->dec_c + row * Hd, a->dec_h + row * Hd, Hd);
+        else
+            lstm_step_forward(&w->dec, Hd, B, z, h_prev, Hd, c_prev, a->dec_c + row * Hd,
+                              a->dec_h + row * Hd, Hd);
         rg_real *x = a->xhat + row * D;
         for (int b = 0; b < B; b++)
             memcpy(x + (size_t)b * D, w->out_b, (size_t)D * sizeof *x);

@@ -32,6 +32,10 @@ typedef struct gen_acts {
      * and leaves them for gen_backward; gen_acts_bind clears them. */
     const rg_real *teacher;           /* [T][B][D] */
     const unsigned char *force;       /* [T][B] */
+    /* Inference at bf16 (react.c sets it from the model): when not NULL
+     * the decoder's W_hh and W_d products read these copies.  Bound as
+     * NULL, which training never changes. */
+    const rg_bf16_weights *bf16;
     rg_real *xin;                     /* [B][D] this step's decoder input pose */
 } gen_acts;
 

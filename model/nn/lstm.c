@@ -16,12 +16,11 @@ void lstm_input_forward(const rg_lstm_w *w, int in, int H, int n, const rg_real 
     rg_matmul_xwt(n, G, in, x, ldx, w->w_ih, 1, z, G);
 }
 
-void lstm_step_forward(const rg_lstm_w *w, int H, int B, rg_real *z, const rg_real *h_prev,
-                       int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh)
+/* The cell once z holds all four gates' pre-activations. */
+static void lstm_cell_forward(int H, int B, rg_real *z, const rg_real *c_prev, rg_real *c,
+                              rg_real *h, int ldh)
 {
     int G = 4 * H;
-    if (h_prev)
-        rg_matmul_xwt(B, G, H, h_prev, ldh_prev, w->w_hh, 1, z, G);
     for (int b = 0; b < B; b++) {
         rg_real *zb = z + (size_t)b * G;
         rg_real *cb = c + (size_t)b * H;
@@ -39,6 +38,22 @@ void lstm_step_forward(const rg_lstm_w *w, int H, int B, rg_real *z, const rg_re
         for (int j = 0; j < H; j++)
             hb[j] *= zb[3 * H + j];
     }
+}
+
+void lstm_step_forward(const rg_lstm_w *w, int H, int B, rg_real *z, const rg_real *h_prev,
+                       int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh)
+{
+    if (h_prev)
+        rg_matmul_xwt(B, 4 * H, H, h_prev, ldh_prev, w->w_hh, 1, z, 4 * H);
+    lstm_cell_forward(H, B, z, c_prev, c, h, ldh);
+}
+
+void lstm_step_forward_bf16(const rg_bf16 *w_hh, int H, int B, rg_real *z, const rg_real *h_prev,
+                            int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh)
+{
+    if (h_prev)
+        rg_matmul_xwt_bf16(B, 4 * H, H, h_prev, ldh_prev, w_hh, 1, z, 4 * H);
+    lstm_cell_forward(H, B, z, c_prev, c, h, ldh);
 }
 
 void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg_real *gates,

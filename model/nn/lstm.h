@@ -3,6 +3,7 @@
 #ifndef RG_LSTM_H
 #define RG_LSTM_H
 
+#include "kern.h"
 #include "params.h"
 
 /* z[n][4H] = x[n][in] W_ih^T + b: the input half of the gates, for n rows
@@ -15,6 +16,10 @@ void lstm_input_forward(const rg_lstm_w *w, int in, int H, int n, const rg_real 
  * be NULL for the zero state.  Writes c [B][H] and h (row stride ldh). */
 void lstm_step_forward(const rg_lstm_w *w, int H, int B, rg_real *z, const rg_real *h_prev,
                        int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh);
+/* The same with the recurrent product from bf16 copy w_hh [4H][H] of W_hh
+ * (inference at --precision bf16, kern.h's bf16 GEMV). */
+void lstm_step_forward_bf16(const rg_bf16 *w_hh, int H, int B, rg_real *z, const rg_real *h_prev,
+                            int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh);
 
 /* Backward of lstm_step_forward.  dh [B][H] (stride ldh) and dc [B][H] are
  * the gradients reaching h and c of this step; dc is overwritten with the

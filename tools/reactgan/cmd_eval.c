@@ -39,6 +39,7 @@ typedef struct ev_row {
 typedef struct ev_run {
     rg_dataset ds;
     int n_rows, window, stride, causal;
+    rg_precision precision; /* of every generator loaded (--precision) */
     const char *classifier; /* path pattern with {k}, or NULL */
     rg_classifier *cls;     /* this fold's */
     ev_row rows[EV_MAX_ROWS];
@@ -199,14 +200,18 @@ static int trained_on(const rg_model *m, int k)
 }
 
 static int eval_model(ev_row *row, int k, const rg_windows *test, const rg_skeleton *s,
-                      const rg_real *ref, int causal_flag, rg_real *pred, rg_real *attn,
-                      int n_classes, char *err, size_t errlen)
+                      const rg_real *ref, int causal_flag, rg_precision prec, rg_real *pred,
+                      rg_real *attn, int n_classes, char *err, size_t errlen)
 {
     char path[600];
     fold_path(row->pattern, k, path, sizeof path);
     rg_model *m = rg_model_load(path, err, errlen);
     if (!m)
         return -1;
+    if (rg_model_set_precision(m, prec, err, errlen) < 0) {
+        rg_model_free(m);
+        return -1;
+    }
     if (trained_on(m, k)) {
         fprintf(stderr, "eval: warning: %s (%s) was trained on subject %d, the fold it is tested "
                         "on: its numbers are not held-out results\n",
@@ -287,7 +292,7 @@ static int eval_fold(ev_run *r, int k, char *err, size_t errlen)
     RECOGNIZE(&r->rows[ROW_REAL], test.b);
     for (int i = N_BASE; i < r->n_rows; i++) {
         fprintf(stderr, "eval: fold %d: %s\n", k, r->rows[i].name);
-        if (eval_model(&r->rows[i], k, &test, s, ref, r->causal, pred, attn, N, err, errlen) < 0)
+        if (eval_model(&r->rows[i], k, &test, s, ref, r->causal, r->precision, pred, attn, N, err, errlen) < 0)
             goto done;
         RECOGNIZE(&r->rows[i], pred);
     }
@@ -495,6 +500,8 @@ int cmd_eval(int argc, char **argv)
         {"--classifier", NULL, "PATH", NULL,
          "recognition classifier per fold ({k}), from reactgan classifier train", NULL},
         {"--causal", NULL, NULL, NULL, "run every model with causal attention", NULL},
+        {"--precision", NULL, "f32|bf16", "f32", "the generators' step products from bf16 "
+         "weights (as reactgan infer --precision)", NULL},
         {"--json", NULL, "FILE", NULL, "also write the results as JSON", NULL},
         {0},
     };
@@ -518,6 +525,11 @@ int cmd_eval(int argc, char **argv)
     for (int i = 0; i < N_BASE; i++)
         snprintf(r->rows[i].name, sizeof r->rows[i].name, "%s", base_names[i]);
     r->causal = opts_get(o, "--causal") != NULL;
+    if (rg_precision_parse(opts_get(o, "--precision"), &r->precision, err, sizeof err) < 0) {
+        fprintf(stderr, "reactgan: --precision: %s\n", err);
+        free(r);
+        return 2;
+    }
     r->classifier = opts_get(o, "--classifier");
     if (opts_int(o, "--window", 2, 4096, &r->window) || opts_int(o, "--stride", 1, 4096, &r->stride))
         goto done_quiet;

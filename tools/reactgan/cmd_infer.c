@@ -27,6 +27,8 @@ int cmd_infer(int argc, char **argv)
          "models: the first frame of this BVH", NULL},
         {"--stretch", NULL, NULL, NULL, "a BVH output keeps the reaction's bone lengths exactly "
          "(position channels on every joint)", NULL},
+        {"--precision", NULL, "f32|bf16", "f32", "weights of the step products: bf16 copies of "
+         "the decoder's W_hh and W_d (docs/performance.md)", NULL},
         {0},
     };
     int rc = opts_parse("usage: reactgan infer -m MODEL -i request.json|actor.bvh "
@@ -61,7 +63,13 @@ int cmd_infer(int argc, char **argv)
                 opts_get(o, "--units"));
         return 2;
     }
-    if (!(m = rg_model_load_ex(mpath, &st, err, sizeof err)))
+    rg_precision prec;
+    if (rg_precision_parse(opts_get(o, "--precision"), &prec, err, sizeof err) < 0) {
+        fprintf(stderr, "reactgan: --precision: %s\n", err);
+        return 2;
+    }
+    if (!(m = rg_model_load_ex(mpath, &st, err, sizeof err)) ||
+        (st = rg_model_set_precision(m, prec, err, sizeof err)) < 0)
         goto fail;
     st = RG_EINVAL;
     pj_limits lim = {.max_frames = max_frames};
