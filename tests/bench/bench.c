@@ -1,7 +1,7 @@
 /* bench.c -- `make bench`: the figures of issue #9 for libreact, one JSON
  * line each on stdout.
  *
- *   build/bench/bench [--figures LIST] [--model FILE] [--data DIR]
+ *   build/bench/bench [--figures LIST] [--model FILE] [--data DIR] [--precision f32|bf16]
  *                     [--save-model FILE] [--threads N] [--seconds S]
  *
  * LIST is a comma list of: peak, flops, offline, stream, batch, threads,
@@ -797,6 +797,7 @@ static int want_fig(const char *list, const char *name)
 int main(int argc, char **argv)
 {
     const char *figs = NULL, *model_path = NULL, *data = "../shared/data/hh", *save = NULL;
+    const char *precision = "f32";
     int nt = 0, train_batches = 10;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -814,11 +815,13 @@ int main(int argc, char **argv)
             max_seconds = atof(v), i++;
         else if (!strcmp(a, "--train-batches") && v)
             train_batches = atoi(v), i++;
+        else if (!strcmp(a, "--precision") && v)
+            precision = v, i++;
         else {
             fprintf(stderr,
                     "usage: bench [--figures peak,flops,offline,stream,batch,threads,train,gemv,windows] "
                     "[--model FILE] [--data DIR] [--save-model FILE] [--threads N] [--seconds S] "
-                    "[--train-batches N]\n");
+                    "[--train-batches N] [--precision f32|bf16]\n");
             return 2;
         }
     }
@@ -841,6 +844,15 @@ int main(int argc, char **argv)
     if (save && rg_model_save(m, save, err, sizeof err) < 0) {
         fprintf(stderr, "bench: %s\n", err);
         return 1;
+    }
+    /* after --save-model, which writes the f32 weights either way; the
+     * figures of the model (offline, stream, batch, threads) then run at it */
+    rg_precision prec;
+    if (rg_precision_parse(precision, &prec, err, sizeof err) < 0 ||
+        rg_model_set_precision(m, prec, err, sizeof err) < 0) {
+        fprintf(stderr, "bench: --precision: %s\n", err);
+        rg_model_free(m);
+        return 2;
     }
     openblas_set_num_threads(1);
     if (want_fig(figs, "windows")) /* for the peer: the epoch's window count */

@@ -1,0 +1,163 @@
+"""--precision bf16 (model/core/kern.h's bf16 GEMV, docs/performance.md):
+`reactgan infer --precision bf16` against f32 on windows of the real hh
+recordings (read in place from ../shared/data; skipped without them unless
+REACTD_REQUIRE_DATA=1) with the shipped hh8 and hh8-online, within the
+tolerance below; the named errors of a bad value; and reactd started with
+--precision bf16 answers and says so in /v1/models and /metrics.  That the
+kernel computes what a double reference of the same bf16 values does is
+tests/unit/test_bf16.c's."""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+import requests
+
+from reactd_testlib import Daemon, make_models, real_data, reactd_bin
+
+ROOT = Path(__file__).resolve().parents[2]
+TOOL = Path(os.environ.get("REACTGAN", ROOT / "build" / "reactgan"))
+WEIGHTS = ROOT / "model" / "weights"
+T = 40
+
+# |bf16 - f32| over every coordinate of a window's reaction, in metres.
+# Measured (docs/performance.md, "bf16 weights"), per window of T frames at
+# stride 40 over every recording: hh8 median 1.1 mm, 99th percentile 22 mm,
+# max 79 mm (244 windows); at stride 20 the max was 184 mm (470 windows).
+# The large ones are windows where the model amplifies any rounding: there
+# f32 with the portable kernels against f32 with the AVX-512 ones already
+# differs by 84 um (its median is 0.4 um), and bf16's rounding is 2^15 times
+# f32's.  So the test bounds the median tightly (a wrong weight, row or
+# tail moves every window) and the max loosely (a blow-up).
+MEDIAN_TOL_M = 0.005
+MAX_TOL_M = 0.30
+
+
+def hh_windows(stride=T, per_file=None):
+    """(actor frames, reactor's first frame) windows of T frames from every
+    recording: user 1 the actor, user 2 the reactor, mm -> m."""
+    data = Path(real_data("hh", "annotation.txt")).parent
+    out = []
+    for a in sorted(data.glob("*/pair_*_user_1.txt")):
+        b = a.with_name(a.name.replace("user_1", "user_2"))
+        pa = [[float(v) / 1000 for v in l.split()[2:26]] for l in a.read_text().splitlines()]
+        pb = [[float(v) / 1000 for v in l.split()[2:26]] for l in b.read_text().splitlines()]
+        n = min(len(pa), len(pb))
+        starts = list(range(0, n - T + 1, stride))[:per_file]
+        for s in starts:
+            act = [[r[3 * j:3 * j + 3] for j in range(8)] for r in pa[s:s + T]]
+            out.append((act, [pb[s][3 * j:3 * j + 3] for j in range(8)]))
+    return out
+
+
+def infer(model, req_path, out_path, precision):
+    p = subprocess.run([str(TOOL), "infer", "-m", str(model), "-i", str(req_path), "-o",
+                        str(out_path), "--precision", precision],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    return json.loads(Path(out_path).read_text())["reaction"]
+
+
+def pose_diffs(model, windows, tmp):
+    """Per window, max |bf16 - f32| over the reaction's coordinates."""
+    seeded = "start      seeded" in subprocess.run(
+        [str(TOOL), "info", str(model)], capture_output=True, text=True).stdout
+    out = []
+    for i, (act, b0) in enumerate(windows):
+        req = {"actor": act}
+        if seeded:
+            req["reactor_start"] = b0
+        rq = Path(tmp) / f"req{i}.json"
+        rq.write_text(json.dumps(req))
+        f = infer(model, rq, Path(tmp) / "f32.json", "f32")
+        b = infer(model, rq, Path(tmp) / "bf16.json", "bf16")
+        out.append(max(abs(x - y) for fr, gr in zip(f, b)
+                       for jf, jg in zip(fr, gr) for x, y in zip(jf, jg)))
+    return out
+
+
+@pytest.mark.parametrize("name", ["hh8", "hh8-online"])
+def test_bf16_infer_near_f32_on_real_hh(tmp_path, name):
+    windows = hh_windows(stride=T, per_file=2)  # 80 windows, all 40 recordings
+    d = sorted(pose_diffs(WEIGHTS / f"{name}.safetensors", windows, tmp_path))
+    med = d[len(d) // 2]
+    print(f"{name}: {len(d)} windows, median {med:.3g} m, max {d[-1]:.3g} m")
+    assert 0 < med <= MEDIAN_TOL_M and d[-1] <= MAX_TOL_M, (med, d[-1])
+
+
+def test_eval_bf16_on_real_hh(tmp_path):
+    """reactgan eval --precision bf16 runs the generators at bf16 (its batched
+    path, B = 32, reads the same copies): the metrics move, but little.
+    Measured on fold 1 (83 windows): AFD 0.08669 -> 0.08669 m, jitter
+    13.258 -> 13.296 mm/frame^2 (hh8)."""
+    data = Path(real_data("hh", "annotation.txt")).parent
+    res = {}
+    for prec in ("f32", "bf16"):
+        out = tmp_path / f"{prec}.json"
+        p = subprocess.run([str(TOOL), "eval", "--data", str(data), "--format", "hh", "--folds",
+                            "1", "--models", f"gen={WEIGHTS / 'hh8.safetensors'}", "--precision",
+                            prec, "--json", str(out)], capture_output=True, text=True, timeout=600)
+        assert p.returncode == 0, p.stderr
+        res[prec] = {r["name"]: r for r in json.loads(out.read_text())["rows"]}["gen"]["overall"]
+    f, b = res["f32"], res["bf16"]
+    assert f["jitter_mm"] != b["jitter_mm"], "bf16 did not change the generator's output"
+    for k in ("afd_m", "mpjpe_mm", "jitter_mm"):
+        assert abs(b[k] - f[k]) <= 0.01 * f[k], (k, f[k], b[k])
+
+
+def test_precision_named_errors(tmp_path):
+    p = subprocess.run([str(TOOL), "infer", "-m", str(WEIGHTS / "hh8.safetensors"),
+                        "--precision", "fp8"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert 'reactgan: --precision: unknown precision "fp8", expected f32 or bf16' in p.stderr
+    p = subprocess.run([reactd_bin(), "--port", "0", "--models", str(tmp_path),
+                        "--precision", "int4"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and 'unknown precision "int4"' in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize("how", ["flag", "env"])
+def test_daemon_bf16_answers_and_says_so(tmp_path, how):
+    models = make_models(tmp_path / "models")
+    args, env = ["--models", models], {}
+    if how == "flag":
+        args += ["--precision", "bf16"]
+    else:
+        env["REACTD_PRECISION"] = "bf16"
+    d = Daemon(args, tmp_path / "reactd.log", env=env).wait_ready()
+    try:
+        ms = requests.get(d.url("/v1/models"), timeout=10).json()["models"]
+        assert ms and all(m["precision"] == "bf16" for m in ms), ms
+        m = ms[0]
+        frames = [[[0.1 * j, 1.0 + 0.01 * t, 0.05 * j] for j in range(m["joints"])]
+                  for t in range(20)]
+        req = {"model": m["name"], "actor": frames}
+        if m["start"] == "seeded":
+            req["reactor_start"] = frames[0]
+        r = requests.post(d.url("/v1/react"), json=req, timeout=30)
+        assert r.status_code == 200, r.text
+        assert len(r.json()["reaction"]) == 20
+    finally:
+        d.stop()
+    assert "precision bf16" in (tmp_path / "reactd.log").read_text()
+
+
+def test_daemon_default_is_f32(tmp_path):
+    d = Daemon(["--models", make_models(tmp_path / "models")], tmp_path / "reactd.log").wait_ready()
+    try:
+        ms = requests.get(d.url("/v1/models"), timeout=10).json()["models"]
+        assert ms and all(m["precision"] == "f32" for m in ms), ms
+    finally:
+        d.stop()
+
+
+if __name__ == "__main__":  # the measurement behind the tolerances
+    import sys
+    import tempfile
+    stride = int(sys.argv[1]) if len(sys.argv) > 1 else T
+    w = hh_windows(stride)
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in ("hh8", "hh8-online"):
+            d = sorted(pose_diffs(WEIGHTS / f"{name}.safetensors", w, tmp))
+            print(name, len(d), "windows, max |bf16 - f32| m: median", d[len(d) // 2],
+                  "p99", d[int(0.99 * (len(d) - 1))], "max", d[-1])
