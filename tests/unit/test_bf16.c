@@ -189,7 +189,7 @@ static void test_model_precision(void)
     CHECK(m != NULL, "%s", err);
     if (!m)
         return;
-    static rg_real actor[T * 24], f0[T * 24], f1[T * 24], b[T * 24], s0[T * 24], sb[T * 24];
+    static rg_real actor[T * 24], f0[T * 24], f1[T * 24], s0[T * 24];
     actor_fill(actor);
     CHECK(rg_model_precision(m) == RG_PRECISION_F32, "a new model is f32");
     if (react(m, actor, f0) || stream(m, actor, s0))
@@ -199,6 +199,7 @@ static void test_model_precision(void)
     CHECK(rc == RG_EINVAL && strstr(err, "float build"), "double build: %d %s", rc, err);
     CHECK(rg_model_precision(m) == RG_PRECISION_F32, "refused, still f32");
 #else
+    static rg_real b[T * 24], sb[T * 24];
     CHECK(rc == RG_OK, "%s", err);
     CHECK(rg_model_precision(m) == RG_PRECISION_BF16, "set to bf16");
     for (int id = 0; id < RG_KERN_COUNT; id++) {
