@@ -60,7 +60,7 @@ def test_metrics_build_info(tmp_path):
                env={"REACTD_KERNELS": "portable"}).wait_ready()
     try:
         text = requests.get(d.url("/metrics"), timeout=30).text
-        assert re.search(r'^reactd_build_info\{version="\d+\.\d+\.\d+",kernels="portable"\} 1$',
+        assert re.search(r'^reactd_build_info\{version="\d+\.\d+\.\d+",kernels="portable"(,[a-z_]+="[^"]*")*\} 1$',
                          text, re.M), text[:2000]
         assert "kernels portable" in d.log()
     finally:
