@@ -49,10 +49,9 @@ declare -A RECIPE=(
     [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
 )
 SHIPPED=(hh8 hh8-seeded hh8-online hh8-sampled)
-# The recipes the folds run (CV_RECIPES="..." to choose): hh8-sampled's
-# variety loss makes three forward passes a window (4x the time of hh8), more
-# than two cores give in a session, so it is not among the defaults.
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online}"
+# The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
+# variety loss makes three forward passes a window, 3-4x the time of hh8).
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
@@ -187,19 +186,26 @@ if [[ " $STAGES " == *" eval "* ]]; then
     for c in "${CV_SET[@]}"; do models+="${models:+,}$c=$RUNS/$c/fold{k}.safetensors"; done
     "$TOOL" eval --data "$DATA" --format hh --models "$models" \
         --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/eval.json" | tee "$RUNS/eval.txt"
+    lever_json=()
     if [ -d "$RUNS/levers" ]; then
-        models="" # the levers whose five folds are done
-        for c in "${LEVERS[@]}"; do
-            n=$(for k in 1 2 3 4 5; do [ -f "$RUNS/levers/$c/fold$k.safetensors" ] &&
-                [ ! -f "$RUNS/levers/$c/fold$k.safetensors.ckpt" ] && echo "$k"; done | wc -l)
-            [ "$n" -eq 5 ] && models+="${models:+,}$c=$RUNS/levers/$c/fold{k}.safetensors"
+        # the levers whose five folds are done, zero-start and seeded apart
+        # (reactgan eval takes at most 9 model sets at once)
+        for group in z s; do
+            models=""
+            for c in "${LEVERS[@]}"; do
+                [[ $c == "${group}"_* ]] || continue
+                n=$(for k in 1 2 3 4 5; do [ -f "$RUNS/levers/$c/fold$k.safetensors" ] &&
+                    [ ! -f "$RUNS/levers/$c/fold$k.safetensors.ckpt" ] && echo "$k"; done | wc -l)
+                [ "$n" -eq 5 ] && models+="${models:+,}$c=$RUNS/levers/$c/fold{k}.safetensors"
+            done
+            [ -n "$models" ] || continue
+            "$TOOL" eval --data "$DATA" --format hh --models "$models" \
+                --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/levers-$group.json" \
+                > "$RUNS/levers-$group.txt"
+            lever_json+=("$RUNS/levers-$group.json")
         done
-        [ -n "$models" ] && "$TOOL" eval --data "$DATA" --format hh --models "$models" \
-            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/levers.json" > "$RUNS/levers.txt"
     fi
-    # shellcheck disable=SC2046
-    "$PY" scripts/results_tables.py "$RUNS/eval.json" $([ -f "$RUNS/levers.json" ] && echo "$RUNS/levers.json") \
-        > "$RUNS/tables.md"
+    "$PY" scripts/results_tables.py "$RUNS/eval.json" "${lever_json[@]}" > "$RUNS/tables.md"
 fi
 
 if [[ " $STAGES " == *" plot "* ]]; then
