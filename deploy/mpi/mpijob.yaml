@@ -27,15 +27,15 @@ spec:
               command: ["/bin/sh", "-c"]
               args:
                 - >-
-                  out=/work/runs/hh8.safetensors;
+                  out=/train/runs/hh8.safetensors;
                   resume=; [ -f "$out.ckpt" ] && resume="--resume $out.ckpt";
                   exec mpirun -np 4 --bind-to none
-                  /usr/local/bin/reactgan train --data /work/data/hh --format hh
+                  /usr/local/bin/reactgan train --data /train/data/hh --format hh
                   --epochs 100 --lr 0.01 --lr-schedule cosine --guide 5 --keep last
                   --threads 2 --checkpoint-every 5 $resume --out $out
               volumeMounts:
                 - name: work
-                  mountPath: /work
+                  mountPath: /train
               resources:
                 requests:
                   cpu: 100m
@@ -53,7 +53,7 @@ spec:
               image: reactd-mpi:latest
               volumeMounts:
                 - name: work
-                  mountPath: /work
+                  mountPath: /train
               resources:
                 requests:
                   cpu: "2"

@@ -50,8 +50,13 @@ def test_mpijob_shape():
     claims = {v["persistentVolumeClaim"]["claimName"]
               for t in (launcher, worker) for v in t["template"]["spec"]["volumes"]}
     assert len(claims) == 1
-    assert lc["volumeMounts"][0]["mountPath"] == wc["volumeMounts"][0]["mountPath"]
+    mount = lc["volumeMounts"][0]["mountPath"]
+    assert mount == wc["volumeMounts"][0]["mountPath"]
     script = " ".join(lc["args"])
+    # the data and the model are on that volume, not in the image
+    data = re.search(r"--data (\S+)", script).group(1)
+    out = re.search(r"out=(\S+);", script).group(1)
+    assert data.startswith(mount + "/") and out.startswith(mount + "/"), (data, out, mount)
     words = shlex.split(script.split("exec ", 1)[1].replace("$resume", "").replace("$out", "OUT"))
     pre = check_command(words)
     assert pre[0] == "mpirun"
