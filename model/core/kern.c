@@ -64,14 +64,10 @@ static void p_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y
     float xr[RG_BF16_CHUNK];
     for (int k0 = 0; k0 < K; k0 += RG_BF16_CHUNK) {
         int kn = K - k0 < RG_BF16_CHUNK ? K - k0 : RG_BF16_CHUNK;
-        for (int k = 0; k < kn; k++)
-            xr[k] = rg_f32_from_bf16(rg_bf16_from_f32(x[k0 + k]));
+        rg_bf16_round_chunk(x + k0, kn, xr);
         for (int n = 0; n < N; n++) {
             const rg_bf16 *w = W + (size_t)n * K + k0;
-            float s = 0;
-            for (int k = 0; k < kn; k++)
-                s += rg_f32_from_bf16(w[k]) * xr[k];
-            y[n] += s;
+            y[n] += rg_bf16_dot_tail(0, w, xr, 0, kn);
         }
     }
 }

@@ -44,6 +44,23 @@ static inline float rg_f32_from_bf16(rg_bf16 h)
  * stack); longer rows take several passes over y. */
 #define RG_BF16_CHUNK 512
 
+/* The pieces every variant's bf16 GEMV shares, so that they round and add
+ * alike: x's chunk rounded to bf16 and widened back (xr[k] for k < kn) ... */
+static inline void rg_bf16_round_chunk(const float *x, int kn, float *xr)
+{
+    for (int k = 0; k < kn; k++)
+        xr[k] = rg_f32_from_bf16(rg_bf16_from_f32(x[k]));
+}
+
+/* ... and s plus w[k] xr[k] for k in [k0, kn), added in order (the part of
+ * a row the vectors leave, or all of it). */
+static inline float rg_bf16_dot_tail(float s, const rg_bf16 *w, const float *xr, int k0, int kn)
+{
+    for (int k = k0; k < kn; k++)
+        s += rg_f32_from_bf16(w[k]) * xr[k];
+    return s;
+}
+
 typedef enum rg_kern_id {
     RG_KERN_PORTABLE,
     RG_KERN_AVX2,

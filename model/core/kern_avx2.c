@@ -140,8 +140,7 @@ static void a_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y
     float xr[RG_BF16_CHUNK];
     for (int k0 = 0; k0 < K; k0 += RG_BF16_CHUNK) {
         int kn = K - k0 < RG_BF16_CHUNK ? K - k0 : RG_BF16_CHUNK, kv = kn & ~7;
-        for (int k = 0; k < kn; k++)
-            xr[k] = rg_f32_from_bf16(rg_bf16_from_f32(x[k0 + k]));
+        rg_bf16_round_chunk(x + k0, kn, xr);
         int n = 0;
         for (; n + 4 <= N; n += 4) {
             const rg_bf16 *w0 = W + (size_t)n * K + k0, *w1 = w0 + K, *w2 = w1 + K, *w3 = w2 + K;
@@ -154,16 +153,10 @@ static void a_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y
                 s3 = _mm256_fmadd_ps(a_bf16x8(w3 + k), xv, s3);
             }
             float r0 = a_hsum(s0), r1 = a_hsum(s1), r2 = a_hsum(s2), r3 = a_hsum(s3);
-            for (int k = kv; k < kn; k++) {
-                r0 += rg_f32_from_bf16(w0[k]) * xr[k];
-                r1 += rg_f32_from_bf16(w1[k]) * xr[k];
-                r2 += rg_f32_from_bf16(w2[k]) * xr[k];
-                r3 += rg_f32_from_bf16(w3[k]) * xr[k];
-            }
-            y[n] += r0;
-            y[n + 1] += r1;
-            y[n + 2] += r2;
-            y[n + 3] += r3;
+            y[n] += rg_bf16_dot_tail(r0, w0, xr, kv, kn);
+            y[n + 1] += rg_bf16_dot_tail(r1, w1, xr, kv, kn);
+            y[n + 2] += rg_bf16_dot_tail(r2, w2, xr, kv, kn);
+            y[n + 3] += rg_bf16_dot_tail(r3, w3, xr, kv, kn);
         }
         for (; n < N; n++) {
             const rg_bf16 *w0 = W + (size_t)n * K + k0;
@@ -171,9 +164,7 @@ static void a_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y
             for (int k = 0; k < kv; k += 8)
                 s0 = _mm256_fmadd_ps(a_bf16x8(w0 + k), _mm256_loadu_ps(xr + k), s0);
             float r0 = a_hsum(s0);
-            for (int k = kv; k < kn; k++)
-                r0 += rg_f32_from_bf16(w0[k]) * xr[k];
-            y[n] += r0;
+            y[n] += rg_bf16_dot_tail(r0, w0, xr, kv, kn);
         }
     }
 }
