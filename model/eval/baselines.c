@@ -35,6 +35,29 @@ void rg_baseline_still(const rg_windows *test, rg_real *pred)
                    test->D * sizeof *pred);
 }
 
+void rg_baseline_smoothed(const rg_windows *test, double sigma, rg_real *pred)
+{
+    const int T = test->T, D = test->D, reach = (int)ceil(3 * sigma);
+    const size_t per = (size_t)T * D;
+    for (int w = 0; w < test->n; w++) {
+        const rg_real *b = test->b + w * per;
+        for (int t = 0; t < T; t++) {
+            rg_real *out = pred + w * per + (size_t)t * D;
+            double acc[3 * RG_MAX_JOINTS] = {0}, wsum = 0;
+            for (int s = t - reach; s <= t + reach; s++) {
+                if (s < 0 || s >= T)
+                    continue;
+                double g = exp(-(double)(s - t) * (s - t) / (2 * sigma * sigma));
+                wsum += g;
+                for (int i = 0; i < D; i++)
+                    acc[i] += g * b[(size_t)s * D + i];
+            }
+            for (int i = 0; i < D; i++)
+                out[i] = (rg_real)(acc[i] / wsum);
+        }
+    }
+}
+
 /* Actor features standardized with the training mean and std. */
 static void standardize_a(const rg_windows *w, const double *mean, const double *inv_std,
                           rg_real *out)

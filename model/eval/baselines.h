@@ -27,5 +27,11 @@ int rg_baseline_nn_seq(const rg_windows *train, const rg_windows *test, int seed
                        rg_real *pred, char *err, size_t errlen);
 /* Zero velocity (for seeded models): B's first pose held still. */
 void rg_baseline_still(const rg_windows *test, rg_real *pred);
+/* A reference, not a predictor: the real B of each test window low-passed
+ * by a Gaussian of sigma frames (truncated at 3 sigma and at the window's
+ * ends, renormalized).  It shows what a reactor that moved exactly like the
+ * real one, but without the sensor's frame-to-frame noise, scores on the
+ * speed and jitter measures. */
+void rg_baseline_smoothed(const rg_windows *test, double sigma, rg_real *pred);
 
 #endif

@@ -128,3 +128,38 @@ double loss_velocity(const rg_dims *d, int B, int T, const rg_real *x, const rg_
         }
     return total;
 }
+
+/* ‖p_t − p_{t−lag}‖ of one joint (3 values), the difference into v. */
+static double joint_step(const rg_real *now, const rg_real *then, double v[3])
+{
+    double n = 0;
+    for (int a = 0; a < 3; a++) {
+        v[a] = (double)now[a] - then[a];
+        n += v[a] * v[a];
+    }
+    return sqrt(n);
+}
+
+double loss_speed(const rg_dims *d, int B, int T, int lag, const rg_real *x,
+                  const rg_real *target, rg_real scale, rg_real *dx)
+{
+    const size_t row = (size_t)B * d->D; /* one frame of every window */
+    const size_t back = (size_t)lag * row;
+    double total = 0;
+    for (int t = lag; t < T; t++)
+        for (size_t i = 0; i + 3 <= row; i += 3) {
+            size_t k = (size_t)t * row + i;
+            double v[3], u[3];
+            double s = joint_step(x + k, x + k - back, v);
+            double e = s - joint_step(target + k, target + k - back, u);
+            total += fabs(e);
+            if (!dx || s < 1e-12) /* no direction to move a still joint along */
+                continue;
+            double g = scale * sgn(e) / s;
+            for (int a = 0; a < 3; a++) {
+                dx[k + a] += (rg_real)(g * v[a]);
+                dx[k - back + a] -= (rg_real)(g * v[a]);
+            }
+        }
+    return total;
+}

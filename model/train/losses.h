@@ -39,4 +39,13 @@ double loss_l1(const rg_dims *d, int B, int T, const rg_real *x, const rg_real *
 double loss_velocity(const rg_dims *d, int B, int T, const rg_real *x, const rg_real *target,
                      rg_real scale, rg_real *dx);
 
+/* L_spd (a project extension, docs/model.md §5): L1 on each joint's speed
+ * over `lag` frames, Σ_{t>=lag} Σ_j | ‖x_t,j − x_{t−lag},j‖ − ‖y_t,j − y_{t−lag},j‖ |
+ * in the model's standardized coordinates.  L_1 and L_vel pull a motion
+ * whose direction is uncertain towards zero (their median); this term
+ * only sees how fast each joint moves, so a reaction that holds still pays
+ * for the real reactor's speed whichever way it went. */
+double loss_speed(const rg_dims *d, int B, int T, int lag, const rg_real *x,
+                  const rg_real *target, rg_real scale, rg_real *dx);
+
 #endif

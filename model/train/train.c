@@ -60,6 +60,7 @@ void rg_train_opts_default(rg_train_opts *o)
     o->con.lambda = 0.1;
     o->terms = RG_TERM_ALL;
     o->guide_width = 0.2;
+    o->speed_lag = 1;
     o->threads = 1;
 }
 
@@ -100,6 +101,11 @@ rg_trainer *rg_trainer_new(rg_model *m, int max_b, int T, const rg_train_opts *o
 {
     if (max_b < 1 || T < 2) {
         rg_fail(err, errlen, "trainer: batch %d and window %d, expected >= 1 and >= 2", max_b, T);
+        return NULL;
+    }
+    if ((o->terms & RG_TERM_SPD) && (o->speed_lag < 1 || o->speed_lag >= T)) {
+        rg_fail(err, errlen, "trainer: speed lag %d, expected 1 to %d (window %d)", o->speed_lag,
+                T - 1, T);
         return NULL;
     }
     rg_trainer *tr = calloc(1, sizeof *tr);
@@ -227,12 +233,12 @@ static void worker_loss_d(worker *wk)
 /* What each reconstruction term is divided by: 1 for docs/model.md §5's sums, the
  * number of values summed per window with mean_terms. */
 typedef struct term_counts {
-    double skl, con, l1, vel, att;
+    double skl, con, l1, vel, spd, att;
 } term_counts;
 
 static void counts_of(const rg_dims *d, const rg_train_opts *o, int T, term_counts *c)
 {
-    *c = (term_counts){1, 1, 1, 1, 1};
+    *c = (term_counts){1, 1, 1, 1, 1, 1};
     if (!o->mean_terms)
         return;
     int span = o->con.k * o->con.delta;
@@ -240,6 +246,7 @@ static void counts_of(const rg_dims *d, const rg_train_opts *o, int T, term_coun
     c->con = T > span ? T - span : 1;
     c->l1 = (double)T * d->D;
     c->vel = (double)(T > 1 ? T - 1 : 1) * d->D;
+    c->spd = (double)(T > o->speed_lag ? T - o->speed_lag : 1) * (d->D / 3);
     c->att = T;
 }
 
@@ -297,6 +304,10 @@ static void worker_loss_g(worker *wk)
     wk->loss.l1 = loss_l1(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->gamma * scale / c.l1), dl1) / c.l1;
     wk->loss.vel = loss_velocity(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->vel * scale / c.vel),
                                  dve) / c.vel;
+    wk->loss.spd = (o->terms & RG_TERM_SPD)
+                       ? loss_speed(d, n, T, o->speed_lag, wk->ga.xhat, wk->xb,
+                                    (rg_real)(o->speed * scale / c.spd), dx) / c.spd
+                       : 0;
     int guided = (o->terms & RG_TERM_ATT) && o->guide_width > 0;
     if (guided)
         wk->loss.att = guided_attention(o, n, T, wk->ga.alpha,
@@ -371,19 +382,19 @@ static void *worker_run(void *arg)
 }
 
 /* The loss sums a distributed reduce carries after the gradient. */
-enum { N_LOSS = 9 };
+enum { N_LOSS = 10 };
 
 static void losses_pack(const rg_losses *l, double *v)
 {
     const double t[N_LOSS] = {l->d_adv, l->d_cls, l->g_adv, l->g_cls, l->skl,
-                              l->con,   l->l1,    l->vel,   l->att};
+                              l->con,   l->l1,    l->vel,   l->spd, l->att};
     memcpy(v, t, sizeof t);
 }
 
 static void losses_unpack(const double *v, rg_losses *l)
 {
     l->d_adv = v[0], l->d_cls = v[1], l->g_adv = v[2], l->g_cls = v[3], l->skl = v[4];
-    l->con = v[5], l->l1 = v[6], l->vel = v[7], l->att = v[8];
+    l->con = v[5], l->l1 = v[6], l->vel = v[7], l->spd = v[8], l->att = v[9];
 }
 
 /* Splits this rank's share of the batch over the workers, runs them, sums
@@ -431,6 +442,7 @@ static int run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_gr
         sum->con += wk->loss.con;
         sum->l1 += wk->loss.l1;
         sum->vel += wk->loss.vel;
+        sum->spd += wk->loss.spd;
         sum->att += wk->loss.att;
         if (want_grad)
             for (size_t j = lo; j < hi; j++)
@@ -448,7 +460,7 @@ static int run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_gr
     }
     double inv = 1.0 / b->B;
     sum->d_adv *= inv, sum->d_cls *= inv, sum->g_adv *= inv, sum->g_cls *= inv;
-    sum->skl *= inv, sum->con *= inv, sum->l1 *= inv, sum->vel *= inv, sum->att *= inv;
+    sum->skl *= inv, sum->con *= inv, sum->l1 *= inv, sum->vel *= inv, sum->spd *= inv, sum->att *= inv;
     return 0;
 }
 
@@ -464,6 +476,7 @@ static double total_g(const rg_train_opts *o, const rg_losses *l)
            ((o->terms & RG_TERM_CON) ? o->beta * l->con : 0) +
            ((o->terms & RG_TERM_L1) ? o->gamma * l->l1 : 0) +
            ((o->terms & RG_TERM_VEL) ? o->vel * l->vel : 0) +
+           ((o->terms & RG_TERM_SPD) ? o->speed * l->spd : 0) +
            ((o->terms & RG_TERM_ATT) ? o->guide * l->att : 0);
 }
 

@@ -16,7 +16,8 @@ enum {
     RG_TERM_CON = 8,
     RG_TERM_L1 = 16,
     RG_TERM_VEL = 32, /* extension: L1 on first differences, weight vel */
-    RG_TERM_ATT = 64  /* extension: guided attention, weight guide */
+    RG_TERM_ATT = 64, /* extension: guided attention, weight guide */
+    RG_TERM_SPD = 128 /* extension: L1 on joint speeds, weight speed */
 };
 #define RG_TERM_ALL 31 /* the paper's five terms */
 
@@ -26,6 +27,8 @@ typedef struct rg_train_opts {
     double lr_d;         /* D's learning rate; <= 0: lr */
     double alpha, beta, gamma; /* weights of L_skl, L_con, L_1: paper 0.01, 0.01, 1 */
     double vel;          /* weight of L_vel (RG_TERM_VEL) */
+    double speed;        /* weight of L_spd (RG_TERM_SPD) */
+    int speed_lag;       /* frames L_spd measures a speed over (>= 1) */
     /* guided attention (RG_TERM_ATT, Tachibana et al. 2017): Σ_t Σ_s α(s,t) W(s,t)
      * with W = 1 − exp(−((s − t)/T)² / (2 g²)), g = guide_width: attention
      * far from the concurrent actor frame costs, near it is free */
@@ -69,7 +72,7 @@ typedef struct rg_batch {
 
 typedef struct rg_losses {
     double d_adv, d_cls;             /* L_D: BCE(real, .9) + BCE(fake, 0); CE(real, y) + CE(fake, N) */
-    double g_adv, g_cls, skl, con, l1, vel, att; /* L_G's terms, unweighted (as reduced) */
+    double g_adv, g_cls, skl, con, l1, vel, spd, att; /* L_G's terms, unweighted (as reduced) */
     double total_d, total_g;
 } rg_losses;
 

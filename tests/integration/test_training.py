@@ -199,7 +199,8 @@ def test_resume_with_every_extension(synth, tmp_path):
     exactly: the augmentation and noise draws continue from the checkpoint."""
     common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
               "--seed", "3", "--checkpoint-every", "2", "--augment", "swap,mirror,warp,noise",
-              "--vel", "1", "--guide", "2", "--noise", "4", "--noise-k", "3", "--reduce", "mean",
+              "--vel", "1", "--speed", "2", "--speed-lag", "3", "--guide", "2", "--noise", "4",
+              "--noise-k", "3", "--reduce", "mean",
               "--gamma", "20", "--start", "seeded",
               "--output", "anchored", "--keep", "last"]
     straight, halves = tmp_path / "straight.safetensors", tmp_path / "halves.safetensors"
@@ -207,7 +208,9 @@ def test_resume_with_every_extension(synth, tmp_path):
     run("train", *common, "--epochs", "2", "--out", halves)
     run("train", *common, "--epochs", "4", "--resume", str(halves) + ".ckpt", "--out", halves)
     assert weights(straight) == weights(halves)
-    assert [r["epoch"] for r in curve(str(halves) + ".curve.jsonl")] == [1, 2, 3, 4]
+    rows = curve(str(halves) + ".curve.jsonl")
+    assert [r["epoch"] for r in rows] == [1, 2, 3, 4]
+    assert all(r["speed"] > 0 for r in rows)  # the speed term is reported
     meta = info(straight)
     assert meta["noise"].startswith("4 values") and meta["output"] == "anchored"
 
@@ -235,6 +238,8 @@ def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     ("--reduce", "max", "expected sum or mean"),
     ("--output", "relative", "expected absolute, residual or anchored"),
     ("--terms", "adv,spin", "unknown term spin"),
+    ("--speed-lag", "0", "bad option"),
+    ("--speed-lag", "40", "--speed-lag 40: expected 1 to 39 (--window 40)"),
 ])
 def test_bad_training_options(synth, tmp_path, flag, value, expect):
     p = run("train", "--data", synth, "--format", "hh", *SMALL, "--epochs", "1", flag, value,

@@ -35,7 +35,7 @@ static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 
 /* Variants the next fixture_init makes: a noise input of this size, the
  * mean-reduced terms (--reduce mean). */
-static int fx_noise, fx_mean_terms, fx_anchored, fx_force;
+static int fx_noise, fx_mean_terms, fx_anchored, fx_force, fx_speed_lag = 1;
 
 typedef struct fixture {
     rg_model *m;
@@ -122,6 +122,8 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     o.beta = 0.3;
     o.gamma = 1.3;
     o.vel = 0.9;
+    o.speed = 1.1;
+    o.speed_lag = fx_speed_lag;
     o.guide = 1.7;
     o.guide_width = 0.3;
     o.mean_terms = fx_mean_terms;
@@ -215,6 +217,18 @@ static void test_g_vel(void) { gradcheck(1, RG_TERM_VEL, 0, 0, "L_G velocity"); 
 static void test_g_all_vel_seeded(void)
 {
     gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 1, 1, "L_G all + vel, causal seeded");
+}
+/* the speed term, over one frame and over three; mean-reduced; causal seeded */
+static void test_g_speed(void)
+{
+    gradcheck(1, RG_TERM_SPD, 0, 0, "L_G speed");
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL | RG_TERM_SPD, 1, 1, "L_G all + vel + speed, causal seeded");
+    fx_speed_lag = 3;
+    gradcheck(1, RG_TERM_SPD, 0, 1, "L_G speed over 3 frames, seeded");
+    fx_mean_terms = 1;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_SPD, 0, 1, "L_G all + speed/3, mean terms");
+    fx_mean_terms = 0;
+    fx_speed_lag = 1;
 }
 /* --reduce mean divides each term by its count: the same gradients, scaled */
 static void test_g_mean_terms(void)
@@ -389,6 +403,7 @@ int main(void)
     RUN(test_g_all_causal_seeded);
     RUN(test_g_vel);
     RUN(test_g_all_vel_seeded);
+    RUN(test_g_speed);
     RUN(test_g_mean_terms);
     RUN(test_g_all_noise);
     RUN(test_g_anchored);

@@ -14,7 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define EV_MAX_ROWS 16
+#define EV_MAX_ROWS 17
 
 typedef struct ev_acc {
     double afd, mpjpe, bone, jitter; /* sums over windows */
@@ -48,11 +48,18 @@ typedef struct ev_run {
 
 /* Baselines: the first three see A only (fair against zero-start models),
  * the next three are also given B's first pose (fair against seeded ones). */
-enum { ROW_MEAN, ROW_NN, ROW_NN_SEQ, ROW_STILL, ROW_NN_SEEDED, ROW_NN_SEQ_SEEDED, ROW_REAL, N_BASE };
+enum {
+    ROW_MEAN, ROW_NN, ROW_NN_SEQ, ROW_STILL, ROW_NN_SEEDED, ROW_NN_SEQ_SEEDED, ROW_REAL,
+    ROW_REAL_SMOOTH, /* a reference: how a noiseless copy of real B scores */
+    N_BASE
+};
 static const char *base_names[N_BASE] = {"mean pose",         "nearest neighbour",
                                          "nn sequence",       "zero velocity",
                                          "seeded nn",         "seeded nn sequence",
-                                         "real B"};
+                                         "real B",            "real B smoothed"};
+/* The smoothed reference's Gaussian, in frames: 2 frames at 30 Hz (67 ms)
+ * takes out the Kinect's frame-to-frame noise and keeps a hand's wave. */
+#define EV_SMOOTH_SIGMA 2.0
 
 static void fold_path(const char *pattern, int k, char *out, size_t n)
 {
@@ -287,6 +294,7 @@ static int eval_fold(ev_run *r, int k, char *err, size_t errlen)
     BASELINE(ROW_STILL, (rg_baseline_still(&test, pred), 0));
     BASELINE(ROW_NN_SEEDED, rg_baseline_nn_seeded(&train, &test, pred, err, errlen));
     BASELINE(ROW_NN_SEQ_SEEDED, rg_baseline_nn_seq(&dense, &test, 1, pred, err, errlen));
+    BASELINE(ROW_REAL_SMOOTH, (rg_baseline_smoothed(&test, EV_SMOOTH_SIGMA, pred), 0));
 #undef BASELINE
     score(&r->rows[ROW_REAL], &test, s, test.b, NULL, 0, ref, N);
     RECOGNIZE(&r->rows[ROW_REAL], test.b);

@@ -121,7 +121,7 @@ static int parse_terms(const char *s, int *terms, char *err, size_t errlen)
         int bit;
     } t[] = {{"adv", RG_TERM_ADV}, {"cls", RG_TERM_CLS}, {"bone", RG_TERM_SKL},
              {"con", RG_TERM_CON}, {"l1", RG_TERM_L1},   {"vel", RG_TERM_VEL},
-             {"att", RG_TERM_ATT}};
+             {"speed", RG_TERM_SPD}, {"att", RG_TERM_ATT}};
     char buf[128];
     snprintf(buf, sizeof buf, "%s", s);
     *terms = 0;
@@ -133,7 +133,7 @@ static int parse_terms(const char *s, int *terms, char *err, size_t errlen)
                 break;
         if (i == sizeof t / sizeof t[0])
             return rg_fail(err, errlen,
-                           "--terms: unknown term %s (adv, cls, bone, con, l1, vel, att)", tok);
+                           "--terms: unknown term %s (adv, cls, bone, con, l1, vel, speed, att)", tok);
         *terms |= t[i].bit;
     }
     return *terms ? 0 : rg_fail(err, errlen, "--terms: no term given");
@@ -176,10 +176,15 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         opts_double(o, "--beta", 0, 1e6, &r->to.beta) ||
         opts_double(o, "--gamma", 0, 1e6, &r->to.gamma) ||
         opts_double(o, "--vel", 0, 1e6, &r->to.vel) ||
+        opts_double(o, "--speed", 0, 1e6, &r->to.speed) ||
+        opts_int(o, "--speed-lag", 1, 4096, &r->to.speed_lag) ||
         opts_double(o, "--teacher", 0, 1, &r->teacher) ||
         opts_double(o, "--guide", 0, 1e6, &r->to.guide) ||
         opts_double(o, "--guide-width", 0.01, 10, &r->to.guide_width))
         return rg_fail(err, errlen, "bad option");
+    if (r->to.speed_lag >= r->window)
+        return rg_fail(err, errlen, "--speed-lag %d: expected 1 to %d (--window %d)", r->to.speed_lag,
+                       r->window - 1, r->window);
     if (r->holdout && r->holdout == r->val_subject)
         return rg_fail(err, errlen, "--val %d is the --holdout subject; choose another", r->val_subject);
     if (parse_word("--lr-schedule", opts_get(o, "--lr-schedule"), schedules, 2, &r->lr_schedule, err,
@@ -199,6 +204,8 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         return -1;
     if (r->to.vel > 0)
         r->to.terms |= RG_TERM_VEL;
+    if (r->to.speed > 0)
+        r->to.terms |= RG_TERM_SPD;
     if (r->to.guide > 0)
         r->to.terms |= RG_TERM_ATT;
     return 0;
@@ -290,14 +297,14 @@ static int train_epoch(train_run *r, rg_losses *mean, char *err, size_t errlen)
         }
         mean->d_adv += l.d_adv, mean->d_cls += l.d_cls, mean->total_d += l.total_d;
         mean->g_adv += l.g_adv, mean->g_cls += l.g_cls, mean->skl += l.skl;
-        mean->con += l.con, mean->l1 += l.l1, mean->vel += l.vel, mean->att += l.att;
+        mean->con += l.con, mean->l1 += l.l1, mean->vel += l.vel, mean->spd += l.spd, mean->att += l.att;
         mean->total_g += l.total_g;
     }
     if (batches) {
         double k = 1.0 / batches;
         mean->d_adv *= k, mean->d_cls *= k, mean->total_d *= k, mean->g_adv *= k;
         mean->g_cls *= k, mean->skl *= k, mean->con *= k, mean->l1 *= k, mean->vel *= k;
-        mean->att *= k;
+        mean->spd *= k, mean->att *= k;
         mean->total_g *= k;
     }
     rc = 0;
@@ -336,6 +343,8 @@ static void progress(const train_run *r, int epoch, double lr, const rg_losses *
             l->skl, l->con, l->l1);
     if (r->to.terms & RG_TERM_VEL)
         fprintf(stderr, " vel %.4f", l->vel);
+    if (r->to.terms & RG_TERM_SPD)
+        fprintf(stderr, " speed %.4f", l->spd);
     if (r->to.terms & RG_TERM_ATT)
         fprintf(stderr, " att %.4f", l->att);
     fprintf(stderr, ")  ");
@@ -393,7 +402,7 @@ static void curve_line(const train_run *r, int epoch, double lr, double secs, co
         double v;
     } t[] = {{"l_d", l->total_d}, {"d_adv", l->d_adv}, {"d_cls", l->d_cls}, {"l_g", l->total_g},
              {"g_adv", l->g_adv}, {"g_cls", l->g_cls}, {"bone", l->skl},    {"con", l->con},
-             {"l1", l->l1},       {"vel", l->vel},     {"att", l->att}};
+             {"l1", l->l1},       {"vel", l->vel},     {"speed", l->spd}, {"att", l->att}};
     for (size_t i = 0; i < sizeof t / sizeof t[0]; i++) {
         fputs(", ", f);
         json_num(f, t[i].k, t[i].v);
@@ -727,6 +736,9 @@ int cmd_train(int argc, char **argv)
         {"--beta", NULL, "B", "0.01", "weight of the continuity loss", NULL},
         {"--gamma", NULL, "G", "1", "weight of the L1 loss", NULL},
         {"--vel", NULL, "W", "0", "weight of the velocity loss (L1 on first differences; 0: off)", NULL},
+        {"--speed", NULL, "W", "0",
+         "weight of the speed loss (L1 on each joint's speed, whichever way it moves; 0: off)", NULL},
+        {"--speed-lag", NULL, "N", "1", "frames the speed loss measures a speed over", NULL},
         {"--guide", NULL, "W", "0",
          "weight of the guided-attention term (attention far from the concurrent actor frame costs; 0: off)",
          NULL},
@@ -737,7 +749,7 @@ int cmd_train(int argc, char **argv)
          NULL},
         {"--reduce", NULL, "sum|mean", "sum",
          "reconstruction terms summed over a window (docs/model.md §5) or divided by their count", NULL},
-        {"--terms", NULL, "LIST", "adv,cls,bone,con,l1", "loss terms in use (ablations; vel: --vel)", NULL},
+        {"--terms", NULL, "LIST", "adv,cls,bone,con,l1", "loss terms in use (ablations; vel: --vel, speed: --speed)", NULL},
         TOOL_AUGMENT_OPT,
         {"--actor-noise", NULL, "M", NULL, "std of the actor noise in metres (augment noise: 0.01)", NULL},
         {"--window", NULL, "T", "40", "frames per training window", NULL},
