@@ -48,6 +48,12 @@ def test_short_evaluation_on_real_hh(tmp_path):
         assert set(rows[name]["classes"]) == {"waving", "shaking", "rocket", "parachute"}
     assert rows["zero velocity"]["overall"]["jitter_mm"] == 0
     assert rows["real B"]["overall"]["afd_m"] == 0
+    # the smoothed real reaction: centimetres from the truth, but without the
+    # sensor's tremble it moves more slowly frame to frame, and jitters less
+    smooth = rows["real B smoothed"]["overall"]
+    assert 0 < smooth["afd_m"] < 0.05
+    assert 0.3 < smooth["hand_ratio"] < smooth["slow_hand_ratio"] < 1
+    assert smooth["jitter_ratio"] < 0.5
     # the nearest neighbour is a real baseline: better than the mean pose
     assert rows["nearest neighbour"]["overall"]["afd_m"] < rows["mean pose"]["overall"]["afd_m"]
 
