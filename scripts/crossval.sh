@@ -3,11 +3,12 @@
 # docs/results.md.  Real data is read from ../shared/data in place.
 #
 #   scripts/crossval.sh [RUNS_DIR]            (default runs/)
-#   STAGES="cv levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
+#   STAGES="cv study levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
 #
 # Stages:
 #   cv      the three shipped recipes on the five leave-one-pair-out folds (at
 #           half the windows, to fit two cores: CV_STRIDE, CV_EPOCHS)
+#   study   the speed term at full size on fold 5 (this session's recipe study)
 #   levers  each lever of the motion work alone, at a smaller size, on the five folds
 #   cls     the recognition classifier (docs/model.md §6) per fold, augmented
 #   ship    the shipped models on all five pairs, and the shipped classifier
@@ -30,7 +31,7 @@ CV_STRIDE=${CV_STRIDE:-10}
 CLS_EPOCHS=${CLS_EPOCHS:-20}
 THREADS=${THREADS:-1}
 JOBS=${JOBS:-2}
-STAGES=${STAGES:-"cv levers cls ship eval plot"}
+STAGES=${STAGES:-"cv study levers cls ship eval plot"}
 TOOL=${TOOL:-build/reactgan}
 PY=${PYTHON:-/usr/bin/python3}
 mkdir -p "$RUNS"
@@ -42,11 +43,14 @@ mkdir -p "$RUNS"
 # test fold is looked at to choose it.
 SIZES="--he 60 --ha 300 --hd 300 --hdisc 64"
 COMMON="--format hh --seed 1 --checkpoint-every 10 --keep last --lr-schedule cosine"
+# The speed term (--speed 3 --speed-lag 5, over 1/6 s) is in every recipe
+# since the fold-5 study below (docs/results.md, "The speed term").
+SPEED="--speed 3 --speed-lag 5"
 declare -A RECIPE=(
-    [hh8]="$SIZES --lr 0.01 --guide 5"
-    [hh8-seeded]="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
-    [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
-    [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
+    [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED"
+    [hh8-seeded]="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
+    [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
+    [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3 $SPEED"
 )
 SHIPPED=(hh8 hh8-seeded hh8-online hh8-sampled)
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
@@ -84,6 +88,21 @@ LEVERS=(z_ref z_cosine z_guide z_vel z_swap_warp z_mirror z_mean_terms z_teacher
         s_ref s_cosine s_anchored s_vel s_guide s_swap_warp s_mean_terms s_teacher s_best_val)
 # LEVER_SET="z_ref z_guide" runs some of them (two invocations can share the list)
 read -r -a LEVER_RUN <<< "${LEVER_SET:-${LEVERS[*]}}"
+
+# The speed study: full size, the folds' settings (CV_EPOCHS at CV_STRIDE),
+# on fold 5 only (trained on pairs 1-4).  Each row is a shipped recipe of
+# last session with the speed term added (--speed W --speed-lag L); the
+# shipped recipes' own fold-5 runs of the cv stage are the references.
+SEEDED_REF="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
+declare -A STUDY=(
+    [s_speed1]="$SEEDED_REF --speed 1"
+    [s_speed3]="$SEEDED_REF --speed 3"
+    [s_speed3_lag5]="$SEEDED_REF --speed 3 --speed-lag 5"
+    [s_speed3_lag5_lr3]="${SEEDED_REF/--lr 0.001/--lr 0.003} --speed 3 --speed-lag 5"
+    [s_speed10_lag5]="$SEEDED_REF --speed 10 --speed-lag 5"
+    [z_speed3_lag5]="$SIZES --lr 0.01 --guide 5 --speed 3 --speed-lag 5"
+)
+STUDIES=(s_speed1 s_speed3 s_speed3_lag5 s_speed3_lag5_lr3 s_speed10_lag5 z_speed3_lag5)
 
 # ---- running ----------------------------------------------------------------
 now() { date +%s; }
@@ -124,6 +143,16 @@ if [[ " $STAGES " == *" cv "* ]]; then
             pool train "$c" "$k" "$RUNS/$c/fold$k.safetensors" "$CV_EPOCHS" ${RECIPE[$c]} \
                 --stride "$CV_STRIDE"
         done
+    done
+    wait
+fi
+
+if [[ " $STAGES " == *" study "* ]]; then
+    for c in "${STUDIES[@]}"; do
+        mkdir -p "$RUNS/study/$c"
+        # shellcheck disable=SC2086
+        pool train "$c" 5 "$RUNS/study/$c/fold5.safetensors" "$CV_EPOCHS" ${STUDY[$c]} \
+            --stride "$CV_STRIDE"
     done
     wait
 fi

@@ -56,6 +56,20 @@ def test_short_evaluation_on_real_hh(tmp_path):
     assert smooth["jitter_ratio"] < 0.5
     # the nearest neighbour is a real baseline: better than the mean pose
     assert rows["nearest neighbour"]["overall"]["afd_m"] < rows["mean pose"]["overall"]["afd_m"]
+    # the hand-trace picture of docs/results.md, from the same fold's model
+    png = tmp_path / "hands.png"
+    p = subprocess.run(["/usr/bin/python3", str(ROOT / "scripts" / "plot_hands.py"), "--data",
+                        str(data), "--class", "shaking", "--pair", "5", "--first", "10",
+                        "--models", f"gen={runs}/fold{{k}}.safetensors",
+                        "--tool", str(TOOL), "-o", str(png)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = subprocess.run(["/usr/bin/python3", str(ROOT / "scripts" / "plot_hands.py"), "--data",
+                          str(data), "--class", "shaking", "--pair", "5", "--first", "5000",
+                          "--models", f"gen={runs}/fold5.safetensors", "-o", str(png)],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "the window ends at 5040" in bad.stderr
 
 
 SHIPPED = ["hh8", "hh8-seeded", "hh8-online", "hh8-sampled", "sbu15-synth"]
