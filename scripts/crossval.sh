@@ -43,16 +43,19 @@ mkdir -p "$RUNS"
 # test fold is looked at to choose it.
 SIZES="--he 60 --ha 300 --hd 300 --hdisc 64"
 COMMON="--format hh --seed 1 --checkpoint-every 10 --keep last --lr-schedule cosine"
-# The speed term (--speed 3 --speed-lag 5, over 1/6 s) is in every recipe
-# since the fold-5 study below (docs/results.md, "The speed term").
+# The speed term (--speed 3 --speed-lag 5, over 1/6 s) is in the three
+# deterministic recipes since the fold-5 study below (docs/results.md, "The
+# speed term").  hh8-sampled is last session's recipe: its folds take 3-4x
+# as long, and there was no room to retrain it with the term.
 SPEED="--speed 3 --speed-lag 5"
 declare -A RECIPE=(
     [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED"
     [hh8-seeded]="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
     [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
-    [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3 $SPEED"
+    [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
 )
-SHIPPED=(hh8 hh8-seeded hh8-online hh8-sampled)
+# The models the ship stage trains (SHIP_RECIPES="..." to choose)
+read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
 read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
@@ -101,8 +104,10 @@ declare -A STUDY=(
     [s_speed3_lag5_lr3]="${SEEDED_REF/--lr 0.001/--lr 0.003} --speed 3 --speed-lag 5"
     [s_speed10_lag5]="$SEEDED_REF --speed 10 --speed-lag 5"
     [z_speed3_lag5]="$SIZES --lr 0.01 --guide 5 --speed 3 --speed-lag 5"
+    [z_speed3_lag5_vel1]="$SIZES --lr 0.01 --guide 5 --speed 3 --speed-lag 5 --vel 1"
 )
-STUDIES=(s_speed1 s_speed3 s_speed3_lag5 s_speed3_lag5_lr3 s_speed10_lag5 z_speed3_lag5)
+STUDIES=(s_speed1 s_speed3 s_speed3_lag5 s_speed3_lag5_lr3 s_speed10_lag5 z_speed3_lag5
+         z_speed3_lag5_vel1)
 
 # ---- running ----------------------------------------------------------------
 now() { date +%s; }
