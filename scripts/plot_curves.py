@@ -56,7 +56,8 @@ def kept_epoch(rows):
 def draw(rows, name, axes):
     ax_loss, ax_afd, ax_motion = axes
     for key, label in [("l_d", "L_D"), ("g_adv", "adv"), ("g_cls", "cls"), ("bone", "bone"),
-                       ("con", "con"), ("l1", "L1"), ("vel", "vel")]:
+                       ("con", "con"), ("l1", "L1"), ("vel", "vel"), ("speed", "speed"),
+                       ("att", "att")]:
         xs, ys = series(rows, key)
         if ys and max(abs(y) for y in ys) > 0:
             ax_loss.plot(xs, ys, label=label, lw=1)
