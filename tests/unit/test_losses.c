@@ -86,6 +86,35 @@ static void test_l1(void)
     CHECK_NEAR(dx[2], 0.5, 1e-6);
 }
 
+/* The speed term sees only how fast a joint moves: a reaction that moves
+ * each joint by (3, 4, 0) per frame where the target moves it by (0, 0, 5)
+ * -- the same speed, another direction -- costs nothing; a still one pays
+ * the target's speed, 5 per joint and frame; over a lag of 2 frames the
+ * speeds double.  The gradient of a joint that moves too fast points along
+ * its motion. */
+static void test_speed(void)
+{
+    rg_dims d = hh_dims();
+    enum { T = 4, J = 8 };
+    rg_real x[T * 24], y[T * 24], still[T * 24] = {0}, dx[T * 24] = {0};
+    for (int t = 0; t < T; t++)
+        for (int j = 0; j < J; j++) {
+            rg_real *xt = x + t * 24 + 3 * j, *yt = y + t * 24 + 3 * j;
+            xt[0] = (rg_real)(3 * t), xt[1] = (rg_real)(4 * t), xt[2] = 0;
+            yt[0] = 0, yt[1] = 0, yt[2] = (rg_real)(5 * t);
+        }
+    CHECK_NEAR(loss_speed(&d, 1, T, 1, x, y, 1, NULL), 0, 1e-9);
+    CHECK_NEAR(loss_speed(&d, 1, T, 1, still, y, 1, NULL), (T - 1) * J * 5.0, 1e-4);
+    CHECK_NEAR(loss_speed(&d, 1, T, 2, still, y, 1, NULL), (T - 2) * J * 10.0, 1e-4);
+    /* twice the target's speed: d/dx_t = +direction of motion (0.6, 0.8, 0) */
+    for (int i = 0; i < T * 24; i++)
+        x[i] *= 2;
+    CHECK_NEAR(loss_speed(&d, 1, T, 1, x, y, 1, dx), (T - 1) * J * 5.0, 1e-4);
+    CHECK_NEAR(dx[0], -0.6, 1e-6); /* frame 0 is only ever the earlier end */
+    CHECK_NEAR(dx[24], 0, 1e-6);   /* frame 1: +0.6 from (1, 0), -0.6 from (2, 1) */
+    CHECK_NEAR(dx[(T - 1) * 24 + 1], 0.8, 1e-6);
+}
+
 int main(void)
 {
     RUN(test_bce);
@@ -93,5 +122,6 @@ int main(void)
     RUN(test_bone);
     RUN(test_continuity);
     RUN(test_l1);
+    RUN(test_speed);
     TEST_END();
 }
