@@ -266,6 +266,29 @@ static void test_nn_baselines(void)
     CHECK_NEAR(pred[1 * D + 3], 100 + 1 + 0.3, 1e-5);
 }
 
+/* The smoothed reference: a constant pose stays itself, a ramp keeps its
+ * value where the Gaussian fits in the window (it is symmetric), and at the
+ * window's first frame the one-sided weights pull towards the later frames
+ * by exactly their weighted mean. */
+static void test_smoothed_reference(void)
+{
+    enum { T = 20, D = 24 };
+    rg_real b[T * D], a[T * D] = {0}, pred[T * D];
+    int lab[1] = {0}, seq[1] = {0}, st[1] = {0};
+    for (int i = 0; i < T * D; i++)
+        b[i] = (rg_real)((i % D) == 0 ? i / D : 3); /* value 0 ramps, the rest constant */
+    rg_windows test = {1, T, D, a, b, lab, seq, st};
+    rg_baseline_smoothed(&test, 2.0, pred);
+    CHECK_NEAR(pred[5 * D + 1], 3, 1e-6);
+    CHECK_NEAR(pred[10 * D], 10, 1e-5);
+    double num = 0, den = 0; /* frame 0: frames 0..6 weighted by exp(-s^2/8) */
+    for (int s = 0; s <= 6; s++) {
+        num += s * exp(-s * s / 8.0);
+        den += exp(-s * s / 8.0);
+    }
+    CHECK_NEAR(pred[0], num / den, 1e-5);
+}
+
 int main(void)
 {
     RUN(test_speed_and_hands);
@@ -274,5 +297,6 @@ int main(void)
     RUN(test_mirror_map);
     RUN(test_window_transforms);
     RUN(test_nn_baselines);
+    RUN(test_smoothed_reference);
     TEST_END();
 }
