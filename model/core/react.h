@@ -240,6 +240,21 @@ RG_API rg_workspace *rg_workspace_new(const rg_model *m, int max_batch, int max_
 RG_API rg_workspace *rg_workspace_new_ex(const rg_model *m, int max_batch, int max_frames,
                                          rg_status *status, char *err, size_t errlen);
 RG_API void rg_workspace_free(rg_workspace *ws);
+/* Intra-op threads of the workspace's sequences (`--intra-threads`,
+ * docs/performance.md "Step 4"): 1 (the default) runs everything on the
+ * calling thread; 2 starts one helper thread, owned by the workspace, that
+ * takes half of each decoder step's W_d and W_hh products (by output rows)
+ * and half of the encoder's parts, for a lower latency of one sequence at
+ * the cost of a second core.  Results are bit for bit those of 1 thread
+ * (the split leaves every sum's order unchanged).  f32 batches of more
+ * than 4 sequences keep their decoder products on one thread.  The helper
+ * spins briefly after each step, then blocks: an idle workspace uses no
+ * CPU.  RG_EINVAL for another n (or no workspace), RG_ENOMEM or
+ * RG_EINTERNAL if the thread cannot be made (the workspace then stays at
+ * 1).  Not while the workspace is in use; 1 again stops the helper. */
+RG_API rg_status rg_workspace_set_intra_threads(rg_workspace *ws, int n, char *err,
+                                                size_t errlen);
+RG_API int rg_workspace_intra_threads(const rg_workspace *ws);
 
 enum { RG_WANT_CLASSES = 1, RG_WANT_ATTENTION = 2 };
 

@@ -20,6 +20,7 @@ struct rg_workspace {
     rg_real *x0;  /* [B][D] */
     rg_real *z;   /* [B][Z] noise (noise models) */
     rg_real *mem; /* the one allocation behind all of the above */
+    rg_par *par;  /* the helper of --intra-threads 2, or NULL */
 };
 
 rg_workspace *rg_workspace_new(const rg_model *m, int max_batch, int max_frames)
@@ -90,9 +91,28 @@ void rg_workspace_free(rg_workspace *ws)
 {
     if (!ws)
         return;
+    rg_par_free(ws->par);
     free(ws->mem);
     free(ws);
 }
+
+rg_status rg_workspace_set_intra_threads(rg_workspace *ws, int n, char *err, size_t errlen)
+{
+    if (!ws)
+        return rg_fail(err, errlen, "intra-op threads: no workspace");
+    if (n != 1 && n != 2)
+        return rg_fail(err, errlen, "intra-op threads: %d, expected 1 or 2", n);
+    if ((n == 2) == (ws->par != NULL))
+        return RG_OK;
+    if (n == 1) {
+        rg_par_free(ws->par);
+        ws->par = NULL;
+        return RG_OK;
+    }
+    return rg_par_new(&ws->par, err, errlen);
+}
+
+int rg_workspace_intra_threads(const rg_workspace *ws) { return ws && ws->par ? 2 : 1; }
 
 void rg_reaction_free(rg_reaction *r)
 {
@@ -244,6 +264,7 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
     for (int i = 0; d->nz && i < n; i++)
         rg_noise_from_seed(seeds ? seeds[i] : 0, d->nz, ws->z + (size_t)i * d->nz);
     ws->g.bf16 = m->precision == RG_PRECISION_BF16 ? &m->bf16 : NULL;
+    ws->g.par = ws->par;
     gen_forward(w, d, &ws->g, n, T, ws->xa, seeded ? ws->x0 : NULL, d->nz ? ws->z : NULL, causal);
     if (want & RG_WANT_CLASSES)
         disc_forward(w, d, &ws->dsc, n, T, ws->g.xhat);

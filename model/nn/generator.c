@@ -92,6 +92,53 @@ static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_a
     }
 }
 
+/* One decoder step's products of h_{t-1} split over a team (gen_acts.par):
+ * first q = W_d h_{t-1}, then, once the gates hold their input part,
+ * z += W_hh h_{t-1}; each by output rows, each part the same call as the
+ * whole product on fewer rows (beta and all), the cut a multiple of 4 so
+ * that a four-rows-at-a-time GEMV puts each row in the same group.  A row's
+ * sum is then made exactly as in one call.  (Computing W_hh h_{t-1} apart,
+ * alongside q, and adding it to z later would save a join per step, but it
+ * is not the same sum: OpenBLAS adds a row's k tail straight into y when K
+ * is not a multiple of 4, the bf16 GEMV each 512-value chunk.)  Part 0,
+ * the caller, takes the first rows. */
+typedef struct dec_rows {
+    const rg_real *w32; /* [N][K], or NULL */
+    const rg_bf16 *w16; /* the same in bf16, when the model has it */
+    int B, N, K, beta;
+    const rg_real *x;   /* [B][K] */
+    rg_real *y;         /* [B][N] */
+} dec_rows;
+
+static void dec_rows_part(void *arg, int part)
+{
+    const dec_rows *s = arg;
+    int cut = (s->N / 2) & ~3, r0 = part ? cut : 0, r1 = part ? s->N : cut;
+    if (r1 <= r0)
+        return;
+    if (s->w16)
+        rg_matmul_xwt_bf16(s->B, r1 - r0, s->K, s->x, s->K, s->w16 + (size_t)r0 * s->K,
+                           s->beta, s->y + r0, s->N);
+    else
+        rg_matmul_xwt(s->B, r1 - r0, s->K, s->x, s->K, s->w32 + (size_t)r0 * s->K,
+                      (rg_real)s->beta, s->y + r0, s->N);
+}
+
+static void split_xwt(rg_par *par, const rg_real *w32, const rg_bf16 *w16, int B, int N, int K,
+                      const rg_real *x, int beta, rg_real *y)
+{
+    dec_rows s = {w16 ? NULL : w32, w16, B, N, K, beta, x, y};
+    rg_par_run(par, dec_rows_part, &s);
+}
+
+/* Whether this step's products split: f32 only where they are GEMVs (B <=
+ * RG_GEMV_MAX_ROWS: SGEMM's blocking of a part of the columns is not
+ * promised to sum as the whole does); bf16 is a GEMV at every B. */
+static int dec_split(const gen_acts *a, int B)
+{
+    return a->par && (a->bf16 || B <= RG_GEMV_MAX_ROWS);
+}
+
 static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
                             int causal)
 {
@@ -116,7 +163,11 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             }
             x_prev = a->xin;
         }
-        if (h_prev && a->bf16)
+        const int split = h_prev && dec_split(a, B);
+        if (split)
+            split_xwt(a->par, w->att_wd, a->bf16 ? a->bf16->att_wd : NULL, B, Ha, Hd, h_prev, 0,
+                      q);
+        else if (h_prev && a->bf16)
             rg_matmul_xwt_bf16(B, Ha, Hd, h_prev, Hd, a->bf16->att_wd, 0, q, Ha);
         else if (h_prev)
             rg_matmul_xwt(B, Ha, Hd, h_prev, Hd, w->att_wd, 0, q, Ha);
@@ -135,7 +186,12 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             for (size_t i = 0; i < (size_t)B * G; i++)
                 z[i] += a->zg[i];
         const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
-        if (a->bf16)
+        if (split) { /* z += W_hh h_prev over the team, then the cell alone */
+            split_xwt(a->par, w->dec.w_hh, a->bf16 ? a->bf16->dec_whh : NULL, B, G, Hd, h_prev,
+                      1, z);
+            lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
+                              a->dec_h + row * Hd, Hd);
+        } else if (a->bf16)
             lstm_step_forward_bf16(a->bf16->dec_whh, Hd, B, z, h_prev, Hd, c_prev,
                                    a->dec_c + row * Hd, a->dec_h + row * Hd, Hd);
         else
@@ -152,6 +208,24 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             for (size_t i = 0; i < (size_t)B * D; i++)
                 x[i] += a->x0[i];
     }
+}
+
+/* The encoder's parts are independent LSTMs: over a team, part k runs on
+ * thread k % 2, each exactly as alone (they write disjoint columns of
+ * henc).  hh8's parts differ in size; alternating is near enough. */
+typedef struct enc_parts {
+    const rg_weights *w;
+    const rg_dims *d;
+    gen_acts *a;
+    int B, T;
+    const rg_real *xa;
+} enc_parts;
+
+static void enc_parts_run(void *arg, int part)
+{
+    const enc_parts *e = arg;
+    for (int k = part; k < e->d->K; k += 2)
+        encoder_part_forward(&e->w->enc[k], e->d, e->a, k, e->B, e->T, e->xa);
 }
 
 /* zg = W_z z for every window: the noise's share of the decoder's gates,
@@ -172,8 +246,13 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
 {
     if (d->nz)
         noise_forward(w, d, a, B, z);
-    for (int k = 0; k < d->K; k++)
-        encoder_part_forward(&w->enc[k], d, a, k, B, T, xa);
+    if (a->par) {
+        rg_par_warm(a->par);
+        enc_parts ep = {w, d, a, B, T, xa};
+        rg_par_run(a->par, enc_parts_run, &ep);
+    } else
+        for (int k = 0; k < d->K; k++)
+            encoder_part_forward(&w->enc[k], d, a, k, B, T, xa);
     size_t tb = (size_t)T * B;
     for (size_t r = 0; r < tb; r++)
         memcpy(a->keys + r * d->ha, w->att_b, (size_t)d->ha * sizeof *a->keys);

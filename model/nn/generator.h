@@ -6,6 +6,7 @@
 #define RG_GENERATOR_H
 
 #include "model.h"
+#include "par.h"
 
 /* Activations of one forward pass, kept for the backward pass. */
 typedef struct gen_acts {
@@ -36,6 +37,12 @@ typedef struct gen_acts {
      * the decoder's W_hh and W_d products read these copies.  Bound as
      * NULL, which training never changes. */
     const rg_bf16_weights *bf16;
+    /* Inference over two threads (react.c sets it from the workspace,
+     * rg_workspace_set_intra_threads): when not NULL, the encoders' parts
+     * and each decoder step's W_d and W_hh products are split between the
+     * caller and par's helper, by output rows, so results are bit for bit
+     * those of one thread.  Bound as NULL, which training never changes. */
+    rg_par *par;
     rg_real *xin;                     /* [B][D] this step's decoder input pose */
 } gen_acts;
 
