@@ -1,4 +1,5 @@
 /* par.c -- the two-thread team of par.h. */
+#define _GNU_SOURCE /* pthread_setaffinity_np, sched_getcpu, CPU_SET */
 #include "par.h"
 #include "base.h"
 
@@ -23,6 +24,9 @@ struct rg_par {
     _Alignas(64) atomic_uint go;  /* tasks published by the caller */
     _Alignas(64) atomic_uint done; /* tasks the helper has finished */
     _Alignas(64) atomic_int sleeping; /* the helper is (about to be) blocked on go */
+    /* the last task whose part 1 someone took: the helper, or the caller
+     * when the helper had not started it by the time part 0 was done */
+    atomic_uint taken;
     /* the task: written before go's release store, read after its acquire */
     rg_par_fn fn;
     void *arg;
@@ -106,6 +110,12 @@ static void *helper_main(void *arg)
         seen = helper_wait(p, seen);
         if (p->quit)
             return NULL;
+        /* go moves only once the last task is over (its part 1 run by us,
+         * and joined, or taken by the caller), so seen - 1 is in taken
+         * unless the caller took this one too: then fn is not ours to read */
+        unsigned prev = seen - 1;
+        if (!atomic_compare_exchange_strong(&p->taken, &prev, seen))
+            continue;
         if (p->fn)
             p->fn(p->arg, 1);
         atomic_store_explicit(&p->done, seen, memory_order_release);
@@ -125,29 +135,67 @@ static unsigned publish(rg_par *p, rg_par_fn fn, void *arg)
     return s;
 }
 
-/* Waits for the helper's part.  Past a few thousand spins the helper is
- * likely off its core (a loaded machine): yield, so that it may run here. */
+/* Waits for the helper's part.  Past a few hundred spins (~10 us, longer
+ * than a step's half) the helper is likely off its core, or on this one:
+ * yield, so that it may run. */
 static void join(rg_par *p, unsigned s)
 {
     for (unsigned i = 1; atomic_load_explicit(&p->done, memory_order_acquire) != s; i++) {
-        if ((i & 4095) == 0)
+        if ((i & 255) == 0)
             sched_yield();
         else
             cpu_relax();
     }
 }
 
+/* Part 1 is the helper's if it claims it first; when it has not by the
+ * time part 0 is done (off its core on a loaded machine, or still waking),
+ * the caller runs it itself rather than wait: the same code on the same
+ * rows, so the results are the same either way. */
 void rg_par_run(rg_par *p, rg_par_fn fn, void *arg)
 {
     unsigned s = publish(p, fn, arg);
     fn(arg, 0);
-    join(p, s);
+    unsigned prev = s - 1;
+    if (atomic_compare_exchange_strong(&p->taken, &prev, s))
+        fn(arg, 1);
+    else
+        join(p, s);
 }
 
 void rg_par_warm(rg_par *p)
 {
     if (atomic_load(&p->sleeping))
         wake_word(&p->go);
+}
+
+/* Keeps the helper off the caller's current CPU.  Unpinned, a helper
+ * woken on a machine whose cores are all busy is placed beside its waker
+ * (wake-affine) and, spinning, is never balanced away: measured here, both
+ * threads then shared one core and a sequence took 20 ms instead of 1.6.
+ * The caller stays free to move.  A failure leaves the helper unpinned,
+ * which is correct, only slower. */
+static void pin_away(pthread_t th)
+{
+#ifdef __linux__
+    cpu_set_t allowed, one;
+    int here = sched_getcpu();
+    if (here < 0 || sched_getaffinity(0, sizeof allowed, &allowed) != 0 ||
+        CPU_COUNT(&allowed) < 2)
+        return;
+    for (int k = 1; k < CPU_SETSIZE; k++) {
+        int c = (here + k) % CPU_SETSIZE;
+        if (!CPU_ISSET(c, &allowed))
+            continue;
+        CPU_ZERO(&one);
+        CPU_SET(c, &one);
+        if (pthread_setaffinity_np(th, sizeof one, &one) != 0)
+            return;
+        return;
+    }
+#else
+    (void)th;
+#endif
 }
 
 rg_status rg_par_new(rg_par **out, char *err, size_t errlen)
@@ -160,12 +208,14 @@ rg_status rg_par_new(rg_par **out, char *err, size_t errlen)
     atomic_init(&p->go, 0);
     atomic_init(&p->done, 0);
     atomic_init(&p->sleeping, 0);
+    atomic_init(&p->taken, 0);
     int rc = pthread_create(&p->thread, NULL, helper_main, p);
     if (rc != 0) {
         free(p);
         return rg_errorf(err, errlen, RG_EINTERNAL, "intra-op thread: pthread_create: %s",
                          strerror(rc));
     }
+    pin_away(p->thread);
     *out = p;
     return RG_OK;
 }

@@ -139,17 +139,40 @@ static int dec_split(const gen_acts *a, int B)
     return a->par && (a->bf16 || B <= RG_GEMV_MAX_ROWS);
 }
 
+/* The once-per-sequence blocks of decoder_input_few: enc_proj and wx_t. */
+static void decoder_prep(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T)
+{
+    const int D = d->D, E = d->E, U = D + E, G = 4 * d->hd;
+    rg_gemm(0, 1, T * B, G, E, 1, a->henc, E, w->dec.w_ih + D, U, 0, a->enc_proj, G);
+    for (int j = 0; j < G; j++)
+        for (int i = 0; i < D; i++)
+            a->wx_t[(size_t)i * G + j] = w->dec.w_ih[(size_t)j * U + i];
+}
+
+/* A step's attention scores over a team: key s's score is one kernel call
+ * of its own, so any cut of the keys gives the same scores; the softmax and
+ * the context then run on the caller (att_softmax_context). */
+typedef struct att_split {
+    const att_dims *ad;
+    const rg_real *keys, *q, *v;
+    rg_real *alpha;
+} att_split;
+
+static void att_split_part(void *arg, int part)
+{
+    const att_split *s = arg;
+    int cut = s->ad->S / 2;
+    att_scores(s->ad, s->keys, s->q, s->v, s->alpha, part ? cut : 0, part ? s->ad->S : cut);
+}
+
+/* prepped: decoder_prep already ran (gen_forward, beside the keys). */
 static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
-                            int causal)
+                            int causal, int prepped)
 {
     const int D = d->D, E = d->E, U = D + E, Hd = d->hd, Ha = d->ha, G = 4 * Hd;
     const int few = B <= RG_GEMV_MAX_ROWS;
-    if (few) {
-        rg_gemm(0, 1, T * B, G, E, 1, a->henc, E, w->dec.w_ih + D, U, 0, a->enc_proj, G);
-        for (int j = 0; j < G; j++)
-            for (int i = 0; i < D; i++)
-                a->wx_t[(size_t)i * G + j] = w->dec.w_ih[(size_t)j * U + i];
-    }
+    if (few && !prepped)
+        decoder_prep(w, d, a, B, T);
     for (int t = 0; t < T; t++) {
         size_t row = (size_t)t * B;
         rg_real *u = a->u + row * U, *q = a->q + row * Ha;
@@ -174,7 +197,12 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         else
             memset(q, 0, (size_t)B * Ha * sizeof *q);
         att_dims ad = {T, B, causal ? t + 1 : T, Ha, E};
-        att_step_forward(&ad, a->keys, a->henc, q, w->att_v, a->alpha + row * T, u + D, U);
+        if (a->par) {
+            att_split as = {&ad, a->keys, q, w->att_v, a->alpha + row * T};
+            rg_par_run(a->par, att_split_part, &as);
+            att_softmax_context(&ad, a->henc, a->alpha + row * T, u + D, U);
+        } else
+            att_step_forward(&ad, a->keys, a->henc, q, w->att_v, a->alpha + row * T, u + D, U);
         for (int b = 0; b < B; b++)
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
         rg_real *z = a->dec_gates + row * G;
@@ -228,6 +256,26 @@ static void enc_parts_run(void *arg, int part)
         encoder_part_forward(&e->w->enc[k], e->d, e->a, k, e->B, e->T, e->xa);
 }
 
+/* keys = b_a + henc W_h^T, every frame. */
+static void keys_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T)
+{
+    size_t tb = (size_t)T * B;
+    for (size_t r = 0; r < tb; r++)
+        memcpy(a->keys + r * d->ha, w->att_b, (size_t)d->ha * sizeof *a->keys);
+    rg_matmul_xwt((int)tb, d->ha, d->E, a->henc, d->E, w->att_wh, 1, a->keys, d->ha);
+}
+
+/* The caller makes the keys (2.2 MFLOP at hh8's sizes), the helper
+ * decoder_prep (8.6 MFLOP, mostly enc_proj). */
+static void keys_prep_run(void *arg, int part)
+{
+    const enc_parts *e = arg;
+    if (part)
+        decoder_prep(e->w, e->d, e->a, e->B, e->T);
+    else
+        keys_forward(e->w, e->d, e->a, e->B, e->T);
+}
+
 /* zg = W_z z for every window: the noise's share of the decoder's gates,
  * the same at every step. */
 static void noise_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B,
@@ -253,15 +301,19 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
     } else
         for (int k = 0; k < d->K; k++)
             encoder_part_forward(&w->enc[k], d, a, k, B, T, xa);
-    size_t tb = (size_t)T * B;
-    for (size_t r = 0; r < tb; r++)
-        memcpy(a->keys + r * d->ha, w->att_b, (size_t)d->ha * sizeof *a->keys);
-    rg_matmul_xwt((int)tb, d->ha, d->E, a->henc, d->E, w->att_wh, 1, a->keys, d->ha);
+    /* the keys and the decoder's once-per-sequence blocks both read only
+     * henc: over a team they are made side by side, each by its own call */
+    const int prep = a->par && B <= RG_GEMV_MAX_ROWS;
+    if (prep) {
+        enc_parts ep = {w, d, a, B, T, xa};
+        rg_par_run(a->par, keys_prep_run, &ep);
+    } else
+        keys_forward(w, d, a, B, T);
     if (x0)
         memcpy(a->x0, x0, (size_t)B * d->D * sizeof *a->x0);
     else
         memset(a->x0, 0, (size_t)B * d->D * sizeof *a->x0);
-    decoder_forward(w, d, a, B, T, causal);
+    decoder_forward(w, d, a, B, T, causal, prep);
 }
 
 static size_t gen_grads_walk(gen_grads *g, const rg_dims *d, int B, int T, rg_real *mem)

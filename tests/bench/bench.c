@@ -2,13 +2,18 @@
  * line each on stdout.
  *
  *   build/bench/bench [--figures LIST] [--model FILE] [--data DIR] [--precision f32|bf16]
- *                     [--save-model FILE] [--threads N] [--seconds S]
+ *                     [--save-model FILE] [--threads N] [--seconds S] [--intra-threads 1|2]
  *
  * LIST is a comma list of: peak, flops, offline, stream, batch, threads,
  * train, gemv (default: all but gemv).  Without --model the hh8 model is made
  * at the paper's HHOI sizes (He 60, Ha = Hd 300, Hdisc 64, seed 1); weights
  * do not change the time of any figure, sizes do.  --save-model writes that
  * model (the peer and the daemon benchmark read the same file).
+ * --intra-threads 2 gives the workspaces of offline and threads a helper
+ * thread each (rg_workspace_set_intra_threads); offline's cpu_median_ms is
+ * then the calling thread's, proc_cpu_mean_ms the process's per sequence
+ * over the whole timed loop (both threads, the helper's spinning included;
+ * a mean, since another thread's CPU time is only counted at its ticks).
  *
  * Every line carries the CPU model, the thread count used, the machine's
  * core count and the 1-minute load average read just before the figure:
@@ -38,6 +43,19 @@
 static char cpu_model[128] = "unknown";
 static int n_cores = 1;
 static double max_seconds = 1.5; /* wall budget of one figure's timing loop */
+static int intra_threads = 1;    /* --intra-threads: of every rg_workspace made here */
+
+/* A workspace of one sequence at --intra-threads; exits on failure. */
+static rg_workspace *bench_workspace(const rg_model *m)
+{
+    char err[256];
+    rg_workspace *ws = rg_workspace_new(m, 1, T_FRAMES);
+    if (!ws || rg_workspace_set_intra_threads(ws, intra_threads, err, sizeof err) < 0) {
+        fprintf(stderr, "bench: %s\n", ws ? err : "no workspace");
+        exit(1);
+    }
+    return ws;
+}
 
 static double now(void)
 {
@@ -286,7 +304,7 @@ static void fig_offline(const rg_model *m, int want, const char *name)
     rg_real *start = NULL;
     rg_real *actor = actor_sequence(m, T_FRAMES, &start);
     const rg_real *rs = rg_model_config(m)->start == RG_START_SEEDED ? start : NULL;
-    rg_workspace *ws = rg_workspace_new(m, 1, T_FRAMES);
+    rg_workspace *ws = bench_workspace(m);
     char err[256];
     rg_reaction r;
     for (int i = 0; i < 20; i++) { /* warm up */
@@ -299,7 +317,7 @@ static void fig_offline(const rg_model *m, int want, const char *name)
     enum { MAXN = 20000 };
     static double wall[MAXN], cpu[MAXN];
     int n = 0;
-    double l = load1(), t_end = now() + max_seconds;
+    double l = load1(), t_end = now() + max_seconds, p0 = proc_cpu_now();
     while (n < MAXN && (n < 50 || now() < t_end)) {
         double t0 = now(), c0 = cpu_now();
         rg_react(m, ws, T_FRAMES, actor, rs, -1, want, &r, err, sizeof err);
@@ -309,6 +327,7 @@ static void fig_offline(const rg_model *m, int want, const char *name)
         n++;
     }
     double med = quantile(wall, n, 0.5), p99 = quantile(wall, n, 0.99);
+    double pmean = (proc_cpu_now() - p0) * 1e3 / n;
     double cmed = quantile(cpu, n, 0.5);
     flops f = count_flops(&m->lay.d, T_FRAMES, rg_model_config(m)->attention == RG_ATT_CAUSAL);
     double fl = f.gen + ((want & RG_WANT_CLASSES) ? f.disc : 0);
@@ -316,11 +335,11 @@ static void fig_offline(const rg_model *m, int want, const char *name)
                                      rg_model_config(m)->attention == RG_ATT_CAUSAL) +
                    seq_once_bytes(&m->lay.d);
     head(name, 1, l);
-    printf(", \"T\": %d, \"runs\": %d, \"median_ms\": %.4f, \"p99_ms\": %.4f, \"cpu_median_ms\": "
-           "%.4f, \"mflop\": %.2f, \"gflops_at_median\": %.2f, \"bound_ms_at_peak\": %.4f, "
+    printf(", \"T\": %d, \"intra_threads\": %d, \"runs\": %d, \"median_ms\": %.4f, \"p99_ms\": "
+           "%.4f, \"cpu_median_ms\": %.4f, \"proc_cpu_mean_ms\": %.4f, \"mflop\": %.2f, \"gflops_at_median\": %.2f, \"bound_ms_at_peak\": %.4f, "
            "\"weight_mbytes_read\": %.1f, \"bound_ms_at_gemv_bandwidth\": %.4f, "
            "\"unit\": \"ms\"}\n",
-           T_FRAMES, n, med, p99, cmed, fl / 1e6, fl / (med * 1e-3) / 1e9,
+           T_FRAMES, intra_threads, n, med, p99, cmed, pmean, fl / 1e6, fl / (med * 1e-3) / 1e9,
            g_peak1 > 0 ? fl / (g_peak1 * 1e9) * 1e3 : -1.0, bytes / 1e6,
            g_gemv_gbs > 0 ? bytes / (g_gemv_gbs * 1e9) * 1e3 : -1.0);
     fflush(stdout);
@@ -512,7 +531,7 @@ typedef struct react_job {
 static void *react_run(void *p)
 {
     react_job *j = p;
-    rg_workspace *ws = rg_workspace_new(j->m, 1, T_FRAMES);
+    rg_workspace *ws = bench_workspace(j->m);
     rg_reaction r;
     char err[256];
     rg_react(j->m, ws, T_FRAMES, j->actor, j->rs, -1, 0, &r, err, sizeof err);
@@ -541,8 +560,9 @@ static void fig_threads(const rg_model *m, int nt)
         rates[r] = nt * 150 / run_together(nt, react_run, jobs, sizeof *jobs);
     }
     head("react_threads_throughput", nt, l);
-    printf(", \"T\": %d, \"B\": 1, \"seq_per_s\": %.1f, \"unit\": \"seq/s\"}\n", T_FRAMES,
-           quantile(rates, 5, 0.5));
+    printf(", \"T\": %d, \"B\": 1, \"intra_threads\": %d, \"seq_per_s\": %.1f, "
+           "\"unit\": \"seq/s\"}\n",
+           T_FRAMES, intra_threads, quantile(rates, 5, 0.5));
     fflush(stdout);
     free(actor);
     free(start);
@@ -817,11 +837,19 @@ int main(int argc, char **argv)
             train_batches = atoi(v), i++;
         else if (!strcmp(a, "--precision") && v)
             precision = v, i++;
-        else {
+        else if (!strcmp(a, "--intra-threads") && v) {
+            char *end;
+            long n = strtol(v, &end, 10);
+            if (*v == 0 || *end != 0 || (n != 1 && n != 2)) {
+                fprintf(stderr, "bench: --intra-threads: \"%s\", expected 1 or 2\n", v);
+                return 2;
+            }
+            intra_threads = (int)n, i++;
+        } else {
             fprintf(stderr,
                     "usage: bench [--figures peak,flops,offline,stream,batch,threads,train,gemv,windows] "
                     "[--model FILE] [--data DIR] [--save-model FILE] [--threads N] [--seconds S] "
-                    "[--train-batches N] [--precision f32|bf16]\n");
+                    "[--train-batches N] [--precision f32|bf16] [--intra-threads 1|2]\n");
             return 2;
         }
     }
