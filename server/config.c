@@ -82,6 +82,10 @@ static const opt opts[] = {
     {"--precision", "REACTD_PRECISION", "f32|bf16", "f32", NULL,
      "weights of the per-step products: bf16 copies of the decoder's (docs/performance.md)",
      T_PRECISION, offsetof(cfg, precision), 0, 0},
+    {"--intra-threads", "REACTD_INTRA_THREADS", "1|2", "1", NULL,
+     "threads per inference: 2 splits each sequence's steps over a helper thread per "
+     "workspace, for latency (same answers; docs/performance.md, step 4)",
+     T_INT, offsetof(cfg, intra_threads), 2, 1},
     {"--log-format", "REACTD_LOG_FORMAT", "text|json", "text", NULL, "stderr log format", T_LOGFMT,
      offsetof(cfg, log_format), 0, 0},
     {"--drain-timeout", "REACTD_DRAIN_TIMEOUT", "SECONDS", "10", NULL,

@@ -32,6 +32,7 @@ typedef struct cfg {
     int max_coord;      /* |x|, |y|, |z| of a pose at most, in metres */
     int reuse_port;     /* SO_REUSEPORT: share the port with another process */
     int precision;      /* rg_precision of every model loaded (--precision) */
+    int intra_threads;  /* threads per inference, 1 or 2 (--intra-threads) */
     char warn[600];     /* a warning for the log once it is set up ("" none) */
 } cfg;
 

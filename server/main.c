@@ -157,8 +157,8 @@ int main(int argc, char **argv)
         return 2;
     }
     s.cfg = &c;
-    log_msg("info", "reactd %s, kernels %s, precision %s", rg_version(), rg_kernels(),
-            rg_precision_name((rg_precision)c.precision));
+    log_msg("info", "reactd %s, kernels %s, precision %s, intra-threads %d", rg_version(),
+            rg_kernels(), rg_precision_name((rg_precision)c.precision), c.intra_threads);
     if (c.warn[0])
         log_msg("warn", "%s", c.warn);
     if (!mmap_fixed) /* another allocator (a sanitizer's) has its own policy */
@@ -184,7 +184,7 @@ int main(int argc, char **argv)
         pool = c.batch_threads;
     /* batching: every pooled workspace holds a whole batch */
     if (!(s.reg = reg_open(c.models, c.default_model, c.max_frames, c.batch_max, pool,
-                           (rg_precision)c.precision, err, sizeof err))) {
+                           (rg_precision)c.precision, c.intra_threads, err, sizeof err))) {
         log_msg("error", "%s", err);
         goto out;
     }

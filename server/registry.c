@@ -18,6 +18,7 @@ struct registry {
     char want_default[256];
     int max_frames, max_batch, pool_cap;
     rg_precision precision;
+    int intra_threads; /* of every workspace (--intra-threads) */
     unsigned long generation;
 };
 
@@ -50,6 +51,20 @@ void reg_release_all(reg_model **v, int n)
     free(v);
 }
 
+/* A workspace of v's sizes at v's --intra-threads; NULL with the reason. */
+static rg_workspace *ws_new(const reg_model *v, rg_status *status, char *err, size_t errlen)
+{
+    rg_status st = RG_OK;
+    rg_workspace *ws = rg_workspace_new_ex(v->m, v->max_batch, v->max_frames, &st, err, errlen);
+    if (ws && (st = rg_workspace_set_intra_threads(ws, v->intra_threads, err, errlen)) < 0) {
+        rg_workspace_free(ws);
+        ws = NULL;
+    }
+    if (status)
+        *status = st;
+    return ws;
+}
+
 rg_workspace *reg_ws_get(reg_model *v, rg_status *status, char *err, size_t errlen)
 {
     rg_workspace *ws = NULL;
@@ -58,7 +73,7 @@ rg_workspace *reg_ws_get(reg_model *v, rg_status *status, char *err, size_t errl
         ws = v->pool[--v->pool_n];
     pthread_mutex_unlock(&v->pool_mu);
     if (!ws) /* only while the pool fills up to the concurrency level */
-        ws = rg_workspace_new_ex(v->m, v->max_batch, v->max_frames, status, err, errlen);
+        ws = ws_new(v, status, err, errlen);
     else if (status)
         *status = RG_OK;
     return ws;
@@ -105,6 +120,7 @@ static reg_model *version_load(registry *r, const char *name, const char *path,
     v->mtime_ns = mtime_ns(st);
     v->max_frames = r->max_frames;
     v->max_batch = r->max_batch;
+    v->intra_threads = r->intra_threads;
     v->pool_cap = r->pool_cap;
     if (!(v->m = rg_model_load(path, err, errlen)) ||
         rg_model_set_precision(v->m, r->precision, err, errlen) < 0)
@@ -117,8 +133,7 @@ static reg_model *version_load(registry *r, const char *name, const char *path,
     /* One workspace now: a model too big for max_frames fails here, at
      * load time, rather than on its first request. */
     char why[256];
-    if (!(v->pool[0] =
-              rg_workspace_new_ex(v->m, v->max_batch, v->max_frames, NULL, why, sizeof why))) {
+    if (!(v->pool[0] = ws_new(v, NULL, why, sizeof why))) {
         snprintf(err, errlen, "workspaces of %d x %d frames: %s", v->max_batch, v->max_frames, why);
         goto err;
     }
@@ -275,7 +290,8 @@ fail:
 }
 
 registry *reg_open(const char *dir, const char *default_name, int max_frames, int max_batch,
-                   int pool_cap, rg_precision precision, char *err, size_t errlen)
+                   int pool_cap, rg_precision precision, int intra_threads, char *err,
+                   size_t errlen)
 {
     registry *r = calloc(1, sizeof *r);
     int failures;
@@ -294,6 +310,7 @@ registry *reg_open(const char *dir, const char *default_name, int max_frames, in
     r->max_batch = max_batch < 1 ? 1 : max_batch;
     r->pool_cap = pool_cap < 1 ? 1 : pool_cap;
     r->precision = precision;
+    r->intra_threads = intra_threads;
     if (rebuild(r, NULL, 0, &r->models, &r->n, &failures, err, errlen) < 0)
         goto err;
     if (r->n == 0) {

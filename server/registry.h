@@ -29,6 +29,7 @@ typedef struct reg_model {
     const char *labels[RG_MAX_CLASSES + 1];
     int max_frames;
     int max_batch; /* sequences per workspace: --batch-max */
+    int intra_threads; /* of each workspace: --intra-threads */
     /* free workspaces for rg_react; at most pool_cap are kept */
     pthread_mutex_t pool_mu;
     rg_workspace **pool;
@@ -37,13 +38,15 @@ typedef struct reg_model {
 
 typedef struct registry registry;
 
-/* Load every DIR/ *.safetensors, each set to precision (--precision).  default_name "" picks "hh8" when present,
+/* Load every DIR/ *.safetensors, each set to precision (--precision), its
+ * workspaces to intra_threads (--intra-threads).  default_name "" picks "hh8" when present,
  * else the first name in order.  pool_cap: workspaces kept per version (the
  * most inferences that can run at once).  NULL with a message on failure,
  * "no models in DIR" when there are none.  max_batch: sequences each pooled
  * workspace holds (1 unless the daemon batches requests). */
 registry *reg_open(const char *dir, const char *default_name, int max_frames, int max_batch,
-                   int pool_cap, rg_precision precision, char *err, size_t errlen);
+                   int pool_cap, rg_precision precision, int intra_threads, char *err,
+                   size_t errlen);
 void reg_close(registry *r);
 
 /* Rescan the directory: changed or new files are loaded completely before

@@ -33,6 +33,8 @@ int cmd_infer(int argc, char **argv)
          "(position channels on every joint)", NULL},
         {"--precision", NULL, "f32|bf16", "f32", "weights of the step products: bf16 copies of "
          "the decoder's W_hh and W_d (docs/performance.md)", NULL},
+        {"--intra-threads", NULL, "1|2", "1", "threads for the sequence: 2 splits its steps "
+         "over a helper thread (the same answer; docs/performance.md, step 4)", NULL},
         {0},
     };
     int rc = opts_parse("usage: reactgan infer -m MODEL -i request.json|actor.bvh "
@@ -46,7 +48,9 @@ int cmd_infer(int argc, char **argv)
         fprintf(stderr, "reactgan: -m MODEL is required\n");
         return 2;
     }
-    if (opts_int(o, "--max-frames", 1, 1 << 16, &max_frames))
+    int intra;
+    if (opts_int(o, "--max-frames", 1, 1 << 16, &max_frames) ||
+        opts_int(o, "--intra-threads", 1, 2, &intra))
         return 2;
     char err[512], name[256];
     size_t len = 0;
@@ -141,7 +145,8 @@ int cmd_infer(int argc, char **argv)
         snprintf(err, sizeof err, "--samples %d: a BVH output holds one reaction", samples);
         goto fail;
     }
-    if (!(ws = rg_workspace_new_ex(m, 1, rq.frames, &st, err, sizeof err)))
+    if (!(ws = rg_workspace_new_ex(m, 1, rq.frames, &st, err, sizeof err)) ||
+        (st = rg_workspace_set_intra_threads(ws, intra, err, sizeof err)) < 0)
         goto fail;
     /* sample i is drawn with seed + i, as the daemon draws it */
     for (int i = 0; i < (samples ? samples : 1); i++) {
