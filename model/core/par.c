@@ -30,7 +30,9 @@ struct rg_par {
     /* the task: written before go's release store, read after its acquire */
     rg_par_fn fn;
     void *arg;
-    int quit;
+    /* set by rg_par_free before its last publish; atomic, since a helper
+     * that lost a task to the caller may read it while the caller sets it */
+    atomic_int quit;
     pthread_t thread;
 };
 
@@ -108,7 +110,7 @@ static void *helper_main(void *arg)
     unsigned seen = 0;
     for (;;) {
         seen = helper_wait(p, seen);
-        if (p->quit)
+        if (atomic_load_explicit(&p->quit, memory_order_acquire))
             return NULL;
         /* go moves only once the last task is over (its part 1 run by us,
          * and joined, or taken by the caller), so seen - 1 is in taken
@@ -209,6 +211,7 @@ rg_status rg_par_new(rg_par **out, char *err, size_t errlen)
     atomic_init(&p->done, 0);
     atomic_init(&p->sleeping, 0);
     atomic_init(&p->taken, 0);
+    atomic_init(&p->quit, 0);
     int rc = pthread_create(&p->thread, NULL, helper_main, p);
     if (rc != 0) {
         free(p);
@@ -224,7 +227,7 @@ void rg_par_free(rg_par *p)
 {
     if (!p)
         return;
-    p->quit = 1;
+    atomic_store_explicit(&p->quit, 1, memory_order_release);
     publish(p, NULL, NULL);
     /* pthread_join fails only for a thread not joinable, which this one
      * is until here; there is nothing to undo if it did */
