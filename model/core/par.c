@@ -8,6 +8,7 @@
 #include <pthread.h>
 #include <sched.h>
 #include <stdatomic.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -18,21 +19,32 @@
 #include <unistd.h>
 #endif
 
+/* The task's chunks are claimed from both ends of one word: the caller
+ * takes 0, 1, ... from the low end, the helper n-1, n-2, ... from the high
+ * end, until they meet.  With both threads running, each takes about half,
+ * and the same half at every step, so each half of a weight matrix stays
+ * in its core's L2; when the helper is off its core (a loaded machine) or
+ * still waking, the caller takes what is left and waits only for a chunk
+ * already under way.  The word holds the task's number too, so a helper
+ * that sees a task late cannot claim a chunk of the next one. */
+#define W_SEQ(w) ((unsigned)((w) >> 32))
+#define W_LO(w) ((unsigned)((w) >> 16) & 0xffffu)
+#define W_HI(w) ((unsigned)(w)&0xffffu)
+#define W_MAKE(seq, lo, hi) (((uint64_t)(seq) << 32) | ((uint64_t)(lo) << 16) | (uint64_t)(hi))
+
 struct rg_par {
-    /* each counter on its own cache line: the caller writes go, the helper
-     * done, and a shared line would bounce at every spin */
-    _Alignas(64) atomic_uint go;  /* tasks published by the caller */
-    _Alignas(64) atomic_uint done; /* tasks the helper has finished */
-    _Alignas(64) atomic_int sleeping; /* the helper is (about to be) blocked on go */
-    /* the last task whose part 1 someone took: the helper, or the caller
-     * when the helper had not started it by the time part 0 was done */
-    atomic_uint taken;
-    /* the task: written before go's release store, read after its acquire */
+    /* each on its own cache line: go and work are written by the caller
+     * once per task, work and finished by both once per chunk */
+    _Alignas(64) atomic_uint go;          /* tasks published by the caller */
+    _Alignas(64) _Atomic uint64_t work;   /* W_MAKE(task, next low, next high + 1) */
+    _Alignas(64) atomic_uint finished;    /* chunks of the task done */
+    _Alignas(64) atomic_int sleeping;     /* the helper is (about to be) blocked on go */
+    /* set by rg_par_free before its last publish */
+    atomic_int quit;
+    /* the task: written before go's release, read only by a thread that
+     * holds a claimed chunk of it, so never while the caller rewrites it */
     rg_par_fn fn;
     void *arg;
-    /* set by rg_par_free before its last publish; atomic, since a helper
-     * that lost a task to the caller may read it while the caller sets it */
-    atomic_int quit;
     pthread_t thread;
 };
 
@@ -104,6 +116,31 @@ static unsigned helper_wait(rg_par *p, unsigned seen)
     }
 }
 
+/* Claims the next chunk of task seq from the low or the high end; -1 when
+ * none is left or the task is no longer seq. */
+static int claim(rg_par *p, unsigned seq, int high)
+{
+    uint64_t w = atomic_load_explicit(&p->work, memory_order_acquire);
+    for (;;) {
+        unsigned lo = W_LO(w), hi = W_HI(w);
+        if (W_SEQ(w) != seq || lo >= hi)
+            return -1;
+        uint64_t next = high ? W_MAKE(seq, lo, hi - 1) : W_MAKE(seq, lo + 1, hi);
+        if (atomic_compare_exchange_weak_explicit(&p->work, &w, next, memory_order_acq_rel,
+                                                  memory_order_acquire))
+            return high ? (int)hi - 1 : (int)lo;
+    }
+}
+
+/* Runs chunks of task seq until none is left. */
+static void run_chunks(rg_par *p, unsigned seq, int high)
+{
+    for (int c; (c = claim(p, seq, high)) >= 0;) {
+        p->fn(p->arg, c);
+        atomic_fetch_add_explicit(&p->finished, 1, memory_order_release);
+    }
+}
+
 static void *helper_main(void *arg)
 {
     rg_par *p = arg;
@@ -112,37 +149,16 @@ static void *helper_main(void *arg)
         seen = helper_wait(p, seen);
         if (atomic_load_explicit(&p->quit, memory_order_acquire))
             return NULL;
-        /* go moves only once the last task is over (its part 1 run by us,
-         * and joined, or taken by the caller), so seen - 1 is in taken
-         * unless the caller took this one too: then fn is not ours to read */
-        unsigned prev = seen - 1;
-        if (!atomic_compare_exchange_strong(&p->taken, &prev, seen))
-            continue;
-        if (p->fn)
-            p->fn(p->arg, 1);
-        atomic_store_explicit(&p->done, seen, memory_order_release);
+        run_chunks(p, seen, 1);
     }
 }
 
-/* Publishes the task: the seq_cst store orders it before the load of
- * sleeping (helper_wait's comment). */
-static unsigned publish(rg_par *p, rg_par_fn fn, void *arg)
+/* Waits for the chunks under way on the helper.  Past a few hundred spins
+ * (~10 us, longer than a chunk) the helper is likely off its core, or on
+ * this one: yield, so that it may run. */
+static void join(rg_par *p, unsigned n)
 {
-    p->fn = fn;
-    p->arg = arg;
-    unsigned s = atomic_load_explicit(&p->go, memory_order_relaxed) + 1;
-    atomic_store(&p->go, s);
-    if (atomic_load(&p->sleeping))
-        wake_word(&p->go);
-    return s;
-}
-
-/* Waits for the helper's part.  Past a few hundred spins (~10 us, longer
- * than a step's half) the helper is likely off its core, or on this one:
- * yield, so that it may run. */
-static void join(rg_par *p, unsigned s)
-{
-    for (unsigned i = 1; atomic_load_explicit(&p->done, memory_order_acquire) != s; i++) {
+    for (unsigned i = 1; atomic_load_explicit(&p->finished, memory_order_acquire) != n; i++) {
         if ((i & 255) == 0)
             sched_yield();
         else
@@ -150,19 +166,28 @@ static void join(rg_par *p, unsigned s)
     }
 }
 
-/* Part 1 is the helper's if it claims it first; when it has not by the
- * time part 0 is done (off its core on a loaded machine, or still waking),
- * the caller runs it itself rather than wait: the same code on the same
- * rows, so the results are the same either way. */
-void rg_par_run(rg_par *p, rg_par_fn fn, void *arg)
+/* Publishes task n of fn (n = 0: the quit task); the seq_cst store of go
+ * orders it before the load of sleeping (helper_wait's comment). */
+static unsigned publish(rg_par *p, int n, rg_par_fn fn, void *arg)
 {
-    unsigned s = publish(p, fn, arg);
-    fn(arg, 0);
-    unsigned prev = s - 1;
-    if (atomic_compare_exchange_strong(&p->taken, &prev, s))
-        fn(arg, 1);
-    else
-        join(p, s);
+    p->fn = fn;
+    p->arg = arg;
+    unsigned s = atomic_load_explicit(&p->go, memory_order_relaxed) + 1;
+    atomic_store_explicit(&p->finished, 0, memory_order_relaxed);
+    atomic_store_explicit(&p->work, W_MAKE(s, 0, (unsigned)n), memory_order_relaxed);
+    atomic_store(&p->go, s);
+    if (atomic_load(&p->sleeping))
+        wake_word(&p->go);
+    return s;
+}
+
+void rg_par_run(rg_par *p, int n, rg_par_fn fn, void *arg)
+{
+    if (n < 1)
+        return;
+    unsigned s = publish(p, n > 0xffff ? 0xffff : n, fn, arg);
+    run_chunks(p, s, 0);
+    join(p, (unsigned)(n > 0xffff ? 0xffff : n));
 }
 
 void rg_par_warm(rg_par *p)
@@ -208,9 +233,9 @@ rg_status rg_par_new(rg_par **out, char *err, size_t errlen)
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for an intra-op thread");
     memset(p, 0, sizeof *p);
     atomic_init(&p->go, 0);
-    atomic_init(&p->done, 0);
+    atomic_init(&p->work, 0);
+    atomic_init(&p->finished, 0);
     atomic_init(&p->sleeping, 0);
-    atomic_init(&p->taken, 0);
     atomic_init(&p->quit, 0);
     int rc = pthread_create(&p->thread, NULL, helper_main, p);
     if (rc != 0) {
@@ -228,7 +253,7 @@ void rg_par_free(rg_par *p)
     if (!p)
         return;
     atomic_store_explicit(&p->quit, 1, memory_order_release);
-    publish(p, NULL, NULL);
+    publish(p, 0, NULL, NULL);
     /* pthread_join fails only for a thread not joinable, which this one
      * is until here; there is nothing to undo if it did */
     if (pthread_join(p->thread, NULL) != 0)

@@ -95,13 +95,15 @@ static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_a
 /* One decoder step's products of h_{t-1} split over a team (gen_acts.par):
  * first q = W_d h_{t-1}, then, once the gates hold their input part,
  * z += W_hh h_{t-1}; each by output rows, each part the same call as the
- * whole product on fewer rows (beta and all), the cut a multiple of 4 so
- * that a four-rows-at-a-time GEMV puts each row in the same group.  A row's
- * sum is then made exactly as in one call.  (Computing W_hh h_{t-1} apart,
+ * whole product on fewer rows (beta and all), in chunks of a multiple of 4
+ * rows so that a four-rows-at-a-time GEMV puts each row in the same group.
+ * A row's sum is then made exactly as in one call, whichever thread runs
+ * its chunk.  (Computing W_hh h_{t-1} apart,
  * alongside q, and adding it to z later would save a join per step, but it
  * is not the same sum: OpenBLAS adds a row's k tail straight into y when K
- * is not a multiple of 4, the bf16 GEMV each 512-value chunk.)  Part 0,
- * the caller, takes the first rows. */
+ * is not a multiple of 4, the bf16 GEMV each 512-value chunk.)  Eight
+ * chunks: the caller takes them from the first rows, the helper from the
+ * last (par.h), so the split moves to whoever is ahead. */
 typedef struct dec_rows {
     const rg_real *w32; /* [N][K], or NULL */
     const rg_bf16 *w16; /* the same in bf16, when the model has it */
@@ -110,10 +112,15 @@ typedef struct dec_rows {
     rg_real *y;         /* [B][N] */
 } dec_rows;
 
-static void dec_rows_part(void *arg, int part)
+/* Rows per chunk: N in ROW_CHUNKS chunks, a multiple of 4 rows each. */
+#define ROW_CHUNKS 8
+
+static int rows_per_chunk(int N) { return ((N + ROW_CHUNKS - 1) / ROW_CHUNKS + 3) & ~3; }
+
+static void dec_rows_part(void *arg, int chunk)
 {
     const dec_rows *s = arg;
-    int cut = (s->N / 2) & ~3, r0 = part ? cut : 0, r1 = part ? s->N : cut;
+    int per = rows_per_chunk(s->N), r0 = chunk * per, r1 = r0 + per < s->N ? r0 + per : s->N;
     if (r1 <= r0)
         return;
     if (s->w16)
@@ -128,7 +135,8 @@ static void split_xwt(rg_par *par, const rg_real *w32, const rg_bf16 *w16, int B
                       const rg_real *x, int beta, rg_real *y)
 {
     dec_rows s = {w16 ? NULL : w32, w16, B, N, K, beta, x, y};
-    rg_par_run(par, dec_rows_part, &s);
+    int per = rows_per_chunk(N);
+    rg_par_run(par, (N + per - 1) / per, dec_rows_part, &s);
 }
 
 /* Whether this step's products split: f32 only where they are GEMVs (B <=
@@ -158,11 +166,13 @@ typedef struct att_split {
     rg_real *alpha;
 } att_split;
 
-static void att_split_part(void *arg, int part)
+#define KEY_CHUNKS 4
+
+static void att_split_part(void *arg, int chunk)
 {
     const att_split *s = arg;
-    int cut = s->ad->S / 2;
-    att_scores(s->ad, s->keys, s->q, s->v, s->alpha, part ? cut : 0, part ? s->ad->S : cut);
+    int S = s->ad->S, s0 = S * chunk / KEY_CHUNKS, s1 = S * (chunk + 1) / KEY_CHUNKS;
+    att_scores(s->ad, s->keys, s->q, s->v, s->alpha, s0, s1);
 }
 
 /* prepped: decoder_prep already ran (gen_forward, beside the keys). */
@@ -199,7 +209,7 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         att_dims ad = {T, B, causal ? t + 1 : T, Ha, E};
         if (a->par) {
             att_split as = {&ad, a->keys, q, w->att_v, a->alpha + row * T};
-            rg_par_run(a->par, att_split_part, &as);
+            rg_par_run(a->par, KEY_CHUNKS, att_split_part, &as);
             att_softmax_context(&ad, a->henc, a->alpha + row * T, u + D, U);
         } else
             att_step_forward(&ad, a->keys, a->henc, q, w->att_v, a->alpha + row * T, u + D, U);
@@ -238,9 +248,8 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
     }
 }
 
-/* The encoder's parts are independent LSTMs: over a team, part k runs on
- * thread k % 2, each exactly as alone (they write disjoint columns of
- * henc).  hh8's parts differ in size; alternating is near enough. */
+/* The encoder's parts are independent LSTMs: over a team each part is a
+ * chunk, run exactly as alone (they write disjoint columns of henc). */
 typedef struct enc_parts {
     const rg_weights *w;
     const rg_dims *d;
@@ -249,11 +258,10 @@ typedef struct enc_parts {
     const rg_real *xa;
 } enc_parts;
 
-static void enc_parts_run(void *arg, int part)
+static void enc_parts_run(void *arg, int k)
 {
     const enc_parts *e = arg;
-    for (int k = part; k < e->d->K; k += 2)
-        encoder_part_forward(&e->w->enc[k], e->d, e->a, k, e->B, e->T, e->xa);
+    encoder_part_forward(&e->w->enc[k], e->d, e->a, k, e->B, e->T, e->xa);
 }
 
 /* keys = b_a + henc W_h^T, every frame. */
@@ -267,10 +275,10 @@ static void keys_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int
 
 /* The caller makes the keys (2.2 MFLOP at hh8's sizes), the helper
  * decoder_prep (8.6 MFLOP, mostly enc_proj). */
-static void keys_prep_run(void *arg, int part)
+static void keys_prep_run(void *arg, int chunk)
 {
     const enc_parts *e = arg;
-    if (part)
+    if (chunk)
         decoder_prep(e->w, e->d, e->a, e->B, e->T);
     else
         keys_forward(e->w, e->d, e->a, e->B, e->T);
@@ -297,7 +305,7 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
     if (a->par) {
         rg_par_warm(a->par);
         enc_parts ep = {w, d, a, B, T, xa};
-        rg_par_run(a->par, enc_parts_run, &ep);
+        rg_par_run(a->par, d->K, enc_parts_run, &ep);
     } else
         for (int k = 0; k < d->K; k++)
             encoder_part_forward(&w->enc[k], d, a, k, B, T, xa);
@@ -306,7 +314,7 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
     const int prep = a->par && B <= RG_GEMV_MAX_ROWS;
     if (prep) {
         enc_parts ep = {w, d, a, B, T, xa};
-        rg_par_run(a->par, keys_prep_run, &ep);
+        rg_par_run(a->par, 2, keys_prep_run, &ep);
     } else
         keys_forward(w, d, a, B, T);
     if (x0)
