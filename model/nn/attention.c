@@ -8,30 +8,20 @@
 /* The score, the context sum and their backward are the kernels of kern.h:
  * AVX-512, AVX2 + FMA or portable C, whichever rg_kernels_init chose. */
 
-void att_scores(const att_dims *d, const rg_real *keys, const rg_real *q, const rg_real *v,
-                rg_real *alpha, int s0, int s1)
+void att_step_forward(const att_dims *d, const rg_real *keys, const rg_real *henc,
+                      const rg_real *q, const rg_real *v, rg_real *alpha, rg_real *r, int ldr)
 {
     const rg_kern_ops *k = rg_kern;
-    const int T = d->T, B = d->B, Ha = d->Ha;
+    const int T = d->T, B = d->B, S = d->S, Ha = d->Ha, E = d->E;
     for (int b = 0; b < B; b++) {
         rg_real *al = alpha + (size_t)b * T;
         const rg_real *qb = q + (size_t)b * Ha;
-        for (int s = s0; s < s1; s++)
-            al[s] = k->att_score(Ha, keys + ((size_t)s * B + b) * Ha, qb, v);
-    }
-}
-
-void att_softmax_context(const att_dims *d, const rg_real *henc, rg_real *alpha, rg_real *r,
-                         int ldr)
-{
-    const rg_kern_ops *k = rg_kern;
-    const int T = d->T, B = d->B, S = d->S, E = d->E;
-    for (int b = 0; b < B; b++) {
-        rg_real *al = alpha + (size_t)b * T;
         rg_real mx = 0;
-        for (int s = 0; s < S; s++)
+        for (int s = 0; s < S; s++) {
+            al[s] = k->att_score(Ha, keys + ((size_t)s * B + b) * Ha, qb, v);
             if (s == 0 || al[s] > mx)
                 mx = al[s];
+        }
         rg_real sum = 0;
         for (int s = 0; s < S; s++)
             sum += (al[s] = rg_exp(al[s] - mx));
@@ -44,13 +34,6 @@ void att_softmax_context(const att_dims *d, const rg_real *henc, rg_real *alpha,
         for (int s = 0; s < S; s++)
             k->axpy(E, al[s], henc + ((size_t)s * B + b) * E, rb);
     }
-}
-
-void att_step_forward(const att_dims *d, const rg_real *keys, const rg_real *henc,
-                      const rg_real *q, const rg_real *v, rg_real *alpha, rg_real *r, int ldr)
-{
-    att_scores(d, keys, q, v, alpha, 0, d->S);
-    att_softmax_context(d, henc, alpha, r, ldr);
 }
 
 void att_step_backward(const att_dims *d, const rg_real *keys, const rg_real *henc,

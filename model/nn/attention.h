@@ -17,15 +17,6 @@ typedef struct att_dims {
 void att_step_forward(const att_dims *d, const rg_real *keys, const rg_real *henc,
                       const rg_real *q, const rg_real *v, rg_real *alpha, rg_real *r, int ldr);
 
-/* att_step_forward in two halves, for a step split over two threads
- * (generator.c): the raw scores of keys s0 <= s < s1 into alpha (each
- * independent of the others), then the softmax over s < S and r.  The
- * halves make exactly what att_step_forward makes. */
-void att_scores(const att_dims *d, const rg_real *keys, const rg_real *q, const rg_real *v,
-                rg_real *alpha, int s0, int s1);
-void att_softmax_context(const att_dims *d, const rg_real *henc, rg_real *alpha, rg_real *r,
-                         int ldr);
-
 /* Given dr [B][E] (stride ldr): accumulates dkeys [T][B][Ha], dhenc
  * [T][B][E] and dv [Ha]; overwrites dq [B][Ha].  dalpha: scratch of T.
  * dalpha_direct [S] (or NULL): a loss gradient on alpha itself, the same

@@ -101,7 +101,7 @@ static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_a
  * its chunk.  (Computing W_hh h_{t-1} apart,
  * alongside q, and adding it to z later would save a join per step, but it
  * is not the same sum: OpenBLAS adds a row's k tail straight into y when K
- * is not a multiple of 4, the bf16 GEMV each 512-value chunk.)  Eight
+ * is not a multiple of 4, the bf16 GEMV each 512-value chunk.)  The
  * chunks: the caller takes them from the first rows, the helper from the
  * last (par.h), so the split moves to whoever is ahead. */
 typedef struct dec_rows {
@@ -112,8 +112,11 @@ typedef struct dec_rows {
     rg_real *y;         /* [B][N] */
 } dec_rows;
 
-/* Rows per chunk: N in ROW_CHUNKS chunks, a multiple of 4 rows each. */
-#define ROW_CHUNKS 8
+/* Rows per chunk: N in ROW_CHUNKS chunks, a multiple of 4 rows each.  Few:
+ * a claim moves a cache line between the cores, and a round trip between
+ * this machine's two vCPUs measured 0.9 us (2, 4 and 8 chunks timed alike,
+ * docs/performance.md "Step 4"). */
+#define ROW_CHUNKS 4
 
 static int rows_per_chunk(int N) { return ((N + ROW_CHUNKS - 1) / ROW_CHUNKS + 3) & ~3; }
 
@@ -157,24 +160,6 @@ static void decoder_prep(const rg_weights *w, const rg_dims *d, gen_acts *a, int
             a->wx_t[(size_t)i * G + j] = w->dec.w_ih[(size_t)j * U + i];
 }
 
-/* A step's attention scores over a team: key s's score is one kernel call
- * of its own, so any cut of the keys gives the same scores; the softmax and
- * the context then run on the caller (att_softmax_context). */
-typedef struct att_split {
-    const att_dims *ad;
-    const rg_real *keys, *q, *v;
-    rg_real *alpha;
-} att_split;
-
-#define KEY_CHUNKS 4
-
-static void att_split_part(void *arg, int chunk)
-{
-    const att_split *s = arg;
-    int S = s->ad->S, s0 = S * chunk / KEY_CHUNKS, s1 = S * (chunk + 1) / KEY_CHUNKS;
-    att_scores(s->ad, s->keys, s->q, s->v, s->alpha, s0, s1);
-}
-
 /* prepped: decoder_prep already ran (gen_forward, beside the keys). */
 static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
                             int causal, int prepped)
@@ -207,12 +192,7 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         else
             memset(q, 0, (size_t)B * Ha * sizeof *q);
         att_dims ad = {T, B, causal ? t + 1 : T, Ha, E};
-        if (a->par) {
-            att_split as = {&ad, a->keys, q, w->att_v, a->alpha + row * T};
-            rg_par_run(a->par, KEY_CHUNKS, att_split_part, &as);
-            att_softmax_context(&ad, a->henc, a->alpha + row * T, u + D, U);
-        } else
-            att_step_forward(&ad, a->keys, a->henc, q, w->att_v, a->alpha + row * T, u + D, U);
+        att_step_forward(&ad, a->keys, a->henc, q, w->att_v, a->alpha + row * T, u + D, U);
         for (int b = 0; b < B; b++)
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
         rg_real *z = a->dec_gates + row * G;
