@@ -79,17 +79,31 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
  * (docs/performance.md).  The x part reads wx_t, W_ih[:, :D] copied once
  * per sequence into contiguous rows: in place its rows of D values at
  * stride D + E took twice as long.  The sums are the same up to rounding. */
-static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
-                              int T, int S, const rg_real *alpha, const rg_real *x_prev,
-                              rg_real *z)
+/* The x part alone: z = b + W_ih[:, :D] x̂_{t-1}, which needs no attention
+ * (a split step runs it beside q, par.h). */
+static void decoder_input_x(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
+                            const rg_real *x_prev, rg_real *z)
 {
     const int D = d->D, G = 4 * d->hd;
     for (int b = 0; b < B; b++) {
         rg_real *zb = z + (size_t)b * G;
         memcpy(zb, w->dec.b, (size_t)G * sizeof *zb);
         rg_gemv_t(D, G, a->wx_t, G, x_prev + (size_t)b * D, zb);
-        rg_gemv_t(S, G, a->enc_proj + (size_t)b * G, (size_t)B * G, alpha + (size_t)b * T, zb);
     }
+}
+
+/* x_done: decoder_input_x already ran on z.  Each row's operations are the
+ * same either way, in the same order. */
+static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
+                              int T, int S, const rg_real *alpha, const rg_real *x_prev,
+                              rg_real *z, int x_done)
+{
+    const int G = 4 * d->hd;
+    if (!x_done)
+        decoder_input_x(w, d, a, B, x_prev, z);
+    for (int b = 0; b < B; b++)
+        rg_gemv_t(S, G, a->enc_proj + (size_t)b * G, (size_t)B * G, alpha + (size_t)b * T,
+                  z + (size_t)b * G);
 }
 
 /* One decoder step's products of h_{t-1} split over a team (gen_acts.par):
@@ -134,12 +148,37 @@ static void dec_rows_part(void *arg, int chunk)
                       (rg_real)s->beta, s->y + r0, s->N);
 }
 
-static void split_xwt(rg_par *par, const rg_real *w32, const rg_bf16 *w16, int B, int N, int K,
-                      const rg_real *x, int beta, rg_real *y)
+/* rows as chunks 0 .. n-1 and, when x_prev is set, the gates' x part as
+ * chunk n: the helper, claiming from the high end, starts with it. */
+typedef struct dec_task {
+    dec_rows rows;
+    int n;
+    const rg_weights *w;
+    const rg_dims *d;
+    const gen_acts *a;
+    const rg_real *x_prev;
+    rg_real *z;
+} dec_task;
+
+static void dec_task_part(void *arg, int chunk)
 {
-    dec_rows s = {w16 ? NULL : w32, w16, B, N, K, beta, x, y};
+    const dec_task *t = arg;
+    if (chunk < t->n)
+        dec_rows_part((void *)&t->rows, chunk);
+    else
+        decoder_input_x(t->w, t->d, t->a, t->rows.B, t->x_prev, t->z);
+}
+
+static void split_xwt(rg_par *par, const rg_real *w32, const rg_bf16 *w16, int B, int N, int K,
+                      const rg_real *x, int beta, rg_real *y, const dec_task *with_x)
+{
     int per = rows_per_chunk(N);
-    rg_par_run(par, (N + per - 1) / per, dec_rows_part, &s);
+    dec_task t = {.rows = {w16 ? NULL : w32, w16, B, N, K, beta, x, y}, .n = (N + per - 1) / per};
+    if (with_x) {
+        t.w = with_x->w, t.d = with_x->d, t.a = with_x->a;
+        t.x_prev = with_x->x_prev, t.z = with_x->z;
+    }
+    rg_par_run(par, t.n + (with_x != NULL), dec_task_part, &t);
 }
 
 /* Whether this step's products split: f32 only where they are GEMVs (B <=
@@ -182,10 +221,12 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             x_prev = a->xin;
         }
         const int split = h_prev && dec_split(a, B);
-        if (split)
+        rg_real *z = a->dec_gates + row * G;
+        if (split) { /* q, and for a few rows the gates' x part beside it */
+            dec_task x = {.w = w, .d = d, .a = a, .x_prev = x_prev, .z = z};
             split_xwt(a->par, w->att_wd, a->bf16 ? a->bf16->att_wd : NULL, B, Ha, Hd, h_prev, 0,
-                      q);
-        else if (h_prev && a->bf16)
+                      q, few ? &x : NULL);
+        } else if (h_prev && a->bf16)
             rg_matmul_xwt_bf16(B, Ha, Hd, h_prev, Hd, a->bf16->att_wd, 0, q, Ha);
         else if (h_prev)
             rg_matmul_xwt(B, Ha, Hd, h_prev, Hd, w->att_wd, 0, q, Ha);
@@ -195,9 +236,8 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         att_step_forward(&ad, a->keys, a->henc, q, w->att_v, a->alpha + row * T, u + D, U);
         for (int b = 0; b < B; b++)
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
-        rg_real *z = a->dec_gates + row * G;
         if (few)
-            decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z);
+            decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z, split);
         else
             lstm_input_forward(&w->dec, U, Hd, B, u, U, z);
         if (d->nz)
@@ -206,7 +246,7 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
         if (split) { /* z += W_hh h_prev over the team, then the cell alone */
             split_xwt(a->par, w->dec.w_hh, a->bf16 ? a->bf16->dec_whh : NULL, B, G, Hd, h_prev,
-                      1, z);
+                      1, z, NULL);
             lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
                               a->dec_h + row * Hd, Hd);
         } else if (a->bf16)
