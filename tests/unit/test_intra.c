@@ -19,6 +19,19 @@
 
 #include <time.h>
 
+/* Under valgrind (tests/run's memcheck pass) the threads run one at a time
+ * and a spinning helper holds the only CPU for whole time slices: the paper
+ * sizes there run once, with the last variant, at B = 1 and 3. */
+#if defined(__has_include)
+#if __has_include(<valgrind/valgrind.h>)
+#include <valgrind/valgrind.h>
+#define UNDER_VALGRIND() RUNNING_ON_VALGRIND
+#endif
+#endif
+#ifndef UNDER_VALGRIND
+#define UNDER_VALGRIND() 0
+#endif
+
 static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 enum { T = 23, J = 8, NB = 6 };
 
@@ -135,12 +148,15 @@ static const shape shapes[] = {
     {9, 21, 37, RG_ATT_CAUSAL, RG_START_SEEDED, 3, "he 9 ha 21 hd 37, causal, seeded, noise"},
 };
 
-static void check_all(rg_precision p)
+static void check_all(rg_precision p, int last_variant)
 {
     static const int batches[] = {1, 3, NB};
+    const int vg = UNDER_VALGRIND();
     char err[256];
     for (size_t s = 0; s < sizeof shapes / sizeof *shapes; s++) {
         const shape *sh = &shapes[s];
+        if (vg && sh->hd >= 300 && !last_variant)
+            continue;
         rg_model *m = model(sh->he, sh->ha, sh->hd, sh->attention, sh->start, sh->noise,
                             (unsigned)(31 + s));
         if (!m)
@@ -148,7 +164,8 @@ static void check_all(rg_precision p)
         rg_status st = rg_model_set_precision(m, p, err, sizeof err);
         CHECK(st == RG_OK, "%s", err);
         for (size_t b = 0; st == RG_OK && b < sizeof batches / sizeof *batches; b++)
-            check_model(m, batches[b], sh->name);
+            if (!(vg && sh->hd >= 300 && batches[b] == NB))
+                check_model(m, batches[b], sh->name);
         rg_model_free(m);
     }
 }
@@ -158,13 +175,18 @@ static void each_variant(rg_precision p)
 {
     char err[256];
     const rg_kern_ops *was = rg_kern;
+    int last = -1;
+    for (int id = 0; id < RG_KERN_COUNT; id++)
+        if (rg_kern_get((rg_kern_id)id))
+            last = id;
     for (int id = 0; id < RG_KERN_COUNT; id++) {
         const rg_kern_ops *v = rg_kern_get((rg_kern_id)id);
         if (!v)
             continue;
         CHECK(rg_kern_use(v->name, err, sizeof err) == RG_OK, "%s", err);
         printf("  %s, %s\n", rg_precision_name(p), v->name);
-        check_all(p);
+        fflush(stdout);
+        check_all(p, id == last);
     }
     rg_kern = was;
 }
