@@ -253,6 +253,8 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
                          "batch: %d sequences, more than the workspace's %d", n, ws->max_b);
     if (n > 1 && !(f = malloc((size_t)n * sizeof *f)))
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for a batch of %d", n);
+    if (ws->par) /* a helper asleep since the last request wakes while we prepare */
+        rg_par_warm(ws->par);
     for (int i = 0; i < n; i++) {
         const rg_real *rs = reactor_starts ? reactor_starts[i] : NULL;
         if ((rc = prepare_one(m, ws, n, i, T, actors[i], rs, &f[i], err, errlen)) < 0)

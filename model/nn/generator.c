@@ -112,12 +112,12 @@ static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_a
  * whole product on fewer rows (beta and all), in chunks of a multiple of 4
  * rows so that a four-rows-at-a-time GEMV puts each row in the same group.
  * A row's sum is then made exactly as in one call, whichever thread runs
- * its chunk.  (Computing W_hh h_{t-1} apart,
- * alongside q, and adding it to z later would save a join per step, but it
- * is not the same sum: OpenBLAS adds a row's k tail straight into y when K
- * is not a multiple of 4, the bf16 GEMV each 512-value chunk.)  The
- * chunks: the caller takes them from the first rows, the helper from the
- * last (par.h), so the split moves to whoever is ahead. */
+ * its chunk.  (Computing W_hh h_{t-1} apart, alongside q, and adding it to
+ * z later would save a join per step, but it is not the same sum: OpenBLAS
+ * adds a row's k tail straight into y when K is not a multiple of 4, the
+ * bf16 GEMV each 512-value chunk.)  The chunks: the caller takes them from
+ * the first rows, the helper from the last (par.h), so the split moves to
+ * whoever is ahead. */
 typedef struct dec_rows {
     const rg_real *w32; /* [N][K], or NULL */
     const rg_bf16 *w16; /* the same in bf16, when the model has it */
@@ -323,7 +323,6 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
     if (d->nz)
         noise_forward(w, d, a, B, z);
     if (a->par) {
-        rg_par_warm(a->par);
         enc_parts ep = {w, d, a, B, T, xa};
         rg_par_run(a->par, d->K, enc_parts_run, &ep);
     } else
