@@ -79,30 +79,134 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
  * (docs/performance.md).  The x part reads wx_t, W_ih[:, :D] copied once
  * per sequence into contiguous rows: in place its rows of D values at
  * stride D + E took twice as long.  The sums are the same up to rounding. */
-static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
-                              int T, int S, const rg_real *alpha, const rg_real *x_prev,
-                              rg_real *z)
+/* The x part alone: z = b + W_ih[:, :D] x̂_{t-1}, which needs no attention
+ * (a split step runs it beside q, par.h). */
+static void decoder_input_x(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
+                            const rg_real *x_prev, rg_real *z)
 {
     const int D = d->D, G = 4 * d->hd;
     for (int b = 0; b < B; b++) {
         rg_real *zb = z + (size_t)b * G;
         memcpy(zb, w->dec.b, (size_t)G * sizeof *zb);
         rg_gemv_t(D, G, a->wx_t, G, x_prev + (size_t)b * D, zb);
-        rg_gemv_t(S, G, a->enc_proj + (size_t)b * G, (size_t)B * G, alpha + (size_t)b * T, zb);
     }
 }
 
+/* x_done: decoder_input_x already ran on z.  Each row's operations are the
+ * same either way, in the same order. */
+static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
+                              int T, int S, const rg_real *alpha, const rg_real *x_prev,
+                              rg_real *z, int x_done)
+{
+    const int G = 4 * d->hd;
+    if (!x_done)
+        decoder_input_x(w, d, a, B, x_prev, z);
+    for (int b = 0; b < B; b++)
+        rg_gemv_t(S, G, a->enc_proj + (size_t)b * G, (size_t)B * G, alpha + (size_t)b * T,
+                  z + (size_t)b * G);
+}
+
+/* One decoder step's products of h_{t-1} split over a team (gen_acts.par):
+ * first q = W_d h_{t-1}, then, once the gates hold their input part,
+ * z += W_hh h_{t-1}; each by output rows, each part the same call as the
+ * whole product on fewer rows (beta and all), in chunks of a multiple of 4
+ * rows so that a four-rows-at-a-time GEMV puts each row in the same group.
+ * A row's sum is then made exactly as in one call, whichever thread runs
+ * its chunk.  (Computing W_hh h_{t-1} apart, alongside q, and adding it to
+ * z later would save a join per step, but it is not the same sum: OpenBLAS
+ * adds a row's k tail straight into y when K is not a multiple of 4, the
+ * bf16 GEMV each 512-value chunk.)  The chunks: the caller takes them from
+ * the first rows, the helper from the last (par.h), so the split moves to
+ * whoever is ahead. */
+typedef struct dec_rows {
+    const rg_real *w32; /* [N][K], or NULL */
+    const rg_bf16 *w16; /* the same in bf16, when the model has it */
+    int B, N, K, beta;
+    const rg_real *x;   /* [B][K] */
+    rg_real *y;         /* [B][N] */
+} dec_rows;
+
+/* Rows per chunk: N in ROW_CHUNKS chunks, a multiple of 4 rows each.  Few:
+ * a claim moves a cache line between the cores, and a round trip between
+ * this machine's two vCPUs measured 0.9 us (2, 4 and 8 chunks timed alike,
+ * docs/performance.md "Step 4"). */
+#define ROW_CHUNKS 4
+
+static int rows_per_chunk(int N) { return ((N + ROW_CHUNKS - 1) / ROW_CHUNKS + 3) & ~3; }
+
+static void dec_rows_part(void *arg, int chunk)
+{
+    const dec_rows *s = arg;
+    int per = rows_per_chunk(s->N), r0 = chunk * per, r1 = r0 + per < s->N ? r0 + per : s->N;
+    if (r1 <= r0)
+        return;
+    if (s->w16)
+        rg_matmul_xwt_bf16(s->B, r1 - r0, s->K, s->x, s->K, s->w16 + (size_t)r0 * s->K,
+                           s->beta, s->y + r0, s->N);
+    else
+        rg_matmul_xwt(s->B, r1 - r0, s->K, s->x, s->K, s->w32 + (size_t)r0 * s->K,
+                      (rg_real)s->beta, s->y + r0, s->N);
+}
+
+/* rows as chunks 0 .. n-1 and, when x_prev is set, the gates' x part as
+ * chunk n: the helper, claiming from the high end, starts with it. */
+typedef struct dec_task {
+    dec_rows rows;
+    int n;
+    const rg_weights *w;
+    const rg_dims *d;
+    const gen_acts *a;
+    const rg_real *x_prev;
+    rg_real *z;
+} dec_task;
+
+static void dec_task_part(void *arg, int chunk)
+{
+    const dec_task *t = arg;
+    if (chunk < t->n)
+        dec_rows_part((void *)&t->rows, chunk);
+    else
+        decoder_input_x(t->w, t->d, t->a, t->rows.B, t->x_prev, t->z);
+}
+
+static void split_xwt(rg_par *par, const rg_real *w32, const rg_bf16 *w16, int B, int N, int K,
+                      const rg_real *x, int beta, rg_real *y, const dec_task *with_x)
+{
+    int per = rows_per_chunk(N);
+    dec_task t = {.rows = {w16 ? NULL : w32, w16, B, N, K, beta, x, y}, .n = (N + per - 1) / per};
+    if (with_x) {
+        t.w = with_x->w, t.d = with_x->d, t.a = with_x->a;
+        t.x_prev = with_x->x_prev, t.z = with_x->z;
+    }
+    rg_par_run(par, t.n + (with_x != NULL), dec_task_part, &t);
+}
+
+/* Whether this step's products split: f32 only where they are GEMVs (B <=
+ * RG_GEMV_MAX_ROWS: SGEMM's blocking of a part of the columns is not
+ * promised to sum as the whole does); bf16 is a GEMV at every B. */
+static int dec_split(const gen_acts *a, int B)
+{
+    return a->par && (a->bf16 || B <= RG_GEMV_MAX_ROWS);
+}
+
+/* The once-per-sequence blocks of decoder_input_few: enc_proj and wx_t. */
+static void decoder_prep(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T)
+{
+    const int D = d->D, E = d->E, U = D + E, G = 4 * d->hd;
+    rg_gemm(0, 1, T * B, G, E, 1, a->henc, E, w->dec.w_ih + D, U, 0, a->enc_proj, G);
+    for (int j = 0; j < G; j++)
+        for (int i = 0; i < D; i++)
+            a->wx_t[(size_t)i * G + j] = w->dec.w_ih[(size_t)j * U + i];
+}
+
+/* prepped: decoder_prep already ran (gen_forward, beside the keys). */
 static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
-                            int causal)
+                            int causal, int prepped)
 {
     const int D = d->D, E = d->E, U = D + E, Hd = d->hd, Ha = d->ha, G = 4 * Hd;
     const int few = B <= RG_GEMV_MAX_ROWS;
-    if (few) {
-        rg_gemm(0, 1, T * B, G, E, 1, a->henc, E, w->dec.w_ih + D, U, 0, a->enc_proj, G);
-        for (int j = 0; j < G; j++)
-            for (int i = 0; i < D; i++)
-                a->wx_t[(size_t)i * G + j] = w->dec.w_ih[(size_t)j * U + i];
-    }
+    if (few && !prepped)
+        decoder_prep(w, d, a, B, T);
     for (int t = 0; t < T; t++) {
         size_t row = (size_t)t * B;
         rg_real *u = a->u + row * U, *q = a->q + row * Ha;
@@ -116,7 +220,13 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             }
             x_prev = a->xin;
         }
-        if (h_prev && a->bf16)
+        const int split = h_prev && dec_split(a, B);
+        rg_real *z = a->dec_gates + row * G;
+        if (split) { /* q, and for a few rows the gates' x part beside it */
+            dec_task x = {.w = w, .d = d, .a = a, .x_prev = x_prev, .z = z};
+            split_xwt(a->par, w->att_wd, a->bf16 ? a->bf16->att_wd : NULL, B, Ha, Hd, h_prev, 0,
+                      q, few ? &x : NULL);
+        } else if (h_prev && a->bf16)
             rg_matmul_xwt_bf16(B, Ha, Hd, h_prev, Hd, a->bf16->att_wd, 0, q, Ha);
         else if (h_prev)
             rg_matmul_xwt(B, Ha, Hd, h_prev, Hd, w->att_wd, 0, q, Ha);
@@ -126,16 +236,20 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         att_step_forward(&ad, a->keys, a->henc, q, w->att_v, a->alpha + row * T, u + D, U);
         for (int b = 0; b < B; b++)
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
-        rg_real *z = a->dec_gates + row * G;
         if (few)
-            decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z);
+            decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z, split);
         else
             lstm_input_forward(&w->dec, U, Hd, B, u, U, z);
         if (d->nz)
             for (size_t i = 0; i < (size_t)B * G; i++)
                 z[i] += a->zg[i];
         const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
-        if (a->bf16)
+        if (split) { /* z += W_hh h_prev over the team, then the cell alone */
+            split_xwt(a->par, w->dec.w_hh, a->bf16 ? a->bf16->dec_whh : NULL, B, G, Hd, h_prev,
+                      1, z, NULL);
+            lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
+                              a->dec_h + row * Hd, Hd);
+        } else if (a->bf16)
             lstm_step_forward_bf16(a->bf16->dec_whh, Hd, B, z, h_prev, Hd, c_prev,
                                    a->dec_c + row * Hd, a->dec_h + row * Hd, Hd);
         else
@@ -152,6 +266,42 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             for (size_t i = 0; i < (size_t)B * D; i++)
                 x[i] += a->x0[i];
     }
+}
+
+/* The encoder's parts are independent LSTMs: over a team each part is a
+ * chunk, run exactly as alone (they write disjoint columns of henc). */
+typedef struct enc_parts {
+    const rg_weights *w;
+    const rg_dims *d;
+    gen_acts *a;
+    int B, T;
+    const rg_real *xa;
+} enc_parts;
+
+static void enc_parts_run(void *arg, int k)
+{
+    const enc_parts *e = arg;
+    encoder_part_forward(&e->w->enc[k], e->d, e->a, k, e->B, e->T, e->xa);
+}
+
+/* keys = b_a + henc W_h^T, every frame. */
+static void keys_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T)
+{
+    size_t tb = (size_t)T * B;
+    for (size_t r = 0; r < tb; r++)
+        memcpy(a->keys + r * d->ha, w->att_b, (size_t)d->ha * sizeof *a->keys);
+    rg_matmul_xwt((int)tb, d->ha, d->E, a->henc, d->E, w->att_wh, 1, a->keys, d->ha);
+}
+
+/* The caller makes the keys (2.2 MFLOP at hh8's sizes), the helper
+ * decoder_prep (8.6 MFLOP, mostly enc_proj). */
+static void keys_prep_run(void *arg, int chunk)
+{
+    const enc_parts *e = arg;
+    if (chunk)
+        decoder_prep(e->w, e->d, e->a, e->B, e->T);
+    else
+        keys_forward(e->w, e->d, e->a, e->B, e->T);
 }
 
 /* zg = W_z z for every window: the noise's share of the decoder's gates,
@@ -172,17 +322,25 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
 {
     if (d->nz)
         noise_forward(w, d, a, B, z);
-    for (int k = 0; k < d->K; k++)
-        encoder_part_forward(&w->enc[k], d, a, k, B, T, xa);
-    size_t tb = (size_t)T * B;
-    for (size_t r = 0; r < tb; r++)
-        memcpy(a->keys + r * d->ha, w->att_b, (size_t)d->ha * sizeof *a->keys);
-    rg_matmul_xwt((int)tb, d->ha, d->E, a->henc, d->E, w->att_wh, 1, a->keys, d->ha);
+    if (a->par) {
+        enc_parts ep = {w, d, a, B, T, xa};
+        rg_par_run(a->par, d->K, enc_parts_run, &ep);
+    } else
+        for (int k = 0; k < d->K; k++)
+            encoder_part_forward(&w->enc[k], d, a, k, B, T, xa);
+    /* the keys and the decoder's once-per-sequence blocks both read only
+     * henc: over a team they are made side by side, each by its own call */
+    const int prep = a->par && B <= RG_GEMV_MAX_ROWS;
+    if (prep) {
+        enc_parts ep = {w, d, a, B, T, xa};
+        rg_par_run(a->par, 2, keys_prep_run, &ep);
+    } else
+        keys_forward(w, d, a, B, T);
     if (x0)
         memcpy(a->x0, x0, (size_t)B * d->D * sizeof *a->x0);
     else
         memset(a->x0, 0, (size_t)B * d->D * sizeof *a->x0);
-    decoder_forward(w, d, a, B, T, causal);
+    decoder_forward(w, d, a, B, T, causal, prep);
 }
 
 static size_t gen_grads_walk(gen_grads *g, const rg_dims *d, int B, int T, rg_real *mem)
