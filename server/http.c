@@ -26,6 +26,7 @@
 #include "log.h"
 #include "metrics.h"
 #include "routes.h"
+#include "spread.h"
 #include "stream.h"
 
 /* A query string with more parameters than this is refused (400):
@@ -926,6 +927,62 @@ static int listen_on(const cfg *c, const struct addrinfo *ai, char *err, size_t 
     return fd;
 }
 
+/* The port the socket is bound to (--port 0 picks one). */
+static int bound_port(int fd, int port)
+{
+    struct sockaddr_storage sa;
+    socklen_t salen = sizeof sa;
+    if (getsockname(fd, (struct sockaddr *)&sa, &salen) == 0)
+        port = ntohs(sa.ss_family == AF_INET6 ? ((struct sockaddr_in6 *)&sa)->sin6_port
+                                              : ((struct sockaddr_in *)&sa)->sin_port);
+    return port;
+}
+
+/* One worker: a single-thread libmicrohttpd daemon with no listening
+ * socket of its own; the acceptor (spread.c) hands it its connections,
+ * and ITC wakes its thread when it does. */
+static struct MHD_Daemon *start_worker(server *s, int i)
+{
+    const cfg *c = s->cfg;
+    unsigned flags = MHD_USE_EPOLL_INTERNAL_THREAD | MHD_USE_ITC | MHD_USE_ERROR_LOG |
+                     MHD_USE_NO_LISTEN_SOCKET | MHD_ALLOW_UPGRADE; /* GET /v1/stream */
+    return MHD_start_daemon(
+        flags, 0, NULL, NULL, on_request, s, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
+        /* the acceptor keeps the limit for all the workers together, so one
+         * worker never refuses a connection it is handed */
+        MHD_OPTION_CONNECTION_LIMIT, (unsigned)(c->max_connections + GUARD_RESERVE),
+        MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)c->timeout,
+        /* headers and MHD's read/write buffers; bodies are ours (--max-body) */
+        MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(128 * 1024), MHD_OPTION_NOTIFY_COMPLETED,
+        on_completed, s, MHD_OPTION_NOTIFY_CONNECTION, spread_notify,
+        spread_slot(s->spread, i), MHD_OPTION_URI_LOG_CALLBACK, on_uri, s, MHD_OPTION_END);
+}
+
+/* --threads workers, then the acceptor on fd (which it owns from then
+ * on; closed here when the workers cannot start). */
+static int start_workers(server *s, int fd, char *err, size_t errlen)
+{
+    const cfg *c = s->cfg;
+    /* the guard keeps --max-connections; the rest is the probes' reserve */
+    s->spread = spread_new(c->threads, c->max_connections + GUARD_RESERVE, guard_notify,
+                           s->guard, err, errlen);
+    if (!s->spread) {
+        close(fd);
+        return -1;
+    }
+    for (int i = 0; i < c->threads; i++) {
+        struct MHD_Daemon *d = start_worker(s, i);
+        if (!d) {
+            snprintf(err, errlen, "cannot start HTTP worker %d of %d (%s)", i + 1, c->threads,
+                     errno ? strerror(errno) : "libmicrohttpd failed to start");
+            close(fd);
+            return -1; /* http_stop stops the ones that started */
+        }
+        spread_set_daemon(s->spread, i, d);
+    }
+    return spread_start(s->spread, fd, err, errlen);
+}
+
 int http_start(server *s, int *port, char *err, size_t errlen)
 {
     struct addrinfo hints, *ai = NULL;
@@ -959,33 +1016,9 @@ int http_start(server *s, int *port, char *err, size_t errlen)
         goto fail;
     if ((fd = listen_on(c, ai, err, errlen)) < 0)
         goto fail;
-    unsigned flags = MHD_USE_EPOLL_INTERNAL_THREAD | MHD_USE_ITC | MHD_USE_ERROR_LOG |
-                     MHD_ALLOW_UPGRADE; /* GET /v1/stream */
-    if (ai->ai_family == AF_INET6)
-        flags |= MHD_USE_IPv6;
-    s->mhd = MHD_start_daemon(
-        flags, 0, NULL, NULL, on_request, s, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
-        MHD_OPTION_LISTEN_SOCKET, (MHD_socket)fd, MHD_OPTION_THREAD_POOL_SIZE,
-        (unsigned)c->threads,
-        /* the guard keeps --max-connections; the rest is the probes' reserve */
-        MHD_OPTION_CONNECTION_LIMIT, (unsigned)(c->max_connections + GUARD_RESERVE),
-        MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)c->timeout,
-        /* headers and MHD's read/write buffers; bodies are ours (--max-body) */
-        MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(128 * 1024), MHD_OPTION_NOTIFY_COMPLETED,
-        on_completed, s, MHD_OPTION_NOTIFY_CONNECTION, guard_notify, s->guard,
-        MHD_OPTION_URI_LOG_CALLBACK, on_uri, s, MHD_OPTION_END);
-    if (!s->mhd) {
-        snprintf(err, errlen, "cannot listen on %s:%d (%s)", c->host, c->port,
-                 errno ? strerror(errno) : "libmicrohttpd failed to start");
-        close(fd);
+    *port = bound_port(fd, c->port);
+    if (start_workers(s, fd, err, errlen) < 0)
         goto fail;
-    }
-    struct sockaddr_storage sa;
-    socklen_t salen = sizeof sa;
-    *port = c->port;
-    if (getsockname(fd, (struct sockaddr *)&sa, &salen) == 0)
-        *port = ntohs(sa.ss_family == AF_INET6 ? ((struct sockaddr_in6 *)&sa)->sin6_port
-                                               : ((struct sockaddr_in *)&sa)->sin_port);
     freeaddrinfo(ai);
     return 0;
 fail:
@@ -995,18 +1028,17 @@ fail:
 
 void http_quiesce(server *s)
 {
-    if (!s->mhd)
-        return;
-    MHD_socket fd = MHD_quiesce_daemon(s->mhd);
-    if (fd != MHD_INVALID_SOCKET)
-        close(fd); /* after quiesce the listening socket is ours to close */
+    spread_quiesce(s->spread); /* the acceptor ends, the listening socket closes */
 }
 
 void http_stop(server *s)
 {
-    if (s->mhd)
-        MHD_stop_daemon(s->mhd);
-    s->mhd = NULL;
+    spread_quiesce(s->spread);
+    for (int i = 0; s->spread && i < spread_workers(s->spread); i++)
+        if (spread_daemon(s->spread, i))
+            MHD_stop_daemon(spread_daemon(s->spread, i));
+    spread_free(s->spread);
+    s->spread = NULL;
     guard_free(s->guard); /* every connection it watched is closed now */
     s->guard = NULL;
     for (int i = 0; i < s->n_cors; i++)

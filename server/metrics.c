@@ -58,11 +58,37 @@ static atomic_llong stream_active;
 static atomic_llong conns_open, inflight_bytes;
 static atomic_ullong conns_closed[MET_CC_COUNT];
 static const char *const cc_names[MET_CC_COUNT] = {"header_timeout", "body_timeout",
-                                                    "limit"};
+                                                    "limit", "dropped"};
+static atomic_llong worker_conns[MET_MAX_WORKERS];
+static atomic_int n_workers;
 
 void met_connections(int delta)
 {
     atomic_fetch_add(&conns_open, delta);
+}
+
+void met_set_workers(int n)
+{
+    atomic_store(&n_workers, n < MET_MAX_WORKERS ? n : MET_MAX_WORKERS);
+}
+
+void met_worker_connections(int worker, int delta)
+{
+    if (worker >= 0 && worker < MET_MAX_WORKERS)
+        atomic_fetch_add(&worker_conns[worker], delta);
+}
+
+static void render_workers(pj_buf *b)
+{
+    char line[128];
+    pj_buf_puts(b, "# HELP reactd_worker_connections HTTP connections open now on each "
+                   "worker thread (--threads).\n"
+                   "# TYPE reactd_worker_connections gauge\n");
+    for (int i = 0; i < atomic_load(&n_workers); i++) {
+        snprintf(line, sizeof line, "reactd_worker_connections{worker=\"%d\"} %lld\n", i,
+                 (long long)atomic_load(&worker_conns[i]));
+        pj_buf_puts(b, line);
+    }
 }
 
 void met_conn_closed(int reason)
@@ -473,6 +499,7 @@ char *met_render(size_t *len)
              "# TYPE reactd_connections_open gauge\nreactd_connections_open %lld\n",
              (long long)atomic_load(&conns_open));
     pj_buf_puts(&b, line);
+    render_workers(&b);
     snprintf(line, sizeof line,
              "# HELP reactd_inflight_bytes Request and response bytes held now "
              "(--max-inflight-bytes).\n"
@@ -480,7 +507,8 @@ char *met_render(size_t *len)
              (long long)atomic_load(&inflight_bytes));
     pj_buf_puts(&b, line);
     pj_buf_puts(&b, "# HELP reactd_connections_closed_total Connections the daemon closed: "
-                    "headers or body past their deadline, or pushed out at the limit.\n"
+                    "headers or body past their deadline, pushed out at the limit, or dropped "
+                    "at once (out of descriptors or memory).\n"
                     "# TYPE reactd_connections_closed_total counter\n");
     for (int k = 0; k < MET_CC_COUNT; k++) {
         snprintf(line, sizeof line, "reactd_connections_closed_total{reason=\"%s\"} %llu\n",

@@ -40,9 +40,15 @@ void met_stream_end(int outcome);     /* a session ended: the gauge -1, the outc
 void met_stream_frames(int n);        /* frames answered */
 void met_stream_frame(double seconds); /* one frame: bytes in to answer out */
 
-/* Connections (guard.c): open now, and those the daemon closed itself. */
-enum { MET_CC_HEADER_TIMEOUT, MET_CC_BODY_TIMEOUT, MET_CC_LIMIT, MET_CC_COUNT };
+/* Connections (guard.c): open now, and those the daemon closed itself
+ * ("dropped": accepted and closed at once, spread.c). */
+enum { MET_CC_HEADER_TIMEOUT, MET_CC_BODY_TIMEOUT, MET_CC_LIMIT, MET_CC_DROPPED, MET_CC_COUNT };
 void met_connections(int delta);
+/* Connections open now on each HTTP worker (spread.c); the first
+ * MET_MAX_WORKERS workers are shown. */
+#define MET_MAX_WORKERS 256
+void met_set_workers(int n);
+void met_worker_connections(int worker, int delta);
 void met_conn_closed(int reason);
 /* Request and response bytes held now (the --max-inflight-bytes budget). */
 void met_inflight_bytes(long long delta);

@@ -23,7 +23,7 @@ typedef struct server {
     atomic_int draining;   /* SIGTERM seen: not ready, Connection: close */
     atomic_int inferences; /* rg_react calls running now */
     atomic_int active;     /* requests between first callback and completion */
-    struct MHD_Daemon *mhd;
+    struct spread *spread; /* the HTTP workers and their acceptor (spread.c) */
     char **cors;           /* allowed origins */
     int n_cors;
     struct streams *streams; /* WebSocket sessions (stream.c) */
