@@ -12,7 +12,12 @@
  * A worker's count goes up when the acceptor hands it a connection (so a
  * burst accepted before any worker has run is spread too) and down when
  * libmicrohttpd announces the close (MHD_CONNECTION_NOTIFY_CLOSED, through
- * spread_notify).  The acceptor keeps libmicrohttpd's connection limit for
+ * spread_notify).  (libmicrohttpd 0.9.75 takes a connection handed to a
+ * daemon with its own thread on that thread, and says nothing when it
+ * fails there before NOTIFY_STARTED: out of memory for the connection's
+ * pool, or over its own connection limit.  The second cannot happen, each
+ * worker's limit being the total; the first leaves the worker counted one
+ * too many, which only skews the choice.)  The acceptor keeps libmicrohttpd's connection limit for
  * all the workers together: at the limit it stops accepting and the
  * kernel's backlog holds the newcomers, as libmicrohttpd does itself,
  * until a connection closes. */
