@@ -53,12 +53,14 @@ declare -A RECIPE=(
     [hh8-seeded]="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
     [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
     [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
+    # folds only (not shipped): the noise recipe with the speed term
+    [hh8-sampled-speed]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3 $SPEED"
 )
 # The models the ship stage trains (SHIP_RECIPES="..." to choose)
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-speed}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
