@@ -48,9 +48,11 @@ COMMON="--format hh --seed 1 --checkpoint-every 10 --keep last --lr-schedule cos
 # speed term").  hh8-sampled is last session's recipe: its folds take 3-4x
 # as long, and there was no room to retrain it with the term.
 SPEED="--speed 3 --speed-lag 5"
+# last session's seeded recipe, the speed study's reference
+SEEDED_REF="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
 declare -A RECIPE=(
     [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED"
-    [hh8-seeded]="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
+    [hh8-seeded]="$SEEDED_REF $SPEED"
     [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
     [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
     # folds only (not shipped): the noise recipe with the speed term
@@ -98,7 +100,6 @@ read -r -a LEVER_RUN <<< "${LEVER_SET:-${LEVERS[*]}}"
 # on fold 5 only (trained on pairs 1-4).  Each row is a shipped recipe of
 # last session with the speed term added (--speed W --speed-lag L); the
 # shipped recipes' own fold-5 runs of the cv stage are the references.
-SEEDED_REF="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
 declare -A STUDY=(
     [s_speed1]="$SEEDED_REF --speed 1"
     [s_speed3]="$SEEDED_REF --speed 3"

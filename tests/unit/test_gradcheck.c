@@ -362,6 +362,24 @@ static void test_pick_noise(void)
 }
 
 /* Two threads (the batch split in two) give the one-thread gradient. */
+/* The library refuses a speed lag the window cannot hold (reactgan train
+ * checks its flag first; this is the check other callers of the library get). */
+static void test_speed_lag_refused(void)
+{
+    fixture f;
+    fixture_init(&f, 0, 0, RG_TERM_SPD, 1);
+    rg_train_opts o;
+    rg_train_opts_default(&o);
+    o.terms = RG_TERM_SPD;
+    o.speed = 1;
+    o.speed_lag = T;
+    char err[256] = "";
+    rg_trainer *tr = rg_trainer_new(f.m, B, T, &o, err, sizeof err);
+    CHECK(!tr && strstr(err, "speed lag 8, expected 1 to 7"), "%s", err);
+    rg_trainer_free(tr);
+    fixture_free(&f);
+}
+
 static void test_threads_agree(void)
 {
     for (int which = 0; which < 2; which++) {
@@ -389,6 +407,7 @@ int main(void)
 #ifndef RG_DOUBLE
     /* float rounding swamps a finite difference; the checks run in build-f64 */
     printf("     finite-difference checks run in the double build (make f64)\n");
+    RUN(test_speed_lag_refused);
     RUN(test_threads_agree);
     RUN(test_pick_noise);
     TEST_END();
@@ -414,6 +433,7 @@ int main(void)
     RUN(test_d_all);
     RUN(test_d_noise);
     RUN(test_wrong_gradient_is_caught);
+    RUN(test_speed_lag_refused);
     RUN(test_threads_agree);
     RUN(test_pick_noise);
     TEST_END();
