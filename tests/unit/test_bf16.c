@@ -95,6 +95,17 @@ out:
     free(wb);
 }
 
+/* Every shape through one variant, its worst errors printed. */
+static void check_variant(const rg_kern_ops *v, const int (*shapes)[2], size_t n)
+{
+    rg_rng r = {4242};
+    double tight = 0, f32 = 0;
+    for (size_t s = 0; s < n; s++)
+        check_shape(v, shapes[s][0], shapes[s][1], &r, &tight, &f32);
+    printf("  %s (%s): worst relative error %.3g vs the bf16 reference, %.3g vs f32\n", v->name,
+           v->bf16_isa, tight, f32);
+}
+
 static void test_gemv_each_variant(void)
 {
     /* every row tail (4 at a time), every k tail (8, 16, 32, 64 lanes), K
@@ -107,25 +118,13 @@ static void test_gemv_each_variant(void)
                                     {3, 1100}, {1200, 300}, {300, 300}, {1200, 204}, {300, 180}};
     for (int id = 0; id < RG_KERN_COUNT; id++) {
         const rg_kern_ops *v = rg_kern_get((rg_kern_id)id);
-        if (!v)
-            continue;
-        rg_rng r = {4242};
-        double tight = 0, f32 = 0;
-        for (size_t s = 0; s < sizeof shapes / sizeof *shapes; s++)
-            check_shape(v, shapes[s][0], shapes[s][1], &r, &tight, &f32);
-        printf("  %s (%s): worst relative error %.3g vs the bf16 reference, %.3g vs f32\n",
-               v->name, v->bf16_isa, tight, f32);
+        if (v)
+            check_variant(v, shapes, sizeof shapes / sizeof *shapes);
     }
     /* AVX-512 without the extension, where the CPU has AVX-512 at all */
     const rg_kern_ops *v = rg_kern_avx512_nobf16();
-    if (v && rg_kern_available(RG_KERN_AVX512) && v != rg_kern_get(RG_KERN_AVX512)) {
-        rg_rng r = {4242};
-        double tight = 0, f32 = 0;
-        for (size_t s = 0; s < sizeof shapes / sizeof *shapes; s++)
-            check_shape(v, shapes[s][0], shapes[s][1], &r, &tight, &f32);
-        printf("  %s (%s): worst relative error %.3g vs the bf16 reference, %.3g vs f32\n",
-               v->name, v->bf16_isa, tight, f32);
-    }
+    if (v && rg_kern_available(RG_KERN_AVX512) && v != rg_kern_get(RG_KERN_AVX512))
+        check_variant(v, shapes, sizeof shapes / sizeof *shapes);
 }
 
 static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
