@@ -43,10 +43,10 @@ mkdir -p "$RUNS"
 # test fold is looked at to choose it.
 SIZES="--he 60 --ha 300 --hd 300 --hdisc 64"
 COMMON="--format hh --seed 1 --checkpoint-every 10 --keep last --lr-schedule cosine"
-# The speed term (--speed 3 --speed-lag 5, over 1/6 s) is in the three
-# deterministic recipes since the fold-5 study below (docs/results.md, "The
-# speed term").  hh8-sampled is last session's recipe: its folds take 3-4x
-# as long, and there was no room to retrain it with the term.
+# The speed term (--speed 3 --speed-lag 5, over 1/6 s) is in every shipped
+# recipe since the fold-5 study below (docs/results.md, "The speed term").
+# hh8-sampled-v1 is the noise recipe shipped before the term, kept on the
+# folds as its reference.
 SPEED="--speed 3 --speed-lag 5"
 # last session's seeded recipe, the speed study's reference
 SEEDED_REF="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
@@ -54,15 +54,15 @@ declare -A RECIPE=(
     [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED"
     [hh8-seeded]="$SEEDED_REF $SPEED"
     [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
-    [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
-    # folds only (not shipped): the noise recipe with the speed term
-    [hh8-sampled-speed]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3 $SPEED"
+    [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3 $SPEED"
+    # folds only (shipped until the speed term): the noise recipe without it
+    [hh8-sampled-v1]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
 )
 # The models the ship stage trains (SHIP_RECIPES="..." to choose)
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-speed}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start

@@ -1,4 +1,4 @@
-/* baselines.c -- mean pose, nearest neighbour and zero velocity. */
+/* baselines.c -- mean pose, nearest neighbour, seeded linear and zero velocity. */
 #include "baselines.h"
 #include "blas.h"
 
@@ -220,4 +220,82 @@ done:
     free(qa);
     free(best);
     return rc;
+}
+
+/* LAPACK's Cholesky solve, from OpenBLAS (already linked for CBLAS; its
+ * bundled LAPACK exports the Fortran symbols, Debian ships no lapacke.h
+ * for it).  The trailing length is gfortran's hidden CHARACTER argument. */
+void dposv_(const char *uplo, const int *n, const int *nrhs, double *a, const int *lda, double *b,
+            const int *ldb, int *info, size_t uplo_len);
+
+/* The regression's inputs at frame t of window w: [a_t - a_1 ; a_t ; 1]. */
+static void linear_features(const rg_windows *w, int i, int t, double *f)
+{
+    const int D = w->D;
+    const rg_real *a = w->a + (size_t)i * w->T * D;
+    for (int k = 0; k < D; k++) {
+        f[k] = (double)a[(size_t)t * D + k] - a[k];
+        f[D + k] = a[(size_t)t * D + k];
+    }
+    f[2 * D] = 1;
+}
+
+/* The normal equations (X'X + lambda I) W = X'Y over every training frame,
+ * solved in place: xtx [F][F] becomes its factor, xty [F][D] (column-major
+ * for LAPACK: D right-hand sides of F values) becomes W. */
+static int linear_fit(const rg_windows *train, double lambda, double *xtx, double *xty)
+{
+    const int D = train->D, F = 2 * D + 1;
+    double f[2 * RG_MAX_JOINTS * 3 + 1];
+    for (int i = 0; i < train->n; i++)
+        for (int t = 0; t < train->T; t++) {
+            const rg_real *b = train->b + (size_t)i * train->T * D;
+            linear_features(train, i, t, f);
+            for (int r = 0; r < F; r++) {
+                for (int c = 0; c <= r; c++)
+                    xtx[(size_t)c * F + r] += f[r] * f[c]; /* lower triangle */
+                for (int k = 0; k < D; k++)
+                    xty[(size_t)k * F + r] += f[r] * ((double)b[(size_t)t * D + k] - b[k]);
+            }
+        }
+    for (int r = 0; r < F; r++)
+        xtx[(size_t)r * F + r] += lambda;
+    int info = 0;
+    dposv_("L", &F, &D, xtx, &F, xty, &F, &info, 1);
+    return info;
+}
+
+int rg_baseline_linear_seeded(const rg_windows *train, const rg_windows *test, double lambda,
+                              rg_real *pred, char *err, size_t errlen)
+{
+    const int D = train->D, F = 2 * D + 1;
+    if (test->D != D || D > 3 * RG_MAX_JOINTS)
+        return rg_fail(err, errlen, "seeded linear: poses of %d and %d values", D, test->D);
+    if (!(lambda > 0))
+        return rg_fail(err, errlen, "seeded linear: lambda %g is not positive", lambda);
+    double *xtx = calloc((size_t)F * F + (size_t)F * D, sizeof *xtx);
+    if (!xtx)
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the linear baseline");
+    double *w = xtx + (size_t)F * F, f[2 * RG_MAX_JOINTS * 3 + 1];
+    int info = linear_fit(train, lambda, xtx, w);
+    if (info != 0) {
+        free(xtx);
+        return rg_fail(err, errlen, "seeded linear: the normal equations failed (LAPACK info %d)",
+                       info);
+    }
+    for (int i = 0; i < test->n; i++) {
+        const rg_real *seed = test->b + (size_t)i * test->T * D;
+        for (int t = 0; t < test->T; t++) {
+            linear_features(test, i, t, f);
+            rg_real *p = pred + ((size_t)i * test->T + t) * D;
+            for (int k = 0; k < D; k++) {
+                double s = seed[k];
+                for (int r = 0; r < F; r++)
+                    s += w[(size_t)k * F + r] * f[r];
+                p[k] = (rg_real)s;
+            }
+        }
+    }
+    free(xtx);
+    return 0;
 }

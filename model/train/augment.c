@@ -24,16 +24,23 @@ int rg_augment_parse(const char *list, rg_augment *o, char *err, size_t errlen)
             o->warp_lo = 0.8, o->warp_hi = 1.25;
         else if (strcmp(tok, "noise") == 0)
             o->actor_noise = 0.01;
+        else if (strcmp(tok, "amp") == 0)
+            o->amp_lo = 0.7, o->amp_hi = 1.4;
         else
-            return rg_fail(err, errlen, "--augment: unknown transform %s (swap, mirror, warp, noise)",
-                           tok);
+            return rg_fail(err, errlen,
+                           "--augment: unknown transform %s (swap, mirror, warp, noise, amp)", tok);
     }
     return 0;
 }
 
+static int amp_on(const rg_augment *o)
+{
+    return o->amp_lo > 0 && o->amp_hi >= o->amp_lo && (o->amp_lo != 1 || o->amp_hi != 1);
+}
+
 int rg_augment_active(const rg_augment *o)
 {
-    return o->swap || o->mirror || o->actor_noise > 0 ||
+    return o->swap || o->mirror || o->actor_noise > 0 || amp_on(o) ||
            (o->warp_lo > 0 && (o->warp_lo != 1 || o->warp_hi != 1));
 }
 
@@ -116,6 +123,16 @@ static void mirror_window(int T, int J, const int *map, rg_real *x)
         }
         memcpy(p, frame, (size_t)J * 3 * sizeof *p);
     }
+}
+
+/* x[t] = x[0] + g (x[t] - x[0]) for the T frames of one person. */
+static void scale_motion(int T, int J, double g, rg_real *x)
+{
+    for (int t = 1; t < T; t++)
+        for (int c = 0; c < 3 * J; c++) {
+            rg_real *v = x + (size_t)t * J * 3 + c;
+            *v = (rg_real)(x[c] + g * (*v - x[c]));
+        }
 }
 
 int rg_window_extract(const rg_skeleton *sk, const int *mirror_map, const rg_sequence *s,
@@ -206,6 +223,13 @@ int rg_windows_augment(const rg_windows *base, const rg_dataset *ds, const rg_au
                               o->swap && swap, o->mirror && mirror, rate, out->a + i * per,
                               out->b + i * per, err, errlen) < 0)
             return -1;
+        if (amp_on(o)) {
+            /* drawn only when on, after the others: the recipes without
+             * it keep their random stream, and so their bits */
+            double g = exp(log(o->amp_lo) + rg_rng_uniform(rng) * (log(o->amp_hi) - log(o->amp_lo)));
+            scale_motion(base->T, base->D / 3, g, out->a + i * per);
+            scale_motion(base->T, base->D / 3, g, out->b + i * per);
+        }
         for (size_t k = 0; o->actor_noise > 0 && k < per; k++)
             out->a[i * per + k] += (rg_real)(o->actor_noise * rg_rng_normal(rng));
     }

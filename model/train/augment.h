@@ -14,7 +14,13 @@
  *           facing pair swaps too);
  *   warp    time resampled by a rate in [warp_lo, warp_hi] (linear
  *           interpolation), a faster or slower performance of the same act;
- *   noise   Gaussian noise of actor_noise metres on every actor coordinate.
+ *   noise   Gaussian noise of actor_noise metres on every actor coordinate;
+ *   amp     both people's motion scaled about their first pose of the
+ *           window by one factor in [amp_lo, amp_hi] (log-uniform): a
+ *           smaller or larger performance of the same act.  The pairs of
+ *           the hh data differ in amplitude (pair 4's actors move about
+ *           0.6x the others'), and a model that saw only the training
+ *           pairs' amplitude answers a quiet actor with a full reaction.
  *
  * Windows are canonical metres [T][J][3] as rg_windows_make makes them. */
 #ifndef RG_AUGMENT_H
@@ -27,10 +33,12 @@ typedef struct rg_augment {
     int swap, mirror;        /* each applied with probability 1/2 when set */
     double warp_lo, warp_hi; /* rates; 1, 1 (or 0, 0) = off */
     double actor_noise;      /* metres; 0 = off */
+    double amp_lo, amp_hi;   /* motion scale factors; 0, 0 = off */
 } rg_augment;
 
-/* "swap,mirror,warp,noise" (or "none") into o with the default ranges
- * (warp 0.8-1.25, noise 0.01 m); -1 with a message on an unknown word. */
+/* "swap,mirror,warp,noise,amp" (or "none") into o with the default ranges
+ * (warp 0.8-1.25, noise 0.01 m, amp 0.7-1.4); -1 with a message on an
+ * unknown word. */
 int rg_augment_parse(const char *list, rg_augment *o, char *err, size_t errlen);
 int rg_augment_active(const rg_augment *o);
 

@@ -54,6 +54,11 @@ def test_short_evaluation_on_real_hh(tmp_path):
     assert 0 < smooth["afd_m"] < 0.05
     assert 0.3 < smooth["hand_ratio"] < smooth["slow_hand_ratio"] < 1
     assert smooth["jitter_ratio"] < 0.5
+    # the seeded linear regression of B's motion on A's: on real pairs it
+    # beats holding the first pose still (pair 5: 0.185 against 0.252 m)
+    lin = rows["seeded linear"]["overall"]
+    assert 0 < lin["afd_m"] < 0.9 * rows["zero velocity"]["overall"]["afd_m"]
+    assert lin["hand_ratio"] > 0
     # the nearest neighbour is a real baseline: better than the mean pose
     assert rows["nearest neighbour"]["overall"]["afd_m"] < rows["mean pose"]["overall"]["afd_m"]
     # the hand-trace picture of docs/results.md, from the same fold's model

@@ -149,6 +149,65 @@ static int one_recording(rg_dataset *ds, int frames)
     return 0;
 }
 
+/* amp alone: each window is the plain one with both people's motion about
+ * their first pose scaled by one factor in [0.7, 1.4]; and adding amp to
+ * a recipe leaves the windows of the draws before it as they were
+ * (prev_b: base's B augmented with swap,mirror,warp,noise from rng
+ * state 5). */
+static void check_amp(const rg_windows *base, const rg_dataset *ds, const rg_real *prev_b)
+{
+    char err[256];
+    rg_augment o;
+    CHECK(rg_augment_parse("amp", &o, err, sizeof err) == 0 && rg_augment_active(&o), "%s", err);
+    rg_windows w;
+    rg_windows_alloc_like(base, 1, &w, err, sizeof err);
+    rg_rng r = {9};
+    CHECK(rg_windows_augment(base, ds, &o, &r, &w, err, sizeof err) == 0, "%s", err);
+    const int T = base->T, D = base->D;
+    const size_t per = (size_t)T * D;
+    rg_real *a = malloc(per * sizeof *a), *b = malloc(per * sizeof *b);
+    int map[RG_MAX_JOINTS];
+    rg_skeleton_mirror_map(hh8(), map, err, sizeof err);
+    double gmin = 10, gmax = 0, worst = 0;
+    for (int i = 0; i < base->n; i++) {
+        rg_window_extract(hh8(), map, &ds->seq[base->seq[i]], base->start[i], T, 0, 0, 1, a, b, err,
+                          sizeof err);
+        const rg_real *x[2] = {a, b}, *y[2] = {w.a + i * per, w.b + i * per};
+        /* the factor from the largest displacement of A, then every value */
+        double big = 0, g = 1;
+        for (size_t k = D; k < per; k++)
+            if (fabs(a[k] - a[k % D]) > big)
+                big = fabs(a[k] - a[k % D]), g = (y[0][k] - y[0][k % D]) / (a[k] - a[k % D]);
+        gmin = fmin(gmin, g), gmax = fmax(gmax, g);
+        for (int p = 0; p < 2; p++)
+            for (size_t k = 0; k < per; k++) {
+                double want = x[p][k % D] + g * (x[p][k] - x[p][k % D]);
+                worst = fmax(worst, fabs(y[p][k] - want));
+            }
+    }
+    CHECK(worst < 1e-5, "amp: a value is %g m from its scaled motion", worst);
+    CHECK(gmin >= 0.7 - 1e-4 && gmax <= 1.4 + 1e-4 && gmax > gmin, "amp factors %g..%g", gmin,
+          gmax);
+    /* amp after swap,mirror,warp,noise: window 0 draws its swap, mirror and
+     * rate as before, so its B (no noise on B) is the earlier B rescaled */
+    rg_augment_parse("swap,mirror,warp,noise,amp", &o, err, sizeof err);
+    rg_rng r5 = {5};
+    CHECK(rg_windows_augment(base, ds, &o, &r5, &w, err, sizeof err) == 0, "%s", err);
+    double big = 0, g = 1;
+    for (int k = D; k < T * D; k++)
+        if (fabs(prev_b[k] - prev_b[k % D]) > big)
+            big = fabs(prev_b[k] - prev_b[k % D]),
+            g = (w.b[k] - w.b[k % D]) / (prev_b[k] - prev_b[k % D]);
+    worst = 0;
+    for (int k = 0; k < T * D; k++)
+        worst = fmax(worst, fabs(w.b[k] - (prev_b[k % D] + g * (prev_b[k] - prev_b[k % D]))));
+    CHECK(worst < 1e-5 && g >= 0.7 - 1e-4 && g <= 1.4 + 1e-4,
+          "amp changed the draws before it: %g m off at factor %g", worst, g);
+    rg_windows_free(&w);
+    free(a);
+    free(b);
+}
+
 static void test_window_transforms(void)
 {
     rg_dataset ds;
@@ -224,6 +283,7 @@ static void test_window_transforms(void)
     rg_windows all;
     CHECK(rg_windows_variants(&base, &ds, &o, &all, err, sizeof err) == 0 && all.n == 4 * base.n,
           "variants: %d", all.n);
+    check_amp(&base, &ds, w1.b);
     rg_windows_free(&all);
     rg_windows_free(&w1);
     rg_windows_free(&w2);
@@ -266,6 +326,47 @@ static void test_nn_baselines(void)
     CHECK_NEAR(pred[1 * D + 3], 100 + 1 + 0.3, 1e-5);
 }
 
+/* The linear baseline recovers an exact linear reaction: training B moves
+ * by twice A's motion (mirrored in z) plus a tenth of the next value's
+ * motion; on a new actor it predicts that from the test window's own first
+ * B pose.  Random actors keep X'X full rank. */
+static void test_linear_baseline(void)
+{
+    /* more windows than D: each window's first pose is one vector, and the
+     * pose and motion features tell apart only what those vectors span */
+    enum { N = 40, T = 8, D = 24 };
+    static rg_real ta[N * T * D], tb[N * T * D], qa[T * D], qb[T * D], pred[T * D];
+    int lab[N] = {0}, seq[N] = {0}, st[N] = {0};
+    rg_rng rng = {3};
+    rg_real *as[2] = {ta, qa}, *bs[2] = {tb, qb};
+    int ns[2] = {N, 1};
+    for (int set = 0; set < 2; set++)
+        for (int w = 0; w < ns[set]; w++) {
+            rg_real *a = as[set] + (size_t)w * T * D, *b = bs[set] + (size_t)w * T * D;
+            for (int i = 0; i < T * D; i++)
+                a[i] = (rg_real)rg_rng_normal(&rng);
+            for (int t = 0; t < T; t++)
+                for (int k = 0; k < D; k++) {
+                    int k1 = (k + 1) % D;
+                    double gain = k % 3 == 2 ? -2 : 2;
+                    b[t * D + k] = (rg_real)(5 + k + w + gain * (a[t * D + k] - a[k]) +
+                                             0.1 * (a[t * D + k1] - a[k1]));
+                }
+        }
+    rg_windows train = {N, T, D, ta, tb, lab, seq, st}, test = {1, T, D, qa, qb, lab, seq, st};
+    char err[256];
+    CHECK(rg_baseline_linear_seeded(&train, &test, 0, pred, err, sizeof err) < 0 &&
+              strstr(err, "lambda"),
+          "lambda 0 accepted");
+    CHECK(rg_baseline_linear_seeded(&train, &test, 1e-6, pred, err, sizeof err) == 0, "%s", err);
+    double worst = 0, still = 0;
+    for (int i = 0; i < T * D; i++) {
+        worst = fmax(worst, fabs(pred[i] - qb[i]));
+        still = fmax(still, fabs(qb[i % D] - qb[i]));
+    }
+    CHECK(worst < 1e-3 && still > 1, "linear baseline: %g off (holding still: %g)", worst, still);
+}
+
 /* The smoothed reference: a constant pose stays itself, a ramp keeps its
  * value where the Gaussian fits in the window (it is symmetric), and at the
  * window's first frame the one-sided weights pull towards the later frames
@@ -297,6 +398,7 @@ int main(void)
     RUN(test_mirror_map);
     RUN(test_window_transforms);
     RUN(test_nn_baselines);
+    RUN(test_linear_baseline);
     RUN(test_smoothed_reference);
     TEST_END();
 }

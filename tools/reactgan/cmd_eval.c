@@ -14,7 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define EV_MAX_ROWS 17
+#define EV_MAX_ROWS 18
 
 typedef struct ev_acc {
     double afd, mpjpe, bone, jitter; /* sums over windows */
@@ -47,16 +47,21 @@ typedef struct ev_run {
 } ev_run;
 
 /* Baselines: the first three see A only (fair against zero-start models),
- * the next three are also given B's first pose (fair against seeded ones). */
+ * the next four are also given B's first pose (fair against seeded ones). */
 enum {
-    ROW_MEAN, ROW_NN, ROW_NN_SEQ, ROW_STILL, ROW_NN_SEEDED, ROW_NN_SEQ_SEEDED, ROW_REAL,
+    ROW_MEAN, ROW_NN, ROW_NN_SEQ, ROW_STILL, ROW_NN_SEEDED, ROW_NN_SEQ_SEEDED, ROW_LINEAR_SEEDED,
+    ROW_REAL,
     ROW_REAL_SMOOTH, /* a reference: how a noiseless copy of real B scores */
     N_BASE
 };
 static const char *base_names[N_BASE] = {"mean pose",         "nearest neighbour",
                                          "nn sequence",       "zero velocity",
                                          "seeded nn",         "seeded nn sequence",
-                                         "real B",            "real B smoothed"};
+                                         "seeded linear",     "real B",
+                                         "real B smoothed"};
+/* The linear baseline's ridge, in m^2: light (over 44,000 training frames
+ * of hh its AFD moves by 0.004 m between 0.1 and 10). */
+#define EV_LINEAR_LAMBDA 1.0
 /* The smoothed reference's Gaussian, in frames: 2 frames at 30 Hz (67 ms)
  * takes out the Kinect's frame-to-frame noise and keeps a hand's wave. */
 #define EV_SMOOTH_SIGMA 2.0
@@ -294,6 +299,8 @@ static int eval_fold(ev_run *r, int k, char *err, size_t errlen)
     BASELINE(ROW_STILL, (rg_baseline_still(&test, pred), 0));
     BASELINE(ROW_NN_SEEDED, rg_baseline_nn_seeded(&train, &test, pred, err, errlen));
     BASELINE(ROW_NN_SEQ_SEEDED, rg_baseline_nn_seq(&dense, &test, 1, pred, err, errlen));
+    BASELINE(ROW_LINEAR_SEEDED,
+             rg_baseline_linear_seeded(&dense, &test, EV_LINEAR_LAMBDA, pred, err, errlen));
     BASELINE(ROW_REAL_SMOOTH, (rg_baseline_smoothed(&test, EV_SMOOTH_SIGMA, pred), 0));
 #undef BASELINE
     score(&r->rows[ROW_REAL], &test, s, test.b, NULL, 0, ref, N);
