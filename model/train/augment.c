@@ -26,9 +26,15 @@ int rg_augment_parse(const char *list, rg_augment *o, char *err, size_t errlen)
             o->actor_noise = 0.01;
         else if (strcmp(tok, "amp") == 0)
             o->amp_lo = 0.7, o->amp_hi = 1.4;
+        else if (strcmp(tok, "shift") == 0)
+            o->shift = 0.15;
+        else if (strcmp(tok, "scale") == 0)
+            o->scale_lo = 0.9, o->scale_hi = 1.1;
         else
             return rg_fail(err, errlen,
-                           "--augment: unknown transform %s (swap, mirror, warp, noise, amp)", tok);
+                           "--augment: unknown transform %s (swap, mirror, warp, noise, amp, shift, "
+                           "scale)",
+                           tok);
     }
     return 0;
 }
@@ -38,9 +44,14 @@ static int amp_on(const rg_augment *o)
     return o->amp_lo > 0 && o->amp_hi >= o->amp_lo && (o->amp_lo != 1 || o->amp_hi != 1);
 }
 
+static int scale_on(const rg_augment *o)
+{
+    return o->scale_lo > 0 && o->scale_hi >= o->scale_lo && (o->scale_lo != 1 || o->scale_hi != 1);
+}
+
 int rg_augment_active(const rg_augment *o)
 {
-    return o->swap || o->mirror || o->actor_noise > 0 || amp_on(o) ||
+    return o->swap || o->mirror || o->actor_noise > 0 || amp_on(o) || o->shift > 0 || scale_on(o) ||
            (o->warp_lo > 0 && (o->warp_lo != 1 || o->warp_hi != 1));
 }
 
@@ -133,6 +144,15 @@ static void scale_motion(int T, int J, double g, rg_real *x)
             rg_real *v = x + (size_t)t * J * 3 + c;
             *v = (rg_real)(x[c] + g * (*v - x[c]));
         }
+}
+
+/* x = root + g (x - root) over the window, root the first frame's root
+ * joint: one person's body and motion scaled about where they stand. */
+static void scale_body(int T, int J, int root, double g, rg_real *x)
+{
+    rg_real r[3] = {x[3 * root], x[3 * root + 1], x[3 * root + 2]};
+    for (size_t k = 0; k < (size_t)T * J * 3; k++)
+        x[k] = (rg_real)(r[k % 3] + g * (x[k] - r[k % 3]));
 }
 
 int rg_window_extract(const rg_skeleton *sk, const int *mirror_map, const rg_sequence *s,
@@ -230,6 +250,18 @@ int rg_windows_augment(const rg_windows *base, const rg_dataset *ds, const rg_au
             scale_motion(base->T, base->D / 3, g, out->a + i * per);
             scale_motion(base->T, base->D / 3, g, out->b + i * per);
         }
+        if (o->shift > 0) { /* the reactor elsewhere on the floor */
+            double dx = o->shift * rg_rng_normal(rng), dz = o->shift * rg_rng_normal(rng);
+            for (size_t k = 0; k < per; k += 3) {
+                out->b[i * per + k] += (rg_real)dx;
+                out->b[i * per + k + 2] += (rg_real)dz;
+            }
+        }
+        if (scale_on(o))
+            for (int p = 0; p < 2; p++) {
+                double g = o->scale_lo + rg_rng_uniform(rng) * (o->scale_hi - o->scale_lo);
+                scale_body(base->T, base->D / 3, sk->root, g, (p ? out->b : out->a) + i * per);
+            }
         for (size_t k = 0; o->actor_noise > 0 && k < per; k++)
             out->a[i * per + k] += (rg_real)(o->actor_noise * rg_rng_normal(rng));
     }

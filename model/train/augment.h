@@ -20,7 +20,13 @@
  *           smaller or larger performance of the same act.  The pairs of
  *           the hh data differ in amplitude (pair 4's actors move about
  *           0.6x the others'), and a model that saw only the training
- *           pairs' amplitude answers a quiet actor with a full reaction.
+ *           pairs' amplitude answers a quiet actor with a full reaction;
+ *   shift   the reactor's whole window moved in the floor plane (x and z)
+ *           by Gaussian offsets of shift metres: people stand at other
+ *           distances and angles than the five recorded pairs;
+ *   scale   each person scaled, motion and all, about their own root in
+ *           the window's first frame, by a factor in [scale_lo, scale_hi]
+ *           drawn for each: taller and shorter people.
  *
  * Windows are canonical metres [T][J][3] as rg_windows_make makes them. */
 #ifndef RG_AUGMENT_H
@@ -34,11 +40,13 @@ typedef struct rg_augment {
     double warp_lo, warp_hi; /* rates; 1, 1 (or 0, 0) = off */
     double actor_noise;      /* metres; 0 = off */
     double amp_lo, amp_hi;   /* motion scale factors; 0, 0 = off */
+    double shift;            /* metres (std); 0 = off */
+    double scale_lo, scale_hi; /* body scale factors; 0, 0 = off */
 } rg_augment;
 
-/* "swap,mirror,warp,noise,amp" (or "none") into o with the default ranges
- * (warp 0.8-1.25, noise 0.01 m, amp 0.7-1.4); -1 with a message on an
- * unknown word. */
+/* "swap,mirror,warp,noise,amp,shift,scale" (or "none") into o with the
+ * default ranges (warp 0.8-1.25, noise 0.01 m, amp 0.7-1.4, shift 0.15 m,
+ * scale 0.9-1.1); -1 with a message on an unknown word. */
 int rg_augment_parse(const char *list, rg_augment *o, char *err, size_t errlen);
 int rg_augment_active(const rg_augment *o);
 

@@ -208,6 +208,63 @@ static void check_amp(const rg_windows *base, const rg_dataset *ds, const rg_rea
     free(b);
 }
 
+/* shift moves the whole reactor window by one floor offset (y untouched)
+ * and leaves the actor; scale multiplies each person's offsets from their
+ * first-frame root by a factor of its own in [0.9, 1.1]. */
+static void check_shift_scale(const rg_windows *base, const rg_dataset *ds)
+{
+    char err[256];
+    const int T = base->T, D = base->D;
+    const size_t per = (size_t)T * D;
+    rg_real *a = malloc(per * sizeof *a), *b = malloc(per * sizeof *b);
+    int map[RG_MAX_JOINTS];
+    rg_skeleton_mirror_map(hh8(), map, err, sizeof err);
+    rg_windows w;
+    rg_windows_alloc_like(base, 1, &w, err, sizeof err);
+    for (int mode = 0; mode < 2; mode++) {
+        rg_augment o;
+        CHECK(rg_augment_parse(mode ? "scale" : "shift", &o, err, sizeof err) == 0 &&
+                  rg_augment_active(&o),
+              "%s", err);
+        rg_rng r = {11};
+        CHECK(rg_windows_augment(base, ds, &o, &r, &w, err, sizeof err) == 0, "%s", err);
+        double worst = 0, lo = 10, hi = 0, moved = 0;
+        for (int i = 0; i < base->n; i++) {
+            rg_window_extract(hh8(), map, &ds->seq[base->seq[i]], base->start[i], T, 0, 0, 1, a,
+                              b, err, sizeof err);
+            const rg_real *x[2] = {a, b}, *y[2] = {w.a + i * per, w.b + i * per};
+            for (int p = 0; p < 2; p++) {
+                const int root = 3 * hh8()->root;
+                if (mode == 0) { /* a constant offset, for B only, none in y */
+                    double off[3];
+                    for (int c = 0; c < 3; c++)
+                        off[c] = y[p][c] - x[p][c];
+                    moved = fmax(moved, fabs(off[0]) + fabs(off[2]));
+                    for (size_t k = 0; k < per; k++)
+                        worst = fmax(worst, fabs(y[p][k] - x[p][k] - off[k % 3]));
+                    worst = fmax(worst, fabs(off[1]) + (p == 0 ? fabs(off[0]) + fabs(off[2]) : 0));
+                    continue;
+                }
+                /* the factor from a hand's offset, then every value */
+                size_t k0 = 3 * 7;
+                double g = (y[p][k0] - x[p][root]) / (x[p][k0] - x[p][root]);
+                lo = fmin(lo, g), hi = fmax(hi, g);
+                for (size_t k = 0; k < per; k++)
+                    worst = fmax(worst, fabs(y[p][k] - (x[p][root + k % 3] +
+                                                        g * (x[p][k] - x[p][root + k % 3]))));
+            }
+        }
+        CHECK(worst < 1e-5, "%s: %g m off", mode ? "scale" : "shift", worst);
+        if (mode == 0)
+            CHECK(moved > 0.05, "shift moved no window (%g m at most)", moved);
+        else
+            CHECK(lo >= 0.9 - 1e-4 && hi <= 1.1 + 1e-4 && hi > lo, "scale factors %g..%g", lo, hi);
+    }
+    rg_windows_free(&w);
+    free(a);
+    free(b);
+}
+
 static void test_window_transforms(void)
 {
     rg_dataset ds;
@@ -284,6 +341,7 @@ static void test_window_transforms(void)
     CHECK(rg_windows_variants(&base, &ds, &o, &all, err, sizeof err) == 0 && all.n == 4 * base.n,
           "variants: %d", all.n);
     check_amp(&base, &ds, w1.b);
+    check_shift_scale(&base, &ds);
     rg_windows_free(&all);
     rg_windows_free(&w1);
     rg_windows_free(&w2);

@@ -20,7 +20,7 @@
 /* The training-set transforms of train and classifier train. */
 #define TOOL_AUGMENT_OPT                                                                \
     {"--augment", NULL, "LIST", "none",                                                 \
-     "re-draw the training windows every epoch: swap,mirror,warp,noise,amp (or none)", NULL}
+     "re-draw the training windows every epoch: swap,mirror,warp,noise,amp,shift,scale (or none)", NULL}
 
 /* Load the dataset the options of TOOL_DATA_OPTS name into *ds: 0, or the
  * status of what failed with a message in err ("--data DIR is required"
