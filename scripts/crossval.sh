@@ -28,7 +28,7 @@ EPOCHS=${EPOCHS:-100}       # the shipped models
 CV_EPOCHS=${CV_EPOCHS:-60}  # the folds, at CV_STRIDE
 LEVER_EPOCHS=${LEVER_EPOCHS:-25}
 CV_STRIDE=${CV_STRIDE:-10}
-CLS_EPOCHS=${CLS_EPOCHS:-20}
+CLS_EPOCHS=${CLS_EPOCHS:-40}
 THREADS=${THREADS:-1}
 JOBS=${JOBS:-2}
 STAGES=${STAGES:-"cv study levers cls ship eval plot"}
@@ -178,10 +178,13 @@ fi
 
 # The recognition classifier (docs/model.md §6): two LSTM layers and a
 # linear layer, trained per fold on the real pairs of the other folds, with
-# every augmentation (mirroring keeps the class).  128 units, not the
-# paper's 512: on the hardest fold (pair 1) both reach 57% after 20 epochs,
-# and 128 trains 10x faster (8.6 against 102 s/epoch here).
-CLS_FLAGS=(--format hh --hidden "${CLS_HIDDEN:-128}" --epochs "$CLS_EPOCHS" --augment swap,mirror,warp,noise --seed 1)
+# every label-preserving augmentation (mirroring keeps the class).  128
+# units, not the paper's 512: on the hardest fold (pair 1) both reached 57%
+# after 20 epochs, and 128 trains 10x faster.  The reactor moved on the
+# floor and both people rescaled (shift, scale) lift the held-out pairs'
+# prototype from 0.71 to 0.84 at 40 epochs (docs/results.md).
+CLS_FLAGS=(--format hh --hidden "${CLS_HIDDEN:-128}" --epochs "$CLS_EPOCHS"
+           --augment swap,mirror,warp,noise,shift,scale --seed 1)
 cls() { # $1 fold (0: all pairs), $2 out
     local k=$1 out=$2 t0
     [ -f "$out" ] && return 0

@@ -110,3 +110,16 @@ def test_shipped_model_answers(tmp_path, name):
     assert resp["frames"] == T and len(resp["reaction"]) == T
     assert abs(sum(resp["classes"]["probabilities"]) - 1) < 1e-5
     assert all(abs(sum(r) - 1) < 1e-4 for r in resp["attention"])
+
+
+def test_shipped_classifier_scores_real_hh():
+    """The shipped recognition classifier loads and names the real
+    interactions it was trained on (all five pairs); its held-out accuracy
+    is docs/results.md's prototype row."""
+    path = WEIGHTS / "classifier" / "hh8-classifier.safetensors"
+    assert path.exists(), f"{path} is not shipped"
+    data = Path(real_data("hh", "annotation.txt")).parent
+    p = run("classifier", "eval", "--data", data, "--format", "hh", "-c", path)
+    line = next(l for l in p.stdout.splitlines() if l.startswith("prototype"))
+    acc = float(line.split("accuracy ")[1].split("%")[0])
+    assert acc > 95, line
