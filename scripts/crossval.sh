@@ -229,7 +229,7 @@ if [[ " $STAGES " == *" eval "* ]]; then
     lever_json=()
     if [ -d "$RUNS/levers" ]; then
         # the levers whose five folds are done, zero-start and seeded apart
-        # (reactgan eval takes at most 9 model sets at once)
+        # (reactgan eval takes at most 12 model sets at once)
         for group in z s; do
             models=""
             for c in "${LEVERS[@]}"; do

@@ -228,16 +228,15 @@ done:
 void dposv_(const char *uplo, const int *n, const int *nrhs, double *a, const int *lda, double *b,
             const int *ldb, int *info, size_t uplo_len);
 
-/* The regression's inputs at frame t of window w: [a_t - a_1 ; a_t ; 1]. */
+/* The regression's inputs at frame t of window i: the actor's motion
+ * a_t - a_1.  (Adding a_t and a constant, which a frame-1 residual of zero
+ * mostly cancels, scored 0.221 against 0.216 m on hh.) */
 static void linear_features(const rg_windows *w, int i, int t, double *f)
 {
     const int D = w->D;
     const rg_real *a = w->a + (size_t)i * w->T * D;
-    for (int k = 0; k < D; k++) {
+    for (int k = 0; k < D; k++)
         f[k] = (double)a[(size_t)t * D + k] - a[k];
-        f[D + k] = a[(size_t)t * D + k];
-    }
-    f[2 * D] = 1;
 }
 
 /* The normal equations (X'X + lambda I) W = X'Y over every training frame,
@@ -245,8 +244,8 @@ static void linear_features(const rg_windows *w, int i, int t, double *f)
  * for LAPACK: D right-hand sides of F values) becomes W. */
 static int linear_fit(const rg_windows *train, double lambda, double *xtx, double *xty)
 {
-    const int D = train->D, F = 2 * D + 1;
-    double f[2 * RG_MAX_JOINTS * 3 + 1];
+    const int D = train->D, F = D;
+    double f[RG_MAX_JOINTS * 3];
     for (int i = 0; i < train->n; i++)
         for (int t = 0; t < train->T; t++) {
             const rg_real *b = train->b + (size_t)i * train->T * D;
@@ -268,7 +267,7 @@ static int linear_fit(const rg_windows *train, double lambda, double *xtx, doubl
 int rg_baseline_linear_seeded(const rg_windows *train, const rg_windows *test, double lambda,
                               rg_real *pred, char *err, size_t errlen)
 {
-    const int D = train->D, F = 2 * D + 1;
+    const int D = train->D, F = D;
     if (test->D != D || D > 3 * RG_MAX_JOINTS)
         return rg_fail(err, errlen, "seeded linear: poses of %d and %d values", D, test->D);
     if (!(lambda > 0))
@@ -276,7 +275,7 @@ int rg_baseline_linear_seeded(const rg_windows *train, const rg_windows *test, d
     double *xtx = calloc((size_t)F * F + (size_t)F * D, sizeof *xtx);
     if (!xtx)
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the linear baseline");
-    double *w = xtx + (size_t)F * F, f[2 * RG_MAX_JOINTS * 3 + 1];
+    double *w = xtx + (size_t)F * F, f[RG_MAX_JOINTS * 3];
     int info = linear_fit(train, lambda, xtx, w);
     if (info != 0) {
         free(xtx);

@@ -27,9 +27,9 @@ int rg_baseline_nn_seq(const rg_windows *train, const rg_windows *test, int seed
                        rg_real *pred, char *err, size_t errlen);
 /* Seeded linear (for seeded and online models): B's motion from its first
  * pose as a ridge regression, fitted on the training windows, of the
- * actor's pose and motion at the same frame: b_t - b_1 = W [a_t - a_1 ;
- * a_t ; 1], W minimizing the squared error + lambda |W|^2.  It sees no
- * frame after t, so an online model can match it.  lambda in m^2. */
+ * actor's motion at the same frame: b_t - b_1 = W (a_t - a_1), W
+ * minimizing the squared error + lambda |W|^2.  It sees no frame after t,
+ * so an online model can match it.  lambda in m^2. */
 int rg_baseline_linear_seeded(const rg_windows *train, const rg_windows *test, double lambda,
                               rg_real *pred, char *err, size_t errlen);
 /* Zero velocity (for seeded models): B's first pose held still. */

@@ -390,8 +390,6 @@ static void test_nn_baselines(void)
  * B pose.  Random actors keep X'X full rank. */
 static void test_linear_baseline(void)
 {
-    /* more windows than D: each window's first pose is one vector, and the
-     * pose and motion features tell apart only what those vectors span */
     enum { N = 40, T = 8, D = 24 };
     static rg_real ta[N * T * D], tb[N * T * D], qa[T * D], qb[T * D], pred[T * D];
     int lab[N] = {0}, seq[N] = {0}, st[N] = {0};

@@ -14,7 +14,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define EV_MAX_ROWS 18
+/* The 9 baselines and up to 12 model sets (a table row each). */
+#define EV_MAX_ROWS 21
 
 typedef struct ev_acc {
     double afd, mpjpe, bone, jitter; /* sums over windows */
@@ -54,13 +55,14 @@ enum {
     ROW_REAL_SMOOTH, /* a reference: how a noiseless copy of real B scores */
     N_BASE
 };
+_Static_assert(EV_MAX_ROWS - N_BASE == 12, "EV_MAX_ROWS: 12 model sets after the baselines");
 static const char *base_names[N_BASE] = {"mean pose",         "nearest neighbour",
                                          "nn sequence",       "zero velocity",
                                          "seeded nn",         "seeded nn sequence",
                                          "seeded linear",     "real B",
                                          "real B smoothed"};
-/* The linear baseline's ridge, in m^2: light (over 44,000 training frames
- * of hh its AFD moves by 0.004 m between 0.1 and 10). */
+/* The linear baseline's ridge, in m^2: light, against the 44,000
+ * training frames of an hh fold. */
 #define EV_LINEAR_LAMBDA 1.0
 /* The smoothed reference's Gaussian, in frames: 2 frames at 30 Hz (67 ms)
  * takes out the Kinect's frame-to-frame noise and keeps a hand's wave. */
