@@ -72,9 +72,85 @@ static void p_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y
     }
 }
 
+/* ---- the packed small-M product (kern.h) ----------------------------- */
+
+void rg_pack(int N, int K, const rg_real *W, int ldw, rg_real *P)
+{
+    for (int p = 0; p < (N + RG_PACK_NR - 1) / RG_PACK_NR; p++)
+        for (int k = 0; k < K; k++)
+            for (int j = 0; j < RG_PACK_NR; j++) {
+                int n = p * RG_PACK_NR + j;
+                *P++ = n < N ? W[(size_t)n * ldw + k] : 0;
+            }
+}
+
+void rg_pack_t(int N, int K, const rg_real *Wt, int ldwt, rg_real *P)
+{
+    for (int p = 0; p < (N + RG_PACK_NR - 1) / RG_PACK_NR; p++)
+        for (int k = 0; k < K; k++) {
+            const rg_real *row = Wt + (size_t)k * ldwt;
+            for (int j = 0; j < RG_PACK_NR; j++) {
+                int n = p * RG_PACK_NR + j;
+                *P++ = n < N ? row[n] : 0;
+            }
+        }
+}
+
+void rg_pack16(int N, int K, const rg_real *W, int ldw, rg_bf16 *P)
+{
+    for (int p = 0; p < (N + RG_PACK_NR - 1) / RG_PACK_NR; p++)
+        for (int k = 0; k < K; k += 2)
+            for (int j = 0; j < RG_PACK_NR; j++) {
+                int n = p * RG_PACK_NR + j;
+                const rg_real *w = W + (size_t)n * ldw + k;
+                *P++ = n < N ? rg_bf16_from_f32((float)w[0]) : 0;
+                *P++ = n < N && k + 1 < K ? rg_bf16_from_f32((float)w[1]) : 0;
+            }
+}
+
+/* One output at a time, reading its weights out of the panel at stride
+ * RG_PACK_NR: slow, but the order of the sums is the one every variant
+ * keeps (kern.h). */
+static void p_xwt_packed(int M, int n0, int n1, int K, const rg_real *X, int ldx,
+                         const rg_real *P, int beta, rg_real *Y, int ldy)
+{
+    for (int n = n0; n < n1; n++) {
+        const rg_real *w = P + (size_t)(n / RG_PACK_NR) * K * RG_PACK_NR + n % RG_PACK_NR;
+        for (int m = 0; m < M; m++) {
+            const rg_real *x = X + (size_t)m * ldx;
+            rg_real s = 0;
+            for (int k = 0; k < K; k++)
+                s += x[k] * w[(size_t)k * RG_PACK_NR];
+            rg_real *y = Y + (size_t)m * ldy + n;
+            *y = beta ? *y + s : s;
+        }
+    }
+}
+
+static void p_xwt_packed16(int M, int n0, int n1, int K, const float *X, int ldx,
+                           const rg_bf16 *P, int beta, float *Y, int ldy)
+{
+    const size_t K2 = (size_t)(K + 1) / 2;
+    for (int n = n0; n < n1; n++) {
+        const rg_bf16 *w = P + ((size_t)(n / RG_PACK_NR) * K2 * RG_PACK_NR + n % RG_PACK_NR) * 2;
+        for (int m = 0; m < M; m++) {
+            const float *x = X + (size_t)m * ldx;
+            float *y = Y + (size_t)m * ldy + n;
+            for (int k0 = 0; k0 < K; k0 += RG_PACK_KC) {
+                int kn = K - k0 < RG_PACK_KC ? K - k0 : RG_PACK_KC;
+                float s = 0;
+                for (int k = k0; k < k0 + kn; k++)
+                    s += rg_f32_from_bf16(w[(size_t)(k / 2) * 2 * RG_PACK_NR + (k & 1)]) *
+                         rg_f32_from_bf16(rg_bf16_from_f32(x[k]));
+                *y = beta || k0 ? *y + s : s;
+            }
+        }
+    }
+}
+
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
                                      p_axpy,     p_dot_axpy,       p_score_backward,
-                                     p_gemv_bf16, "portable"};
+                                     p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

@@ -61,6 +61,49 @@ static inline float rg_bf16_dot_tail(float s, const rg_bf16 *w, const float *xr,
     return s;
 }
 
+/* ---- the packed small-M product (docs/performance.md, "Packed small-M
+ * GEMM") ----------------------------------------------------------------
+ * Y[M][N] (+)= X[M][K] W[N][K]^T for the decoder's per-step products at
+ * a batch of M > 1 rows.  OpenBLAS's SGEMM copies W into its own panels at
+ * every call; here W is copied once (per model for bf16, per forward pass
+ * for f32, whose weights training changes) into column panels of
+ * RG_PACK_NR outputs, in which one k's weights of 16 outputs are one
+ * contiguous vector, so a register block of rows x 16-32 outputs reads each
+ * weight once per block of rows.
+ *
+ * f32 (rg_real) panel p: P[(p K + k) RG_PACK_NR + j] = W[p RG_PACK_NR + j][k],
+ * zero past N.  bf16 panel p, for the pairs kk < K2 = ceil(K / 2):
+ * P[((p K2 + kk) RG_PACK_NR + j) 2 + e] = bf16(W[p RG_PACK_NR + j][2 kk + e]),
+ * zero past N and K: the order vdpbf16ps takes, one 32-bit pair per output.
+ *
+ * Every variant makes each output's sum in the order of k, from zero, in one
+ * chain (fused in the SIMD ones), and adds it to Y (beta) at the end; bf16
+ * in chunks of RG_PACK_KC values of k, each chunk's sum added to Y in turn.
+ * An output's value is therefore the same whatever M, whatever the column
+ * range [n0, n1) it was computed in, and wherever in its panel or block it
+ * fell: a split by output columns (par.h) or rows, or another batch size,
+ * changes no bit.  (The bf16 sums of the pairs are vdpbf16ps's where the CPU
+ * has it, two FMAs otherwise: variants differ by rounding only.) */
+#define RG_PACK_NR 16
+#define RG_PACK_KC 512
+
+/* The values a packed copy of an N x K matrix takes (f32, then bf16). */
+static inline size_t rg_pack_len(int N, int K)
+{
+    return (size_t)((N + RG_PACK_NR - 1) / RG_PACK_NR) * RG_PACK_NR * (size_t)K;
+}
+static inline size_t rg_pack16_len(int N, int K)
+{
+    return (size_t)((N + RG_PACK_NR - 1) / RG_PACK_NR) * RG_PACK_NR * (size_t)(2 * ((K + 1) / 2));
+}
+
+/* W [N][K] with row stride ldw into P (rg_pack_len / rg_pack16_len values). */
+void rg_pack(int N, int K, const rg_real *W, int ldw, rg_real *P);
+void rg_pack16(int N, int K, const rg_real *W, int ldw, rg_bf16 *P);
+/* The same from W^T: P packs the N x K matrix whose [n][k] is Wt[k][n]
+ * (Wt [K][N] with row stride ldwt), for a backward product dx = dz W. */
+void rg_pack_t(int N, int K, const rg_real *Wt, int ldwt, rg_real *P);
+
 typedef enum rg_kern_id {
     RG_KERN_PORTABLE,
     RG_KERN_AVX2,
@@ -91,6 +134,16 @@ typedef struct rg_kern_ops {
     /* how gemv_bf16 multiplies: "avx512bf16" (vdpbf16ps), "avx512f", "avx2"
      * (bf16 widened by a shift, then FMA) or "portable" */
     const char *bf16_isa;
+    /* Y[m][n] = (beta ? Y[m][n] : 0) + sum_k X[m][k] W[n][k] for m < M and
+     * n0 <= n < n1, W packed by rg_pack (P the whole packed matrix, K its
+     * depth); Y [M][ldy] addressed from column 0.  The order of the sums
+     * is the block comment's above. */
+    void (*xwt_packed)(int M, int n0, int n1, int K, const rg_real *X, int ldx, const rg_real *P,
+                       int beta, rg_real *Y, int ldy);
+    /* The same with W packed by rg_pack16 and X rounded to bf16 (nearest
+     * even, rg_bf16_from_f32), the products exact, the sums f32. */
+    void (*xwt_packed16)(int M, int n0, int n1, int K, const float *X, int ldx,
+                         const rg_bf16 *P, int beta, float *Y, int ldy);
 } rg_kern_ops;
 
 /* The table in use; the portable one until rg_kernels_init (react.h) runs.

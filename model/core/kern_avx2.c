@@ -169,8 +169,157 @@ static void a_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y
     }
 }
 
-static const rg_kern_ops avx2 = {"avx2",  a_sigmoid_v, a_tanh_v,        a_att_score,
-                                 a_axpy, a_dot_axpy,  a_score_backward, a_gemv_bf16, "avx2"};
+/* ---- the packed small-M product (kern.h) ----------------------------- */
+
+/* Lanes c .. c + 7 inside [n0, n1), as maskload / maskstore want them. */
+static inline __m256i ap_mask(int c, int n0, int n1)
+{
+    __m256i i = _mm256_add_epi32(_mm256_set1_epi32(c), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+    __m256i ge = _mm256_cmpgt_epi32(i, _mm256_set1_epi32(n0 - 1));
+    return _mm256_and_si256(ge, _mm256_cmpgt_epi32(_mm256_set1_epi32(n1), i));
+}
+
+static inline void ap_store(float *y, __m256i m, __m256 acc, int beta)
+{
+    if (beta)
+        acc = _mm256_add_ps(_mm256_maskload_ps(y, m), acc);
+    _mm256_maskstore_ps(y, m, acc);
+}
+
+/* One panel of 16 outputs (two ymm) x MR rows: 12 accumulators at MR 6 for
+ * f32, 8 at MR 4 for bf16 (whose widened weights take four more). */
+#define AP_MR 6
+#define AB_MR 4
+
+static inline __attribute__((always_inline)) void
+ap_block(const int MR, int K, const float *X, int ldx, const float *P, int c, const __m256i *mk,
+         int beta, float *Y, int ldy)
+{
+    __m256 acc[AP_MR][2];
+#pragma GCC unroll 6
+    for (int r = 0; r < MR; r++)
+        acc[r][0] = acc[r][1] = _mm256_setzero_ps();
+    for (int k = 0; k < K; k++) {
+        __m256 w0 = _mm256_loadu_ps(P + (size_t)k * 16), w1 = _mm256_loadu_ps(P + (size_t)k * 16 + 8);
+#pragma GCC unroll 6
+        for (int r = 0; r < MR; r++) {
+            __m256 xv = _mm256_broadcast_ss(X + (size_t)r * ldx + k);
+            acc[r][0] = _mm256_fmadd_ps(w0, xv, acc[r][0]);
+            acc[r][1] = _mm256_fmadd_ps(w1, xv, acc[r][1]);
+        }
+    }
+#pragma GCC unroll 6
+    for (int r = 0; r < MR; r++) {
+        ap_store(Y + (size_t)r * ldy + c, mk[0], acc[r][0], beta);
+        ap_store(Y + (size_t)r * ldy + c + 8, mk[1], acc[r][1], beta);
+    }
+}
+
+typedef void (*ap_fn)(int K, const float *X, int ldx, const float *P, int c, const __m256i *mk,
+                      int beta, float *Y, int ldy);
+#define AP_INST(mr)                                                                            \
+    static void ap_##mr(int K, const float *X, int ldx, const float *P, int c,                 \
+                        const __m256i *mk, int beta, float *Y, int ldy)                        \
+    {                                                                                          \
+        ap_block(mr, K, X, ldx, P, c, mk, beta, Y, ldy);                                       \
+    }
+AP_INST(1) AP_INST(2) AP_INST(3) AP_INST(4) AP_INST(5) AP_INST(6)
+static const ap_fn ap_fns[AP_MR] = {ap_1, ap_2, ap_3, ap_4, ap_5, ap_6};
+
+static void a_xwt_packed(int M, int n0, int n1, int K, const float *X, int ldx, const float *P,
+                         int beta, float *Y, int ldy)
+{
+    if (n1 <= n0 || M < 1)
+        return;
+    for (int p = n0 / 16; p <= (n1 - 1) / 16; p++) {
+        int c = 16 * p;
+        __m256i mk[2] = {ap_mask(c, n0, n1), ap_mask(c + 8, n0, n1)};
+        for (int m = 0; m < M; m += AP_MR) {
+            int mr = M - m < AP_MR ? M - m : AP_MR;
+            ap_fns[mr - 1](K, X + (size_t)m * ldx, ldx, P + (size_t)p * K * 16, c, mk, beta,
+                           Y + (size_t)m * ldy, ldy);
+        }
+    }
+}
+
+/* bf16: a block of AB_MR rows is rounded into bf16 pairs, RG_PACK_KC values
+ * of k at a time, then passes over the panels; even k by a shift, odd k by
+ * a mask, two FMAs in the order of k. */
+static inline __attribute__((always_inline)) void
+ab_block(const int MR, int kp, const uint32_t *xb, const rg_bf16 *P, int c, const __m256i *mk,
+         int beta, float *Y, int ldy)
+{
+    const __m256i hi = _mm256_set1_epi32((int)0xffff0000u);
+    __m256 acc[AB_MR][2];
+#pragma GCC unroll 4
+    for (int r = 0; r < MR; r++)
+        acc[r][0] = acc[r][1] = _mm256_setzero_ps();
+    for (int kk = 0; kk < kp; kk++) {
+        __m256i v0 = _mm256_loadu_si256((const __m256i *)(P + (size_t)kk * 32));
+        __m256i v1 = _mm256_loadu_si256((const __m256i *)(P + (size_t)kk * 32 + 16));
+        __m256 e0 = _mm256_castsi256_ps(_mm256_slli_epi32(v0, 16));
+        __m256 o0 = _mm256_castsi256_ps(_mm256_and_si256(v0, hi));
+        __m256 e1 = _mm256_castsi256_ps(_mm256_slli_epi32(v1, 16));
+        __m256 o1 = _mm256_castsi256_ps(_mm256_and_si256(v1, hi));
+#pragma GCC unroll 4
+        for (int r = 0; r < MR; r++) {
+            uint32_t pr = xb[(size_t)r * (RG_PACK_KC / 2) + kk];
+            __m256 xe = _mm256_castsi256_ps(_mm256_set1_epi32((int)(pr << 16)));
+            __m256 xo = _mm256_castsi256_ps(_mm256_set1_epi32((int)(pr & 0xffff0000u)));
+            acc[r][0] = _mm256_fmadd_ps(o0, xo, _mm256_fmadd_ps(e0, xe, acc[r][0]));
+            acc[r][1] = _mm256_fmadd_ps(o1, xo, _mm256_fmadd_ps(e1, xe, acc[r][1]));
+        }
+    }
+#pragma GCC unroll 4
+    for (int r = 0; r < MR; r++) {
+        ap_store(Y + (size_t)r * ldy + c, mk[0], acc[r][0], beta);
+        ap_store(Y + (size_t)r * ldy + c + 8, mk[1], acc[r][1], beta);
+    }
+}
+
+typedef void (*ab_fn)(int kp, const uint32_t *xb, const rg_bf16 *P, int c, const __m256i *mk,
+                      int beta, float *Y, int ldy);
+#define AB_INST(mr)                                                                            \
+    static void ab_##mr(int kp, const uint32_t *xb, const rg_bf16 *P, int c, const __m256i *mk, \
+                        int beta, float *Y, int ldy)                                           \
+    {                                                                                          \
+        ab_block(mr, kp, xb, P, c, mk, beta, Y, ldy);                                          \
+    }
+AB_INST(1) AB_INST(2) AB_INST(3) AB_INST(4)
+static const ab_fn ab_fns[AB_MR] = {ab_1, ab_2, ab_3, ab_4};
+
+static void a_xwt_packed16(int M, int n0, int n1, int K, const float *X, int ldx,
+                           const rg_bf16 *P, int beta, float *Y, int ldy)
+{
+    uint32_t xb[AB_MR * (RG_PACK_KC / 2)];
+    const size_t pstride = (size_t)(K + 1) / 2 * 32;
+    if (n1 <= n0)
+        return;
+    for (int m = 0; m < M; m += AB_MR) {
+        int mr = M - m < AB_MR ? M - m : AB_MR;
+        for (int k0 = 0; k0 < K; k0 += RG_PACK_KC) {
+            int kn = K - k0 < RG_PACK_KC ? K - k0 : RG_PACK_KC, kp = (kn + 1) / 2;
+            for (int r = 0; r < mr; r++) {
+                const float *x = X + (size_t)(m + r) * ldx + k0;
+                for (int kk = 0; kk < kp; kk++) {
+                    uint32_t lo = rg_bf16_from_f32(x[2 * kk]);
+                    uint32_t h = 2 * kk + 1 < kn ? rg_bf16_from_f32(x[2 * kk + 1]) : 0;
+                    xb[(size_t)r * (RG_PACK_KC / 2) + kk] = lo | h << 16;
+                }
+            }
+            for (int p = n0 / 16; p <= (n1 - 1) / 16; p++) {
+                int c = 16 * p;
+                __m256i mk[2] = {ap_mask(c, n0, n1), ap_mask(c + 8, n0, n1)};
+                ab_fns[mr - 1](kp, xb, P + (size_t)p * pstride + (size_t)k0 / 2 * 32, c, mk,
+                               beta || k0, Y + (size_t)m * ldy, ldy);
+            }
+        }
+    }
+}
+
+static const rg_kern_ops avx2 = {"avx2",       a_sigmoid_v,  a_tanh_v,        a_att_score,
+                                 a_axpy,       a_dot_axpy,   a_score_backward, a_gemv_bf16,
+                                 "avx2",       a_xwt_packed, a_xwt_packed16};
 
 const rg_kern_ops *rg_kern_avx2(void) { return &avx2; }
 

@@ -268,12 +268,232 @@ static Z_BF16_TARGET void zb_gemv_bf16(int N, int K, const rg_bf16 *W, const flo
     }
 }
 
+/* ---- the packed small-M product (kern.h) ----------------------------- */
+
+/* The columns of panel p (16 outputs from c = 16 p) inside [n0, n1). */
+static inline __mmask16 zp_mask(int c, int n0, int n1)
+{
+    int lo = n0 > c ? n0 - c : 0, hi = n1 - c < 16 ? n1 - c : 16;
+    if (hi <= lo)
+        return 0;
+    return (__mmask16)(((1u << hi) - 1) & ~((1u << lo) - 1));
+}
+
+/* y (masked) = (beta ? y : 0) + acc */
+static inline void zp_store(float *y, __mmask16 m, __m512 acc, int beta)
+{
+    if (beta)
+        acc = _mm512_add_ps(_mm512_maskz_loadu_ps(m, y), acc);
+    _mm512_mask_storeu_ps(y, m, acc);
+}
+
+/* f32: MR rows x NP panels of accumulators (8 x 2: 16 of the 32 zmm), one
+ * broadcast of x and NP loads of W per k.  Instantiated per (MR, NP) with
+ * constants, so that the accumulators stay in registers. */
+#define ZP_MR 8
+static inline __attribute__((always_inline)) void
+zp_block(const int MR, const int NP, int K, const float *X, int ldx, const float *P, int c,
+         const __mmask16 *mk, int beta, float *Y, int ldy)
+{
+    __m512 acc[ZP_MR][2];
+#pragma GCC unroll 8
+    for (int r = 0; r < MR; r++)
+#pragma GCC unroll 2
+        for (int j = 0; j < NP; j++)
+            acc[r][j] = _mm512_setzero_ps();
+    const float *p1 = P + (size_t)K * 16;
+    for (int k = 0; k < K; k++) {
+        __m512 w0 = _mm512_loadu_ps(P + (size_t)k * 16);
+        __m512 w1 = NP > 1 ? _mm512_loadu_ps(p1 + (size_t)k * 16) : w0;
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++) {
+            __m512 xv = _mm512_set1_ps(X[(size_t)r * ldx + k]);
+            acc[r][0] = _mm512_fmadd_ps(w0, xv, acc[r][0]);
+            if (NP > 1)
+                acc[r][1] = _mm512_fmadd_ps(w1, xv, acc[r][1]);
+        }
+    }
+#pragma GCC unroll 8
+    for (int r = 0; r < MR; r++)
+#pragma GCC unroll 2
+        for (int j = 0; j < NP; j++)
+            zp_store(Y + (size_t)r * ldy + c + 16 * j, mk[j], acc[r][j], beta);
+}
+
+typedef void (*zp_fn)(int K, const float *X, int ldx, const float *P, int c,
+                      const __mmask16 *mk, int beta, float *Y, int ldy);
+#define ZP_INST(mr, np)                                                                         \
+    static void zp_##mr##_##np(int K, const float *X, int ldx, const float *P, int c,           \
+                               const __mmask16 *mk, int beta, float *Y, int ldy)                \
+    {                                                                                           \
+        zp_block(mr, np, K, X, ldx, P, c, mk, beta, Y, ldy);                                    \
+    }
+#define ZP_INST_NP(mr) ZP_INST(mr, 1) ZP_INST(mr, 2)
+ZP_INST_NP(1) ZP_INST_NP(2) ZP_INST_NP(3) ZP_INST_NP(4)
+ZP_INST_NP(5) ZP_INST_NP(6) ZP_INST_NP(7) ZP_INST_NP(8)
+static const zp_fn zp_fns[ZP_MR][2] = {
+    {zp_1_1, zp_1_2}, {zp_2_1, zp_2_2}, {zp_3_1, zp_3_2}, {zp_4_1, zp_4_2},
+    {zp_5_1, zp_5_2}, {zp_6_1, zp_6_2}, {zp_7_1, zp_7_2}, {zp_8_1, zp_8_2}};
+
+/* Panel pairs outside, row blocks inside: a pair's K x 32 weights (38 KB
+ * at K = 300) stay in L1 while every block of rows passes over them. */
+static void z_xwt_packed(int M, int n0, int n1, int K, const float *X, int ldx, const float *P,
+                         int beta, float *Y, int ldy)
+{
+    if (n1 <= n0 || M < 1)
+        return;
+    for (int p = n0 / 16, plast = (n1 - 1) / 16; p <= plast; p += 2) {
+        int np = plast - p + 1 >= 2 ? 2 : 1, c = 16 * p;
+        __mmask16 mk[2] = {zp_mask(c, n0, n1), zp_mask(c + 16, n0, n1)};
+        const float *pp = P + (size_t)p * K * 16;
+        for (int m = 0; m < M; m += ZP_MR) {
+            int mr = M - m < ZP_MR ? M - m : ZP_MR;
+            zp_fns[mr - 1][np - 1](K, X + (size_t)m * ldx, ldx, pp, c, mk, beta,
+                                   Y + (size_t)m * ldy, ldy);
+        }
+    }
+}
+
+/* bf16: x's rows are rounded to bf16 pairs (one 32-bit value per pair of
+ * k) for a group of up to ZB_MG rows and RG_PACK_KC values of k at a time,
+ * then every panel pair passes over the group's row blocks.  Both the
+ * vdpbf16ps and the widening form share this frame; only the block
+ * differs. */
+#define ZB_MG 32
+#define ZB_MR 8
+
+static void zb_round_rows(int mg, int k0, int kn, const float *X, int ldx, uint32_t *xb)
+{
+    const int kp = (kn + 1) / 2;
+    for (int r = 0; r < mg; r++) {
+        const float *x = X + (size_t)r * ldx + k0;
+        uint32_t *o = xb + (size_t)r * (RG_PACK_KC / 2);
+        for (int kk = 0; kk < kp; kk++) {
+            uint32_t lo = rg_bf16_from_f32(x[2 * kk]);
+            uint32_t hi = 2 * kk + 1 < kn ? rg_bf16_from_f32(x[2 * kk + 1]) : 0;
+            o[kk] = lo | hi << 16;
+        }
+    }
+}
+
+/* Widening: a vector of 16 pairs gives the even k's weights by a shift and
+ * the odd k's by a mask, then two FMAs, k in order. */
+static inline __attribute__((always_inline)) void
+zw_block(const int MR, const int NP, int kp, const uint32_t *xb, const rg_bf16 *P, size_t pstride,
+         __m512 acc[ZB_MR][2])
+{
+    const __m512i hi = _mm512_set1_epi32((int)0xffff0000u);
+    for (int kk = 0; kk < kp; kk++) {
+        __m512i v0 = _mm512_loadu_si512((const void *)(P + (size_t)kk * 32));
+        __m512i v1 = NP > 1 ? _mm512_loadu_si512((const void *)(P + pstride + (size_t)kk * 32)) : v0;
+        __m512 e0 = _mm512_castsi512_ps(_mm512_slli_epi32(v0, 16));
+        __m512 o0 = _mm512_castsi512_ps(_mm512_and_si512(v0, hi));
+        __m512 e1 = _mm512_castsi512_ps(_mm512_slli_epi32(v1, 16));
+        __m512 o1 = _mm512_castsi512_ps(_mm512_and_si512(v1, hi));
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++) {
+            uint32_t pr = xb[(size_t)r * (RG_PACK_KC / 2) + kk];
+            __m512 xe = _mm512_castsi512_ps(_mm512_set1_epi32((int)(pr << 16)));
+            __m512 xo = _mm512_castsi512_ps(_mm512_set1_epi32((int)(pr & 0xffff0000u)));
+            acc[r][0] = _mm512_fmadd_ps(o0, xo, _mm512_fmadd_ps(e0, xe, acc[r][0]));
+            if (NP > 1)
+                acc[r][1] = _mm512_fmadd_ps(o1, xo, _mm512_fmadd_ps(e1, xe, acc[r][1]));
+        }
+    }
+}
+
+#define ZB_FRAME(name, block, attr)                                                              \
+    typedef void (*name##_fn)(int kp, const uint32_t *xb, const rg_bf16 *P, size_t pstride,      \
+                              int c, const __mmask16 *mk, int beta, float *Y, int ldy);          \
+    static inline attr __attribute__((always_inline)) void                                       \
+    name##_run(const int MR, const int NP, int kp, const uint32_t *xb, const rg_bf16 *P,         \
+               size_t pstride, int c, const __mmask16 *mk, int beta, float *Y, int ldy)          \
+    {                                                                                            \
+        __m512 acc[ZB_MR][2];                                                                    \
+        _Pragma("GCC unroll 8") for (int r = 0; r < MR; r++)                                     \
+            acc[r][0] = acc[r][1] = _mm512_setzero_ps();                                         \
+        block(MR, NP, kp, xb, P, pstride, acc);                                                  \
+        _Pragma("GCC unroll 8") for (int r = 0; r < MR; r++)                                     \
+            _Pragma("GCC unroll 2") for (int j = 0; j < NP; j++)                                 \
+                zp_store(Y + (size_t)r * ldy + c + 16 * j, mk[j], acc[r][j], beta);              \
+    }                                                                                            \
+    ZB_INSTS(name, attr)                                                                         \
+    static attr void name(int M, int n0, int n1, int K, const float *X, int ldx,                 \
+                          const rg_bf16 *P, int beta, float *Y, int ldy)                         \
+    {                                                                                            \
+        uint32_t xb[ZB_MG * (RG_PACK_KC / 2)];                                                   \
+        const size_t K2 = (size_t)(K + 1) / 2, pstride = K2 * 32;                                \
+        if (n1 <= n0)                                                                            \
+            return;                                                                              \
+        for (int g = 0; g < M; g += ZB_MG) {                                                     \
+            int mg = M - g < ZB_MG ? M - g : ZB_MG;                                              \
+            for (int k0 = 0; k0 < K; k0 += RG_PACK_KC) {                                         \
+                int kn = K - k0 < RG_PACK_KC ? K - k0 : RG_PACK_KC, kp = (kn + 1) / 2;           \
+                zb_round_rows(mg, k0, kn, X + (size_t)g * ldx, ldx, xb);                         \
+                for (int p = n0 / 16, plast = (n1 - 1) / 16; p <= plast; p += 2) {               \
+                    int np = plast - p + 1 >= 2 ? 2 : 1, c = 16 * p;                             \
+                    __mmask16 mk[2] = {zp_mask(c, n0, n1), zp_mask(c + 16, n0, n1)};             \
+                    const rg_bf16 *pp = P + (size_t)p * pstride + (size_t)k0 / 2 * 32;           \
+                    for (int m = 0; m < mg; m += ZB_MR) {                                        \
+                        int mr = mg - m < ZB_MR ? mg - m : ZB_MR;                                \
+                        name##_fns[mr - 1][np - 1](kp, xb + (size_t)m * (RG_PACK_KC / 2), pp,    \
+                                                   pstride, c, mk, beta || k0,                   \
+                                                   Y + (size_t)(g + m) * ldy, ldy);              \
+                    }                                                                            \
+                }                                                                                \
+            }                                                                                    \
+        }                                                                                        \
+    }
+
+#define ZB_INST(name, attr, mr, np)                                                              \
+    static attr void name##_##mr##_##np(int kp, const uint32_t *xb, const rg_bf16 *P,           \
+                                        size_t pstride, int c, const __mmask16 *mk, int beta,    \
+                                        float *Y, int ldy)                                       \
+    {                                                                                            \
+        name##_run(mr, np, kp, xb, P, pstride, c, mk, beta, Y, ldy);                             \
+    }
+#define ZB_INST_NP(name, attr, mr) ZB_INST(name, attr, mr, 1) ZB_INST(name, attr, mr, 2)
+#define ZB_INSTS(name, attr)                                                                     \
+    ZB_INST_NP(name, attr, 1) ZB_INST_NP(name, attr, 2) ZB_INST_NP(name, attr, 3)                \
+    ZB_INST_NP(name, attr, 4) ZB_INST_NP(name, attr, 5) ZB_INST_NP(name, attr, 6)                \
+    ZB_INST_NP(name, attr, 7) ZB_INST_NP(name, attr, 8)                                          \
+    static const name##_fn name##_fns[ZB_MR][2] = {                                              \
+        {name##_1_1, name##_1_2}, {name##_2_1, name##_2_2}, {name##_3_1, name##_3_2},            \
+        {name##_4_1, name##_4_2}, {name##_5_1, name##_5_2}, {name##_6_1, name##_6_2},            \
+        {name##_7_1, name##_7_2}, {name##_8_1, name##_8_2}};
+
+#define Z_NOATTR
+ZB_FRAME(zw_xwt_packed16, zw_block, Z_NOATTR)
+
+/* vdpbf16ps: one instruction per 16 outputs and pair of k, x's pair
+ * broadcast as one 32-bit value. */
+static inline Z_BF16_TARGET __attribute__((always_inline)) void
+zd_block(const int MR, const int NP, int kp, const uint32_t *xb, const rg_bf16 *P, size_t pstride,
+         __m512 acc[ZB_MR][2])
+{
+    for (int kk = 0; kk < kp; kk++) {
+        __m512bh v0 = (__m512bh)_mm512_loadu_si512((const void *)(P + (size_t)kk * 32));
+        __m512bh v1 = NP > 1 ? (__m512bh)_mm512_loadu_si512((const void *)(P + pstride +
+                                                                          (size_t)kk * 32))
+                             : v0;
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++) {
+            __m512bh xv = (__m512bh)_mm512_set1_epi32((int)xb[(size_t)r * (RG_PACK_KC / 2) + kk]);
+            acc[r][0] = _mm512_dpbf16_ps(acc[r][0], v0, xv);
+            if (NP > 1)
+                acc[r][1] = _mm512_dpbf16_ps(acc[r][1], v1, xv);
+        }
+    }
+}
+
+ZB_FRAME(zd_xwt_packed16, zd_block, Z_BF16_TARGET)
+
 static const rg_kern_ops avx512 = {"avx512",    z_sigmoid_v, z_tanh_v,         z_att_score,
                                    z_axpy,      z_dot_axpy,  z_score_backward, z_gemv_bf16,
-                                   "avx512f"};
+                                   "avx512f",   z_xwt_packed, zw_xwt_packed16};
 static const rg_kern_ops avx512_bf16 = {"avx512",     z_sigmoid_v, z_tanh_v,         z_att_score,
                                         z_axpy,       z_dot_axpy,  z_score_backward, zb_gemv_bf16,
-                                        "avx512bf16"};
+                                        "avx512bf16", z_xwt_packed, zd_xwt_packed16};
 
 /* The same table with vdpbf16ps where cpuid has AVX512_BF16 (and BW, for
  * the masked 16-bit loads): REACTD_KERNELS=avx512 names both. */

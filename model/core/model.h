@@ -25,6 +25,9 @@ typedef struct rg_bf16_weights {
     rg_bf16 *dec_wih; /* [4Hd][D+E]: the streaming step's input product
                        * (offline reads enc_proj instead, generator.c) */
     rg_bf16 *att_wh;  /* [Ha][E]: the streaming step's key */
+    /* dec_whh and att_wd again, packed for kern.h's small-M kernel
+     * (rg_pack16): the offline decoder's products, at every batch size */
+    rg_bf16 *dec_whh_p, *att_wd_p;
 } rg_bf16_weights;
 
 struct rg_model {

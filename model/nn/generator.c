@@ -32,6 +32,11 @@ static size_t gen_acts_walk(gen_acts *a, const rg_dims *d, int B, int T, rg_real
     SLOT(a->z, (size_t)B * d->nz);
     SLOT(a->zg, d->nz ? (size_t)B * 4 * d->hd : 0);
     SLOT(a->xin, (size_t)B * d->D);
+    const int packed = B > RG_GEMV_MAX_ROWS, G = 4 * d->hd;
+    SLOT(a->pk_whh, packed ? rg_pack_len(G, d->hd) : 0);
+    SLOT(a->pk_wih, packed ? rg_pack_len(G, d->D + d->E) : 0);
+    SLOT(a->pk_wd, packed ? rg_pack_len(d->ha, d->hd) : 0);
+    SLOT(a->pk_out, packed ? rg_pack_len(d->D, d->hd) : 0);
 #undef SLOT
     return n;
 }
@@ -48,6 +53,8 @@ void gen_acts_bind(gen_acts *a, const rg_dims *d, int max_b, int max_t, rg_real 
     a->max_b = max_b;
     a->max_t = max_t;
     gen_acts_walk(a, d, max_b, max_t, mem);
+    if (max_b <= RG_GEMV_MAX_ROWS)
+        a->pk_whh = a->pk_wih = a->pk_wd = a->pk_out = NULL;
 }
 
 /* Part k's LSTM over all frames; its states land in henc at column k·He. */
@@ -118,9 +125,38 @@ static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_a
  * bf16 GEMV each 512-value chunk.)  The chunks: the caller takes them from
  * the first rows, the helper from the last (par.h), so the split moves to
  * whoever is ahead. */
+/* One per-step weight matrix [N][K] in the forms a step may read it: w32
+ * as stored (BLAS), p32 packed (rg_pack, B > RG_GEMV_MAX_ROWS), p16 packed
+ * bf16 (rg_pack16, a bf16 model at any B), w16 plain bf16 (the GEMV).  The
+ * first of p16, p32, w16 that is set is used, else w32. */
+typedef struct dec_w {
+    const rg_real *w32, *p32;
+    const rg_bf16 *w16, *p16;
+} dec_w;
+
+/* Y[B][N] (+)= X W^T over output columns [n0, n1) of W (Y from column 0). */
+static void dec_xwt(const dec_w *w, int B, int n0, int n1, int K, const rg_real *x, int ldx,
+                    int beta, rg_real *y, int ldy)
+{
+    if (n1 <= n0)
+        return;
+#ifndef RG_DOUBLE
+    if (w->p16) {
+        rg_kern->xwt_packed16(B, n0, n1, K, x, ldx, w->p16, beta, y, ldy);
+        return;
+    }
+#endif
+    if (w->p32)
+        rg_kern->xwt_packed(B, n0, n1, K, x, ldx, w->p32, beta, y, ldy);
+    else if (w->w16)
+        rg_matmul_xwt_bf16(B, n1 - n0, K, x, ldx, w->w16 + (size_t)n0 * K, beta, y + n0, ldy);
+    else
+        rg_matmul_xwt(B, n1 - n0, K, x, ldx, w->w32 + (size_t)n0 * K, (rg_real)beta, y + n0,
+                      ldy);
+}
+
 typedef struct dec_rows {
-    const rg_real *w32; /* [N][K], or NULL */
-    const rg_bf16 *w16; /* the same in bf16, when the model has it */
+    dec_w w;
     int B, N, K, beta;
     const rg_real *x;   /* [B][K] */
     rg_real *y;         /* [B][N] */
@@ -138,14 +174,7 @@ static void dec_rows_part(void *arg, int chunk)
 {
     const dec_rows *s = arg;
     int per = rows_per_chunk(s->N), r0 = chunk * per, r1 = r0 + per < s->N ? r0 + per : s->N;
-    if (r1 <= r0)
-        return;
-    if (s->w16)
-        rg_matmul_xwt_bf16(s->B, r1 - r0, s->K, s->x, s->K, s->w16 + (size_t)r0 * s->K,
-                           s->beta, s->y + r0, s->N);
-    else
-        rg_matmul_xwt(s->B, r1 - r0, s->K, s->x, s->K, s->w32 + (size_t)r0 * s->K,
-                      (rg_real)s->beta, s->y + r0, s->N);
+    dec_xwt(&s->w, s->B, r0, r1, s->K, s->x, s->K, s->beta, s->y, s->N);
 }
 
 /* rows as chunks 0 .. n-1 and, when x_prev is set, the gates' x part as
@@ -169,11 +198,11 @@ static void dec_task_part(void *arg, int chunk)
         decoder_input_x(t->w, t->d, t->a, t->rows.B, t->x_prev, t->z);
 }
 
-static void split_xwt(rg_par *par, const rg_real *w32, const rg_bf16 *w16, int B, int N, int K,
-                      const rg_real *x, int beta, rg_real *y, const dec_task *with_x)
+static void split_xwt(rg_par *par, const dec_w *w, int B, int N, int K, const rg_real *x,
+                      int beta, rg_real *y, const dec_task *with_x)
 {
     int per = rows_per_chunk(N);
-    dec_task t = {.rows = {w16 ? NULL : w32, w16, B, N, K, beta, x, y}, .n = (N + per - 1) / per};
+    dec_task t = {.rows = {*w, B, N, K, beta, x, y}, .n = (N + per - 1) / per};
     if (with_x) {
         t.w = with_x->w, t.d = with_x->d, t.a = with_x->a;
         t.x_prev = with_x->x_prev, t.z = with_x->z;
@@ -182,11 +211,49 @@ static void split_xwt(rg_par *par, const rg_real *w32, const rg_bf16 *w16, int B
 }
 
 /* Whether this step's products split: f32 only where they are GEMVs (B <=
- * RG_GEMV_MAX_ROWS: SGEMM's blocking of a part of the columns is not
- * promised to sum as the whole does); bf16 is a GEMV at every B. */
+ * RG_GEMV_MAX_ROWS) or the packed kernel (SGEMM's blocking of a part of the
+ * columns is not promised to sum as the whole does); bf16 is a GEMV or the
+ * packed kernel at every B.  Both keep each output's sum whatever the
+ * columns around it (kern.h). */
 static int dec_split(const gen_acts *a, int B)
 {
-    return a->par && (a->bf16 || B <= RG_GEMV_MAX_ROWS);
+    return a->par && (a->bf16 || B <= RG_GEMV_MAX_ROWS || a->pk_whh);
+}
+
+/* The per-step weights of this forward pass.  For a batch of more than
+ * RG_GEMV_MAX_ROWS (and a workspace that has room), packed for kern.h's
+ * small-M kernel: f32 here, once per pass (700 k values at hh8's sizes,
+ * against 40 steps' products of B x 1.4 MFLOP: SGEMM packed them at every
+ * step), bf16 with the model's copies.  A few rows keep the GEMV, which
+ * measured as fast at bf16 (1.20 against 1.22-1.27 ms for one sequence) and
+ * keeps one sequence's results bit for bit what they were. */
+typedef struct dec_ws {
+    dec_w whh, wih, wd, out;
+} dec_ws;
+
+static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
+                        dec_ws *o)
+{
+    const int G = 4 * d->hd, U = d->D + d->E;
+    const rg_bf16_weights *b = a->bf16;
+    *o = (dec_ws){.whh = {w->dec.w_hh, NULL, b ? b->dec_whh : NULL, b ? b->dec_whh_p : NULL},
+                  .wih = {w->dec.w_ih, NULL, NULL, NULL},
+                  .wd = {w->att_wd, NULL, b ? b->att_wd : NULL, b ? b->att_wd_p : NULL},
+                  .out = {w->out_w, NULL, NULL, NULL}};
+    if (B <= RG_GEMV_MAX_ROWS) { /* the GEMV: one sequence's results as before */
+        o->whh.p16 = o->wd.p16 = NULL;
+        return;
+    }
+    if (!a->pk_whh)
+        return;
+    if (!b) {
+        rg_pack(G, d->hd, w->dec.w_hh, d->hd, a->pk_whh);
+        rg_pack(d->ha, d->hd, w->att_wd, d->hd, a->pk_wd);
+        o->whh.p32 = a->pk_whh, o->wd.p32 = a->pk_wd;
+    }
+    rg_pack(G, U, w->dec.w_ih, U, a->pk_wih);
+    rg_pack(d->D, d->hd, w->out_w, d->hd, a->pk_out);
+    o->wih.p32 = a->pk_wih, o->out.p32 = a->pk_out;
 }
 
 /* The once-per-sequence blocks of decoder_input_few: enc_proj and wx_t. */
@@ -207,6 +274,8 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
     const int few = B <= RG_GEMV_MAX_ROWS;
     if (few && !prepped)
         decoder_prep(w, d, a, B, T);
+    dec_ws pw;
+    dec_ws_make(w, d, a, B, &pw);
     for (int t = 0; t < T; t++) {
         size_t row = (size_t)t * B;
         rg_real *u = a->u + row * U, *q = a->q + row * Ha;
@@ -224,12 +293,9 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         rg_real *z = a->dec_gates + row * G;
         if (split) { /* q, and for a few rows the gates' x part beside it */
             dec_task x = {.w = w, .d = d, .a = a, .x_prev = x_prev, .z = z};
-            split_xwt(a->par, w->att_wd, a->bf16 ? a->bf16->att_wd : NULL, B, Ha, Hd, h_prev, 0,
-                      q, few ? &x : NULL);
-        } else if (h_prev && a->bf16)
-            rg_matmul_xwt_bf16(B, Ha, Hd, h_prev, Hd, a->bf16->att_wd, 0, q, Ha);
-        else if (h_prev)
-            rg_matmul_xwt(B, Ha, Hd, h_prev, Hd, w->att_wd, 0, q, Ha);
+            split_xwt(a->par, &pw.wd, B, Ha, Hd, h_prev, 0, q, few ? &x : NULL);
+        } else if (h_prev)
+            dec_xwt(&pw.wd, B, 0, Ha, Hd, h_prev, Hd, 0, q, Ha);
         else
             memset(q, 0, (size_t)B * Ha * sizeof *q);
         att_dims ad = {T, B, causal ? t + 1 : T, Ha, E};
@@ -238,27 +304,27 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
         if (few)
             decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z, split);
-        else
+        else if (pw.wih.p32) {
+            for (int b = 0; b < B; b++)
+                memcpy(z + (size_t)b * G, w->dec.b, (size_t)G * sizeof *z);
+            dec_xwt(&pw.wih, B, 0, G, U, u, U, 1, z, G);
+        } else
             lstm_input_forward(&w->dec, U, Hd, B, u, U, z);
         if (d->nz)
             for (size_t i = 0; i < (size_t)B * G; i++)
                 z[i] += a->zg[i];
         const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
-        if (split) { /* z += W_hh h_prev over the team, then the cell alone */
-            split_xwt(a->par, w->dec.w_hh, a->bf16 ? a->bf16->dec_whh : NULL, B, G, Hd, h_prev,
-                      1, z, NULL);
-            lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
-                              a->dec_h + row * Hd, Hd);
-        } else if (a->bf16)
-            lstm_step_forward_bf16(a->bf16->dec_whh, Hd, B, z, h_prev, Hd, c_prev,
-                                   a->dec_c + row * Hd, a->dec_h + row * Hd, Hd);
-        else
-            lstm_step_forward(&w->dec, Hd, B, z, h_prev, Hd, c_prev, a->dec_c + row * Hd,
-                              a->dec_h + row * Hd, Hd);
+        /* z += W_hh h_prev (over the team when split), then the cell alone */
+        if (split)
+            split_xwt(a->par, &pw.whh, B, G, Hd, h_prev, 1, z, NULL);
+        else if (h_prev)
+            dec_xwt(&pw.whh, B, 0, G, Hd, h_prev, Hd, 1, z, G);
+        lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
+                          a->dec_h + row * Hd, Hd);
         rg_real *x = a->xhat + row * D;
         for (int b = 0; b < B; b++)
             memcpy(x + (size_t)b * D, w->out_b, (size_t)D * sizeof *x);
-        rg_matmul_xwt(B, D, Hd, a->dec_h + row * Hd, Hd, w->out_w, 1, x, D);
+        dec_xwt(&pw.out, B, 0, D, Hd, a->dec_h + row * Hd, Hd, 1, x, D);
         if (d->residual)
             for (size_t i = 0; i < (size_t)B * D; i++)
                 x[i] += x_prev[i];

@@ -44,6 +44,12 @@ typedef struct gen_acts {
      * those of one thread.  Bound as NULL, which training never changes. */
     rg_par *par;
     rg_real *xin;                     /* [B][D] this step's decoder input pose */
+    /* The decoder's per-step weights packed for kern.h's small-M kernel
+     * (W_hh, W_ih, W_d, W_out, rg_pack), made at the start of every
+     * gen_forward with B > RG_GEMV_MAX_ROWS: once per forward pass, not
+     * per step as SGEMM does, and never stale when training changes the
+     * weights.  Bound only when max_b > RG_GEMV_MAX_ROWS (NULL otherwise). */
+    rg_real *pk_whh, *pk_wih, *pk_wd, *pk_out;
 } gen_acts;
 
 /* Sizes of a gen_acts for one model and batch shape, in the order of the

@@ -477,6 +477,8 @@ static double batch_rate(const rg_model *m, int nt, int B, double *per_round_sec
         jobs[i].m = m, jobs[i].B = B;
         jobs[i].mem = malloc((na + nx) * sizeof(rg_real));
         gen_acts_bind(&jobs[i].a, d, B, T_FRAMES, jobs[i].mem);
+        /* --precision bf16: the model's copies, as rg_react reads them */
+        jobs[i].a.bf16 = m->precision == RG_PRECISION_BF16 ? &m->bf16 : NULL;
         jobs[i].xa = jobs[i].mem + na;
         for (size_t k = 0; k < nx; k++)
             jobs[i].xa[k] = (rg_real)(2 * rg_rng_uniform(&rng) - 1);
