@@ -427,6 +427,11 @@ static size_t gen_grads_walk(gen_grads *g, const rg_dims *d, int B, int T, rg_re
     SLOT(g->dc_enc, (size_t)B * d->he);
     SLOT(g->dalpha, (size_t)T);
     SLOT(g->dzsum, d->nz ? (size_t)B * 4 * d->hd : 0);
+    const int packed = B > RG_GEMV_MAX_ROWS, G = 4 * d->hd;
+    SLOT(g->pk_whh_t, packed ? rg_pack_len(d->hd, G) : 0);
+    SLOT(g->pk_wih_t, packed ? rg_pack_len(d->D + d->E, G) : 0);
+    SLOT(g->pk_wd_t, packed ? rg_pack_len(d->hd, d->ha) : 0);
+    SLOT(g->pk_out_t, packed ? rg_pack_len(d->hd, d->D) : 0);
 #undef SLOT
     return n;
 }
@@ -441,6 +446,45 @@ void gen_grads_bind(gen_grads *g, const rg_dims *d, int max_b, int max_t, rg_rea
 {
     memset(g, 0, sizeof *g);
     gen_grads_walk(g, d, max_b, max_t, mem);
+    if (max_b <= RG_GEMV_MAX_ROWS)
+        g->pk_whh_t = g->pk_wih_t = g->pk_wd_t = g->pk_out_t = NULL;
+}
+
+/* The backward's per-step products, Y (+)= X W for a weight W [K][N] as
+ * stored: by the packed kernel over W^T packed once per backward pass (B >
+ * RG_GEMV_MAX_ROWS and a gen_grads that has room; weights change at every
+ * optimizer step, so once per batch is as early as it can be done), else
+ * SGEMM (which packs W at every call). */
+typedef struct dec_bw {
+    const rg_real *w; /* [K][N] */
+    const rg_real *p; /* W^T packed, or NULL */
+} dec_bw;
+
+static void dec_xw(const dec_bw *w, int B, int N, int K, const rg_real *x, int ldx, int beta,
+                   rg_real *y, int ldy)
+{
+    if (w->p)
+        rg_kern->xwt_packed(B, 0, N, K, x, ldx, w->p, beta, y, ldy);
+    else
+        rg_gemm(0, 0, B, N, K, 1, x, ldx, w->w, N, (rg_real)beta, y, ldy);
+}
+
+typedef struct dec_bws {
+    dec_bw whh, wih, wd, out;
+} dec_bws;
+
+static void dec_bws_make(const rg_weights *w, const rg_dims *d, const gen_grads *g, int B,
+                         dec_bws *o)
+{
+    const int G = 4 * d->hd, U = d->D + d->E, Hd = d->hd;
+    *o = (dec_bws){{w->dec.w_hh, NULL}, {w->dec.w_ih, NULL}, {w->att_wd, NULL}, {w->out_w, NULL}};
+    if (B <= RG_GEMV_MAX_ROWS || !g->pk_whh_t)
+        return;
+    rg_pack_t(Hd, G, w->dec.w_hh, Hd, g->pk_whh_t);
+    rg_pack_t(U, G, w->dec.w_ih, U, g->pk_wih_t);
+    rg_pack_t(Hd, d->ha, w->att_wd, Hd, g->pk_wd_t);
+    rg_pack_t(Hd, d->D, w->out_w, Hd, g->pk_out_t);
+    o->whh.p = g->pk_whh_t, o->wih.p = g->pk_wih_t, o->wd.p = g->pk_wd_t, o->out.p = g->pk_out_t;
 }
 
 /* Weight gradients of the decoder that need no step order, each one
@@ -471,21 +515,26 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
     size_t bh = (size_t)B * Hd;
     memset(g->dh[T & 1], 0, bh * sizeof(rg_real));
     memset(g->dc_dec, 0, bh * sizeof(rg_real));
+    dec_bws pw;
+    dec_bws_make(w, d, g, B, &pw);
     for (int t = T - 1; t >= 0; t--) {
         size_t row = (size_t)t * B;
         rg_real *dh = g->dh[(t + 1) & 1], *dh_prev = g->dh[t & 1];
         const rg_real *h_prev = t ? a->dec_h + (row - B) * Hd : NULL;
         /* dh = dx̂_t W_out (the recurrence's share comes below) */
-        rg_gemm(0, 0, B, Hd, D, 1, g->dxhat + row * D, D, w->out_w, Hd, 1, dh, Hd);
+        dec_xw(&pw.out, B, Hd, D, g->dxhat + row * D, D, 1, dh, Hd);
         if (d->residual && t) /* x̂_t = x̂_{t-1} + ...; a forced row's input is a constant */
             for (int b = 0; b < B; b++)
                 for (int i = 0; !(a->force && a->force[row - B + b]) && i < D; i++)
                     g->dxhat[(row - B + b) * D + i] += g->dxhat[(row + b) * D + i];
         memset(dh_prev, 0, bh * sizeof(rg_real));
+        /* the cell alone (no h_prev: no product), then dh_prev += dz W_hh */
         lstm_step_backward(&w->dec, NULL, Hd, B, a->dec_gates + row * G,
-                           t ? a->dec_c + (row - B) * Hd : NULL, a->dec_c + row * Hd, h_prev, Hd,
+                           t ? a->dec_c + (row - B) * Hd : NULL, a->dec_c + row * Hd, NULL, Hd,
                            dh, Hd, g->dc_dec, g->dz_dec + row * G, dh_prev);
-        lstm_input_backward(&w->dec, NULL, U, Hd, B, NULL, 0, g->dz_dec + row * G, g->du, U, 0);
+        if (h_prev)
+            dec_xw(&pw.whh, B, Hd, G, g->dz_dec + row * G, G, 1, dh_prev, Hd);
+        dec_xw(&pw.wih, B, U, G, g->dz_dec + row * G, G, 0, g->du, U);
         if (t) /* x̂_{t-1} was fed back as this step's input (unless forced) */
             for (int b = 0; b < B; b++)
                 for (int i = 0; !(a->force && a->force[row - B + b]) && i < D; i++)
@@ -496,7 +545,7 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
                           g->du + D, U, g->dkeys, g->dhenc, dq, gw->att_v, g->dalpha,
                           dalpha ? dalpha + (size_t)t * T : NULL);
         if (h_prev) /* q_t = W_d ĥ_{t-1} */
-            rg_gemm(0, 0, B, Hd, Ha, 1, dq, Ha, w->att_wd, Hd, 1, dh_prev, Hd);
+            dec_xw(&pw.wd, B, Hd, Ha, dq, Ha, 1, dh_prev, Hd);
     }
     decoder_weight_grads(gw, d, a, g, B, T);
     if (d->nz) { /* zg = W_z z enters every step: dW_z += (Σ_t dz_t)ᵀ z */

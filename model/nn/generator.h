@@ -80,6 +80,11 @@ typedef struct gen_grads {
     rg_real *dc_enc;                /* [B][He] */
     rg_real *dalpha;                /* [T] */
     rg_real *dzsum;                 /* [B][4Hd] Σ_t of the decoder's gate gradients (noise) */
+    /* The transposes of the decoder's per-step weights (W_hh, W_ih, W_d,
+     * W_out: rg_pack_t) for the backward's per-step products dz W etc.
+     * by kern.h's small-M kernel, made at the start of every gen_backward
+     * with B > RG_GEMV_MAX_ROWS; bound only when max_b > RG_GEMV_MAX_ROWS. */
+    rg_real *pk_whh_t, *pk_wih_t, *pk_wd_t, *pk_out_t;
 } gen_grads;
 
 size_t gen_grads_size(const rg_dims *d, int max_b, int max_t);

@@ -219,7 +219,10 @@ static void test_pack_t(void)
     CHECK(rg_pack16_len(N, K) == (size_t)48 * 22, "rg_pack16_len %zu", rg_pack16_len(N, K));
 }
 
-/* ---- through the model -------------------------------------------------- */
+#endif /* the kernels under test */
+
+/* ---- through the model (both builds: the double one runs the portable
+ * kernel in double, the one the gradient checks use) ---------------------- */
 
 static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 enum { T = 17, J = 8, NB = 8 };
@@ -229,7 +232,15 @@ enum { T = 17, J = 8, NB = 8 };
  * sizes, 3.4e-4 of the outputs' scale; a wrong row or weight moves them by
  * their scale.  f32: measured 1.7e-5. */
 #define BF16_TOL 1.5e-3
+#ifdef RG_DOUBLE
+#define F32_TOL 1e-10
+#define GRAD_TOL 1e-10
+#define RG_REAL_NAME "double"
+#else
 #define F32_TOL 1e-4
+#define GRAD_TOL 1e-4
+#define RG_REAL_NAME "f32"
+#endif
 
 static rg_model *model(int hd, int ha, unsigned seed)
 {
@@ -291,17 +302,37 @@ static void react_batch_vs_alone(rg_model *m, const char *what)
     rg_workspace_free(ws);
 }
 
-/* One batch through gen_forward twice: the packed kernel, and the path it
- * replaced.  Returns the max |difference| of the outputs (standardized). */
-static double forward_new_old(const rg_model *m, double *scale)
+/* max |a - b| over n values, and the largest |b| in *scale */
+static double max_diff(const rg_real *a, const rg_real *b, size_t n, double *scale)
+{
+    double worst = 0;
+    *scale = 0;
+    for (size_t i = 0; i < n; i++) {
+        double e = fabs((double)a[i] - (double)b[i]);
+        worst = e > worst ? e : worst;
+        *scale = fabs((double)b[i]) > *scale ? fabs((double)b[i]) : *scale;
+    }
+    return worst;
+}
+
+/* One batch through gen_forward and gen_backward twice: the packed kernel,
+ * and the path it replaced.  Returns the max |difference| of the outputs
+ * (standardized), and of the parameter gradients in *gdiff (relative to
+ * the largest gradient; f32 models only, -1 otherwise). */
+static double forward_new_old(const rg_model *m, double *scale, double *gdiff)
 {
     const rg_dims *d = &m->lay.d;
     size_t na = gen_acts_size(d, NB, T), nx = (size_t)T * NB * d->D;
+    size_t ng = gen_grads_size(d, NB, T), nw = m->lay.total;
     rg_real *mn = malloc(na * sizeof *mn), *mo = malloc(na * sizeof *mo);
     rg_real *xa = malloc(nx * sizeof *xa), *x0 = malloc((size_t)NB * d->D * sizeof *x0);
+    rg_real *gn = malloc(ng * sizeof *gn), *go = malloc(ng * sizeof *go);
+    rg_real *wn = calloc(nw, sizeof *wn), *wo = calloc(nw, sizeof *wo);
+    rg_real *dx = malloc(nx * sizeof *dx);
     double worst = -1;
     *scale = 0;
-    if (!mn || !mo || !xa || !x0) {
+    *gdiff = -1;
+    if (!mn || !mo || !xa || !x0 || !gn || !go || !wn || !wo || !dx) {
         CHECK(0, "out of memory");
         goto out;
     }
@@ -325,14 +356,27 @@ static double forward_new_old(const rg_model *m, double *scale)
     int causal = m->cfg.attention == RG_ATT_CAUSAL;
     gen_forward(&m->w, d, &an, NB, T, xa, x0, NULL, causal);
     gen_forward(&m->w, d, &ao, NB, T, xa, x0, NULL, causal);
-    worst = 0;
-    for (size_t i = 0; i < nx; i++) {
-        double e = fabs((double)an.xhat[i] - (double)ao.xhat[i]);
-        worst = e > worst ? e : worst;
-        *scale = fabs((double)ao.xhat[i]) > *scale ? fabs((double)ao.xhat[i]) : *scale;
-    }
+    worst = max_diff(an.xhat, ao.xhat, nx, scale);
+    if (m->precision == RG_PRECISION_BF16)
+        goto out;
+    /* the backward: the same dL/dx̂ into both, the old one's packed
+     * transposes unbound (SGEMM) */
+    for (size_t i = 0; i < nx; i++)
+        dx[i] = (rg_real)rg_rng_range(&r, -1, 1);
+    gen_grads ggn, ggo;
+    gen_grads_bind(&ggn, d, NB, T, gn);
+    gen_grads_bind(&ggo, d, NB, T, go);
+    CHECK(ggn.pk_whh_t != NULL, "gen_grads for %d sequences has no packed buffers", NB);
+    ggo.pk_whh_t = ggo.pk_wih_t = ggo.pk_wd_t = ggo.pk_out_t = NULL;
+    rg_weights gwn, gwo;
+    rg_weights_bind(&m->lay, wn, &gwn);
+    rg_weights_bind(&m->lay, wo, &gwo);
+    gen_backward(&m->w, &gwn, d, &an, &ggn, NB, T, dx, NULL, causal);
+    gen_backward(&m->w, &gwo, d, &ao, &ggo, NB, T, dx, NULL, causal);
+    double gs, ge = max_diff(wn, wo, nw, &gs);
+    *gdiff = gs > 0 ? ge / gs : -1;
 out:
-    free(mn), free(mo), free(xa), free(x0);
+    free(mn), free(mo), free(xa), free(x0), free(gn), free(go), free(wn), free(wo), free(dx);
     return worst;
 }
 
@@ -344,36 +388,33 @@ static void test_model(void)
         if (!m)
             return;
         const char *size = hds[i][0] == 300 ? "paper sizes" : "odd sizes";
-        char err[256];
-        double scale, e = forward_new_old(m, &scale);
-        printf("     f32, %s: packed vs SGEMM, batch of %d: max |difference| %.3g (outputs up "
-               "to %.3g)\n", size, NB, e, scale);
+        double scale, gd, e = forward_new_old(m, &scale, &gd);
+        printf("     %s, %s: packed vs SGEMM, batch of %d: outputs max |difference| %.3g (up "
+               "to %.3g), gradients %.3g of the largest\n", RG_REAL_NAME, size, NB, e, scale, gd);
         /* e > 0: the packed path ran (its sums are in another order) */
-        CHECK(e > 0 && e <= F32_TOL && scale > 0.1, "f32 %s: packed vs SGEMM %g", size, e);
+        CHECK(e > 0 && e <= F32_TOL && scale > 0.1, "%s: packed vs SGEMM %g", size, e);
+        CHECK(gd > 0 && gd <= GRAD_TOL, "%s: gradients packed vs SGEMM %g", size, gd);
         react_batch_vs_alone(m, size);
+#ifndef RG_DOUBLE
+        char err[256];
         CHECK(rg_model_set_precision(m, RG_PRECISION_BF16, err, sizeof err) == RG_OK, "%s", err);
-        e = forward_new_old(m, &scale);
+        e = forward_new_old(m, &scale, &gd);
         printf("     bf16, %s: packed vs GEMV, batch of %d: max |difference| %.3g (outputs up "
                "to %.3g)\n", size, NB, e, scale);
         CHECK(e > 0 && e <= BF16_TOL * scale, "bf16 %s: packed vs GEMV %g", size, e);
+#endif
         rg_model_free(m);
     }
 }
-
-#endif
 
 int main(void)
 {
     char err[256];
     CHECK(rg_kernels_init(err, sizeof err) == RG_OK, "%s", err);
-#ifdef RG_DOUBLE
-    /* the kernels are float; the double build runs its portable f32-layout
-     * kernel in rg_real only through the gradient checks */
-    printf("skip: the packed kernels' tests need the float build\n");
-#else
+#ifndef RG_DOUBLE /* the SIMD kernels are float's */
     RUN(test_pack_t);
     RUN(test_variants);
-    RUN(test_model);
 #endif
+    RUN(test_model);
     TEST_END();
 }
