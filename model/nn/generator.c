@@ -37,6 +37,8 @@ static size_t gen_acts_walk(gen_acts *a, const rg_dims *d, int B, int T, rg_real
     SLOT(a->pk_wih, packed ? rg_pack_len(G, d->D + d->E) : 0);
     SLOT(a->pk_wd, packed ? rg_pack_len(d->ha, d->hd) : 0);
     SLOT(a->pk_out, packed ? rg_pack_len(d->D, d->hd) : 0);
+    for (int k = 0; k < d->K; k++)
+        SLOT(a->pk_enc[k], packed ? rg_pack_len(4 * d->he, d->he) : 0);
 #undef SLOT
     return n;
 }
@@ -53,8 +55,10 @@ void gen_acts_bind(gen_acts *a, const rg_dims *d, int max_b, int max_t, rg_real 
     a->max_b = max_b;
     a->max_t = max_t;
     gen_acts_walk(a, d, max_b, max_t, mem);
-    if (max_b <= RG_GEMV_MAX_ROWS)
+    if (max_b <= RG_GEMV_MAX_ROWS) {
         a->pk_whh = a->pk_wih = a->pk_wd = a->pk_out = NULL;
+        memset(a->pk_enc, 0, sizeof a->pk_enc);
+    }
 }
 
 /* Part k's LSTM over all frames; its states land in henc at column k·He. */
@@ -69,12 +73,19 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
             memcpy(px + r * in + 3 * i, xa + r * d->D + 3 * (size_t)d->part_joint[k][i],
                    3 * sizeof *px);
     lstm_input_forward(w, in, H, (int)tb, px, in, a->enc_gates[k]);
+    /* a batch's per-step W_hh product by the packed kernel (gen_acts) */
+    rg_real *pk = B > RG_GEMV_MAX_ROWS ? a->pk_enc[k] : NULL;
+    if (pk)
+        rg_pack(G, H, w->w_hh, H, pk);
     for (int t = 0; t < T; t++) {
         size_t row = (size_t)t * B;
         const rg_real *h_prev = t ? a->henc + (row - B) * E + (size_t)k * H : NULL;
         const rg_real *c_prev = t ? a->enc_c[k] + (row - B) * H : NULL;
-        lstm_step_forward(w, H, B, a->enc_gates[k] + row * G, h_prev, E, c_prev,
-                          a->enc_c[k] + row * H, a->henc + row * E + (size_t)k * H, E);
+        rg_real *z = a->enc_gates[k] + row * G;
+        if (pk && h_prev)
+            rg_kern->xwt_packed(B, 0, G, H, h_prev, E, pk, 1, z, G);
+        lstm_step_forward(w, H, B, z, pk ? NULL : h_prev, E, c_prev, a->enc_c[k] + row * H,
+                          a->henc + row * E + (size_t)k * H, E);
     }
 }
 
@@ -432,6 +443,8 @@ static size_t gen_grads_walk(gen_grads *g, const rg_dims *d, int B, int T, rg_re
     SLOT(g->pk_wih_t, packed ? rg_pack_len(d->D + d->E, G) : 0);
     SLOT(g->pk_wd_t, packed ? rg_pack_len(d->hd, d->ha) : 0);
     SLOT(g->pk_out_t, packed ? rg_pack_len(d->hd, d->D) : 0);
+    for (int k = 0; k < d->K; k++)
+        SLOT(g->pk_enc_t[k], packed ? rg_pack_len(d->he, 4 * d->he) : 0);
 #undef SLOT
     return n;
 }
@@ -446,8 +459,10 @@ void gen_grads_bind(gen_grads *g, const rg_dims *d, int max_b, int max_t, rg_rea
 {
     memset(g, 0, sizeof *g);
     gen_grads_walk(g, d, max_b, max_t, mem);
-    if (max_b <= RG_GEMV_MAX_ROWS)
+    if (max_b <= RG_GEMV_MAX_ROWS) {
         g->pk_whh_t = g->pk_wih_t = g->pk_wd_t = g->pk_out_t = NULL;
+        memset(g->pk_enc_t, 0, sizeof g->pk_enc_t);
+    }
 }
 
 /* The backward's per-step products, Y (+)= X W for a weight W [K][N] as
@@ -563,15 +578,22 @@ static void encoder_part_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_di
 {
     int in = d->part_in[k], H = d->he, G = 4 * H, E = d->E;
     memset(g->dc_enc, 0, (size_t)B * H * sizeof(rg_real));
+    /* dh_prev += dz W_hh by the packed kernel over W_hh^T (gen_grads) */
+    rg_real *pk = B > RG_GEMV_MAX_ROWS ? g->pk_enc_t[k] : NULL;
+    if (pk)
+        rg_pack_t(H, G, w->w_hh, H, pk);
     for (int t = T - 1; t >= 0; t--) {
         size_t row = (size_t)t * B;
+        const rg_real *h_prev = t ? a->henc + (row - B) * E + (size_t)k * H : NULL;
+        rg_real *dz = g->dz_enc[k] + row * G;
+        rg_real *dh_prev = t ? g->dhenc + (row - B) * E + (size_t)k * H : NULL;
         /* dhenc of frame t is complete here: attention, keys and frame t+1. */
         lstm_step_backward(w, NULL, H, B, a->enc_gates[k] + row * G,
                            t ? a->enc_c[k] + (row - B) * H : NULL, a->enc_c[k] + row * H,
-                           t ? a->henc + (row - B) * E + (size_t)k * H : NULL, E,
-                           g->dhenc + row * E + (size_t)k * H, E, g->dc_enc,
-                           g->dz_enc[k] + row * G,
-                           t ? g->dhenc + (row - B) * E + (size_t)k * H : NULL);
+                           pk ? NULL : h_prev, E, g->dhenc + row * E + (size_t)k * H, E,
+                           g->dc_enc, dz, dh_prev);
+        if (pk && h_prev)
+            rg_kern->xwt_packed(B, 0, H, G, dz, G, pk, 1, dh_prev, E);
     }
     lstm_hh_backward(gw, H, (T - 1) * B, g->dz_enc[k] + (size_t)B * G,
                      a->henc + (size_t)k * H, E);

@@ -50,6 +50,7 @@ typedef struct gen_acts {
      * per step as SGEMM does, and never stale when training changes the
      * weights.  Bound only when max_b > RG_GEMV_MAX_ROWS (NULL otherwise). */
     rg_real *pk_whh, *pk_wih, *pk_wd, *pk_out;
+    rg_real *pk_enc[RG_MAX_PARTS];    /* each encoder part's W_hh, likewise */
 } gen_acts;
 
 /* Sizes of a gen_acts for one model and batch shape, in the order of the
@@ -85,6 +86,7 @@ typedef struct gen_grads {
      * by kern.h's small-M kernel, made at the start of every gen_backward
      * with B > RG_GEMV_MAX_ROWS; bound only when max_b > RG_GEMV_MAX_ROWS. */
     rg_real *pk_whh_t, *pk_wih_t, *pk_wd_t, *pk_out_t;
+    rg_real *pk_enc_t[RG_MAX_PARTS];  /* each encoder part's W_hh^T, likewise */
 } gen_grads;
 
 size_t gen_grads_size(const rg_dims *d, int max_b, int max_t);

@@ -19,11 +19,14 @@
  *   intra-thread split's cuts are multiples of 4 columns, not of 16), and
  *   outputs outside [n0, n1) or past M are not written.
  * - rg_pack_t of W^T packs what rg_pack of W does.
- * - Through the model: gen_forward of a batch of 8 by the packed kernel
- *   against the same batch by the old path (f32: SGEMM, the workspace's
- *   packed buffers unbound; bf16: the GEMV, the packed copies unset), and
- *   rg_react_batch of 8 against each sequence alone (the GEMV path, which a
- *   batch of 1 keeps). */
+ * - Through the model: gen_forward and gen_backward of a batch of 8 by the
+ *   packed kernel (the decoder's and the encoders' per-step products)
+ *   against the same batch by the old path (f32: SGEMM, the packed buffers
+ *   of gen_acts and gen_grads unbound; bf16: the GEMV, the packed copies
+ *   unset), outputs and parameter gradients; and rg_react_batch of 8
+ *   against each sequence alone (the GEMV path, which a batch of 1 keeps).
+ *   In the double build too, where the portable kernel runs in double (as
+ *   the gradient checks' builds do), at 1e-10. */
 #include "generator.h"
 #include "kern.h"
 #include "model.h"
@@ -345,7 +348,9 @@ static double forward_new_old(const rg_model *m, double *scale, double *gdiff)
     gen_acts_bind(&an, d, NB, T, mn);
     gen_acts_bind(&ao, d, NB, T, mo);
     CHECK(an.pk_whh != NULL, "a workspace for %d sequences has no packed buffers", NB);
+    CHECK(an.pk_enc[0] != NULL, "no packed buffers for the encoder");
     ao.pk_whh = ao.pk_wih = ao.pk_wd = ao.pk_out = NULL; /* SGEMM, as before */
+    memset(ao.pk_enc, 0, sizeof ao.pk_enc);
     rg_bf16_weights old16;
     if (m->precision == RG_PRECISION_BF16) {
         an.bf16 = &m->bf16;
@@ -368,6 +373,7 @@ static double forward_new_old(const rg_model *m, double *scale, double *gdiff)
     gen_grads_bind(&ggo, d, NB, T, go);
     CHECK(ggn.pk_whh_t != NULL, "gen_grads for %d sequences has no packed buffers", NB);
     ggo.pk_whh_t = ggo.pk_wih_t = ggo.pk_wd_t = ggo.pk_out_t = NULL;
+    memset(ggo.pk_enc_t, 0, sizeof ggo.pk_enc_t);
     rg_weights gwn, gwo;
     rg_weights_bind(&m->lay, wn, &gwn);
     rg_weights_bind(&m->lay, wo, &gwo);
