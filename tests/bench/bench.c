@@ -3,9 +3,10 @@
  *
  *   build/bench/bench [--figures LIST] [--model FILE] [--data DIR] [--precision f32|bf16]
  *                     [--save-model FILE] [--threads N] [--seconds S] [--intra-threads 1|2]
+ *                     [--batch-sizes B,B,...]
  *
  * LIST is a comma list of: peak, flops, offline, stream, batch, threads,
- * train, gemv (default: all but gemv).  Without --model the hh8 model is made
+ * train, gemv, pack (default: all but gemv and pack).  Without --model the hh8 model is made
  * at the paper's HHOI sizes (He 60, Ha = Hd 300, Hdisc 64, seed 1); weights
  * do not change the time of any figure, sizes do.  --save-model writes that
  * model (the peer and the daemon benchmark read the same file).
@@ -505,11 +506,28 @@ static double batch_rate(const rg_model *m, int nt, int B, double *per_round_sec
     return quantile(rates, rounds, 0.5);
 }
 
+/* --batch-sizes LIST: the batch figure's sizes per thread (default all) */
+static int g_bs[16] = {1, 2, 4, 8, 32, 64, 128}, g_nbs = 7;
+
+static int parse_batch_sizes(const char *v)
+{
+    g_nbs = 0;
+    for (const char *p = v; *p && g_nbs < 16;) {
+        char *end;
+        long b = strtol(p, &end, 10);
+        if (end == p || b < 1 || b > 1024 || (*end && *end != ','))
+            return -1;
+        g_bs[g_nbs++] = (int)b;
+        p = *end ? end + 1 : end;
+    }
+    return g_nbs > 0 ? 0 : -1;
+}
+
 static void fig_batch(const rg_model *m, int nt)
 {
-    static const int bs[] = {1, 2, 4, 8, 32, 64, 128};
+    const int *bs = g_bs;
     flops f = count_flops(&m->lay.d, T_FRAMES, rg_model_config(m)->attention == RG_ATT_CAUSAL);
-    for (size_t i = 0; i < sizeof bs / sizeof bs[0]; i++) {
+    for (int i = 0; i < g_nbs; i++) {
         double l = load1();
         double rate = batch_rate(m, nt, bs[i], NULL);
         head("batch_throughput", nt, l);
@@ -803,12 +821,68 @@ static void fig_gemv(void)
     }
 }
 
+/* ---- packed small-M product: kern.h's kernel vs SGEMM, one thread ----- */
+
+/* W_hh's shape (1200 x 300) at the batch sizes of the batch figure: the
+ * kernel in use (f32 over W packed once, bf16 over the model's packing)
+ * against SGEMM, which packs W at every call, as a decoder step did.
+ * GFLOP/s, medians of 21 timings. */
+static void fig_pack(void)
+{
+#ifndef RG_DOUBLE
+    static const int Ms[] = {8, 16, 32, 64};
+    const int N = 1200, K = 300;
+    float *W = malloc(sizeof *W * (size_t)N * K), *P = malloc(sizeof *P * rg_pack_len(N, K));
+    rg_bf16 *P16 = malloc(sizeof *P16 * rg_pack16_len(N, K));
+    float *x = malloc(sizeof *x * (size_t)64 * K), *y = malloc(sizeof *y * (size_t)64 * N);
+    if (!W || !P || !P16 || !x || !y) {
+        fprintf(stderr, "bench: out of memory\n");
+        exit(1);
+    }
+    rg_rng r = {3};
+    for (size_t i = 0; i < (size_t)N * K; i++)
+        W[i] = (float)(rg_rng_uniform(&r) - 0.5);
+    for (size_t i = 0; i < (size_t)64 * K; i++)
+        x[i] = (float)(rg_rng_uniform(&r) - 0.5);
+    rg_pack(N, K, W, K, P);
+    rg_pack16(N, K, W, K, P16);
+    for (size_t m = 0; m < sizeof Ms / sizeof *Ms; m++) {
+        int M = Ms[m], reps = 20000 / M;
+        double a[21], b[21], c[21], fl = 2.0 * M * N * K * reps;
+        for (int t = 0; t < 21; t++) {
+            double t0 = now();
+            for (int i = 0; i < reps; i++)
+                cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, M, N, K, 1, x, K, W, K, 1,
+                            y, N);
+            a[t] = fl / (now() - t0) / 1e9;
+            t0 = now();
+            for (int i = 0; i < reps; i++)
+                rg_kern->xwt_packed(M, 0, N, K, x, K, P, 1, y, N);
+            b[t] = fl / (now() - t0) / 1e9;
+            t0 = now();
+            for (int i = 0; i < reps; i++)
+                rg_kern->xwt_packed16(M, 0, N, K, x, K, P16, 1, y, N);
+            c[t] = fl / (now() - t0) / 1e9;
+        }
+        head("packed_gemm", 1, load1());
+        printf(", \"M\": %d, \"N\": %d, \"K\": %d, \"kernels\": \"%s\", \"bf16_isa\": \"%s\", "
+               "\"sgemm_gflops\": %.1f, \"packed_f32_gflops\": %.1f, \"packed_bf16_gflops\": %.1f, "
+               "\"unit\": \"GFLOP/s\"}\n",
+               M, N, K, rg_kern->name, rg_kern->bf16_isa, quantile(a, 21, 0.5),
+               quantile(b, 21, 0.5), quantile(c, 21, 0.5));
+        fflush(stdout);
+    }
+    free(W), free(P), free(P16), free(x), free(y);
+#endif
+}
+
 /* ---- main -------------------------------------------------------------- */
 
 static int want_fig(const char *list, const char *name)
 {
     if (!list)
-        return strcmp(name, "gemv") != 0 && strcmp(name, "windows") != 0;
+        return strcmp(name, "gemv") != 0 && strcmp(name, "windows") != 0 &&
+               strcmp(name, "pack") != 0;
     size_t n = strlen(name);
     for (const char *p = list; (p = strstr(p, name)); p += n)
         if ((p == list || p[-1] == ',') && (p[n] == ',' || p[n] == 0))
@@ -839,6 +913,13 @@ int main(int argc, char **argv)
             train_batches = atoi(v), i++;
         else if (!strcmp(a, "--precision") && v)
             precision = v, i++;
+        else if (!strcmp(a, "--batch-sizes") && v) {
+            if (parse_batch_sizes(v) < 0) {
+                fprintf(stderr, "bench: --batch-sizes: \"%s\", expected a comma list of 1..1024\n", v);
+                return 2;
+            }
+            i++;
+        }
         else if (!strcmp(a, "--intra-threads") && v) {
             char *end;
             long n = strtol(v, &end, 10);
@@ -849,9 +930,10 @@ int main(int argc, char **argv)
             intra_threads = (int)n, i++;
         } else {
             fprintf(stderr,
-                    "usage: bench [--figures peak,flops,offline,stream,batch,threads,train,gemv,windows] "
+                    "usage: bench [--figures peak,flops,offline,stream,batch,threads,train,gemv,pack,windows] "
                     "[--model FILE] [--data DIR] [--save-model FILE] [--threads N] [--seconds S] "
-                    "[--train-batches N] [--precision f32|bf16] [--intra-threads 1|2]\n");
+                    "[--train-batches N] [--precision f32|bf16] [--intra-threads 1|2] "
+                    "[--batch-sizes B,B,...]\n");
             return 2;
         }
     }
@@ -893,6 +975,8 @@ int main(int argc, char **argv)
         print_flops(&m->lay.d);
     if (want_fig(figs, "gemv"))
         fig_gemv();
+    if (want_fig(figs, "pack"))
+        fig_pack();
     if (want_fig(figs, "offline")) {
         fig_offline(m, 0, "offline");
         fig_offline(m, RG_WANT_CLASSES | RG_WANT_ATTENTION, "offline_with_classes");
