@@ -180,7 +180,8 @@ rg_status rg_model_set_precision(rg_model *m, rg_precision p, char *err, size_t 
     size_t G = 4 * (size_t)d->hd, whh = G * d->hd, wd = (size_t)d->ha * d->hd;
     size_t wih = G * (size_t)(d->D + d->E), wh = (size_t)d->ha * d->E;
     size_t pwhh = rg_pack16_len((int)G, d->hd), pwd = rg_pack16_len(d->ha, d->hd);
-    rg_bf16 *q = m->bf16_buf = malloc((whh + wd + wih + wh + pwhh + pwd) * sizeof *q);
+    size_t pwih = rg_pack16_len((int)G, d->D + d->E);
+    rg_bf16 *q = m->bf16_buf = malloc((whh + wd + wih + wh + pwhh + pwd + pwih) * sizeof *q);
     if (!q)
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the bf16 weights");
     m->bf16.dec_whh = bf16_copy(&q, m->w.dec.w_hh, whh);
@@ -189,6 +190,8 @@ rg_status rg_model_set_precision(rg_model *m, rg_precision p, char *err, size_t 
     m->bf16.att_wh = bf16_copy(&q, m->w.att_wh, wh);
     rg_pack16((int)G, d->hd, m->w.dec.w_hh, d->hd, m->bf16.dec_whh_p = q);
     rg_pack16(d->ha, d->hd, m->w.att_wd, d->hd, m->bf16.att_wd_p = q + pwhh);
+    rg_pack16((int)G, d->D + d->E, m->w.dec.w_ih, d->D + d->E,
+              m->bf16.dec_wih_p = q + pwhh + pwd);
     m->precision = RG_PRECISION_BF16;
     return RG_OK;
 #endif

@@ -25,9 +25,10 @@ typedef struct rg_bf16_weights {
     rg_bf16 *dec_wih; /* [4Hd][D+E]: the streaming step's input product
                        * (offline reads enc_proj instead, generator.c) */
     rg_bf16 *att_wh;  /* [Ha][E]: the streaming step's key */
-    /* dec_whh and att_wd again, packed for kern.h's small-M kernel
-     * (rg_pack16): the offline decoder's products, at every batch size */
-    rg_bf16 *dec_whh_p, *att_wd_p;
+    /* dec_whh, att_wd and dec_wih again, packed for kern.h's small-M
+     * kernel (rg_pack16): a batch's decoder products (B > 4; the input
+     * product of fewer rows reads enc_proj, generator.c) */
+    rg_bf16 *dec_whh_p, *att_wd_p, *dec_wih_p;
 } rg_bf16_weights;
 
 struct rg_model {

@@ -202,9 +202,10 @@ RG_API void rg_model_free(rg_model *m);
 /* Inference precision of the step products (docs/performance.md, "bf16
  * weights").  RG_PRECISION_BF16 keeps bf16 copies (round to nearest even)
  * of the matrices every step of a sequence streams from memory: the
- * decoder's W_hh and the query's W_d, and for streaming also the decoder's
- * W_ih and the key's W_h; each product rounds its input vector to bf16 too
- * and sums in f32.  Everything else, and training, stays f32; so do the
+ * decoder's W_hh and the query's W_d, for streaming also the decoder's
+ * W_ih and the key's W_h, and for a batch of more than 4 sequences the
+ * decoder's W_ih (packed, kern.h); each product rounds its input vector to
+ * bf16 too and sums in f32.  Everything else, and training, stays f32; so do the
  * weights in the model (rg_model_save writes f32).  Set it after loading
  * and before the model is shared between threads: it allocates the copies
  * (RG_ENOMEM), and RG_EINVAL in the double build.  RG_PRECISION_F32 frees

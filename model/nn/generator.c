@@ -235,7 +235,8 @@ static int dec_split(const gen_acts *a, int B)
  * RG_GEMV_MAX_ROWS (and a workspace that has room), packed for kern.h's
  * small-M kernel: f32 here, once per pass (700 k values at hh8's sizes,
  * against 40 steps' products of B x 1.4 MFLOP: SGEMM packed them at every
- * step), bf16 with the model's copies.  A few rows keep the GEMV, which
+ * step), bf16 (W_hh, W_d and W_ih; W_out stays f32) with the model's
+ * copies.  A few rows keep the GEMV, which
  * measured as fast at bf16 (1.20 against 1.22-1.27 ms for one sequence) and
  * keeps one sequence's results bit for bit what they were. */
 typedef struct dec_ws {
@@ -248,11 +249,11 @@ static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a
     const int G = 4 * d->hd, U = d->D + d->E;
     const rg_bf16_weights *b = a->bf16;
     *o = (dec_ws){.whh = {w->dec.w_hh, NULL, b ? b->dec_whh : NULL, b ? b->dec_whh_p : NULL},
-                  .wih = {w->dec.w_ih, NULL, NULL, NULL},
+                  .wih = {w->dec.w_ih, NULL, NULL, b ? b->dec_wih_p : NULL},
                   .wd = {w->att_wd, NULL, b ? b->att_wd : NULL, b ? b->att_wd_p : NULL},
                   .out = {w->out_w, NULL, NULL, NULL}};
     if (B <= RG_GEMV_MAX_ROWS) { /* the GEMV: one sequence's results as before */
-        o->whh.p16 = o->wd.p16 = NULL;
+        o->whh.p16 = o->wd.p16 = o->wih.p16 = NULL;
         return;
     }
     if (!a->pk_whh)
@@ -260,11 +261,11 @@ static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a
     if (!b) {
         rg_pack(G, d->hd, w->dec.w_hh, d->hd, a->pk_whh);
         rg_pack(d->ha, d->hd, w->att_wd, d->hd, a->pk_wd);
-        o->whh.p32 = a->pk_whh, o->wd.p32 = a->pk_wd;
+        rg_pack(G, U, w->dec.w_ih, U, a->pk_wih);
+        o->whh.p32 = a->pk_whh, o->wd.p32 = a->pk_wd, o->wih.p32 = a->pk_wih;
     }
-    rg_pack(G, U, w->dec.w_ih, U, a->pk_wih);
-    rg_pack(d->D, d->hd, w->out_w, d->hd, a->pk_out);
-    o->wih.p32 = a->pk_wih, o->out.p32 = a->pk_out;
+    rg_pack(d->D, d->hd, w->out_w, d->hd, a->pk_out); /* f32 at both precisions */
+    o->out.p32 = a->pk_out;
 }
 
 /* The once-per-sequence blocks of decoder_input_few: enc_proj and wx_t. */
@@ -315,7 +316,7 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
         if (few)
             decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z, split);
-        else if (pw.wih.p32) {
+        else if (pw.wih.p32 || pw.wih.p16) {
             for (int b = 0; b < B; b++)
                 memcpy(z + (size_t)b * G, w->dec.b, (size_t)G * sizeof *z);
             dec_xwt(&pw.wih, B, 0, G, U, u, U, 1, z, G);

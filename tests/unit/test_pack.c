@@ -235,6 +235,9 @@ enum { T = 17, J = 8, NB = 8 };
  * sizes, 3.4e-4 of the outputs' scale; a wrong row or weight moves them by
  * their scale.  f32: measured 1.7e-5. */
 #define BF16_TOL 1.5e-3
+/* W_ih in bf16 too (a batch's input product at bf16, as the stream's):
+ * measured 0.12 at the paper's sizes, 3.1e-3 of the scale */
+#define WIH16_TOL 1.5e-2
 #ifdef RG_DOUBLE
 #define F32_TOL 1e-10
 #define GRAD_TOL 1e-10
@@ -322,7 +325,7 @@ static double max_diff(const rg_real *a, const rg_real *b, size_t n, double *sca
  * and the path it replaced.  Returns the max |difference| of the outputs
  * (standardized), and of the parameter gradients in *gdiff (relative to
  * the largest gradient; f32 models only, -1 otherwise). */
-static double forward_new_old(const rg_model *m, double *scale, double *gdiff)
+static double forward_new_old(const rg_model *m, int wih16, double *scale, double *gdiff)
 {
     const rg_dims *d = &m->lay.d;
     size_t na = gen_acts_size(d, NB, T), nx = (size_t)T * NB * d->D;
@@ -351,11 +354,14 @@ static double forward_new_old(const rg_model *m, double *scale, double *gdiff)
     CHECK(an.pk_enc[0] != NULL, "no packed buffers for the encoder");
     ao.pk_whh = ao.pk_wih = ao.pk_wd = ao.pk_out = NULL; /* SGEMM, as before */
     memset(ao.pk_enc, 0, sizeof ao.pk_enc);
-    rg_bf16_weights old16;
+    rg_bf16_weights old16, new16;
     if (m->precision == RG_PRECISION_BF16) {
-        an.bf16 = &m->bf16;
+        new16 = m->bf16;
+        if (!wih16) /* W_ih's product in f32 in both: only the kernel differs */
+            new16.dec_wih_p = NULL;
+        an.bf16 = &new16;
         old16 = m->bf16;
-        old16.dec_whh_p = old16.att_wd_p = NULL; /* the GEMV, as before */
+        old16.dec_whh_p = old16.att_wd_p = old16.dec_wih_p = NULL; /* GEMV, SGEMM: as before */
         ao.bf16 = &old16;
     }
     int causal = m->cfg.attention == RG_ATT_CAUSAL;
@@ -394,7 +400,7 @@ static void test_model(void)
         if (!m)
             return;
         const char *size = hds[i][0] == 300 ? "paper sizes" : "odd sizes";
-        double scale, gd, e = forward_new_old(m, &scale, &gd);
+        double scale, gd, e = forward_new_old(m, 0, &scale, &gd);
         printf("     %s, %s: packed vs SGEMM, batch of %d: outputs max |difference| %.3g (up "
                "to %.3g), gradients %.3g of the largest\n", RG_REAL_NAME, size, NB, e, scale, gd);
         /* e > 0: the packed path ran (its sums are in another order) */
@@ -404,10 +410,13 @@ static void test_model(void)
 #ifndef RG_DOUBLE
         char err[256];
         CHECK(rg_model_set_precision(m, RG_PRECISION_BF16, err, sizeof err) == RG_OK, "%s", err);
-        e = forward_new_old(m, &scale, &gd);
+        e = forward_new_old(m, 0, &scale, &gd);
         printf("     bf16, %s: packed vs GEMV, batch of %d: max |difference| %.3g (outputs up "
                "to %.3g)\n", size, NB, e, scale);
         CHECK(e > 0 && e <= BF16_TOL * scale, "bf16 %s: packed vs GEMV %g", size, e);
+        e = forward_new_old(m, 1, &scale, &gd);
+        printf("     bf16, %s: the same with W_ih in bf16 (a batch's path): %.3g\n", size, e);
+        CHECK(e > 0 && e <= WIH16_TOL * scale, "bf16 %s: W_ih in bf16 %g", size, e);
 #endif
         rg_model_free(m);
     }
