@@ -247,8 +247,8 @@ RG_API void rg_workspace_free(rg_workspace *ws);
  * takes half of each decoder step's W_d and W_hh products (by output rows)
  * and half of the encoder's parts, for a lower latency of one sequence at
  * the cost of a second core.  Results are bit for bit those of 1 thread
- * (the split leaves every sum's order unchanged).  f32 batches of more
- * than 4 sequences keep their decoder products on one thread.  The helper
+ * (the split leaves every sum's order unchanged: the GEMVs and, for
+ * batches of more than 4 sequences, the packed kernel of kern.h).  The helper
  * spins briefly after each step, then blocks: an idle workspace uses no
  * CPU.  RG_EINVAL for another n (or no workspace), RG_ENOMEM or
  * RG_EINTERNAL if the thread cannot be made (the workspace then stays at

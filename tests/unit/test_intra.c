@@ -6,7 +6,8 @@
  * - rg_react and rg_react_batch at 1 and 2 threads, memcmp of the reaction,
  *   the attention and the class probabilities: f32 and bf16, zero-start
  *   offline and seeded causal models, a noise model, B = 1, 3 (GEMV rows)
- *   and 6 (f32 SGEMM, which stays on one thread; bf16 still splits), at the
+ *   and 6 (the packed small-M kernel, f32 and bf16, split by columns at
+ *   multiples of 4 that are no multiple of its 16-column panels), at the
  *   paper's sizes and at small odd ones (a cut of 0 rows, row tails), under
  *   every kernel variant this CPU runs.
  * - The setter: 1 and 2 accepted, others a named RG_EINVAL, 2 -> 1 -> 2.
