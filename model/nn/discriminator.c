@@ -18,6 +18,9 @@ static size_t disc_acts_walk(disc_acts *a, const rg_dims *d, int B, int T, rg_re
     SLOT(a->phi, (size_t)B * 2 * H);
     SLOT(a->logit_b, (size_t)B);
     SLOT(a->logit_m, (size_t)B * (d->N + 1));
+    size_t pk = B > RG_GEMV_MAX_ROWS ? rg_pack_len(4 * d->hdisc, d->hdisc) : 0;
+    SLOT(a->pk_f, pk);
+    SLOT(a->pk_b, pk);
 #undef SLOT
     return n;
 }
@@ -34,18 +37,30 @@ void disc_acts_bind(disc_acts *a, const rg_dims *d, int max_b, int max_t, rg_rea
     a->max_b = max_b;
     a->max_t = max_t;
     disc_acts_walk(a, d, max_b, max_t, mem);
+    if (max_b <= RG_GEMV_MAX_ROWS)
+        a->pk_f = a->pk_b = NULL;
 }
 
-/* One direction of the BiLSTM; dir = +1 reads x_1..x_T, -1 reads x_T..x_1. */
+/* One direction of the BiLSTM; dir = +1 reads x_1..x_T, -1 reads x_T..x_1.
+ * pk (B > RG_GEMV_MAX_ROWS): room for W_hh packed, whose per-step product
+ * then runs in kern.h's small-M kernel. */
 static void disc_lstm_forward(const rg_lstm_w *w, const rg_dims *d, int B, int T,
-                              const rg_real *x, rg_real *gates, rg_real *c, rg_real *h, int dir)
+                              const rg_real *x, rg_real *gates, rg_real *c, rg_real *h, int dir,
+                              rg_real *pk)
 {
     int H = d->hdisc, G = 4 * H;
     lstm_input_forward(w, d->D, H, T * B, x, d->D, gates);
+    if (B <= RG_GEMV_MAX_ROWS)
+        pk = NULL;
+    if (pk)
+        rg_pack(G, H, w->w_hh, H, pk);
     for (int i = 0; i < T; i++) {
         int t = dir > 0 ? i : T - 1 - i, tp = t - dir;
         size_t row = (size_t)t * B, prow = (size_t)tp * B;
-        lstm_step_forward(w, H, B, gates + row * G, i ? h + prow * H : NULL, H,
+        const rg_real *h_prev = i ? h + prow * H : NULL;
+        if (pk && h_prev)
+            rg_kern->xwt_packed(B, 0, G, H, h_prev, H, pk, 1, gates + row * G, G);
+        lstm_step_forward(w, H, B, gates + row * G, pk ? NULL : h_prev, H,
                           i ? c + prow * H : NULL, c + row * H, h + row * H, H);
     }
 }
@@ -55,8 +70,8 @@ void disc_forward(const rg_weights *w, const rg_dims *d, disc_acts *a, int B, in
 {
     int H = d->hdisc, N1 = d->N + 1;
     a->x = x;
-    disc_lstm_forward(&w->disc_fwd, d, B, T, x, a->gates_f, a->c_f, a->h_f, +1);
-    disc_lstm_forward(&w->disc_bwd, d, B, T, x, a->gates_b, a->c_b, a->h_b, -1);
+    disc_lstm_forward(&w->disc_fwd, d, B, T, x, a->gates_f, a->c_f, a->h_f, +1, a->pk_f);
+    disc_lstm_forward(&w->disc_bwd, d, B, T, x, a->gates_b, a->c_b, a->h_b, -1, a->pk_b);
     for (int b = 0; b < B; b++) {
         rg_real *phi = a->phi + (size_t)b * 2 * H;
         memcpy(phi, a->h_f + ((size_t)(T - 1) * B + b) * H, (size_t)H * sizeof *phi);
@@ -79,6 +94,9 @@ static size_t disc_grads_walk(disc_grads *g, const rg_dims *d, int B, int T, rg_
     SLOT(g->dh[1], (size_t)B * H);
     SLOT(g->dc, (size_t)B * H);
     SLOT(g->dphi, (size_t)B * 2 * H);
+    size_t pk = B > RG_GEMV_MAX_ROWS ? rg_pack_len((int)H, 4 * (int)H) : 0;
+    SLOT(g->pk_f_t, pk);
+    SLOT(g->pk_b_t, pk);
 #undef SLOT
     return n;
 }
@@ -93,16 +111,23 @@ void disc_grads_bind(disc_grads *g, const rg_dims *d, int max_b, int max_t, rg_r
 {
     memset(g, 0, sizeof *g);
     disc_grads_walk(g, d, max_b, max_t, mem);
+    if (max_b <= RG_GEMV_MAX_ROWS)
+        g->pk_f_t = g->pk_b_t = NULL;
 }
 
 /* Backward through one direction.  The gradient enters at the direction's
  * last step (t_last) through dphi's columns [off, off + H). */
 static void disc_lstm_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_dims *d,
                                disc_grads *g, int B, int T, const rg_real *gates,
-                               const rg_real *c, const rg_real *h, rg_real *dz, int dir, int off)
+                               const rg_real *c, const rg_real *h, rg_real *dz, int dir, int off,
+                               rg_real *pk)
 {
     int H = d->hdisc, G = 4 * H;
     size_t bh = (size_t)B * H;
+    if (B <= RG_GEMV_MAX_ROWS) /* pk: room for W_hh^T packed, as the forward's */
+        pk = NULL;
+    if (pk)
+        rg_pack_t(H, G, w->w_hh, H, pk);
     for (int b = 0; b < B; b++)
         memcpy(g->dh[0] + (size_t)b * H, g->dphi + (size_t)b * 2 * H + off,
                (size_t)H * sizeof(rg_real));
@@ -113,9 +138,12 @@ static void disc_lstm_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_dims 
         rg_real *dh = g->dh[(T - 1 - i) & 1], *dh_prev = g->dh[(T - i) & 1];
         if (i)
             memset(dh_prev, 0, bh * sizeof(rg_real));
+        const rg_real *h_prev = i ? h + prow * H : NULL;
         lstm_step_backward(w, NULL, H, B, gates + row * G, i ? c + prow * H : NULL, c + row * H,
-                           i ? h + prow * H : NULL, H, dh, H, g->dc, dz + row * G,
+                           pk ? NULL : h_prev, H, dh, H, g->dc, dz + row * G,
                            i ? dh_prev : NULL);
+        if (pk && h_prev) /* dh_prev += dz W_hh */
+            rg_kern->xwt_packed(B, 0, H, G, dz + row * G, G, pk, 1, dh_prev, H);
     }
     if (!gw)
         return;
@@ -150,9 +178,9 @@ void disc_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const 
         rg_gemm(1, 0, N1, 2 * H, B, 1, dlm, N1, a->phi, 2 * H, 1, pw->dm_w, 2 * H);
     }
     disc_lstm_backward(&w->disc_fwd, pw ? &pw->disc_fwd : NULL, d, g, B, T, a->gates_f, a->c_f,
-                       a->h_f, g->dz_f, +1, 0);
+                       a->h_f, g->dz_f, +1, 0, g->pk_f_t);
     disc_lstm_backward(&w->disc_bwd, pw ? &pw->disc_bwd : NULL, d, g, B, T, a->gates_b, a->c_b,
-                       a->h_b, g->dz_b, -1, H);
+                       a->h_b, g->dz_b, -1, H, g->pk_b_t);
     size_t tb = (size_t)T * B;
     if (pw) {
         lstm_input_backward(&w->disc_fwd, &pw->disc_fwd, D, H, (int)tb, a->x, D, g->dz_f, NULL,

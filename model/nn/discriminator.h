@@ -13,6 +13,10 @@ typedef struct disc_acts {
     rg_real *phi;                  /* [B][2Hdisc] h_fwd_T ⊕ h_bwd_1 */
     rg_real *logit_b;              /* [B] */
     rg_real *logit_m;              /* [B][N+1] */
+    /* Each direction's W_hh packed for kern.h's small-M kernel, made at
+     * every disc_forward with B > RG_GEMV_MAX_ROWS (generator.h's
+     * pk_*); bound only when max_b > RG_GEMV_MAX_ROWS. */
+    rg_real *pk_f, *pk_b;
 } disc_acts;
 
 size_t disc_acts_size(const rg_dims *d, int max_b, int max_t);
@@ -29,6 +33,9 @@ typedef struct disc_grads {
     rg_real *dh[2];       /* [B][Hdisc] ping-pong */
     rg_real *dc;          /* [B][Hdisc] */
     rg_real *dphi;        /* [B][2Hdisc] */
+    /* each direction's W_hh^T packed for the backward's dz W_hh, made at
+     * every disc_backward with B > RG_GEMV_MAX_ROWS; likewise bound */
+    rg_real *pk_f_t, *pk_b_t;
 } disc_grads;
 
 size_t disc_grads_size(const rg_dims *d, int max_b, int max_t);

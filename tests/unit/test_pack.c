@@ -20,13 +20,15 @@
  *   outputs outside [n0, n1) or past M are not written.
  * - rg_pack_t of W^T packs what rg_pack of W does.
  * - Through the model: gen_forward and gen_backward of a batch of 8 by the
- *   packed kernel (the decoder's and the encoders' per-step products)
+ *   packed kernel (the decoder's and the encoders' per-step products; D's
+ *   BiLSTM likewise)
  *   against the same batch by the old path (f32: SGEMM, the packed buffers
  *   of gen_acts and gen_grads unbound; bf16: the GEMV, the packed copies
  *   unset), outputs and parameter gradients; and rg_react_batch of 8
  *   against each sequence alone (the GEMV path, which a batch of 1 keeps).
  *   In the double build too, where the portable kernel runs in double (as
  *   the gradient checks' builds do), at 1e-10. */
+#include "discriminator.h"
 #include "generator.h"
 #include "kern.h"
 #include "model.h"
@@ -392,6 +394,58 @@ out:
     return worst;
 }
 
+/* D forward and backward on a batch of 8, packed against SGEMM: the max
+ * |difference| of the logits, and of the parameter gradients and dL/dx
+ * relative to their largest (in *gdiff). */
+static double disc_new_old(const rg_model *m, double *gdiff)
+{
+    const rg_dims *d = &m->lay.d;
+    size_t na = disc_acts_size(d, NB, T), ng = disc_grads_size(d, NB, T), nw = m->lay.total;
+    size_t nx = (size_t)T * NB * d->D, nl = (size_t)NB * (d->N + 1);
+    rg_real *an_m = malloc(na * sizeof(rg_real)), *ao_m = malloc(na * sizeof(rg_real));
+    rg_real *gn_m = malloc(ng * sizeof(rg_real)), *go_m = malloc(ng * sizeof(rg_real));
+    rg_real *wn = calloc(nw, sizeof(rg_real)), *wo = calloc(nw, sizeof(rg_real));
+    rg_real *x = malloc(nx * sizeof *x), *dxn = calloc(nx, sizeof *dxn), *dxo = calloc(nx, sizeof *dxo);
+    rg_real *dlb = malloc(NB * sizeof *dlb), *dlm = malloc(nl * sizeof *dlm);
+    double worst = -1;
+    *gdiff = -1;
+    if (!an_m || !ao_m || !gn_m || !go_m || !wn || !wo || !x || !dxn || !dxo || !dlb || !dlm) {
+        CHECK(0, "out of memory");
+        goto out;
+    }
+    rg_rng r = {41};
+    for (size_t i = 0; i < nx; i++)
+        x[i] = (rg_real)rg_rng_range(&r, -1.5, 1.5);
+    for (int i = 0; i < NB; i++)
+        dlb[i] = (rg_real)rg_rng_range(&r, -1, 1);
+    for (size_t i = 0; i < nl; i++)
+        dlm[i] = (rg_real)rg_rng_range(&r, -1, 1);
+    disc_acts an, ao;
+    disc_grads gn, go;
+    disc_acts_bind(&an, d, NB, T, an_m);
+    disc_acts_bind(&ao, d, NB, T, ao_m);
+    disc_grads_bind(&gn, d, NB, T, gn_m);
+    disc_grads_bind(&go, d, NB, T, go_m);
+    CHECK(an.pk_f && gn.pk_f_t, "D's buffers for %d sequences have no packed room", NB);
+    ao.pk_f = ao.pk_b = NULL; /* SGEMM, as before */
+    go.pk_f_t = go.pk_b_t = NULL;
+    disc_forward(&m->w, d, &an, NB, T, x);
+    disc_forward(&m->w, d, &ao, NB, T, x);
+    double s1, s2, s3;
+    worst = fmax(max_diff(an.logit_m, ao.logit_m, nl, &s1), max_diff(an.logit_b, ao.logit_b, NB, &s2));
+    rg_weights gwn, gwo;
+    rg_weights_bind(&m->lay, wn, &gwn);
+    rg_weights_bind(&m->lay, wo, &gwo);
+    disc_backward(&m->w, &gwn, d, &an, &gn, NB, T, dlb, dlm, dxn);
+    disc_backward(&m->w, &gwo, d, &ao, &go, NB, T, dlb, dlm, dxo);
+    double ge = max_diff(wn, wo, nw, &s1), gx = max_diff(dxn, dxo, nx, &s3);
+    *gdiff = s1 > 0 && s3 > 0 ? fmax(ge / s1, gx / s3) : -1;
+out:
+    free(an_m), free(ao_m), free(gn_m), free(go_m), free(wn), free(wo);
+    free(x), free(dxn), free(dxo), free(dlb), free(dlm);
+    return worst;
+}
+
 static void test_model(void)
 {
     static const int hds[][2] = {{300, 300}, {37, 19}};
@@ -406,6 +460,11 @@ static void test_model(void)
         /* e > 0: the packed path ran (its sums are in another order) */
         CHECK(e > 0 && e <= F32_TOL && scale > 0.1, "%s: packed vs SGEMM %g", size, e);
         CHECK(gd > 0 && gd <= GRAD_TOL, "%s: gradients packed vs SGEMM %g", size, gd);
+        e = disc_new_old(m, &gd);
+        printf("     %s, %s: D packed vs SGEMM: logits %.3g, gradients and dL/dx %.3g of the "
+               "largest\n", RG_REAL_NAME, size, e, gd);
+        CHECK(e > 0 && e <= F32_TOL && gd > 0 && gd <= GRAD_TOL, "%s: D packed vs SGEMM %g %g",
+              size, e, gd);
         react_batch_vs_alone(m, size);
 #ifndef RG_DOUBLE
         char err[256];
