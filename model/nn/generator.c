@@ -137,9 +137,9 @@ static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_a
  * the first rows, the helper from the last (par.h), so the split moves to
  * whoever is ahead. */
 /* One per-step weight matrix [N][K] in the forms a step may read it: w32
- * as stored (BLAS), p32 packed (rg_pack, B > RG_GEMV_MAX_ROWS), p16 packed
- * bf16 (rg_pack16, a bf16 model at any B), w16 plain bf16 (the GEMV).  The
- * first of p16, p32, w16 that is set is used, else w32. */
+ * as stored (BLAS), p32 packed (rg_pack), p16 packed bf16 (rg_pack16; both
+ * only for B > RG_GEMV_MAX_ROWS), w16 plain bf16 (the GEMV).  The first of
+ * p16, p32, w16 that is set is used, else w32. */
 typedef struct dec_w {
     const rg_real *w32, *p32;
     const rg_bf16 *w16, *p16;
