@@ -202,9 +202,10 @@ RG_API void rg_model_free(rg_model *m);
 /* Inference precision of the step products (docs/performance.md, "bf16
  * weights").  RG_PRECISION_BF16 keeps bf16 copies (round to nearest even)
  * of the matrices every step of a sequence streams from memory: the
- * decoder's W_hh and the query's W_d, and for streaming also the decoder's
- * W_ih and the key's W_h; each product rounds its input vector to bf16 too
- * and sums in f32.  Everything else, and training, stays f32; so do the
+ * decoder's W_hh and the query's W_d, for streaming also the decoder's
+ * W_ih and the key's W_h, and for a batch of more than 4 sequences the
+ * decoder's W_ih (packed, kern.h); each product rounds its input vector to
+ * bf16 too and sums in f32.  Everything else, and training, stays f32; so do the
  * weights in the model (rg_model_save writes f32).  Set it after loading
  * and before the model is shared between threads: it allocates the copies
  * (RG_ENOMEM), and RG_EINVAL in the double build.  RG_PRECISION_F32 frees
@@ -246,8 +247,8 @@ RG_API void rg_workspace_free(rg_workspace *ws);
  * takes half of each decoder step's W_d and W_hh products (by output rows)
  * and half of the encoder's parts, for a lower latency of one sequence at
  * the cost of a second core.  Results are bit for bit those of 1 thread
- * (the split leaves every sum's order unchanged).  f32 batches of more
- * than 4 sequences keep their decoder products on one thread.  The helper
+ * (the split leaves every sum's order unchanged: the GEMVs and, for
+ * batches of more than 4 sequences, the packed kernel of kern.h).  The helper
  * spins briefly after each step, then blocks: an idle workspace uses no
  * CPU.  RG_EINVAL for another n (or no workspace), RG_ENOMEM or
  * RG_EINTERNAL if the thread cannot be made (the workspace then stays at

@@ -32,6 +32,13 @@ static size_t gen_acts_walk(gen_acts *a, const rg_dims *d, int B, int T, rg_real
     SLOT(a->z, (size_t)B * d->nz);
     SLOT(a->zg, d->nz ? (size_t)B * 4 * d->hd : 0);
     SLOT(a->xin, (size_t)B * d->D);
+    const int packed = B > RG_GEMV_MAX_ROWS, G = 4 * d->hd;
+    SLOT(a->pk_whh, packed ? rg_pack_len(G, d->hd) : 0);
+    SLOT(a->pk_wih, packed ? rg_pack_len(G, d->D + d->E) : 0);
+    SLOT(a->pk_wd, packed ? rg_pack_len(d->ha, d->hd) : 0);
+    SLOT(a->pk_out, packed ? rg_pack_len(d->D, d->hd) : 0);
+    for (int k = 0; k < d->K; k++)
+        SLOT(a->pk_enc[k], packed ? rg_pack_len(4 * d->he, d->he) : 0);
 #undef SLOT
     return n;
 }
@@ -48,6 +55,10 @@ void gen_acts_bind(gen_acts *a, const rg_dims *d, int max_b, int max_t, rg_real 
     a->max_b = max_b;
     a->max_t = max_t;
     gen_acts_walk(a, d, max_b, max_t, mem);
+    if (max_b <= RG_GEMV_MAX_ROWS) {
+        a->pk_whh = a->pk_wih = a->pk_wd = a->pk_out = NULL;
+        memset(a->pk_enc, 0, sizeof a->pk_enc);
+    }
 }
 
 /* Part k's LSTM over all frames; its states land in henc at column k·He. */
@@ -62,12 +73,19 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
             memcpy(px + r * in + 3 * i, xa + r * d->D + 3 * (size_t)d->part_joint[k][i],
                    3 * sizeof *px);
     lstm_input_forward(w, in, H, (int)tb, px, in, a->enc_gates[k]);
+    /* a batch's per-step W_hh product by the packed kernel (gen_acts) */
+    rg_real *pk = B > RG_GEMV_MAX_ROWS ? a->pk_enc[k] : NULL;
+    if (pk)
+        rg_pack(G, H, w->w_hh, H, pk);
     for (int t = 0; t < T; t++) {
         size_t row = (size_t)t * B;
         const rg_real *h_prev = t ? a->henc + (row - B) * E + (size_t)k * H : NULL;
         const rg_real *c_prev = t ? a->enc_c[k] + (row - B) * H : NULL;
-        lstm_step_forward(w, H, B, a->enc_gates[k] + row * G, h_prev, E, c_prev,
-                          a->enc_c[k] + row * H, a->henc + row * E + (size_t)k * H, E);
+        rg_real *z = a->enc_gates[k] + row * G;
+        if (pk && h_prev)
+            rg_kern->xwt_packed(B, 0, G, H, h_prev, E, pk, 1, z, G);
+        lstm_step_forward(w, H, B, z, pk ? NULL : h_prev, E, c_prev, a->enc_c[k] + row * H,
+                          a->henc + row * E + (size_t)k * H, E);
     }
 }
 
@@ -118,9 +136,38 @@ static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_a
  * bf16 GEMV each 512-value chunk.)  The chunks: the caller takes them from
  * the first rows, the helper from the last (par.h), so the split moves to
  * whoever is ahead. */
+/* One per-step weight matrix [N][K] in the forms a step may read it: w32
+ * as stored (BLAS), p32 packed (rg_pack), p16 packed bf16 (rg_pack16; both
+ * only for B > RG_GEMV_MAX_ROWS), w16 plain bf16 (the GEMV).  The first of
+ * p16, p32, w16 that is set is used, else w32. */
+typedef struct dec_w {
+    const rg_real *w32, *p32;
+    const rg_bf16 *w16, *p16;
+} dec_w;
+
+/* Y[B][N] (+)= X W^T over output columns [n0, n1) of W (Y from column 0). */
+static void dec_xwt(const dec_w *w, int B, int n0, int n1, int K, const rg_real *x, int ldx,
+                    int beta, rg_real *y, int ldy)
+{
+    if (n1 <= n0)
+        return;
+#ifndef RG_DOUBLE
+    if (w->p16) {
+        rg_kern->xwt_packed16(B, n0, n1, K, x, ldx, w->p16, beta, y, ldy);
+        return;
+    }
+#endif
+    if (w->p32)
+        rg_kern->xwt_packed(B, n0, n1, K, x, ldx, w->p32, beta, y, ldy);
+    else if (w->w16)
+        rg_matmul_xwt_bf16(B, n1 - n0, K, x, ldx, w->w16 + (size_t)n0 * K, beta, y + n0, ldy);
+    else
+        rg_matmul_xwt(B, n1 - n0, K, x, ldx, w->w32 + (size_t)n0 * K, (rg_real)beta, y + n0,
+                      ldy);
+}
+
 typedef struct dec_rows {
-    const rg_real *w32; /* [N][K], or NULL */
-    const rg_bf16 *w16; /* the same in bf16, when the model has it */
+    dec_w w;
     int B, N, K, beta;
     const rg_real *x;   /* [B][K] */
     rg_real *y;         /* [B][N] */
@@ -138,14 +185,7 @@ static void dec_rows_part(void *arg, int chunk)
 {
     const dec_rows *s = arg;
     int per = rows_per_chunk(s->N), r0 = chunk * per, r1 = r0 + per < s->N ? r0 + per : s->N;
-    if (r1 <= r0)
-        return;
-    if (s->w16)
-        rg_matmul_xwt_bf16(s->B, r1 - r0, s->K, s->x, s->K, s->w16 + (size_t)r0 * s->K,
-                           s->beta, s->y + r0, s->N);
-    else
-        rg_matmul_xwt(s->B, r1 - r0, s->K, s->x, s->K, s->w32 + (size_t)r0 * s->K,
-                      (rg_real)s->beta, s->y + r0, s->N);
+    dec_xwt(&s->w, s->B, r0, r1, s->K, s->x, s->K, s->beta, s->y, s->N);
 }
 
 /* rows as chunks 0 .. n-1 and, when x_prev is set, the gates' x part as
@@ -169,11 +209,11 @@ static void dec_task_part(void *arg, int chunk)
         decoder_input_x(t->w, t->d, t->a, t->rows.B, t->x_prev, t->z);
 }
 
-static void split_xwt(rg_par *par, const rg_real *w32, const rg_bf16 *w16, int B, int N, int K,
-                      const rg_real *x, int beta, rg_real *y, const dec_task *with_x)
+static void split_xwt(rg_par *par, const dec_w *w, int B, int N, int K, const rg_real *x,
+                      int beta, rg_real *y, const dec_task *with_x)
 {
     int per = rows_per_chunk(N);
-    dec_task t = {.rows = {w16 ? NULL : w32, w16, B, N, K, beta, x, y}, .n = (N + per - 1) / per};
+    dec_task t = {.rows = {*w, B, N, K, beta, x, y}, .n = (N + per - 1) / per};
     if (with_x) {
         t.w = with_x->w, t.d = with_x->d, t.a = with_x->a;
         t.x_prev = with_x->x_prev, t.z = with_x->z;
@@ -182,11 +222,50 @@ static void split_xwt(rg_par *par, const rg_real *w32, const rg_bf16 *w16, int B
 }
 
 /* Whether this step's products split: f32 only where they are GEMVs (B <=
- * RG_GEMV_MAX_ROWS: SGEMM's blocking of a part of the columns is not
- * promised to sum as the whole does); bf16 is a GEMV at every B. */
+ * RG_GEMV_MAX_ROWS) or the packed kernel (SGEMM's blocking of a part of the
+ * columns is not promised to sum as the whole does); bf16 is a GEMV or the
+ * packed kernel at every B.  Both keep each output's sum whatever the
+ * columns around it (kern.h). */
 static int dec_split(const gen_acts *a, int B)
 {
-    return a->par && (a->bf16 || B <= RG_GEMV_MAX_ROWS);
+    return a->par && (a->bf16 || B <= RG_GEMV_MAX_ROWS || a->pk_whh);
+}
+
+/* The per-step weights of this forward pass.  For a batch of more than
+ * RG_GEMV_MAX_ROWS (and a workspace that has room), packed for kern.h's
+ * small-M kernel: f32 here, once per pass (700 k values at hh8's sizes,
+ * against 40 steps' products of B x 1.4 MFLOP: SGEMM packed them at every
+ * step), bf16 (W_hh, W_d and W_ih; W_out stays f32) with the model's
+ * copies.  A few rows keep the GEMV, which
+ * measured as fast at bf16 (1.20 against 1.22-1.27 ms for one sequence) and
+ * keeps one sequence's results bit for bit what they were. */
+typedef struct dec_ws {
+    dec_w whh, wih, wd, out;
+} dec_ws;
+
+static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a, int B,
+                        dec_ws *o)
+{
+    const int G = 4 * d->hd, U = d->D + d->E;
+    const rg_bf16_weights *b = a->bf16;
+    *o = (dec_ws){.whh = {w->dec.w_hh, NULL, b ? b->dec_whh : NULL, b ? b->dec_whh_p : NULL},
+                  .wih = {w->dec.w_ih, NULL, NULL, b ? b->dec_wih_p : NULL},
+                  .wd = {w->att_wd, NULL, b ? b->att_wd : NULL, b ? b->att_wd_p : NULL},
+                  .out = {w->out_w, NULL, NULL, NULL}};
+    if (B <= RG_GEMV_MAX_ROWS) { /* the GEMV: one sequence's results as before */
+        o->whh.p16 = o->wd.p16 = o->wih.p16 = NULL;
+        return;
+    }
+    if (!a->pk_whh)
+        return;
+    if (!b) {
+        rg_pack(G, d->hd, w->dec.w_hh, d->hd, a->pk_whh);
+        rg_pack(d->ha, d->hd, w->att_wd, d->hd, a->pk_wd);
+        rg_pack(G, U, w->dec.w_ih, U, a->pk_wih);
+        o->whh.p32 = a->pk_whh, o->wd.p32 = a->pk_wd, o->wih.p32 = a->pk_wih;
+    }
+    rg_pack(d->D, d->hd, w->out_w, d->hd, a->pk_out); /* f32 at both precisions */
+    o->out.p32 = a->pk_out;
 }
 
 /* The once-per-sequence blocks of decoder_input_few: enc_proj and wx_t. */
@@ -207,6 +286,8 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
     const int few = B <= RG_GEMV_MAX_ROWS;
     if (few && !prepped)
         decoder_prep(w, d, a, B, T);
+    dec_ws pw;
+    dec_ws_make(w, d, a, B, &pw);
     for (int t = 0; t < T; t++) {
         size_t row = (size_t)t * B;
         rg_real *u = a->u + row * U, *q = a->q + row * Ha;
@@ -224,12 +305,9 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         rg_real *z = a->dec_gates + row * G;
         if (split) { /* q, and for a few rows the gates' x part beside it */
             dec_task x = {.w = w, .d = d, .a = a, .x_prev = x_prev, .z = z};
-            split_xwt(a->par, w->att_wd, a->bf16 ? a->bf16->att_wd : NULL, B, Ha, Hd, h_prev, 0,
-                      q, few ? &x : NULL);
-        } else if (h_prev && a->bf16)
-            rg_matmul_xwt_bf16(B, Ha, Hd, h_prev, Hd, a->bf16->att_wd, 0, q, Ha);
-        else if (h_prev)
-            rg_matmul_xwt(B, Ha, Hd, h_prev, Hd, w->att_wd, 0, q, Ha);
+            split_xwt(a->par, &pw.wd, B, Ha, Hd, h_prev, 0, q, few ? &x : NULL);
+        } else if (h_prev)
+            dec_xwt(&pw.wd, B, 0, Ha, Hd, h_prev, Hd, 0, q, Ha);
         else
             memset(q, 0, (size_t)B * Ha * sizeof *q);
         att_dims ad = {T, B, causal ? t + 1 : T, Ha, E};
@@ -238,27 +316,27 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
         if (few)
             decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z, split);
-        else
+        else if (pw.wih.p32 || pw.wih.p16) {
+            for (int b = 0; b < B; b++)
+                memcpy(z + (size_t)b * G, w->dec.b, (size_t)G * sizeof *z);
+            dec_xwt(&pw.wih, B, 0, G, U, u, U, 1, z, G);
+        } else
             lstm_input_forward(&w->dec, U, Hd, B, u, U, z);
         if (d->nz)
             for (size_t i = 0; i < (size_t)B * G; i++)
                 z[i] += a->zg[i];
         const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
-        if (split) { /* z += W_hh h_prev over the team, then the cell alone */
-            split_xwt(a->par, w->dec.w_hh, a->bf16 ? a->bf16->dec_whh : NULL, B, G, Hd, h_prev,
-                      1, z, NULL);
-            lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
-                              a->dec_h + row * Hd, Hd);
-        } else if (a->bf16)
-            lstm_step_forward_bf16(a->bf16->dec_whh, Hd, B, z, h_prev, Hd, c_prev,
-                                   a->dec_c + row * Hd, a->dec_h + row * Hd, Hd);
-        else
-            lstm_step_forward(&w->dec, Hd, B, z, h_prev, Hd, c_prev, a->dec_c + row * Hd,
-                              a->dec_h + row * Hd, Hd);
+        /* z += W_hh h_prev (over the team when split), then the cell alone */
+        if (split)
+            split_xwt(a->par, &pw.whh, B, G, Hd, h_prev, 1, z, NULL);
+        else if (h_prev)
+            dec_xwt(&pw.whh, B, 0, G, Hd, h_prev, Hd, 1, z, G);
+        lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
+                          a->dec_h + row * Hd, Hd);
         rg_real *x = a->xhat + row * D;
         for (int b = 0; b < B; b++)
             memcpy(x + (size_t)b * D, w->out_b, (size_t)D * sizeof *x);
-        rg_matmul_xwt(B, D, Hd, a->dec_h + row * Hd, Hd, w->out_w, 1, x, D);
+        dec_xwt(&pw.out, B, 0, D, Hd, a->dec_h + row * Hd, Hd, 1, x, D);
         if (d->residual)
             for (size_t i = 0; i < (size_t)B * D; i++)
                 x[i] += x_prev[i];
@@ -361,6 +439,13 @@ static size_t gen_grads_walk(gen_grads *g, const rg_dims *d, int B, int T, rg_re
     SLOT(g->dc_enc, (size_t)B * d->he);
     SLOT(g->dalpha, (size_t)T);
     SLOT(g->dzsum, d->nz ? (size_t)B * 4 * d->hd : 0);
+    const int packed = B > RG_GEMV_MAX_ROWS, G = 4 * d->hd;
+    SLOT(g->pk_whh_t, packed ? rg_pack_len(d->hd, G) : 0);
+    SLOT(g->pk_wih_t, packed ? rg_pack_len(d->D + d->E, G) : 0);
+    SLOT(g->pk_wd_t, packed ? rg_pack_len(d->hd, d->ha) : 0);
+    SLOT(g->pk_out_t, packed ? rg_pack_len(d->hd, d->D) : 0);
+    for (int k = 0; k < d->K; k++)
+        SLOT(g->pk_enc_t[k], packed ? rg_pack_len(d->he, 4 * d->he) : 0);
 #undef SLOT
     return n;
 }
@@ -375,6 +460,47 @@ void gen_grads_bind(gen_grads *g, const rg_dims *d, int max_b, int max_t, rg_rea
 {
     memset(g, 0, sizeof *g);
     gen_grads_walk(g, d, max_b, max_t, mem);
+    if (max_b <= RG_GEMV_MAX_ROWS) {
+        g->pk_whh_t = g->pk_wih_t = g->pk_wd_t = g->pk_out_t = NULL;
+        memset(g->pk_enc_t, 0, sizeof g->pk_enc_t);
+    }
+}
+
+/* The backward's per-step products, Y (+)= X W for a weight W [K][N] as
+ * stored: by the packed kernel over W^T packed once per backward pass (B >
+ * RG_GEMV_MAX_ROWS and a gen_grads that has room; weights change at every
+ * optimizer step, so once per batch is as early as it can be done), else
+ * SGEMM (which packs W at every call). */
+typedef struct dec_bw {
+    const rg_real *w; /* [K][N] */
+    const rg_real *p; /* W^T packed, or NULL */
+} dec_bw;
+
+static void dec_xw(const dec_bw *w, int B, int N, int K, const rg_real *x, int ldx, int beta,
+                   rg_real *y, int ldy)
+{
+    if (w->p)
+        rg_kern->xwt_packed(B, 0, N, K, x, ldx, w->p, beta, y, ldy);
+    else
+        rg_gemm(0, 0, B, N, K, 1, x, ldx, w->w, N, (rg_real)beta, y, ldy);
+}
+
+typedef struct dec_bws {
+    dec_bw whh, wih, wd, out;
+} dec_bws;
+
+static void dec_bws_make(const rg_weights *w, const rg_dims *d, const gen_grads *g, int B,
+                         dec_bws *o)
+{
+    const int G = 4 * d->hd, U = d->D + d->E, Hd = d->hd;
+    *o = (dec_bws){{w->dec.w_hh, NULL}, {w->dec.w_ih, NULL}, {w->att_wd, NULL}, {w->out_w, NULL}};
+    if (B <= RG_GEMV_MAX_ROWS || !g->pk_whh_t)
+        return;
+    rg_pack_t(Hd, G, w->dec.w_hh, Hd, g->pk_whh_t);
+    rg_pack_t(U, G, w->dec.w_ih, U, g->pk_wih_t);
+    rg_pack_t(Hd, d->ha, w->att_wd, Hd, g->pk_wd_t);
+    rg_pack_t(Hd, d->D, w->out_w, Hd, g->pk_out_t);
+    o->whh.p = g->pk_whh_t, o->wih.p = g->pk_wih_t, o->wd.p = g->pk_wd_t, o->out.p = g->pk_out_t;
 }
 
 /* Weight gradients of the decoder that need no step order, each one
@@ -405,21 +531,26 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
     size_t bh = (size_t)B * Hd;
     memset(g->dh[T & 1], 0, bh * sizeof(rg_real));
     memset(g->dc_dec, 0, bh * sizeof(rg_real));
+    dec_bws pw;
+    dec_bws_make(w, d, g, B, &pw);
     for (int t = T - 1; t >= 0; t--) {
         size_t row = (size_t)t * B;
         rg_real *dh = g->dh[(t + 1) & 1], *dh_prev = g->dh[t & 1];
         const rg_real *h_prev = t ? a->dec_h + (row - B) * Hd : NULL;
         /* dh = dx̂_t W_out (the recurrence's share comes below) */
-        rg_gemm(0, 0, B, Hd, D, 1, g->dxhat + row * D, D, w->out_w, Hd, 1, dh, Hd);
+        dec_xw(&pw.out, B, Hd, D, g->dxhat + row * D, D, 1, dh, Hd);
         if (d->residual && t) /* x̂_t = x̂_{t-1} + ...; a forced row's input is a constant */
             for (int b = 0; b < B; b++)
                 for (int i = 0; !(a->force && a->force[row - B + b]) && i < D; i++)
                     g->dxhat[(row - B + b) * D + i] += g->dxhat[(row + b) * D + i];
         memset(dh_prev, 0, bh * sizeof(rg_real));
+        /* the cell alone (no h_prev: no product), then dh_prev += dz W_hh */
         lstm_step_backward(&w->dec, NULL, Hd, B, a->dec_gates + row * G,
-                           t ? a->dec_c + (row - B) * Hd : NULL, a->dec_c + row * Hd, h_prev, Hd,
+                           t ? a->dec_c + (row - B) * Hd : NULL, a->dec_c + row * Hd, NULL, Hd,
                            dh, Hd, g->dc_dec, g->dz_dec + row * G, dh_prev);
-        lstm_input_backward(&w->dec, NULL, U, Hd, B, NULL, 0, g->dz_dec + row * G, g->du, U, 0);
+        if (h_prev)
+            dec_xw(&pw.whh, B, Hd, G, g->dz_dec + row * G, G, 1, dh_prev, Hd);
+        dec_xw(&pw.wih, B, U, G, g->dz_dec + row * G, G, 0, g->du, U);
         if (t) /* x̂_{t-1} was fed back as this step's input (unless forced) */
             for (int b = 0; b < B; b++)
                 for (int i = 0; !(a->force && a->force[row - B + b]) && i < D; i++)
@@ -430,7 +561,7 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
                           g->du + D, U, g->dkeys, g->dhenc, dq, gw->att_v, g->dalpha,
                           dalpha ? dalpha + (size_t)t * T : NULL);
         if (h_prev) /* q_t = W_d ĥ_{t-1} */
-            rg_gemm(0, 0, B, Hd, Ha, 1, dq, Ha, w->att_wd, Hd, 1, dh_prev, Hd);
+            dec_xw(&pw.wd, B, Hd, Ha, dq, Ha, 1, dh_prev, Hd);
     }
     decoder_weight_grads(gw, d, a, g, B, T);
     if (d->nz) { /* zg = W_z z enters every step: dW_z += (Σ_t dz_t)ᵀ z */
@@ -448,15 +579,22 @@ static void encoder_part_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_di
 {
     int in = d->part_in[k], H = d->he, G = 4 * H, E = d->E;
     memset(g->dc_enc, 0, (size_t)B * H * sizeof(rg_real));
+    /* dh_prev += dz W_hh by the packed kernel over W_hh^T (gen_grads) */
+    rg_real *pk = B > RG_GEMV_MAX_ROWS ? g->pk_enc_t[k] : NULL;
+    if (pk)
+        rg_pack_t(H, G, w->w_hh, H, pk);
     for (int t = T - 1; t >= 0; t--) {
         size_t row = (size_t)t * B;
+        const rg_real *h_prev = t ? a->henc + (row - B) * E + (size_t)k * H : NULL;
+        rg_real *dz = g->dz_enc[k] + row * G;
+        rg_real *dh_prev = t ? g->dhenc + (row - B) * E + (size_t)k * H : NULL;
         /* dhenc of frame t is complete here: attention, keys and frame t+1. */
         lstm_step_backward(w, NULL, H, B, a->enc_gates[k] + row * G,
                            t ? a->enc_c[k] + (row - B) * H : NULL, a->enc_c[k] + row * H,
-                           t ? a->henc + (row - B) * E + (size_t)k * H : NULL, E,
-                           g->dhenc + row * E + (size_t)k * H, E, g->dc_enc,
-                           g->dz_enc[k] + row * G,
-                           t ? g->dhenc + (row - B) * E + (size_t)k * H : NULL);
+                           pk ? NULL : h_prev, E, g->dhenc + row * E + (size_t)k * H, E,
+                           g->dc_enc, dz, dh_prev);
+        if (pk && h_prev)
+            rg_kern->xwt_packed(B, 0, H, G, dz, G, pk, 1, dh_prev, E);
     }
     lstm_hh_backward(gw, H, (T - 1) * B, g->dz_enc[k] + (size_t)B * G,
                      a->henc + (size_t)k * H, E);

@@ -44,6 +44,13 @@ typedef struct gen_acts {
      * those of one thread.  Bound as NULL, which training never changes. */
     rg_par *par;
     rg_real *xin;                     /* [B][D] this step's decoder input pose */
+    /* The decoder's per-step weights packed for kern.h's small-M kernel
+     * (W_hh, W_ih, W_d, W_out, rg_pack), made at the start of every
+     * gen_forward with B > RG_GEMV_MAX_ROWS: once per forward pass, not
+     * per step as SGEMM does, and never stale when training changes the
+     * weights.  Bound only when max_b > RG_GEMV_MAX_ROWS (NULL otherwise). */
+    rg_real *pk_whh, *pk_wih, *pk_wd, *pk_out;
+    rg_real *pk_enc[RG_MAX_PARTS];    /* each encoder part's W_hh, likewise */
 } gen_acts;
 
 /* Sizes of a gen_acts for one model and batch shape, in the order of the
@@ -74,6 +81,12 @@ typedef struct gen_grads {
     rg_real *dc_enc;                /* [B][He] */
     rg_real *dalpha;                /* [T] */
     rg_real *dzsum;                 /* [B][4Hd] Σ_t of the decoder's gate gradients (noise) */
+    /* The transposes of the decoder's per-step weights (W_hh, W_ih, W_d,
+     * W_out: rg_pack_t) for the backward's per-step products dz W etc.
+     * by kern.h's small-M kernel, made at the start of every gen_backward
+     * with B > RG_GEMV_MAX_ROWS; bound only when max_b > RG_GEMV_MAX_ROWS. */
+    rg_real *pk_whh_t, *pk_wih_t, *pk_wd_t, *pk_out_t;
+    rg_real *pk_enc_t[RG_MAX_PARTS];  /* each encoder part's W_hh^T, likewise */
 } gen_grads;
 
 size_t gen_grads_size(const rg_dims *d, int max_b, int max_t);
