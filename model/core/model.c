@@ -17,9 +17,12 @@ static int check_config(const rg_config *c, const char *const *classes, char *er
         return rg_fail(err, errlen, "attention: expected offline or causal");
     if (c->start != RG_START_ZERO && c->start != RG_START_SEEDED)
         return rg_fail(err, errlen, "start: expected zero or seeded");
-    if (c->output != RG_OUTPUT_ABSOLUTE && c->output != RG_OUTPUT_RESIDUAL &&
-        c->output != RG_OUTPUT_ANCHORED)
-        return rg_fail(err, errlen, "output: expected absolute, residual or anchored");
+    const int mode = RG_OUTPUT_MODE(c->output);
+    if ((mode != RG_OUTPUT_ABSOLUTE && mode != RG_OUTPUT_RESIDUAL && mode != RG_OUTPUT_ANCHORED) ||
+        (c->output & ~(15 | RG_OUTPUT_ACTOR_SKIP)))
+        return rg_fail(err, errlen,
+                       "output: expected absolute, residual or anchored, with or without the "
+                       "actor skip");
     if (!(c->fps > 0 && c->fps <= 1000))
         return rg_fail(err, errlen, "fps: %g, expected a number in (0, 1000]", c->fps);
     if (c->n_classes > 0 && !classes)
@@ -121,10 +124,14 @@ rg_model *rg_model_init_ex(const rg_skeleton *s, const char *const *classes, con
     /* A residual or anchored output layer starts at zero, so that a new
      * seeded model holds the reactor's first pose (the zero-velocity
      * baseline) and training only has to learn the motion on top of it. */
-    if (c->output == RG_OUTPUT_RESIDUAL || c->output == RG_OUTPUT_ANCHORED) {
+    if (RG_OUTPUT_MODE(c->output) == RG_OUTPUT_RESIDUAL ||
+        RG_OUTPUT_MODE(c->output) == RG_OUTPUT_ANCHORED) {
         memset(m->w.out_w, 0, (size_t)m->lay.d.D * m->lay.d.hd * sizeof *m->w.out_w);
         memset(m->w.out_b, 0, (size_t)m->lay.d.D * sizeof *m->w.out_b);
     }
+    /* The actor skip starts at zero too: a new model is the plain one. */
+    if (m->w.out_skip)
+        memset(m->w.out_skip, 0, (size_t)m->lay.d.D * m->lay.d.D * sizeof *m->w.out_skip);
     return m;
 }
 

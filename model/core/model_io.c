@@ -105,6 +105,21 @@ static int parse_noise(const st_file *f, int *noise, char *err, size_t errlen)
     return 0;
 }
 
+/* "skip" (docs/model.md §3.5): "actor" ORs RG_OUTPUT_ACTOR_SKIP into the
+ * output; absent = none. */
+static int parse_skip(const st_file *f, int *output, char *err, size_t errlen)
+{
+    const char *v = st_meta_get(f, "skip");
+    char buf[80];
+    if (!v)
+        return 0;
+    if (strcmp(v, "actor") != 0)
+        return rg_fail(err, errlen, "metadata skip: \"%s\", expected actor",
+                       st_printable(v, buf, sizeof buf));
+    *output |= RG_OUTPUT_ACTOR_SKIP;
+    return 0;
+}
+
 static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
 {
     char buf[80];
@@ -126,7 +141,7 @@ static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
             0 ||
         parse_output(f, &mm->cfg.output, err, errlen) < 0)
         return -1;
-    if (parse_noise(f, &mm->cfg.noise, err, errlen) < 0)
+    if (parse_noise(f, &mm->cfg.noise, err, errlen) < 0 || parse_skip(f, &mm->cfg.output, err, errlen) < 0)
         return -1;
     return parse_fps(f, &mm->cfg.fps, err, errlen);
 }
@@ -283,24 +298,27 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
                        size_t errlen)
 {
     char fps[40], noise[16];
+    const int mode = RG_OUTPUT_MODE(m->cfg.output);
     fmt_double(fps, sizeof fps, m->cfg.fps);
     snprintf(noise, sizeof noise, "%d", m->cfg.noise);
-    st_meta meta[8 + RG_INFO_KEYS + RG_SAVE_MAX_EXTRA] = {
+    st_meta meta[9 + RG_INFO_KEYS + RG_SAVE_MAX_EXTRA] = {
         {"format", RG_FORMAT},
         {"skeleton", skel},
         {"classes", classes},
         {"attention", m->cfg.attention == RG_ATT_CAUSAL ? "causal" : "offline"},
         {"fps", fps},
         {"start", m->cfg.start == RG_START_SEEDED ? "seeded" : "zero"},
-        {"output", m->cfg.output == RG_OUTPUT_RESIDUAL   ? "residual"
-                   : m->cfg.output == RG_OUTPUT_ANCHORED ? "anchored"
-                                                         : "absolute"},
+        {"output", mode == RG_OUTPUT_RESIDUAL   ? "residual"
+                   : mode == RG_OUTPUT_ANCHORED ? "anchored"
+                                                : "absolute"},
     };
     /* "output" is written only for the extensions, so that files of the
      * original contract's layout stay exactly that (docs/model.md §3.5) */
-    int n_meta = m->cfg.output != RG_OUTPUT_ABSOLUTE ? 7 : 6, n_t = m->lay.n_tensors;
-    if (m->cfg.noise) /* likewise only for the extension */
+    int n_meta = mode != RG_OUTPUT_ABSOLUTE ? 7 : 6, n_t = m->lay.n_tensors;
+    if (m->cfg.noise) /* likewise only for the extensions */
         meta[n_meta++] = (st_meta){"noise", noise};
+    if (m->cfg.output & RG_OUTPUT_ACTOR_SKIP)
+        meta[n_meta++] = (st_meta){"skip", "actor"};
     for (int i = 0; i < RG_INFO_KEYS; i++)
         if (m->info[i][0])
             meta[n_meta++] = (st_meta){rg_info_keys[i], m->info[i]};

@@ -25,8 +25,9 @@ int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err
     d->ha = c->ha;
     d->hd = c->hd;
     d->hdisc = c->hdisc;
-    d->residual = c->output == RG_OUTPUT_RESIDUAL;
-    d->anchored = c->output == RG_OUTPUT_ANCHORED;
+    d->residual = RG_OUTPUT_MODE(c->output) == RG_OUTPUT_RESIDUAL;
+    d->anchored = RG_OUTPUT_MODE(c->output) == RG_OUTPUT_ANCHORED;
+    d->skip = (c->output & RG_OUTPUT_ACTOR_SKIP) != 0;
     if (c->noise < 0 || c->noise > RG_MAX_NOISE)
         return rg_fail(err, errlen, "noise = %d, expected 0..%d", c->noise, RG_MAX_NOISE);
     d->nz = c->noise;
@@ -126,6 +127,8 @@ void rg_layout_make(const rg_dims *d, rg_layout *l)
      * the original contract's layout exactly (docs/model.md §7.2) */
     if (d->nz)
         add(l, "dec.weight_z", 4 * d->hd, d->nz, RG_GROUP_G);
+    if (d->skip) /* likewise, after it */
+        add(l, "out.weight_skip", d->D, d->D, RG_GROUP_G);
     l->g_end = l->d_begin = l->total;
     add_lstm(l, "disc.fwd", d->D, d->hdisc, RG_GROUP_D);
     add_lstm(l, "disc.bwd", d->D, d->hdisc, RG_GROUP_D);
@@ -172,6 +175,7 @@ void rg_weights_bind(const rg_layout *l, rg_real *buf, rg_weights *w)
     w->out_w = at(l, buf, "out.weight");
     w->out_b = at(l, buf, "out.bias");
     w->dec_wz = at(l, buf, "dec.weight_z");
+    w->out_skip = at(l, buf, "out.weight_skip");
     bind_lstm(l, buf, "disc.fwd", &w->disc_fwd);
     bind_lstm(l, buf, "disc.bwd", &w->disc_bwd);
     w->db_w = at(l, buf, "disc.b.weight");

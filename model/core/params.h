@@ -25,6 +25,7 @@ typedef struct rg_dims {
     int residual; /* RG_OUTPUT_RESIDUAL */
     int anchored; /* RG_OUTPUT_ANCHORED */
     int nz;       /* noise input size Z (docs/model.md §3.7); 0: none, the paper's generator */
+    int skip;     /* RG_OUTPUT_ACTOR_SKIP: the actor's motion into the pose (§3.5) */
     int part_in[RG_MAX_PARTS]; /* 3 |P_k| */
     int part_joint[RG_MAX_PARTS][RG_MAX_JOINTS];
     int bones[RG_MAX_BONES][2];
@@ -42,6 +43,7 @@ typedef struct rg_weights {
     rg_lstm_w dec;                            /* input D+E: [x_prev ; r] */
     rg_real *out_w, *out_b;                   /* [D][Hd], [D] */
     rg_real *dec_wz;                          /* [4Hd][Z] noise into the decoder gates; NULL: Z = 0 */
+    rg_real *out_skip;                        /* [D][D] actor motion into the pose; NULL: no skip */
     rg_lstm_w disc_fwd, disc_bwd;
     rg_real *db_w, *db_b; /* [1][2Hdisc], [1] */
     rg_real *dm_w, *dm_b; /* [N+1][2Hdisc], [N+1] */

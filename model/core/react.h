@@ -165,6 +165,13 @@ enum { RG_START_ZERO = 0, RG_START_SEEDED = 1 };
  * anchored x̂_t = x̂_0 + W_out ĥ_t + b_out, B's displacement from its
  * (seeded) first pose, which does not integrate its errors over time. */
 enum { RG_OUTPUT_ABSOLUTE = 0, RG_OUTPUT_RESIDUAL = 1, RG_OUTPUT_ANCHORED = 2 };
+/* [extension] OR'd into rg_config.output: a linear skip from the actor's
+ * motion to the pose (docs/model.md §3.5, metadata "skip" = "actor").  A
+ * flag of output rather than a field of its own, so that rg_config keeps
+ * its size and layout for programs built against an earlier header. */
+#define RG_OUTPUT_ACTOR_SKIP 16
+/* The output layer of an rg_config.output value, without the flag. */
+#define RG_OUTPUT_MODE(o) ((o) & 15)
 
 typedef struct rg_config {
     int n_classes;    /* N */

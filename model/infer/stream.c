@@ -29,6 +29,7 @@ struct rg_stream {
     rg_real *alpha;    /* [max_t] */
     rg_real *pose;     /* [D] */
     rg_real *zg;       /* [4Hd] the noise's share of the decoder gates (noise models) */
+    rg_real *a_first, *a_prev; /* [D] standardized actor poses of frames 0 and t-1 (actor skip) */
     rg_real *mem;
 };
 
@@ -58,6 +59,8 @@ static size_t stream_walk(rg_stream *st, const rg_dims *d, int T, rg_real *mem)
     SLOT(st->alpha, (size_t)T);
     SLOT(st->pose, (size_t)d->D);
     SLOT(st->zg, d->nz ? (size_t)4 * d->hd : 0);
+    SLOT(st->a_first, d->skip ? (size_t)d->D : 0);
+    SLOT(st->a_prev, d->skip ? (size_t)d->D : 0);
 #undef SLOT
     return n;
 }
@@ -204,6 +207,13 @@ static void stream_decode(rg_stream *st)
     else if (d->anchored)
         for (int i = 0; i < D; i++)
             x[i] += st->x0[i];
+    if (d->skip) { /* + S (a_t - a_ref), as generator.c's skip_input */
+        const rg_real *ref = d->residual && t ? st->a_prev : st->a_first;
+        rg_real delta[3 * RG_MAX_JOINTS];
+        for (int i = 0; i < D; i++)
+            delta[i] = st->pose[i] - ref[i];
+        rg_matmul_xwt(1, D, D, delta, D, w->out_skip, 1, x, D);
+    }
 }
 
 /* One step of D's forward LSTM over x [D]; state slot by parity of t. */
@@ -238,8 +248,12 @@ rg_status rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reac
     }
     rg_frame_apply(&st->frame, d->J, actor_pose, st->pose);
     rg_standardize(1, d->D, w->a_mean, w->a_std, st->pose, st->pose);
+    if (d->skip && st->t == 0)
+        memcpy(st->a_first, st->pose, (size_t)d->D * sizeof *st->pose);
     stream_encode(st, st->pose);
     stream_decode(st);
+    if (d->skip)
+        memcpy(st->a_prev, st->pose, (size_t)d->D * sizeof *st->pose);
     const rg_real *x = st->xhat + (size_t)st->t * d->D;
     disc_step(m, &w->disc_fwd, st->disc_h, st->disc_c, st->t, x, st->z);
     rg_destandardize(1, d->D, w->b_mean, w->b_std, x, reactor_pose);

@@ -32,6 +32,7 @@ static size_t gen_acts_walk(gen_acts *a, const rg_dims *d, int B, int T, rg_real
     SLOT(a->z, (size_t)B * d->nz);
     SLOT(a->zg, d->nz ? (size_t)B * 4 * d->hd : 0);
     SLOT(a->xin, (size_t)B * d->D);
+    SLOT(a->adelta, d->skip ? tb * d->D : 0);
 #undef SLOT
     return n;
 }
@@ -265,7 +266,24 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         else if (d->anchored)
             for (size_t i = 0; i < (size_t)B * D; i++)
                 x[i] += a->x0[i];
+        if (d->skip) /* + S (a_t - a_ref) */
+            rg_matmul_xwt(B, D, D, a->adelta + row * D, D, w->out_skip, 1, x, D);
     }
+}
+
+/* The actor skip's input (docs/model.md §3.5): a_t - a_{t-1} for a residual
+ * output (0 at the first frame), so that the poses add up to S (a_t - a_1);
+ * a_t - a_1 otherwise. */
+static void skip_input(const rg_dims *d, gen_acts *a, int B, int T, const rg_real *xa)
+{
+    const int D = d->D;
+    for (int t = 0; t < T; t++)
+        for (int b = 0; b < B; b++) {
+            size_t r = (size_t)t * B + b;
+            const rg_real *ref = xa + (d->residual && t ? r - B : (size_t)b) * D;
+            for (int i = 0; i < D; i++)
+                a->adelta[r * D + i] = xa[r * D + i] - ref[i];
+        }
 }
 
 /* The encoder's parts are independent LSTMs: over a team each part is a
@@ -340,6 +358,8 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
         memcpy(a->x0, x0, (size_t)B * d->D * sizeof *a->x0);
     else
         memset(a->x0, 0, (size_t)B * d->D * sizeof *a->x0);
+    if (d->skip)
+        skip_input(d, a, B, T, xa);
     decoder_forward(w, d, a, B, T, causal, prep);
 }
 
@@ -387,6 +407,8 @@ static void decoder_weight_grads(rg_weights *gw, const rg_dims *d, const gen_act
     const int D = d->D, Hd = d->hd, Ha = d->ha;
     size_t tb = (size_t)T * B, rest = tb - (size_t)B;
     rg_gemm(1, 0, D, Hd, (int)tb, 1, g->dxhat, D, a->dec_h, Hd, 1, gw->out_w, Hd);
+    if (d->skip)
+        rg_gemm(1, 0, D, D, (int)tb, 1, g->dxhat, D, a->adelta, D, 1, gw->out_skip, D);
     for (size_t r = 0; r < tb; r++)
         for (int i = 0; i < D; i++)
             gw->out_b[i] += g->dxhat[r * D + i];

@@ -44,6 +44,7 @@ typedef struct gen_acts {
      * those of one thread.  Bound as NULL, which training never changes. */
     rg_par *par;
     rg_real *xin;                     /* [B][D] this step's decoder input pose */
+    rg_real *adelta;                  /* [T][B][D] the actor skip's input (skip models only) */
 } gen_acts;
 
 /* Sizes of a gen_acts for one model and batch shape, in the order of the

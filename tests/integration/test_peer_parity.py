@@ -108,3 +108,29 @@ def test_parity_output_extensions(tmp_path, skeleton, attention, start, output):
     with open(tmp_path / "expected.json") as f:
         want = json.load(f)
     assert_response(run_infer(str(tmp_path)), want)
+
+
+@pytest.mark.parametrize("skeleton,attention,start,output",
+                         [("hh8", "offline", "seeded", "residual"),
+                          ("hh8", "causal", "seeded", "residual"),
+                          ("sbu15", "offline", "seeded", "anchored"),
+                          ("hh8", "offline", "zero", "absolute")])
+def test_parity_actor_skip(tmp_path, skeleton, attention, start, output):
+    """The "skip" extension (the actor's motion into the pose, docs/model.md
+    §3.5), written by the peer with random S; a streaming session of a
+    causal one is the same function."""
+    need_tool()
+    R.make_case(str(tmp_path), skeleton, attention=attention, start=start, frames=40,
+                seed=400 + len(skeleton), output=output, skip=True)
+    with open(tmp_path / "expected.json") as f:
+        want = json.load(f)
+    model = R.Model.load(str(tmp_path / "model.safetensors"))
+    assert model.skip and float(model.gen.out_weight_skip.abs().max()) > 0.1
+    assert_response(run_infer(str(tmp_path)), want)
+    # the same file without its skip answers differently: S is used
+    tensors, meta = R.load_safetensors(str(tmp_path / "model.safetensors"))
+    plain = R.Model.from_tensors(tensors, {k: v for k, v in meta.items() if k != "skip"})
+    other = R.react(plain, np.array(json.load(open(tmp_path / "request.json"))["actor"]),
+                    None if start == "zero" else
+                    np.array(json.load(open(tmp_path / "request.json"))["reactor_start"]))
+    assert np.abs(np.asarray(other["reaction"]) - np.asarray(want["reaction"])).max() > 1e-3

@@ -195,14 +195,15 @@ def test_cosine_schedule_and_validation_pair(synth, tmp_path):
 
 def test_resume_with_every_extension(synth, tmp_path):
     """Augmentation, the velocity and guided-attention terms, the noise input
-    and its variety loss, mean-reduced terms and the cosine schedule resume
-    exactly: the augmentation and noise draws continue from the checkpoint."""
+    and its variety loss, the actor skip, mean-reduced terms and the cosine
+    schedule resume exactly: the augmentation and noise draws continue from
+    the checkpoint."""
     common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
-              "--seed", "3", "--checkpoint-every", "2", "--augment", "swap,mirror,warp,noise",
+              "--seed", "3", "--checkpoint-every", "2", "--augment", "swap,mirror,warp,noise,amp,shift,scale",
               "--vel", "1", "--speed", "2", "--speed-lag", "3", "--guide", "2", "--noise", "4",
               "--noise-k", "3", "--reduce", "mean",
               "--gamma", "20", "--start", "seeded",
-              "--output", "anchored", "--keep", "last"]
+              "--output", "anchored", "--skip", "actor", "--keep", "last"]
     straight, halves = tmp_path / "straight.safetensors", tmp_path / "halves.safetensors"
     run("train", *common, "--epochs", "4", "--out", straight)
     run("train", *common, "--epochs", "2", "--out", halves)
@@ -212,7 +213,8 @@ def test_resume_with_every_extension(synth, tmp_path):
     assert [r["epoch"] for r in rows] == [1, 2, 3, 4]
     assert all(r["speed"] > 0 for r in rows)  # the speed term is reported
     meta = info(straight)
-    assert meta["noise"].startswith("4 values") and meta["output"] == "anchored"
+    assert meta["noise"].startswith("4 values")
+    assert meta["output"] == "anchored, with the actor skip"
 
 
 def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
@@ -237,6 +239,7 @@ def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     ("--select", "speed", "expected afd or motion"),
     ("--reduce", "max", "expected sum or mean"),
     ("--output", "relative", "expected absolute, residual or anchored"),
+    ("--skip", "partner", "--skip partner: expected none or actor"),
     ("--terms", "adv,spin", "unknown term spin"),
     ("--speed-lag", "0", "bad option"),
     ("--speed-lag", "40", "--speed-lag 40: expected 1 to 39 (--window 40)"),

@@ -198,10 +198,11 @@ def part_columns(skel):
 class Generator(nn.Module):
     """Part-based LSTM encoder, additive attention, autoregressive decoder."""
 
-    def __init__(self, skel, he, ha, hd, output="absolute"):
+    def __init__(self, skel, he, ha, hd, output="absolute", skip=False):
         super().__init__()
         self.skel = skel
         self.output = output  # the project's "output" extension: residual or anchored
+        self.skip = skip      # the "skip" extension: the actor's motion into the pose
         self.D = 3 * skel.n_joints
         self.E = len(skel.parts) * he
         self.cols = part_columns(skel)
@@ -213,6 +214,8 @@ class Generator(nn.Module):
         self.dec = LSTM(self.D + self.E, hd)
         self.out_weight = nn.Parameter(torch.zeros(self.D, hd, dtype=torch.float64))
         self.out_bias = nn.Parameter(torch.zeros(self.D, dtype=torch.float64))
+        if skip:
+            self.out_weight_skip = nn.Parameter(torch.zeros(self.D, self.D, dtype=torch.float64))
 
     def encode(self, a):
         """Encoder states h_s [B,T,E] of standardized actor features a [B,T,D]."""
@@ -243,6 +246,9 @@ class Generator(nn.Module):
             alpha, r = self.attend(hs, keys, h, t, causal)
             h, c = self.dec.cell(torch.cat([x, r], dim=1), h, c)
             base = {"absolute": 0, "residual": x, "anchored": start}[self.output]
+            if self.skip:  # S (a_t - a_{t-1}) for residual (0 at t = 0), else S (a_t - a_1)
+                ref = a[:, t - 1] if self.output == "residual" and t else a[:, 0]
+                base = base + (a[:, t] - ref) @ self.out_weight_skip.T
             x = h @ self.out_weight.T + self.out_bias + base
             poses.append(x)
             alphas.append(alpha)
@@ -298,13 +304,14 @@ class Model(nn.Module):
     """Generator, discriminator, normalization and metadata of one model file."""
 
     def __init__(self, skel, classes, he, ha, hd, hdisc,
-                 attention="offline", start="zero", fps=30, output="absolute"):
+                 attention="offline", start="zero", fps=30, output="absolute", skip=False):
         super().__init__()
         assert attention in ("offline", "causal") and start in ("zero", "seeded")
         assert output in ("absolute", "residual", "anchored")
         self.skel, self.classes = skel, list(classes)
         self.attention, self.start, self.fps, self.output = attention, start, fps, output
-        self.gen = Generator(skel, he, ha, hd, output)
+        self.skip = skip
+        self.gen = Generator(skel, he, ha, hd, output, skip)
         self.disc = Discriminator(self.gen.D, hdisc, len(classes))
         D, nb = self.gen.D, len(skel.bones)
         for name, shape in zip(NORM_NAMES, [D, D, D, D, nb]):
@@ -328,7 +335,11 @@ class Model(nn.Module):
                  for k in range(len(self.skel.parts))
                  for w in ("weight_ih", "weight_hh", "bias")]
         norms = [(n, n.replace(".", "_")) for n in NORM_NAMES]
-        return parts + _FIXED_NAMES + norms
+        fixed = list(_FIXED_NAMES)
+        if self.skip:  # the last generator tensor (after out.bias: no noise here)
+            at = [n for n, _ in fixed].index("out.bias") + 1
+            fixed.insert(at, ("out.weight_skip", "gen.out_weight_skip"))
+        return parts + fixed + norms
 
     def _get(self, path):
         obj = self
@@ -346,6 +357,8 @@ class Model(nn.Module):
                 "fps": str(self.fps), "start": self.start}
         if self.output != "absolute":
             meta["output"] = self.output
+        if self.skip:
+            meta["skip"] = "actor"
         return meta
 
     def save(self, path):
@@ -370,7 +383,8 @@ class Model(nn.Module):
         fps = float(meta.get("fps", 30))
         m = Model(skel, json.loads(meta["classes"]), he, ha, hd, hdisc,
                   meta.get("attention", "offline"), meta.get("start", "zero"),
-                  int(fps) if fps.is_integer() else fps, meta.get("output", "absolute"))
+                  int(fps) if fps.is_integer() else fps, meta.get("output", "absolute"),
+                  meta.get("skip") == "actor")
         with torch.no_grad():
             for name, t in m.tensors().items():
                 if name not in tensors:
@@ -627,13 +641,14 @@ def make_request(skel_name, frames, fps, rng, seeded):
 
 
 def make_case(out_dir, skeleton="hh8", he=6, ha=5, hd=7, hdisc=4,
-              attention="offline", start="zero", frames=40, seed=1, output="absolute"):
+              attention="offline", start="zero", frames=40, seed=1, output="absolute",
+              skip=False):
     """Write model.safetensors, request.json and expected.json (float64)
     into out_dir; returns the model as read back from the file."""
     os.makedirs(out_dir, exist_ok=True)
     skel = SKELETONS[skeleton]
     model = Model(skel, DEFAULT_CLASSES[skeleton], he, ha, hd, hdisc,
-                  attention, start, DEFAULT_FPS[skeleton], output).randomize(seed)
+                  attention, start, DEFAULT_FPS[skeleton], output, skip).randomize(seed)
     path = os.path.join(out_dir, "model.safetensors")
     model.save(path)
     model = Model.load(path)  # the F32-rounded weights the C tool sees
@@ -686,6 +701,7 @@ def main(argv=None):
     mc.add_argument("--attention", choices=["offline", "causal"], default="offline")
     mc.add_argument("--start", choices=["zero", "seeded"], default="zero")
     mc.add_argument("--output", choices=["absolute", "residual", "anchored"], default="absolute")
+    mc.add_argument("--skip", choices=["none", "actor"], default="none")
     mc.add_argument("--frames", type=int, default=40)
     mc.add_argument("--seed", type=int, default=1)
     mc.add_argument("--out", required=True)
@@ -701,7 +717,8 @@ def main(argv=None):
                    torch.float32 if args.float32 else torch.float64)
         return 0
     make_case(args.out, args.skeleton, args.he, args.ha, args.hd, args.hdisc,
-              args.attention, args.start, args.frames, args.seed, args.output)
+              args.attention, args.start, args.frames, args.seed, args.output,
+              args.skip == "actor")
     return 0
 
 

@@ -32,6 +32,8 @@ static rg_model *small_model(int attention, int start, unsigned seed)
     /* a residual output layer starts at zero; give it weights to check */
     for (int i = 0; c.output != RG_OUTPUT_ABSOLUTE && i < m->lay.d.D * (m->lay.d.hd + 1); i++)
         m->w.out_w[i] = (rg_real)rg_rng_range(&r, -0.3, 0.3); /* out.bias follows out.weight */
+    for (int i = 0; m->w.out_skip && i < m->lay.d.D * m->lay.d.D; i++) /* starts at zero */
+        m->w.out_skip[i] = (rg_real)rg_rng_range(&r, -0.2, 0.2);
     for (int i = 0; i < m->lay.d.D; i++) {
         m->w.a_mean[i] = (rg_real)rg_rng_range(&r, -0.3, 0.3);
         m->w.a_std[i] = (rg_real)rg_rng_range(&r, 0.5, 1.5);
@@ -132,11 +134,18 @@ static void ref_generate_z(const rg_model *m, int T, const double *xa, const dou
             double v = w->out_b[i];
             for (int j = 0; j < Hd; j++)
                 v += w->out_w[i * Hd + j] * h[j];
-            double base = m->cfg.output == RG_OUTPUT_RESIDUAL   ? prev[i]
-                          : m->cfg.output == RG_OUTPUT_ANCHORED ? (x0 ? x0[i] : 0)
-                                                                : 0;
-            xhat[t * D + i] = prev[i] = v + base;
+            const int mode = RG_OUTPUT_MODE(m->cfg.output);
+            double base = mode == RG_OUTPUT_RESIDUAL   ? prev[i]
+                          : mode == RG_OUTPUT_ANCHORED ? (x0 ? x0[i] : 0)
+                                                       : 0;
+            /* the actor skip: S (a_t - a_{t-1}) residual, S (a_t - a_1) otherwise */
+            const double *ref = mode == RG_OUTPUT_RESIDUAL && t ? xa + (t - 1) * D : xa;
+            for (int j = 0; w->out_skip && j < D; j++)
+                v += w->out_skip[i * D + j] * (xa[t * D + j] - ref[j]);
+            xhat[t * D + i] = v + base;
         }
+        for (int i = 0; i < D; i++)
+            prev[i] = xhat[t * D + i];
     }
 }
 
@@ -278,6 +287,26 @@ static void test_anchored_output(void)
     check_generator(1, 1);
     check_generator(0, 0); /* zero start: the same as absolute */
     check_stream(1);
+    small_output = -1;
+}
+
+static void check_batch(int causal_model, int seeded, int causal);
+
+/* The actor skip (docs/model.md §3.5) on each output layer, against the
+ * scalar reference, the stream and a batch. */
+static void test_actor_skip(void)
+{
+    small_output = RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP;
+    check_generator(0, 1);
+    check_generator(1, 1);
+    check_stream(1);
+    check_batch(1, 1, -1);
+    small_output = RG_OUTPUT_ANCHORED | RG_OUTPUT_ACTOR_SKIP;
+    check_generator(0, 1);
+    check_stream(1);
+    small_output = RG_OUTPUT_ABSOLUTE | RG_OUTPUT_ACTOR_SKIP;
+    check_generator(0, 0);
+    check_stream(0);
     small_output = -1;
 }
 
@@ -676,6 +705,7 @@ int main(void)
     RUN(test_new_residual_model_holds_still);
     RUN(test_generator_noise);
     RUN(test_anchored_output);
+    RUN(test_actor_skip);
     RUN(test_stream_noise);
     RUN(test_generator_offline);
     RUN(test_generator_causal);

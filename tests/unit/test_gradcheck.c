@@ -35,7 +35,7 @@ static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 
 /* Variants the next fixture_init makes: a noise input of this size, the
  * mean-reduced terms (--reduce mean). */
-static int fx_noise, fx_mean_terms, fx_anchored, fx_force, fx_speed_lag = 1;
+static int fx_noise, fx_mean_terms, fx_anchored, fx_force, fx_skip, fx_speed_lag = 1;
 
 typedef struct fixture {
     rg_model *m;
@@ -79,7 +79,8 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     /* seeded fixtures use the residual output layer, so both are checked */
     rg_config c = {.n_classes = 4, .he = 3, .ha = 4, .hd = 5, .hdisc = 3,
                    .attention = causal, .start = seeded, .fps = 30,
-                   .output = seeded ? (fx_anchored ? RG_OUTPUT_ANCHORED : RG_OUTPUT_RESIDUAL) : 0,
+                   .output = (seeded ? (fx_anchored ? RG_OUTPUT_ANCHORED : RG_OUTPUT_RESIDUAL) : 0) |
+                             (fx_skip ? RG_OUTPUT_ACTOR_SKIP : 0),
                    .noise = fx_noise};
     char err[256];
     f->m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 77 + causal + seeded, err,
@@ -93,6 +94,8 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     /* a residual output layer starts at zero; give it weights to check */
     for (int i = 0; seeded && i < d->D * (d->hd + 1); i++)
         f->m->w.out_w[i] = (rg_real)rg_rng_range(&r, -0.45, 0.45); /* out.bias follows */
+    for (int i = 0; fx_skip && i < d->D * d->D; i++) /* the actor skip starts at zero too */
+        f->m->w.out_skip[i] = (rg_real)rg_rng_range(&r, -0.04, 0.04);
     for (int i = 0; i < d->D; i++) {
         f->m->w.b_mean[i] = (rg_real)rg_rng_range(&r, -0.5, 0.5);
         f->m->w.b_std[i] = (rg_real)rg_rng_range(&r, 0.2, 0.6);
@@ -268,6 +271,20 @@ static void test_g_anchored(void)
     gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, anchored, causal");
     fx_anchored = 0;
 }
+/* the actor skip: out.weight_skip is checked like every G tensor, for the
+ * residual form (a_t - a_{t-1}) and the others (a_t - a_1).  (D sees only
+ * x̂, as in every other fixture: no D variant.) */
+static void test_g_skip(void)
+{
+    fx_skip = 1;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 0, 1, "L_G all + vel, skip, residual");
+    gradcheck(1, RG_TERM_ALL, 1, 1, "L_G all, skip, residual causal");
+    fx_anchored = 1;
+    gradcheck(1, RG_TERM_ALL, 0, 1, "L_G all, skip, anchored");
+    fx_anchored = 0;
+    gradcheck(1, RG_TERM_ALL, 0, 0, "L_G all, skip, zero start");
+    fx_skip = 0;
+}
 static void test_d_noise(void)
 {
     fx_noise = 2;
@@ -426,6 +443,7 @@ int main(void)
     RUN(test_g_mean_terms);
     RUN(test_g_all_noise);
     RUN(test_g_anchored);
+    RUN(test_g_skip);
     RUN(test_g_guided);
     RUN(test_g_teacher_forcing);
     RUN(test_d_adv);

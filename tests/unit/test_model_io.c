@@ -596,6 +596,8 @@ static void test_model_errors(void)
         {"noise", "0", "metadata noise: \"0\", expected a size 1..256"},
         {"noise", "many", "metadata noise: \"many\", expected a size 1..256"},
         {"noise", "4", "missing tensor dec.weight_z"},
+        {"skip", "yes", "metadata skip: \"yes\", expected actor"},
+        {"skip", "actor", "missing tensor out.weight_skip"},
     };
     for (size_t i = 0; i < sizeof meta / sizeof meta[0]; i++) {
         variant_open(&v);
@@ -651,6 +653,46 @@ static void test_noise_and_provenance(void)
     }
     rg_model_free(l);
     remove(path);
+    rg_model_free(m);
+}
+
+/* The actor skip survives a save and a load, on the residual layer and
+ * with noise; its tensor is [D, D] in G, after dec.weight_z. */
+static void test_actor_skip_round_trip(void)
+{
+    static const char *classes[] = {"wave", "hug", "push"};
+    rg_config c = {.n_classes = 3, .he = 3, .ha = 4, .hd = 5, .hdisc = 6, .fps = 30, .noise = 2,
+                   .start = RG_START_SEEDED, .output = RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP};
+    char err[256];
+    rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
+    CHECK(m, "%s", err);
+    if (!m)
+        return;
+    const rg_tensor_spec *ws = rg_layout_find(&m->lay, "out.weight_skip"),
+                         *wz = rg_layout_find(&m->lay, "dec.weight_z");
+    CHECK(ws && ws->rows == 24 && ws->cols == 24 && ws->group == RG_GROUP_G && wz &&
+              ws->offset > wz->offset,
+          "out.weight_skip spec");
+    for (int i = 0; i < 24 * 24; i++) /* a new model's skip is zero */
+        CHECK(m->w.out_skip[i] == 0, "skip[%d] = %g", i, m->w.out_skip[i]);
+    for (int i = 0; i < 24 * 24; i++)
+        m->w.out_skip[i] = (rg_real)(0.001 * (i % 17) - 0.008);
+    const char *path = tmp_file("skip");
+    CHECK(rg_model_save(m, path, err, sizeof err) == 0, "%s", err);
+    rg_model *l = rg_model_load(path, err, sizeof err);
+    CHECK(l, "%s", err);
+    if (l) {
+        CHECK(l->cfg.output == (RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP), "output %d",
+              l->cfg.output);
+        check_same_model(m, l);
+    }
+    rg_model_free(l);
+    remove(path);
+    rg_model_free(m);
+    /* an output value with other bits is refused */
+    c.output = RG_OUTPUT_RESIDUAL | 64;
+    m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
+    CHECK(!m && strstr(err, "actor skip"), "output 65 accepted: %s", err);
     rg_model_free(m);
 }
 
@@ -816,6 +858,7 @@ int main(void)
     RUN(test_non_finite);
     RUN(test_extensions);
     RUN(test_noise_and_provenance);
+    RUN(test_actor_skip_round_trip);
     RUN(test_truncations_and_flips);
     RUN(test_safetensors_layer);
     RUN(test_file_errors);

@@ -42,6 +42,9 @@ int cmd_init(int argc, char **argv)
         {"--output", NULL, "absolute|residual|anchored", "absolute",
          "output layer: the paper's absolute pose, or the residual or anchored extension "
          "(docs/model.md §3.5)", NULL},
+        {"--skip", NULL, "none|actor", "none",
+         "a linear skip from the actor's motion to the pose, starting at 0 (docs/model.md §3.5)",
+         NULL},
         {"--fps", NULL, "F", NULL, "frames per second (default: 30 for hh8, 15 for sbu15)", NULL},
         {"--noise", NULL, "Z", "0",
          "a noise input of Z values, one reaction per draw (docs/model.md §3.7)", NULL},
@@ -80,7 +83,8 @@ int cmd_init(int argc, char **argv)
     }
     c.start = strcmp(start, "seeded") == 0 ? RG_START_SEEDED : RG_START_ZERO;
     c.attention = opts_get(o, "--causal") ? RG_ATT_CAUSAL : RG_ATT_OFFLINE;
-    if (tool_parse_output(opts_get(o, "--output"), &c.output) < 0)
+    if (tool_parse_output(opts_get(o, "--output"), &c.output) < 0 ||
+        tool_parse_skip(opts_get(o, "--skip"), &c.output) < 0)
         return 2;
     char list[RG_MAX_CLASSES * RG_NAME_LEN];
     const char *classes = opts_get(o, "--classes");
@@ -141,9 +145,10 @@ int cmd_info(int argc, char **argv)
     printf("\nsizes      He %d, Ha %d, Hd %d, Hdisc %d\n", c->he, c->ha, c->hd, c->hdisc);
     printf("attention  %s\n", c->attention == RG_ATT_CAUSAL ? "causal" : "offline");
     printf("start      %s\n", c->start == RG_START_SEEDED ? "seeded" : "zero");
-    printf("output     %s\n", c->output == RG_OUTPUT_RESIDUAL   ? "residual"
-                           : c->output == RG_OUTPUT_ANCHORED ? "anchored"
-                                                             : "absolute");
+    printf("output     %s%s\n", RG_OUTPUT_MODE(c->output) == RG_OUTPUT_RESIDUAL   ? "residual"
+                           : RG_OUTPUT_MODE(c->output) == RG_OUTPUT_ANCHORED ? "anchored"
+                                                             : "absolute",
+           c->output & RG_OUTPUT_ACTOR_SKIP ? ", with the actor skip" : "");
     if (c->noise)
         printf("noise      %d values (one reaction per draw)\n", c->noise);
     printf("fps        %g\n", c->fps);

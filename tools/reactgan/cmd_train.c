@@ -104,8 +104,9 @@ static rg_model *make_model(const tool_opt *o, const rg_dataset *ds, unsigned lo
         snprintf(err, errlen, "bad --noise");
         return NULL;
     }
-    if (tool_parse_output(opts_get(o, "--output"), &c.output) < 0) {
-        snprintf(err, errlen, "bad --output");
+    if (tool_parse_output(opts_get(o, "--output"), &c.output) < 0 ||
+        tool_parse_skip(opts_get(o, "--skip"), &c.output) < 0) {
+        snprintf(err, errlen, "bad --output or --skip");
         return NULL;
     }
     const char *names[RG_MAX_CLASSES];
@@ -772,6 +773,9 @@ int cmd_train(int argc, char **argv)
         {"--output", NULL, "absolute|residual|anchored", "absolute",
          "new model: absolute pose, residual x̂_t = x̂_{t-1} + W ĥ_t + b, or anchored "
          "x̂_t = x̂_0 + W ĥ_t + b (docs/model.md §3.5)",
+         NULL},
+        {"--skip", NULL, "none|actor", "none",
+         "new model: a linear skip from the actor's motion to the pose, starting at 0 (docs/model.md §3.5)",
          NULL},
         {"--noise", NULL, "Z", "0",
          "new model: a noise input of Z values, one reaction per draw (docs/model.md §3.7)", NULL},

@@ -166,6 +166,18 @@ void tool_model_name(const char *path, char *out, size_t outlen)
     snprintf(out, outlen, "%.*s", (int)n, base);
 }
 
+int tool_parse_skip(const char *s, int *out)
+{
+    if (!s || strcmp(s, "none") == 0)
+        return 0;
+    if (strcmp(s, "actor") == 0) {
+        *out |= RG_OUTPUT_ACTOR_SKIP;
+        return 0;
+    }
+    fprintf(stderr, "reactgan: --skip %s: expected none or actor\n", s);
+    return -1;
+}
+
 int tool_parse_output(const char *s, int *out)
 {
     if (s && strcmp(s, "absolute") == 0)

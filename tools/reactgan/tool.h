@@ -42,6 +42,9 @@ void tool_model_name(const char *path, char *out, size_t outlen);
 
 /* "absolute", "residual" or "anchored" into RG_OUTPUT_*; -1 with a message otherwise. */
 int tool_parse_output(const char *s, int *out);
+/* --skip "none" or "actor" (RG_OUTPUT_ACTOR_SKIP ORed into *out); -1 with a
+ * message otherwise.  After tool_parse_output. */
+int tool_parse_skip(const char *s, int *out);
 
 int cmd_init(int argc, char **argv);
 int cmd_info(int argc, char **argv);
