@@ -1,6 +1,7 @@
 /* baselines.c -- mean pose, nearest neighbour, seeded linear and zero velocity. */
 #include "baselines.h"
 #include "blas.h"
+#include "model.h"
 
 #include <float.h>
 #include <math.h>
@@ -264,23 +265,38 @@ static int linear_fit(const rg_windows *train, double lambda, double *xtx, doubl
     return info;
 }
 
+int rg_baseline_linear_fit(const rg_windows *train, double lambda, double *W, char *err,
+                           size_t errlen)
+{
+    const int D = train->D, F = D;
+    if (D > 3 * RG_MAX_JOINTS)
+        return rg_fail(err, errlen, "seeded linear: poses of %d values", D);
+    if (!(lambda > 0))
+        return rg_fail(err, errlen, "seeded linear: lambda %g is not positive", lambda);
+    double *xtx = calloc((size_t)F * F, sizeof *xtx);
+    if (!xtx)
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the linear baseline");
+    memset(W, 0, (size_t)D * F * sizeof *W);
+    int info = linear_fit(train, lambda, xtx, W);
+    free(xtx);
+    if (info != 0)
+        return rg_fail(err, errlen, "seeded linear: the normal equations failed (LAPACK info %d)",
+                       info);
+    return 0;
+}
+
 int rg_baseline_linear_seeded(const rg_windows *train, const rg_windows *test, double lambda,
                               rg_real *pred, char *err, size_t errlen)
 {
     const int D = train->D, F = D;
-    if (test->D != D || D > 3 * RG_MAX_JOINTS)
+    if (test->D != D)
         return rg_fail(err, errlen, "seeded linear: poses of %d and %d values", D, test->D);
-    if (!(lambda > 0))
-        return rg_fail(err, errlen, "seeded linear: lambda %g is not positive", lambda);
-    double *xtx = calloc((size_t)F * F + (size_t)F * D, sizeof *xtx);
-    if (!xtx)
+    double *w = malloc((size_t)F * D * sizeof *w), f[RG_MAX_JOINTS * 3];
+    if (!w)
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the linear baseline");
-    double *w = xtx + (size_t)F * F, f[RG_MAX_JOINTS * 3];
-    int info = linear_fit(train, lambda, xtx, w);
-    if (info != 0) {
-        free(xtx);
-        return rg_fail(err, errlen, "seeded linear: the normal equations failed (LAPACK info %d)",
-                       info);
+    if (rg_baseline_linear_fit(train, lambda, w, err, errlen) < 0) {
+        free(w);
+        return -1;
     }
     for (int i = 0; i < test->n; i++) {
         const rg_real *seed = test->b + (size_t)i * test->T * D;
@@ -295,6 +311,29 @@ int rg_baseline_linear_seeded(const rg_windows *train, const rg_windows *test, d
             }
         }
     }
-    free(xtx);
+    free(w);
+    return 0;
+}
+
+int rg_baseline_skip_init(const rg_windows *train, double lambda, rg_model *m, char *err,
+                          size_t errlen)
+{
+    const int D = m->lay.d.D;
+    if (!m->w.out_skip)
+        return rg_errorf(err, errlen, RG_EINVAL, "--skip-init: the model has no actor skip");
+    if (train->D != D)
+        return rg_fail(err, errlen, "--skip-init: poses of %d values, the model's %d", train->D, D);
+    double *W = malloc((size_t)D * D * sizeof *W);
+    if (!W)
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the skip's fit");
+    if (rg_baseline_linear_fit(train, lambda, W, err, errlen) < 0) {
+        free(W);
+        return -1;
+    }
+    for (int i = 0; i < D; i++)
+        for (int j = 0; j < D; j++)
+            m->w.out_skip[(size_t)i * D + j] =
+                (rg_real)(W[(size_t)i * D + j] * m->w.a_std[j] / m->w.b_std[i]);
+    free(W);
     return 0;
 }

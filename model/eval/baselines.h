@@ -32,6 +32,17 @@ int rg_baseline_nn_seq(const rg_windows *train, const rg_windows *test, int seed
  * so an online model can match it.  lambda in m^2. */
 int rg_baseline_linear_seeded(const rg_windows *train, const rg_windows *test, double lambda,
                               rg_real *pred, char *err, size_t errlen);
+/* Its fit alone: W [D][D] (row i: output value i), in the windows' units.
+ * The warm start of an actor-skip model (reactgan train --skip-init). */
+int rg_baseline_linear_fit(const rg_windows *train, double lambda, double *W, char *err,
+                           size_t errlen);
+/* The actor skip's warm start (docs/model.md §3.5): S of m set to that fit
+ * on train (canonical metres, not standardized) in m's standardized units,
+ * S_ij = W_ij a_std_j / b_std_i, so that with a zero output layer the model
+ * answers as the seeded linear baseline.  m's normalization must be set;
+ * RG_EINVAL when m has no skip. */
+int rg_baseline_skip_init(const rg_windows *train, double lambda, rg_model *m, char *err,
+                          size_t errlen);
 /* Zero velocity (for seeded models): B's first pose held still. */
 void rg_baseline_still(const rg_windows *test, rg_real *pred);
 /* A reference, not a predictor: the real B of each test window low-passed

@@ -240,6 +240,7 @@ def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     ("--reduce", "max", "expected sum or mean"),
     ("--output", "relative", "expected absolute, residual or anchored"),
     ("--skip", "partner", "--skip partner: expected none or actor"),
+    ("--skip-init", "lucky", "--skip-init lucky: expected ridge or zero"),
     ("--terms", "adv,spin", "unknown term spin"),
     ("--speed-lag", "0", "bad option"),
     ("--speed-lag", "40", "--speed-lag 40: expected 1 to 39 (--window 40)"),

@@ -4,6 +4,8 @@
  * computation. */
 #include "augment.h"
 #include "baselines.h"
+#include "generator.h"
+#include "norm.h"
 #include "losses.h"
 #include "metrics.h"
 #include "motion.h"
@@ -384,6 +386,56 @@ static void test_nn_baselines(void)
     CHECK_NEAR(pred[1 * D + 3], 100 + 1 + 0.3, 1e-5);
 }
 
+/* The actor skip's warm start: a new residual skip model (zero output
+ * layer) with S from rg_baseline_skip_init answers exactly as the linear
+ * baseline (want: its prediction for test), whatever its normalization. */
+static void check_skip_init(const rg_windows *train, const rg_windows *test, const rg_real *want)
+{
+    static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
+    rg_config c = {.n_classes = 4, .he = 3, .ha = 4, .hd = 5, .hdisc = 3, .fps = 30,
+                   .start = RG_START_SEEDED,
+                   .output = RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP};
+    char err[256];
+    rg_model *m = rg_model_init(hh8(), classes, &c, 3, err, sizeof err);
+    CHECK(m, "%s", err);
+    if (!m)
+        return;
+    const int T = test->T, D = test->D;
+    rg_rng r = {17};
+    for (int i = 0; i < D; i++) {
+        m->w.a_mean[i] = (rg_real)rg_rng_range(&r, -1, 1);
+        m->w.a_std[i] = (rg_real)rg_rng_range(&r, 0.5, 2);
+        m->w.b_mean[i] = (rg_real)rg_rng_range(&r, -1, 1);
+        m->w.b_std[i] = (rg_real)rg_rng_range(&r, 0.5, 2);
+    }
+    CHECK(rg_baseline_skip_init(train, 1e-6, m, err, sizeof err) == 0, "%s", err);
+    const rg_dims *d = &m->lay.d;
+    rg_real *mem = malloc(gen_acts_size(d, 1, T) * sizeof *mem);
+    rg_real *xa = malloc((size_t)T * D * sizeof *xa), x0[3 * RG_MAX_JOINTS],
+            out[3 * RG_MAX_JOINTS];
+    gen_acts a;
+    gen_acts_bind(&a, d, 1, T, mem);
+    rg_standardize(T, D, m->w.a_mean, m->w.a_std, test->a, xa);
+    rg_standardize(1, D, m->w.b_mean, m->w.b_std, test->b, x0);
+    gen_forward(&m->w, d, &a, 1, T, xa, x0, NULL, 0);
+    double worst = 0;
+    for (int t = 0; t < T; t++) {
+        rg_destandardize(1, D, m->w.b_mean, m->w.b_std, a.xhat + (size_t)t * D, out);
+        for (int i = 0; i < D; i++)
+            worst = fmax(worst, fabs(out[i] - want[(size_t)t * D + i]));
+    }
+    CHECK(worst < 1e-3, "skip warm start: %g from the linear baseline", worst);
+    free(mem);
+    free(xa);
+    rg_model_free(m);
+    /* a model without the skip is refused */
+    c.output = RG_OUTPUT_RESIDUAL;
+    m = rg_model_init(hh8(), classes, &c, 3, err, sizeof err);
+    CHECK(m && rg_baseline_skip_init(train, 1, m, err, sizeof err) < 0 && strstr(err, "no actor skip"),
+          "no skip: %s", err);
+    rg_model_free(m);
+}
+
 /* The linear baseline recovers an exact linear reaction: training B moves
  * by twice A's motion (mirrored in z) plus a tenth of the next value's
  * motion; on a new actor it predicts that from the test window's own first
@@ -421,6 +473,7 @@ static void test_linear_baseline(void)
         still = fmax(still, fabs(qb[i % D] - qb[i]));
     }
     CHECK(worst < 1e-3 && still > 1, "linear baseline: %g off (holding still: %g)", worst, still);
+    check_skip_init(&train, &test, pred);
 }
 
 /* The smoothed reference: a constant pose stays itself, a ramp keeps its

@@ -1,5 +1,6 @@
 /* cmd_train.c -- reactgan train (reactgan synth: cmd_synth.c). */
 #include "augment.h"
+#include "baselines.h"
 #include "checkpoint.h"
 #include "data_opts.h"
 #include "dist.h"
@@ -555,6 +556,20 @@ static int set_stats(train_run *r, char *err, size_t errlen)
     return 0;
 }
 
+/* A new model with the actor skip starts from the seeded linear baseline
+ * (--skip-init ridge, the default): its S is the ridge fit of B's motion on
+ * A's over the training windows, its output layer zero, so epoch 0 is that
+ * baseline and training learns what the LSTM adds to it. */
+static int skip_init(const tool_opt *o, train_run *r, char *err, size_t errlen)
+{
+    const char *how = opts_get(o, "--skip-init");
+    if (how && strcmp(how, "zero") != 0 && strcmp(how, "ridge") != 0)
+        return rg_fail(err, errlen, "--skip-init %s: expected ridge or zero", how);
+    if (!(rg_model_config(r->m)->output & RG_OUTPUT_ACTOR_SKIP) || (how && strcmp(how, "zero") == 0))
+        return 0;
+    return rg_baseline_skip_init(&r->base, 1.0, r->m, err, errlen);
+}
+
 /* Provenance in the model file: what it was trained on, and how. */
 static int set_provenance(train_run *r, const tool_opt *o, int argc, char **argv, char *err,
                           size_t errlen)
@@ -671,6 +686,8 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
         return -1;
     if (!resume && !opts_get(o, "--model") && set_stats(r, err, errlen) < 0)
         return -1;
+    if (!resume && !opts_get(o, "--model") && skip_init(o, r, err, errlen) < 0)
+        return -1;
     if (!resume && set_provenance(r, o, argc, argv, err, errlen) < 0)
         return -1;
     if (r->val.n)
@@ -775,7 +792,11 @@ int cmd_train(int argc, char **argv)
          "x̂_t = x̂_0 + W ĥ_t + b (docs/model.md §3.5)",
          NULL},
         {"--skip", NULL, "none|actor", "none",
-         "new model: a linear skip from the actor's motion to the pose, starting at 0 (docs/model.md §3.5)",
+         "new model: a linear skip from the actor's motion to the pose (docs/model.md §3.5)",
+         NULL},
+        {"--skip-init", NULL, "ridge|zero", "ridge",
+         "the skip's start: the ridge fit of the reactor's motion on the actor's over the "
+         "training windows (the seeded linear baseline), or 0",
          NULL},
         {"--noise", NULL, "Z", "0",
          "new model: a noise input of Z values, one reaction per draw (docs/model.md §3.7)", NULL},
