@@ -51,6 +51,7 @@ typedef struct gen_acts {
      * weights.  Bound only when max_b > RG_GEMV_MAX_ROWS (NULL otherwise). */
     rg_real *pk_whh, *pk_wih, *pk_wd, *pk_out;
     rg_real *pk_enc[RG_MAX_PARTS];    /* each encoder part's W_hh, likewise */
+    rg_real *adelta;                  /* [T][B][D] the actor skip's input (skip models only) */
 } gen_acts;
 
 /* Sizes of a gen_acts for one model and batch shape, in the order of the
