@@ -52,17 +52,26 @@ SPEED="--speed 3 --speed-lag 5"
 SEEDED_REF="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
 declare -A RECIPE=(
     [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED"
-    [hh8-seeded]="$SEEDED_REF $SPEED"
-    [hh8-online]="$SIZES --causal --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5 $SPEED"
+    # the actor skip (docs/model.md §3.5), started from the seeded linear
+    # baseline: since this session's five folds (docs/results.md)
+    [hh8-seeded]="$SEEDED_REF $SPEED --skip actor"
+    [hh8-online]="--causal $SEEDED_REF $SPEED"
     [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3 $SPEED"
     # folds only (shipped until the speed term): the noise recipe without it
     [hh8-sampled-v1]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
+    # folds only: hh8-seeded as shipped until the skip; the skip on the
+    # online recipe; and both kept at the best epoch on the next pair
+    # (which then is not trained on) instead of the last
+    [hh8-seeded-noskip]="$SEEDED_REF $SPEED"
+    [hh8-online-skip]="--causal $SEEDED_REF $SPEED --skip actor"
+    [hh8-seeded-skip-best]="$SEEDED_REF $SPEED --skip actor --keep best --val VAL"
+    [hh8-online-skip-best]="--causal $SEEDED_REF $SPEED --skip actor --keep best --val VAL"
 )
 # The models the ship stage trains (SHIP_RECIPES="..." to choose)
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
@@ -229,7 +238,7 @@ if [[ " $STAGES " == *" eval "* ]]; then
     lever_json=()
     if [ -d "$RUNS/levers" ]; then
         # the levers whose five folds are done, zero-start and seeded apart
-        # (reactgan eval takes at most 12 model sets at once)
+        # (reactgan eval takes at most 16 model sets at once)
         for group in z s; do
             models=""
             for c in "${LEVERS[@]}"; do

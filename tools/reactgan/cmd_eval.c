@@ -14,8 +14,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* The 9 baselines and up to 12 model sets (a table row each). */
-#define EV_MAX_ROWS 21
+/* The 9 baselines and up to 16 model sets (a table row each). */
+#define EV_MAX_ROWS 25
 
 typedef struct ev_acc {
     double afd, mpjpe, bone, jitter; /* sums over windows */
@@ -55,7 +55,7 @@ enum {
     ROW_REAL_SMOOTH, /* a reference: how a noiseless copy of real B scores */
     N_BASE
 };
-_Static_assert(EV_MAX_ROWS - N_BASE == 12, "EV_MAX_ROWS: 12 model sets after the baselines");
+_Static_assert(EV_MAX_ROWS - N_BASE == 16, "EV_MAX_ROWS: 16 model sets after the baselines");
 static const char *base_names[N_BASE] = {"mean pose",         "nearest neighbour",
                                          "nn sequence",       "zero velocity",
                                          "seeded nn",         "seeded nn sequence",
