@@ -179,11 +179,24 @@ static inline __m256i ap_mask(int c, int n0, int n1)
     return _mm256_and_si256(ge, _mm256_cmpgt_epi32(_mm256_set1_epi32(n1), i));
 }
 
+/* y (+)= acc on the lanes of m.  A whole lane group (every panel but the
+ * edges) is a plain load and store; the edges go lane by lane.  No
+ * vmaskmovps: valgrind's memcheck runs out of translation space on a
+ * block of them (the AVX2 kernels are the ones it runs). */
 static inline void ap_store(float *y, __m256i m, __m256 acc, int beta)
 {
-    if (beta)
-        acc = _mm256_add_ps(_mm256_maskload_ps(y, m), acc);
-    _mm256_maskstore_ps(y, m, acc);
+    int bits = _mm256_movemask_ps(_mm256_castsi256_ps(m));
+    if (bits == 0xff) {
+        if (beta)
+            acc = _mm256_add_ps(_mm256_loadu_ps(y), acc);
+        _mm256_storeu_ps(y, acc);
+        return;
+    }
+    float v[8];
+    _mm256_storeu_ps(v, acc);
+    for (int i = 0; i < 8; i++)
+        if (bits >> i & 1)
+            y[i] = beta ? y[i] + v[i] : v[i];
 }
 
 /* One panel of 16 outputs (two ymm) x MR rows: 12 accumulators at MR 6 for
