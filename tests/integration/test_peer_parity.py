@@ -95,6 +95,18 @@ def test_causal_flag_on_offline_model(tmp_path, skeleton, start):
     assert np.all(att[np.triu_indices(len(att), 1)] == 0.0)
 
 
+def check_extension_case(tmp_path, skeleton, attention, start, output, skip):
+    """A case written by the peer with these extensions; reactgan infer gives
+    its expected response.  Returns the expected response."""
+    need_tool()
+    R.make_case(str(tmp_path), skeleton, attention=attention, start=start, frames=40,
+                seed=(400 if skip else 300) + len(skeleton), output=output, skip=skip)
+    with open(tmp_path / "expected.json") as f:
+        want = json.load(f)
+    assert_response(run_infer(str(tmp_path)), want)
+    return want
+
+
 @pytest.mark.parametrize("skeleton,attention,start,output",
                          [("hh8", "offline", "seeded", "residual"),
                           ("sbu15", "causal", "zero", "residual"),
@@ -102,12 +114,7 @@ def test_causal_flag_on_offline_model(tmp_path, skeleton, start):
                           ("sbu15", "offline", "seeded", "anchored")])
 def test_parity_output_extensions(tmp_path, skeleton, attention, start, output):
     """The project's "output" extensions (residual, anchored), written by the peer."""
-    need_tool()
-    R.make_case(str(tmp_path), skeleton, attention=attention, start=start, frames=40,
-                seed=300 + len(skeleton), output=output)
-    with open(tmp_path / "expected.json") as f:
-        want = json.load(f)
-    assert_response(run_infer(str(tmp_path)), want)
+    check_extension_case(tmp_path, skeleton, attention, start, output, skip=False)
 
 
 @pytest.mark.parametrize("skeleton,attention,start,output",
@@ -117,20 +124,15 @@ def test_parity_output_extensions(tmp_path, skeleton, attention, start, output):
                           ("hh8", "offline", "zero", "absolute")])
 def test_parity_actor_skip(tmp_path, skeleton, attention, start, output):
     """The "skip" extension (the actor's motion into the pose, docs/model.md
-    §3.5), written by the peer with random S; a streaming session of a
-    causal one is the same function."""
-    need_tool()
-    R.make_case(str(tmp_path), skeleton, attention=attention, start=start, frames=40,
-                seed=400 + len(skeleton), output=output, skip=True)
-    with open(tmp_path / "expected.json") as f:
-        want = json.load(f)
+    §3.5), written by the peer with random S."""
+    want = check_extension_case(tmp_path, skeleton, attention, start, output, skip=True)
     model = R.Model.load(str(tmp_path / "model.safetensors"))
     assert model.skip and float(model.gen.out_weight_skip.abs().max()) > 0.1
-    assert_response(run_infer(str(tmp_path)), want)
     # the same file without its skip answers differently: S is used
     tensors, meta = R.load_safetensors(str(tmp_path / "model.safetensors"))
     plain = R.Model.from_tensors(tensors, {k: v for k, v in meta.items() if k != "skip"})
-    other = R.react(plain, np.array(json.load(open(tmp_path / "request.json"))["actor"]),
-                    None if start == "zero" else
-                    np.array(json.load(open(tmp_path / "request.json"))["reactor_start"]))
+    with open(tmp_path / "request.json") as f:
+        req = json.load(f)
+    seed = req.get("reactor_start")
+    other = R.react(plain, np.array(req["actor"]), None if seed is None else np.array(seed))
     assert np.abs(np.asarray(other["reaction"]) - np.asarray(want["reaction"])).max() > 1e-3
