@@ -108,6 +108,11 @@ rg_trainer *rg_trainer_new(rg_model *m, int max_b, int T, const rg_train_opts *o
                 T - 1, T);
         return NULL;
     }
+    if (!(o->out_decay >= 0 && o->out_decay * o->lr < 1)) { /* NaN fails too */
+        rg_fail(err, errlen, "trainer: output decay %g at learning rate %g, expected 0 <= decay·lr < 1",
+                o->out_decay, o->lr);
+        return NULL;
+    }
     rg_trainer *tr = calloc(1, sizeof *tr);
     if (!tr)
         goto oom;
@@ -530,6 +535,20 @@ static void rmsprop(rg_trainer *tr, size_t lo, size_t hi, double lr)
     }
 }
 
+/* The output layer's decoupled weight decay (rg_train_opts.out_decay). */
+static void decay_output(rg_trainer *tr, double lr)
+{
+    const rg_dims *d = &tr->m->lay.d;
+    rg_weights *w = &tr->m->w;
+    double keep = fmax(0, 1 - lr * tr->o.out_decay); /* a schedule may raise lr */
+    if (tr->o.out_decay <= 0)
+        return;
+    for (size_t i = 0; i < (size_t)d->D * d->hd; i++)
+        w->out_w[i] = (rg_real)(w->out_w[i] * keep);
+    for (int i = 0; i < d->D; i++)
+        w->out_b[i] = (rg_real)(w->out_b[i] * keep);
+}
+
 void rg_trainer_pick_noise(rg_trainer *tr, const rg_batch *b, int K, const rg_real *cand,
                            rg_real *z)
 {
@@ -562,6 +581,7 @@ int rg_trainer_step(rg_trainer *tr, const rg_batch *b, rg_losses *out)
     if (tr->lost)
         return -1;
     rmsprop(tr, l->g_begin, l->g_end, tr->o.lr);
+    decay_output(tr, tr->o.lr);
     if (out) {
         *out = lg;
         out->d_adv = ld.d_adv;

@@ -29,6 +29,12 @@ typedef struct rg_train_opts {
     double vel;          /* weight of L_vel (RG_TERM_VEL) */
     double speed;        /* weight of L_spd (RG_TERM_SPD) */
     int speed_lag;       /* frames L_spd measures a speed over (>= 1) */
+    /* decoupled weight decay (Loshchilov & Hutter 2019) of the output layer
+     * W_out, b_out alone: after each G step they shrink by 1 − lr·out_decay.
+     * With an actor skip (docs/model.md §3.5) this is a prior on the
+     * decoder's share of the pose: the network's correction of the linear
+     * reaction stays small unless the data keep asking for it.  0: off */
+    double out_decay;
     /* guided attention (RG_TERM_ATT, Tachibana et al. 2017): Σ_t Σ_s α(s,t) W(s,t)
      * with W = 1 − exp(−((s − t)/T)² / (2 g²)), g = guide_width: attention
      * far from the concurrent actor frame costs, near it is free */

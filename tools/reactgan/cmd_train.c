@@ -180,6 +180,7 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         opts_double(o, "--vel", 0, 1e6, &r->to.vel) ||
         opts_double(o, "--speed", 0, 1e6, &r->to.speed) ||
         opts_int(o, "--speed-lag", 1, 4096, &r->to.speed_lag) ||
+        opts_double(o, "--out-decay", 0, 1e6, &r->to.out_decay) ||
         opts_double(o, "--teacher", 0, 1, &r->teacher) ||
         opts_double(o, "--guide", 0, 1e6, &r->to.guide) ||
         opts_double(o, "--guide-width", 0.01, 10, &r->to.guide_width))
@@ -757,6 +758,9 @@ int cmd_train(int argc, char **argv)
         {"--speed", NULL, "W", "0",
          "weight of the speed loss (L1 on each joint's speed, whichever way it moves; 0: off)", NULL},
         {"--speed-lag", NULL, "N", "1", "frames the speed loss measures a speed over", NULL},
+        {"--out-decay", NULL, "W", "0",
+         "decoupled weight decay of the output layer alone (with --skip actor: keeps the decoder's "
+         "correction of the linear reaction small; 0: off)", NULL},
         {"--guide", NULL, "W", "0",
          "weight of the guided-attention term (attention far from the concurrent actor frame costs; 0: off)",
          NULL},
