@@ -244,6 +244,8 @@ def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     ("--terms", "adv,spin", "unknown term spin"),
     ("--speed-lag", "0", "bad option"),
     ("--speed-lag", "40", "--speed-lag 40: expected 1 to 39 (--window 40)"),
+    ("--out-decay", "-1", "bad option"),
+    ("--out-decay", "200", "output decay 200 at learning rate 0.01, expected 0 <= decay·lr < 1"),
 ])
 def test_bad_training_options(synth, tmp_path, flag, value, expect):
     p = run("train", "--data", synth, "--format", "hh", *SMALL, "--epochs", "1", flag, value,
