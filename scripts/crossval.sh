@@ -3,12 +3,13 @@
 # docs/results.md.  Real data is read from ../shared/data in place.
 #
 #   scripts/crossval.sh [RUNS_DIR]            (default runs/)
-#   STAGES="cv study levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
+#   STAGES="cv study decay levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
 #
 # Stages:
 #   cv      the three shipped recipes on the five leave-one-pair-out folds (at
 #           half the windows, to fit two cores: CV_STRIDE, CV_EPOCHS)
-#   study   the speed term at full size on fold 5 (this session's recipe study)
+#   study   the speed term at full size on fold 5 (an earlier session's recipe study)
+#   decay   the actor skip with the output layer's weight decay, on the five folds
 #   levers  each lever of the motion work alone, at a smaller size, on the five folds
 #   cls     the recognition classifier (docs/model.md §6) per fold, augmented
 #   ship    the shipped models on all five pairs, and the shipped classifier
@@ -31,7 +32,7 @@ CV_STRIDE=${CV_STRIDE:-10}
 CLS_EPOCHS=${CLS_EPOCHS:-40}
 THREADS=${THREADS:-1}
 JOBS=${JOBS:-2}
-STAGES=${STAGES:-"cv study levers cls ship eval plot"}
+STAGES=${STAGES:-"cv study decay levers cls ship eval plot"}
 TOOL=${TOOL:-build/reactgan}
 PY=${PYTHON:-/usr/bin/python3}
 mkdir -p "$RUNS"
@@ -50,12 +51,17 @@ COMMON="--format hh --seed 1 --checkpoint-every 10 --keep last --lr-schedule cos
 SPEED="--speed 3 --speed-lag 5"
 # last session's seeded recipe, the speed study's reference
 SEEDED_REF="$SIZES --start seeded --output residual --lr 0.001 --augment swap,warp --vel 1 --guide 5"
+# The seeded and online models since the output decay (docs/results.md,
+# "The decoder's share"): the actor skip (docs/model.md §3.5), started
+# from the seeded linear baseline, a smaller generator (Ha = Hd = 128) and
+# decoupled weight decay of the output layer, so that the decoder only
+# corrects the linear reaction; the seeded one with a stronger speed term.
+SEEDED_SMALL="--he 60 --ha 128 --hd 128 --hdisc 64 --start seeded --output residual --lr 0.001"
+SEEDED_SMALL+=" --augment swap,warp --vel 1 --guide 5 --skip actor"
 declare -A RECIPE=(
     [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED"
-    # the actor skip (docs/model.md §3.5), started from the seeded linear
-    # baseline: since this session's five folds (docs/results.md)
-    [hh8-seeded]="$SEEDED_REF $SPEED --skip actor"
-    [hh8-online]="--causal $SEEDED_REF $SPEED"
+    [hh8-seeded]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
+    [hh8-online]="--causal $SEEDED_SMALL $SPEED --out-decay 100"
     [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3 $SPEED"
     # folds only (shipped until the speed term): the noise recipe without it
     [hh8-sampled-v1]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
@@ -63,6 +69,10 @@ declare -A RECIPE=(
     # online recipe; and both kept at the best epoch on the next pair
     # (which then is not trained on) instead of the last
     [hh8-seeded-noskip]="$SEEDED_REF $SPEED"
+    # folds only: hh8-seeded and hh8-online as shipped until the output
+    # decay (the skip at the paper's sizes; the online one without it)
+    [hh8-seeded-v2]="$SEEDED_REF $SPEED --skip actor"
+    [hh8-online-v1]="--causal $SEEDED_REF $SPEED"
     [hh8-online-skip]="--causal $SEEDED_REF $SPEED --skip actor"
     [hh8-seeded-skip-best]="$SEEDED_REF $SPEED --skip actor --keep best --val VAL"
     [hh8-online-skip-best]="--causal $SEEDED_REF $SPEED --skip actor --keep best --val VAL"
@@ -71,7 +81,7 @@ declare -A RECIPE=(
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
@@ -120,6 +130,28 @@ declare -A STUDY=(
 )
 STUDIES=(s_speed1 s_speed3 s_speed3_lag5 s_speed3_lag5_lr3 s_speed10_lag5 z_speed3_lag5
          z_speed3_lag5_vel1)
+
+# The decay study (docs/results.md, "The decoder's share"): the actor skip
+# with a smaller generator and the output layer's weight decay, on all five
+# folds at the cv stage's settings, seeded and online.  hh8-seeded and
+# hh8-online (RECIPE above) are two of its rows.
+SKIP_SMALL="$SEEDED_SMALL $SPEED"
+declare -A DECAY=(
+    [h128]="$SKIP_SMALL"
+    [h64]="${SKIP_SMALL/--ha 128 --hd 128/--ha 64 --hd 64}"
+    [h128_d5]="$SKIP_SMALL --out-decay 5"
+    [h128_d30]="$SKIP_SMALL --out-decay 30"
+    [h128_d100]="$SKIP_SMALL --out-decay 100"
+    [h128_d300]="$SKIP_SMALL --out-decay 300"
+    [h128_d100_speed8]="${SKIP_SMALL/--speed 3/--speed 8} --out-decay 100"
+    [h300_d100]="${SKIP_SMALL/--ha 128 --hd 128/--ha 300 --hd 300} --out-decay 100"
+    [h128_d100_noise]="$SKIP_SMALL --out-decay 100 --noise 8 --noise-k 3"
+    [online_h128_d300]="--causal $SKIP_SMALL --out-decay 300"
+    [online_h128_d100_speed5]="--causal ${SKIP_SMALL/--speed 3/--speed 5} --out-decay 100"
+    [online_h128_d100_speed8]="--causal ${SKIP_SMALL/--speed 3/--speed 8} --out-decay 100"
+)
+DECAYS=(h128 h64 h128_d5 h128_d30 h128_d100 h128_d300 h128_d100_speed8 h300_d100
+        h128_d100_noise online_h128_d300 online_h128_d100_speed5 online_h128_d100_speed8)
 
 # ---- running ----------------------------------------------------------------
 now() { date +%s; }
@@ -170,6 +202,18 @@ if [[ " $STAGES " == *" study "* ]]; then
         # shellcheck disable=SC2086
         pool train "$c" 5 "$RUNS/study/$c/fold5.safetensors" "$CV_EPOCHS" ${STUDY[$c]} \
             --stride "$CV_STRIDE"
+    done
+    wait
+fi
+
+if [[ " $STAGES " == *" decay "* ]]; then
+    for c in "${DECAYS[@]}"; do
+        mkdir -p "$RUNS/decay/$c"
+        for k in 1 2 3 4 5; do
+            # shellcheck disable=SC2086
+            pool train "$c" "$k" "$RUNS/decay/$c/fold$k.safetensors" "$CV_EPOCHS" ${DECAY[$c]} \
+                --stride "$CV_STRIDE"
+        done
     done
     wait
 fi
@@ -253,6 +297,18 @@ if [[ " $STAGES " == *" eval "* ]]; then
                 > "$RUNS/levers-$group.txt"
             lever_json+=("$RUNS/levers-$group.json")
         done
+    fi
+    # the decay study's rows whose five folds are done
+    models=""
+    for c in "${DECAYS[@]}"; do
+        n=$(for k in 1 2 3 4 5; do [ -f "$RUNS/decay/$c/fold$k.safetensors" ] &&
+            [ ! -f "$RUNS/decay/$c/fold$k.safetensors.ckpt" ] && echo "$k"; done | wc -l)
+        [ "$n" -eq 5 ] && models+="${models:+,}$c=$RUNS/decay/$c/fold{k}.safetensors"
+    done
+    if [ -n "$models" ]; then
+        "$TOOL" eval --data "$DATA" --format hh --models "$models" \
+            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/decay.json" > "$RUNS/decay.txt"
+        lever_json+=("$RUNS/decay.json")
     fi
     "$PY" scripts/results_tables.py "$RUNS/eval.json" "${lever_json[@]}" > "$RUNS/tables.md"
 fi
