@@ -25,6 +25,12 @@
 #endif
 
 static inline rg_real rg_sigmoid(rg_real x) { return 1 / (1 + rg_exp(-x)); }
+/* The median of three values. */
+static inline rg_real rg_median3(rg_real x, rg_real y, rg_real z)
+{
+    rg_real lo = x < y ? x : y, hi = x < y ? y : x;
+    return z < lo ? lo : z > hi ? hi : z;
+}
 
 #if defined(__AVX2__) && defined(__FMA__) && !defined(RG_DOUBLE)
 #include <immintrin.h>

@@ -106,17 +106,20 @@ static int parse_noise(const st_file *f, int *noise, char *err, size_t errlen)
 }
 
 /* "skip" (docs/model.md §3.5): "actor" ORs RG_OUTPUT_ACTOR_SKIP into the
- * output; absent = none. */
+ * output, "actor-median3" that and RG_OUTPUT_SKIP_MEDIAN; absent = none. */
 static int parse_skip(const st_file *f, int *output, char *err, size_t errlen)
 {
     const char *v = st_meta_get(f, "skip");
     char buf[80];
     if (!v)
         return 0;
-    if (strcmp(v, "actor") != 0)
-        return rg_fail(err, errlen, "metadata skip: \"%s\", expected actor",
+    if (strcmp(v, "actor") == 0)
+        *output |= RG_OUTPUT_ACTOR_SKIP;
+    else if (strcmp(v, "actor-median3") == 0)
+        *output |= RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN;
+    else
+        return rg_fail(err, errlen, "metadata skip: \"%s\", expected actor or actor-median3",
                        st_printable(v, buf, sizeof buf));
-    *output |= RG_OUTPUT_ACTOR_SKIP;
     return 0;
 }
 
@@ -318,7 +321,8 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
     if (m->cfg.noise) /* likewise only for the extensions */
         meta[n_meta++] = (st_meta){"noise", noise};
     if (m->cfg.output & RG_OUTPUT_ACTOR_SKIP)
-        meta[n_meta++] = (st_meta){"skip", "actor"};
+        meta[n_meta++] = (st_meta){"skip", m->cfg.output & RG_OUTPUT_SKIP_MEDIAN ? "actor-median3"
+                                                                                : "actor"};
     for (int i = 0; i < RG_INFO_KEYS; i++)
         if (m->info[i][0])
             meta[n_meta++] = (st_meta){rg_info_keys[i], m->info[i]};

@@ -28,6 +28,7 @@ int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err
     d->residual = RG_OUTPUT_MODE(c->output) == RG_OUTPUT_RESIDUAL;
     d->anchored = RG_OUTPUT_MODE(c->output) == RG_OUTPUT_ANCHORED;
     d->skip = (c->output & RG_OUTPUT_ACTOR_SKIP) != 0;
+    d->skip_median = d->skip && (c->output & RG_OUTPUT_SKIP_MEDIAN) != 0;
     if (c->noise < 0 || c->noise > RG_MAX_NOISE)
         return rg_fail(err, errlen, "noise = %d, expected 0..%d", c->noise, RG_MAX_NOISE);
     d->nz = c->noise;

@@ -26,6 +26,7 @@ typedef struct rg_dims {
     int anchored; /* RG_OUTPUT_ANCHORED */
     int nz;       /* noise input size Z (docs/model.md §3.7); 0: none, the paper's generator */
     int skip;     /* RG_OUTPUT_ACTOR_SKIP: the actor's motion into the pose (§3.5) */
+    int skip_median; /* RG_OUTPUT_SKIP_MEDIAN: the skip reads a causal 3-frame median */
     int part_in[RG_MAX_PARTS]; /* 3 |P_k| */
     int part_joint[RG_MAX_PARTS][RG_MAX_JOINTS];
     int bones[RG_MAX_BONES][2];

@@ -170,7 +170,12 @@ enum { RG_OUTPUT_ABSOLUTE = 0, RG_OUTPUT_RESIDUAL = 1, RG_OUTPUT_ANCHORED = 2 };
  * flag of output rather than a field of its own, so that rg_config keeps
  * its size and layout for programs built against an earlier header. */
 #define RG_OUTPUT_ACTOR_SKIP 16
-/* The output layer of an rg_config.output value, without the flag. */
+/* [extension] OR'd in with RG_OUTPUT_ACTOR_SKIP: the skip reads the actor
+ * through a causal 3-frame median per value (metadata "skip" =
+ * "actor-median3", docs/model.md §3.5), so that a one-frame tracking glitch
+ * of the actor does not pass through the skip into the reactor's pose. */
+#define RG_OUTPUT_SKIP_MEDIAN 32
+/* The output layer of an rg_config.output value, without the flags. */
 #define RG_OUTPUT_MODE(o) ((o) & 15)
 
 typedef struct rg_config {

@@ -1,6 +1,7 @@
 /* baselines.c -- mean pose, nearest neighbour, seeded linear and zero velocity. */
 #include "baselines.h"
 #include "blas.h"
+#include "mathx.h"
 #include "model.h"
 
 #include <float.h>
@@ -231,26 +232,31 @@ void dposv_(const char *uplo, const int *n, const int *nrhs, double *a, const in
 
 /* The regression's inputs at frame t of window i: the actor's motion
  * a_t - a_1.  (Adding a_t and a constant, which a frame-1 residual of zero
- * mostly cancels, scored 0.221 against 0.216 m on hh.) */
-static void linear_features(const rg_windows *w, int i, int t, double *f)
+ * mostly cancels, scored 0.221 against 0.216 m on hh.)  With median, a_t is
+ * the median of a_{t-2}, a_{t-1}, a_t (indices clamped at 0), as an
+ * actor-median3 skip reads the actor (docs/model.md §3.5). */
+static void linear_features(const rg_windows *w, int i, int t, int median, double *f)
 {
     const int D = w->D;
     const rg_real *a = w->a + (size_t)i * w->T * D;
+    const rg_real *a2 = a + (size_t)(t > 1 ? t - 2 : 0) * D, *a1 = a + (size_t)(t > 0 ? t - 1 : 0) * D,
+                  *a0 = a + (size_t)t * D;
     for (int k = 0; k < D; k++)
-        f[k] = (double)a[(size_t)t * D + k] - a[k];
+        f[k] = (double)(median ? rg_median3(a2[k], a1[k], a0[k]) : a0[k]) - a[k];
 }
 
 /* The normal equations (X'X + lambda I) W = X'Y over every training frame,
  * solved in place: xtx [F][F] becomes its factor, xty [F][D] (column-major
  * for LAPACK: D right-hand sides of F values) becomes W. */
-static int linear_fit(const rg_windows *train, double lambda, double *xtx, double *xty)
+static int linear_fit(const rg_windows *train, double lambda, int median, double *xtx,
+                      double *xty)
 {
     const int D = train->D, F = D;
     double f[RG_MAX_JOINTS * 3];
     for (int i = 0; i < train->n; i++)
         for (int t = 0; t < train->T; t++) {
             const rg_real *b = train->b + (size_t)i * train->T * D;
-            linear_features(train, i, t, f);
+            linear_features(train, i, t, median, f);
             for (int r = 0; r < F; r++) {
                 for (int c = 0; c <= r; c++)
                     xtx[(size_t)c * F + r] += f[r] * f[c]; /* lower triangle */
@@ -265,8 +271,8 @@ static int linear_fit(const rg_windows *train, double lambda, double *xtx, doubl
     return info;
 }
 
-int rg_baseline_linear_fit(const rg_windows *train, double lambda, double *W, char *err,
-                           size_t errlen)
+static int fit(const rg_windows *train, double lambda, int median, double *W, char *err,
+               size_t errlen)
 {
     const int D = train->D, F = D;
     if (D > 3 * RG_MAX_JOINTS)
@@ -277,12 +283,18 @@ int rg_baseline_linear_fit(const rg_windows *train, double lambda, double *W, ch
     if (!xtx)
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the linear baseline");
     memset(W, 0, (size_t)D * F * sizeof *W);
-    int info = linear_fit(train, lambda, xtx, W);
+    int info = linear_fit(train, lambda, median, xtx, W);
     free(xtx);
     if (info != 0)
         return rg_fail(err, errlen, "seeded linear: the normal equations failed (LAPACK info %d)",
                        info);
     return 0;
+}
+
+int rg_baseline_linear_fit(const rg_windows *train, double lambda, double *W, char *err,
+                           size_t errlen)
+{
+    return fit(train, lambda, 0, W, err, errlen);
 }
 
 int rg_baseline_linear_seeded(const rg_windows *train, const rg_windows *test, double lambda,
@@ -301,7 +313,7 @@ int rg_baseline_linear_seeded(const rg_windows *train, const rg_windows *test, d
     for (int i = 0; i < test->n; i++) {
         const rg_real *seed = test->b + (size_t)i * test->T * D;
         for (int t = 0; t < test->T; t++) {
-            linear_features(test, i, t, f);
+            linear_features(test, i, t, 0, f);
             rg_real *p = pred + ((size_t)i * test->T + t) * D;
             for (int k = 0; k < D; k++) {
                 double s = seed[k];
@@ -326,7 +338,7 @@ int rg_baseline_skip_init(const rg_windows *train, double lambda, rg_model *m, c
     double *W = malloc((size_t)D * D * sizeof *W);
     if (!W)
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the skip's fit");
-    if (rg_baseline_linear_fit(train, lambda, W, err, errlen) < 0) {
+    if (fit(train, lambda, m->lay.d.skip_median, W, err, errlen) < 0) {
         free(W);
         return -1;
     }

@@ -39,7 +39,9 @@ int rg_baseline_linear_fit(const rg_windows *train, double lambda, double *W, ch
 /* The actor skip's warm start (docs/model.md §3.5): S of m set to that fit
  * on train (canonical metres, not standardized) in m's standardized units,
  * S_ij = W_ij a_std_j / b_std_i, so that with a zero output layer the model
- * answers as the seeded linear baseline.  m's normalization must be set;
+ * answers as the seeded linear baseline.  For an actor-median3 skip the fit
+ * reads the actor through the same median, so that the start is that
+ * baseline on the skip's view of the actor.  m's normalization must be set;
  * RG_EINVAL when m has no skip. */
 int rg_baseline_skip_init(const rg_windows *train, double lambda, rg_model *m, char *err,
                           size_t errlen);

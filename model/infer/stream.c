@@ -3,6 +3,7 @@
  * the whole sequence; a session owns only its state, never the model. */
 #include "attention.h"
 #include "blas.h"
+#include "generator.h"
 #include "lstm.h"
 #include "mathx.h"
 #include "model.h"
@@ -29,7 +30,9 @@ struct rg_stream {
     rg_real *alpha;    /* [max_t] */
     rg_real *pose;     /* [D] */
     rg_real *zg;       /* [4Hd] the noise's share of the decoder gates (noise models) */
-    rg_real *a_first, *a_prev; /* [D] standardized actor poses of frames 0 and t-1 (actor skip) */
+    /* actor skip: [D] each, standardized; the skip's view ã (gen_skip_actor)
+     * of frames 0, t-1 and t, and the actor's own frames t-1 and t-2 */
+    rg_real *a_first, *a_prev, *a_skip, *a_raw1, *a_raw2;
     rg_real *mem;
 };
 
@@ -61,6 +64,9 @@ static size_t stream_walk(rg_stream *st, const rg_dims *d, int T, rg_real *mem)
     SLOT(st->zg, d->nz ? (size_t)4 * d->hd : 0);
     SLOT(st->a_first, d->skip ? (size_t)d->D : 0);
     SLOT(st->a_prev, d->skip ? (size_t)d->D : 0);
+    SLOT(st->a_skip, d->skip ? (size_t)d->D : 0);
+    SLOT(st->a_raw1, d->skip_median ? (size_t)d->D : 0);
+    SLOT(st->a_raw2, d->skip_median ? (size_t)d->D : 0);
 #undef SLOT
     return n;
 }
@@ -207,12 +213,45 @@ static void stream_decode(rg_stream *st)
     else if (d->anchored)
         for (int i = 0; i < D; i++)
             x[i] += st->x0[i];
-    if (d->skip) { /* + S (a_t - a_ref), as generator.c's skip_input */
+    if (d->skip) { /* + S (ã_t - ã_ref), as generator.c's skip_input */
         const rg_real *ref = d->residual && t ? st->a_prev : st->a_first;
         rg_real delta[3 * RG_MAX_JOINTS];
         for (int i = 0; i < D; i++)
-            delta[i] = st->pose[i] - ref[i];
+            delta[i] = st->a_skip[i] - ref[i];
         rg_matmul_xwt(1, D, D, delta, D, w->out_skip, 1, x, D);
+    }
+}
+
+/* The actor skip's view of this frame (st->pose, standardized), as
+ * gen_skip_actor over the frames seen so far; frame 0 also fills the
+ * history, so that frames 0 and 1 read a_0 as the batched pass does. */
+static void skip_view(rg_stream *st)
+{
+    const rg_dims *d = &st->m->lay.d;
+    const size_t n = (size_t)d->D * sizeof *st->pose;
+    if (st->t == 0) {
+        memcpy(st->a_first, st->pose, n);
+        if (d->skip_median) {
+            memcpy(st->a_raw1, st->pose, n);
+            memcpy(st->a_raw2, st->pose, n);
+        }
+    }
+    for (int i = 0; i < d->D; i++) {
+        rg_real frames[3] = {d->skip_median ? st->a_raw2[i] : 0, d->skip_median ? st->a_raw1[i] : 0,
+                             st->pose[i]};
+        st->a_skip[i] = gen_skip_actor(d, frames, 1, 2);
+    }
+}
+
+/* After the step: this frame's view becomes ã_{t-1}, and its pose a_{t-1}. */
+static void skip_advance(rg_stream *st)
+{
+    const rg_dims *d = &st->m->lay.d;
+    const size_t n = (size_t)d->D * sizeof *st->pose;
+    memcpy(st->a_prev, st->a_skip, n);
+    if (d->skip_median) {
+        memcpy(st->a_raw2, st->a_raw1, n);
+        memcpy(st->a_raw1, st->pose, n);
     }
 }
 
@@ -248,12 +287,12 @@ rg_status rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reac
     }
     rg_frame_apply(&st->frame, d->J, actor_pose, st->pose);
     rg_standardize(1, d->D, w->a_mean, w->a_std, st->pose, st->pose);
-    if (d->skip && st->t == 0)
-        memcpy(st->a_first, st->pose, (size_t)d->D * sizeof *st->pose);
+    if (d->skip)
+        skip_view(st);
     stream_encode(st, st->pose);
     stream_decode(st);
     if (d->skip)
-        memcpy(st->a_prev, st->pose, (size_t)d->D * sizeof *st->pose);
+        skip_advance(st);
     const rg_real *x = st->xhat + (size_t)st->t * d->D;
     disc_step(m, &w->disc_fwd, st->disc_h, st->disc_c, st->t, x, st->z);
     rg_destandardize(1, d->D, w->b_mean, w->b_std, x, reactor_pose);

@@ -349,18 +349,22 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
     }
 }
 
-/* The actor skip's input (docs/model.md §3.5): a_t - a_{t-1} for a residual
- * output (0 at the first frame), so that the poses add up to S (a_t - a_1);
- * a_t - a_1 otherwise. */
+/* The actor skip's input (docs/model.md §3.5): with ã the skip's view of
+ * the actor (gen_skip_actor), ã_t - ã_{t-1} for a residual output (0 at the
+ * first frame), so that the poses add up to S (ã_t - a_1); ã_t - a_1
+ * otherwise. */
 static void skip_input(const rg_dims *d, gen_acts *a, int B, int T, const rg_real *xa)
 {
     const int D = d->D;
+    const size_t stride = (size_t)B * D; /* one frame of a window to the next */
     for (int t = 0; t < T; t++)
         for (int b = 0; b < B; b++) {
             size_t r = (size_t)t * B + b;
-            const rg_real *ref = xa + (d->residual && t ? r - B : (size_t)b) * D;
-            for (int i = 0; i < D; i++)
-                a->adelta[r * D + i] = xa[r * D + i] - ref[i];
+            for (int i = 0; i < D; i++) {
+                const rg_real *col = xa + (size_t)b * D + i;
+                rg_real ref = d->residual && t ? gen_skip_actor(d, col, stride, t - 1) : col[0];
+                a->adelta[r * D + i] = gen_skip_actor(d, col, stride, t) - ref;
+            }
         }
 }
 

@@ -5,8 +5,22 @@
 #ifndef RG_GENERATOR_H
 #define RG_GENERATOR_H
 
+#include "mathx.h"
 #include "model.h"
 #include "par.h"
+
+/* The actor skip's view of value i of actor frame t (docs/model.md §3.5):
+ * a_t itself, or with RG_OUTPUT_SKIP_MEDIAN the median of a_{t-2},
+ * a_{t-1}, a_t (indices clamped at 0, so frames 0 and 1 read a_0).  at(k)
+ * is frame k's value: rows of one window `stride` apart.  A median, not
+ * a mean: a one-frame outlier is dropped, not spread over three frames. */
+static inline rg_real gen_skip_actor(const rg_dims *d, const rg_real *a, size_t stride, int t)
+{
+    if (!d->skip_median)
+        return a[(size_t)t * stride];
+    return rg_median3(a[(size_t)(t > 1 ? t - 2 : 0) * stride], a[(size_t)(t > 0 ? t - 1 : 0) * stride],
+                      a[(size_t)t * stride]);
+}
 
 /* Activations of one forward pass, kept for the backward pass. */
 typedef struct gen_acts {

@@ -136,3 +136,23 @@ def test_parity_actor_skip(tmp_path, skeleton, attention, start, output):
     seed = req.get("reactor_start")
     other = R.react(plain, np.array(req["actor"]), None if seed is None else np.array(seed))
     assert np.abs(np.asarray(other["reaction"]) - np.asarray(want["reaction"])).max() > 1e-3
+
+
+@pytest.mark.parametrize("skeleton,attention,start,output",
+                         [("hh8", "offline", "seeded", "residual"),
+                          ("hh8", "causal", "seeded", "residual"),
+                          ("sbu15", "offline", "seeded", "anchored")])
+def test_parity_actor_skip_median(tmp_path, skeleton, attention, start, output):
+    """The skip through its 3-frame median (metadata skip = actor-median3),
+    written by the peer; the same file read as a plain skip answers
+    differently, so the median is applied."""
+    want = check_extension_case(tmp_path, skeleton, attention, start, output,
+                                skip="actor-median3")
+    tensors, meta = R.load_safetensors(str(tmp_path / "model.safetensors"))
+    assert meta["skip"] == "actor-median3"
+    plain = R.Model.from_tensors(tensors, {**meta, "skip": "actor"})
+    with open(tmp_path / "request.json") as f:
+        req = json.load(f)
+    seed = req.get("reactor_start")
+    other = R.react(plain, np.array(req["actor"]), None if seed is None else np.array(seed))
+    assert np.abs(np.asarray(other["reaction"]) - np.asarray(want["reaction"])).max() > 1e-4

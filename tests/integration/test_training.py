@@ -195,15 +195,16 @@ def test_cosine_schedule_and_validation_pair(synth, tmp_path):
 
 def test_resume_with_every_extension(synth, tmp_path):
     """Augmentation, the velocity and guided-attention terms, the noise input
-    and its variety loss, the actor skip, mean-reduced terms and the cosine
-    schedule resume exactly: the augmentation and noise draws continue from
-    the checkpoint."""
+    and its variety loss, the actor skip through its median, the output
+    decay, mean-reduced terms and the cosine schedule resume exactly: the
+    augmentation and noise draws continue from the checkpoint."""
     common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
               "--seed", "3", "--checkpoint-every", "2", "--augment", "swap,mirror,warp,noise,amp,shift,scale",
               "--vel", "1", "--speed", "2", "--speed-lag", "3", "--guide", "2", "--noise", "4",
               "--noise-k", "3", "--reduce", "mean",
               "--gamma", "20", "--start", "seeded",
-              "--output", "anchored", "--skip", "actor", "--keep", "last"]
+              "--output", "anchored", "--skip", "actor-median3", "--out-decay", "2",
+              "--keep", "last"]
     straight, halves = tmp_path / "straight.safetensors", tmp_path / "halves.safetensors"
     run("train", *common, "--epochs", "4", "--out", straight)
     run("train", *common, "--epochs", "2", "--out", halves)
@@ -214,7 +215,7 @@ def test_resume_with_every_extension(synth, tmp_path):
     assert all(r["speed"] > 0 for r in rows)  # the speed term is reported
     meta = info(straight)
     assert meta["noise"].startswith("4 values")
-    assert meta["output"] == "anchored, with the actor skip"
+    assert meta["output"] == "anchored, with the actor skip through a 3-frame median"
 
 
 def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
@@ -239,7 +240,7 @@ def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     ("--select", "speed", "expected afd or motion"),
     ("--reduce", "max", "expected sum or mean"),
     ("--output", "relative", "expected absolute, residual or anchored"),
-    ("--skip", "partner", "--skip partner: expected none or actor"),
+    ("--skip", "partner", "--skip partner: expected none, actor or actor-median3"),
     ("--skip-init", "lucky", "--skip-init lucky: expected ridge or zero"),
     ("--terms", "adv,spin", "unknown term spin"),
     ("--speed-lag", "0", "bad option"),

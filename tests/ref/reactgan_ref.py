@@ -195,6 +195,26 @@ def part_columns(skel):
     return [[3 * j + a for j in part for a in range(3)] for part in skel.parts]
 
 
+def skip_kind(skip):
+    """The "skip" extension's metadata value for a skip argument: None (no
+    skip; False or "none"), "actor" (also True) or "actor-median3"."""
+    if not skip or skip == "none":
+        return None
+    kind = "actor" if skip is True else skip
+    assert kind in ("actor", "actor-median3"), kind
+    return kind
+
+
+def skip_view(a, kind):
+    """The skip's view of the actor a [B,T,D] (docs/model.md §3.5): a itself,
+    or for actor-median3 the median of frames t-2, t-1, t (frames before 0
+    read frame 0), value by value."""
+    if kind != "actor-median3":
+        return a
+    pad = torch.cat([a[:, :1], a[:, :1], a], dim=1)
+    return torch.stack([pad[:, :-2], pad[:, 1:-1], pad[:, 2:]], dim=-1).median(dim=-1).values
+
+
 class Generator(nn.Module):
     """Part-based LSTM encoder, additive attention, autoregressive decoder."""
 
@@ -202,7 +222,7 @@ class Generator(nn.Module):
         super().__init__()
         self.skel = skel
         self.output = output  # the project's "output" extension: residual or anchored
-        self.skip = skip      # the "skip" extension: the actor's motion into the pose
+        self.skip = skip_kind(skip)  # the "skip" extension: the actor's motion into the pose
         self.D = 3 * skel.n_joints
         self.E = len(skel.parts) * he
         self.cols = part_columns(skel)
@@ -242,13 +262,14 @@ class Generator(nn.Module):
         x = a.new_zeros(a.shape[0], self.D) if x0 is None else x0
         start = x
         poses, alphas = [], []
+        view = skip_view(a, self.skip)
         for t in range(a.shape[1]):
             alpha, r = self.attend(hs, keys, h, t, causal)
             h, c = self.dec.cell(torch.cat([x, r], dim=1), h, c)
             base = {"absolute": 0, "residual": x, "anchored": start}[self.output]
-            if self.skip:  # S (a_t - a_{t-1}) for residual (0 at t = 0), else S (a_t - a_1)
-                ref = a[:, t - 1] if self.output == "residual" and t else a[:, 0]
-                base = base + (a[:, t] - ref) @ self.out_weight_skip.T
+            if self.skip:  # S (ã_t - ã_{t-1}) for residual (0 at t = 0), else S (ã_t - a_1)
+                ref = view[:, t - 1] if self.output == "residual" and t else a[:, 0]
+                base = base + (view[:, t] - ref) @ self.out_weight_skip.T
             x = h @ self.out_weight.T + self.out_bias + base
             poses.append(x)
             alphas.append(alpha)
@@ -310,7 +331,7 @@ class Model(nn.Module):
         assert output in ("absolute", "residual", "anchored")
         self.skel, self.classes = skel, list(classes)
         self.attention, self.start, self.fps, self.output = attention, start, fps, output
-        self.skip = skip
+        self.skip = skip_kind(skip)
         self.gen = Generator(skel, he, ha, hd, output, skip)
         self.disc = Discriminator(self.gen.D, hdisc, len(classes))
         D, nb = self.gen.D, len(skel.bones)
@@ -358,7 +379,7 @@ class Model(nn.Module):
         if self.output != "absolute":
             meta["output"] = self.output
         if self.skip:
-            meta["skip"] = "actor"
+            meta["skip"] = self.skip
         return meta
 
     def save(self, path):
@@ -384,7 +405,7 @@ class Model(nn.Module):
         m = Model(skel, json.loads(meta["classes"]), he, ha, hd, hdisc,
                   meta.get("attention", "offline"), meta.get("start", "zero"),
                   int(fps) if fps.is_integer() else fps, meta.get("output", "absolute"),
-                  meta.get("skip") == "actor")
+                  meta.get("skip"))
         with torch.no_grad():
             for name, t in m.tensors().items():
                 if name not in tensors:
@@ -701,7 +722,7 @@ def main(argv=None):
     mc.add_argument("--attention", choices=["offline", "causal"], default="offline")
     mc.add_argument("--start", choices=["zero", "seeded"], default="zero")
     mc.add_argument("--output", choices=["absolute", "residual", "anchored"], default="absolute")
-    mc.add_argument("--skip", choices=["none", "actor"], default="none")
+    mc.add_argument("--skip", choices=["none", "actor", "actor-median3"], default="none")
     mc.add_argument("--frames", type=int, default=40)
     mc.add_argument("--seed", type=int, default=1)
     mc.add_argument("--out", required=True)
@@ -718,7 +739,7 @@ def main(argv=None):
         return 0
     make_case(args.out, args.skeleton, args.he, args.ha, args.hd, args.hdisc,
               args.attention, args.start, args.frames, args.seed, args.output,
-              args.skip == "actor")
+              args.skip)
     return 0
 
 

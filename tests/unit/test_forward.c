@@ -77,6 +77,24 @@ static void ref_cell(const rg_lstm_w *w, int in, int H, const double *x, double 
 
 /* xa [T][D] standardized actor; x0 [D] or NULL; z [Z] the noise or NULL;
  * out xhat [T][D], alpha [T][T]. */
+
+/* The skip's view of actor value j at frame t, written apart from the
+ * library: a_t, or for an actor-median3 skip the middle one of a_{t-2},
+ * a_{t-1}, a_t (frames before 0 read frame 0) after sorting the three. */
+static double ref_skip_actor(const rg_model *m, const double *xa, int t, int j)
+{
+    const int D = m->lay.d.D;
+    if (!(m->cfg.output & RG_OUTPUT_SKIP_MEDIAN))
+        return xa[t * D + j];
+    double v[3] = {xa[(t > 1 ? t - 2 : 0) * D + j], xa[(t > 0 ? t - 1 : 0) * D + j], xa[t * D + j]};
+    for (int a = 1; a < 3; a++)
+        for (int b = a; b > 0 && v[b] < v[b - 1]; b--) {
+            double tmp = v[b];
+            v[b] = v[b - 1];
+            v[b - 1] = tmp;
+        }
+    return v[1];
+}
 static void ref_generate_z(const rg_model *m, int T, const double *xa, const double *x0,
                            const double *z, int causal, double *xhat, double *alpha)
 {
@@ -138,10 +156,11 @@ static void ref_generate_z(const rg_model *m, int T, const double *xa, const dou
             double base = mode == RG_OUTPUT_RESIDUAL   ? prev[i]
                           : mode == RG_OUTPUT_ANCHORED ? (x0 ? x0[i] : 0)
                                                        : 0;
-            /* the actor skip: S (a_t - a_{t-1}) residual, S (a_t - a_1) otherwise */
-            const double *ref = mode == RG_OUTPUT_RESIDUAL && t ? xa + (t - 1) * D : xa;
-            for (int j = 0; w->out_skip && j < D; j++)
-                v += w->out_skip[i * D + j] * (xa[t * D + j] - ref[j]);
+            /* the actor skip: S (ã_t - ã_{t-1}) residual, S (ã_t - a_1) otherwise */
+            for (int j = 0; w->out_skip && j < D; j++) {
+                double ref = mode == RG_OUTPUT_RESIDUAL && t ? ref_skip_actor(m, xa, t - 1, j) : xa[j];
+                v += w->out_skip[i * D + j] * (ref_skip_actor(m, xa, t, j) - ref);
+            }
             xhat[t * D + i] = v + base;
         }
         for (int i = 0; i < D; i++)
@@ -305,6 +324,76 @@ static void test_actor_skip(void)
     check_generator(0, 1);
     check_stream(1);
     small_output = RG_OUTPUT_ABSOLUTE | RG_OUTPUT_ACTOR_SKIP;
+    check_generator(0, 0);
+    check_stream(0);
+    small_output = -1;
+}
+
+static void make_pose(double px, double pz, double yaw, double phase, rg_real *p);
+
+/* Largest change of the reaction (offline, and streamed) when one value of
+ * one actor frame is moved 15 cm, for a model whose decoder adds nothing
+ * (W_out = 0, b_out = 0): what passes through the skip alone. */
+static double glitch_effect(int output)
+{
+    small_output = RG_OUTPUT_RESIDUAL | output;
+    rg_model *m = small_model(0, 1, 41);
+    small_output = -1;
+    enum { T = 12, K = 6 };
+    const int D = m->lay.d.D;
+    memset(m->w.out_w, 0, (size_t)D * (m->lay.d.hd + 1) * sizeof *m->w.out_w); /* and out.bias */
+    rg_real still[T * 24], glitch[T * 24], start[24], pose[24];
+    for (int t = 0; t < T; t++)
+        make_pose(-0.5, 2.0, -1.1, 0.0, still + t * D);
+    memcpy(glitch, still, sizeof still);
+    glitch[K * D + 3 * 7 + 1] += 0.15f; /* one joint, one frame: a tracking glitch */
+    make_pose(0.4, 2.3, 2.0, 0.0, start);
+    char err[256];
+    rg_workspace *ws = rg_workspace_new(m, 1, T);
+    rg_reaction a, b;
+    CHECK(rg_react(m, ws, T, still, start, 0, 0, &a, err, sizeof err) == 0, "%s", err);
+    CHECK(rg_react(m, ws, T, glitch, start, 0, 0, &b, err, sizeof err) == 0, "%s", err);
+    double worst = 0;
+    for (int i = 0; i < T * D; i++)
+        worst = fmax(worst, fabs(a.reaction[i] - b.reaction[i]));
+    rg_stream *st = rg_stream_new(m, T, start, err, sizeof err);
+    CHECK(st != NULL, "%s", err);
+    for (int t = 0; st && t < T; t++) {
+        CHECK(rg_stream_step(st, glitch + t * D, pose, NULL, err, sizeof err) == 0, "%s", err);
+        for (int i = 0; i < D; i++)
+            worst = fmax(worst, fabs(pose[i] - a.reaction[t * D + i]));
+    }
+    rg_stream_free(st);
+    rg_reaction_free(&a);
+    rg_reaction_free(&b);
+    rg_workspace_free(ws);
+    rg_model_free(m);
+    return worst;
+}
+
+/* The median drops a one-frame glitch of the actor: through the skip the
+ * reaction does not move at all; the plain skip passes it on. */
+static void test_skip_median_drops_a_glitch(void)
+{
+    double plain = glitch_effect(RG_OUTPUT_ACTOR_SKIP);
+    double median = glitch_effect(RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN);
+    CHECK(plain > 1e-3, "the plain skip moved the reaction by only %g m", plain);
+    CHECK(median < 1e-6, "the median skip moved the reaction by %g m", median);
+}
+
+/* The actor-median3 skip on each output layer, likewise. */
+static void test_actor_skip_median(void)
+{
+    const int med = RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN;
+    small_output = RG_OUTPUT_RESIDUAL | med;
+    check_generator(0, 1);
+    check_generator(1, 1);
+    check_stream(1);
+    check_batch(1, 1, -1);
+    small_output = RG_OUTPUT_ANCHORED | med;
+    check_generator(0, 1);
+    check_stream(1);
+    small_output = RG_OUTPUT_ABSOLUTE | med;
     check_generator(0, 0);
     check_stream(0);
     small_output = -1;
@@ -706,6 +795,8 @@ int main(void)
     RUN(test_generator_noise);
     RUN(test_anchored_output);
     RUN(test_actor_skip);
+    RUN(test_actor_skip_median);
+    RUN(test_skip_median_drops_a_glitch);
     RUN(test_stream_noise);
     RUN(test_generator_offline);
     RUN(test_generator_causal);

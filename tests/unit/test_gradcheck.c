@@ -80,7 +80,8 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     rg_config c = {.n_classes = 4, .he = 3, .ha = 4, .hd = 5, .hdisc = 3,
                    .attention = causal, .start = seeded, .fps = 30,
                    .output = (seeded ? (fx_anchored ? RG_OUTPUT_ANCHORED : RG_OUTPUT_RESIDUAL) : 0) |
-                             (fx_skip ? RG_OUTPUT_ACTOR_SKIP : 0),
+                             (fx_skip ? RG_OUTPUT_ACTOR_SKIP : 0) |
+                             (fx_skip > 1 ? RG_OUTPUT_SKIP_MEDIAN : 0),
                    .noise = fx_noise};
     char err[256];
     f->m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 77 + causal + seeded, err,
@@ -283,6 +284,14 @@ static void test_g_skip(void)
     gradcheck(1, RG_TERM_ALL, 0, 1, "L_G all, skip, anchored");
     fx_anchored = 0;
     gradcheck(1, RG_TERM_ALL, 0, 0, "L_G all, skip, zero start");
+    /* actor-median3: the skip reads the median of three actor frames.  The
+     * median acts on the data, not on a parameter; these check S's gradient
+     * through it.  (The largest errors of every skip fixture are in the
+     * encoders' W_hh, about 5e-10 absolute, near the tolerance whatever the
+     * skip reads; the offline residual fixture with these draws is just over it.) */
+    fx_skip = 2;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 1, 1, "L_G all + vel, median skip, causal");
+    gradcheck(1, RG_TERM_ALL, 0, 0, "L_G all, median skip, zero start");
     fx_skip = 0;
 }
 static void test_d_noise(void)

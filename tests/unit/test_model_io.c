@@ -596,7 +596,7 @@ static void test_model_errors(void)
         {"noise", "0", "metadata noise: \"0\", expected a size 1..256"},
         {"noise", "many", "metadata noise: \"many\", expected a size 1..256"},
         {"noise", "4", "missing tensor dec.weight_z"},
-        {"skip", "yes", "metadata skip: \"yes\", expected actor"},
+        {"skip", "yes", "metadata skip: \"yes\", expected actor or actor-median3"},
         {"skip", "actor", "missing tensor out.weight_skip"},
     };
     for (size_t i = 0; i < sizeof meta / sizeof meta[0]; i++) {
@@ -687,13 +687,32 @@ static void test_actor_skip_round_trip(void)
         check_same_model(m, l);
     }
     rg_model_free(l);
+    /* the median flag travels in the same key, and reads back as written */
+    m->cfg.output |= RG_OUTPUT_SKIP_MEDIAN;
+    CHECK(rg_model_save(m, path, err, sizeof err) == 0, "%s", err);
+    size_t len = 0;
+    unsigned char *bytes = read_all(path, &len);
+    st_file f = {0};
+    CHECK(bytes && st_parse(bytes, len, &f, err, sizeof err) == 0, "%s", err);
+    const char *skip = st_meta_get(&f, "skip");
+    CHECK(skip && strcmp(skip, "actor-median3") == 0, "metadata skip %s", skip ? skip : "(none)");
+    st_free(&f);
+    free(bytes);
+    l = rg_model_load(path, err, sizeof err);
+    CHECK(l && l->cfg.output == (RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN) &&
+              l->lay.d.skip_median,
+          "output %d: %s", l ? l->cfg.output : -1, err);
+    rg_model_free(l);
     remove(path);
     rg_model_free(m);
-    /* an output value with other bits is refused */
-    c.output = RG_OUTPUT_RESIDUAL | 64;
-    m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
-    CHECK(!m && strstr(err, "actor skip"), "output 65 accepted: %s", err);
-    rg_model_free(m);
+    /* an output value with other bits is refused, and the median without the skip */
+    const int bad[] = {RG_OUTPUT_RESIDUAL | 64, RG_OUTPUT_RESIDUAL | RG_OUTPUT_SKIP_MEDIAN};
+    for (int k = 0; k < 2; k++) {
+        c.output = bad[k];
+        m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
+        CHECK(!m && strstr(err, "actor skip"), "output %d accepted: %s", bad[k], err);
+        rg_model_free(m);
+    }
 }
 
 /* What the contract leaves open must load: no "start" (zero), extra

@@ -42,8 +42,9 @@ int cmd_init(int argc, char **argv)
         {"--output", NULL, "absolute|residual|anchored", "absolute",
          "output layer: the paper's absolute pose, or the residual or anchored extension "
          "(docs/model.md §3.5)", NULL},
-        {"--skip", NULL, "none|actor", "none",
-         "a linear skip from the actor's motion to the pose, starting at 0 (docs/model.md §3.5)",
+        {"--skip", NULL, "none|actor|actor-median3", "none",
+         "a linear skip from the actor's motion to the pose, starting at 0; actor-median3 reads "
+         "the actor through a causal 3-frame median (docs/model.md §3.5)",
          NULL},
         {"--fps", NULL, "F", NULL, "frames per second (default: 30 for hh8, 15 for sbu15)", NULL},
         {"--noise", NULL, "Z", "0",
@@ -148,7 +149,9 @@ int cmd_info(int argc, char **argv)
     printf("output     %s%s\n", RG_OUTPUT_MODE(c->output) == RG_OUTPUT_RESIDUAL   ? "residual"
                            : RG_OUTPUT_MODE(c->output) == RG_OUTPUT_ANCHORED ? "anchored"
                                                              : "absolute",
-           c->output & RG_OUTPUT_ACTOR_SKIP ? ", with the actor skip" : "");
+           c->output & RG_OUTPUT_SKIP_MEDIAN  ? ", with the actor skip through a 3-frame median"
+           : c->output & RG_OUTPUT_ACTOR_SKIP ? ", with the actor skip"
+                                              : "");
     if (c->noise)
         printf("noise      %d values (one reaction per draw)\n", c->noise);
     printf("fps        %g\n", c->fps);

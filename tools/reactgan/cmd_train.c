@@ -795,8 +795,10 @@ int cmd_train(int argc, char **argv)
          "new model: absolute pose, residual x̂_t = x̂_{t-1} + W ĥ_t + b, or anchored "
          "x̂_t = x̂_0 + W ĥ_t + b (docs/model.md §3.5)",
          NULL},
-        {"--skip", NULL, "none|actor", "none",
-         "new model: a linear skip from the actor's motion to the pose (docs/model.md §3.5)",
+        {"--skip", NULL, "none|actor|actor-median3", "none",
+         "new model: a linear skip from the actor's motion to the pose; actor-median3 reads the "
+         "actor through a causal 3-frame median, so one-frame tracking glitches do not pass "
+         "through (docs/model.md §3.5)",
          NULL},
         {"--skip-init", NULL, "ridge|zero", "ridge",
          "the skip's start: the ridge fit of the reactor's motion on the actor's over the "

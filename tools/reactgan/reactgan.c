@@ -174,7 +174,11 @@ int tool_parse_skip(const char *s, int *out)
         *out |= RG_OUTPUT_ACTOR_SKIP;
         return 0;
     }
-    fprintf(stderr, "reactgan: --skip %s: expected none or actor\n", s);
+    if (strcmp(s, "actor-median3") == 0) {
+        *out |= RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN;
+        return 0;
+    }
+    fprintf(stderr, "reactgan: --skip %s: expected none, actor or actor-median3\n", s);
     return -1;
 }
 

@@ -42,7 +42,8 @@ void tool_model_name(const char *path, char *out, size_t outlen);
 
 /* "absolute", "residual" or "anchored" into RG_OUTPUT_*; -1 with a message otherwise. */
 int tool_parse_output(const char *s, int *out);
-/* --skip "none" or "actor" (RG_OUTPUT_ACTOR_SKIP ORed into *out); -1 with a
+/* --skip "none", "actor" (RG_OUTPUT_ACTOR_SKIP ORed into *out) or
+ * "actor-median3" (and RG_OUTPUT_SKIP_MEDIAN); -1 with a
  * message otherwise.  After tool_parse_output. */
 int tool_parse_skip(const char *s, int *out);
 
