@@ -56,12 +56,18 @@ SEEDED_REF="$SIZES --start seeded --output residual --lr 0.001 --augment swap,wa
 # from the seeded linear baseline, a smaller generator (Ha = Hd = 128) and
 # decoupled weight decay of the output layer, so that the decoder only
 # corrects the linear reaction; the seeded one with a stronger speed term.
+# The shipped two read the actor through the skip's 3-frame median, so that
+# the Kinect's one-frame glitches do not pass into the reactor.
 SEEDED_SMALL="--he 60 --ha 128 --hd 128 --hdisc 64 --start seeded --output residual --lr 0.001"
 SEEDED_SMALL+=" --augment swap,warp --vel 1 --guide 5 --skip actor"
+SEEDED_MEDIAN="${SEEDED_SMALL/--skip actor/--skip actor-median3}"
 declare -A RECIPE=(
     [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED"
-    [hh8-seeded]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
-    [hh8-online]="--causal $SEEDED_SMALL $SPEED --out-decay 100"
+    [hh8-seeded]="$SEEDED_MEDIAN --speed 8 --speed-lag 5 --out-decay 300"
+    [hh8-online]="--causal $SEEDED_MEDIAN $SPEED --out-decay 100"
+    # folds only: the same without the median
+    [hh8-seeded-v3]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
+    [hh8-online-v2]="--causal $SEEDED_SMALL $SPEED --out-decay 100"
     [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3 $SPEED"
     # folds only (shipped until the speed term): the noise recipe without it
     [hh8-sampled-v1]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
@@ -81,7 +87,7 @@ declare -A RECIPE=(
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
