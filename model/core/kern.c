@@ -148,9 +148,41 @@ static void p_xwt_packed16(int M, int n0, int n1, int K, const float *X, int ldx
     }
 }
 
+/* C (+)= A^T B in blocks of P_AN x P_AK outputs, their sums held in a
+ * local block while m runs over all rows (one chain per output, kern.h);
+ * the block is small enough for the compiler to keep in vector registers. */
+#define P_AN 4
+#define P_AK 16
+static void p_atb_block(int M, int nr, int kr, const rg_real *A, int lda, const rg_real *B,
+                        int ldb, int beta, rg_real *C, int ldc)
+{
+    rg_real acc[P_AN][P_AK] = {{0}};
+    for (int m = 0; m < M; m++) {
+        const rg_real *a = A + (size_t)m * lda, *b = B + (size_t)m * ldb;
+        for (int i = 0; i < nr; i++)
+            for (int j = 0; j < kr; j++)
+                acc[i][j] += a[i] * b[j];
+    }
+    for (int i = 0; i < nr; i++)
+        for (int j = 0; j < kr; j++) {
+            rg_real *c = C + (size_t)i * ldc + j;
+            *c = beta ? *c + acc[i][j] : acc[i][j];
+        }
+}
+
+static void p_atb(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
+                  int beta, rg_real *C, int ldc)
+{
+    for (int n = 0; n < N; n += P_AN)
+        for (int k = 0; k < K; k += P_AK)
+            p_atb_block(M, N - n < P_AN ? N - n : P_AN, K - k < P_AK ? K - k : P_AK, A + n, lda,
+                        B + k, ldb, beta, C + (size_t)n * ldc + k, ldc);
+}
+
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
                                      p_axpy,     p_dot_axpy,       p_score_backward,
-                                     p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16};
+                                     p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16,
+                                     p_atb};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

@@ -144,6 +144,15 @@ typedef struct rg_kern_ops {
      * even, rg_bf16_from_f32), the products exact, the sums f32. */
     void (*xwt_packed16)(int M, int n0, int n1, int K, const float *X, int ldx,
                          const rg_bf16 *P, int beta, float *Y, int ldy);
+    /* C[n][k] = (beta ? C[n][k] : 0) + sum_m A[m][n] B[m][k] for n < N,
+     * k < K, m < M (A [M][lda], B [M][ldb], C [N][ldc]): a weight
+     * gradient dW = dZ^T X over all T B rows of a batch (rg_wgrad below).
+     * Each output's sum runs over m in order, from zero, in one chain
+     * (fused in the SIMD variants), and is added to C at the end, so its
+     * value depends on M and the data only, not on N, K or where in a
+     * register block it fell. */
+    void (*atb)(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
+                int beta, rg_real *C, int ldc);
 } rg_kern_ops;
 
 /* The table in use; the portable one until rg_kernels_init (react.h) runs.
@@ -172,6 +181,17 @@ static inline void rg_matmul_xwt_bf16(int M, int N, int K, const rg_real *X, int
         rg_kern->gemv_bf16(N, K, W, X + (size_t)r * ldx, y);
     }
 #endif
+}
+
+/* dW[N][K] += dZ[M][N]^T X[M][K], the weight gradients' products (docs/
+ * performance.md, step 7): through the kernels in use rather than SGEMM,
+ * whose Haswell kernels (OPENBLAS_CORETYPE) run at half the AVX-512 FMA
+ * rate here and copy both operands at every call.  M < 1 adds nothing. */
+static inline void rg_wgrad(int M, int N, int K, const rg_real *dZ, int ldz, const rg_real *X,
+                            int ldx, rg_real *dW, int ldw)
+{
+    if (M > 0 && N > 0 && K > 0)
+        rg_kern->atb(M, N, K, dZ, ldz, X, ldx, 1, dW, ldw);
 }
 
 /* The variants this build has: NULL where its file was compiled without

@@ -488,12 +488,89 @@ zd_block(const int MR, const int NP, int kp, const uint32_t *xb, const rg_bf16 *
 
 ZB_FRAME(zd_xwt_packed16, zd_block, Z_BF16_TARGET)
 
+/* ---- the weight gradients' product C (+)= A^T B (kern.h, atb) -------- */
+
+/* ZG_NR rows of C (columns of A, one broadcast each per m) x NP vectors of
+ * 16 columns (B's row slice, masked loads at the end of a row): 16
+ * accumulators at 8 x 2, the same register block as zp_block with the
+ * roles of the operands' strides swapped, so no operand is copied. */
+#define ZG_NR 8
+/* Rows of B and A are ldb and lda apart, too far for the hardware's
+ * prefetch to keep the loads in L1: fetched ZG_PF rows ahead (at M = 640,
+ * N = 1200, K = 300: 150 GFLOP/s without, 199 with, SGEMM 109). */
+#define ZG_PF 4
+static inline __attribute__((always_inline)) void
+zg_block(const int NR, const int NP, int M, const float *A, int lda, const float *B, int ldb,
+         const __mmask16 *mk, int beta, float *C, int ldc)
+{
+    __m512 acc[ZG_NR][2];
+#pragma GCC unroll 8
+    for (int r = 0; r < NR; r++)
+#pragma GCC unroll 2
+        for (int j = 0; j < NP; j++)
+            acc[r][j] = _mm512_setzero_ps();
+    for (int m = 0; m < M; m++) {
+        const float *b = B + (size_t)m * ldb, *a = A + (size_t)m * lda;
+        if (m + ZG_PF < M) {
+            _mm_prefetch((const char *)(b + ZG_PF * (size_t)ldb), _MM_HINT_T0);
+            _mm_prefetch((const char *)(b + ZG_PF * (size_t)ldb + 16), _MM_HINT_T0);
+            _mm_prefetch((const char *)(a + ZG_PF * (size_t)lda), _MM_HINT_T0);
+        }
+        __m512 b0 = _mm512_maskz_loadu_ps(mk[0], b);
+        __m512 b1 = NP > 1 ? _mm512_maskz_loadu_ps(mk[1], b + 16) : b0;
+#pragma GCC unroll 8
+        for (int r = 0; r < NR; r++) {
+            __m512 av = _mm512_set1_ps(a[r]);
+            acc[r][0] = _mm512_fmadd_ps(b0, av, acc[r][0]);
+            if (NP > 1)
+                acc[r][1] = _mm512_fmadd_ps(b1, av, acc[r][1]);
+        }
+    }
+#pragma GCC unroll 8
+    for (int r = 0; r < NR; r++)
+#pragma GCC unroll 2
+        for (int j = 0; j < NP; j++)
+            zp_store(C + (size_t)r * ldc + 16 * j, mk[j], acc[r][j], beta);
+}
+
+typedef void (*zg_fn)(int M, const float *A, int lda, const float *B, int ldb,
+                      const __mmask16 *mk, int beta, float *C, int ldc);
+#define ZG_INST(nr, np)                                                                         \
+    static void zg_##nr##_##np(int M, const float *A, int lda, const float *B, int ldb,         \
+                               const __mmask16 *mk, int beta, float *C, int ldc)                \
+    {                                                                                           \
+        zg_block(nr, np, M, A, lda, B, ldb, mk, beta, C, ldc);                                  \
+    }
+#define ZG_INST_NP(nr) ZG_INST(nr, 1) ZG_INST(nr, 2)
+ZG_INST_NP(1) ZG_INST_NP(2) ZG_INST_NP(3) ZG_INST_NP(4)
+ZG_INST_NP(5) ZG_INST_NP(6) ZG_INST_NP(7) ZG_INST_NP(8)
+static const zg_fn zg_fns[ZG_NR][2] = {
+    {zg_1_1, zg_1_2}, {zg_2_1, zg_2_2}, {zg_3_1, zg_3_2}, {zg_4_1, zg_4_2},
+    {zg_5_1, zg_5_2}, {zg_6_1, zg_6_2}, {zg_7_1, zg_7_2}, {zg_8_1, zg_8_2}};
+
+/* Row blocks of C outside, column pairs inside: a block's M x 8 values of
+ * A (M lines of 64 bytes, 40 KB at M = 640) stay in L1 while the column
+ * pairs stream B's rows (768 KB at M = 640, K = 300) out of L2. */
+static void z_atb(int M, int N, int K, const float *A, int lda, const float *B, int ldb,
+                  int beta, float *C, int ldc)
+{
+    for (int n = 0; n < N; n += ZG_NR) {
+        int nr = N - n < ZG_NR ? N - n : ZG_NR;
+        for (int k = 0; k < K; k += 32) {
+            int np = K - k > 16 ? 2 : 1;
+            __mmask16 mk[2] = {zp_mask(k, k, K), zp_mask(k + 16, k, K)};
+            zg_fns[nr - 1][np - 1](M, A + n, lda, B + k, ldb, mk, beta,
+                                   C + (size_t)n * ldc + k, ldc);
+        }
+    }
+}
+
 static const rg_kern_ops avx512 = {"avx512",    z_sigmoid_v, z_tanh_v,         z_att_score,
                                    z_axpy,      z_dot_axpy,  z_score_backward, z_gemv_bf16,
-                                   "avx512f",   z_xwt_packed, zw_xwt_packed16};
+                                   "avx512f",   z_xwt_packed, zw_xwt_packed16, z_atb};
 static const rg_kern_ops avx512_bf16 = {"avx512",     z_sigmoid_v, z_tanh_v,         z_att_score,
                                         z_axpy,       z_dot_axpy,  z_score_backward, zb_gemv_bf16,
-                                        "avx512bf16", z_xwt_packed, zd_xwt_packed16};
+                                        "avx512bf16", z_xwt_packed, zd_xwt_packed16, z_atb};
 
 /* The same table with vdpbf16ps where cpuid has AVX512_BF16 (and BW, for
  * the masked 16-bit loads): REACTD_KERNELS=avx512 names both. */

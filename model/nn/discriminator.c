@@ -1,6 +1,7 @@
 /* discriminator.c -- D of docs/model.md §4, forward and backward. */
 #include "discriminator.h"
 #include "blas.h"
+#include "kern.h"
 #include "lstm.h"
 
 #include <string.h>
@@ -175,7 +176,7 @@ void disc_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const 
             for (int k = 0; k < N1; k++)
                 pw->dm_b[k] += dlm[(size_t)b * N1 + k];
         }
-        rg_gemm(1, 0, N1, 2 * H, B, 1, dlm, N1, a->phi, 2 * H, 1, pw->dm_w, 2 * H);
+        rg_wgrad(B, N1, 2 * H, dlm, N1, a->phi, 2 * H, pw->dm_w, 2 * H);
     }
     disc_lstm_backward(&w->disc_fwd, pw ? &pw->disc_fwd : NULL, d, g, B, T, a->gates_f, a->c_f,
                        a->h_f, g->dz_f, +1, 0, g->pk_f_t);

@@ -2,6 +2,7 @@
 #include "generator.h"
 #include "attention.h"
 #include "blas.h"
+#include "kern.h"
 #include "lstm.h"
 
 #include <string.h>
@@ -532,15 +533,14 @@ static void decoder_weight_grads(rg_weights *gw, const rg_dims *d, const gen_act
 {
     const int D = d->D, Hd = d->hd, Ha = d->ha;
     size_t tb = (size_t)T * B, rest = tb - (size_t)B;
-    rg_gemm(1, 0, D, Hd, (int)tb, 1, g->dxhat, D, a->dec_h, Hd, 1, gw->out_w, Hd);
+    rg_wgrad((int)tb, D, Hd, g->dxhat, D, a->dec_h, Hd, gw->out_w, Hd);
     if (d->skip)
-        rg_gemm(1, 0, D, D, (int)tb, 1, g->dxhat, D, a->adelta, D, 1, gw->out_skip, D);
+        rg_wgrad((int)tb, D, D, g->dxhat, D, a->adelta, D, gw->out_skip, D);
     for (size_t r = 0; r < tb; r++)
         for (int i = 0; i < D; i++)
             gw->out_b[i] += g->dxhat[r * D + i];
     if (rest) {
-        rg_gemm(1, 0, Ha, Hd, (int)rest, 1, g->dq + (size_t)B * Ha, Ha, a->dec_h, Hd, 1,
-                gw->att_wd, Hd);
+        rg_wgrad((int)rest, Ha, Hd, g->dq + (size_t)B * Ha, Ha, a->dec_h, Hd, gw->att_wd, Hd);
         lstm_hh_backward(&gw->dec, Hd, (int)rest, g->dz_dec + (size_t)B * 4 * Hd, a->dec_h, Hd);
     }
 }
@@ -591,7 +591,7 @@ static void decoder_backward(const rg_weights *w, rg_weights *gw, const rg_dims 
         for (int t = 0; t < T; t++)
             for (size_t i = 0; i < (size_t)B * G; i++)
                 g->dzsum[i] += g->dz_dec[(size_t)t * B * G + i];
-        rg_gemm(1, 0, G, d->nz, B, 1, g->dzsum, G, a->z, d->nz, 1, gw->dec_wz, d->nz);
+        rg_wgrad(B, G, d->nz, g->dzsum, G, a->z, d->nz, gw->dec_wz, d->nz);
     }
     lstm_input_backward(&w->dec, &gw->dec, U, Hd, T * B, a->u, U, g->dz_dec, NULL, 0, 0);
 }
@@ -633,7 +633,7 @@ void gen_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const g
     memset(g->dhenc, 0, tb * d->E * sizeof(rg_real));
     decoder_backward(w, gw, d, a, g, B, T, dalpha, causal);
     /* keys = henc W_h^T + b_a */
-    rg_gemm(1, 0, d->ha, d->E, (int)tb, 1, g->dkeys, d->ha, a->henc, d->E, 1, gw->att_wh, d->E);
+    rg_wgrad((int)tb, d->ha, d->E, g->dkeys, d->ha, a->henc, d->E, gw->att_wh, d->E);
     for (size_t r = 0; r < tb; r++)
         for (int j = 0; j < d->ha; j++)
             gw->att_b[j] += g->dkeys[r * d->ha + j];

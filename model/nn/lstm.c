@@ -89,7 +89,7 @@ void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg
         return;
     /* dW_hh[4H][H] += dz^T h_prev ; dh_prev[B][H] += dz W_hh */
     if (g)
-        rg_gemm(1, 0, G, H, B, 1, dz, G, h_prev, ldh_prev, 1, g->w_hh, H);
+        rg_wgrad(B, G, H, dz, G, h_prev, ldh_prev, g->w_hh, H);
     rg_gemm(0, 0, B, H, G, 1, dz, G, w->w_hh, H, 1, dh_prev, ldh_prev);
 }
 
@@ -97,7 +97,7 @@ void lstm_hh_backward(rg_lstm_w *g, int H, int n, const rg_real *dz, const rg_re
                       int ldh_prev)
 {
     if (n > 0)
-        rg_gemm(1, 0, 4 * H, H, n, 1, dz, 4 * H, h_prev, ldh_prev, 1, g->w_hh, H);
+        rg_wgrad(n, 4 * H, H, dz, 4 * H, h_prev, ldh_prev, g->w_hh, H);
 }
 
 void lstm_input_backward(const rg_lstm_w *w, rg_lstm_w *g, int in, int H, int n,
@@ -106,7 +106,7 @@ void lstm_input_backward(const rg_lstm_w *w, rg_lstm_w *g, int in, int H, int n,
 {
     int G = 4 * H;
     if (g) {
-        rg_gemm(1, 0, G, in, n, 1, dz, G, x, ldx, 1, g->w_ih, in);
+        rg_wgrad(n, G, in, dz, G, x, ldx, g->w_ih, in);
         for (int r = 0; r < n; r++)
             for (int j = 0; j < G; j++)
                 g->b[j] += dz[(size_t)r * G + j];
