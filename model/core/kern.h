@@ -183,6 +183,20 @@ static inline void rg_matmul_xwt_bf16(int M, int N, int K, const rg_real *X, int
 #endif
 }
 
+/* The SIMD variants of atb take B's columns in chunks of rg_atb_kc(M)
+ * (a multiple of 32), so that a chunk's M rows (up to RG_ATB_SLAB bytes)
+ * stay in L2 while every block of C's rows passes over them; at M = 1248
+ * (T B at one thread) all of B is 1.5 MB at K = 300, more than this
+ * machine's 1 MB of L2. */
+#ifndef RG_ATB_SLAB
+#define RG_ATB_SLAB (512 * 1024)
+#endif
+static inline int rg_atb_kc(int M)
+{
+    size_t kc = RG_ATB_SLAB / ((size_t)(M > 0 ? M : 1) * sizeof(float)) / 32 * 32;
+    return kc < 32 ? 32 : kc > 4096 ? 4096 : (int)kc;
+}
+
 /* dW[N][K] += dZ[M][N]^T X[M][K], the weight gradients' products (docs/
  * performance.md, step 7): through the kernels in use rather than SGEMM,
  * whose Haswell kernels (OPENBLAS_CORETYPE) run at half the AVX-512 FMA

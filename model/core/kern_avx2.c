@@ -403,12 +403,18 @@ static void a_atb(int M, int N, int K, const float *A, int lda, const float *B, 
         ag_narrow(M, N, K, A, lda, B, ldb, beta, C, ldc);
         return;
     }
-    for (int n = 0; n < N; n += AG_NR) {
-        int nr = N - n < AG_NR ? N - n : AG_NR;
-        for (int k = 0; k < K; k += 16) {
-            int w = k + 16 <= K ? k : K - 16;
-            __m256i mk[2] = {ap_mask(w, k, K), ap_mask(w + 8, k, K)};
-            ag_fns[nr - 1](M, A + n, lda, B + w, ldb, mk, beta, C + (size_t)n * ldc + w, ldc);
+    /* chunks of B's columns as z_atb's (kern.h, rg_atb_kc) */
+    const int kc = rg_atb_kc(M);
+    for (int k0 = 0; k0 < K; k0 += kc) {
+        int k1 = K - k0 < kc ? K : k0 + kc;
+        for (int n = 0; n < N; n += AG_NR) {
+            int nr = N - n < AG_NR ? N - n : AG_NR;
+            for (int k = k0; k < k1; k += 16) {
+                int w = k + 16 <= K ? k : K - 16;
+                __m256i mk[2] = {ap_mask(w, k, k1), ap_mask(w + 8, k, k1)};
+                ag_fns[nr - 1](M, A + n, lda, B + w, ldb, mk, beta, C + (size_t)n * ldc + w,
+                               ldc);
+            }
         }
     }
 }

@@ -548,19 +548,24 @@ static const zg_fn zg_fns[ZG_NR][2] = {
     {zg_1_1, zg_1_2}, {zg_2_1, zg_2_2}, {zg_3_1, zg_3_2}, {zg_4_1, zg_4_2},
     {zg_5_1, zg_5_2}, {zg_6_1, zg_6_2}, {zg_7_1, zg_7_2}, {zg_8_1, zg_8_2}};
 
-/* Row blocks of C outside, column pairs inside: a block's M x 8 values of
- * A (M lines of 64 bytes, 40 KB at M = 640) stay in L1 while the column
- * pairs stream B's rows (768 KB at M = 640, K = 300) out of L2. */
+/* Chunks of B's columns outside (rg_atb_kc: a chunk's rows stay in L2),
+ * row blocks of C inside them, column pairs innermost: a block's M x 8
+ * values of A (M lines of 64 bytes, 40 KB at M = 640) stay near while the
+ * column pairs stream the chunk's rows. */
 static void z_atb(int M, int N, int K, const float *A, int lda, const float *B, int ldb,
                   int beta, float *C, int ldc)
 {
-    for (int n = 0; n < N; n += ZG_NR) {
-        int nr = N - n < ZG_NR ? N - n : ZG_NR;
-        for (int k = 0; k < K; k += 32) {
-            int np = K - k > 16 ? 2 : 1;
-            __mmask16 mk[2] = {zp_mask(k, k, K), zp_mask(k + 16, k, K)};
-            zg_fns[nr - 1][np - 1](M, A + n, lda, B + k, ldb, mk, beta,
-                                   C + (size_t)n * ldc + k, ldc);
+    const int kc = rg_atb_kc(M);
+    for (int k0 = 0; k0 < K; k0 += kc) {
+        int k1 = K - k0 < kc ? K : k0 + kc;
+        for (int n = 0; n < N; n += ZG_NR) {
+            int nr = N - n < ZG_NR ? N - n : ZG_NR;
+            for (int k = k0; k < k1; k += 32) {
+                int np = k1 - k > 16 ? 2 : 1;
+                __mmask16 mk[2] = {zp_mask(k, k, k1), zp_mask(k + 16, k, k1)};
+                zg_fns[nr - 1][np - 1](M, A + n, lda, B + k, ldb, mk, beta,
+                                       C + (size_t)n * ldc + k, ldc);
+            }
         }
     }
 }

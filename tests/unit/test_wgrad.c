@@ -123,12 +123,14 @@ static void check_variant(const rg_kern_ops *v)
     static const int NKs[] = {1, 5, 7, 8, 9, 15, 16, 17, 31, 33, 47};
     enum { NM = sizeof Ms / sizeof *Ms, NNK = sizeof NKs / sizeof *NKs };
     /* the model's shapes: W_hh's at 16 sequences x T = 40, and two more
-     * around the 32-column pairs */
-    static const int big[][3] = {{640, 72, 300}, {640, 64, 300}, {640, 300, 60}, {100, 33, 65}};
+     * around the 32-column pairs; at M = 2000 B is taken in chunks of 64
+     * columns (rg_atb_kc) */
+    static const int big[][3] = {
+        {640, 72, 300}, {640, 64, 300}, {640, 300, 60}, {100, 33, 65}, {2000, 9, 100}};
     rg_rng r = {11};
     double worst = 0;
     int cases = 0;
-    for (int i = 0; i < NM * NNK * NNK + 4; i++) {
+    for (int i = 0; i < NM * NNK * NNK + 5; i++) {
         int M, N, K;
         if (i < NM * NNK * NNK)
             M = Ms[i / (NNK * NNK)], N = NKs[i / NNK % NNK], K = NKs[i % NNK];
@@ -160,7 +162,7 @@ static void check_variant(const rg_kern_ops *v)
                   "differ", v->name, M, N, K);
             free(again);
         }
-        if (N > 2 && K > 2 && M < 100)
+        if (N > 2 && K > 2 && (M < 100 || N < 16))
             CHECK(sub_block_same(v, &p, 1, N - 1, 1, K - 1) &&
                       sub_block_same(v, &p, N / 2, N, K / 3, K) &&
                       sub_block_same(v, &p, 0, 1, K - 1, K),
