@@ -1,6 +1,7 @@
 /* kern.c -- the portable kernels, and the choice of a variant (kern.h). */
 #include "kern.h"
 #include "base.h"
+#include "blas.h"
 #include "mathx.h"
 
 #include <pthread.h>
@@ -148,35 +149,14 @@ static void p_xwt_packed16(int M, int n0, int n1, int K, const float *X, int ldx
     }
 }
 
-/* C (+)= A^T B in blocks of P_AN x P_AK outputs, their sums held in a
- * local block while m runs over all rows (one chain per output, kern.h);
- * the block is small enough for the compiler to keep in vector registers. */
-#define P_AN 4
-#define P_AK 16
-static void p_atb_block(int M, int nr, int kr, const rg_real *A, int lda, const rg_real *B,
-                        int ldb, int beta, rg_real *C, int ldc)
-{
-    rg_real acc[P_AN][P_AK] = {{0}};
-    for (int m = 0; m < M; m++) {
-        const rg_real *a = A + (size_t)m * lda, *b = B + (size_t)m * ldb;
-        for (int i = 0; i < nr; i++)
-            for (int j = 0; j < kr; j++)
-                acc[i][j] += a[i] * b[j];
-    }
-    for (int i = 0; i < nr; i++)
-        for (int j = 0; j < kr; j++) {
-            rg_real *c = C + (size_t)i * ldc + j;
-            *c = beta ? *c + acc[i][j] : acc[i][j];
-        }
-}
-
+/* The portable variant leaves the weight gradients to the BLAS: plain C
+ * here ran at 6 GFLOP/s on this machine against SGEMM's 100, and where the
+ * SIMD files are not built (another architecture, `make portable`, the
+ * double build) OpenBLAS has kernels of its own for it. */
 static void p_atb(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
                   int beta, rg_real *C, int ldc)
 {
-    for (int n = 0; n < N; n += P_AN)
-        for (int k = 0; k < K; k += P_AK)
-            p_atb_block(M, N - n < P_AN ? N - n : P_AN, K - k < P_AK ? K - k : P_AK, A + n, lda,
-                        B + k, ldb, beta, C + (size_t)n * ldc + k, ldc);
+    rg_gemm(1, 0, N, K, M, 1, A, lda, B, ldb, beta ? 1 : 0, C, ldc);
 }
 
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,

@@ -147,10 +147,11 @@ typedef struct rg_kern_ops {
     /* C[n][k] = (beta ? C[n][k] : 0) + sum_m A[m][n] B[m][k] for n < N,
      * k < K, m < M (A [M][lda], B [M][ldb], C [N][ldc]): a weight
      * gradient dW = dZ^T X over all T B rows of a batch (rg_wgrad below).
-     * Each output's sum runs over m in order, from zero, in one chain
-     * (fused in the SIMD variants), and is added to C at the end, so its
-     * value depends on M and the data only, not on N, K or where in a
-     * register block it fell. */
+     * In the SIMD variants each output's sum runs over m in order, from
+     * zero, in one fused chain, and is added to C at the end, so its value
+     * depends on M and the data only, not on N, K or where in a register
+     * block it fell.  The portable variant is the BLAS's GEMM (kern.c),
+     * whose order is its own, fixed for a given shape. */
     void (*atb)(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
                 int beta, rg_real *C, int ldc);
 } rg_kern_ops;
@@ -198,9 +199,10 @@ static inline int rg_atb_kc(int M)
 }
 
 /* dW[N][K] += dZ[M][N]^T X[M][K], the weight gradients' products (docs/
- * performance.md, step 7): through the kernels in use rather than SGEMM,
- * whose Haswell kernels (OPENBLAS_CORETYPE) run at half the AVX-512 FMA
- * rate here and copy both operands at every call.  M < 1 adds nothing. */
+ * performance.md, step 7): through the kernels in use, whose AVX-512 block
+ * runs at the FMA limit where SGEMM's Haswell kernels (OPENBLAS_CORETYPE)
+ * reach half of it and copy both operands at every call; the portable
+ * variant is SGEMM itself.  M < 1 adds nothing. */
 static inline void rg_wgrad(int M, int N, int K, const rg_real *dZ, int ldz, const rg_real *X,
                             int ldx, rg_real *dW, int ldw)
 {

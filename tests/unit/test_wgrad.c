@@ -2,18 +2,20 @@
  * rg_wgrad).
  *
  * - Each variant this build and CPU run (portable, avx2, avx512; in the
- *   double build the portable one, in double) against a double-precision
+ *   double build the portable one: DGEMM) against a double-precision
  *   sum (long double in the double build), beta 0 and 1, at M from 1 to
- *   the model's 640 rows, N and K around the register blocks' edges (1, 5,
- *   7, 8, 9, 15, 16, 17, 31, 33, 47) and the model's 300 and 640, with
- *   row strides wider than the rows.  The bound is gamma(M + 1) times the
+ *   2000 (640 is T B per worker; 2000 takes B in chunks, rg_atb_kc), N
+ *   and K around the register blocks' edges (1, 5, 7, 8, 9, 15, 16, 17,
+ *   31, 33, 47) and the model's 60 and 300, with row strides wider than
+ *   the rows.  The bound is gamma(M + 1) times the
  *   sum of the terms' magnitudes (C's included), provable for a sum in any
  *   order, fused or not.
  * - The padding of C past K on each row is never written.
- * - Bit for bit, what kern.h promises: an output is the same computed in
- *   the whole product or in any sub-block of rows and columns (a block's
- *   edge, a shifted AVX2 window or a masked AVX-512 one), and two calls
- *   give the same bits. */
+ * - Bit for bit, what kern.h promises: two calls give the same bits, and
+ *   in the SIMD variants an output is the same computed in the whole
+ *   product or in any sub-block of rows and columns (a block's edge, a
+ *   shifted AVX2 window or a masked AVX-512 one).  The portable variant is
+ *   the BLAS's GEMM (kern.c). */
 #include "kern.h"
 #include "rng.h"
 #include "test.h"
@@ -162,7 +164,9 @@ static void check_variant(const rg_kern_ops *v)
                   "differ", v->name, M, N, K);
             free(again);
         }
-        if (N > 2 && K > 2 && (M < 100 || N < 16))
+        /* the portable variant is the BLAS's GEMM (kern.c), which makes
+         * no promise about sub-blocks */
+        if (v != rg_kern_portable() && N > 2 && K > 2 && (M < 100 || N < 16))
             CHECK(sub_block_same(v, &p, 1, N - 1, 1, K - 1) &&
                       sub_block_same(v, &p, N / 2, N, K / 3, K) &&
                       sub_block_same(v, &p, 0, 1, K - 1, K),
