@@ -149,12 +149,13 @@ static void p_xwt_packed16(int M, int n0, int n1, int K, const float *X, int ldx
     }
 }
 
-/* The portable variant leaves the weight gradients to the BLAS: plain C
- * here ran at 6 GFLOP/s on this machine against SGEMM's 100, and where the
- * SIMD files are not built (another architecture, `make portable`, the
- * double build) OpenBLAS has kernels of its own for it. */
-static void p_atb(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
-                  int beta, rg_real *C, int ldc)
+/* The portable and AVX2 variants leave the weight gradients to the BLAS
+ * (kern.h, rg_atb_blas): plain C here ran at 6 GFLOP/s on this machine
+ * against SGEMM's 100, and where the SIMD files are not built (another
+ * architecture, `make portable`, the double build) OpenBLAS has kernels
+ * of its own for it. */
+void rg_atb_blas(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
+                 int beta, rg_real *C, int ldc)
 {
     rg_gemm(1, 0, N, K, M, 1, A, lda, B, ldb, beta ? 1 : 0, C, ldc);
 }
@@ -162,7 +163,7 @@ static void p_atb(int M, int N, int K, const rg_real *A, int lda, const rg_real 
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
                                      p_axpy,     p_dot_axpy,       p_score_backward,
                                      p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16,
-                                     p_atb};
+                                     rg_atb_blas};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

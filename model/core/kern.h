@@ -150,8 +150,8 @@ typedef struct rg_kern_ops {
      * In the SIMD variants each output's sum runs over m in order, from
      * zero, in one fused chain, and is added to C at the end, so its value
      * depends on M and the data only, not on N, K or where in a register
-     * block it fell.  The portable variant is the BLAS's GEMM (kern.c),
-     * whose order is its own, fixed for a given shape. */
+     * block it fell.  The portable and AVX2 variants are the BLAS's GEMM
+     * (rg_atb_blas), whose order is its own, fixed for a given shape. */
     void (*atb)(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
                 int beta, rg_real *C, int ldc);
 } rg_kern_ops;
@@ -184,25 +184,15 @@ static inline void rg_matmul_xwt_bf16(int M, int N, int K, const rg_real *X, int
 #endif
 }
 
-/* The SIMD variants of atb take B's columns in chunks of rg_atb_kc(M)
- * (a multiple of 32), so that a chunk's M rows (up to RG_ATB_SLAB bytes)
- * stay in L2 while every block of C's rows passes over them; at M = 1248
- * (T B at one thread) all of B is 1.5 MB at K = 300, more than this
- * machine's 1 MB of L2. */
-#ifndef RG_ATB_SLAB
-#define RG_ATB_SLAB (512 * 1024)
-#endif
-static inline int rg_atb_kc(int M)
-{
-    size_t kc = RG_ATB_SLAB / ((size_t)(M > 0 ? M : 1) * sizeof(float)) / 32 * 32;
-    return kc < 32 ? 32 : kc > 4096 ? 4096 : (int)kc;
-}
+/* atb by the BLAS's GEMM (kern.c): the portable and AVX2 tables' */
+void rg_atb_blas(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
+                 int beta, rg_real *C, int ldc);
 
 /* dW[N][K] += dZ[M][N]^T X[M][K], the weight gradients' products (docs/
  * performance.md, step 7): through the kernels in use, whose AVX-512 block
  * runs at the FMA limit where SGEMM's Haswell kernels (OPENBLAS_CORETYPE)
- * reach half of it and copy both operands at every call; the portable
- * variant is SGEMM itself.  M < 1 adds nothing. */
+ * reach half of it and copy both operands at every call; the portable and
+ * AVX2 variants are SGEMM itself.  M < 1 adds nothing. */
 static inline void rg_wgrad(int M, int N, int K, const rg_real *dZ, int ldz, const rg_real *X,
                             int ldx, rg_real *dW, int ldw)
 {

@@ -330,98 +330,13 @@ static void a_xwt_packed16(int M, int n0, int n1, int K, const float *X, int ldx
     }
 }
 
-/* ---- the weight gradients' product C (+)= A^T B (kern.h, atb) -------- */
-
-/* AG_NR rows of C (one broadcast of A each per m) x 16 columns (two ymm of
- * B's row slice): 12 accumulators at 6 rows, as ap_block.  Every load of B
- * is whole: a row's last columns are computed in a window shifted back to
- * end at K, and only the lanes past the previous window are stored (no
- * vmaskmovps, see ap_store). */
-#define AG_NR 6
-/* rows fetched ahead, as ZG_PF in kern_avx512.c */
-#define AG_PF 4
-static inline __attribute__((always_inline)) void
-ag_block(const int NR, int M, const float *A, int lda, const float *B, int ldb,
-         const __m256i *mk, int beta, float *C, int ldc)
-{
-    __m256 acc[AG_NR][2];
-#pragma GCC unroll 6
-    for (int r = 0; r < NR; r++)
-        acc[r][0] = acc[r][1] = _mm256_setzero_ps();
-    for (int m = 0; m < M; m++) {
-        const float *b = B + (size_t)m * ldb, *a = A + (size_t)m * lda;
-        if (m + AG_PF < M) {
-            _mm_prefetch((const char *)(b + AG_PF * (size_t)ldb), _MM_HINT_T0);
-            _mm_prefetch((const char *)(b + AG_PF * (size_t)ldb + 15), _MM_HINT_T0);
-            _mm_prefetch((const char *)(a + AG_PF * (size_t)lda), _MM_HINT_T0);
-        }
-        __m256 b0 = _mm256_loadu_ps(b), b1 = _mm256_loadu_ps(b + 8);
-#pragma GCC unroll 6
-        for (int r = 0; r < NR; r++) {
-            __m256 av = _mm256_broadcast_ss(a + r);
-            acc[r][0] = _mm256_fmadd_ps(b0, av, acc[r][0]);
-            acc[r][1] = _mm256_fmadd_ps(b1, av, acc[r][1]);
-        }
-    }
-#pragma GCC unroll 6
-    for (int r = 0; r < NR; r++) {
-        ap_store(C + (size_t)r * ldc, mk[0], acc[r][0], beta);
-        ap_store(C + (size_t)r * ldc + 8, mk[1], acc[r][1], beta);
-    }
-}
-
-typedef void (*ag_fn)(int M, const float *A, int lda, const float *B, int ldb, const __m256i *mk,
-                      int beta, float *C, int ldc);
-#define AG_INST(nr)                                                                            \
-    static void ag_##nr(int M, const float *A, int lda, const float *B, int ldb,              \
-                        const __m256i *mk, int beta, float *C, int ldc)                        \
-    {                                                                                          \
-        ag_block(nr, M, A, lda, B, ldb, mk, beta, C, ldc);                                     \
-    }
-AG_INST(1) AG_INST(2) AG_INST(3) AG_INST(4) AG_INST(5) AG_INST(6)
-static const ag_fn ag_fns[AG_NR] = {ag_1, ag_2, ag_3, ag_4, ag_5, ag_6};
-
-/* Rows shorter than one window (K < 16), one output at a time, in the
- * same order of the sums. */
-static void ag_narrow(int M, int N, int K, const float *A, int lda, const float *B, int ldb,
-                      int beta, float *C, int ldc)
-{
-    for (int n = 0; n < N; n++)
-        for (int k = 0; k < K; k++) {
-            float s = 0;
-            for (int m = 0; m < M; m++)
-                s = fmaf(A[(size_t)m * lda + n], B[(size_t)m * ldb + k], s);
-            float *c = C + (size_t)n * ldc + k;
-            *c = beta ? *c + s : s;
-        }
-}
-
-static void a_atb(int M, int N, int K, const float *A, int lda, const float *B, int ldb,
-                  int beta, float *C, int ldc)
-{
-    if (K < 16) {
-        ag_narrow(M, N, K, A, lda, B, ldb, beta, C, ldc);
-        return;
-    }
-    /* chunks of B's columns as z_atb's (kern.h, rg_atb_kc) */
-    const int kc = rg_atb_kc(M);
-    for (int k0 = 0; k0 < K; k0 += kc) {
-        int k1 = K - k0 < kc ? K : k0 + kc;
-        for (int n = 0; n < N; n += AG_NR) {
-            int nr = N - n < AG_NR ? N - n : AG_NR;
-            for (int k = k0; k < k1; k += 16) {
-                int w = k + 16 <= K ? k : K - 16;
-                __m256i mk[2] = {ap_mask(w, k, k1), ap_mask(w + 8, k, k1)};
-                ag_fns[nr - 1](M, A + n, lda, B + w, ldb, mk, beta, C + (size_t)n * ldc + w,
-                               ldc);
-            }
-        }
-    }
-}
-
+/* The weight gradients' product (atb) is the BLAS's here, as in the
+ * portable table: an AVX2 register block of 6 x 16 (the packed kernel's)
+ * measured 5-10% slower than OpenBLAS's Haswell SGEMM, the same ISA, and
+ * training 11% slower with it (docs/performance.md, step 7). */
 static const rg_kern_ops avx2 = {"avx2",       a_sigmoid_v,  a_tanh_v,        a_att_score,
                                  a_axpy,       a_dot_axpy,   a_score_backward, a_gemv_bf16,
-                                 "avx2",       a_xwt_packed, a_xwt_packed16, a_atb};
+                                 "avx2",       a_xwt_packed, a_xwt_packed16, rg_atb_blas};
 
 const rg_kern_ops *rg_kern_avx2(void) { return &avx2; }
 

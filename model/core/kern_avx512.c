@@ -548,14 +548,25 @@ static const zg_fn zg_fns[ZG_NR][2] = {
     {zg_1_1, zg_1_2}, {zg_2_1, zg_2_2}, {zg_3_1, zg_3_2}, {zg_4_1, zg_4_2},
     {zg_5_1, zg_5_2}, {zg_6_1, zg_6_2}, {zg_7_1, zg_7_2}, {zg_8_1, zg_8_2}};
 
-/* Chunks of B's columns outside (rg_atb_kc: a chunk's rows stay in L2),
+/* B's columns are taken in chunks of zg_kc(M) (a multiple of 32), so that
+ * a chunk's M rows (up to ZG_SLAB bytes) stay in L2 while every block of
+ * C's rows passes over them; at M = 1248 (T B at one thread) all of B is
+ * 1.5 MB at K = 300, more than this machine's 1 MB of L2. */
+#define ZG_SLAB (512 * 1024)
+static int zg_kc(int M)
+{
+    size_t kc = ZG_SLAB / ((size_t)(M > 0 ? M : 1) * sizeof(float)) / 32 * 32;
+    return kc < 32 ? 32 : kc > 4096 ? 4096 : (int)kc;
+}
+
+/* Chunks of B's columns outside (zg_kc: a chunk's rows stay in L2),
  * row blocks of C inside them, column pairs innermost: a block's M x 8
  * values of A (M lines of 64 bytes, 40 KB at M = 640) stay near while the
  * column pairs stream the chunk's rows. */
 static void z_atb(int M, int N, int K, const float *A, int lda, const float *B, int ldb,
                   int beta, float *C, int ldc)
 {
-    const int kc = rg_atb_kc(M);
+    const int kc = zg_kc(M);
     for (int k0 = 0; k0 < K; k0 += kc) {
         int k1 = K - k0 < kc ? K : k0 + kc;
         for (int n = 0; n < N; n += ZG_NR) {

@@ -4,7 +4,8 @@
  * - Each variant this build and CPU run (portable, avx2, avx512; in the
  *   double build the portable one: DGEMM) against a double-precision
  *   sum (long double in the double build), beta 0 and 1, at M from 1 to
- *   2000 (640 is T B per worker; 2000 takes B in chunks, rg_atb_kc), N
+ *   2000 (640 is T B per worker; 2000 takes B in chunks in the AVX-512
+ *   variant, kern_avx512.c's zg_kc), N
  *   and K around the register blocks' edges (1, 5, 7, 8, 9, 15, 16, 17,
  *   31, 33, 47) and the model's 60 and 300, with row strides wider than
  *   the rows.  The bound is gamma(M + 1) times the
@@ -12,10 +13,11 @@
  *   order, fused or not.
  * - The padding of C past K on each row is never written.
  * - Bit for bit, what kern.h promises: two calls give the same bits, and
- *   in the SIMD variants an output is the same computed in the whole
- *   product or in any sub-block of rows and columns (a block's edge, a
- *   shifted AVX2 window or a masked AVX-512 one).  The portable variant is
- *   the BLAS's GEMM (kern.c). */
+ *   in the AVX-512 variant an output is the same computed in the whole
+ *   product or in any sub-block of rows and columns (a register block's
+ *   edge, a masked column vector, a chunk's edge).  The portable and AVX2
+ *   variants are the BLAS's GEMM (kern.c, rg_atb_blas), checked against
+ *   the reference only. */
 #include "kern.h"
 #include "rng.h"
 #include "test.h"
@@ -126,7 +128,7 @@ static void check_variant(const rg_kern_ops *v)
     enum { NM = sizeof Ms / sizeof *Ms, NNK = sizeof NKs / sizeof *NKs };
     /* the model's shapes: W_hh's at 16 sequences x T = 40, and two more
      * around the 32-column pairs; at M = 2000 B is taken in chunks of 64
-     * columns (rg_atb_kc) */
+     * columns in the AVX-512 variant (zg_kc) */
     static const int big[][3] = {
         {640, 72, 300}, {640, 64, 300}, {640, 300, 60}, {100, 33, 65}, {2000, 9, 100}};
     rg_rng r = {11};
@@ -164,9 +166,9 @@ static void check_variant(const rg_kern_ops *v)
                   "differ", v->name, M, N, K);
             free(again);
         }
-        /* the portable variant is the BLAS's GEMM (kern.c), which makes
-         * no promise about sub-blocks */
-        if (v != rg_kern_portable() && N > 2 && K > 2 && (M < 100 || N < 16))
+        /* the portable and AVX2 variants are the BLAS's GEMM (kern.c),
+         * which makes no promise about sub-blocks */
+        if (v->atb != rg_atb_blas && N > 2 && K > 2 && (M < 100 || N < 16))
             CHECK(sub_block_same(v, &p, 1, N - 1, 1, K - 1) &&
                       sub_block_same(v, &p, N / 2, N, K / 3, K) &&
                       sub_block_same(v, &p, 0, 1, K - 1, K),
