@@ -6,7 +6,7 @@
  *                     [--batch-sizes B,B,...]
  *
  * LIST is a comma list of: peak, flops, offline, stream, batch, threads,
- * train, gemv, pack (default: all but gemv and pack).  Without --model the hh8 model is made
+ * train, gemv, pack, wgrad (default: all but gemv, pack and wgrad).  Without --model the hh8 model is made
  * at the paper's HHOI sizes (He 60, Ha = Hd 300, Hdisc 64, seed 1); weights
  * do not change the time of any figure, sizes do.  --save-model writes that
  * model (the peer and the daemon benchmark read the same file).
@@ -876,13 +876,62 @@ static void fig_pack(void)
 #endif
 }
 
+/* ---- the weight gradients' product: kern.h's atb vs SGEMM, one thread -- */
+
+/* dW[N][K] += dZ[M][N]^T X[M][K] at the training's shapes: W_hh's (1200 x
+ * 300) and W_ih's, over M = T B rows at 2 workers (640) and at one (1280),
+ * by the kernel in use (rg_kern->atb) against SGEMM as main called it.
+ * GFLOP/s, medians of 11 timings. */
+static void fig_wgrad(void)
+{
+#ifndef RG_DOUBLE
+    static const int shapes[][3] = {{640, 1200, 300}, {1280, 1200, 300}, {640, 1200, 60},
+                                    {640, 300, 300}};
+    const size_t maxa = (size_t)1280 * 1200, maxb = (size_t)1280 * 300, maxc = (size_t)1200 * 300;
+    float *A = malloc(sizeof *A * maxa), *Bm = malloc(sizeof *Bm * maxb);
+    float *C = malloc(sizeof *C * maxc);
+    if (!A || !Bm || !C) {
+        fprintf(stderr, "bench: out of memory\n");
+        exit(1);
+    }
+    rg_rng r = {5};
+    for (size_t i = 0; i < maxa; i++)
+        A[i] = (float)(rg_rng_uniform(&r) - 0.5);
+    for (size_t i = 0; i < maxb; i++)
+        Bm[i] = (float)(rg_rng_uniform(&r) - 0.5);
+    memset(C, 0, sizeof *C * maxc);
+    for (size_t s = 0; s < sizeof shapes / sizeof *shapes; s++) {
+        int M = shapes[s][0], N = shapes[s][1], K = shapes[s][2];
+        double a[11], b[11], fl = 2.0 * M * N * K;
+        /* once each untimed: the first touch of A, B and C */
+        cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, N, K, M, 1, A, N, Bm, K, 1, C, K);
+        rg_kern->atb(M, N, K, A, N, Bm, K, 1, C, K);
+        for (int t = 0; t < 11; t++) {
+            double t0 = now();
+            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, N, K, M, 1, A, N, Bm, K, 1, C,
+                        K);
+            a[t] = fl / (now() - t0) / 1e9;
+            t0 = now();
+            rg_kern->atb(M, N, K, A, N, Bm, K, 1, C, K);
+            b[t] = fl / (now() - t0) / 1e9;
+        }
+        head("wgrad_gemm", 1, load1());
+        printf(", \"M\": %d, \"N\": %d, \"K\": %d, \"sgemm_gflops\": %.1f, \"atb_gflops\": %.1f, "
+               "\"unit\": \"GFLOP/s\"}\n",
+               M, N, K, quantile(a, 11, 0.5), quantile(b, 11, 0.5));
+        fflush(stdout);
+    }
+    free(A), free(Bm), free(C);
+#endif
+}
+
 /* ---- main -------------------------------------------------------------- */
 
 static int want_fig(const char *list, const char *name)
 {
     if (!list)
         return strcmp(name, "gemv") != 0 && strcmp(name, "windows") != 0 &&
-               strcmp(name, "pack") != 0;
+               strcmp(name, "pack") != 0 && strcmp(name, "wgrad") != 0;
     size_t n = strlen(name);
     for (const char *p = list; (p = strstr(p, name)); p += n)
         if ((p == list || p[-1] == ',') && (p[n] == ',' || p[n] == 0))
@@ -930,7 +979,7 @@ int main(int argc, char **argv)
             intra_threads = (int)n, i++;
         } else {
             fprintf(stderr,
-                    "usage: bench [--figures peak,flops,offline,stream,batch,threads,train,gemv,pack,windows] "
+                    "usage: bench [--figures peak,flops,offline,stream,batch,threads,train,gemv,pack,wgrad,windows] "
                     "[--model FILE] [--data DIR] [--save-model FILE] [--threads N] [--seconds S] "
                     "[--train-batches N] [--precision f32|bf16] [--intra-threads 1|2] "
                     "[--batch-sizes B,B,...]\n");
@@ -977,6 +1026,8 @@ int main(int argc, char **argv)
         fig_gemv();
     if (want_fig(figs, "pack"))
         fig_pack();
+    if (want_fig(figs, "wgrad"))
+        fig_wgrad();
     if (want_fig(figs, "offline")) {
         fig_offline(m, 0, "offline");
         fig_offline(m, RG_WANT_CLASSES | RG_WANT_ATTENTION, "offline_with_classes");
