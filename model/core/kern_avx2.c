@@ -332,7 +332,7 @@ static void a_xwt_packed16(int M, int n0, int n1, int K, const float *X, int ldx
 
 /* The weight gradients' product (atb) is the BLAS's here, as in the
  * portable table: an AVX2 register block of 6 x 16 (the packed kernel's)
- * measured 5-10% slower than OpenBLAS's Haswell SGEMM, the same ISA, and
+ * measured 1-22% slower than OpenBLAS's Haswell SGEMM, the same ISA, and
  * training 11% slower with it (docs/performance.md, step 7). */
 static const rg_kern_ops avx2 = {"avx2",       a_sigmoid_v,  a_tanh_v,        a_att_score,
                                  a_axpy,       a_dot_axpy,   a_score_backward, a_gemv_bf16,
