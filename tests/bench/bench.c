@@ -6,8 +6,9 @@
  *                     [--batch-sizes B,B,...]
  *
  * LIST is a comma list of: peak, flops, offline, stream, batch, threads,
- * train, gemv, pack, wgrad (default: all but gemv, pack and wgrad).  Without --model the hh8 model is made
- * at the paper's HHOI sizes (He 60, Ha = Hd 300, Hdisc 64, seed 1); weights
+ * train, gemv, pack, wgrad (default: all but gemv, pack and wgrad).  Without
+ * --model the hh8 model is made at the paper's HHOI sizes (He 60, Ha = Hd 300,
+ * Hdisc 64, seed 1); weights
  * do not change the time of any figure, sizes do.  --save-model writes that
  * model (the peer and the daemon benchmark read the same file).
  * --intra-threads 2 gives the workspaces of offline and threads a helper
@@ -979,7 +980,8 @@ int main(int argc, char **argv)
             intra_threads = (int)n, i++;
         } else {
             fprintf(stderr,
-                    "usage: bench [--figures peak,flops,offline,stream,batch,threads,train,gemv,pack,wgrad,windows] "
+                    "usage: bench [--figures peak,flops,offline,stream,batch,threads,train,gemv,"
+                    "pack,wgrad,windows] "
                     "[--model FILE] [--data DIR] [--save-model FILE] [--threads N] [--seconds S] "
                     "[--train-batches N] [--precision f32|bf16] [--intra-threads 1|2] "
                     "[--batch-sizes B,B,...]\n");
