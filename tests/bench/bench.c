@@ -8,9 +8,9 @@
  * LIST is a comma list of: peak, flops, offline, stream, batch, threads,
  * train, gemv, pack, wgrad (default: all but gemv, pack and wgrad).  Without
  * --model the hh8 model is made at the paper's HHOI sizes (He 60, Ha = Hd 300,
- * Hdisc 64, seed 1); weights
- * do not change the time of any figure, sizes do.  --save-model writes that
- * model (the peer and the daemon benchmark read the same file).
+ * Hdisc 64, seed 1); weights do not change the time of any figure, sizes do.
+ * --save-model writes that model (the peer and the daemon benchmark read the
+ * same file).
  * --intra-threads 2 gives the workspaces of offline and threads a helper
  * thread each (rg_workspace_set_intra_threads); offline's cpu_median_ms is
  * then the calling thread's, proc_cpu_mean_ms the process's per sequence
