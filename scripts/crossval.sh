@@ -190,16 +190,25 @@ pool() {
     "$@" &
 }
 
-if [[ " $STAGES " == *" cv "* ]]; then
-    for c in "${CV_SET[@]}"; do
-        mkdir -p "$RUNS/$c"
+# five_folds MAP DIR NAME...: each recipe NAME of the associative array MAP
+# on the five folds at the cv settings, into DIR/NAME/fold{k}.safetensors
+five_folds() {
+    local -n recipes=$1
+    local dir=$2 c k
+    shift 2
+    for c in "$@"; do
+        mkdir -p "$dir/$c"
         for k in 1 2 3 4 5; do
             # shellcheck disable=SC2086
-            pool train "$c" "$k" "$RUNS/$c/fold$k.safetensors" "$CV_EPOCHS" ${RECIPE[$c]} \
+            pool train "$c" "$k" "$dir/$c/fold$k.safetensors" "$CV_EPOCHS" ${recipes[$c]} \
                 --stride "$CV_STRIDE"
         done
     done
     wait
+}
+
+if [[ " $STAGES " == *" cv "* ]]; then
+    five_folds RECIPE "$RUNS" "${CV_SET[@]}"
 fi
 
 if [[ " $STAGES " == *" study "* ]]; then
@@ -213,15 +222,7 @@ if [[ " $STAGES " == *" study "* ]]; then
 fi
 
 if [[ " $STAGES " == *" decay "* ]]; then
-    for c in "${DECAYS[@]}"; do
-        mkdir -p "$RUNS/decay/$c"
-        for k in 1 2 3 4 5; do
-            # shellcheck disable=SC2086
-            pool train "$c" "$k" "$RUNS/decay/$c/fold$k.safetensors" "$CV_EPOCHS" ${DECAY[$c]} \
-                --stride "$CV_STRIDE"
-        done
-    done
-    wait
+    five_folds DECAY "$RUNS/decay" "${DECAYS[@]}"
 fi
 
 if [[ " $STAGES " == *" levers "* ]]; then

@@ -311,23 +311,27 @@ static void test_anchored_output(void)
 
 static void check_batch(int causal_model, int seeded, int causal);
 
-/* The actor skip (docs/model.md §3.5) on each output layer, against the
- * scalar reference, the stream and a batch. */
-static void test_actor_skip(void)
+/* A skip (flags: RG_OUTPUT_ACTOR_SKIP, with or without RG_OUTPUT_SKIP_MEDIAN)
+ * on each output layer, against the scalar reference, the stream and a
+ * batch. */
+static void check_skip_layers(int flags)
 {
-    small_output = RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP;
+    small_output = RG_OUTPUT_RESIDUAL | flags;
     check_generator(0, 1);
     check_generator(1, 1);
     check_stream(1);
     check_batch(1, 1, -1);
-    small_output = RG_OUTPUT_ANCHORED | RG_OUTPUT_ACTOR_SKIP;
+    small_output = RG_OUTPUT_ANCHORED | flags;
     check_generator(0, 1);
     check_stream(1);
-    small_output = RG_OUTPUT_ABSOLUTE | RG_OUTPUT_ACTOR_SKIP;
+    small_output = RG_OUTPUT_ABSOLUTE | flags;
     check_generator(0, 0);
     check_stream(0);
     small_output = -1;
 }
+
+/* The actor skip (docs/model.md §3.5). */
+static void test_actor_skip(void) { check_skip_layers(RG_OUTPUT_ACTOR_SKIP); }
 
 static void make_pose(double px, double pz, double yaw, double phase, rg_real *p);
 
@@ -381,22 +385,10 @@ static void test_skip_median_drops_a_glitch(void)
     CHECK(median < 1e-6, "the median skip moved the reaction by %g m", median);
 }
 
-/* The actor-median3 skip on each output layer, likewise. */
+/* The actor-median3 skip, likewise. */
 static void test_actor_skip_median(void)
 {
-    const int med = RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN;
-    small_output = RG_OUTPUT_RESIDUAL | med;
-    check_generator(0, 1);
-    check_generator(1, 1);
-    check_stream(1);
-    check_batch(1, 1, -1);
-    small_output = RG_OUTPUT_ANCHORED | med;
-    check_generator(0, 1);
-    check_stream(1);
-    small_output = RG_OUTPUT_ABSOLUTE | med;
-    check_generator(0, 0);
-    check_stream(0);
-    small_output = -1;
+    check_skip_layers(RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN);
 }
 
 static void test_generator_offline(void) { check_generator(0, 0); }
