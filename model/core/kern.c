@@ -160,10 +160,17 @@ void rg_atb_blas(int M, int N, int K, const rg_real *A, int lda, const rg_real *
     rg_gemm(1, 0, N, K, M, 1, A, lda, B, ldb, beta ? 1 : 0, C, ldc);
 }
 
+/* The same for xw (kern.h): SGEMM on the columns [n0, n1). */
+void rg_xw_blas(int M, int n0, int n1, int K, const rg_real *X, int ldx, const rg_real *W,
+                int ldw, int beta, rg_real *Y, int ldy)
+{
+    rg_gemm(0, 0, M, n1 - n0, K, 1, X, ldx, W + n0, ldw, beta ? 1 : 0, Y + n0, ldy);
+}
+
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
                                      p_axpy,     p_dot_axpy,       p_score_backward,
                                      p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16,
-                                     rg_atb_blas};
+                                     rg_atb_blas, rg_xw_blas, 0};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

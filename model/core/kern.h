@@ -154,6 +154,20 @@ typedef struct rg_kern_ops {
      * (rg_atb_blas), whose order is its own, fixed for a given shape. */
     void (*atb)(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
                 int beta, rg_real *C, int ldc);
+    /* Y[m][n] = (beta ? Y[m][n] : 0) + sum_k X[m][k] W[k][n] for m < M and
+     * n0 <= n < n1, W [K][ldw] as stored (not packed), Y [M][ldy]
+     * addressed from column 0: the backward's dx = dz W (rg_xw below).  In
+     * the AVX-512 variant each output's sum is xwt_packed's (k in order,
+     * from zero, one fused chain, then added to Y), so it gives the bits of
+     * xwt_packed over rg_pack_t of the same W.  The portable and AVX2
+     * variants are the BLAS's GEMM (rg_xw_blas). */
+    void (*xw)(int M, int n0, int n1, int K, const rg_real *X, int ldx, const rg_real *W,
+               int ldw, int beta, rg_real *Y, int ldy);
+    /* 1 where xw reads W at the packed kernel's rate, so that the
+     * backward's per-step products dz W skip rg_pack_t and call xw; 0
+     * (portable, AVX2: xw is SGEMM, which copies W at every call) keeps
+     * them on rg_pack_t + xwt_packed. */
+    int xw_direct;
 } rg_kern_ops;
 
 /* The table in use; the portable one until rg_kernels_init (react.h) runs.
@@ -187,6 +201,20 @@ static inline void rg_matmul_xwt_bf16(int M, int N, int K, const rg_real *X, int
 /* atb by the BLAS's GEMM (kern.c): the portable and AVX2 tables' */
 void rg_atb_blas(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
                  int beta, rg_real *C, int ldc);
+
+/* xw by the BLAS's GEMM (kern.c): the portable and AVX2 tables' */
+void rg_xw_blas(int M, int n0, int n1, int K, const rg_real *X, int ldx, const rg_real *W,
+                int ldw, int beta, rg_real *Y, int ldy);
+
+/* Y[M][N] (+)= X[M][K] W[K][N] (beta 0 or 1), the backward's large dx
+ * products over all T B rows (docs/performance.md, step 8): the AVX-512
+ * kernel reads W as stored, where SGEMM copies it at every call. */
+static inline void rg_xw(int M, int N, int K, const rg_real *X, int ldx, const rg_real *W,
+                         int ldw, int beta, rg_real *Y, int ldy)
+{
+    if (M > 0 && N > 0)
+        rg_kern->xw(M, 0, N, K, X, ldx, W, ldw, beta, Y, ldy);
+}
 
 /* dW[N][K] += dZ[M][N]^T X[M][K], the weight gradients' products (docs/
  * performance.md, step 7): through the kernels in use, whose AVX-512 block

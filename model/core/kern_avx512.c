@@ -581,12 +581,87 @@ static void z_atb(int M, int N, int K, const float *A, int lda, const float *B, 
     }
 }
 
+/* ---- the unpacked product Y (+)= X W (kern.h, xw) -------------------- */
+
+/* zp_block's register block (MR rows x NP vectors of 16 outputs) reading
+ * W's rows where they lie, ldw apart, with masked loads at the column
+ * ends instead of a packed copy's zeros.  Each output's chain of fused
+ * products over k is zp_block's, so an output has the packed kernel's bits
+ * over rg_pack_t of the same W.  Rows ldw apart defeat the hardware's
+ * prefetch as in zg_block: fetched ZG_PF rows ahead. */
+static inline __attribute__((always_inline)) void
+zx_block(const int MR, const int NP, int K, const float *X, int ldx, const float *W, int ldw,
+         const __mmask16 *mk, int beta, float *Y, int ldy)
+{
+    __m512 acc[ZP_MR][2];
+#pragma GCC unroll 8
+    for (int r = 0; r < MR; r++)
+#pragma GCC unroll 2
+        for (int j = 0; j < NP; j++)
+            acc[r][j] = _mm512_setzero_ps();
+    for (int k = 0; k < K; k++) {
+        const float *w = W + (size_t)k * ldw;
+        if (k + ZG_PF < K) {
+            _mm_prefetch((const char *)(w + ZG_PF * (size_t)ldw), _MM_HINT_T0);
+            if (NP > 1)
+                _mm_prefetch((const char *)(w + ZG_PF * (size_t)ldw + 16), _MM_HINT_T0);
+        }
+        __m512 w0 = _mm512_maskz_loadu_ps(mk[0], w);
+        __m512 w1 = NP > 1 ? _mm512_maskz_loadu_ps(mk[1], w + 16) : w0;
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++) {
+            __m512 xv = _mm512_set1_ps(X[(size_t)r * ldx + k]);
+            acc[r][0] = _mm512_fmadd_ps(w0, xv, acc[r][0]);
+            if (NP > 1)
+                acc[r][1] = _mm512_fmadd_ps(w1, xv, acc[r][1]);
+        }
+    }
+#pragma GCC unroll 8
+    for (int r = 0; r < MR; r++)
+#pragma GCC unroll 2
+        for (int j = 0; j < NP; j++)
+            zp_store(Y + (size_t)r * ldy + 16 * j, mk[j], acc[r][j], beta);
+}
+
+typedef void (*zx_fn)(int K, const float *X, int ldx, const float *W, int ldw,
+                      const __mmask16 *mk, int beta, float *Y, int ldy);
+#define ZX_INST(mr, np)                                                                         \
+    static void zx_##mr##_##np(int K, const float *X, int ldx, const float *W, int ldw,         \
+                               const __mmask16 *mk, int beta, float *Y, int ldy)                \
+    {                                                                                           \
+        zx_block(mr, np, K, X, ldx, W, ldw, mk, beta, Y, ldy);                                  \
+    }
+#define ZX_INST_NP(mr) ZX_INST(mr, 1) ZX_INST(mr, 2)
+ZX_INST_NP(1) ZX_INST_NP(2) ZX_INST_NP(3) ZX_INST_NP(4)
+ZX_INST_NP(5) ZX_INST_NP(6) ZX_INST_NP(7) ZX_INST_NP(8)
+static const zx_fn zx_fns[ZP_MR][2] = {
+    {zx_1_1, zx_1_2}, {zx_2_1, zx_2_2}, {zx_3_1, zx_3_2}, {zx_4_1, zx_4_2},
+    {zx_5_1, zx_5_2}, {zx_6_1, zx_6_2}, {zx_7_1, zx_7_2}, {zx_8_1, zx_8_2}};
+
+/* z_xwt_packed's order: column pairs outside (a pair's K x 32 weights, 38
+ * KB at K = 300, stay in L1 across the row blocks), row blocks inside. */
+static void z_xw(int M, int n0, int n1, int K, const float *X, int ldx, const float *W, int ldw,
+                 int beta, float *Y, int ldy)
+{
+    for (int c = n0; c < n1; c += 32) {
+        int np = n1 - c > 16 ? 2 : 1;
+        __mmask16 mk[2] = {zp_mask(c, c, n1), zp_mask(c + 16, c, n1)};
+        for (int m = 0; m < M; m += ZP_MR) {
+            int mr = M - m < ZP_MR ? M - m : ZP_MR;
+            zx_fns[mr - 1][np - 1](K, X + (size_t)m * ldx, ldx, W + c, ldw, mk, beta,
+                                   Y + (size_t)m * ldy + c, ldy);
+        }
+    }
+}
+
 static const rg_kern_ops avx512 = {"avx512",    z_sigmoid_v, z_tanh_v,         z_att_score,
                                    z_axpy,      z_dot_axpy,  z_score_backward, z_gemv_bf16,
-                                   "avx512f",   z_xwt_packed, zw_xwt_packed16, z_atb};
+                                   "avx512f",   z_xwt_packed, zw_xwt_packed16, z_atb,
+                                   z_xw,        1};
 static const rg_kern_ops avx512_bf16 = {"avx512",     z_sigmoid_v, z_tanh_v,         z_att_score,
                                         z_axpy,       z_dot_axpy,  z_score_backward, zb_gemv_bf16,
-                                        "avx512bf16", z_xwt_packed, zd_xwt_packed16, z_atb};
+                                        "avx512bf16", z_xwt_packed, zd_xwt_packed16, z_atb,
+                                        z_xw,         1};
 
 /* The same table with vdpbf16ps where cpuid has AVX512_BF16 (and BW, for
  * the masked 16-bit loads): REACTD_KERNELS=avx512 names both. */

@@ -112,5 +112,5 @@ void lstm_input_backward(const rg_lstm_w *w, rg_lstm_w *g, int in, int H, int n,
                 g->b[j] += dz[(size_t)r * G + j];
     }
     if (dx)
-        rg_gemm(0, 0, n, in, G, 1, dz, G, w->w_ih, in, beta, dx, lddx);
+        rg_xw(n, in, G, dz, G, w->w_ih, in, beta != 0, dx, lddx);
 }
