@@ -170,7 +170,7 @@ void rg_xw_blas(int M, int n0, int n1, int K, const rg_real *X, int ldx, const r
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
                                      p_axpy,     p_dot_axpy,       p_score_backward,
                                      p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16,
-                                     rg_atb_blas, rg_xw_blas, 0};
+                                     rg_atb_blas, rg_xw_blas};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

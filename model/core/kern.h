@@ -160,14 +160,12 @@ typedef struct rg_kern_ops {
      * the AVX-512 variant each output's sum is xwt_packed's (k in order,
      * from zero, one fused chain, then added to Y), so it gives the bits of
      * xwt_packed over rg_pack_t of the same W.  The portable and AVX2
-     * variants are the BLAS's GEMM (rg_xw_blas). */
+     * variants are the BLAS's GEMM (rg_xw_blas).  The per-step products
+     * stay on rg_pack_t + xwt_packed: at 16 rows x 1200 deep (dz W_hh) this
+     * kernel ran at 128-177 GFLOP/s against the packed one's 200-219, a
+     * loss larger than the per-batch copy it would save. */
     void (*xw)(int M, int n0, int n1, int K, const rg_real *X, int ldx, const rg_real *W,
                int ldw, int beta, rg_real *Y, int ldy);
-    /* 1 where xw reads W at the packed kernel's rate, so that the
-     * backward's per-step products dz W skip rg_pack_t and call xw; 0
-     * (portable, AVX2: xw is SGEMM, which copies W at every call) keeps
-     * them on rg_pack_t + xwt_packed. */
-    int xw_direct;
 } rg_kern_ops;
 
 /* The table in use; the portable one until rg_kernels_init (react.h) runs.

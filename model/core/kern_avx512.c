@@ -588,7 +588,8 @@ static void z_atb(int M, int N, int K, const float *A, int lda, const float *B, 
  * ends instead of a packed copy's zeros.  Each output's chain of fused
  * products over k is zp_block's, so an output has the packed kernel's bits
  * over rg_pack_t of the same W.  Rows ldw apart defeat the hardware's
- * prefetch as in zg_block: fetched ZG_PF rows ahead. */
+ * prefetch as in zg_block: the first and last line of the row's slice
+ * (up to 3 lines, unaligned) fetched ZG_PF rows ahead. */
 static inline __attribute__((always_inline)) void
 zx_block(const int MR, const int NP, int K, const float *X, int ldx, const float *W, int ldw,
          const __mmask16 *mk, int beta, float *Y, int ldy)
@@ -603,8 +604,7 @@ zx_block(const int MR, const int NP, int K, const float *X, int ldx, const float
         const float *w = W + (size_t)k * ldw;
         if (k + ZG_PF < K) {
             _mm_prefetch((const char *)(w + ZG_PF * (size_t)ldw), _MM_HINT_T0);
-            if (NP > 1)
-                _mm_prefetch((const char *)(w + ZG_PF * (size_t)ldw + 16), _MM_HINT_T0);
+            _mm_prefetch((const char *)(w + ZG_PF * (size_t)ldw + 16 * NP - 1), _MM_HINT_T0);
         }
         __m512 w0 = _mm512_maskz_loadu_ps(mk[0], w);
         __m512 w1 = NP > 1 ? _mm512_maskz_loadu_ps(mk[1], w + 16) : w0;
@@ -657,11 +657,11 @@ static void z_xw(int M, int n0, int n1, int K, const float *X, int ldx, const fl
 static const rg_kern_ops avx512 = {"avx512",    z_sigmoid_v, z_tanh_v,         z_att_score,
                                    z_axpy,      z_dot_axpy,  z_score_backward, z_gemv_bf16,
                                    "avx512f",   z_xwt_packed, zw_xwt_packed16, z_atb,
-                                   z_xw,        1};
+                                   z_xw};
 static const rg_kern_ops avx512_bf16 = {"avx512",     z_sigmoid_v, z_tanh_v,         z_att_score,
                                         z_axpy,       z_dot_axpy,  z_score_backward, zb_gemv_bf16,
                                         "avx512bf16", z_xwt_packed, zd_xwt_packed16, z_atb,
-                                        z_xw,         1};
+                                        z_xw};
 
 /* The same table with vdpbf16ps where cpuid has AVX512_BF16 (and BW, for
  * the masked 16-bit loads): REACTD_KERNELS=avx512 names both. */

@@ -125,10 +125,7 @@ static void disc_lstm_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_dims 
 {
     int H = d->hdisc, G = 4 * H;
     size_t bh = (size_t)B * H;
-    /* dh_prev += dz W_hh: unpacked (xw_direct), or over pk, room for W_hh^T
-     * packed as the forward's */
-    int direct = B > RG_GEMV_MAX_ROWS && rg_kern->xw_direct;
-    if (B <= RG_GEMV_MAX_ROWS || direct)
+    if (B <= RG_GEMV_MAX_ROWS) /* pk: room for W_hh^T packed, as the forward's */
         pk = NULL;
     if (pk)
         rg_pack_t(H, G, w->w_hh, H, pk);
@@ -144,11 +141,9 @@ static void disc_lstm_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_dims 
             memset(dh_prev, 0, bh * sizeof(rg_real));
         const rg_real *h_prev = i ? h + prow * H : NULL;
         lstm_step_backward(w, NULL, H, B, gates + row * G, i ? c + prow * H : NULL, c + row * H,
-                           pk || direct ? NULL : h_prev, H, dh, H, g->dc, dz + row * G,
+                           pk ? NULL : h_prev, H, dh, H, g->dc, dz + row * G,
                            i ? dh_prev : NULL);
-        if (direct && h_prev)
-            rg_kern->xw(B, 0, H, G, dz + row * G, G, w->w_hh, H, 1, dh_prev, H);
-        else if (pk && h_prev)
+        if (pk && h_prev) /* dh_prev += dz W_hh */
             rg_kern->xwt_packed(B, 0, H, G, dz + row * G, G, pk, 1, dh_prev, H);
     }
     if (!gw)

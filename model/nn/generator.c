@@ -492,24 +492,19 @@ void gen_grads_bind(gen_grads *g, const rg_dims *d, int max_b, int max_t, rg_rea
 }
 
 /* The backward's per-step products, Y (+)= X W for a weight W [K][N] as
- * stored, at B > RG_GEMV_MAX_ROWS: by the unpacked kernel where it runs at
- * the packed one's rate (xw_direct: the same bits, no copy); else by the
- * packed kernel over W^T packed once per backward pass (a gen_grads that
- * has room; weights change at every optimizer step, so once per batch is
- * as early as it can be done).  Otherwise SGEMM (which packs W at every
- * call). */
+ * stored: by the packed kernel over W^T packed once per backward pass (B >
+ * RG_GEMV_MAX_ROWS and a gen_grads that has room; weights change at every
+ * optimizer step, so once per batch is as early as it can be done), else
+ * SGEMM (which packs W at every call). */
 typedef struct dec_bw {
     const rg_real *w; /* [K][N] */
     const rg_real *p; /* W^T packed, or NULL */
-    int direct;       /* by rg_kern->xw */
 } dec_bw;
 
 static void dec_xw(const dec_bw *w, int B, int N, int K, const rg_real *x, int ldx, int beta,
                    rg_real *y, int ldy)
 {
-    if (w->direct)
-        rg_kern->xw(B, 0, N, K, x, ldx, w->w, N, beta, y, ldy);
-    else if (w->p)
+    if (w->p)
         rg_kern->xwt_packed(B, 0, N, K, x, ldx, w->p, beta, y, ldy);
     else
         rg_gemm(0, 0, B, N, K, 1, x, ldx, w->w, N, (rg_real)beta, y, ldy);
@@ -523,15 +518,8 @@ static void dec_bws_make(const rg_weights *w, const rg_dims *d, const gen_grads 
                          dec_bws *o)
 {
     const int G = 4 * d->hd, U = d->D + d->E, Hd = d->hd;
-    *o = (dec_bws){{w->dec.w_hh, NULL, 0}, {w->dec.w_ih, NULL, 0}, {w->att_wd, NULL, 0},
-                   {w->out_w, NULL, 0}};
-    if (B <= RG_GEMV_MAX_ROWS)
-        return;
-    if (rg_kern->xw_direct) {
-        o->whh.direct = o->wih.direct = o->wd.direct = o->out.direct = 1;
-        return;
-    }
-    if (!g->pk_whh_t)
+    *o = (dec_bws){{w->dec.w_hh, NULL}, {w->dec.w_ih, NULL}, {w->att_wd, NULL}, {w->out_w, NULL}};
+    if (B <= RG_GEMV_MAX_ROWS || !g->pk_whh_t)
         return;
     rg_pack_t(Hd, G, w->dec.w_hh, Hd, g->pk_whh_t);
     rg_pack_t(U, G, w->dec.w_ih, U, g->pk_wih_t);
@@ -617,10 +605,8 @@ static void encoder_part_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_di
 {
     int in = d->part_in[k], H = d->he, G = 4 * H, E = d->E;
     memset(g->dc_enc, 0, (size_t)B * H * sizeof(rg_real));
-    /* dh_prev += dz W_hh by the unpacked kernel (xw_direct) or the packed
-     * one over W_hh^T (gen_grads), as dec_xw */
-    int direct = B > RG_GEMV_MAX_ROWS && rg_kern->xw_direct;
-    rg_real *pk = B > RG_GEMV_MAX_ROWS && !direct ? g->pk_enc_t[k] : NULL;
+    /* dh_prev += dz W_hh by the packed kernel over W_hh^T (gen_grads) */
+    rg_real *pk = B > RG_GEMV_MAX_ROWS ? g->pk_enc_t[k] : NULL;
     if (pk)
         rg_pack_t(H, G, w->w_hh, H, pk);
     for (int t = T - 1; t >= 0; t--) {
@@ -631,11 +617,9 @@ static void encoder_part_backward(const rg_lstm_w *w, rg_lstm_w *gw, const rg_di
         /* dhenc of frame t is complete here: attention, keys and frame t+1. */
         lstm_step_backward(w, NULL, H, B, a->enc_gates[k] + row * G,
                            t ? a->enc_c[k] + (row - B) * H : NULL, a->enc_c[k] + row * H,
-                           pk || direct ? NULL : h_prev, E, g->dhenc + row * E + (size_t)k * H,
-                           E, g->dc_enc, dz, dh_prev);
-        if (direct && h_prev)
-            rg_kern->xw(B, 0, H, G, dz, G, w->w_hh, H, 1, dh_prev, E);
-        else if (pk && h_prev)
+                           pk ? NULL : h_prev, E, g->dhenc + row * E + (size_t)k * H, E,
+                           g->dc_enc, dz, dh_prev);
+        if (pk && h_prev)
             rg_kern->xwt_packed(B, 0, H, G, dz, G, pk, 1, dh_prev, E);
     }
     lstm_hh_backward(gw, H, (T - 1) * B, g->dz_enc[k] + (size_t)B * G,

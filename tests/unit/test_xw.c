@@ -11,10 +11,11 @@
  *   order, fused or not.
  * - Only the columns [n0, n1) are written: a range cut inside a vector,
  *   the padding past N, the rest of the row.
- * - Bit for bit, what kern.h promises where xw_direct is set (AVX-512):
- *   the same bits as xwt_packed over rg_pack_t of the same W (so the
- *   per-step products keep theirs), for the whole range and for a cut
- *   one, and each row alone gives the whole product's bits. */
+ * - Bit for bit, what kern.h promises of the AVX-512 variant (the
+ *   portable and AVX2 ones are the BLAS's GEMM, rg_xw_blas, checked
+ *   against the reference only): the same bits as xwt_packed over
+ *   rg_pack_t of the same W, for the whole range and for a cut one, and
+ *   each row alone gives the whole product's bits. */
 #include "kern.h"
 #include "rng.h"
 #include "test.h"
@@ -150,12 +151,12 @@ static double check_shape(const rg_kern_ops *v, int M, int N, int K, rg_rng *r, 
                   v->name, M, N, K, n0, n1, beta, f, f < 0 ? " (outside written)" : "");
             worst = f > worst ? f : worst;
             (*cases)++;
-            if (v->xw_direct)
+            if (v->xw != rg_xw_blas)
                 CHECK(same_as_packed(v, &p, n0, n1, beta), "%s: M %d N %d K %d [%d, %d) beta "
                       "%d: bits differ from xwt_packed", v->name, M, N, K, n0, n1, beta);
         }
     }
-    if (v->xw_direct)
+    if (v->xw != rg_xw_blas)
         CHECK(rows_alone_same(v, &p), "%s: M %d N %d K %d: a row alone differs", v->name, M, N,
               K);
     prob_free(&p);
@@ -185,7 +186,7 @@ static void check_variant(const rg_kern_ops *v)
         worst = f > worst ? f : worst;
     }
     printf("     %s%s: %d cases, worst error %.3g of the bound\n", v->name,
-           v->xw_direct ? " (direct)" : "", cases, worst);
+           v->xw != rg_xw_blas ? " (own kernel)" : "", cases, worst);
 }
 
 static void test_variants(void)
