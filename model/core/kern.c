@@ -85,16 +85,26 @@ void rg_pack(int N, int K, const rg_real *W, int ldw, rg_real *P)
             }
 }
 
+/* A panel's k is RG_PACK_NR adjacent values of Wt's row k: one memcpy for
+ * every full panel (the per-value test of n < N kept the compiler from
+ * vectorizing the copy, and the training's backward packs W^T per batch
+ * in every worker), the test only in the last, partial one. */
 void rg_pack_t(int N, int K, const rg_real *Wt, int ldwt, rg_real *P)
 {
-    for (int p = 0; p < (N + RG_PACK_NR - 1) / RG_PACK_NR; p++)
-        for (int k = 0; k < K; k++) {
-            const rg_real *row = Wt + (size_t)k * ldwt;
-            for (int j = 0; j < RG_PACK_NR; j++) {
-                int n = p * RG_PACK_NR + j;
-                *P++ = n < N ? row[n] : 0;
-            }
+    const int full = N / RG_PACK_NR;
+    for (int p = 0; p < full; p++)
+        for (int k = 0; k < K; k++, P += RG_PACK_NR)
+            memcpy(P, Wt + (size_t)k * ldwt + (size_t)p * RG_PACK_NR,
+                   RG_PACK_NR * sizeof *P);
+    if (full * RG_PACK_NR == N)
+        return;
+    for (int k = 0; k < K; k++) {
+        const rg_real *row = Wt + (size_t)k * ldwt;
+        for (int j = 0; j < RG_PACK_NR; j++) {
+            int n = full * RG_PACK_NR + j;
+            *P++ = n < N ? row[n] : 0;
         }
+    }
 }
 
 void rg_pack16(int N, int K, const rg_real *W, int ldw, rg_bf16 *P)
