@@ -162,7 +162,7 @@ typedef struct rg_kern_ops {
      * xwt_packed over rg_pack_t of the same W.  The portable and AVX2
      * variants are the BLAS's GEMM (rg_xw_blas).  The per-step products
      * stay on rg_pack_t + xwt_packed: at 16 rows x 1200 deep (dz W_hh) this
-     * kernel ran at 128-177 GFLOP/s against the packed one's 200-219, a
+     * kernel ran at 128-190 GFLOP/s against the packed one's 200-224, a
      * loss larger than the per-batch copy it would save. */
     void (*xw)(int M, int n0, int n1, int K, const rg_real *X, int ldx, const rg_real *W,
                int ldw, int beta, rg_real *Y, int ldy);
