@@ -85,16 +85,26 @@ void rg_pack(int N, int K, const rg_real *W, int ldw, rg_real *P)
             }
 }
 
+/* A panel's k is RG_PACK_NR adjacent values of Wt's row k: one memcpy for
+ * every full panel (the per-value test of n < N kept the compiler from
+ * vectorizing the copy, and the training's backward packs W^T per batch
+ * in every worker), the test only in the last, partial one. */
 void rg_pack_t(int N, int K, const rg_real *Wt, int ldwt, rg_real *P)
 {
-    for (int p = 0; p < (N + RG_PACK_NR - 1) / RG_PACK_NR; p++)
-        for (int k = 0; k < K; k++) {
-            const rg_real *row = Wt + (size_t)k * ldwt;
-            for (int j = 0; j < RG_PACK_NR; j++) {
-                int n = p * RG_PACK_NR + j;
-                *P++ = n < N ? row[n] : 0;
-            }
+    const int full = N / RG_PACK_NR;
+    for (int p = 0; p < full; p++)
+        for (int k = 0; k < K; k++, P += RG_PACK_NR)
+            memcpy(P, Wt + (size_t)k * ldwt + (size_t)p * RG_PACK_NR,
+                   RG_PACK_NR * sizeof *P);
+    if (full * RG_PACK_NR == N)
+        return;
+    for (int k = 0; k < K; k++) {
+        const rg_real *row = Wt + (size_t)k * ldwt;
+        for (int j = 0; j < RG_PACK_NR; j++) {
+            int n = full * RG_PACK_NR + j;
+            *P++ = n < N ? row[n] : 0;
         }
+    }
 }
 
 void rg_pack16(int N, int K, const rg_real *W, int ldw, rg_bf16 *P)
@@ -160,10 +170,17 @@ void rg_atb_blas(int M, int N, int K, const rg_real *A, int lda, const rg_real *
     rg_gemm(1, 0, N, K, M, 1, A, lda, B, ldb, beta ? 1 : 0, C, ldc);
 }
 
+/* The same for xw (kern.h): SGEMM on the columns [n0, n1). */
+void rg_xw_blas(int M, int n0, int n1, int K, const rg_real *X, int ldx, const rg_real *W,
+                int ldw, int beta, rg_real *Y, int ldy)
+{
+    rg_gemm(0, 0, M, n1 - n0, K, 1, X, ldx, W + n0, ldw, beta ? 1 : 0, Y + n0, ldy);
+}
+
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
                                      p_axpy,     p_dot_axpy,       p_score_backward,
                                      p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16,
-                                     rg_atb_blas};
+                                     rg_atb_blas, rg_xw_blas};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

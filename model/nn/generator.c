@@ -641,7 +641,7 @@ void gen_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const g
     for (size_t r = 0; r < tb; r++)
         for (int j = 0; j < d->ha; j++)
             gw->att_b[j] += g->dkeys[r * d->ha + j];
-    rg_gemm(0, 0, (int)tb, d->E, d->ha, 1, g->dkeys, d->ha, w->att_wh, d->E, 1, g->dhenc, d->E);
+    rg_xw((int)tb, d->E, d->ha, g->dkeys, d->ha, w->att_wh, d->E, 1, g->dhenc, d->E);
     for (int k = 0; k < d->K; k++)
         encoder_part_backward(&w->enc[k], &gw->enc[k], d, a, g, k, B, T);
 }
