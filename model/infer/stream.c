@@ -3,7 +3,6 @@
  * the whole sequence; a session owns only its state, never the model. */
 #include "attention.h"
 #include "blas.h"
-#include "generator.h"
 #include "lstm.h"
 #include "mathx.h"
 #include "model.h"
@@ -236,11 +235,9 @@ static void skip_view(rg_stream *st)
             memcpy(st->a_raw2, st->pose, n);
         }
     }
-    for (int i = 0; i < d->D; i++) {
-        rg_real frames[3] = {d->skip_median ? st->a_raw2[i] : 0, d->skip_median ? st->a_raw1[i] : 0,
-                             st->pose[i]};
-        st->a_skip[i] = gen_skip_actor(d, frames, 1, 2);
-    }
+    for (int i = 0; i < d->D; i++)
+        st->a_skip[i] = d->skip_median ? rg_median3(st->a_raw2[i], st->a_raw1[i], st->pose[i])
+                                       : st->pose[i];
 }
 
 /* After the step: this frame's view becomes ã_{t-1}, and its pose a_{t-1}. */

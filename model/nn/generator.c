@@ -358,13 +358,14 @@ static void skip_input(const rg_dims *d, gen_acts *a, int B, int T, const rg_rea
 {
     const int D = d->D;
     const size_t stride = (size_t)B * D; /* one frame of a window to the next */
-    for (int t = 0; t < T; t++)
-        for (int b = 0; b < B; b++) {
-            size_t r = (size_t)t * B + b;
-            for (int i = 0; i < D; i++) {
-                const rg_real *col = xa + (size_t)b * D + i;
-                rg_real ref = d->residual && t ? gen_skip_actor(d, col, stride, t - 1) : col[0];
-                a->adelta[r * D + i] = gen_skip_actor(d, col, stride, t) - ref;
+    for (int b = 0; b < B; b++)
+        for (int i = 0; i < D; i++) {
+            const rg_real *col = xa + (size_t)b * D + i;
+            rg_real prev = col[0]; /* ã_0 = a_0 */
+            for (int t = 0; t < T; t++) {
+                rg_real cur = gen_skip_actor(d, col, stride, t);
+                a->adelta[((size_t)t * B + b) * D + i] = cur - (d->residual ? prev : col[0]);
+                prev = cur;
             }
         }
 }

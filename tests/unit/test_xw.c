@@ -19,24 +19,10 @@
 #include "kern.h"
 #include "rng.h"
 #include "test.h"
+#include "ref_sum.h"
 
-#include <float.h>
 #include <stdint.h>
 #include <stdlib.h>
-
-#ifdef RG_DOUBLE
-typedef long double ref_t;
-#define UNIT_ROUNDOFF (DBL_EPSILON / 2)
-#else
-typedef double ref_t;
-#define UNIT_ROUNDOFF (FLT_EPSILON / 2)
-#endif
-
-static double gamma_n(int n) { return n * UNIT_ROUNDOFF / (1 - n * UNIT_ROUNDOFF); }
-
-/* Padding of each row past its values, in X, W and Y. */
-enum { PAD = 3 };
-static const rg_real SENTINEL = (rg_real)12345.0;
 
 typedef struct prob {
     int M, N, K, ldx, ldw, ldy;
