@@ -10,7 +10,9 @@ import json
 import math
 import sys
 
-METRICS = [("afd_m", "AFD (m)", 3), ("mpjpe_mm", "MPJPE (mm)", 1),
+METRICS = [("afd_m", "AFD (m)", 3),
+           ("afd_placed_m", "AFD with B's placement given (m; window-mean root moved onto the truth's)", 3),
+           ("mpjpe_mm", "MPJPE (mm)", 1),
            ("hand_ratio", "hand-speed ratio (generated / real; target 0.8-1.25)", 2),
            ("slow_hand_ratio", "hand-speed ratio over 5 frames (1/6 s)", 2),
            ("jitter_ratio", "jitter ratio (generated / real; target <= 1.5)", 2),
@@ -24,7 +26,7 @@ METRICS = [("afd_m", "AFD (m)", 3), ("mpjpe_mm", "MPJPE (mm)", 1),
            ("sample_hand_ratio", "hand-speed ratio of the 8 samples", 2),
            ("accuracy", "recognition accuracy", 3)]
 
-COMPACT = [("afd_m", "AFD", 3), ("hand_ratio", "hand", 2), ("slow_hand_ratio", "hand 1/6 s", 2),
+COMPACT = [("afd_m", "AFD", 3), ("afd_placed_m", "AFD placed", 3), ("hand_ratio", "hand", 2), ("slow_hand_ratio", "hand 1/6 s", 2),
            ("jitter_ratio", "jitter", 2), ("att_variation", "att. var.", 3),
            ("diversity_m", "diversity", 3), ("accuracy", "recognition", 3)]
 

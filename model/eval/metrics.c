@@ -36,6 +36,26 @@ void rg_metrics_finish(rg_metrics *acc)
     }
 }
 
+double rg_afd_placed(int T, int J, int root, const rg_real *pred, const rg_real *truth)
+{
+    double off[3] = {0, 0, 0}, afd = 0;
+    for (int t = 0; t < T; t++)
+        for (int a = 0; a < 3; a++)
+            off[a] += (double)truth[(t * J + root) * 3 + a] - pred[(t * J + root) * 3 + a];
+    for (int a = 0; a < 3; a++)
+        off[a] /= T;
+    for (int t = 0; t < T; t++) {
+        double frame = 0;
+        for (int j = 0; j < J; j++)
+            for (int a = 0; a < 3; a++) {
+                double e = (double)pred[(t * J + j) * 3 + a] + off[a] - truth[(t * J + j) * 3 + a];
+                frame += e * e;
+            }
+        afd += sqrt(frame);
+    }
+    return T > 0 ? afd / T : 0;
+}
+
 static void add_both(rg_metrics *all, rg_metrics *per_class, int label, int T, int J,
                      const rg_real *pred, const rg_real *truth)
 {

@@ -14,6 +14,14 @@ typedef struct rg_metrics {
 void rg_metrics_add(rg_metrics *acc, int T, int J, const rg_real *pred, const rg_real *truth);
 /* Turn sums into means. */
 void rg_metrics_finish(rg_metrics *acc);
+/* AFD of one window with B's placement given: pred [T][J][3] is first moved
+ * by the translation that puts its window-mean root joint on the truth's,
+ * then measured as rg_metrics_add's afd.  A reactor that is only standing
+ * in the wrong place scores 0.  Why: a zero-start model sees A alone, and
+ * where B stands relative to A is not in A's motion; on hh it is half of
+ * the mean pose's AFD (docs/results.md).  This separates that share from
+ * the pose and the motion, as root-aligned errors do in pose estimation. */
+double rg_afd_placed(int T, int J, int root, const rg_real *pred, const rg_real *truth);
 
 /* Generate every window of w (standardized with m's statistics) into pred
  * [n][T][D], canonical metres; seeded models take B's first frame. */

@@ -59,6 +59,16 @@ def test_short_evaluation_on_real_hh(tmp_path):
     lin = rows["seeded linear"]["overall"]
     assert 0 < lin["afd_m"] < 0.9 * rows["zero velocity"]["overall"]["afd_m"]
     assert lin["hand_ratio"] > 0
+    # with B's placement given, the mean pose loses most of its error (where
+    # B stands is not in A's motion: pair 5 0.83 -> 0.43 m), a seeded model's
+    # given start pose already places it, and real B is still 0
+    for name in ("mean pose", "nearest neighbour", "gen"):
+        o = rows[name]["overall"]
+        assert 0 < o["afd_placed_m"] < o["afd_m"], name
+    mp = rows["mean pose"]["overall"]
+    assert mp["afd_placed_m"] < 0.7 * mp["afd_m"]
+    assert rows["real B"]["overall"]["afd_placed_m"] == 0
+    assert "AFD with B's placement given" in p.stdout
     # the nearest neighbour is a real baseline: better than the mean pose
     assert rows["nearest neighbour"]["overall"]["afd_m"] < rows["mean pose"]["overall"]["afd_m"]
     # the hand-trace picture of docs/results.md, from the same fold's model

@@ -11,7 +11,9 @@
 #include "motion.h"
 #include "test.h"
 
+#include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 static const rg_skeleton *hh8(void) { return rg_skeleton_builtin("hh8"); }
 
@@ -499,6 +501,37 @@ static void test_smoothed_reference(void)
     CHECK_NEAR(pred[0], num / den, 1e-5);
 }
 
+/* AFD with B's placement given: a reactor standing in the wrong place
+ * scores 0; one whose arm is off keeps that error; a root that sways about
+ * the truth with zero mean is not moved, so the figure is the plain AFD. */
+static void test_afd_placed(void)
+{
+    enum { T = 12, J = 8, D = J * 3 };
+    const int root = hh8()->root;
+    rg_real truth[T * D], pred[T * D];
+    for (int i = 0; i < T * D; i++)
+        truth[i] = (rg_real)(0.1 * sin(0.7 * i) + 0.01 * (i / D));
+    /* placed 0.4 m across and 0.1 m up: only the placement is wrong */
+    for (int i = 0; i < T * D; i++)
+        pred[i] = truth[i] + (rg_real)((i % 3) == 0 ? 0.4 : (i % 3) == 1 ? 0.1 : 0);
+    CHECK_NEAR(rg_afd_placed(T, J, root, pred, truth), 0, 1e-6);
+    rg_metrics m = {0};
+    rg_metrics_add(&m, T, J, pred, truth);
+    CHECK_NEAR(m.afd, sqrt(J * (0.16 + 0.01)), 1e-5); /* the plain AFD sees every joint off */
+    /* and one hand 0.3 m off along z as well: that error stays */
+    for (int t = 0; t < T; t++)
+        pred[(t * J + 7) * 3 + 2] += (rg_real)0.3;
+    CHECK_NEAR(rg_afd_placed(T, J, root, pred, truth), 0.3, 1e-6);
+    /* the root sways ±5 mm about the truth (zero mean): nothing moves */
+    memcpy(pred, truth, sizeof pred);
+    double plain = 0;
+    for (int t = 0; t < T; t++) {
+        pred[(t * J + root) * 3] += (rg_real)(t % 2 ? 0.005 : -0.005);
+        plain += 0.005;
+    }
+    CHECK_NEAR(rg_afd_placed(T, J, root, pred, truth), plain / T, 1e-6);
+}
+
 int main(void)
 {
     RUN(test_speed_and_hands);
@@ -509,5 +542,6 @@ int main(void)
     RUN(test_nn_baselines);
     RUN(test_linear_baseline);
     RUN(test_smoothed_reference);
+    RUN(test_afd_placed);
     TEST_END();
 }

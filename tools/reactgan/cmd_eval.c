@@ -19,6 +19,7 @@
 
 typedef struct ev_acc {
     double afd, mpjpe, bone, jitter; /* sums over windows */
+    double afd_placed;               /* AFD with B's placement given (rg_afd_placed) */
     long n, correct, scored;
     rg_motion motion; /* speeds of this row's B and of the real B, attention */
     /* noise models: mean AFD between the EV_SAMPLES samples of a window, and
@@ -96,11 +97,12 @@ static void bone_ref(const rg_windows *w, const rg_skeleton *s, rg_real *ref)
     }
 }
 
-static void acc_add(ev_acc *a, const rg_metrics *m, double bone, double jitter,
+static void acc_add(ev_acc *a, const rg_metrics *m, double placed, double bone, double jitter,
                     const rg_motion *mo)
 {
     rg_motion_merge(&a->motion, mo);
     a->afd += m->afd;
+    a->afd_placed += placed;
     a->mpjpe += m->mpjpe;
     a->bone += bone;
     a->jitter += jitter;
@@ -144,11 +146,12 @@ static void score(ev_row *row, const rg_windows *test, const rg_skeleton *s, con
         rg_metrics_add(&m, test->T, s->n_joints, p, test->b + i * per);
         rg_motion_add(&mo, s, test->T, p, test->b + i * per, attn ? attn + i * T * T : NULL,
                       causal);
+        double placed = rg_afd_placed(test->T, s->n_joints, s->root, p, test->b + i * per);
         double bone = 1000 * rg_bone_error(s, test->T, p, ref);
         double jit = 1000 * rg_jitter(test->T, s->n_joints, p);
-        acc_add(&row->acc[n_classes], &m, bone, jit, &mo);
+        acc_add(&row->acc[n_classes], &m, placed, bone, jit, &mo);
         if (test->label[i] >= 0 && test->label[i] < n_classes)
-            acc_add(&row->acc[test->label[i]], &m, bone, jit, &mo);
+            acc_add(&row->acc[test->label[i]], &m, placed, bone, jit, &mo);
     }
 }
 
@@ -329,6 +332,7 @@ done:
 
 typedef double (*ev_get)(const ev_acc *);
 static double get_afd(const ev_acc *a) { return a->n ? a->afd / a->n : NAN; }
+static double get_afd_placed(const ev_acc *a) { return a->n ? a->afd_placed / a->n : NAN; }
 static double get_mpjpe(const ev_acc *a) { return a->n ? a->mpjpe / a->n : NAN; }
 static double get_bone(const ev_acc *a) { return a->n ? a->bone / a->n : NAN; }
 static double get_jitter(const ev_acc *a) { return a->n ? a->jitter / a->n : NAN; }
@@ -400,6 +404,8 @@ static void json_acc(FILE *f, const ev_acc *a)
 {
     fprintf(f, "{\"windows\": %ld, \"afd_m\": ", a->n);
     json_num(f, get_afd(a));
+    fprintf(f, ", \"afd_placed_m\": ");
+    json_num(f, get_afd_placed(a));
     fprintf(f, ", \"mpjpe_mm\": ");
     json_num(f, get_mpjpe(a));
     fprintf(f, ", \"bone_error_mm\": ");
@@ -559,6 +565,8 @@ int cmd_eval(int argc, char **argv)
         if (eval_fold(r, r->folds[i], err, sizeof err) < 0)
             goto done;
     print_table(r, "AFD (m, lower is better)", get_afd, 1);
+    print_table(r, "AFD with B's placement given (m; the window-mean root moved onto the truth's)",
+                get_afd_placed, 1);
     print_table(r, "MPJPE (mm)", get_mpjpe, 1);
     print_table(r, "bone-length error (mm, vs the training mean bone lengths)", get_bone, 0);
     print_table(r, "jitter (mm/frame^2, mean acceleration)", get_jitter, 0);
