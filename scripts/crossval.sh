@@ -3,13 +3,14 @@
 # docs/results.md.  Real data is read from ../shared/data in place.
 #
 #   scripts/crossval.sh [RUNS_DIR]            (default runs/)
-#   STAGES="cv study decay levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
+#   STAGES="cv study decay zero levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
 #
 # Stages:
 #   cv      the three shipped recipes on the five leave-one-pair-out folds (at
 #           half the windows, to fit two cores: CV_STRIDE, CV_EPOCHS)
 #   study   the speed term at full size on fold 5 (an earlier session's recipe study)
 #   decay   the actor skip with the output layer's weight decay, on the five folds
+#   zero    the same levers on the zero-start recipe, on the five folds
 #   levers  each lever of the motion work alone, at a smaller size, on the five folds
 #   cls     the recognition classifier (docs/model.md §6) per fold, augmented
 #   ship    the shipped models on all five pairs, and the shipped classifier
@@ -32,7 +33,7 @@ CV_STRIDE=${CV_STRIDE:-10}
 CLS_EPOCHS=${CLS_EPOCHS:-40}
 THREADS=${THREADS:-1}
 JOBS=${JOBS:-2}
-STAGES=${STAGES:-"cv study decay levers cls ship eval plot"}
+STAGES=${STAGES:-"cv study decay zero levers cls ship eval plot"}
 TOOL=${TOOL:-build/reactgan}
 PY=${PYTHON:-/usr/bin/python3}
 mkdir -p "$RUNS"
@@ -159,6 +160,17 @@ declare -A DECAY=(
 DECAYS=(h128 h64 h128_d5 h128_d30 h128_d100 h128_d300 h128_d100_speed8 h300_d100
         h128_d100_noise online_h128_d300 online_h128_d100_speed5 online_h128_d100_speed8)
 
+# The zero-start study (docs/results.md, "Where B stands"): the seeded
+# models' levers on hh8's recipe.  The skip adds the linear reaction
+# S (a_t - a_1) to the pose; with a zero start an anchored layer is the
+# absolute one but starts at W_out = 0, so the output decay pulls the pose
+# towards B's mean pose plus that reaction.
+declare -A ZERO=(
+    [z_skip]="${RECIPE[hh8]} --skip actor-median3"
+    [z_h128_skip_d30]="--he 60 --ha 128 --hd 128 --hdisc 64 --lr 0.003 --guide 5 $SPEED --output anchored --skip actor-median3 --out-decay 30"
+)
+ZEROS=(z_skip z_h128_skip_d30)
+
 # ---- running ----------------------------------------------------------------
 now() { date +%s; }
 
@@ -223,6 +235,10 @@ fi
 
 if [[ " $STAGES " == *" decay "* ]]; then
     five_folds DECAY "$RUNS/decay" "${DECAYS[@]}"
+fi
+
+if [[ " $STAGES " == *" zero "* ]]; then
+    five_folds ZERO "$RUNS/zero" "${ZEROS[@]}"
 fi
 
 if [[ " $STAGES " == *" levers "* ]]; then
