@@ -165,11 +165,14 @@ DECAYS=(h128 h64 h128_d5 h128_d30 h128_d100 h128_d300 h128_d100_speed8 h300_d100
 # S (a_t - a_1) to the pose; with a zero start an anchored layer is the
 # absolute one but starts at W_out = 0, so the output decay pulls the pose
 # towards B's mean pose plus that reaction.
+ZERO_SMALL="--he 60 --ha 128 --hd 128 --hdisc 64 --lr 0.003 --guide 5 --output anchored --skip actor-median3"
 declare -A ZERO=(
     [z_skip]="${RECIPE[hh8]} --skip actor-median3"
-    [z_h128_skip_d30]="--he 60 --ha 128 --hd 128 --hdisc 64 --lr 0.003 --guide 5 $SPEED --output anchored --skip actor-median3 --out-decay 30"
+    [z_h128_skip_d30]="$ZERO_SMALL $SPEED --out-decay 30"
+    [z_h128_skip_d30_speed8]="$ZERO_SMALL --speed 8 --speed-lag 5 --out-decay 30"
+    [z_h128_skip_d100]="$ZERO_SMALL $SPEED --out-decay 100"
 )
-ZEROS=(z_skip z_h128_skip_d30)
+ZEROS=(z_skip z_h128_skip_d30 z_h128_skip_d30_speed8 z_h128_skip_d100)
 
 # ---- running ----------------------------------------------------------------
 now() { date +%s; }
@@ -332,6 +335,18 @@ if [[ " $STAGES " == *" eval "* ]]; then
         "$TOOL" eval --data "$DATA" --format hh --models "$models" \
             --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/decay.json" > "$RUNS/decay.txt"
         lever_json+=("$RUNS/decay.json")
+    fi
+    # the zero-start study's rows whose five folds are done, beside hh8's folds
+    models=""
+    for c in "${ZEROS[@]}"; do
+        n=$(for k in 1 2 3 4 5; do [ -f "$RUNS/zero/$c/fold$k.safetensors" ] &&
+            [ ! -f "$RUNS/zero/$c/fold$k.safetensors.ckpt" ] && echo "$k"; done | wc -l)
+        [ "$n" -eq 5 ] && models+="${models:+,}$c=$RUNS/zero/$c/fold{k}.safetensors"
+    done
+    if [ -n "$models" ]; then
+        "$TOOL" eval --data "$DATA" --format hh --models "hh8=$RUNS/hh8/fold{k}.safetensors,$models" \
+            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/zero.json" > "$RUNS/zero.txt"
+        lever_json+=("$RUNS/zero.json")
     fi
     "$PY" scripts/results_tables.py "$RUNS/eval.json" "${lever_json[@]}" > "$RUNS/tables.md"
 fi

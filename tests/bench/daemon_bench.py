@@ -4,10 +4,14 @@ generator (wrk when installed, else a bounded Python client), and, when the
 daemon has GET /v1/stream, per-frame round trips of a live WebSocket session.
 
   daemon_bench.py --reactd build/reactd --model FILE [--connections 16]
-                  [--seconds 5] [--threads N]
+                  [--seconds 5] [--threads N] [--reactd-arg=--precision=bf16 ...]
+                  [--user-env]
 
 The model file is copied into a temporary models directory as hh8; the daemon
-runs on 127.0.0.1 with --port 0 and --threads N (default: the core count).
+runs on 127.0.0.1 with --port 0 and --threads N (default: the core count),
+and any --reactd-arg flags (repeatable).  It runs with OPENBLAS_NUM_THREADS=1,
+as the figures of docs/performance.md did; --user-env leaves the environment
+as a user's shell has it.
 One JSON line per figure, as tests/bench/bench.c prints them.  Loopback only.
 """
 import argparse
@@ -46,11 +50,11 @@ def make_actor(frames):
 
 
 class Daemon:
-    def __init__(self, exe, models, threads):
+    def __init__(self, exe, models, threads, extra=(), user_env=False):
         self.log = tempfile.NamedTemporaryFile(prefix="reactd-bench-", suffix=".log", delete=False)
-        env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+        env = dict(os.environ) if user_env else dict(os.environ, OPENBLAS_NUM_THREADS="1")
         self.proc = subprocess.Popen([exe, "--models", models, "--port", "0", "--host",
-                                      "127.0.0.1", "--threads", str(threads)],
+                                      "127.0.0.1", "--threads", str(threads), *extra],
                                      stdout=subprocess.DEVNULL, stderr=self.log, env=env)
         deadline = time.time() + 30
         while time.time() < deadline:
@@ -244,6 +248,10 @@ def main():
     ap.add_argument("--seconds", type=float, default=5)
     ap.add_argument("--threads", type=int, default=CORES)
     ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--reactd-arg", action="append", default=[],
+                    help="one more reactd flag, e.g. --reactd-arg=--precision=bf16 (repeatable)")
+    ap.add_argument("--user-env", action="store_true",
+                    help="leave OPENBLAS_NUM_THREADS as the environment has it")
     args = ap.parse_args()
     if not os.access(args.reactd, os.X_OK):
         emit("daemon_react", args.threads, os.getloadavg()[0], skipped=f"{args.reactd} not built")
@@ -252,7 +260,7 @@ def main():
     shutil.copy(args.model, os.path.join(models, "hh8.safetensors"))
     actor = make_actor(args.frames)
     body = json.dumps({"model": "hh8", "actor": actor})
-    d = Daemon(args.reactd, models, args.threads)
+    d = Daemon(args.reactd, models, args.threads, args.reactd_arg, args.user_env)
     try:
         c = http.client.HTTPConnection("127.0.0.1", d.port, timeout=30)
         c.request("POST", "/v1/react", body, {"Content-Type": "application/json"})
@@ -269,6 +277,7 @@ def main():
         else:
             res = run_python_client(d.port, body, args.connections, args.seconds)
         emit("daemon_react", args.threads, load, T=args.frames, connections=args.connections,
+             reactd_args=" ".join(args.reactd_arg), user_env=args.user_env,
              seconds=args.seconds, body_bytes=len(body), unit="req/s", **res)
         for enc in ("f32", "json"):
             load = os.getloadavg()[0]
