@@ -391,17 +391,20 @@ static void test_nn_baselines(void)
 /* The actor skip's warm start: a new residual skip model (zero output
  * layer) with S from rg_baseline_skip_init answers exactly as the linear
  * baseline (want: its prediction for test), whatever its normalization. */
-static void check_skip_init(const rg_windows *train, const rg_windows *test, const rg_real *want)
+/* The largest distance, over the test window's frames, between a fresh
+ * residual skip model (output flags `output`) started by
+ * rg_baseline_skip_init on train and want [T][D]; -1 when it failed. */
+static double skip_init_error(const rg_windows *train, const rg_windows *test, int output,
+                              const rg_real *want)
 {
     static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
     rg_config c = {.n_classes = 4, .he = 3, .ha = 4, .hd = 5, .hdisc = 3, .fps = 30,
-                   .start = RG_START_SEEDED,
-                   .output = RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP};
+                   .start = RG_START_SEEDED, .output = output};
     char err[256];
     rg_model *m = rg_model_init(hh8(), classes, &c, 3, err, sizeof err);
     CHECK(m, "%s", err);
     if (!m)
-        return;
+        return -1;
     const int T = test->T, D = test->D;
     rg_rng r = {17};
     for (int i = 0; i < D; i++) {
@@ -410,32 +413,96 @@ static void check_skip_init(const rg_windows *train, const rg_windows *test, con
         m->w.b_mean[i] = (rg_real)rg_rng_range(&r, -1, 1);
         m->w.b_std[i] = (rg_real)rg_rng_range(&r, 0.5, 2);
     }
-    CHECK(rg_baseline_skip_init(train, 1e-6, m, err, sizeof err) == 0, "%s", err);
+    int ok = rg_baseline_skip_init(train, 1e-6, m, err, sizeof err) == 0;
+    CHECK(ok, "%s", err);
     const rg_dims *d = &m->lay.d;
     rg_real *mem = malloc(gen_acts_size(d, 1, T) * sizeof *mem);
     rg_real *xa = malloc((size_t)T * D * sizeof *xa), x0[3 * RG_MAX_JOINTS],
             out[3 * RG_MAX_JOINTS];
-    gen_acts a;
-    gen_acts_bind(&a, d, 1, T, mem);
-    rg_standardize(T, D, m->w.a_mean, m->w.a_std, test->a, xa);
-    rg_standardize(1, D, m->w.b_mean, m->w.b_std, test->b, x0);
-    gen_forward(&m->w, d, &a, 1, T, xa, x0, NULL, 0);
-    double worst = 0;
-    for (int t = 0; t < T; t++) {
-        rg_destandardize(1, D, m->w.b_mean, m->w.b_std, a.xhat + (size_t)t * D, out);
-        for (int i = 0; i < D; i++)
-            worst = fmax(worst, fabs(out[i] - want[(size_t)t * D + i]));
+    double worst = -1;
+    if (ok && mem && xa) {
+        gen_acts a;
+        gen_acts_bind(&a, d, 1, T, mem);
+        rg_standardize(T, D, m->w.a_mean, m->w.a_std, test->a, xa);
+        rg_standardize(1, D, m->w.b_mean, m->w.b_std, test->b, x0);
+        gen_forward(&m->w, d, &a, 1, T, xa, x0, NULL, 0);
+        worst = 0;
+        for (int t = 0; t < T; t++) {
+            rg_destandardize(1, D, m->w.b_mean, m->w.b_std, a.xhat + (size_t)t * D, out);
+            for (int i = 0; i < D; i++)
+                worst = fmax(worst, fabs(out[i] - want[(size_t)t * D + i]));
+        }
     }
-    CHECK(worst < 1e-3, "skip warm start: %g from the linear baseline", worst);
     free(mem);
     free(xa);
     rg_model_free(m);
+    return worst;
+}
+
+static void check_skip_init(const rg_windows *train, const rg_windows *test, const rg_real *want)
+{
+    double worst = skip_init_error(train, test, RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP, want);
+    CHECK(worst >= 0 && worst < 1e-3, "skip warm start: %g from the linear baseline", worst);
     /* a model without the skip is refused */
-    c.output = RG_OUTPUT_RESIDUAL;
-    m = rg_model_init(hh8(), classes, &c, 3, err, sizeof err);
+    static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
+    rg_config c = {.n_classes = 4, .he = 3, .ha = 4, .hd = 5, .hdisc = 3, .fps = 30,
+                   .start = RG_START_SEEDED, .output = RG_OUTPUT_RESIDUAL};
+    char err[256];
+    rg_model *m = rg_model_init(hh8(), classes, &c, 3, err, sizeof err);
     CHECK(m && rg_baseline_skip_init(train, 1, m, err, sizeof err) < 0 && strstr(err, "no actor skip"),
           "no skip: %s", err);
     rg_model_free(m);
+}
+
+/* The skip's start for an actor-median3 model fits on the median's view:
+ * training B moves by a linear map of the median-filtered actor's motion,
+ * and A has one-frame glitches.  The median model started from the fit
+ * reproduces a test window exactly; a plain skip, fitted on the raw view,
+ * cannot (the glitches are in its inputs and not in B).  The reference
+ * median here sorts the three values. */
+static double med3_ref(double x, double y, double z)
+{
+    double v[3] = {x, y, z};
+    for (int i = 0; i < 2; i++)
+        for (int j = 0; j < 2 - i; j++)
+            if (v[j] > v[j + 1]) {
+                double t = v[j];
+                v[j] = v[j + 1];
+                v[j + 1] = t;
+            }
+    return v[1];
+}
+
+static void test_skip_init_median(void)
+{
+    enum { N = 40, T = 10, D = 24 };
+    static rg_real ta[N * T * D], tb[N * T * D], qa[T * D], qb[T * D];
+    int lab[N] = {0}, seq[N] = {0}, st[N] = {0};
+    rg_rng rng = {5};
+    rg_real *as[2] = {ta, qa}, *bs[2] = {tb, qb};
+    int ns[2] = {N, 1};
+    for (int set = 0; set < 2; set++)
+        for (int w = 0; w < ns[set]; w++) {
+            rg_real *a = as[set] + (size_t)w * T * D, *b = bs[set] + (size_t)w * T * D;
+            for (int t = 0; t < T; t++) /* a smooth walk ... */
+                for (int k = 0; k < D; k++)
+                    a[t * D + k] = (rg_real)((t ? a[(t - 1) * D + k] : 0) + rg_rng_normal(&rng));
+            for (int t = 2; t < T; t += 3) /* ... with a one-frame glitch every third frame */
+                a[t * D + (t * 7 + w) % D] += 25;
+            for (int t = 0; t < T; t++)
+                for (int k = 0; k < D; k++) {
+                    const rg_real *x = a + k;
+                    double m = med3_ref(x[(t > 1 ? t - 2 : 0) * D], x[(t > 0 ? t - 1 : 0) * D],
+                                        x[t * D]);
+                    b[t * D + k] = (rg_real)(5 + k + (k % 2 ? 2 : -1.5) * (m - a[k]));
+                }
+        }
+    rg_windows train = {N, T, D, ta, tb, lab, seq, st}, test = {1, T, D, qa, qb, lab, seq, st};
+    double med = skip_init_error(
+        &train, &test, RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN, qb);
+    double plain = skip_init_error(&train, &test, RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP, qb);
+    CHECK(med >= 0 && med < 1e-3, "median skip start: %g from the reaction", med);
+    CHECK(plain > 0.1, "a plain skip fits the median's reaction too well: %g", plain);
 }
 
 /* The linear baseline recovers an exact linear reaction: training B moves
@@ -543,5 +610,6 @@ int main(void)
     RUN(test_linear_baseline);
     RUN(test_smoothed_reference);
     RUN(test_afd_placed);
+    RUN(test_skip_init_median);
     TEST_END();
 }
