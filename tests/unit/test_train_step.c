@@ -1,7 +1,8 @@
 /* test_train_step.c -- the trainer's update step: the output layer's
  * decoupled weight decay (rg_train_opts.out_decay) shrinks W_out and b_out
  * by exactly 1 − lr·decay after the RMSprop step and leaves every other
- * parameter bit for bit as the same step without it. */
+ * parameter bit for bit as the same step without it; a learning rate
+ * raised past 1/decay after the trainer's check clears the layer. */
 #include "model.h"
 #include "test.h"
 #include "train.h"
@@ -22,8 +23,9 @@ static rg_model *tiny(void)
 
 static rg_real wave(unsigned i) { return (rg_real)sin(0.37 * i + 0.11 * (i % 5)); }
 
-/* One step of a fresh tiny skip model on a fixed batch. */
-static rg_model *stepped(double decay, double lr)
+/* One step of a fresh tiny skip model on a fixed batch, the trainer made
+ * at lr and the step taken at lr_step (a schedule's rg_trainer_set_lr). */
+static rg_model *stepped_at(double decay, double lr, double lr_step)
 {
     rg_model *m = tiny();
     if (!m)
@@ -43,11 +45,32 @@ static rg_model *stepped(double decay, double lr)
     char err[256];
     rg_trainer *tr = rg_trainer_new(m, NB, NT, &o, err, sizeof err);
     CHECK(tr, "rg_trainer_new: %s", err);
+    if (tr && lr_step != lr)
+        rg_trainer_set_lr(tr, lr_step, 0);
     rg_batch b = {.B = NB, .T = NT, .xa = xa, .xb = xb, .x0 = x0, .y = y};
     rg_losses l;
     CHECK(tr && rg_trainer_step(tr, &b, &l) == 0, "step failed");
     rg_trainer_free(tr);
     return m;
+}
+
+static rg_model *stepped(double decay, double lr) { return stepped_at(decay, lr, lr); }
+
+/* The trainer refuses lr·decay >= 1, but a schedule may raise lr later;
+ * then the layer is cleared to zero, not flipped in sign and grown. */
+static void test_out_decay_clamps_a_raised_rate(void)
+{
+    rg_model *m = stepped_at(50, 0.01, 0.05); /* 1 - 0.05·50 = -1.5 */
+    if (!m)
+        return;
+    const rg_dims *d = &m->lay.d;
+    size_t nonzero = 0;
+    for (size_t i = 0; i < (size_t)d->D * d->hd; i++)
+        nonzero += m->w.out_w[i] != 0;
+    for (int i = 0; i < d->D; i++)
+        nonzero += m->w.out_b[i] != 0;
+    CHECK(nonzero == 0, "%zu output values survive a decay factor below zero", nonzero);
+    rg_model_free(m);
 }
 
 static void test_out_decay_shrinks_the_output_layer_only(void)
@@ -96,5 +119,6 @@ int main(void)
 {
     RUN(test_out_decay_shrinks_the_output_layer_only);
     RUN(test_out_decay_refuses_bad_values);
+    RUN(test_out_decay_clamps_a_raised_rate);
     TEST_END();
 }
