@@ -5,6 +5,7 @@ CI-sized: one held-out pair, a small generator trained for a few epochs,
 in `reactgan infer`."""
 import json
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -133,3 +134,16 @@ def test_shipped_classifier_scores_real_hh():
     line = next(l for l in p.stdout.splitlines() if l.startswith("prototype"))
     acc = float(line.split("accuracy ")[1].split("%")[0])
     assert acc > 95, line
+
+
+def test_glitch_count_on_real_hh():
+    # docs/results.md quotes this count: the actors' one-frame tracking
+    # glitches (which the skip's median removes) outnumber two-frame ones
+    data = Path(real_data("hh", "annotation.txt")).parent
+    p = subprocess.run(["/usr/bin/python3", str(ROOT / "scripts" / "count_glitches.py"),
+                        "--data", str(data)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    m = re.match(r"(\d+) actor frames: (\d+) one-frame events, (\d+) two-frame events", p.stdout)
+    assert m, p.stdout
+    frames, one, two = map(int, m.groups())
+    assert frames > 8000 and one > two > 0 and one < frames // 20
