@@ -222,6 +222,19 @@ five_folds() {
     wait
 }
 
+# done_folds DIR NAME...: "NAME=DIR/NAME/fold{k}.safetensors,..." for each
+# NAME whose five folds are trained (a model and no checkpoint beside it)
+done_folds() {
+    local dir=$1 c k n models=""
+    shift
+    for c in "$@"; do
+        n=$(for k in 1 2 3 4 5; do [ -f "$dir/$c/fold$k.safetensors" ] &&
+            [ ! -f "$dir/$c/fold$k.safetensors.ckpt" ] && echo "$k"; done | wc -l)
+        [ "$n" -eq 5 ] && models+="${models:+,}$c=$dir/$c/fold{k}.safetensors"
+    done
+    echo "$models"
+}
+
 if [[ " $STAGES " == *" cv "* ]]; then
     five_folds RECIPE "$RUNS" "${CV_SET[@]}"
 fi
@@ -310,13 +323,9 @@ if [[ " $STAGES " == *" eval "* ]]; then
         # the levers whose five folds are done, zero-start and seeded apart
         # (reactgan eval takes at most 16 model sets at once)
         for group in z s; do
-            models=""
-            for c in "${LEVERS[@]}"; do
-                [[ $c == "${group}"_* ]] || continue
-                n=$(for k in 1 2 3 4 5; do [ -f "$RUNS/levers/$c/fold$k.safetensors" ] &&
-                    [ ! -f "$RUNS/levers/$c/fold$k.safetensors.ckpt" ] && echo "$k"; done | wc -l)
-                [ "$n" -eq 5 ] && models+="${models:+,}$c=$RUNS/levers/$c/fold{k}.safetensors"
-            done
+            group_levers=()
+            for c in "${LEVERS[@]}"; do [[ $c == "${group}"_* ]] && group_levers+=("$c"); done
+            models=$(done_folds "$RUNS/levers" "${group_levers[@]}")
             [ -n "$models" ] || continue
             "$TOOL" eval --data "$DATA" --format hh --models "$models" \
                 --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/levers-$group.json" \
@@ -324,25 +333,15 @@ if [[ " $STAGES " == *" eval "* ]]; then
             lever_json+=("$RUNS/levers-$group.json")
         done
     fi
-    # the decay study's rows whose five folds are done
-    models=""
-    for c in "${DECAYS[@]}"; do
-        n=$(for k in 1 2 3 4 5; do [ -f "$RUNS/decay/$c/fold$k.safetensors" ] &&
-            [ ! -f "$RUNS/decay/$c/fold$k.safetensors.ckpt" ] && echo "$k"; done | wc -l)
-        [ "$n" -eq 5 ] && models+="${models:+,}$c=$RUNS/decay/$c/fold{k}.safetensors"
-    done
+    # the decay and zero-start studies' rows whose five folds are done; the
+    # zero-start rows beside hh8's folds
+    models=$(done_folds "$RUNS/decay" "${DECAYS[@]}")
     if [ -n "$models" ]; then
         "$TOOL" eval --data "$DATA" --format hh --models "$models" \
             --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/decay.json" > "$RUNS/decay.txt"
         lever_json+=("$RUNS/decay.json")
     fi
-    # the zero-start study's rows whose five folds are done, beside hh8's folds
-    models=""
-    for c in "${ZEROS[@]}"; do
-        n=$(for k in 1 2 3 4 5; do [ -f "$RUNS/zero/$c/fold$k.safetensors" ] &&
-            [ ! -f "$RUNS/zero/$c/fold$k.safetensors.ckpt" ] && echo "$k"; done | wc -l)
-        [ "$n" -eq 5 ] && models+="${models:+,}$c=$RUNS/zero/$c/fold{k}.safetensors"
-    done
+    models=$(done_folds "$RUNS/zero" "${ZEROS[@]}")
     if [ -n "$models" ]; then
         "$TOOL" eval --data "$DATA" --format hh --models "hh8=$RUNS/hh8/fold{k}.safetensors,$models" \
             --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/zero.json" > "$RUNS/zero.txt"
