@@ -12,6 +12,7 @@ import sys
 
 METRICS = [("afd_m", "AFD (m)", 3),
            ("afd_placed_m", "AFD with B's placement given (m; window-mean root moved onto the truth's)", 3),
+           ("afd_start_placed_m", "AFD with B's place at the first frame given (m)", 3),
            ("mpjpe_mm", "MPJPE (mm)", 1),
            ("hand_ratio", "hand-speed ratio (generated / real; target 0.8-1.25)", 2),
            ("slow_hand_ratio", "hand-speed ratio over 5 frames (1/6 s)", 2),

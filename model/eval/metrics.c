@@ -36,14 +36,11 @@ void rg_metrics_finish(rg_metrics *acc)
     }
 }
 
-double rg_afd_placed(int T, int J, int root, const rg_real *pred, const rg_real *truth)
+/* AFD of pred + off (the same offset on every joint of every frame). */
+static double afd_moved(int T, int J, const double off[3], const rg_real *pred,
+                        const rg_real *truth)
 {
-    double off[3] = {0, 0, 0}, afd = 0;
-    for (int t = 0; t < T; t++)
-        for (int a = 0; a < 3; a++)
-            off[a] += (double)truth[(t * J + root) * 3 + a] - pred[(t * J + root) * 3 + a];
-    for (int a = 0; a < 3; a++)
-        off[a] /= T;
+    double afd = 0;
     for (int t = 0; t < T; t++) {
         double frame = 0;
         for (int j = 0; j < J; j++)
@@ -54,6 +51,25 @@ double rg_afd_placed(int T, int J, int root, const rg_real *pred, const rg_real 
         afd += sqrt(frame);
     }
     return T > 0 ? afd / T : 0;
+}
+
+double rg_afd_placed(int T, int J, int root, const rg_real *pred, const rg_real *truth)
+{
+    double off[3] = {0, 0, 0};
+    for (int t = 0; t < T; t++)
+        for (int a = 0; a < 3; a++)
+            off[a] += (double)truth[(t * J + root) * 3 + a] - pred[(t * J + root) * 3 + a];
+    for (int a = 0; a < 3; a++)
+        off[a] = T > 0 ? off[a] / T : 0;
+    return afd_moved(T, J, off, pred, truth);
+}
+
+double rg_afd_start_placed(int T, int J, int root, const rg_real *pred, const rg_real *truth)
+{
+    double off[3];
+    for (int a = 0; a < 3; a++)
+        off[a] = T > 0 ? (double)truth[root * 3 + a] - pred[root * 3 + a] : 0;
+    return afd_moved(T, J, off, pred, truth);
 }
 
 static void add_both(rg_metrics *all, rg_metrics *per_class, int label, int T, int J,

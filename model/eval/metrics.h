@@ -22,6 +22,11 @@ void rg_metrics_finish(rg_metrics *acc);
  * the mean pose's AFD (docs/results.md).  This separates that share from
  * the pose and the motion, as root-aligned errors do in pose estimation. */
 double rg_afd_placed(int T, int J, int root, const rg_real *pred, const rg_real *truth);
+/* The same with the translation that puts the first frame's root on the
+ * truth's: what a client that knows where its reactor stands now (and
+ * nothing of its pose) can do to a zero-start reaction, without any later
+ * frame. */
+double rg_afd_start_placed(int T, int J, int root, const rg_real *pred, const rg_real *truth);
 
 /* Generate every window of w (standardized with m's statistics) into pred
  * [n][T][D], canonical metres; seeded models take B's first frame. */

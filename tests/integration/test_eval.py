@@ -69,6 +69,11 @@ def test_short_evaluation_on_real_hh(tmp_path):
     mp = rows["mean pose"]["overall"]
     assert mp["afd_placed_m"] < 0.7 * mp["afd_m"]
     assert rows["real B"]["overall"]["afd_placed_m"] == 0
+    # placed from the first frame only: between the two for the mean pose
+    # (it does not move, so its first frame's offset is every frame's)
+    assert mp["afd_placed_m"] <= mp["afd_start_placed_m"] < mp["afd_m"]
+    assert rows["real B"]["overall"]["afd_start_placed_m"] == 0
+    assert "AFD with B's place at the first frame given" in p.stdout
     assert "AFD with B's placement given" in p.stdout
     # the nearest neighbour is a real baseline: better than the mean pose
     assert rows["nearest neighbour"]["overall"]["afd_m"] < rows["mean pose"]["overall"]["afd_m"]

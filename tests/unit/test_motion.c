@@ -570,7 +570,8 @@ static void test_smoothed_reference(void)
 
 /* AFD with B's placement given: a reactor standing in the wrong place
  * scores 0; one whose arm is off keeps that error; a root that sways about
- * the truth with zero mean is not moved, so the figure is the plain AFD. */
+ * the truth with zero mean is not moved, so the figure is the plain AFD.
+ * From the first frame alone: the offset is that frame's. */
 static void test_afd_placed(void)
 {
     enum { T = 12, J = 8, D = J * 3 };
@@ -597,6 +598,24 @@ static void test_afd_placed(void)
         plain += 0.005;
     }
     CHECK_NEAR(rg_afd_placed(T, J, root, pred, truth), plain / T, 1e-6);
+    /* placed from the first frame alone: that frame's root is -5 mm off in
+     * x, so every joint of every frame moves +5 mm; the other 7 joints end
+     * 5 mm off, the root 0 on even frames and 10 mm on odd ones */
+    double even = sqrt((J - 1) * 25e-6), odd = sqrt((J - 1) * 25e-6 + 1e-4);
+    CHECK_NEAR(rg_afd_start_placed(T, J, root, pred, truth), (even + odd) / 2, 1e-6);
+    /* a reactor placed wrong by a constant: the first frame finds it too */
+    for (int i = 0; i < T * D; i++)
+        pred[i] = truth[i] + (rg_real)((i % 3) == 2 ? -0.25 : 0);
+    CHECK_NEAR(rg_afd_start_placed(T, J, root, pred, truth), 0, 1e-6);
+    /* and a reactor walking away at 1 cm a frame: the first frame does not
+     * know where it goes, the window mean halves the error */
+    for (int t = 0; t < T; t++)
+        for (int j = 0; j < J; j++)
+            pred[(t * J + j) * 3] = truth[(t * J + j) * 3] + (rg_real)(0.01 * t);
+    double walk = 0;
+    for (int t = 0; t < T; t++)
+        walk += sqrt(J) * 0.01 * t;
+    CHECK_NEAR(rg_afd_start_placed(T, J, root, pred, truth), walk / T, 1e-5);
 }
 
 int main(void)

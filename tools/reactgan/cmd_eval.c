@@ -20,6 +20,7 @@
 typedef struct ev_acc {
     double afd, mpjpe, bone, jitter; /* sums over windows */
     double afd_placed;               /* AFD with B's placement given (rg_afd_placed) */
+    double afd_start_placed;         /* ... from its first frame only (rg_afd_start_placed) */
     long n, correct, scored;
     rg_motion motion; /* speeds of this row's B and of the real B, attention */
     /* noise models: mean AFD between the EV_SAMPLES samples of a window, and
@@ -97,12 +98,19 @@ static void bone_ref(const rg_windows *w, const rg_skeleton *s, rg_real *ref)
     }
 }
 
-static void acc_add(ev_acc *a, const rg_metrics *m, double placed, double bone, double jitter,
+/* The AFDs of one window with B's placement given: over the window, and
+ * from its first frame. */
+typedef struct ev_placed {
+    double window, start;
+} ev_placed;
+
+static void acc_add(ev_acc *a, const rg_metrics *m, ev_placed placed, double bone, double jitter,
                     const rg_motion *mo)
 {
     rg_motion_merge(&a->motion, mo);
     a->afd += m->afd;
-    a->afd_placed += placed;
+    a->afd_placed += placed.window;
+    a->afd_start_placed += placed.start;
     a->mpjpe += m->mpjpe;
     a->bone += bone;
     a->jitter += jitter;
@@ -146,7 +154,9 @@ static void score(ev_row *row, const rg_windows *test, const rg_skeleton *s, con
         rg_metrics_add(&m, test->T, s->n_joints, p, test->b + i * per);
         rg_motion_add(&mo, s, test->T, p, test->b + i * per, attn ? attn + i * T * T : NULL,
                       causal);
-        double placed = rg_afd_placed(test->T, s->n_joints, s->root, p, test->b + i * per);
+        ev_placed placed = {rg_afd_placed(test->T, s->n_joints, s->root, p, test->b + i * per),
+                            rg_afd_start_placed(test->T, s->n_joints, s->root, p,
+                                                test->b + i * per)};
         double bone = 1000 * rg_bone_error(s, test->T, p, ref);
         double jit = 1000 * rg_jitter(test->T, s->n_joints, p);
         acc_add(&row->acc[n_classes], &m, placed, bone, jit, &mo);
@@ -333,6 +343,10 @@ done:
 typedef double (*ev_get)(const ev_acc *);
 static double get_afd(const ev_acc *a) { return a->n ? a->afd / a->n : NAN; }
 static double get_afd_placed(const ev_acc *a) { return a->n ? a->afd_placed / a->n : NAN; }
+static double get_afd_start_placed(const ev_acc *a)
+{
+    return a->n ? a->afd_start_placed / a->n : NAN;
+}
 static double get_mpjpe(const ev_acc *a) { return a->n ? a->mpjpe / a->n : NAN; }
 static double get_bone(const ev_acc *a) { return a->n ? a->bone / a->n : NAN; }
 static double get_jitter(const ev_acc *a) { return a->n ? a->jitter / a->n : NAN; }
@@ -406,6 +420,8 @@ static void json_acc(FILE *f, const ev_acc *a)
     json_num(f, get_afd(a));
     fprintf(f, ", \"afd_placed_m\": ");
     json_num(f, get_afd_placed(a));
+    fprintf(f, ", \"afd_start_placed_m\": ");
+    json_num(f, get_afd_start_placed(a));
     fprintf(f, ", \"mpjpe_mm\": ");
     json_num(f, get_mpjpe(a));
     fprintf(f, ", \"bone_error_mm\": ");
@@ -567,6 +583,9 @@ int cmd_eval(int argc, char **argv)
     print_table(r, "AFD (m, lower is better)", get_afd, 1);
     print_table(r, "AFD with B's placement given (m; the window-mean root moved onto the truth's)",
                 get_afd_placed, 1);
+    print_table(r, "AFD with B's place at the first frame given (m; the first frame's root moved onto "
+                   "the truth's)",
+                get_afd_start_placed, 1);
     print_table(r, "MPJPE (mm)", get_mpjpe, 1);
     print_table(r, "bone-length error (mm, vs the training mean bone lengths)", get_bone, 0);
     print_table(r, "jitter (mm/frame^2, mean acceleration)", get_jitter, 0);
