@@ -79,8 +79,9 @@ static const opt opts[] = {
     {"--cors-origin", "REACTD_CORS_ORIGIN", "LIST", NULL, "off",
      "comma-separated origins allowed by CORS", T_STR,
      STR(cors_origin, sizeof ((cfg *)0)->cors_origin), 0},
-    {"--precision", "REACTD_PRECISION", "f32|bf16", "f32", NULL,
-     "weights of the per-step products: bf16 copies of the decoder's (docs/performance.md)",
+    {"--precision", "REACTD_PRECISION", "f32|bf16|int8", "f32", NULL,
+     "weights of the per-step products: bf16 or int8 (per-row scales) copies of the "
+     "decoder's (docs/performance.md)",
      T_PRECISION, offsetof(cfg, precision), 0, 0},
     {"--intra-threads", "REACTD_INTRA_THREADS", "1|2", "1", NULL,
      "threads per inference: 2 splits each sequence's steps over a helper thread per "

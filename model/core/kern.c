@@ -73,6 +73,20 @@ static void p_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y
     }
 }
 
+/* One chunk of x quantized, then each row's exact integer sum. */
+static void p_gemv_i8(int N, int K, const rg_q8 *W, int ldw, const float *s, const float *x,
+                      float *y)
+{
+    int8_t xq[RG_I8_CHUNK];
+    for (int k0 = 0; k0 < K; k0 += RG_I8_CHUNK) {
+        int kn = K - k0 < RG_I8_CHUNK ? K - k0 : RG_I8_CHUNK;
+        int32_t sum;
+        float sx = rg_i8_quantize_chunk(x + k0, kn, xq, &sum);
+        for (int n = 0; n < N; n++)
+            y[n] = rg_i8_apply(y[n], s[n], sx, rg_i8_dot_tail(0, W + (size_t)n * ldw + k0, xq, 0, kn));
+    }
+}
+
 /* ---- the packed small-M product (kern.h) ----------------------------- */
 
 void rg_pack(int N, int K, const rg_real *W, int ldw, rg_real *P)
@@ -180,7 +194,7 @@ void rg_xw_blas(int M, int n0, int n1, int K, const rg_real *X, int ldx, const r
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
                                      p_axpy,     p_dot_axpy,       p_score_backward,
                                      p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16,
-                                     rg_atb_blas, rg_xw_blas};
+                                     rg_atb_blas, rg_xw_blas, p_gemv_i8, "portable"};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

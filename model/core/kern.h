@@ -61,6 +61,84 @@ static inline float rg_bf16_dot_tail(float s, const rg_bf16 *w, const float *xr,
     return s;
 }
 
+/* ---- int8 weights (--precision int8, docs/performance.md step 9) -------
+ * A row n of W [N][K] is kept as q[n][k] = nearest(W[n][k] / s[n]) in
+ * [-127, 127] (ties to even) with one f32 scale s[n] = max_k |W[n][k]| / 127
+ * (0 for a zero row, every q 0), stored offset-binary: the byte q + 128, the
+ * unsigned operand vpdpbusd takes.  The GEMV quantizes x the same way, per
+ * chunk of RG_I8_CHUNK values with one scale sx = max |x| / 127, and sums
+ * the integer products q_w q_x exactly in int32: a chunk's sum is at most
+ * 1024 * 127 * 127 < 2^24 in magnitude, so its conversion to f32 is exact
+ * too.  Every variant quantizes x with the one function below and applies
+ * each chunk's sum with rg_i8_apply, so the variants give the same bits
+ * (their integer sums are exact in any order). */
+typedef uint8_t rg_q8;
+#define RG_I8_CHUNK 1024
+
+/* One int8 copy of a matrix [N][K]: q [N][K] offset binary, s [N] the rows'
+ * scales (rg_model_set_precision makes them). */
+typedef struct rg_i8_mat {
+    rg_q8 *q;
+    float *s;
+} rg_i8_mat;
+
+/* nearest(v) for |v| <= 2^22, ties to even, in f32 without libm: adding
+ * 1.5 * 2^23 leaves no fraction bits (the default rounding mode does the
+ * rounding), and without -ffast-math the compiler may not fold it away. */
+static inline int rg_i8_round(float v)
+{
+    float r = (v + 0x1.8p23f) - 0x1.8p23f;
+    return (int)r;
+}
+
+/* x's chunk of kn values as int8 xq[k] = nearest(x[k] / sx), sx = max|x| /
+ * 127 (returned; 0 when the chunk is all zero), and *sum = sum_k xq[k]
+ * (the offset's correction).  A NaN or infinity in the chunk gives xq all
+ * zero and sx NaN, so the outputs become NaN as f32's would. */
+static inline float rg_i8_quantize_chunk(const float *x, int kn, int8_t *xq, int32_t *sum)
+{
+    float amax = 0;
+    int bad = 0;
+    for (int k = 0; k < kn; k++) {
+        float a = x[k] < 0 ? -x[k] : x[k];
+        bad |= !(a <= 0x1.fffffep127f);
+        amax = a > amax ? a : amax;
+    }
+    int32_t s = 0;
+    if (bad || amax == 0) {
+        for (int k = 0; k < kn; k++)
+            xq[k] = 0;
+        *sum = 0;
+        return bad ? __builtin_nanf("") : 0.0f;
+    }
+    float inv = 127.0f / amax;
+    for (int k = 0; k < kn; k++) {
+        int q = rg_i8_round(x[k] * inv);
+        q = q > 127 ? 127 : q < -127 ? -127 : q;
+        xq[k] = (int8_t)q;
+        s += q;
+    }
+    *sum = s;
+    return amax / 127.0f;
+}
+
+/* y + s_row sx acc: one chunk's exact integer sum acc (already corrected
+ * for the offset) applied to an output, the same f32 operations in every
+ * variant. */
+static inline float rg_i8_apply(float y, float s_row, float sx, int32_t acc)
+{
+    return y + (s_row * sx) * (float)acc;
+}
+
+/* The integer sum of one row's chunk, one value at a time: the portable
+ * variant's, and the SIMD ones' k tails (from k0). */
+static inline int32_t rg_i8_dot_tail(int32_t acc, const rg_q8 *w, const int8_t *xq, int k0, int kn)
+{
+    for (int k = k0; k < kn; k++)
+        acc += ((int32_t)w[k] - 128) * xq[k];
+    return acc;
+}
+
 /* ---- the packed small-M product (docs/performance.md, "Packed small-M
  * GEMM") ----------------------------------------------------------------
  * Y[M][N] (+)= X[M][K] W[N][K]^T for the decoder's per-step products at
@@ -166,6 +244,17 @@ typedef struct rg_kern_ops {
      * loss larger than the per-batch copy it would save. */
     void (*xw)(int M, int n0, int n1, int K, const rg_real *X, int ldx, const rg_real *W,
                int ldw, int beta, rg_real *Y, int ldy);
+    /* y[n] += s[n] sx sum_k q_w[n][k] q_x[k] for n < N, chunk by chunk of
+     * RG_I8_CHUNK values of k (the int8 block above): W [N][ldw] rg_q8
+     * (offset binary), s [N] the rows' scales, x quantized by
+     * rg_i8_quantize_chunk.  The integer sums are exact, so every variant
+     * gives the same bits (tests/unit/test_int8.c). */
+    void (*gemv_i8)(int N, int K, const rg_q8 *W, int ldw, const float *s, const float *x,
+                    float *y);
+    /* how gemv_i8 multiplies: "avx512vnni" (vpdpbusd), "avx2" (the bytes
+     * widened to 16 bits, then vpmaddwd; also the AVX-512 table's without
+     * AVX512_VNNI) or "portable" */
+    const char *i8_isa;
 } rg_kern_ops;
 
 /* The table in use; the portable one until rg_kernels_init (react.h) runs.
@@ -192,6 +281,27 @@ static inline void rg_matmul_xwt_bf16(int M, int N, int K, const rg_real *X, int
             for (int n = 0; n < N; n++)
                 y[n] = 0;
         rg_kern->gemv_bf16(N, K, W, X + (size_t)r * ldx, y);
+    }
+#endif
+}
+
+/* Y[M][N] = (beta ? Y : 0) + X[M][K] W^T through the int8 GEMV, one row of
+ * X at a time: W [N][ldw] rg_q8 and s [N] as gemv_i8 takes them.  Only a
+ * model set to int8 calls it; empty in the double build, which refuses it. */
+static inline void rg_matmul_xwt_i8(int M, int N, int K, const rg_real *X, int ldx,
+                                    const rg_q8 *W, int ldw, const float *s, int beta,
+                                    rg_real *Y, int ldy)
+{
+#ifdef RG_DOUBLE
+    (void)M, (void)N, (void)K, (void)X, (void)ldx, (void)W, (void)ldw, (void)s, (void)beta,
+        (void)Y, (void)ldy;
+#else
+    for (int r = 0; r < M; r++) {
+        float *y = Y + (size_t)r * ldy;
+        if (!beta)
+            for (int n = 0; n < N; n++)
+                y[n] = 0;
+        rg_kern->gemv_i8(N, K, W, ldw, s, X + (size_t)r * ldx, y);
     }
 #endif
 }
@@ -235,6 +345,9 @@ const rg_kern_ops *rg_kern_avx512(void);
  * widening and FMA): what rg_kern_avx512() is there, for the tests to reach
  * on a CPU that has the extension.  NULL where the AVX-512 file is not built. */
 const rg_kern_ops *rg_kern_avx512_nobf16(void);
+/* The AVX-512 table as a CPU without AVX512_VNNI gets it (gemv_i8 by
+ * widening and vpmaddwd; gemv_bf16 as rg_kern_avx512's).  NULL likewise. */
+const rg_kern_ops *rg_kern_avx512_novnni(void);
 
 /* The variant named name ("portable", "avx2", "avx512", or "auto" for the
  * best the CPU has) as rg_kern: RG_EINVAL with a message for an unknown

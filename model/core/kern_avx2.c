@@ -7,6 +7,7 @@
 #include "mathx.h"
 
 #if defined(__AVX2__) && defined(__FMA__) && !defined(RG_DOUBLE)
+#include "kern_i8_avx2.h"
 
 static void a_sigmoid_v(float *x, int n)
 {
@@ -167,6 +168,13 @@ static void a_gemv_bf16(int N, int K, const rg_bf16 *W, const float *x, float *y
             y[n] += rg_bf16_dot_tail(r0, w0, xr, kv, kn);
         }
     }
+}
+
+/* The int8 GEMV: kern_i8_avx2.h's, shared with the AVX-512 table. */
+static void a_gemv_i8(int N, int K, const rg_q8 *W, int ldw, const float *s, const float *x,
+                      float *y)
+{
+    ai8_gemv(N, K, W, ldw, s, x, y);
 }
 
 /* ---- the packed small-M product (kern.h) ----------------------------- */
@@ -337,7 +345,7 @@ static void a_xwt_packed16(int M, int n0, int n1, int K, const float *X, int ldx
 static const rg_kern_ops avx2 = {"avx2",       a_sigmoid_v,  a_tanh_v,        a_att_score,
                                  a_axpy,       a_dot_axpy,   a_score_backward, a_gemv_bf16,
                                  "avx2",       a_xwt_packed, a_xwt_packed16, rg_atb_blas,
-                                 rg_xw_blas};
+                                 rg_xw_blas,   a_gemv_i8,    "avx2"};
 
 const rg_kern_ops *rg_kern_avx2(void) { return &avx2; }
 

@@ -11,6 +11,8 @@
 #if defined(__AVX512F__) && !defined(RG_DOUBLE)
 #include <immintrin.h>
 
+#include "kern_i8_avx2.h"
+
 static inline __m512 exp16(__m512 x)
 {
     x = _mm512_min_ps(_mm512_max_ps(x, _mm512_set1_ps(-87.0f)), _mm512_set1_ps(88.0f));
@@ -654,30 +656,110 @@ static void z_xw(int M, int n0, int n1, int K, const float *X, int ldx, const fl
     }
 }
 
-static const rg_kern_ops avx512 = {"avx512",    z_sigmoid_v, z_tanh_v,         z_att_score,
-                                   z_axpy,      z_dot_axpy,  z_score_backward, z_gemv_bf16,
-                                   "avx512f",   z_xwt_packed, zw_xwt_packed16, z_atb,
-                                   z_xw};
-static const rg_kern_ops avx512_bf16 = {"avx512",     z_sigmoid_v, z_tanh_v,         z_att_score,
-                                        z_axpy,       z_dot_axpy,  z_score_backward, zb_gemv_bf16,
-                                        "avx512bf16", z_xwt_packed, zd_xwt_packed16, z_atb,
-                                        z_xw};
+/* ---- the int8 GEMV (kern.h) ------------------------------------------ */
 
-/* The same table with vdpbf16ps where cpuid has AVX512_BF16 (and BW, for
- * the masked 16-bit loads): REACTD_KERNELS=avx512 names both. */
+/* Without AVX512_VNNI: the AVX2 form (kern_i8_avx2.h), which needs no
+ * AVX512BW for its 16-bit lanes. */
+static void z_gemv_i8(int N, int K, const rg_q8 *W, int ldw, const float *s, const float *x,
+                      float *y)
+{
+    ai8_gemv(N, K, W, ldw, s, x, y);
+}
+
+/* AVX512_VNNI: vpdpbusd multiplies 64 unsigned bytes (the weights, offset
+ * binary) by 64 signed ones (x quantized, zero-padded to a multiple of 64)
+ * and adds each group of four products into an int32 lane, exactly (a
+ * lane's chunk sum stays under 1024 * 255 * 127 < 2^25).  MR rows at a time,
+ * one chain each, x loaded once for all; the k tail a masked load (bytes
+ * past the row read as 0).  The offset's share 128 sum_k q_x[k] comes off
+ * each row's sum before rg_i8_apply. */
+#define Z_VNNI_TARGET __attribute__((target("avx512f,avx512bw,avx512vnni")))
+#define Z_VNNI_MR 8
+
+static inline Z_VNNI_TARGET __attribute__((always_inline)) void
+zv_rows(const int MR, int kn, const rg_q8 *w, int ldw, const int8_t *xq, int32_t corr,
+        const float *s, float sx, float *y)
+{
+    __m512i acc[Z_VNNI_MR];
+    for (int r = 0; r < MR; r++)
+        acc[r] = _mm512_setzero_si512();
+    int k = 0;
+    for (; k + 64 <= kn; k += 64) {
+        __m512i xv = _mm512_load_si512((const void *)(xq + k));
+        for (int r = 0; r < MR; r++)
+            acc[r] = _mm512_dpbusd_epi32(acc[r], _mm512_loadu_si512((const void *)(w + (size_t)r * ldw + k)), xv);
+    }
+    if (k < kn) {
+        __mmask64 m = ~0ull >> (64 - (kn - k)); /* kn - k in [1, 63] */
+        __m512i xv = _mm512_load_si512((const void *)(xq + k));
+        for (int r = 0; r < MR; r++)
+            acc[r] = _mm512_dpbusd_epi32(acc[r], _mm512_maskz_loadu_epi8(m, w + (size_t)r * ldw + k), xv);
+    }
+    for (int r = 0; r < MR; r++)
+        y[r] = rg_i8_apply(y[r], s[r], sx, _mm512_reduce_add_epi32(acc[r]) - corr);
+}
+
+static Z_VNNI_TARGET void zv_gemv_i8(int N, int K, const rg_q8 *W, int ldw, const float *s,
+                                     const float *x, float *y)
+{
+    int8_t xq[RG_I8_CHUNK + 64] __attribute__((aligned(64)));
+    for (int k0 = 0; k0 < K; k0 += RG_I8_CHUNK) {
+        int kn = K - k0 < RG_I8_CHUNK ? K - k0 : RG_I8_CHUNK;
+        int32_t sum;
+        float sx = rg_i8_quantize_chunk(x + k0, kn, xq, &sum);
+        for (int k = kn; k < ((kn + 63) & ~63); k++)
+            xq[k] = 0;
+        int32_t corr = 128 * sum;
+        const rg_q8 *w = W + k0;
+        int n = 0;
+        for (; n + Z_VNNI_MR <= N; n += Z_VNNI_MR)
+            zv_rows(Z_VNNI_MR, kn, w + (size_t)n * ldw, ldw, xq, corr, s + n, sx, y + n);
+        for (; n + 4 <= N; n += 4)
+            zv_rows(4, kn, w + (size_t)n * ldw, ldw, xq, corr, s + n, sx, y + n);
+        for (; n < N; n++)
+            zv_rows(1, kn, w + (size_t)n * ldw, ldw, xq, corr, s + n, sx, y + n);
+    }
+}
+
+/* The four AVX-512 tables: with or without vdpbf16ps (bf16) and vpdpbusd
+ * (int8); REACTD_KERNELS=avx512 names them all. */
+#define Z_TABLE(name, gemv16, isa16, packed16, gemv8, isa8)                                      \
+    static const rg_kern_ops name = {"avx512",  z_sigmoid_v,  z_tanh_v, z_att_score,            \
+                                     z_axpy,    z_dot_axpy,   z_score_backward, gemv16,         \
+                                     isa16,     z_xwt_packed, packed16, z_atb,                  \
+                                     z_xw,      gemv8,        isa8}
+Z_TABLE(avx512, z_gemv_bf16, "avx512f", zw_xwt_packed16, z_gemv_i8, "avx2");
+Z_TABLE(avx512_bf16, zb_gemv_bf16, "avx512bf16", zd_xwt_packed16, z_gemv_i8, "avx2");
+Z_TABLE(avx512_vnni, z_gemv_bf16, "avx512f", zw_xwt_packed16, zv_gemv_i8, "avx512vnni");
+Z_TABLE(avx512_both, zb_gemv_bf16, "avx512bf16", zd_xwt_packed16, zv_gemv_i8, "avx512vnni");
+
+/* vdpbf16ps where cpuid has AVX512_BF16, vpdpbusd where it has
+ * AVX512_VNNI (each with BW, for the masked 8- and 16-bit loads). */
 const rg_kern_ops *rg_kern_avx512(void)
 {
     __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx512bf16") && __builtin_cpu_supports("avx512bw"))
-        return &avx512_bf16;
-    return &avx512;
+    int bw = __builtin_cpu_supports("avx512bw");
+    int bf16 = bw && __builtin_cpu_supports("avx512bf16");
+    int vnni = bw && __builtin_cpu_supports("avx512vnni");
+    return bf16 ? (vnni ? &avx512_both : &avx512_bf16) : (vnni ? &avx512_vnni : &avx512);
 }
 
-const rg_kern_ops *rg_kern_avx512_nobf16(void) { return &avx512; }
+const rg_kern_ops *rg_kern_avx512_nobf16(void)
+{
+    const rg_kern_ops *t = rg_kern_avx512();
+    return t->gemv_i8 == zv_gemv_i8 ? &avx512_vnni : &avx512;
+}
+
+const rg_kern_ops *rg_kern_avx512_novnni(void)
+{
+    const rg_kern_ops *t = rg_kern_avx512();
+    return t->gemv_bf16 == zb_gemv_bf16 ? &avx512_bf16 : &avx512;
+}
 
 #else
 
 const rg_kern_ops *rg_kern_avx512(void) { return NULL; }
 const rg_kern_ops *rg_kern_avx512_nobf16(void) { return NULL; }
+const rg_kern_ops *rg_kern_avx512_novnni(void) { return NULL; }
 
 #endif

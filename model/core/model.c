@@ -4,6 +4,7 @@
 #include "names.h"
 #include "rng.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -141,11 +142,15 @@ void rg_model_free(rg_model *m)
     if (!m)
         return;
     free(m->bf16_buf);
+    free(m->i8_buf);
     free(m->buf);
     free(m);
 }
 
-const char *rg_precision_name(rg_precision p) { return p == RG_PRECISION_BF16 ? "bf16" : "f32"; }
+const char *rg_precision_name(rg_precision p)
+{
+    return p == RG_PRECISION_BF16 ? "bf16" : p == RG_PRECISION_INT8 ? "int8" : "f32";
+}
 
 rg_status rg_precision_parse(const char *name, rg_precision *p, char *err, size_t errlen)
 {
@@ -153,8 +158,10 @@ rg_status rg_precision_parse(const char *name, rg_precision *p, char *err, size_
         *p = RG_PRECISION_F32;
     else if (name && strcmp(name, "bf16") == 0)
         *p = RG_PRECISION_BF16;
+    else if (name && strcmp(name, "int8") == 0)
+        *p = RG_PRECISION_INT8;
     else
-        return rg_fail(err, errlen, "unknown precision \"%.40s\", expected f32 or bf16",
+        return rg_fail(err, errlen, "unknown precision \"%.40s\", expected f32, bf16 or int8",
                        name ? name : "");
     return RG_OK;
 }
@@ -171,19 +178,90 @@ static rg_bf16 *bf16_copy(rg_bf16 **dst, const rg_real *src, size_t n)
     return out;
 }
 
+#ifndef RG_DOUBLE
+/* Row by row, N rows of K values at src into an int8 copy (kern.h): s[n] =
+ * max |row| / 127 and q = nearest(w / s[n]) (ties to even, in double, so
+ * that w = +-max is exactly +-127), stored as q + 128; a zero row has s 0
+ * and every q 0.  RG_EINVAL, naming the matrix and row, for a NaN or an
+ * infinity, which one scale cannot represent. */
+static rg_status i8_quantize(const rg_real *src, int N, int K, rg_i8_mat *dst, const char *what,
+                             char *err, size_t errlen)
+{
+    for (int n = 0; n < N; n++) {
+        const rg_real *w = src + (size_t)n * K;
+        rg_q8 *q = dst->q + (size_t)n * K;
+        double amax = 0;
+        for (int k = 0; k < K; k++) {
+            double a = fabs((double)w[k]);
+            if (!(a <= DBL_MAX))
+                return rg_fail(err, errlen, "int8 weights: %s row %d has a non-finite value",
+                               what, n);
+            amax = a > amax ? a : amax;
+        }
+        dst->s[n] = (float)(amax / 127);
+        for (int k = 0; k < K; k++) {
+            double v = amax > 0 ? nearbyint((double)w[k] * 127 / amax) : 0;
+            v = v > 127 ? 127 : v < -127 ? -127 : v;
+            q[k] = (rg_q8)((int)v + 128);
+        }
+    }
+    return RG_OK;
+}
+
+/* The four int8 copies in one allocation (values, then scales). */
+static rg_status set_int8(rg_model *m, char *err, size_t errlen)
+{
+    const rg_dims *d = &m->lay.d;
+    const int G = 4 * d->hd, U = d->D + d->E;
+    struct { const rg_real *w; int N, K; rg_i8_mat *o; const char *what; } mats[4] = {
+        {m->w.dec.w_hh, G, d->hd, &m->i8.dec_whh, "decoder W_hh"},
+        {m->w.att_wd, d->ha, d->hd, &m->i8.att_wd, "attention W_d"},
+        {m->w.dec.w_ih, G, U, &m->i8.dec_wih, "decoder W_ih"},
+        {m->w.att_wh, d->ha, d->E, &m->i8.att_wh, "attention W_h"}};
+    size_t nq = 0, ns = 0;
+    for (int i = 0; i < 4; i++)
+        nq += (size_t)mats[i].N * mats[i].K, ns += (size_t)mats[i].N;
+    nq = (nq + 15) & ~(size_t)15; /* the scales after the values, aligned */
+    unsigned char *buf = m->i8_buf = malloc(nq + ns * sizeof(float));
+    if (!buf)
+        return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the int8 weights");
+    float *s = (float *)(void *)(buf + nq);
+    for (int i = 0; i < 4; i++) {
+        mats[i].o->q = buf, mats[i].o->s = s;
+        buf += (size_t)mats[i].N * mats[i].K, s += mats[i].N;
+        rg_status rc = i8_quantize(mats[i].w, mats[i].N, mats[i].K, mats[i].o, mats[i].what, err,
+                                   errlen);
+        if (rc < 0) {
+            free(m->i8_buf);
+            m->i8_buf = NULL;
+            memset(&m->i8, 0, sizeof m->i8);
+            return rc;
+        }
+    }
+    m->precision = RG_PRECISION_INT8;
+    return RG_OK;
+}
+#endif
+
 rg_status rg_model_set_precision(rg_model *m, rg_precision p, char *err, size_t errlen)
 {
-    if (p != RG_PRECISION_F32 && p != RG_PRECISION_BF16)
+    if (p != RG_PRECISION_F32 && p != RG_PRECISION_BF16 && p != RG_PRECISION_INT8)
         return rg_fail(err, errlen, "unknown precision %d", (int)p);
     free(m->bf16_buf);
     m->bf16_buf = NULL;
     memset(&m->bf16, 0, sizeof m->bf16);
+    free(m->i8_buf);
+    m->i8_buf = NULL;
+    memset(&m->i8, 0, sizeof m->i8);
     m->precision = RG_PRECISION_F32;
     if (p == RG_PRECISION_F32)
         return RG_OK;
 #ifdef RG_DOUBLE
-    return rg_fail(err, errlen, "bf16 weights need the float build (this one is double)");
+    return rg_fail(err, errlen, "%s weights need the float build (this one is double)",
+                   rg_precision_name(p));
 #else
+    if (p == RG_PRECISION_INT8)
+        return set_int8(m, err, errlen);
     const rg_dims *d = &m->lay.d;
     size_t G = 4 * (size_t)d->hd, whh = G * d->hd, wd = (size_t)d->ha * d->hd;
     size_t wih = G * (size_t)(d->D + d->E), wh = (size_t)d->ha * d->E;

@@ -31,6 +31,12 @@ typedef struct rg_bf16_weights {
     rg_bf16 *dec_whh_p, *att_wd_p, *dec_wih_p;
 } rg_bf16_weights;
 
+/* The int8 copies of --precision int8: the same matrices as the bf16 ones,
+ * no packed forms (a batch runs the same GEMV per row). */
+typedef struct rg_i8_weights {
+    rg_i8_mat dec_whh, att_wd, dec_wih, att_wh;
+} rg_i8_weights;
+
 struct rg_model {
     rg_skeleton skel;
     rg_config cfg;
@@ -42,6 +48,8 @@ struct rg_model {
     rg_precision precision;               /* RG_PRECISION_F32 unless set */
     rg_bf16 *bf16_buf;                    /* the copies' one allocation */
     rg_bf16_weights bf16;
+    void *i8_buf;                         /* the int8 copies' one allocation */
+    rg_i8_weights i8;
 };
 
 /* An empty model with the layout for s and c and a zeroed buffer; NULL

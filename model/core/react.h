@@ -221,11 +221,22 @@ RG_API void rg_model_free(rg_model *m);
  * weights in the model (rg_model_save writes f32).  Set it after loading
  * and before the model is shared between threads: it allocates the copies
  * (RG_ENOMEM), and RG_EINVAL in the double build.  RG_PRECISION_F32 frees
- * them; results are then bit for bit those of a model never set. */
-typedef enum rg_precision { RG_PRECISION_F32 = 0, RG_PRECISION_BF16 = 1 } rg_precision;
+ * them; results are then bit for bit those of a model never set.
+ * RG_PRECISION_INT8 (docs/performance.md, "Step 9") keeps int8 copies of the
+ * same W_hh, W_d, W_ih and W_h with one f32 scale per row (symmetric,
+ * max |row| / 127, round to nearest); each product quantizes its input
+ * vector to int8 with one scale per vector and sums the integer products
+ * exactly; every batch size runs the same per-row GEMV (batches of more
+ * than 4 keep W_ih in f32).  RG_EINVAL when a weight of those matrices is
+ * not finite. */
+typedef enum rg_precision {
+    RG_PRECISION_F32 = 0,
+    RG_PRECISION_BF16 = 1,
+    RG_PRECISION_INT8 = 2
+} rg_precision;
 RG_API rg_status rg_model_set_precision(rg_model *m, rg_precision p, char *err, size_t errlen);
 RG_API rg_precision rg_model_precision(const rg_model *m);
-/* "f32", "bf16"; and back: RG_EINVAL, with a message, for another name. */
+/* "f32", "bf16", "int8"; and back: RG_EINVAL, with a message, for another name. */
 RG_API const char *rg_precision_name(rg_precision p);
 RG_API rg_status rg_precision_parse(const char *name, rg_precision *p, char *err, size_t errlen);
 RG_API const rg_skeleton *rg_model_skeleton(const rg_model *m);

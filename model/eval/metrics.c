@@ -98,6 +98,7 @@ int rg_generate_windows_sampled(const rg_model *m, const rg_windows *w, int caus
     gen_acts_bind(&a, d, BMAX, T, mem);
     /* reactgan eval --precision bf16: the model's copies, as rg_react reads them */
     a.bf16 = m->precision == RG_PRECISION_BF16 ? &m->bf16 : NULL;
+    a.i8 = m->precision == RG_PRECISION_INT8 ? &m->i8 : NULL;
     rg_real *xa = mem + na, *x0 = xa + (size_t)BMAX * T * D, *z = x0 + (size_t)BMAX * D;
     for (int first = 0; first < w->n; first += BMAX) {
         int B = w->n - first < BMAX ? w->n - first : BMAX;

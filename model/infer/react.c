@@ -266,6 +266,7 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
     for (int i = 0; d->nz && i < n; i++)
         rg_noise_from_seed(seeds ? seeds[i] : 0, d->nz, ws->z + (size_t)i * d->nz);
     ws->g.bf16 = m->precision == RG_PRECISION_BF16 ? &m->bf16 : NULL;
+    ws->g.i8 = m->precision == RG_PRECISION_INT8 ? &m->i8 : NULL;
     ws->g.par = ws->par;
     gen_forward(w, d, &ws->g, n, T, ws->xa, seeded ? ws->x0 : NULL, d->nz ? ws->z : NULL, causal);
     if (want & RG_WANT_CLASSES)

@@ -167,6 +167,9 @@ static void stream_encode(rg_stream *st, const rg_real *x)
     if (st->m->precision == RG_PRECISION_BF16)
         rg_matmul_xwt_bf16(1, d->ha, E, st->henc + (size_t)t * E, E, st->m->bf16.att_wh, 1,
                            st->keys + (size_t)t * d->ha, d->ha);
+    else if (st->m->precision == RG_PRECISION_INT8)
+        rg_matmul_xwt_i8(1, d->ha, E, st->henc + (size_t)t * E, E, st->m->i8.att_wh.q, E,
+                         st->m->i8.att_wh.s, 1, st->keys + (size_t)t * d->ha, d->ha);
     else
         rg_matmul_xwt(1, d->ha, E, st->henc + (size_t)t * E, E, w->att_wh, 1,
                       st->keys + (size_t)t * d->ha, d->ha);
@@ -180,8 +183,11 @@ static void stream_decode(rg_stream *st)
     int t = st->t, D = d->D, U = D + d->E, Hd = d->hd, cur = t & 1;
     const rg_real *h_prev = t ? st->dec_h[!cur] : NULL;
     const rg_bf16_weights *lp = st->m->precision == RG_PRECISION_BF16 ? &st->m->bf16 : NULL;
+    const rg_i8_weights *l8 = st->m->precision == RG_PRECISION_INT8 ? &st->m->i8 : NULL;
     if (h_prev && lp)
         rg_matmul_xwt_bf16(1, d->ha, Hd, h_prev, Hd, lp->att_wd, 0, st->q, d->ha);
+    else if (h_prev && l8)
+        rg_matmul_xwt_i8(1, d->ha, Hd, h_prev, Hd, l8->att_wd.q, Hd, l8->att_wd.s, 0, st->q, d->ha);
     else if (h_prev)
         rg_matmul_xwt(1, d->ha, Hd, h_prev, Hd, w->att_wd, 0, st->q, d->ha);
     else
@@ -192,6 +198,14 @@ static void stream_decode(rg_stream *st)
     if (lp) {
         memcpy(st->z, w->dec.b, (size_t)4 * Hd * sizeof *st->z);
         rg_matmul_xwt_bf16(1, 4 * Hd, U, st->u, U, lp->dec_wih, 1, st->z, 4 * Hd);
+    } else if (l8) {
+        /* the pose x̂_{t-1} and the context r_t quantized apart: their
+         * ranges differ (standardized poses against r in [-1, 1]), and one
+         * scale for both would spend the context's few levels on the pose */
+        memcpy(st->z, w->dec.b, (size_t)4 * Hd * sizeof *st->z);
+        rg_matmul_xwt_i8(1, 4 * Hd, D, st->u, U, l8->dec_wih.q, U, l8->dec_wih.s, 1, st->z, 4 * Hd);
+        rg_matmul_xwt_i8(1, 4 * Hd, U - D, st->u + D, U, l8->dec_wih.q + D, U, l8->dec_wih.s, 1,
+                         st->z, 4 * Hd);
     } else {
         lstm_input_forward(&w->dec, U, Hd, 1, st->u, U, st->z);
     }
@@ -200,6 +214,9 @@ static void stream_decode(rg_stream *st)
     if (lp)
         lstm_step_forward_bf16(lp->dec_whh, Hd, 1, st->z, h_prev, Hd, t ? st->dec_c[!cur] : NULL,
                                st->dec_c[cur], st->dec_h[cur], Hd);
+    else if (l8)
+        lstm_step_forward_i8(&l8->dec_whh, Hd, 1, st->z, h_prev, Hd, t ? st->dec_c[!cur] : NULL,
+                             st->dec_c[cur], st->dec_h[cur], Hd);
     else
         lstm_step_forward(&w->dec, Hd, 1, st->z, h_prev, Hd, t ? st->dec_c[!cur] : NULL,
                           st->dec_c[cur], st->dec_h[cur], Hd);

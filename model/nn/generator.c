@@ -140,11 +140,13 @@ static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_a
  * whoever is ahead. */
 /* One per-step weight matrix [N][K] in the forms a step may read it: w32
  * as stored (BLAS), p32 packed (rg_pack), p16 packed bf16 (rg_pack16; both
- * only for B > RG_GEMV_MAX_ROWS), w16 plain bf16 (the GEMV).  The first of
- * p16, p32, w16 that is set is used, else w32. */
+ * only for B > RG_GEMV_MAX_ROWS), w16 plain bf16 (the GEMV), w8 int8 (the
+ * int8 GEMV, at every B).  The first of w8, p16, p32, w16 that is set is
+ * used, else w32. */
 typedef struct dec_w {
     const rg_real *w32, *p32;
     const rg_bf16 *w16, *p16;
+    const rg_i8_mat *w8;
 } dec_w;
 
 /* Y[B][N] (+)= X W^T over output columns [n0, n1) of W (Y from column 0). */
@@ -154,6 +156,11 @@ static void dec_xwt(const dec_w *w, int B, int n0, int n1, int K, const rg_real 
     if (n1 <= n0)
         return;
 #ifndef RG_DOUBLE
+    if (w->w8) {
+        rg_matmul_xwt_i8(B, n1 - n0, K, x, ldx, w->w8->q + (size_t)n0 * K, K, w->w8->s + n0, beta,
+                         y + n0, ldy);
+        return;
+    }
     if (w->p16) {
         rg_kern->xwt_packed16(B, n0, n1, K, x, ldx, w->p16, beta, y, ldy);
         return;
@@ -230,7 +237,7 @@ static void split_xwt(rg_par *par, const dec_w *w, int B, int N, int K, const rg
  * columns around it (kern.h). */
 static int dec_split(const gen_acts *a, int B)
 {
-    return a->par && (a->bf16 || B <= RG_GEMV_MAX_ROWS || a->pk_whh);
+    return a->par && (a->bf16 || a->i8 || B <= RG_GEMV_MAX_ROWS || a->pk_whh);
 }
 
 /* The per-step weights of this forward pass.  For a batch of more than
@@ -250,21 +257,27 @@ static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a
 {
     const int G = 4 * d->hd, U = d->D + d->E;
     const rg_bf16_weights *b = a->bf16;
-    *o = (dec_ws){.whh = {w->dec.w_hh, NULL, b ? b->dec_whh : NULL, b ? b->dec_whh_p : NULL},
-                  .wih = {w->dec.w_ih, NULL, NULL, b ? b->dec_wih_p : NULL},
-                  .wd = {w->att_wd, NULL, b ? b->att_wd : NULL, b ? b->att_wd_p : NULL},
-                  .out = {w->out_w, NULL, NULL, NULL}};
+    const rg_i8_weights *q = a->i8;
+    *o = (dec_ws){.whh = {w->dec.w_hh, NULL, b ? b->dec_whh : NULL, b ? b->dec_whh_p : NULL,
+                          q ? &q->dec_whh : NULL},
+                  .wih = {w->dec.w_ih, NULL, NULL, b ? b->dec_wih_p : NULL, NULL},
+                  .wd = {w->att_wd, NULL, b ? b->att_wd : NULL, b ? b->att_wd_p : NULL,
+                         q ? &q->att_wd : NULL},
+                  .out = {w->out_w, NULL, NULL, NULL, NULL}};
     if (B <= RG_GEMV_MAX_ROWS) { /* the GEMV: one sequence's results as before */
         o->whh.p16 = o->wd.p16 = o->wih.p16 = NULL;
         return;
     }
     if (!a->pk_whh)
         return;
-    if (!b) {
+    if (!b && !q) {
         rg_pack(G, d->hd, w->dec.w_hh, d->hd, a->pk_whh);
         rg_pack(d->ha, d->hd, w->att_wd, d->hd, a->pk_wd);
+        o->whh.p32 = a->pk_whh, o->wd.p32 = a->pk_wd;
+    }
+    if (!b) { /* int8 keeps a batch's W_ih in f32, packed as f32's */
         rg_pack(G, U, w->dec.w_ih, U, a->pk_wih);
-        o->whh.p32 = a->pk_whh, o->wd.p32 = a->pk_wd, o->wih.p32 = a->pk_wih;
+        o->wih.p32 = a->pk_wih;
     }
     rg_pack(d->D, d->hd, w->out_w, d->hd, a->pk_out); /* f32 at both precisions */
     o->out.p32 = a->pk_out;

@@ -56,6 +56,14 @@ void lstm_step_forward_bf16(const rg_bf16 *w_hh, int H, int B, rg_real *z, const
     lstm_cell_forward(H, B, z, c_prev, c, h, ldh);
 }
 
+void lstm_step_forward_i8(const rg_i8_mat *w_hh, int H, int B, rg_real *z, const rg_real *h_prev,
+                          int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh)
+{
+    if (h_prev)
+        rg_matmul_xwt_i8(B, 4 * H, H, h_prev, ldh_prev, w_hh->q, H, w_hh->s, 1, z, 4 * H);
+    lstm_cell_forward(H, B, z, c_prev, c, h, ldh);
+}
+
 void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg_real *gates,
                         const rg_real *c_prev, const rg_real *c, const rg_real *h_prev,
                         int ldh_prev, const rg_real *dh, int ldh, rg_real *dc, rg_real *dz,

@@ -20,6 +20,10 @@ void lstm_step_forward(const rg_lstm_w *w, int H, int B, rg_real *z, const rg_re
  * (inference at --precision bf16, kern.h's bf16 GEMV). */
 void lstm_step_forward_bf16(const rg_bf16 *w_hh, int H, int B, rg_real *z, const rg_real *h_prev,
                             int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh);
+/* The same with the recurrent product from int8 copy w_hh (--precision
+ * int8, kern.h's int8 GEMV). */
+void lstm_step_forward_i8(const rg_i8_mat *w_hh, int H, int B, rg_real *z, const rg_real *h_prev,
+                          int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh);
 
 /* Backward of lstm_step_forward.  dh [B][H] (stride ldh) and dc [B][H] are
  * the gradients reaching h and c of this step; dc is overwritten with the

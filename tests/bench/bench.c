@@ -1,7 +1,7 @@
 /* bench.c -- `make bench`: the figures of issue #9 for libreact, one JSON
  * line each on stdout.
  *
- *   build/bench/bench [--figures LIST] [--model FILE] [--data DIR] [--precision f32|bf16]
+ *   build/bench/bench [--figures LIST] [--model FILE] [--data DIR] [--precision f32|bf16|int8]
  *                     [--save-model FILE] [--threads N] [--seconds S] [--intra-threads 1|2]
  *                     [--batch-sizes B,B,...]
  *
@@ -481,6 +481,7 @@ static double batch_rate(const rg_model *m, int nt, int B, double *per_round_sec
         gen_acts_bind(&jobs[i].a, d, B, T_FRAMES, jobs[i].mem);
         /* --precision bf16: the model's copies, as rg_react reads them */
         jobs[i].a.bf16 = m->precision == RG_PRECISION_BF16 ? &m->bf16 : NULL;
+        jobs[i].a.i8 = m->precision == RG_PRECISION_INT8 ? &m->i8 : NULL;
         jobs[i].xa = jobs[i].mem + na;
         for (size_t k = 0; k < nx; k++)
             jobs[i].xa[k] = (rg_real)(2 * rg_rng_uniform(&rng) - 1);
@@ -983,7 +984,7 @@ int main(int argc, char **argv)
                     "usage: bench [--figures peak,flops,offline,stream,batch,threads,train,gemv,"
                     "pack,wgrad,windows] "
                     "[--model FILE] [--data DIR] [--save-model FILE] [--threads N] [--seconds S] "
-                    "[--train-batches N] [--precision f32|bf16] [--intra-threads 1|2] "
+                    "[--train-batches N] [--precision f32|bf16|int8] [--intra-threads 1|2] "
                     "[--batch-sizes B,B,...]\n");
             return 2;
         }

@@ -235,7 +235,7 @@ static void test_names(void)
     CHECK(rg_precision_parse("bf16", &p, err, sizeof err) == RG_OK && p == RG_PRECISION_BF16,
           "bf16");
     CHECK(rg_precision_parse("fp8", &p, err, sizeof err) == RG_EINVAL, "fp8 accepted");
-    CHECK(strstr(err, "unknown precision \"fp8\", expected f32 or bf16") != NULL, "%s", err);
+    CHECK(strstr(err, "unknown precision \"fp8\", expected f32, bf16 or int8") != NULL, "%s", err);
     CHECK(rg_precision_parse(NULL, &p, err, sizeof err) == RG_EINVAL, "NULL accepted");
     CHECK(strcmp(rg_precision_name(RG_PRECISION_F32), "f32") == 0 &&
               strcmp(rg_precision_name(RG_PRECISION_BF16), "bf16") == 0,

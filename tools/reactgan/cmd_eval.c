@@ -523,8 +523,8 @@ int cmd_eval(int argc, char **argv)
         {"--classifier", NULL, "PATH", NULL,
          "recognition classifier per fold ({k}), from reactgan classifier train", NULL},
         {"--causal", NULL, NULL, NULL, "run every model with causal attention", NULL},
-        {"--precision", NULL, "f32|bf16", "f32", "the generators' step products from bf16 "
-         "weights (as reactgan infer --precision)", NULL},
+        {"--precision", NULL, "f32|bf16|int8", "f32", "the generators' step products from bf16 "
+         "or int8 weights (as reactgan infer --precision)", NULL},
         {"--json", NULL, "FILE", NULL, "also write the results as JSON", NULL},
         {0},
     };

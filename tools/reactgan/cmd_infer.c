@@ -31,8 +31,8 @@ int cmd_infer(int argc, char **argv)
          "models: the first frame of this BVH", NULL},
         {"--stretch", NULL, NULL, NULL, "a BVH output keeps the reaction's bone lengths exactly "
          "(position channels on every joint)", NULL},
-        {"--precision", NULL, "f32|bf16", "f32", "weights of the step products: bf16 copies of "
-         "the decoder's W_hh and W_d (docs/performance.md)", NULL},
+        {"--precision", NULL, "f32|bf16|int8", "f32", "weights of the step products: bf16 or "
+         "int8 (per-row scales) copies of the decoder's W_hh and W_d (docs/performance.md)", NULL},
         {"--intra-threads", NULL, "1|2", "1", "threads for the sequence: 2 splits its steps "
          "over a helper thread (the same answer; docs/performance.md, step 4)", NULL},
         {0},
