@@ -4,7 +4,7 @@
  * rows and every sum keeps its order.
  *
  * - rg_react and rg_react_batch at 1 and 2 threads, memcmp of the reaction,
- *   the attention and the class probabilities: f32 and bf16, zero-start
+ *   the attention and the class probabilities: f32, bf16 and int8, zero-start
  *   offline and seeded causal models, a noise model, B = 1, 3 (GEMV rows)
  *   and 6 (the packed small-M kernel, f32 and bf16, split by columns at
  *   multiples of 4 that are no multiple of its 16-column panels), at the
@@ -203,6 +203,15 @@ static void test_bf16_bit_identical(void)
 #endif
 }
 
+static void test_int8_bit_identical(void)
+{
+#ifdef RG_DOUBLE
+    test_cur_skipped++; /* the double build has no int8 */
+#else
+    each_variant(RG_PRECISION_INT8);
+#endif
+}
+
 static void test_setter(void)
 {
     char err[256] = "";
@@ -279,6 +288,7 @@ int main(void)
     RUN(test_setter);
     RUN(test_f32_bit_identical);
     RUN(test_bf16_bit_identical);
+    RUN(test_int8_bit_identical);
     RUN(test_idle_helper_blocks);
     TEST_END();
 }
