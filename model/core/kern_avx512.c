@@ -669,34 +669,104 @@ static void z_gemv_i8(int N, int K, const rg_q8 *W, int ldw, const float *s, con
 /* AVX512_VNNI: vpdpbusd multiplies 64 unsigned bytes (the weights, offset
  * binary) by 64 signed ones (x quantized, zero-padded to a multiple of 64)
  * and adds each group of four products into an int32 lane, exactly (a
- * lane's chunk sum stays under 1024 * 255 * 127 < 2^25).  MR rows at a time,
- * one chain each, x loaded once for all; the k tail a masked load (bytes
- * past the row read as 0).  The offset's share 128 sum_k q_x[k] comes off
- * each row's sum before rg_i8_apply. */
+ * lane's chunk sum stays under 1024 * 255 * 127 < 2^25).  16 rows at a
+ * time, one chain each, x loaded once for all; the k tail a masked load
+ * (bytes past the row read as 0).  The 16 chains are then reduced into one
+ * vector of the 16 rows' sums by a transposing tree (45 instructions, where
+ * a reduce_add per row took about 150), and the offset's share 128 sum_k
+ * q_x[k] comes off, and rg_i8_apply's f32 operations run 16 rows wide: the
+ * same IEEE operations in the same order, so the same bits.  (With a
+ * reduce_add per row this kernel timed 6.2 us on 1200 x 300 against the
+ * bf16 one's 5.4.) */
 #define Z_VNNI_TARGET __attribute__((target("avx512f,avx512bw,avx512vnni")))
-#define Z_VNNI_MR 8
+#define Z_VNNI_MR 16
 
+/* The 16 row sums of acc[0..15] as one vector, lane r row r's. */
+static inline Z_VNNI_TARGET __attribute__((always_inline)) __m512i zv_reduce16(const __m512i *a)
+{
+    __m512i t[8], u[4];
+#pragma GCC unroll 8
+    for (int i = 0; i < 8; i++) /* per 128-bit lane: a0+a2, b0+b2, a1+a3, b1+b3 */
+        t[i] = _mm512_add_epi32(_mm512_unpacklo_epi32(a[2 * i], a[2 * i + 1]),
+                                _mm512_unpackhi_epi32(a[2 * i], a[2 * i + 1]));
+#pragma GCC unroll 4
+    for (int i = 0; i < 4; i++) /* per 128-bit lane: rows 4i .. 4i+3, partial */
+        u[i] = _mm512_add_epi32(_mm512_unpacklo_epi64(t[2 * i], t[2 * i + 1]),
+                                _mm512_unpackhi_epi64(t[2 * i], t[2 * i + 1]));
+    __m512i w01 = _mm512_add_epi32(_mm512_shuffle_i32x4(u[0], u[1], 0x88),
+                                   _mm512_shuffle_i32x4(u[0], u[1], 0xdd));
+    __m512i w23 = _mm512_add_epi32(_mm512_shuffle_i32x4(u[2], u[3], 0x88),
+                                   _mm512_shuffle_i32x4(u[2], u[3], 0xdd));
+    return _mm512_add_epi32(_mm512_shuffle_i32x4(w01, w23, 0x88),
+                            _mm512_shuffle_i32x4(w01, w23, 0xdd));
+}
+
+/* MR <= 16 rows from w (row stride ldw): y[r] = rg_i8_apply(y[r], s[r], sx,
+ * sum_r - corr) for r < MR. */
 static inline Z_VNNI_TARGET __attribute__((always_inline)) void
 zv_rows(const int MR, int kn, const rg_q8 *w, int ldw, const int8_t *xq, int32_t corr,
         const float *s, float sx, float *y)
 {
     __m512i acc[Z_VNNI_MR];
-    for (int r = 0; r < MR; r++)
+#pragma GCC unroll 16
+    for (int r = 0; r < Z_VNNI_MR; r++)
         acc[r] = _mm512_setzero_si512();
     int k = 0;
     for (; k + 64 <= kn; k += 64) {
         __m512i xv = _mm512_load_si512((const void *)(xq + k));
+#pragma GCC unroll 16
         for (int r = 0; r < MR; r++)
-            acc[r] = _mm512_dpbusd_epi32(acc[r], _mm512_loadu_si512((const void *)(w + (size_t)r * ldw + k)), xv);
+            acc[r] = _mm512_dpbusd_epi32(
+                acc[r], _mm512_loadu_si512((const void *)(w + (size_t)r * ldw + k)), xv);
     }
     if (k < kn) {
         __mmask64 m = ~0ull >> (64 - (kn - k)); /* kn - k in [1, 63] */
         __m512i xv = _mm512_load_si512((const void *)(xq + k));
+#pragma GCC unroll 16
         for (int r = 0; r < MR; r++)
-            acc[r] = _mm512_dpbusd_epi32(acc[r], _mm512_maskz_loadu_epi8(m, w + (size_t)r * ldw + k), xv);
+            acc[r] = _mm512_dpbusd_epi32(acc[r], _mm512_maskz_loadu_epi8(m, w + (size_t)r * ldw + k),
+                                         xv);
     }
-    for (int r = 0; r < MR; r++)
-        y[r] = rg_i8_apply(y[r], s[r], sx, _mm512_reduce_add_epi32(acc[r]) - corr);
+    __mmask16 mr = (__mmask16)((1u << MR) - 1);
+    __m512i sum = _mm512_sub_epi32(zv_reduce16(acc), _mm512_set1_epi32(corr));
+    __m512 t = _mm512_mul_ps(_mm512_mul_ps(_mm512_maskz_loadu_ps(mr, s), _mm512_set1_ps(sx)),
+                             _mm512_cvtepi32_ps(sum));
+    _mm512_mask_storeu_ps(y, mr, _mm512_add_ps(_mm512_maskz_loadu_ps(mr, y), t));
+}
+
+/* rg_i8_quantize_chunk 16 values at a time, with the same bits: max is
+ * exact in any order, the scale and its inverse are the same scalar
+ * operations, x inv the same IEEE product, vcvtps2dq rounds it to nearest
+ * even (the default mode) as rg_i8_round does for |v| <= 2^22, and the
+ * clamp and the integer sum are exact.  A NaN or infinity goes to the
+ * scalar function (which makes sx NaN).  Writes xq up to a multiple of 64,
+ * zero past kn. */
+static inline Z_VNNI_TARGET float zv_quantize(const float *x, int kn, int8_t *xq, int32_t *sum)
+{
+    __m512 amax = _mm512_setzero_ps();
+    __mmask16 bad = 0;
+    for (int k = 0; k < kn; k += 16) {
+        __mmask16 m = kn - k >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << (kn - k)) - 1);
+        __m512 a = _mm512_abs_ps(_mm512_maskz_loadu_ps(m, x + k));
+        bad |= _mm512_cmp_ps_mask(a, _mm512_set1_ps(0x1.fffffep127f), _CMP_NLE_UQ);
+        amax = _mm512_max_ps(amax, a);
+    }
+    float am = _mm512_reduce_max_ps(amax);
+    if (bad || am == 0) /* all zero, or NaN: the scalar function's answer */
+        return rg_i8_quantize_chunk(x, kn, xq, sum);
+    __m512 inv = _mm512_set1_ps(127.0f / am);
+    __m512i lo = _mm512_set1_epi32(-127), hi = _mm512_set1_epi32(127), acc = _mm512_setzero_si512();
+    int kp = (kn + 63) & ~63;
+    for (int k = 0; k < kp; k += 16) {
+        int left = kn - k;
+        __mmask16 m = left >= 16 ? (__mmask16)0xffff : left > 0 ? (__mmask16)((1u << left) - 1) : 0;
+        __m512i q = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_maskz_loadu_ps(m, x + k), inv));
+        q = _mm512_min_epi32(_mm512_max_epi32(q, lo), hi);
+        acc = _mm512_add_epi32(acc, q);
+        _mm_store_si128((__m128i *)(void *)(xq + k), _mm512_cvtepi32_epi8(q));
+    }
+    *sum = _mm512_reduce_add_epi32(acc);
+    return am / 127.0f;
 }
 
 static Z_VNNI_TARGET void zv_gemv_i8(int N, int K, const rg_q8 *W, int ldw, const float *s,
@@ -706,16 +776,20 @@ static Z_VNNI_TARGET void zv_gemv_i8(int N, int K, const rg_q8 *W, int ldw, cons
     for (int k0 = 0; k0 < K; k0 += RG_I8_CHUNK) {
         int kn = K - k0 < RG_I8_CHUNK ? K - k0 : RG_I8_CHUNK;
         int32_t sum;
-        float sx = rg_i8_quantize_chunk(x + k0, kn, xq, &sum);
-        for (int k = kn; k < ((kn + 63) & ~63); k++)
+        float sx = zv_quantize(x + k0, kn, xq, &sum);
+        for (int k = kn; k < ((kn + 63) & ~63); k++) /* the scalar path's padding */
             xq[k] = 0;
         int32_t corr = 128 * sum;
         const rg_q8 *w = W + k0;
         int n = 0;
         for (; n + Z_VNNI_MR <= N; n += Z_VNNI_MR)
             zv_rows(Z_VNNI_MR, kn, w + (size_t)n * ldw, ldw, xq, corr, s + n, sx, y + n);
-        for (; n + 4 <= N; n += 4)
-            zv_rows(4, kn, w + (size_t)n * ldw, ldw, xq, corr, s + n, sx, y + n);
+        /* the last rows by 8, 4 and 1: each MR a constant, so that the
+         * chains stay in registers */
+        if (n + 8 <= N)
+            zv_rows(8, kn, w + (size_t)n * ldw, ldw, xq, corr, s + n, sx, y + n), n += 8;
+        if (n + 4 <= N)
+            zv_rows(4, kn, w + (size_t)n * ldw, ldw, xq, corr, s + n, sx, y + n), n += 4;
         for (; n < N; n++)
             zv_rows(1, kn, w + (size_t)n * ldw, ldw, xq, corr, s + n, sx, y + n);
     }

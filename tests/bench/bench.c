@@ -753,6 +753,11 @@ __attribute__((target("avx2,fma"))) static void gemv_avx2(int N, int K, const fl
     _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(m, p)), 16))
 GEMV512(gemv_avx512_f32, float, "avx512f", LOAD_F32)
 GEMV512(gemv_avx512_bf16, uint16_t, "avx512f,avx512bw,avx512vl", LOAD_BF16)
+/* Step 9's option (a), weight-only int8: x stays f32, the signed bytes are
+ * widened to f32 in registers and FMA'd (the per-row scale, one multiply a
+ * row, left out of the probe); against the library's gemv_i8, option (b). */
+#define LOAD_I8(m, p) _mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(_mm_maskz_loadu_epi8(m, p)))
+GEMV512(gemv_avx512_i8w, int8_t, "avx512f,avx512bw,avx512vl", LOAD_I8)
 #endif
 
 /* f32 -> bf16, round to nearest even (finite values only: the probe's) */
@@ -777,7 +782,20 @@ static void fig_gemv(void)
         uint16_t *W16 = malloc(sizeof(uint16_t) * N * K);
         for (int i = 0; i < N * K; i++)
             W16[i] = to_bf16(W[i]);
-        double a[41], b[41], c[41], e[41], f[41];
+        int8_t *W8 = malloc((size_t)N * K);
+        rg_q8 *Q8 = malloc((size_t)N * K);
+        float *S8 = malloc(sizeof(float) * N);
+        for (int n = 0; n < N; n++) { /* per-row scales, as rg_model_set_precision */
+            float amax = 0;
+            for (int k = 0; k < K; k++)
+                amax = fmaxf(amax, fabsf(W[n * K + k]));
+            S8[n] = amax / 127;
+            for (int k = 0; k < K; k++) {
+                int q = amax > 0 ? (int)lrintf(W[n * K + k] * 127 / amax) : 0;
+                W8[n * K + k] = (int8_t)q, Q8[n * K + k] = (rg_q8)(q + 128);
+            }
+        }
+        double a[41], b[41], c[41], e[41], f[41], g[41], kb[41], ki[41];
         int reps = 2000;
         for (int r = 0; r < 41; r++) {
             double t0 = now();
@@ -811,15 +829,36 @@ static void fig_gemv(void)
                 f[r] = (now() - t0) / reps * 1e6;
             }
 #endif
+            g[r] = -1;
+#ifdef HAVE_GEMV_AVX512
+            if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                __builtin_cpu_supports("avx512vl")) {
+                t0 = now();
+                for (int i = 0; i < reps; i++)
+                    gemv_avx512_i8w(N, K, x, W8, y);
+                g[r] = (now() - t0) / reps * 1e6;
+            }
+#endif
+            t0 = now();
+            for (int i = 0; i < reps; i++)
+                rg_kern->gemv_bf16(N, K, W16, x, y);
+            kb[r] = (now() - t0) / reps * 1e6;
+            t0 = now();
+            for (int i = 0; i < reps; i++)
+                rg_kern->gemv_i8(N, K, Q8, K, S8, x, y);
+            ki[r] = (now() - t0) / reps * 1e6;
         }
         head("gemv_probe", 1, load1());
         printf(", \"N\": %d, \"K\": %d, \"sgemm_m1_us\": %.2f, \"sgemv_us\": %.2f, "
                "\"avx2_loop_us\": %.2f, \"avx512_f32_loop_us\": %.2f, "
-               "\"avx512_bf16_loop_us\": %.2f, \"unit\": \"us\"}\n",
+               "\"avx512_bf16_loop_us\": %.2f, \"avx512_i8_weight_only_loop_us\": %.2f, "
+               "\"kern_bf16_us\": %.2f, \"kern_i8_us\": %.2f, \"bf16_isa\": \"%s\", "
+               "\"i8_isa\": \"%s\", \"unit\": \"us\"}\n",
                N, K, quantile(a, 41, 0.5), quantile(b, 41, 0.5), quantile(c, 41, 0.5),
-               quantile(e, 41, 0.5), quantile(f, 41, 0.5));
+               quantile(e, 41, 0.5), quantile(f, 41, 0.5), quantile(g, 41, 0.5),
+               quantile(kb, 41, 0.5), quantile(ki, 41, 0.5), rg_kern->bf16_isa, rg_kern->i8_isa);
         fflush(stdout);
-        free(W), free(W16), free(x), free(y);
+        free(W), free(W16), free(W8), free(Q8), free(S8), free(x), free(y);
     }
 }
 
