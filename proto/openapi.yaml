@@ -570,7 +570,7 @@ components:
         parameters: {type: integer}
         max_frames: {type: integer}
         noise: {type: integer, description: '[extension] size of the noise input; 0: one reaction per actor'}
-        precision: {type: string, enum: [f32, bf16], description: '[extension] the weights inference uses (reactd --precision)'}
+        precision: {type: string, enum: [f32, bf16, int8], description: '[extension] the weights inference uses (reactd --precision)'}
     TensorMetadata:
       type: object
       properties:

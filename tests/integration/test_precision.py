@@ -1,11 +1,12 @@
-"""--precision bf16 (model/core/kern.h's bf16 GEMV, docs/performance.md):
-`reactgan infer --precision bf16` against f32 on windows of the real hh
-recordings (read in place from ../shared/data; skipped without them unless
-REACTD_REQUIRE_DATA=1) with the shipped hh8 and hh8-online, within the
-tolerance below; the named errors of a bad value; and reactd started with
---precision bf16 answers and says so in /v1/models and /metrics.  That the
-kernel computes what a double reference of the same bf16 values does is
-tests/unit/test_bf16.c's."""
+"""--precision bf16 and int8 (model/core/kern.h's bf16 and int8 GEMVs,
+docs/performance.md steps 3 and 9): `reactgan infer --precision bf16|int8`
+against f32 on windows of the real hh recordings (read in place from
+../shared/data; skipped without them unless REACTD_REQUIRE_DATA=1) with the
+shipped hh8 and hh8-online, within the tolerances below; `reactgan eval`
+at each; the named errors of a bad value; and reactd started with
+--precision bf16|int8 answers and says so in /v1/models and the log.  That
+the kernels compute what a double reference of the same rounded or
+quantized values does is tests/unit/test_bf16.c's and test_int8.c's."""
 import json
 import os
 import subprocess
@@ -32,6 +33,15 @@ T = 40
 # tail moves every window) and the max loosely (a blow-up).
 MEDIAN_TOL_M = 0.005
 MAX_TOL_M = 0.30
+# |int8 - f32| likewise.  Measured (docs/performance.md, step 9) at stride
+# 40 (244 windows): hh8 median 4.3 mm, 90th percentile 11 mm, 99th 41 mm,
+# max 196 mm;
+# hh8-online median 1.1 mm, max 10 mm.  int8 rounds x to 8 bits with one
+# scale per vector (bf16 keeps 8 significant bits of every value, much finer
+# for the small ones) and W to 8 bits with one scale per row, so its median
+# is about 4x bf16's; the tolerances are set as bf16's, tight on the median
+# (4.7x the measured one), loose on the max (2.5x the worst seen).
+TOLS = {"bf16": (MEDIAN_TOL_M, MAX_TOL_M), "int8": (0.020, 0.50)}
 
 
 def hh_windows(stride=T, per_file=None):
@@ -59,8 +69,8 @@ def infer(model, req_path, out_path, precision):
     return json.loads(Path(out_path).read_text())["reaction"]
 
 
-def pose_diffs(model, windows, tmp):
-    """Per window, max |bf16 - f32| over the reaction's coordinates."""
+def pose_diffs(model, windows, tmp, precision="bf16"):
+    """Per window, max |precision - f32| over the reaction's coordinates."""
     seeded = "start      seeded" in subprocess.run(
         [str(TOOL), "info", str(model)], capture_output=True, text=True).stdout
     out = []
@@ -71,63 +81,80 @@ def pose_diffs(model, windows, tmp):
         rq = Path(tmp) / f"req{i}.json"
         rq.write_text(json.dumps(req))
         f = infer(model, rq, Path(tmp) / "f32.json", "f32")
-        b = infer(model, rq, Path(tmp) / "bf16.json", "bf16")
+        b = infer(model, rq, Path(tmp) / f"{precision}.json", precision)
         out.append(max(abs(x - y) for fr, gr in zip(f, b)
                        for jf, jg in zip(fr, gr) for x, y in zip(jf, jg)))
     return out
 
 
+@pytest.mark.parametrize("precision", ["bf16", "int8"])
 @pytest.mark.parametrize("name", ["hh8", "hh8-online"])
-def test_bf16_infer_near_f32_on_real_hh(tmp_path, name):
+def test_infer_near_f32_on_real_hh(tmp_path, name, precision):
     windows = hh_windows(stride=T, per_file=2)  # 80 windows, all 40 recordings
-    d = sorted(pose_diffs(WEIGHTS / f"{name}.safetensors", windows, tmp_path))
+    d = sorted(pose_diffs(WEIGHTS / f"{name}.safetensors", windows, tmp_path, precision))
     med = d[len(d) // 2]
-    print(f"{name}: {len(d)} windows, median {med:.3g} m, max {d[-1]:.3g} m")
-    assert 0 < med <= MEDIAN_TOL_M and d[-1] <= MAX_TOL_M, (med, d[-1])
+    print(f"{name} {precision}: {len(d)} windows, median {med:.3g} m, max {d[-1]:.3g} m")
+    med_tol, max_tol = TOLS[precision]
+    assert 0 < med <= med_tol and d[-1] <= max_tol, (med, d[-1])
 
 
-def test_eval_bf16_on_real_hh(tmp_path):
-    """reactgan eval --precision bf16 runs the generators at bf16 (its batched
-    path, B = 32, reads the same copies): the metrics move, but little.
-    Measured on fold 1 (83 windows): AFD 0.08669 -> 0.08669 m, jitter
-    13.258 -> 13.296 mm/frame^2 (hh8)."""
+# reactgan eval at bf16 / int8 against f32: the largest relative move of
+# AFD, MPJPE and jitter allowed.  Measured on fold 1 (83 windows, hh8): bf16
+# AFD 0.08669 -> 0.08669 m, jitter 13.258 -> 13.296 mm/frame^2 (+0.29%);
+# int8 EVAL_INT8_MEASURED.
+EVAL_TOL = {"bf16": 0.01, "int8": EVAL_INT8_TOL}
+
+
+@pytest.mark.parametrize("precision", ["bf16", "int8"])
+def test_eval_on_real_hh(tmp_path, precision):
+    """reactgan eval --precision bf16|int8 runs the generators at that
+    precision (its batched path, B = 32, reads the same copies): the metrics
+    move, but little."""
     data = Path(real_data("hh", "annotation.txt")).parent
     res = {}
-    for prec in ("f32", "bf16"):
+    for prec in ("f32", precision):
         out = tmp_path / f"{prec}.json"
         p = subprocess.run([str(TOOL), "eval", "--data", str(data), "--format", "hh", "--folds",
                             "1", "--models", f"gen={WEIGHTS / 'hh8.safetensors'}", "--precision",
                             prec, "--json", str(out)], capture_output=True, text=True, timeout=600)
         assert p.returncode == 0, p.stderr
         res[prec] = {r["name"]: r for r in json.loads(out.read_text())["rows"]}["gen"]["overall"]
-    f, b = res["f32"], res["bf16"]
-    assert f["jitter_mm"] != b["jitter_mm"], "bf16 did not change the generator's output"
+    f, b = res["f32"], res[precision]
+    assert f["jitter_mm"] != b["jitter_mm"], f"{precision} did not change the generator's output"
     for k in ("afd_m", "mpjpe_mm", "jitter_mm"):
-        assert abs(b[k] - f[k]) <= 0.01 * f[k], (k, f[k], b[k])
+        print(precision, k, f[k], b[k])
+        assert abs(b[k] - f[k]) <= EVAL_TOL[precision] * f[k], (k, f[k], b[k])
 
 
 def test_precision_named_errors(tmp_path):
     p = subprocess.run([str(TOOL), "infer", "-m", str(WEIGHTS / "hh8.safetensors"),
                         "--precision", "fp8"], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
-    assert 'reactgan: --precision: unknown precision "fp8", expected f32 or bf16' in p.stderr
+    assert ('reactgan: --precision: unknown precision "fp8", expected f32, bf16 or int8'
+            in p.stderr), p.stderr
     p = subprocess.run([reactd_bin(), "--port", "0", "--models", str(tmp_path),
                         "--precision", "int4"], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and 'unknown precision "int4"' in p.stderr, p.stderr
+    assert "expected f32, bf16 or int8" in p.stderr, p.stderr
+    p = subprocess.run([reactd_bin(), "--port", "0", "--models", str(tmp_path)],
+                       capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "REACTD_PRECISION": "int9"})
+    assert p.returncode == 2 and 'unknown precision "int9"' in p.stderr, p.stderr
 
 
+@pytest.mark.parametrize("precision", ["bf16", "int8"])
 @pytest.mark.parametrize("how", ["flag", "env"])
-def test_daemon_bf16_answers_and_says_so(tmp_path, how):
+def test_daemon_answers_and_says_so(tmp_path, how, precision):
     models = make_models(tmp_path / "models")
     args, env = ["--models", models], {}
     if how == "flag":
-        args += ["--precision", "bf16"]
+        args += ["--precision", precision]
     else:
-        env["REACTD_PRECISION"] = "bf16"
+        env["REACTD_PRECISION"] = precision
     d = Daemon(args, tmp_path / "reactd.log", env=env).wait_ready()
     try:
         ms = requests.get(d.url("/v1/models"), timeout=10).json()["models"]
-        assert ms and all(m["precision"] == "bf16" for m in ms), ms
+        assert ms and all(m["precision"] == precision for m in ms), ms
         m = ms[0]
         frames = [[[0.1 * j, 1.0 + 0.01 * t, 0.05 * j] for j in range(m["joints"])]
                   for t in range(20)]
@@ -139,7 +166,7 @@ def test_daemon_bf16_answers_and_says_so(tmp_path, how):
         assert len(r.json()["reaction"]) == 20
     finally:
         d.stop()
-    assert "precision bf16" in (tmp_path / "reactd.log").read_text()
+    assert f"precision {precision}" in (tmp_path / "reactd.log").read_text()
 
 
 def test_daemon_default_is_f32(tmp_path):
@@ -155,9 +182,12 @@ if __name__ == "__main__":  # the measurement behind the tolerances
     import sys
     import tempfile
     stride = int(sys.argv[1]) if len(sys.argv) > 1 else T
+    precisions = sys.argv[2].split(",") if len(sys.argv) > 2 else ["bf16", "int8"]
     w = hh_windows(stride)
     with tempfile.TemporaryDirectory() as tmp:
-        for name in ("hh8", "hh8-online"):
-            d = sorted(pose_diffs(WEIGHTS / f"{name}.safetensors", w, tmp))
-            print(name, len(d), "windows, max |bf16 - f32| m: median", d[len(d) // 2],
-                  "p99", d[int(0.99 * (len(d) - 1))], "max", d[-1])
+        for prec in precisions:
+            for name in ("hh8", "hh8-online"):
+                d = sorted(pose_diffs(WEIGHTS / f"{name}.safetensors", w, tmp, prec))
+                print(name, len(d), f"windows, max |{prec} - f32| m: median", d[len(d) // 2],
+                      "p90", d[int(0.90 * (len(d) - 1))], "p99", d[int(0.99 * (len(d) - 1))],
+                      "max", d[-1], flush=True)
