@@ -2,7 +2,7 @@
 "Step 4"): the real build/reactd started with it answers every request byte
 for byte as the same daemon at --intra-threads 1 does -- the shipped paper-
 size models (offline zero start, causal seeded, noise with seeds) and the
-small test models, f32 and bf16, one request at a time and several at once
+small test models, f32, bf16 and int8, one request at a time and several at once
 (each pooled workspace has its own helper thread); --help lists the flag
 with its default, REACTD_INTRA_THREADS is its twin, a bad value is a named
 error, and reactgan infer gives the same file at 1 and 2.  That the split
@@ -69,7 +69,7 @@ def answers(d, reqs, parallel):
         return list(ex.map(one, reqs * 2))[:len(reqs)]
 
 
-@pytest.mark.parametrize("precision", ["f32", "bf16"])
+@pytest.mark.parametrize("precision", ["f32", "bf16", "int8"])
 def test_daemon_intra2_answers_byte_for_byte(models, tmp_path, precision):
     got = {}
     for n in (1, 2):
@@ -113,7 +113,7 @@ def test_daemon_intra_env_help_and_errors(models, tmp_path):
     assert "intra-threads 2" in (tmp_path / "env.log").read_text()
 
 
-@pytest.mark.parametrize("precision", ["f32", "bf16"])
+@pytest.mark.parametrize("precision", ["f32", "bf16", "int8"])
 def test_reactgan_infer_intra2_same_file(tmp_path, precision):
     req = tmp_path / "req.json"
     req.write_text('{"actor": %s, "reactor_start": %s, "return": ["classes", "attention"]}'

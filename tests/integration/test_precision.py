@@ -101,8 +101,10 @@ def test_infer_near_f32_on_real_hh(tmp_path, name, precision):
 # reactgan eval at bf16 / int8 against f32: the largest relative move of
 # AFD, MPJPE and jitter allowed.  Measured on fold 1 (83 windows, hh8): bf16
 # AFD 0.08669 -> 0.08669 m, jitter 13.258 -> 13.296 mm/frame^2 (+0.29%);
-# int8 EVAL_INT8_MEASURED.
-EVAL_TOL = {"bf16": 0.01, "int8": EVAL_INT8_TOL}
+# int8 (the shipped hh8 of 2026-12-24) AFD 0.08390 -> 0.08401 m (+0.13%),
+# MPJPE +0.16%, jitter 15.675 -> 15.991 mm/frame^2 (+2.0%; bf16 +0.18% on
+# the same model): the bound leaves 2.5x.
+EVAL_TOL = {"bf16": 0.01, "int8": 0.05}
 
 
 @pytest.mark.parametrize("precision", ["bf16", "int8"])
