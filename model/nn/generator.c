@@ -275,12 +275,66 @@ static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a
         rg_pack(d->ha, d->hd, w->att_wd, d->hd, a->pk_wd);
         o->whh.p32 = a->pk_whh, o->wd.p32 = a->pk_wd;
     }
-    if (!b) { /* int8 keeps a batch's W_ih in f32, packed as f32's */
+    if (!b && !q) {
         rg_pack(G, U, w->dec.w_ih, U, a->pk_wih);
         o->wih.p32 = a->pk_wih;
     }
     rg_pack(d->D, d->hd, w->out_w, d->hd, a->pk_out); /* f32 at both precisions */
     o->out.p32 = a->pk_out;
+}
+
+/* At int8 every step's gates are z = b + W_ih [x̂_{t-1} ; r_t] (+ zg) +
+ * W_hh h_{t-1}, all three products from the int8 copies by the int8 GEMV,
+ * row by row, at every batch size and the same in the stream (stream.c):
+ * no enc_proj and wx_t (their once-per-sequence SGEMM was a quarter of a
+ * sequence at int8), and a batch's rows are each one row's arithmetic.  The
+ * pose x̂_{t-1} and the context r_t are quantized apart (their ranges
+ * differ).  Rows [r0, r1) of z, each row's operations in the same order
+ * whatever the range, so a split by rows (par.h) changes no bit. */
+typedef struct i8_gates {
+    const rg_weights *w;
+    const rg_dims *d;
+    const gen_acts *a;
+    int B;
+    const rg_real *u, *h_prev; /* [B][D+E], [B][Hd] (NULL at t = 0) */
+    rg_real *z;                /* [B][4Hd] */
+} i8_gates;
+
+static void i8_gates_rows(const i8_gates *g, int r0, int r1)
+{
+    const rg_dims *d = g->d;
+    const int D = d->D, U = D + d->E, Hd = d->hd, G = 4 * Hd, n = r1 - r0;
+    const rg_i8_mat *wi = &g->a->i8->dec_wih, *wh = &g->a->i8->dec_whh;
+    if (n <= 0)
+        return;
+    for (int b = 0; b < g->B; b++)
+        memcpy(g->z + (size_t)b * G + r0, g->w->dec.b + r0, (size_t)n * sizeof *g->z);
+    rg_matmul_xwt_i8(g->B, n, D, g->u, U, wi->q + (size_t)r0 * U, U, wi->s + r0, 1, g->z + r0, G);
+    rg_matmul_xwt_i8(g->B, n, U - D, g->u + D, U, wi->q + (size_t)r0 * U + D, U, wi->s + r0, 1,
+                     g->z + r0, G);
+    if (d->nz)
+        for (int b = 0; b < g->B; b++)
+            for (int r = r0; r < r1; r++)
+                g->z[(size_t)b * G + r] += g->a->zg[(size_t)b * G + r];
+    if (g->h_prev)
+        rg_matmul_xwt_i8(g->B, n, Hd, g->h_prev, Hd, wh->q + (size_t)r0 * Hd, Hd, wh->s + r0, 1,
+                         g->z + r0, G);
+}
+
+static void i8_gates_part(void *arg, int chunk)
+{
+    const i8_gates *g = arg;
+    int G = 4 * g->d->hd, per = rows_per_chunk(G), r0 = chunk * per;
+    i8_gates_rows(g, r0, r0 + per < G ? r0 + per : G);
+}
+
+static void i8_gates_run(const i8_gates *g)
+{
+    int G = 4 * g->d->hd, per = rows_per_chunk(G);
+    if (g->a->par)
+        rg_par_run(g->a->par, (G + per - 1) / per, i8_gates_part, (void *)g);
+    else
+        i8_gates_rows(g, 0, G);
 }
 
 /* The once-per-sequence blocks of decoder_input_few: enc_proj and wx_t. */
@@ -293,12 +347,32 @@ static void decoder_prep(const rg_weights *w, const rg_dims *d, gen_acts *a, int
             a->wx_t[(size_t)i * G + j] = w->dec.w_ih[(size_t)j * U + i];
 }
 
+/* x̂_t from this step's h_t (rows row .. row + B - 1): the output layer,
+ * then the residual, anchored or skip terms. */
+static void decoder_output(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, size_t row,
+                           const rg_real *x_prev, const dec_ws *pw)
+{
+    const int D = d->D, Hd = d->hd;
+    rg_real *x = a->xhat + row * D;
+    for (int b = 0; b < B; b++)
+        memcpy(x + (size_t)b * D, w->out_b, (size_t)D * sizeof *x);
+    dec_xwt(&pw->out, B, 0, D, Hd, a->dec_h + row * Hd, Hd, 1, x, D);
+    if (d->residual)
+        for (size_t i = 0; i < (size_t)B * D; i++)
+            x[i] += x_prev[i];
+    else if (d->anchored)
+        for (size_t i = 0; i < (size_t)B * D; i++)
+            x[i] += a->x0[i];
+    if (d->skip) /* + S (a_t - a_ref) */
+        rg_matmul_xwt(B, D, D, a->adelta + row * D, D, w->out_skip, 1, x, D);
+}
+
 /* prepped: decoder_prep already ran (gen_forward, beside the keys). */
 static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
                             int causal, int prepped)
 {
     const int D = d->D, E = d->E, U = D + E, Hd = d->hd, Ha = d->ha, G = 4 * Hd;
-    const int few = B <= RG_GEMV_MAX_ROWS;
+    const int few = B <= RG_GEMV_MAX_ROWS && !a->i8;
     if (few && !prepped)
         decoder_prep(w, d, a, B, T);
     dec_ws pw;
@@ -329,6 +403,15 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         att_step_forward(&ad, a->keys, a->henc, q, w->att_v, a->alpha + row * T, u + D, U);
         for (int b = 0; b < B; b++)
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
+        const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
+        if (a->i8) { /* the gates' three products at once, then the cell */
+            i8_gates g = {w, d, a, B, u, h_prev, z};
+            i8_gates_run(&g);
+            lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
+                              a->dec_h + row * Hd, Hd);
+            decoder_output(w, d, a, B, row, x_prev, &pw);
+            continue;
+        }
         if (few)
             decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z, split);
         else if (pw.wih.p32 || pw.wih.p16) {
@@ -340,7 +423,6 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         if (d->nz)
             for (size_t i = 0; i < (size_t)B * G; i++)
                 z[i] += a->zg[i];
-        const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
         /* z += W_hh h_prev (over the team when split), then the cell alone */
         if (split)
             split_xwt(a->par, &pw.whh, B, G, Hd, h_prev, 1, z, NULL);
@@ -348,18 +430,7 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             dec_xwt(&pw.whh, B, 0, G, Hd, h_prev, Hd, 1, z, G);
         lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
                           a->dec_h + row * Hd, Hd);
-        rg_real *x = a->xhat + row * D;
-        for (int b = 0; b < B; b++)
-            memcpy(x + (size_t)b * D, w->out_b, (size_t)D * sizeof *x);
-        dec_xwt(&pw.out, B, 0, D, Hd, a->dec_h + row * Hd, Hd, 1, x, D);
-        if (d->residual)
-            for (size_t i = 0; i < (size_t)B * D; i++)
-                x[i] += x_prev[i];
-        else if (d->anchored)
-            for (size_t i = 0; i < (size_t)B * D; i++)
-                x[i] += a->x0[i];
-        if (d->skip) /* + S (a_t - a_ref) */
-            rg_matmul_xwt(B, D, D, a->adelta + row * D, D, w->out_skip, 1, x, D);
+        decoder_output(w, d, a, B, row, x_prev, &pw);
     }
 }
 
@@ -445,7 +516,7 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
             encoder_part_forward(&w->enc[k], d, a, k, B, T, xa);
     /* the keys and the decoder's once-per-sequence blocks both read only
      * henc: over a team they are made side by side, each by its own call */
-    const int prep = a->par && B <= RG_GEMV_MAX_ROWS;
+    const int prep = a->par && B <= RG_GEMV_MAX_ROWS && !a->i8;
     if (prep) {
         enc_parts ep = {w, d, a, B, T, xa};
         rg_par_run(a->par, 2, keys_prep_run, &ep);

@@ -34,14 +34,15 @@ T = 40
 MEDIAN_TOL_M = 0.005
 MAX_TOL_M = 0.30
 # |int8 - f32| likewise.  Measured (docs/performance.md, step 9) at stride
-# 40 (244 windows): hh8 median 4.3 mm, 90th percentile 11 mm, 99th 41 mm,
-# max 196 mm;
-# hh8-online median 1.1 mm, max 10 mm.  int8 rounds x to 8 bits with one
-# scale per vector (bf16 keeps 8 significant bits of every value, much finer
-# for the small ones) and W to 8 bits with one scale per row, so its median
-# is about 4x bf16's; the tolerances are set as bf16's, tight on the median
-# (4.7x the measured one), loose on the max (2.5x the worst seen).
-TOLS = {"bf16": (MEDIAN_TOL_M, MAX_TOL_M), "int8": (0.020, 0.50)}
+# 40 (244 windows): hh8 median 6.5 mm, 90th percentile 18 mm, 99th 95 mm,
+# max 202 mm; hh8-online median 2.1 mm, max 20 mm.  int8 rounds every
+# product's input to 8 bits with one scale per vector (bf16 keeps 8
+# significant bits of every value, much finer for the small ones), W to 8
+# bits with one scale per row, and at int8 the decoder's input product
+# W_ih [x̂ ; r] is quantized too (f32 and bf16 keep it in f32 through
+# enc_proj), so its median is 5-8x bf16's; the tolerances are set as bf16's:
+# tight on the median (4.6x the measured one), loose on the max (2.5x).
+TOLS = {"bf16": (MEDIAN_TOL_M, MAX_TOL_M), "int8": (0.030, 0.50)}
 
 
 def hh_windows(stride=T, per_file=None):
@@ -101,10 +102,10 @@ def test_infer_near_f32_on_real_hh(tmp_path, name, precision):
 # reactgan eval at bf16 / int8 against f32: the largest relative move of
 # AFD, MPJPE and jitter allowed.  Measured on fold 1 (83 windows, hh8): bf16
 # AFD 0.08669 -> 0.08669 m, jitter 13.258 -> 13.296 mm/frame^2 (+0.29%);
-# int8 (the shipped hh8 of 2026-12-24) AFD 0.08390 -> 0.08401 m (+0.13%),
-# MPJPE +0.16%, jitter 15.675 -> 15.991 mm/frame^2 (+2.0%; bf16 +0.18% on
-# the same model): the bound leaves 2.5x.
-EVAL_TOL = {"bf16": 0.01, "int8": 0.05}
+# int8 (the shipped hh8 of 2026-12-24) AFD 0.08390 -> 0.08408 m (+0.21%),
+# MPJPE +0.26%, jitter 15.675 -> 16.415 mm/frame^2 (+4.7%; bf16 +0.18% on
+# the same model): the bound leaves 2x.
+EVAL_TOL = {"bf16": 0.01, "int8": 0.10}
 
 
 @pytest.mark.parametrize("precision", ["bf16", "int8"])
