@@ -32,7 +32,8 @@ typedef struct rg_bf16_weights {
 } rg_bf16_weights;
 
 /* The int8 copies of --precision int8: the same matrices as the bf16 ones,
- * no packed forms (a batch runs the same GEMV per row). */
+ * no packed forms (a batch runs the same GEMV per row); dec_wih serves the
+ * offline decoder too (generator.c's i8_gates), not only the stream. */
 typedef struct rg_i8_weights {
     rg_i8_mat dec_whh, att_wd, dec_wih, att_wh;
 } rg_i8_weights;

@@ -226,9 +226,10 @@ RG_API void rg_model_free(rg_model *m);
  * same W_hh, W_d, W_ih and W_h with one f32 scale per row (symmetric,
  * max |row| / 127, round to nearest); each product quantizes its input
  * vector to int8 with one scale per vector and sums the integer products
- * exactly; every batch size runs the same per-row GEMV (batches of more
- * than 4 keep W_ih in f32).  RG_EINVAL when a weight of those matrices is
- * not finite. */
+ * exactly; at int8 the decoder's whole input product W_ih [x̂ ; r] runs
+ * from the copy too (pose and context quantized apart), and every batch
+ * size runs the same per-row GEMVs.  RG_EINVAL when a weight of those
+ * matrices is not finite. */
 typedef enum rg_precision {
     RG_PRECISION_F32 = 0,
     RG_PRECISION_BF16 = 1,

@@ -51,8 +51,9 @@ typedef struct gen_acts {
      * the decoder's W_hh and W_d products read these copies.  Bound as
      * NULL, which training never changes. */
     const rg_bf16_weights *bf16;
-    /* Inference at int8, likewise: the W_hh and W_d products from these
-     * copies by the int8 GEMV at every batch size (W_ih and W_out f32). */
+    /* Inference at int8, likewise: the W_d, W_ih and W_hh products from
+     * these copies by the int8 GEMV at every batch size (generator.c's
+     * i8_gates; no enc_proj); W_out stays f32. */
     const rg_i8_weights *i8;
     /* Inference over two threads (react.c sets it from the workspace,
      * rg_workspace_set_intra_threads): when not NULL, the encoders' parts
