@@ -227,9 +227,10 @@ RG_API void rg_model_free(rg_model *m);
  * max |row| / 127, round to nearest); each product quantizes its input
  * vector to int8 with one scale per vector and sums the integer products
  * exactly; at int8 the decoder's whole input product W_ih [x̂ ; r] runs
- * from the copy too (pose and context quantized apart), and every batch
- * size runs the same per-row GEMVs.  RG_EINVAL when a weight of those
- * matrices is not finite. */
+ * from the copy too (pose and context quantized apart), and every product
+ * of a window makes the same sums at every batch size (the f32 ones too:
+ * per window or per row), so rg_react_batch's reactions are bit for bit
+ * rg_react's.  RG_EINVAL when a weight of those matrices is not finite. */
 typedef enum rg_precision {
     RG_PRECISION_F32 = 0,
     RG_PRECISION_BF16 = 1,

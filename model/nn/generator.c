@@ -63,6 +63,33 @@ void gen_acts_bind(gen_acts *a, const rg_dims *d, int max_b, int max_t, rg_real 
     }
 }
 
+/* Y (+)= X W^T, M rows.  At int8 one row at a time at every M (the BLAS's
+ * GEMV, whose row does not depend on M), where f32 takes SGEMM above
+ * RG_GEMV_MAX_ROWS rows: int8 rounds the next products' inputs to 255
+ * levels, so a float difference between batch sizes here would now and
+ * then move a level and the answer by far more than its own rounding. */
+static void xwt_rows(const gen_acts *a, int M, int N, int K, const rg_real *X, int ldx,
+                     const rg_real *W, rg_real beta, rg_real *Y, int ldy)
+{
+    if (!a->i8 || M <= RG_GEMV_MAX_ROWS) {
+        rg_matmul_xwt(M, N, K, X, ldx, W, beta, Y, ldy);
+        return;
+    }
+    for (int r = 0; r < M; r++)
+        rg_matmul_xwt(1, N, K, X + (size_t)r * ldx, ldx, W, beta, Y + (size_t)r * ldy, ldy);
+}
+
+/* Y += X W^T over all T frames of B windows (X [T][B][ldx], Y [T][B][ldy],
+ * time-major), one SGEMM of T rows per window: at int8, so that a window's
+ * rows are the same sums whatever B (one SGEMM over T B rows blocks its
+ * rows by M, and its bits for a row depend on it). */
+static void win_xwt(int B, int T, int N, int K, const rg_real *X, int ldx, const rg_real *W,
+                    rg_real *Y, int ldy)
+{
+    for (int b = 0; b < B; b++)
+        rg_matmul_xwt(T, N, K, X + (size_t)b * ldx, B * ldx, W, 1, Y + (size_t)b * ldy, B * ldy);
+}
+
 /* Part k's LSTM over all frames; its states land in henc at column k·He. */
 static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts *a, int k, int B,
                                  int T, const rg_real *xa)
@@ -74,9 +101,16 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
         for (int i = 0; i < in / 3; i++)
             memcpy(px + r * in + 3 * i, xa + r * d->D + 3 * (size_t)d->part_joint[k][i],
                    3 * sizeof *px);
-    lstm_input_forward(w, in, H, (int)tb, px, in, a->enc_gates[k]);
-    /* a batch's per-step W_hh product by the packed kernel (gen_acts) */
-    rg_real *pk = B > RG_GEMV_MAX_ROWS ? a->pk_enc[k] : NULL;
+    if (a->i8) /* per window (win_xwt) */
+        for (size_t r = 0; r < tb; r++)
+            memcpy(a->enc_gates[k] + r * G, w->b, (size_t)G * sizeof *a->enc_gates[k]);
+    if (a->i8)
+        win_xwt(B, T, G, in, px, in, w->w_ih, a->enc_gates[k], G);
+    else
+        lstm_input_forward(w, in, H, (int)tb, px, in, a->enc_gates[k]);
+    /* a batch's per-step W_hh product by the packed kernel (gen_acts); at
+     * int8 row by row (xwt_rows) */
+    rg_real *pk = B > RG_GEMV_MAX_ROWS && !a->i8 ? a->pk_enc[k] : NULL;
     if (pk)
         rg_pack(G, H, w->w_hh, H, pk);
     for (int t = 0; t < T; t++) {
@@ -86,8 +120,10 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
         rg_real *z = a->enc_gates[k] + row * G;
         if (pk && h_prev)
             rg_kern->xwt_packed(B, 0, G, H, h_prev, E, pk, 1, z, G);
-        lstm_step_forward(w, H, B, z, pk ? NULL : h_prev, E, c_prev, a->enc_c[k] + row * H,
-                          a->henc + row * E + (size_t)k * H, E);
+        else if (a->i8 && h_prev)
+            xwt_rows(a, B, G, H, h_prev, E, w->w_hh, 1, z, G);
+        lstm_step_forward(w, H, B, z, pk || a->i8 ? NULL : h_prev, E, c_prev,
+                          a->enc_c[k] + row * H, a->henc + row * E + (size_t)k * H, E);
     }
 }
 
@@ -147,6 +183,7 @@ typedef struct dec_w {
     const rg_real *w32, *p32;
     const rg_bf16 *w16, *p16;
     const rg_i8_mat *w8;
+    int rows; /* w32 one row at a time at every B (int8's W_out, xwt_rows) */
 } dec_w;
 
 /* Y[B][N] (+)= X W^T over output columns [n0, n1) of W (Y from column 0). */
@@ -170,6 +207,10 @@ static void dec_xwt(const dec_w *w, int B, int n0, int n1, int K, const rg_real 
         rg_kern->xwt_packed(B, n0, n1, K, x, ldx, w->p32, beta, y, ldy);
     else if (w->w16)
         rg_matmul_xwt_bf16(B, n1 - n0, K, x, ldx, w->w16 + (size_t)n0 * K, beta, y + n0, ldy);
+    else if (w->rows)
+        for (int r = 0; r < B; r++)
+            rg_matmul_xwt(1, n1 - n0, K, x + (size_t)r * ldx, ldx, w->w32 + (size_t)n0 * K,
+                          (rg_real)beta, y + n0 + (size_t)r * ldy, ldy);
     else
         rg_matmul_xwt(B, n1 - n0, K, x, ldx, w->w32 + (size_t)n0 * K, (rg_real)beta, y + n0,
                       ldy);
@@ -263,7 +304,7 @@ static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a
                   .wih = {w->dec.w_ih, NULL, NULL, b ? b->dec_wih_p : NULL, NULL},
                   .wd = {w->att_wd, NULL, b ? b->att_wd : NULL, b ? b->att_wd_p : NULL,
                          q ? &q->att_wd : NULL},
-                  .out = {w->out_w, NULL, NULL, NULL, NULL}};
+                  .out = {w->out_w, NULL, NULL, NULL, NULL, q != NULL}};
     if (B <= RG_GEMV_MAX_ROWS) { /* the GEMV: one sequence's results as before */
         o->whh.p16 = o->wd.p16 = o->wih.p16 = NULL;
         return;
@@ -279,6 +320,8 @@ static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a
         rg_pack(G, U, w->dec.w_ih, U, a->pk_wih);
         o->wih.p32 = a->pk_wih;
     }
+    if (q) /* int8: W_out row by row, as for a few rows (xwt_rows) */
+        return;
     rg_pack(d->D, d->hd, w->out_w, d->hd, a->pk_out); /* f32 at both precisions */
     o->out.p32 = a->pk_out;
 }
@@ -364,7 +407,7 @@ static void decoder_output(const rg_weights *w, const rg_dims *d, gen_acts *a, i
         for (size_t i = 0; i < (size_t)B * D; i++)
             x[i] += a->x0[i];
     if (d->skip) /* + S (a_t - a_ref) */
-        rg_matmul_xwt(B, D, D, a->adelta + row * D, D, w->out_skip, 1, x, D);
+        xwt_rows(a, B, D, D, a->adelta + row * D, D, w->out_skip, 1, x, D);
 }
 
 /* prepped: decoder_prep already ran (gen_forward, beside the keys). */
@@ -476,7 +519,10 @@ static void keys_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int
     size_t tb = (size_t)T * B;
     for (size_t r = 0; r < tb; r++)
         memcpy(a->keys + r * d->ha, w->att_b, (size_t)d->ha * sizeof *a->keys);
-    rg_matmul_xwt((int)tb, d->ha, d->E, a->henc, d->E, w->att_wh, 1, a->keys, d->ha);
+    if (a->i8)
+        win_xwt(B, T, d->ha, d->E, a->henc, d->E, w->att_wh, a->keys, d->ha);
+    else
+        rg_matmul_xwt((int)tb, d->ha, d->E, a->henc, d->E, w->att_wh, 1, a->keys, d->ha);
 }
 
 /* The caller makes the keys (2.2 MFLOP at hh8's sizes), the helper
@@ -500,7 +546,7 @@ static void noise_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, in
         memcpy(a->z, z, (size_t)B * Z * sizeof *a->z);
     else
         memset(a->z, 0, (size_t)B * Z * sizeof *a->z);
-    rg_matmul_xwt(B, G, Z, a->z, Z, w->dec_wz, 0, a->zg, G);
+    xwt_rows(a, B, G, Z, a->z, Z, w->dec_wz, 0, a->zg, G);
 }
 
 void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,

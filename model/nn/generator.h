@@ -53,7 +53,10 @@ typedef struct gen_acts {
     const rg_bf16_weights *bf16;
     /* Inference at int8, likewise: the W_d, W_ih and W_hh products from
      * these copies by the int8 GEMV at every batch size (generator.c's
-     * i8_gates; no enc_proj); W_out stays f32. */
+     * i8_gates; no enc_proj); W_out stays f32.  Every product of a window
+     * then makes the same sums whatever the batch (win_xwt, xwt_rows), so
+     * the int8 rounding of the inputs cannot amplify a batch's float
+     * differences. */
     const rg_i8_weights *i8;
     /* Inference over two threads (react.c sets it from the workspace,
      * rg_workspace_set_intra_threads): when not NULL, the encoders' parts

@@ -18,19 +18,23 @@ TIMEOUT = 60
 TOL = 1e-5
 
 
-def close(a, b, path="$"):
-    """Same JSON structure; numbers within TOL (relative above 1)."""
+def close(a, b, path="$", tol=TOL, worst=None):
+    """Same JSON structure; numbers within tol (relative above 1).  worst,
+    when a list, gets the largest scaled difference seen appended to it."""
     if isinstance(a, dict):
         assert isinstance(b, dict) and set(a) == set(b), f"{path}: keys {set(a)} vs {set(b)}"
         for k in a:
-            close(a[k], b[k], f"{path}.{k}")
+            close(a[k], b[k], f"{path}.{k}", tol, worst)
     elif isinstance(a, list):
         assert isinstance(b, list) and len(a) == len(b), f"{path}: lengths differ"
         for i, (x, y) in enumerate(zip(a, b)):
-            close(x, y, f"{path}[{i}]")
+            close(x, y, f"{path}[{i}]", tol, worst)
     elif isinstance(a, (int, float)) and not isinstance(a, bool):
-        assert isinstance(b, (int, float)) and abs(a - b) <= TOL * max(1, abs(a), abs(b)), \
-            f"{path}: {a} vs {b}"
+        assert isinstance(b, (int, float)), f"{path}: {a} vs {b}"
+        e = abs(a - b) / max(1, abs(a), abs(b))
+        if worst is not None:
+            worst.append(e)
+        assert e <= tol, f"{path}: {a} vs {b}"
     else:
         assert a == b, f"{path}: {a!r} vs {b!r}"
 
@@ -77,10 +81,23 @@ def batch_sizes(d):
     return int(one.group(1)), int(count.group(1)), int(total.group(1))
 
 
-def test_batched_answers_equal_unbatched(start_daemon, models_dir):
-    plain = start_daemon(["--models", models_dir, "--threads", "4"])
+# At bf16 and int8 the per-step products round their input vector (to bf16,
+# or to 255 levels), so a float difference between batch sizes upstream can
+# move a rounded value by one step and the answer by far more than 1e-5.
+# int8 therefore makes every product of a window the same sums at every
+# batch size (generator.c's win_xwt and xwt_rows): its reactions are bit
+# for bit the unbatched ones, and only the class probabilities (the
+# discriminator, f32) differ by rounding.  Measured over 5 runs of this
+# test: int8 at most 1.2e-7, bf16 4.8e-7 (before win_xwt, int8 moved by up
+# to 3.1e-4 in 2 of 5 runs).
+@pytest.mark.parametrize("precision", ["f32", "bf16", "int8"])
+def test_batched_answers_equal_unbatched(start_daemon, models_dir, precision):
+    """At bf16 and int8 too (docs/performance.md, step 9): a batch runs the
+    int8 GEMVs row by row, so only the f32 products' batch paths differ."""
+    prec = ["--precision", precision]
+    plain = start_daemon(["--models", models_dir, "--threads", "4"] + prec)
     batched = start_daemon(["--models", models_dir, "--threads", "16", "--max-inflight", "32",
-                            "--batch-max", "8", "--batch-delay-us", "3000"])
+                            "--batch-max", "8", "--batch-delay-us", "3000"] + prec)
     reqs = mixed_requests(16 * 20)
     want = [answer(plain, p, b) for p, b in reqs]
     assert sum(s == 400 for s, _ in want) >= 10 and sum(s == 200 for s, _ in want) >= 280
@@ -99,12 +116,14 @@ def test_batched_answers_equal_unbatched(start_daemon, models_dir):
         t.start()
     for t in threads:
         t.join()
+    worst = []
     for i, ((ws, wb), (gs, gb)) in enumerate(zip(want, got)):
         assert gs == ws, f"request {i}: {gs} {gb} vs {ws} {wb}"
         if ws == 200:
-            close(wb, gb, f"request {i}")
+            close(wb, gb, f"request {i}", TOL, worst)
         else:
             assert gb == wb, f"request {i}"
+    print(f"{precision}: largest batched - unbatched difference {max(worst):.3g}")
     ones, count, total = batch_sizes(batched)
     assert total == len(reqs) and count < total and ones < count, (ones, count, total)
     # batching is off by default: no batch metric at all

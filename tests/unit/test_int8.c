@@ -22,8 +22,9 @@
  *   stream's split W_ih), and the model's shapes.
  * - Through rg_react and the stream: int8 close to f32 on a random model (a
  *   loose bound; the real-data bound is tests/integration/
- *   test_precision.py's), a batch's answers against the single ones, and
- *   f32 after int8 bit for bit f32. */
+ *   test_precision.py's), a batch's answers bit for bit the single ones
+ *   (B = 3 and 6, past the 4 rows where f32 changes paths), and f32 after
+ *   int8 bit for bit f32. */
 #include "kern.h"
 #include "model.h"
 #include "rng.h"
@@ -332,10 +333,8 @@ static double max_abs_diff(const rg_real *a, const rg_real *b, int n)
 }
 
 /* The random model's outputs are O(1).  Measured (this CPU, every
- * variant): int8 moved them by 2.8e-4 offline and streaming, a batch of 3
- * or 6 from the single answers by at most 1.2e-7 (the encoders' and the
- * output layer's f32 products take the batch's paths); the bound leaves
- * 5x.  (bf16: 7e-5 and 1.2e-4.) */
+ * variant): int8 moved them by 2.8e-4 offline and streaming; the bound
+ * leaves 5x.  (bf16: 7e-5 and 1.2e-4.) */
 #define INT8_TOL 1.5e-3
 
 static void test_model_precision(void)
@@ -372,10 +371,10 @@ static void test_model_precision(void)
                v->name, v->i8_isa, d, ds, b3, b6);
         CHECK(d > 0 && d < INT8_TOL, "%s offline: %g", v->name, d);
         CHECK(ds > 0 && ds < INT8_TOL, "%s stream: %g", v->name, ds);
-        /* a batch runs the same int8 GEMVs per row; its f32 products (the
-         * encoders, the keys, W_out) take the batch's paths as in f32,
-         * whose rounding can move an int8 level now and then */
-        CHECK(b3 < INT8_TOL && b6 < INT8_TOL, "%s batch: %g %g", v->name, b3, b6);
+        /* every product of a window is the same sums at every batch size
+         * at int8 (generator.c's win_xwt, xwt_rows, the int8 GEMVs): a
+         * batch's reactions are bit for bit the single ones */
+        CHECK(b3 == 0 && b6 == 0, "%s batch: %g %g", v->name, b3, b6);
         /* the kernels differ only in exact integer sums: every variant the
          * same bits as the first (f32's other kernels differ; so offline
          * and stream are compared to the first variant's within the f32
