@@ -300,10 +300,10 @@ static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a
     const rg_bf16_weights *b = a->bf16;
     const rg_i8_weights *q = a->i8;
     *o = (dec_ws){.whh = {w->dec.w_hh, NULL, b ? b->dec_whh : NULL, b ? b->dec_whh_p : NULL,
-                          q ? &q->dec_whh : NULL},
-                  .wih = {w->dec.w_ih, NULL, NULL, b ? b->dec_wih_p : NULL, NULL},
+                          q ? &q->dec_whh : NULL, 0},
+                  .wih = {w->dec.w_ih, NULL, NULL, b ? b->dec_wih_p : NULL, NULL, 0},
                   .wd = {w->att_wd, NULL, b ? b->att_wd : NULL, b ? b->att_wd_p : NULL,
-                         q ? &q->att_wd : NULL},
+                         q ? &q->att_wd : NULL, 0},
                   .out = {w->out_w, NULL, NULL, NULL, NULL, q != NULL}};
     if (B <= RG_GEMV_MAX_ROWS) { /* the GEMV: one sequence's results as before */
         o->whh.p16 = o->wd.p16 = o->wih.p16 = NULL;
