@@ -124,10 +124,13 @@ static inline float rg_i8_quantize_chunk(const float *x, int kn, int8_t *xq, int
 
 /* y + s_row sx acc: one chunk's exact integer sum acc (already corrected
  * for the offset) applied to an output, the same f32 operations in every
- * variant. */
+ * variant.  Two statements: clang contracts a * b + c within one
+ * expression into an FMA where the file has -mfma (its default
+ * -ffp-contract=on), which would round the AVX2 variant differently. */
 static inline float rg_i8_apply(float y, float s_row, float sx, int32_t acc)
 {
-    return y + (s_row * sx) * (float)acc;
+    float t = (s_row * sx) * (float)acc;
+    return y + t;
 }
 
 /* The integer sum of one row's chunk, one value at a time: the portable
