@@ -63,6 +63,33 @@ void gen_acts_bind(gen_acts *a, const rg_dims *d, int max_b, int max_t, rg_real 
     }
 }
 
+/* Y (+)= X W^T, M rows.  At int8 one row at a time at every M (the BLAS's
+ * GEMV, whose row does not depend on M), where f32 takes SGEMM above
+ * RG_GEMV_MAX_ROWS rows: int8 rounds the next products' inputs to 255
+ * levels, so a float difference between batch sizes here would now and
+ * then move a level and the answer by far more than its own rounding. */
+static void xwt_rows(const gen_acts *a, int M, int N, int K, const rg_real *X, int ldx,
+                     const rg_real *W, rg_real beta, rg_real *Y, int ldy)
+{
+    if (!a->i8 || M <= RG_GEMV_MAX_ROWS) {
+        rg_matmul_xwt(M, N, K, X, ldx, W, beta, Y, ldy);
+        return;
+    }
+    for (int r = 0; r < M; r++)
+        rg_matmul_xwt(1, N, K, X + (size_t)r * ldx, ldx, W, beta, Y + (size_t)r * ldy, ldy);
+}
+
+/* Y += X W^T over all T frames of B windows (X [T][B][ldx], Y [T][B][ldy],
+ * time-major), one SGEMM of T rows per window: at int8, so that a window's
+ * rows are the same sums whatever B (one SGEMM over T B rows blocks its
+ * rows by M, and its bits for a row depend on it). */
+static void win_xwt(int B, int T, int N, int K, const rg_real *X, int ldx, const rg_real *W,
+                    rg_real *Y, int ldy)
+{
+    for (int b = 0; b < B; b++)
+        rg_matmul_xwt(T, N, K, X + (size_t)b * ldx, B * ldx, W, 1, Y + (size_t)b * ldy, B * ldy);
+}
+
 /* Part k's LSTM over all frames; its states land in henc at column k·He. */
 static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts *a, int k, int B,
                                  int T, const rg_real *xa)
@@ -74,9 +101,16 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
         for (int i = 0; i < in / 3; i++)
             memcpy(px + r * in + 3 * i, xa + r * d->D + 3 * (size_t)d->part_joint[k][i],
                    3 * sizeof *px);
-    lstm_input_forward(w, in, H, (int)tb, px, in, a->enc_gates[k]);
-    /* a batch's per-step W_hh product by the packed kernel (gen_acts) */
-    rg_real *pk = B > RG_GEMV_MAX_ROWS ? a->pk_enc[k] : NULL;
+    if (a->i8) /* per window (win_xwt) */
+        for (size_t r = 0; r < tb; r++)
+            memcpy(a->enc_gates[k] + r * G, w->b, (size_t)G * sizeof *a->enc_gates[k]);
+    if (a->i8)
+        win_xwt(B, T, G, in, px, in, w->w_ih, a->enc_gates[k], G);
+    else
+        lstm_input_forward(w, in, H, (int)tb, px, in, a->enc_gates[k]);
+    /* a batch's per-step W_hh product by the packed kernel (gen_acts); at
+     * int8 row by row (xwt_rows) */
+    rg_real *pk = B > RG_GEMV_MAX_ROWS && !a->i8 ? a->pk_enc[k] : NULL;
     if (pk)
         rg_pack(G, H, w->w_hh, H, pk);
     for (int t = 0; t < T; t++) {
@@ -86,8 +120,10 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
         rg_real *z = a->enc_gates[k] + row * G;
         if (pk && h_prev)
             rg_kern->xwt_packed(B, 0, G, H, h_prev, E, pk, 1, z, G);
-        lstm_step_forward(w, H, B, z, pk ? NULL : h_prev, E, c_prev, a->enc_c[k] + row * H,
-                          a->henc + row * E + (size_t)k * H, E);
+        else if (a->i8 && h_prev)
+            xwt_rows(a, B, G, H, h_prev, E, w->w_hh, 1, z, G);
+        lstm_step_forward(w, H, B, z, pk || a->i8 ? NULL : h_prev, E, c_prev,
+                          a->enc_c[k] + row * H, a->henc + row * E + (size_t)k * H, E);
     }
 }
 
@@ -140,11 +176,14 @@ static void decoder_input_few(const rg_weights *w, const rg_dims *d, const gen_a
  * whoever is ahead. */
 /* One per-step weight matrix [N][K] in the forms a step may read it: w32
  * as stored (BLAS), p32 packed (rg_pack), p16 packed bf16 (rg_pack16; both
- * only for B > RG_GEMV_MAX_ROWS), w16 plain bf16 (the GEMV).  The first of
- * p16, p32, w16 that is set is used, else w32. */
+ * only for B > RG_GEMV_MAX_ROWS), w16 plain bf16 (the GEMV), w8 int8 (the
+ * int8 GEMV, at every B).  The first of w8, p16, p32, w16 that is set is
+ * used, else w32. */
 typedef struct dec_w {
     const rg_real *w32, *p32;
     const rg_bf16 *w16, *p16;
+    const rg_i8_mat *w8;
+    int rows; /* w32 one row at a time at every B (int8's W_out, xwt_rows) */
 } dec_w;
 
 /* Y[B][N] (+)= X W^T over output columns [n0, n1) of W (Y from column 0). */
@@ -154,6 +193,11 @@ static void dec_xwt(const dec_w *w, int B, int n0, int n1, int K, const rg_real 
     if (n1 <= n0)
         return;
 #ifndef RG_DOUBLE
+    if (w->w8) {
+        rg_matmul_xwt_i8(B, n1 - n0, K, x, ldx, w->w8->q + (size_t)n0 * K, K, w->w8->s + n0, beta,
+                         y + n0, ldy);
+        return;
+    }
     if (w->p16) {
         rg_kern->xwt_packed16(B, n0, n1, K, x, ldx, w->p16, beta, y, ldy);
         return;
@@ -163,6 +207,10 @@ static void dec_xwt(const dec_w *w, int B, int n0, int n1, int K, const rg_real 
         rg_kern->xwt_packed(B, n0, n1, K, x, ldx, w->p32, beta, y, ldy);
     else if (w->w16)
         rg_matmul_xwt_bf16(B, n1 - n0, K, x, ldx, w->w16 + (size_t)n0 * K, beta, y + n0, ldy);
+    else if (w->rows)
+        for (int r = 0; r < B; r++)
+            rg_matmul_xwt(1, n1 - n0, K, x + (size_t)r * ldx, ldx, w->w32 + (size_t)n0 * K,
+                          (rg_real)beta, y + n0 + (size_t)r * ldy, ldy);
     else
         rg_matmul_xwt(B, n1 - n0, K, x, ldx, w->w32 + (size_t)n0 * K, (rg_real)beta, y + n0,
                       ldy);
@@ -230,7 +278,7 @@ static void split_xwt(rg_par *par, const dec_w *w, int B, int N, int K, const rg
  * columns around it (kern.h). */
 static int dec_split(const gen_acts *a, int B)
 {
-    return a->par && (a->bf16 || B <= RG_GEMV_MAX_ROWS || a->pk_whh);
+    return a->par && (a->bf16 || a->i8 || B <= RG_GEMV_MAX_ROWS || a->pk_whh);
 }
 
 /* The per-step weights of this forward pass.  For a batch of more than
@@ -250,24 +298,86 @@ static void dec_ws_make(const rg_weights *w, const rg_dims *d, const gen_acts *a
 {
     const int G = 4 * d->hd, U = d->D + d->E;
     const rg_bf16_weights *b = a->bf16;
-    *o = (dec_ws){.whh = {w->dec.w_hh, NULL, b ? b->dec_whh : NULL, b ? b->dec_whh_p : NULL},
-                  .wih = {w->dec.w_ih, NULL, NULL, b ? b->dec_wih_p : NULL},
-                  .wd = {w->att_wd, NULL, b ? b->att_wd : NULL, b ? b->att_wd_p : NULL},
-                  .out = {w->out_w, NULL, NULL, NULL}};
+    const rg_i8_weights *q = a->i8;
+    *o = (dec_ws){.whh = {w->dec.w_hh, NULL, b ? b->dec_whh : NULL, b ? b->dec_whh_p : NULL,
+                          q ? &q->dec_whh : NULL, 0},
+                  .wih = {w->dec.w_ih, NULL, NULL, b ? b->dec_wih_p : NULL, NULL, 0},
+                  .wd = {w->att_wd, NULL, b ? b->att_wd : NULL, b ? b->att_wd_p : NULL,
+                         q ? &q->att_wd : NULL, 0},
+                  .out = {w->out_w, NULL, NULL, NULL, NULL, q != NULL}};
     if (B <= RG_GEMV_MAX_ROWS) { /* the GEMV: one sequence's results as before */
         o->whh.p16 = o->wd.p16 = o->wih.p16 = NULL;
         return;
     }
     if (!a->pk_whh)
         return;
-    if (!b) {
+    if (!b && !q) {
         rg_pack(G, d->hd, w->dec.w_hh, d->hd, a->pk_whh);
         rg_pack(d->ha, d->hd, w->att_wd, d->hd, a->pk_wd);
-        rg_pack(G, U, w->dec.w_ih, U, a->pk_wih);
-        o->whh.p32 = a->pk_whh, o->wd.p32 = a->pk_wd, o->wih.p32 = a->pk_wih;
+        o->whh.p32 = a->pk_whh, o->wd.p32 = a->pk_wd;
     }
+    if (!b && !q) {
+        rg_pack(G, U, w->dec.w_ih, U, a->pk_wih);
+        o->wih.p32 = a->pk_wih;
+    }
+    if (q) /* int8: W_out row by row, as for a few rows (xwt_rows) */
+        return;
     rg_pack(d->D, d->hd, w->out_w, d->hd, a->pk_out); /* f32 at both precisions */
     o->out.p32 = a->pk_out;
+}
+
+/* At int8 every step's gates are z = b + W_ih [x̂_{t-1} ; r_t] (+ zg) +
+ * W_hh h_{t-1}, all three products from the int8 copies by the int8 GEMV,
+ * row by row, at every batch size and the same in the stream (stream.c):
+ * no enc_proj and wx_t (their once-per-sequence SGEMM was a quarter of a
+ * sequence at int8), and a batch's rows are each one row's arithmetic.  The
+ * pose x̂_{t-1} and the context r_t are quantized apart (their ranges
+ * differ).  Rows [r0, r1) of z, each row's operations in the same order
+ * whatever the range, so a split by rows (par.h) changes no bit. */
+typedef struct i8_gates {
+    const rg_weights *w;
+    const rg_dims *d;
+    const gen_acts *a;
+    int B;
+    const rg_real *u, *h_prev; /* [B][D+E], [B][Hd] (NULL at t = 0) */
+    rg_real *z;                /* [B][4Hd] */
+} i8_gates;
+
+static void i8_gates_rows(const i8_gates *g, int r0, int r1)
+{
+    const rg_dims *d = g->d;
+    const int D = d->D, U = D + d->E, Hd = d->hd, G = 4 * Hd, n = r1 - r0;
+    const rg_i8_mat *wi = &g->a->i8->dec_wih, *wh = &g->a->i8->dec_whh;
+    if (n <= 0)
+        return;
+    for (int b = 0; b < g->B; b++)
+        memcpy(g->z + (size_t)b * G + r0, g->w->dec.b + r0, (size_t)n * sizeof *g->z);
+    rg_matmul_xwt_i8(g->B, n, D, g->u, U, wi->q + (size_t)r0 * U, U, wi->s + r0, 1, g->z + r0, G);
+    rg_matmul_xwt_i8(g->B, n, U - D, g->u + D, U, wi->q + (size_t)r0 * U + D, U, wi->s + r0, 1,
+                     g->z + r0, G);
+    if (d->nz)
+        for (int b = 0; b < g->B; b++)
+            for (int r = r0; r < r1; r++)
+                g->z[(size_t)b * G + r] += g->a->zg[(size_t)b * G + r];
+    if (g->h_prev)
+        rg_matmul_xwt_i8(g->B, n, Hd, g->h_prev, Hd, wh->q + (size_t)r0 * Hd, Hd, wh->s + r0, 1,
+                         g->z + r0, G);
+}
+
+static void i8_gates_part(void *arg, int chunk)
+{
+    const i8_gates *g = arg;
+    int G = 4 * g->d->hd, per = rows_per_chunk(G), r0 = chunk * per;
+    i8_gates_rows(g, r0, r0 + per < G ? r0 + per : G);
+}
+
+static void i8_gates_run(const i8_gates *g)
+{
+    int G = 4 * g->d->hd, per = rows_per_chunk(G);
+    if (g->a->par)
+        rg_par_run(g->a->par, (G + per - 1) / per, i8_gates_part, (void *)g);
+    else
+        i8_gates_rows(g, 0, G);
 }
 
 /* The once-per-sequence blocks of decoder_input_few: enc_proj and wx_t. */
@@ -280,12 +390,32 @@ static void decoder_prep(const rg_weights *w, const rg_dims *d, gen_acts *a, int
             a->wx_t[(size_t)i * G + j] = w->dec.w_ih[(size_t)j * U + i];
 }
 
+/* x̂_t from this step's h_t (rows row .. row + B - 1): the output layer,
+ * then the residual, anchored or skip terms. */
+static void decoder_output(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, size_t row,
+                           const rg_real *x_prev, const dec_ws *pw)
+{
+    const int D = d->D, Hd = d->hd;
+    rg_real *x = a->xhat + row * D;
+    for (int b = 0; b < B; b++)
+        memcpy(x + (size_t)b * D, w->out_b, (size_t)D * sizeof *x);
+    dec_xwt(&pw->out, B, 0, D, Hd, a->dec_h + row * Hd, Hd, 1, x, D);
+    if (d->residual)
+        for (size_t i = 0; i < (size_t)B * D; i++)
+            x[i] += x_prev[i];
+    else if (d->anchored)
+        for (size_t i = 0; i < (size_t)B * D; i++)
+            x[i] += a->x0[i];
+    if (d->skip) /* + S (a_t - a_ref) */
+        xwt_rows(a, B, D, D, a->adelta + row * D, D, w->out_skip, 1, x, D);
+}
+
 /* prepped: decoder_prep already ran (gen_forward, beside the keys). */
 static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
                             int causal, int prepped)
 {
     const int D = d->D, E = d->E, U = D + E, Hd = d->hd, Ha = d->ha, G = 4 * Hd;
-    const int few = B <= RG_GEMV_MAX_ROWS;
+    const int few = B <= RG_GEMV_MAX_ROWS && !a->i8;
     if (few && !prepped)
         decoder_prep(w, d, a, B, T);
     dec_ws pw;
@@ -316,6 +446,15 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         att_step_forward(&ad, a->keys, a->henc, q, w->att_v, a->alpha + row * T, u + D, U);
         for (int b = 0; b < B; b++)
             memcpy(u + (size_t)b * U, x_prev + (size_t)b * D, (size_t)D * sizeof *u);
+        const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
+        if (a->i8) { /* the gates' three products at once, then the cell */
+            i8_gates g = {w, d, a, B, u, h_prev, z};
+            i8_gates_run(&g);
+            lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
+                              a->dec_h + row * Hd, Hd);
+            decoder_output(w, d, a, B, row, x_prev, &pw);
+            continue;
+        }
         if (few)
             decoder_input_few(w, d, a, B, T, ad.S, a->alpha + row * T, x_prev, z, split);
         else if (pw.wih.p32 || pw.wih.p16) {
@@ -327,7 +466,6 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
         if (d->nz)
             for (size_t i = 0; i < (size_t)B * G; i++)
                 z[i] += a->zg[i];
-        const rg_real *c_prev = t ? a->dec_c + (row - B) * Hd : NULL;
         /* z += W_hh h_prev (over the team when split), then the cell alone */
         if (split)
             split_xwt(a->par, &pw.whh, B, G, Hd, h_prev, 1, z, NULL);
@@ -335,18 +473,7 @@ static void decoder_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, 
             dec_xwt(&pw.whh, B, 0, G, Hd, h_prev, Hd, 1, z, G);
         lstm_step_forward(&w->dec, Hd, B, z, NULL, Hd, c_prev, a->dec_c + row * Hd,
                           a->dec_h + row * Hd, Hd);
-        rg_real *x = a->xhat + row * D;
-        for (int b = 0; b < B; b++)
-            memcpy(x + (size_t)b * D, w->out_b, (size_t)D * sizeof *x);
-        dec_xwt(&pw.out, B, 0, D, Hd, a->dec_h + row * Hd, Hd, 1, x, D);
-        if (d->residual)
-            for (size_t i = 0; i < (size_t)B * D; i++)
-                x[i] += x_prev[i];
-        else if (d->anchored)
-            for (size_t i = 0; i < (size_t)B * D; i++)
-                x[i] += a->x0[i];
-        if (d->skip) /* + S (a_t - a_ref) */
-            rg_matmul_xwt(B, D, D, a->adelta + row * D, D, w->out_skip, 1, x, D);
+        decoder_output(w, d, a, B, row, x_prev, &pw);
     }
 }
 
@@ -392,7 +519,10 @@ static void keys_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int
     size_t tb = (size_t)T * B;
     for (size_t r = 0; r < tb; r++)
         memcpy(a->keys + r * d->ha, w->att_b, (size_t)d->ha * sizeof *a->keys);
-    rg_matmul_xwt((int)tb, d->ha, d->E, a->henc, d->E, w->att_wh, 1, a->keys, d->ha);
+    if (a->i8)
+        win_xwt(B, T, d->ha, d->E, a->henc, d->E, w->att_wh, a->keys, d->ha);
+    else
+        rg_matmul_xwt((int)tb, d->ha, d->E, a->henc, d->E, w->att_wh, 1, a->keys, d->ha);
 }
 
 /* The caller makes the keys (2.2 MFLOP at hh8's sizes), the helper
@@ -416,7 +546,7 @@ static void noise_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, in
         memcpy(a->z, z, (size_t)B * Z * sizeof *a->z);
     else
         memset(a->z, 0, (size_t)B * Z * sizeof *a->z);
-    rg_matmul_xwt(B, G, Z, a->z, Z, w->dec_wz, 0, a->zg, G);
+    xwt_rows(a, B, G, Z, a->z, Z, w->dec_wz, 0, a->zg, G);
 }
 
 void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int T,
@@ -432,7 +562,7 @@ void gen_forward(const rg_weights *w, const rg_dims *d, gen_acts *a, int B, int 
             encoder_part_forward(&w->enc[k], d, a, k, B, T, xa);
     /* the keys and the decoder's once-per-sequence blocks both read only
      * henc: over a team they are made side by side, each by its own call */
-    const int prep = a->par && B <= RG_GEMV_MAX_ROWS;
+    const int prep = a->par && B <= RG_GEMV_MAX_ROWS && !a->i8;
     if (prep) {
         enc_parts ep = {w, d, a, B, T, xa};
         rg_par_run(a->par, 2, keys_prep_run, &ep);
