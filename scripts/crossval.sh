@@ -3,7 +3,7 @@
 # docs/results.md.  Real data is read from ../shared/data in place.
 #
 #   scripts/crossval.sh [RUNS_DIR]            (default runs/)
-#   STAGES="cv study decay zero levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
+#   STAGES="cv study decay zero online levers cls ship eval plot" EPOCHS=100 THREADS=1 JOBS=2 scripts/crossval.sh
 #
 # Stages:
 #   cv      the three shipped recipes on the five leave-one-pair-out folds (at
@@ -11,6 +11,7 @@
 #   study   the speed term at full size on fold 5 (an earlier session's recipe study)
 #   decay   the actor skip with the output layer's weight decay, on the five folds
 #   zero    the same levers on the zero-start recipe, on the five folds
+#   online  the online recipe with stronger speed terms, on the five folds
 #   levers  each lever of the motion work alone, at a smaller size, on the five folds
 #   cls     the recognition classifier (docs/model.md §6) per fold, augmented
 #   ship    the shipped models on all five pairs, and the shipped classifier
@@ -33,7 +34,7 @@ CV_STRIDE=${CV_STRIDE:-10}
 CLS_EPOCHS=${CLS_EPOCHS:-40}
 THREADS=${THREADS:-1}
 JOBS=${JOBS:-2}
-STAGES=${STAGES:-"cv study decay zero levers cls ship eval plot"}
+STAGES=${STAGES:-"cv study decay zero online levers cls ship eval plot"}
 TOOL=${TOOL:-build/reactgan}
 PY=${PYTHON:-/usr/bin/python3}
 mkdir -p "$RUNS"
@@ -173,6 +174,13 @@ declare -A ZERO=(
     [z_h128_skip_d100]="$ZERO_SMALL $SPEED --out-decay 100"
 )
 ZEROS=(z_skip z_h128_skip_d30 z_h128_skip_d30_speed8 z_h128_skip_d100)
+# The online recipe with stronger speed terms, through the median (the decay
+# study's speed 5 and 8 rows were on the plain skip)
+declare -A ONLINE=(
+    [online_median_speed5]="--causal $SEEDED_MEDIAN --speed 5 --speed-lag 5 --out-decay 100"
+    [online_median_speed8]="--causal $SEEDED_MEDIAN --speed 8 --speed-lag 5 --out-decay 100"
+)
+ONLINES=(online_median_speed5 online_median_speed8)
 
 # ---- running ----------------------------------------------------------------
 now() { date +%s; }
@@ -255,6 +263,10 @@ fi
 
 if [[ " $STAGES " == *" zero "* ]]; then
     five_folds ZERO "$RUNS/zero" "${ZEROS[@]}"
+fi
+
+if [[ " $STAGES " == *" online "* ]]; then
+    five_folds ONLINE "$RUNS/online" "${ONLINES[@]}"
 fi
 
 if [[ " $STAGES " == *" levers "* ]]; then
@@ -346,6 +358,12 @@ if [[ " $STAGES " == *" eval "* ]]; then
         "$TOOL" eval --data "$DATA" --format hh --models "hh8=$RUNS/hh8/fold{k}.safetensors,$models" \
             --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/zero.json" > "$RUNS/zero.txt"
         lever_json+=("$RUNS/zero.json")
+    fi
+    models=$(done_folds "$RUNS/online" "${ONLINES[@]}")
+    if [ -n "$models" ]; then
+        "$TOOL" eval --data "$DATA" --format hh --models "hh8-online=$RUNS/hh8-online/fold{k}.safetensors,$models" \
+            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/online.json" > "$RUNS/online.txt"
+        lever_json+=("$RUNS/online.json")
     fi
     "$PY" scripts/results_tables.py "$RUNS/eval.json" "${lever_json[@]}" > "$RUNS/tables.md"
 fi
