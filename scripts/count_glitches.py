@@ -12,30 +12,10 @@ of joints.  Only the annotated interaction of each recording, and only the
 actor (the leader).  docs/results.md, "What was not done", quotes the output.
 """
 import argparse
-import os
 
 import numpy as np
 
-CLASSES = {"w": "waving", "s": "shaking", "r": "rocket", "p": "parachute"}
-
-
-def load(path):
-    with open(path) as f:
-        rows = [[float(v) for v in line.split()[2:]] for line in f if line.strip()]
-    return np.array(rows).reshape(len(rows), -1, 3) / 1000.0  # millimetres -> metres
-
-
-def actors(data):
-    with open(os.path.join(data, "annotation.txt")) as f:
-        for line in f:
-            if not line.strip():
-                continue
-            c, pair, rec, start, stop, leader = line.split()
-            base = os.path.join(data, CLASSES[c], f"pair_{pair}_rec_{rec}_user_")
-            u1, u2 = load(base + "1.txt"), load(base + "2.txt")
-            stop = min(int(stop), len(u1), len(u2))
-            yield (u1 if leader == "0" else u2)[int(start):stop]
-
+from hh_recordings import recordings
 
 def count(a, jump, back):
     one = two = 0
@@ -54,7 +34,8 @@ def main():
     ap.add_argument("--back", type=float, default=0.04)
     args = ap.parse_args()
     frames = one = two = 0
-    for a in actors(args.data):
+    for _, _, actor, _ in recordings(args.data):
+        a = np.array(actor) / 1000.0  # millimetres -> metres
         frames += len(a)
         o, t = count(a, args.jump, args.back)
         one += o

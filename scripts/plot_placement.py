@@ -24,28 +24,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-CLASSES = {"w": "waving", "s": "shaking", "r": "rocket", "p": "parachute"}
+from hh_recordings import recordings  # noqa: E402
+
 ROOT, LEFT, RIGHT = 0, 2, 3  # torso, shoulder_l, shoulder_r: hh8's root and facing joints
 COLOURS = {"waving": "tab:blue", "shaking": "tab:orange", "rocket": "tab:green",
            "parachute": "tab:red"}
-
-
-def load(path):
-    with open(path) as f:
-        rows = [[float(v) for v in line.split()[2:]] for line in f if line.strip()]
-    return [[r[3 * j:3 * j + 3] for j in range(len(r) // 3)] for r in rows]
-
-
-def recordings(data):
-    with open(os.path.join(data, "annotation.txt")) as f:
-        for line in f:
-            if not line.strip():
-                continue
-            c, pair, rec, start, stop, leader = line.split()
-            base = os.path.join(data, CLASSES[c], f"pair_{pair}_rec_{rec}_user_")
-            u1, u2 = load(base + "1.txt"), load(base + "2.txt")
-            a, b = (u1, u2) if leader == "0" else (u2, u1)
-            yield CLASSES[c], int(pair), a[int(start):int(stop)], b[int(start):int(stop)]
 
 
 def canonical(first):

@@ -16,6 +16,7 @@
 #include "model.h"
 #include "rng.h"
 #include "test.h"
+#include "precision_fixture.h"
 
 #include <stdint.h>
 #include <stdlib.h>
@@ -125,56 +126,6 @@ static void test_gemv_each_variant(void)
     const rg_kern_ops *v = rg_kern_avx512_nobf16();
     if (v && rg_kern_available(RG_KERN_AVX512) && v != rg_kern_get(RG_KERN_AVX512))
         check_variant(v, shapes, sizeof shapes / sizeof *shapes);
-}
-
-static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
-enum { T = 29 };
-
-static void actor_fill(rg_real *actor)
-{
-    rg_rng r = {99};
-    for (int t = 0; t < T; t++)
-        for (int j = 0; j < 24; j++)
-            actor[t * 24 + j] = (rg_real)((j % 3 == 1 ? 1.0 : 0.0) + 0.2 * sin(0.3 * t + j) +
-                                          rg_rng_range(&r, -0.05, 0.05));
-}
-
-static int react(rg_model *m, const rg_real *actor, rg_real *reaction)
-{
-    char err[256];
-    rg_workspace *ws = rg_workspace_new(m, 1, T);
-    rg_reaction out;
-    int rc = ws ? rg_react(m, ws, T, actor, NULL, -1, 0, &out, err, sizeof err) : -1;
-    CHECK(rc == 0, "%s", ws ? err : "no workspace");
-    if (rc == 0) {
-        memcpy(reaction, out.reaction, sizeof(rg_real) * T * 24);
-        rg_reaction_free(&out);
-    }
-    rg_workspace_free(ws);
-    return rc;
-}
-
-static int stream(rg_model *m, const rg_real *actor, rg_real *reaction)
-{
-    char err[256];
-    rg_stream *st = rg_stream_new(m, T, NULL, err, sizeof err);
-    CHECK(st != NULL, "%s", err);
-    if (!st)
-        return -1;
-    int rc = 0;
-    for (int t = 0; t < T && rc == 0; t++)
-        rc = rg_stream_step(st, actor + t * 24, reaction + t * 24, NULL, err, sizeof err);
-    CHECK(rc == 0, "%s", err);
-    rg_stream_free(st);
-    return rc;
-}
-
-static double max_abs_diff(const rg_real *a, const rg_real *b, int n)
-{
-    double w = 0;
-    for (int i = 0; i < n; i++)
-        w = fmax(w, fabs((double)a[i] - (double)b[i]));
-    return w;
 }
 
 static void test_model_precision(void)
