@@ -2,6 +2,7 @@
 them (docs/data.md): each annotated interaction's frames, actor and reactor
 apart, in millimetres, as the files have them."""
 import os
+import sys
 
 CLASSES = {"w": "waving", "s": "shaking", "r": "rocket", "p": "parachute"}
 
@@ -15,7 +16,16 @@ def load(path):
 
 def recordings(data):
     """(class, pair, actor frames, reactor frames) inside each annotated
-    interaction of annotation.txt, the leader as the actor."""
+    interaction of annotation.txt, the leader as the actor.  A missing or
+    unreadable dataset ends the script with a message naming the file."""
+    try:
+        yield from _read(data)
+    except OSError as e:
+        raise SystemExit(f"{os.path.basename(sys.argv[0])}: {e.filename}: {e.strerror} "
+                         "(the hh recordings: docs/data.md)")
+
+
+def _read(data):
     with open(os.path.join(data, "annotation.txt")) as f:
         for line in f:
             if not line.strip():

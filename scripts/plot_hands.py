@@ -66,7 +66,7 @@ def react(tool, model, actor, start):
         p = subprocess.run([tool, "infer", "-m", model, "-i", src, "-o", dst],
                            capture_output=True, text=True)
         if p.returncode != 0:
-            sys.exit(f"plot_hands: reactgan infer -m {model}: {p.stderr.strip()}")
+            sys.exit(f"{os.path.basename(sys.argv[0])}: reactgan infer -m {model}: {p.stderr.strip()}")
         with open(dst) as f:
             return json.load(f)["reaction"]
 

@@ -12,12 +12,7 @@ reactgan eval's "AFD with B's placement given" takes out.  docs/results.md,
 "Where B stands", shows the picture.
 """
 import argparse
-import json
 import math
-import os
-import subprocess
-import sys
-import tempfile
 
 import matplotlib
 
@@ -25,6 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from hh_recordings import recordings  # noqa: E402
+from plot_hands import react  # noqa: E402  (reactgan infer on one actor)
 
 ROOT, LEFT, RIGHT = 0, 2, 3  # torso, shoulder_l, shoulder_r: hh8's root and facing joints
 COLOURS = {"waving": "tab:blue", "shaking": "tab:orange", "rocket": "tab:green",
@@ -43,19 +39,6 @@ def canonical(first):
 def place(frames, to_canon):
     xs, zs = zip(*(to_canon(f[ROOT]) for f in frames))
     return sum(xs) / len(xs) / 1000, sum(zs) / len(zs) / 1000  # metres
-
-
-def react(tool, model, actor):
-    with tempfile.TemporaryDirectory() as d:
-        src, dst = os.path.join(d, "req.json"), os.path.join(d, "resp.json")
-        with open(src, "w") as f:
-            json.dump({"actor": actor, "units": "mm"}, f)
-        p = subprocess.run([tool, "infer", "-m", model, "-i", src, "-o", dst],
-                           capture_output=True, text=True)
-        if p.returncode != 0:
-            sys.exit(f"plot_placement: reactgan infer -m {model}: {p.stderr.strip()}")
-        with open(dst) as f:
-            return json.load(f)["reaction"]
 
 
 def main():
@@ -77,7 +60,7 @@ def main():
         actor, reactor = actor[:a.frames], reactor[:a.frames]
         to_canon = canonical(actor[0])
         real = place(reactor, to_canon)
-        gen = place(react(a.tool, pattern.replace("{k}", str(pair)), actor), to_canon)
+        gen = place(react(a.tool, pattern.replace("{k}", str(pair)), actor, None), to_canon)
         errors.append(math.dist(real, gen))
         ax.plot(*real, marker="o", color=COLOURS[cls], linestyle="none")
         ax.plot(*gen, marker="o", markerfacecolor="none", color=COLOURS[cls], linestyle="none")

@@ -7,23 +7,42 @@
 #include <stdlib.h>
 #include <string.h>
 
-void rg_metrics_add(rg_metrics *acc, int T, int J, const rg_real *pred, const rg_real *truth)
+/* AFD of one window of pred + off (the same offset on every joint of every
+ * frame; 0 for the plain AFD): (1/T) sum_t ||pred_t + off - truth_t|| over
+ * the whole pose vector. */
+static double afd_moved(int T, int J, const double off[3], const rg_real *pred,
+                        const rg_real *truth)
 {
-    double afd = 0, mpjpe = 0;
+    double afd = 0;
     for (int t = 0; t < T; t++) {
         double frame = 0;
+        for (int j = 0; j < J; j++) {
+            double e2 = 0;
+            for (int a = 0; a < 3; a++) {
+                double e = (double)pred[(t * J + j) * 3 + a] + off[a] - truth[(t * J + j) * 3 + a];
+                e2 += e * e;
+            }
+            frame += e2;
+        }
+        afd += sqrt(frame);
+    }
+    return T > 0 ? afd / T : 0;
+}
+
+void rg_metrics_add(rg_metrics *acc, int T, int J, const rg_real *pred, const rg_real *truth)
+{
+    static const double none[3] = {0, 0, 0};
+    double mpjpe = 0;
+    for (int t = 0; t < T; t++)
         for (int j = 0; j < J; j++) {
             double e2 = 0;
             for (int a = 0; a < 3; a++) {
                 double e = (double)pred[(t * J + j) * 3 + a] - truth[(t * J + j) * 3 + a];
                 e2 += e * e;
             }
-            frame += e2;
             mpjpe += sqrt(e2);
         }
-        afd += sqrt(frame);
-    }
-    acc->afd += afd / T;
+    acc->afd += afd_moved(T, J, none, pred, truth);
     acc->mpjpe += 1000.0 * mpjpe / ((double)T * J);
     acc->n++;
 }
@@ -34,23 +53,6 @@ void rg_metrics_finish(rg_metrics *acc)
         acc->afd /= acc->n;
         acc->mpjpe /= acc->n;
     }
-}
-
-/* AFD of pred + off (the same offset on every joint of every frame). */
-static double afd_moved(int T, int J, const double off[3], const rg_real *pred,
-                        const rg_real *truth)
-{
-    double afd = 0;
-    for (int t = 0; t < T; t++) {
-        double frame = 0;
-        for (int j = 0; j < J; j++)
-            for (int a = 0; a < 3; a++) {
-                double e = (double)pred[(t * J + j) * 3 + a] + off[a] - truth[(t * J + j) * 3 + a];
-                frame += e * e;
-            }
-        afd += sqrt(frame);
-    }
-    return T > 0 ? afd / T : 0;
 }
 
 double rg_afd_placed(int T, int J, int root, const rg_real *pred, const rg_real *truth)

@@ -61,8 +61,8 @@ def test_short_evaluation_on_real_hh(tmp_path):
     assert 0 < lin["afd_m"] < 0.9 * rows["zero velocity"]["overall"]["afd_m"]
     assert lin["hand_ratio"] > 0
     # with B's placement given, the mean pose loses most of its error (where
-    # B stands is not in A's motion: pair 5 0.83 -> 0.43 m), a seeded model's
-    # given start pose already places it, and real B is still 0
+    # B stands is not in A's motion: pair 5 0.83 -> 0.43 m), and real B is
+    # still 0
     for name in ("mean pose", "nearest neighbour", "gen"):
         o = rows[name]["overall"]
         assert 0 < o["afd_placed_m"] < o["afd_m"], name
@@ -73,6 +73,10 @@ def test_short_evaluation_on_real_hh(tmp_path):
     # (it does not move, so its first frame's offset is every frame's)
     assert mp["afd_placed_m"] <= mp["afd_start_placed_m"] < mp["afd_m"]
     assert rows["real B"]["overall"]["afd_start_placed_m"] == 0
+    # zero velocity holds B's true first pose: its first frame is already
+    # in place, so placing it from that frame moves nothing
+    zv = rows["zero velocity"]["overall"]
+    assert zv["afd_start_placed_m"] == pytest.approx(zv["afd_m"], rel=1e-9)
     assert "AFD with B's place at the first frame given" in p.stdout
     assert "AFD with B's placement given" in p.stdout
     # the nearest neighbour is a real baseline: better than the mean pose
@@ -148,6 +152,31 @@ def test_shipped_classifier_scores_real_hh():
     line = next(l for l in p.stdout.splitlines() if l.startswith("prototype"))
     acc = float(line.split("accuracy ")[1].split("%")[0])
     assert acc > 95, line
+
+
+def script(name, *args):
+    return subprocess.run(["/usr/bin/python3", str(ROOT / "scripts" / name), *map(str, args)],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_scripts_name_a_missing_dataset(tmp_path):
+    # no annotation.txt: a one-line error naming the file, not a traceback
+    for name, extra in (("count_glitches.py", []),
+                        ("plot_placement.py", ["--model", "x=m.safetensors", "-o",
+                                               tmp_path / "p.png"])):
+        p = script(name, "--data", tmp_path / "nothing", *extra)
+        assert p.returncode == 1, (name, p.stderr)
+        assert f"{name}: {tmp_path / 'nothing' / 'annotation.txt'}: No such file" in p.stderr
+        assert "Traceback" not in p.stderr, p.stderr
+
+
+def test_placement_names_a_bad_model(tmp_path):
+    data = Path(real_data("hh", "annotation.txt")).parent
+    p = script("plot_placement.py", "--data", data, "--model", f"x={tmp_path}/none.safetensors",
+               "--tool", TOOL, "-o", tmp_path / "p.png")
+    assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
+    assert f"plot_placement.py: reactgan infer -m {tmp_path}/none.safetensors" in p.stderr
+    assert not (tmp_path / "p.png").exists()
 
 
 def test_glitch_count_on_real_hh():

@@ -1,8 +1,9 @@
 /* precision_fixture.h -- what test_bf16.c and test_int8.c share to run a
  * model at a reduced precision against f32: an hh8 actor of T frames (a
  * slow sine on every value, standing 1 m up, a little noise), one
- * sequence through rg_react, the same through the stream, and the largest
- * difference of two results.  Include after test.h. */
+ * sequence through rg_react, the same through the stream, the largest
+ * difference of two results, and the check that a model set back to f32
+ * answers bit for bit as before.  Include after test.h. */
 #ifndef PRECISION_FIXTURE_H
 #define PRECISION_FIXTURE_H
 
@@ -60,6 +61,22 @@ static double max_abs_diff(const rg_real *a, const rg_real *b, int n)
     for (int i = 0; i < n; i++)
         w = fmax(w, fabs((double)a[i] - (double)b[i]));
     return w;
+}
+
+
+/* m set back to f32 after `from` answers actor exactly as f0 (rg_react)
+ * and s0 (the stream) did before it was ever set. */
+static void check_f32_again(rg_model *m, const rg_real *actor, const rg_real *f0,
+                            const rg_real *s0, const char *from)
+{
+    char err[256];
+    static rg_real f1[T * 24];
+    CHECK(rg_model_set_precision(m, RG_PRECISION_F32, err, sizeof err) == RG_OK, "%s", err);
+    CHECK(rg_model_precision(m) == RG_PRECISION_F32, "back to f32");
+    if (react(m, actor, f1) == 0)
+        CHECK(memcmp(f0, f1, sizeof f1) == 0, "f32 after %s is not bit for bit f32", from);
+    if (stream(m, actor, f1) == 0)
+        CHECK(memcmp(s0, f1, sizeof f1) == 0, "the f32 stream after %s changed", from);
 }
 
 #endif

@@ -295,7 +295,7 @@ static void test_model_precision(void)
     if (!m)
         return;
     char err[256];
-    static rg_real actor[T * 24], f0[T * 24], f1[T * 24], s0[T * 24];
+    static rg_real actor[T * 24], f0[T * 24], s0[T * 24];
     actor_fill(actor);
     if (react(m, actor, f0) || stream(m, actor, s0))
         goto out;
@@ -342,12 +342,7 @@ static void test_model_precision(void)
     }
     CHECK(rg_kern_use("auto", err, sizeof err) == RG_OK, "%s", err);
 #endif
-    CHECK(rg_model_set_precision(m, RG_PRECISION_F32, err, sizeof err) == RG_OK, "%s", err);
-    CHECK(rg_model_precision(m) == RG_PRECISION_F32, "back to f32");
-    if (react(m, actor, f1) == 0)
-        CHECK(memcmp(f0, f1, sizeof f0) == 0, "f32 after int8 is not bit for bit f32");
-    if (stream(m, actor, f1) == 0)
-        CHECK(memcmp(s0, f1, sizeof s0) == 0, "the f32 stream after int8 changed");
+    check_f32_again(m, actor, f0, s0, "int8");
 out:
     rg_model_free(m);
 }
