@@ -89,6 +89,19 @@ static void p_gemv_i8(int N, int K, const rg_q8 *W, int ldw, const float *s, con
 
 /* ---- the packed small-M product (kern.h) ----------------------------- */
 
+void rg_i8_pack(const rg_q8 *q, int N, int ldq, int kn, rg_q8 *P)
+{
+    const int kg = (kn + 3) / 4, nb = (N + 15) / 16;
+    for (int b = 0; b < nb; b++)
+        for (int g = 0; g < kg; g++)
+            for (int r = 0; r < 16; r++)
+                for (int j = 0; j < 4; j++) {
+                    int n = 16 * b + r, k = 4 * g + j;
+                    P[(((size_t)b * kg + g) * 16 + r) * 4 + j] =
+                        n < N && k < kn ? q[(size_t)n * ldq + k] : 128;
+                }
+}
+
 void rg_pack(int N, int K, const rg_real *W, int ldw, rg_real *P)
 {
     for (int p = 0; p < (N + RG_PACK_NR - 1) / RG_PACK_NR; p++)
@@ -194,7 +207,7 @@ void rg_xw_blas(int M, int n0, int n1, int K, const rg_real *X, int ldx, const r
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
                                      p_axpy,     p_dot_axpy,       p_score_backward,
                                      p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16,
-                                     rg_atb_blas, rg_xw_blas, p_gemv_i8, "portable"};
+                                     rg_atb_blas, rg_xw_blas, p_gemv_i8, "portable", NULL};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

@@ -76,11 +76,31 @@ typedef uint8_t rg_q8;
 #define RG_I8_CHUNK 1024
 
 /* One int8 copy of a matrix [N][K]: q [N][K] offset binary, s [N] the rows'
- * scales (rg_model_set_precision makes them). */
+ * scales (rg_model_set_precision makes them).  p holds the same bytes in
+ * the layout of the kernels' gemm_i8p (rg_i8_pack, below), for each of two
+ * column segments [0, split) and [split, k) in turn (split = k: one
+ * segment), the ranges a product may take (the decoder's W_ih multiplies
+ * its pose and context columns apart, each x quantized on its own). */
 typedef struct rg_i8_mat {
     rg_q8 *q;
     float *s;
+    rg_q8 *p;
+    int n, k, split;
 } rg_i8_mat;
+
+/* gemm_i8p's layout of rows [0, N) and kn columns: blocks of 16 rows, each
+ * ceil(kn / 4) groups of 64 bytes, lane r of a group holding row 16b + r's
+ * four bytes at columns 4g .. 4g + 3 (128, the zero weight, past N and kn).
+ * One vpdpbusd then adds four products into each of 16 rows' sums, with x's
+ * four bytes broadcast: no horizontal sums at the end, and every load an
+ * aligned 64 bytes.  Bytes, a multiple of 64. */
+static inline size_t rg_i8_pack_len(int N, int kn)
+{
+    return (size_t)((N + 15) / 16) * (size_t)((kn + 3) / 4) * 64;
+}
+/* Rows [0, N) of q (row stride ldq, from the segment's first column), kn
+ * columns, into P (rg_i8_pack_len bytes, 64-byte aligned). */
+void rg_i8_pack(const rg_q8 *q, int N, int ldq, int kn, rg_q8 *P);
 
 /* nearest(v) for |v| <= 2^22, ties to even, in f32 without libm: adding
  * 1.5 * 2^23 leaves no fraction bits (the default rounding mode does the
@@ -258,6 +278,15 @@ typedef struct rg_kern_ops {
      * widened to 16 bits, then vpmaddwd; also the AVX-512 table's without
      * AVX512_VNNI) or "portable" */
     const char *i8_isa;
+    /* gemv_i8 over rg_i8_pack's layout for M rows of X [M][ldx] at once:
+     * Y[m][r] += ... for weight rows r in [r0, r1) (r0 a multiple of 16; s
+     * and each Y row indexed by weight row from 0), P one column segment
+     * of kn values.  Each X row quantized and summed as gemv_i8 does it, so
+     * the same bits at every M; the weights are read once per few rows of
+     * X instead of once per row.  NULL where a table has none (the
+     * products then take q, one row at a time). */
+    void (*gemm_i8p)(int M, const rg_q8 *P, int kn, int r0, int r1, const float *s,
+                     const float *X, int ldx, float *Y, int ldy);
 } rg_kern_ops;
 
 /* The table in use; the portable one until rg_kernels_init (react.h) runs.
@@ -306,6 +335,35 @@ static inline void rg_matmul_xwt_i8(int M, int N, int K, const rg_real *X, int l
                 y[n] = 0;
         rg_kern->gemv_i8(N, K, W, ldw, s, X + (size_t)r * ldx, y);
     }
+#endif
+}
+
+/* Y[M][r0, r1) (+)= X W_seg^T for rows [r0, r1) of an int8 copy, over its
+ * column segment seg (0: [0, split), 1: [split, k)); X [M][ldx] holds that
+ * segment's inputs, Y the whole rows (written from column r0).  Through
+ * gemm_i8p where the table has it and the rows start a block, else
+ * gemv_i8 over q: the same bits either way. */
+static inline void rg_i8_xwt(int M, int r0, int r1, int seg, const rg_real *X, int ldx,
+                             const rg_i8_mat *w, int beta, rg_real *Y, int ldy)
+{
+#ifdef RG_DOUBLE
+    (void)M, (void)r0, (void)r1, (void)seg, (void)X, (void)ldx, (void)w, (void)beta, (void)Y,
+        (void)ldy;
+#else
+    const int k0 = seg ? w->split : 0, kn = seg ? w->k - w->split : w->split;
+    if (r1 <= r0 || kn <= 0)
+        return;
+    if (!w->p || !rg_kern->gemm_i8p || r0 % 16) {
+        rg_matmul_xwt_i8(M, r1 - r0, kn, X, ldx, w->q + (size_t)r0 * w->k + k0, w->k, w->s + r0,
+                         beta, Y + r0, ldy);
+        return;
+    }
+    const rg_q8 *P = w->p + (seg ? rg_i8_pack_len(w->n, w->split) : 0);
+    if (!beta)
+        for (int r = 0; r < M; r++)
+            for (int n = r0; n < r1; n++)
+                Y[(size_t)r * ldy + n] = 0;
+    rg_kern->gemm_i8p(M, P, kn, r0, r1, w->s, X, ldx, Y, ldy);
 #endif
 }
 

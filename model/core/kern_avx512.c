@@ -10,6 +10,7 @@
 
 #if defined(__AVX512F__) && !defined(RG_DOUBLE)
 #include <immintrin.h>
+#include <string.h>
 
 #include "kern_i8_avx2.h"
 
@@ -795,17 +796,123 @@ static Z_VNNI_TARGET void zv_gemv_i8(int N, int K, const rg_q8 *W, int ldw, cons
     }
 }
 
+/* zv_gemv_i8 over rg_i8_pack's layout (kern.h), for up to ZV_PM rows of X
+ * at a time: a block's 16 weight rows are the 16 int32 lanes, so each
+ * vpdpbusd takes one aligned 64-byte load of the weights and an X row's
+ * four bytes broadcast, the block's sums come out as one vector (no
+ * transposing tree), and the weights loaded once serve every X row.  Two
+ * chains per X row (even and odd groups; the integer sums are exact in any
+ * order).  On 1200 x 300, one row: 2.1 us against zv_gemv_i8's 4.1 (more
+ * chains or two blocks side by side were no faster).  Then the same offset
+ * correction and rg_i8_apply's f32 operations as zv_rows, per X row: the
+ * same bits at every M. */
+#define ZV_PM 8
+
+static inline Z_VNNI_TARGET __m512i zv_bcast4(const int8_t *p)
+{
+    int32_t v;
+    memcpy(&v, p, sizeof v);
+    return _mm512_set1_epi32(v);
+}
+
+typedef struct zv_xq {
+    int8_t q[ZV_PM][RG_I8_CHUNK + 64] __attribute__((aligned(64)));
+    int32_t corr[ZV_PM];
+    float sx[ZV_PM];
+} zv_xq;
+
+static inline Z_VNNI_TARGET __attribute__((always_inline)) void
+zv_block(const int MR, const __m512i *w, int gc, const zv_xq *x, const float *s, int rows,
+         float *y, int ldy)
+{
+    __m512i a[ZV_PM][2];
+#pragma GCC unroll 8
+    for (int m = 0; m < MR; m++)
+        a[m][0] = a[m][1] = _mm512_setzero_si512();
+    int g = 0;
+    for (; g + 2 <= gc; g += 2) {
+        __m512i w0 = _mm512_load_si512(w + g), w1 = _mm512_load_si512(w + g + 1);
+#pragma GCC unroll 8
+        for (int m = 0; m < MR; m++) {
+            a[m][0] = _mm512_dpbusd_epi32(a[m][0], w0, zv_bcast4(x->q[m] + 4 * g));
+            a[m][1] = _mm512_dpbusd_epi32(a[m][1], w1, zv_bcast4(x->q[m] + 4 * g + 4));
+        }
+    }
+    if (g < gc) {
+        __m512i w0 = _mm512_load_si512(w + g);
+#pragma GCC unroll 8
+        for (int m = 0; m < MR; m++)
+            a[m][0] = _mm512_dpbusd_epi32(a[m][0], w0, zv_bcast4(x->q[m] + 4 * g));
+    }
+    __mmask16 k = rows >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << rows) - 1);
+    __m512 sv = _mm512_maskz_loadu_ps(k, s);
+#pragma GCC unroll 8
+    for (int m = 0; m < MR; m++) {
+        __m512i sum = _mm512_sub_epi32(_mm512_add_epi32(a[m][0], a[m][1]),
+                                       _mm512_set1_epi32(x->corr[m]));
+        __m512 t = _mm512_mul_ps(_mm512_mul_ps(sv, _mm512_set1_ps(x->sx[m])),
+                                 _mm512_cvtepi32_ps(sum));
+        float *ym = y + (size_t)m * ldy;
+        _mm512_mask_storeu_ps(ym, k, _mm512_add_ps(_mm512_maskz_loadu_ps(k, ym), t));
+    }
+}
+
+/* Rows [r0, r1) of one chunk of groups [g0, g0 + gc) for MR rows of X. */
+static inline Z_VNNI_TARGET __attribute__((always_inline)) void
+zv_blocks(const int MR, const rg_q8 *P, int kg, int g0, int gc, int r0, int r1, const zv_xq *x,
+          const float *s, float *Y, int ldy)
+{
+    for (int r = r0; r < r1; r += 16) {
+        const __m512i *w = (const __m512i *)(const void *)(P + ((size_t)(r / 16) * kg + g0) * 64);
+        zv_block(MR, w, gc, x, s + r, r1 - r, Y + r, ldy);
+    }
+}
+
+static Z_VNNI_TARGET void zv_gemm_i8p(int M, const rg_q8 *P, int kn, int r0, int r1,
+                                      const float *s, const float *X, int ldx, float *Y, int ldy)
+{
+    zv_xq x; /* 8.7 KB of the stack (no thread here sets a small one) */
+    const int kg = (kn + 3) / 4;
+    for (int m0 = 0; m0 < M; m0 += ZV_PM) {
+        const int mr = M - m0 < ZV_PM ? M - m0 : ZV_PM;
+        for (int k0 = 0; k0 < kn; k0 += RG_I8_CHUNK) {
+            int kc = kn - k0 < RG_I8_CHUNK ? kn - k0 : RG_I8_CHUNK;
+            for (int m = 0; m < mr; m++) {
+                int32_t sum;
+                x.sx[m] = zv_quantize(X + (size_t)(m0 + m) * ldx + k0, kc, x.q[m], &sum);
+                for (int k = kc; k < ((kc + 63) & ~63); k++) /* the scalar path's padding */
+                    x.q[m][k] = 0;
+                x.corr[m] = 128 * sum;
+            }
+            const int g0 = k0 / 4, gc = (kc + 3) / 4;
+            float *Ym = Y + (size_t)m0 * ldy;
+            switch (mr) { /* each MR a constant, so that the chains stay in registers */
+            case 1: zv_blocks(1, P, kg, g0, gc, r0, r1, &x, s, Ym, ldy); break;
+            case 2: zv_blocks(2, P, kg, g0, gc, r0, r1, &x, s, Ym, ldy); break;
+            case 3: zv_blocks(3, P, kg, g0, gc, r0, r1, &x, s, Ym, ldy); break;
+            case 4: zv_blocks(4, P, kg, g0, gc, r0, r1, &x, s, Ym, ldy); break;
+            case 5: zv_blocks(5, P, kg, g0, gc, r0, r1, &x, s, Ym, ldy); break;
+            case 6: zv_blocks(6, P, kg, g0, gc, r0, r1, &x, s, Ym, ldy); break;
+            case 7: zv_blocks(7, P, kg, g0, gc, r0, r1, &x, s, Ym, ldy); break;
+            default: zv_blocks(8, P, kg, g0, gc, r0, r1, &x, s, Ym, ldy); break;
+            }
+        }
+    }
+}
+
 /* The four AVX-512 tables: with or without vdpbf16ps (bf16) and vpdpbusd
  * (int8); REACTD_KERNELS=avx512 names them all. */
-#define Z_TABLE(name, gemv16, isa16, packed16, gemv8, isa8)                                      \
+#define Z_TABLE(name, gemv16, isa16, packed16, gemv8, isa8, gemv8p)                              \
     static const rg_kern_ops name = {"avx512",  z_sigmoid_v,  z_tanh_v, z_att_score,            \
                                      z_axpy,    z_dot_axpy,   z_score_backward, gemv16,         \
                                      isa16,     z_xwt_packed, packed16, z_atb,                  \
-                                     z_xw,      gemv8,        isa8}
-Z_TABLE(avx512, z_gemv_bf16, "avx512f", zw_xwt_packed16, z_gemv_i8, "avx2");
-Z_TABLE(avx512_bf16, zb_gemv_bf16, "avx512bf16", zd_xwt_packed16, z_gemv_i8, "avx2");
-Z_TABLE(avx512_vnni, z_gemv_bf16, "avx512f", zw_xwt_packed16, zv_gemv_i8, "avx512vnni");
-Z_TABLE(avx512_both, zb_gemv_bf16, "avx512bf16", zd_xwt_packed16, zv_gemv_i8, "avx512vnni");
+                                     z_xw,      gemv8,        isa8,     gemv8p}
+Z_TABLE(avx512, z_gemv_bf16, "avx512f", zw_xwt_packed16, z_gemv_i8, "avx2", NULL);
+Z_TABLE(avx512_bf16, zb_gemv_bf16, "avx512bf16", zd_xwt_packed16, z_gemv_i8, "avx2", NULL);
+Z_TABLE(avx512_vnni, z_gemv_bf16, "avx512f", zw_xwt_packed16, zv_gemv_i8, "avx512vnni",
+        zv_gemm_i8p);
+Z_TABLE(avx512_both, zb_gemv_bf16, "avx512bf16", zd_xwt_packed16, zv_gemv_i8, "avx512vnni",
+        zv_gemm_i8p);
 
 /* vdpbf16ps where cpuid has AVX512_BF16, vpdpbusd where it has
  * AVX512_VNNI (each with BW, for the masked 8- and 16-bit loads). */

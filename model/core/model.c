@@ -208,35 +208,46 @@ static rg_status i8_quantize(const rg_real *src, int N, int K, rg_i8_mat *dst, c
     return RG_OK;
 }
 
-/* The four int8 copies in one allocation (values, then scales). */
+/* The four int8 copies in one allocation, 64-byte aligned: the kernels'
+ * layouts first (rg_i8_pack, each a multiple of 64 bytes, so each starts
+ * aligned), then the values as stored, then the scales. */
 static rg_status set_int8(rg_model *m, char *err, size_t errlen)
 {
     const rg_dims *d = &m->lay.d;
     const int G = 4 * d->hd, U = d->D + d->E;
-    struct { const rg_real *w; int N, K; rg_i8_mat *o; const char *what; } mats[4] = {
-        {m->w.dec.w_hh, G, d->hd, &m->i8.dec_whh, "decoder W_hh"},
-        {m->w.att_wd, d->ha, d->hd, &m->i8.att_wd, "attention W_d"},
-        {m->w.dec.w_ih, G, U, &m->i8.dec_wih, "decoder W_ih"},
-        {m->w.att_wh, d->ha, d->E, &m->i8.att_wh, "attention W_h"}};
-    size_t nq = 0, ns = 0;
-    for (int i = 0; i < 4; i++)
+    struct { const rg_real *w; int N, K, split; rg_i8_mat *o; const char *what; } mats[4] = {
+        {m->w.dec.w_hh, G, d->hd, d->hd, &m->i8.dec_whh, "decoder W_hh"},
+        {m->w.att_wd, d->ha, d->hd, d->hd, &m->i8.att_wd, "attention W_d"},
+        {m->w.dec.w_ih, G, U, d->D, &m->i8.dec_wih, "decoder W_ih"},
+        {m->w.att_wh, d->ha, d->E, d->E, &m->i8.att_wh, "attention W_h"}};
+    size_t np = 0, nq = 0, ns = 0;
+    for (int i = 0; i < 4; i++) {
+        np += rg_i8_pack_len(mats[i].N, mats[i].split) +
+              rg_i8_pack_len(mats[i].N, mats[i].K - mats[i].split);
         nq += (size_t)mats[i].N * mats[i].K, ns += (size_t)mats[i].N;
+    }
     nq = (nq + 15) & ~(size_t)15; /* the scales after the values, aligned */
-    unsigned char *buf = m->i8_buf = malloc(nq + ns * sizeof(float));
-    if (!buf)
+    void *mem = NULL;
+    if (posix_memalign(&mem, 64, np + nq + ns * sizeof(float)))
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the int8 weights");
+    unsigned char *pk = m->i8_buf = mem, *buf = pk + np;
     float *s = (float *)(void *)(buf + nq);
     for (int i = 0; i < 4; i++) {
-        mats[i].o->q = buf, mats[i].o->s = s;
-        buf += (size_t)mats[i].N * mats[i].K, s += mats[i].N;
-        rg_status rc = i8_quantize(mats[i].w, mats[i].N, mats[i].K, mats[i].o, mats[i].what, err,
-                                   errlen);
+        rg_i8_mat *o = mats[i].o;
+        int N = mats[i].N, K = mats[i].K, split = mats[i].split;
+        *o = (rg_i8_mat){buf, s, pk, N, K, split};
+        buf += (size_t)N * K, s += N;
+        rg_status rc = i8_quantize(mats[i].w, N, K, o, mats[i].what, err, errlen);
         if (rc < 0) {
             free(m->i8_buf);
             m->i8_buf = NULL;
             memset(&m->i8, 0, sizeof m->i8);
             return rc;
         }
+        rg_i8_pack(o->q, N, K, split, pk);
+        pk += rg_i8_pack_len(N, split);
+        rg_i8_pack(o->q + split, N, K, K - split, pk);
+        pk += rg_i8_pack_len(N, K - split);
     }
     m->precision = RG_PRECISION_INT8;
     return RG_OK;

@@ -168,8 +168,8 @@ static void stream_encode(rg_stream *st, const rg_real *x)
         rg_matmul_xwt_bf16(1, d->ha, E, st->henc + (size_t)t * E, E, st->m->bf16.att_wh, 1,
                            st->keys + (size_t)t * d->ha, d->ha);
     else if (st->m->precision == RG_PRECISION_INT8)
-        rg_matmul_xwt_i8(1, d->ha, E, st->henc + (size_t)t * E, E, st->m->i8.att_wh.q, E,
-                         st->m->i8.att_wh.s, 1, st->keys + (size_t)t * d->ha, d->ha);
+        rg_i8_xwt(1, 0, d->ha, 0, st->henc + (size_t)t * E, E, &st->m->i8.att_wh, 1,
+                  st->keys + (size_t)t * d->ha, d->ha);
     else
         rg_matmul_xwt(1, d->ha, E, st->henc + (size_t)t * E, E, w->att_wh, 1,
                       st->keys + (size_t)t * d->ha, d->ha);
@@ -187,7 +187,7 @@ static void stream_decode(rg_stream *st)
     if (h_prev && lp)
         rg_matmul_xwt_bf16(1, d->ha, Hd, h_prev, Hd, lp->att_wd, 0, st->q, d->ha);
     else if (h_prev && l8)
-        rg_matmul_xwt_i8(1, d->ha, Hd, h_prev, Hd, l8->att_wd.q, Hd, l8->att_wd.s, 0, st->q, d->ha);
+        rg_i8_xwt(1, 0, d->ha, 0, h_prev, Hd, &l8->att_wd, 0, st->q, d->ha);
     else if (h_prev)
         rg_matmul_xwt(1, d->ha, Hd, h_prev, Hd, w->att_wd, 0, st->q, d->ha);
     else
@@ -203,9 +203,8 @@ static void stream_decode(rg_stream *st)
          * ranges differ (standardized poses against r in [-1, 1]), and one
          * scale for both would spend the context's few levels on the pose */
         memcpy(st->z, w->dec.b, (size_t)4 * Hd * sizeof *st->z);
-        rg_matmul_xwt_i8(1, 4 * Hd, D, st->u, U, l8->dec_wih.q, U, l8->dec_wih.s, 1, st->z, 4 * Hd);
-        rg_matmul_xwt_i8(1, 4 * Hd, U - D, st->u + D, U, l8->dec_wih.q + D, U, l8->dec_wih.s, 1,
-                         st->z, 4 * Hd);
+        rg_i8_xwt(1, 0, 4 * Hd, 0, st->u, U, &l8->dec_wih, 1, st->z, 4 * Hd);
+        rg_i8_xwt(1, 0, 4 * Hd, 1, st->u + D, U, &l8->dec_wih, 1, st->z, 4 * Hd);
     } else {
         lstm_input_forward(&w->dec, U, Hd, 1, st->u, U, st->z);
     }

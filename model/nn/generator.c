@@ -194,8 +194,8 @@ static void dec_xwt(const dec_w *w, int B, int n0, int n1, int K, const rg_real 
         return;
 #ifndef RG_DOUBLE
     if (w->w8) {
-        rg_matmul_xwt_i8(B, n1 - n0, K, x, ldx, w->w8->q + (size_t)n0 * K, K, w->w8->s + n0, beta,
-                         y + n0, ldy);
+        (void)K; /* the copy's own */
+        rg_i8_xwt(B, n0, n1, 0, x, ldx, w->w8, beta, y, ldy);
         return;
     }
     if (w->p16) {
@@ -223,13 +223,14 @@ typedef struct dec_rows {
     rg_real *y;         /* [B][N] */
 } dec_rows;
 
-/* Rows per chunk: N in ROW_CHUNKS chunks, a multiple of 4 rows each.  Few:
+/* Rows per chunk: N in ROW_CHUNKS chunks, a multiple of 16 rows each (4 for
+ * the f32 GEMV's row groups, 16 for the int8 blocks of rg_i8_pack).  Few:
  * a claim moves a cache line between the cores, and a round trip between
  * this machine's two vCPUs measured 0.9 us (2, 4 and 8 chunks timed alike,
  * docs/performance.md "Step 4"). */
 #define ROW_CHUNKS 4
 
-static int rows_per_chunk(int N) { return ((N + ROW_CHUNKS - 1) / ROW_CHUNKS + 3) & ~3; }
+static int rows_per_chunk(int N) { return ((N + ROW_CHUNKS - 1) / ROW_CHUNKS + 15) & ~15; }
 
 static void dec_rows_part(void *arg, int chunk)
 {
@@ -352,16 +353,14 @@ static void i8_gates_rows(const i8_gates *g, int r0, int r1)
         return;
     for (int b = 0; b < g->B; b++)
         memcpy(g->z + (size_t)b * G + r0, g->w->dec.b + r0, (size_t)n * sizeof *g->z);
-    rg_matmul_xwt_i8(g->B, n, D, g->u, U, wi->q + (size_t)r0 * U, U, wi->s + r0, 1, g->z + r0, G);
-    rg_matmul_xwt_i8(g->B, n, U - D, g->u + D, U, wi->q + (size_t)r0 * U + D, U, wi->s + r0, 1,
-                     g->z + r0, G);
+    rg_i8_xwt(g->B, r0, r1, 0, g->u, U, wi, 1, g->z, G);     /* the pose x̂_{t-1} */
+    rg_i8_xwt(g->B, r0, r1, 1, g->u + D, U, wi, 1, g->z, G); /* the context r_t */
     if (d->nz)
         for (int b = 0; b < g->B; b++)
             for (int r = r0; r < r1; r++)
                 g->z[(size_t)b * G + r] += g->a->zg[(size_t)b * G + r];
     if (g->h_prev)
-        rg_matmul_xwt_i8(g->B, n, Hd, g->h_prev, Hd, wh->q + (size_t)r0 * Hd, Hd, wh->s + r0, 1,
-                         g->z + r0, G);
+        rg_i8_xwt(g->B, r0, r1, 0, g->h_prev, Hd, wh, 1, g->z, G);
 }
 
 static void i8_gates_part(void *arg, int chunk)

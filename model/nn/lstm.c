@@ -60,7 +60,7 @@ void lstm_step_forward_i8(const rg_i8_mat *w_hh, int H, int B, rg_real *z, const
                           int ldh_prev, const rg_real *c_prev, rg_real *c, rg_real *h, int ldh)
 {
     if (h_prev)
-        rg_matmul_xwt_i8(B, 4 * H, H, h_prev, ldh_prev, w_hh->q, H, w_hh->s, 1, z, 4 * H);
+        rg_i8_xwt(B, 0, 4 * H, 0, h_prev, ldh_prev, w_hh, 1, z, 4 * H);
     lstm_cell_forward(H, B, z, c_prev, c, h, ldh);
 }
 

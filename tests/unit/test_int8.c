@@ -255,6 +255,125 @@ static void test_gemv_each_variant(void)
     }
 }
 
+/* rg_i8_pack's layout on a hand-checkable case: 18 rows of 6 columns, byte
+ * (n, k) = n * 6 + k + 1, land in block n / 16, group k / 4, lane n % 16,
+ * byte k % 4; rows past 18 and columns past 6 read 128 (a zero weight). */
+static void test_pack_layout(void)
+{
+    rg_q8 q[18 * 6], P[2 * 2 * 64];
+    for (int i = 0; i < 18 * 6; i++)
+        q[i] = (rg_q8)(i + 1);
+    CHECK(rg_i8_pack_len(18, 6) == sizeof P, "length %zu", rg_i8_pack_len(18, 6));
+    CHECK(rg_i8_pack_len(16, 4) == 64 && rg_i8_pack_len(17, 5) == 256 &&
+              rg_i8_pack_len(5, 0) == 0,
+          "lengths");
+    rg_i8_pack(q, 18, 6, 6, P);
+    int bad = 0;
+    for (int b = 0; b < 2; b++)
+        for (int g = 0; g < 2; g++)
+            for (int r = 0; r < 16; r++)
+                for (int j = 0; j < 4; j++) {
+                    int n = 16 * b + r, k = 4 * g + j;
+                    int want = n < 18 && k < 6 ? n * 6 + k + 1 : 128;
+                    bad += P[((b * 2 + g) * 16 + r) * 4 + j] != want;
+                }
+    CHECK(bad == 0, "%d bytes misplaced", bad);
+    /* a column segment: columns 2 .. 5 of rows of stride 6 */
+    rg_q8 P2[2 * 64];
+    rg_i8_pack(q + 2, 18, 6, 4, P2);
+    CHECK(P2[(0 * 16 + 3) * 4 + 0] == 3 * 6 + 2 + 1 && P2[(1 * 16 + 1) * 4 + 3] == 17 * 6 + 5 + 1,
+          "segment bytes");
+}
+
+/* Every table with gemm_i8p: rg_i8_xwt over rg_i8_pack's layout gives
+ * gemv_i8's bits over q, row by row of X, for M rows of X at once (1, a
+ * few, ZV_PM = 8 and past it; one X row all zero, the rows' scales
+ * apart), for both column segments (split inside a row, the decoder
+ * W_ih's pose and context), for row ranges that start at a block and end
+ * anywhere (a split decoder step's chunks), with beta 0 and 1, over the
+ * shapes above (tails of 16 rows, of 4 and 64 columns, past a chunk of x).
+ * A range that starts inside a block takes q (the same bits). */
+#define PK_MAXM 11
+static void check_packed(const rg_kern_ops *v, int N, int K, int ldw, rg_rng *r)
+{
+    rg_i8_mat m = {malloc((size_t)N * ldw), malloc(sizeof(float) * N), NULL, N, ldw, K};
+    size_t len = rg_i8_pack_len(N, K) + rg_i8_pack_len(N, ldw - K);
+    void *pm = NULL;
+    float *x = malloc(sizeof *x * ldw * PK_MAXM), *y0 = malloc(sizeof *y0 * N * PK_MAXM * 2);
+    float *y1 = y0 ? y0 + (size_t)N * PK_MAXM : NULL;
+    if (posix_memalign(&pm, 64, len ? len : 64) || !m.q || !m.s || !x || !y0) {
+        CHECK(0, "out of memory");
+        goto out;
+    }
+    m.p = pm;
+    for (size_t i = 0; i < (size_t)N * ldw; i++)
+        m.q[i] = (rg_q8)(rg_rng_next(r) & 255);
+    for (int n = 0; n < N; n++)
+        m.s[n] = (float)rg_rng_range(r, 0, 0.01);
+    for (int i = 0; i < PK_MAXM; i++) /* row 2 all zero, the others at scales 1 .. 11 */
+        for (int k = 0; k < ldw; k++)
+            x[(size_t)i * ldw + k] = i == 2 ? 0 : (float)(rg_rng_range(r, -2, 2) * (1 + i));
+    rg_i8_pack(m.q, N, ldw, K, m.p);
+    rg_i8_pack(m.q + K, N, ldw, ldw - K, m.p + rg_i8_pack_len(N, K));
+    const rg_kern_ops *saved = rg_kern;
+    const int ranges[][2] = {{0, N}, {16, N}, {0, N < 19 ? N : 19}, {32, N < 50 ? N : 50}, {3, N}};
+    const int ms[] = {1, 3, 8, PK_MAXM};
+    int nbad = 0;
+    for (int seg = 0; seg < 2; seg++)
+        for (int i = 0; i < 5; i++)
+            for (int mi = 0; mi < 4; mi++) {
+                int r0 = ranges[i][0], r1 = ranges[i][1], M = ms[mi];
+                int k0 = seg ? K : 0, kn = seg ? ldw - K : K;
+                if (r0 >= r1)
+                    continue;
+                for (int beta = 0; beta < 2; beta++) {
+                    for (int n = 0; n < N * M; n++)
+                        y0[n] = y1[n] = (float)(n % 7) - 3;
+                    rg_kern = v;
+                    for (int row = 0; kn > 0 && row < M; row++) {
+                        float *y = y0 + (size_t)row * N;
+                        if (!beta)
+                            for (int n = r0; n < r1; n++)
+                                y[n] = 0;
+                        v->gemv_i8(r1 - r0, kn, m.q + (size_t)r0 * ldw + k0, ldw, m.s + r0,
+                                   x + (size_t)row * ldw + k0, y + r0);
+                    }
+                    rg_i8_xwt(M, r0, r1, seg, x + k0, ldw, &m, beta, y1, N);
+                    rg_kern = saved;
+                    nbad += memcmp(y0, y1, sizeof *y0 * N * M) != 0;
+                }
+            }
+    CHECK(nbad == 0, "%s: N %d K %d ldw %d: %d cases not gemv_i8's bits", v->name, N, K, ldw,
+          nbad);
+out:
+    free(m.q);
+    free(m.s);
+    free(pm);
+    free(x);
+    free(y0);
+}
+
+static void test_packed_gemv(void)
+{
+    int tried = 0;
+    for (int id = 0; id < RG_KERN_COUNT; id++) {
+        const rg_kern_ops *v = rg_kern_get((rg_kern_id)id);
+        if (!v || !v->gemm_i8p)
+            continue;
+        rg_rng r = {77};
+        for (int s = 0; s < NSHAPES; s++)
+            check_packed(v, shapes[s][0], shapes[s][1], shapes[s][2], &r);
+        /* the model's W_ih split: pose 24 of 204, and a pose not a
+         * multiple of 4 wide (SBU's 45 of 225) */
+        check_packed(v, 1200, 24, 204, &r);
+        check_packed(v, 800, 45, 225, &r);
+        tried++;
+        printf("  %s (%s): packed = row-major bits\n", v->name, v->i8_isa);
+    }
+    if (!tried)
+        printf("  no table here has gemm_i8p (AVX512_VNNI): nothing to compare\n");
+}
+
 /* n copies of the actor (slightly moved) in one batch: the worst |batch -
  * alone| over the n. */
 static double batch_vs_alone(rg_model *m, const rg_real *actor, int n)
@@ -368,6 +487,8 @@ int main(void)
     RUN(test_weight_quantization);
     RUN(test_x_quantization);
     RUN(test_gemv_each_variant);
+    RUN(test_pack_layout);
+    RUN(test_packed_gemv);
     RUN(test_model_precision);
     RUN(test_names);
     TEST_END();
