@@ -28,6 +28,64 @@ double rg_speed(int T, int J, const rg_real *pose, const int *joints, int n_join
     return rg_speed_lag(T, J, pose, joints, n_joints, 1);
 }
 
+double rg_hand_step(int T, int J, const rg_real *pose, const int *joints, int n_joints, int t)
+{
+    double best = 0;
+    if (t < 1 || t >= T)
+        return 0;
+    for (int k = 0; k < n_joints; k++) {
+        const rg_real *p = pose + ((size_t)t * J + joints[k]) * 3, *q = p - 3 * (size_t)J;
+        double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2],
+               d = sqrt(dx * dx + dy * dy + dz * dz);
+        if (d > best)
+            best = d;
+    }
+    return best;
+}
+
+double rg_start_step(int T, int J, const rg_real *pose, const int *joints, int n_joints)
+{
+    return rg_hand_step(T, J, pose, joints, n_joints, 1);
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+double rg_later_step_median(int T, int J, const rg_real *pose, const int *joints, int n_joints)
+{
+    if (T < 3)
+        return NAN;
+    int n = T - 2;
+    double *step = malloc((size_t)n * sizeof *step);
+    if (!step) /* the measure is optional: say "not measured" */
+        return NAN;
+    for (int t = 2; t < T; t++)
+        step[t - 2] = rg_hand_step(T, J, pose, joints, n_joints, t);
+    qsort(step, (size_t)n, sizeof *step, cmp_double);
+    double med = n % 2 ? step[n / 2] : 0.5 * (step[n / 2 - 1] + step[n / 2]);
+    free(step);
+    return med;
+}
+
+/* The start and later steps of one window, generated and real, added only
+ * when all four were measured so that the sums cover the same windows. */
+static void add_start(rg_motion *acc, int T, int J, const rg_real *gen, const rg_real *real,
+                      const int *hands, int nh)
+{
+    double lg = rg_later_step_median(T, J, gen, hands, nh),
+           lr = rg_later_step_median(T, J, real, hands, nh);
+    if (!isfinite(lg) || !isfinite(lr))
+        return;
+    acc->start_gen += rg_start_step(T, J, gen, hands, nh);
+    acc->start_real += rg_start_step(T, J, real, hands, nh);
+    acc->later_gen += lg;
+    acc->later_real += lr;
+    acc->n_start++;
+}
+
 static int name_has_hand(const char *name)
 {
     char low[RG_NAME_LEN];
@@ -100,6 +158,7 @@ void rg_motion_add(rg_motion *acc, const rg_skeleton *s, int T, const rg_real *g
     acc->slow_real += rg_speed_lag(T, J, real, hands, nh, RG_SLOW_LAG);
     acc->jitter_gen += rg_jitter(T, J, gen);
     acc->jitter_real += rg_jitter(T, J, real);
+    add_start(acc, T, J, gen, real, hands, nh);
     acc->n++;
     if (alpha) {
         double e, v;
@@ -122,6 +181,11 @@ void rg_motion_merge(rg_motion *into, const rg_motion *from)
     into->slow_real += from->slow_real;
     into->jitter_gen += from->jitter_gen;
     into->jitter_real += from->jitter_real;
+    into->start_gen += from->start_gen;
+    into->start_real += from->start_real;
+    into->later_gen += from->later_gen;
+    into->later_real += from->later_real;
+    into->n_start += from->n_start;
     into->att_entropy += from->att_entropy;
     into->att_variation += from->att_variation;
     into->n += from->n;
@@ -134,6 +198,8 @@ double rg_motion_speed_ratio(const rg_motion *m) { return ratio(m->speed_gen, m-
 double rg_motion_hand_ratio(const rg_motion *m) { return ratio(m->hand_gen, m->hand_real); }
 double rg_motion_jitter_ratio(const rg_motion *m) { return ratio(m->jitter_gen, m->jitter_real); }
 double rg_motion_slow_ratio(const rg_motion *m) { return ratio(m->slow_gen, m->slow_real); }
+double rg_motion_start_ratio(const rg_motion *m) { return ratio(m->start_gen, m->start_real); }
+double rg_motion_start_vs_later(const rg_motion *m) { return ratio(m->start_gen, m->later_gen); }
 double rg_motion_mean(double sum, long n) { return n > 0 ? sum / n : NAN; }
 
 int rg_validate(const rg_model *m, const rg_windows *w, int causal, rg_val_report *out,

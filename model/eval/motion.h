@@ -25,6 +25,17 @@ double rg_speed_lag(int T, int J, const rg_real *pose, const int *joints, int n_
 /* The hand joints of a skeleton (names containing "hand"; failing that, the
  * last joint of every part of three or more joints); returns their count. */
 int rg_hand_joints(const rg_skeleton *s, int *out);
+/* The faster hand's step into frame t (1 <= t < T): the largest over the
+ * given joints of ‖p_t − p_{t−1}‖, metres; 0 outside the window. */
+double rg_hand_step(int T, int J, const rg_real *pose, const int *joints, int n_joints, int t);
+/* The start step, rg_hand_step at t = 1: how far the reactor jumps out of
+ * its first frame.  A zero-start decoder makes frame 0 before its
+ * attention has a query, and a large start step is the pop a viewer sees
+ * when the reaction begins. */
+double rg_start_step(int T, int J, const rg_real *pose, const int *joints, int n_joints);
+/* The median of rg_hand_step over t = 2..T−1, the window's typical later
+ * step; NAN when T < 3 or its T − 2 values cannot be allocated. */
+double rg_later_step_median(int T, int J, const rg_real *pose, const int *joints, int n_joints);
 
 /* One attention map alpha [T][T] (row t = weights over actor frames s for
  * reaction frame t; causal rows span s <= t only).  entropy: the mean over
@@ -42,8 +53,11 @@ typedef struct rg_motion {
     double hand_gen, hand_real;   /* mean hand speed, m/frame */
     double slow_gen, slow_real;   /* hand speed over RG_SLOW_LAG frames, m/frame */
     double jitter_gen, jitter_real; /* mean ‖p_{t+1} − 2p_t + p_{t−1}‖, m/frame² */
+    /* rg_start_step and rg_later_step_median, summed over the n_start
+     * windows where both were measured for both reactors */
+    double start_gen, start_real, later_gen, later_real;
     double att_entropy, att_variation;
-    long n, n_att;
+    long n, n_att, n_start;
 } rg_motion;
 
 /* Add one window: gen and real [T][J][3]; alpha [T][T] or NULL. */
@@ -55,6 +69,10 @@ double rg_motion_speed_ratio(const rg_motion *m);
 double rg_motion_hand_ratio(const rg_motion *m);
 double rg_motion_jitter_ratio(const rg_motion *m);
 double rg_motion_slow_ratio(const rg_motion *m); /* hand speed over RG_SLOW_LAG frames */
+/* Start step generated / real, and generated start step / its own later
+ * step (the mean start step over the mean of the windows' medians). */
+double rg_motion_start_ratio(const rg_motion *m);
+double rg_motion_start_vs_later(const rg_motion *m);
 double rg_motion_mean(double sum, long n);
 
 /* Everything the training loop logs per epoch about a validation set. */

@@ -65,6 +65,62 @@ static void test_speed_and_hands(void)
     CHECK(isnan(rg_motion_mean(m.att_entropy, m.n_att)), "no attention measured");
 }
 
+/* Both hands of hh8 moving, steps worked out by hand (metres):
+ *   t          1     2     3     4     5
+ *   hand_r   0.10  0.02  0.03  0.02  0.05   (frame 1 along (0.6, 0.8, 0))
+ *   hand_l   0.03  0.04  0.01  0.01  0
+ *   faster   0.10  0.04  0.03  0.02  0.05
+ * The start step is 0.10 (hand_r's, not the hands' mean 0.065, nor the
+ * 0.04 of frame 1 -> 2); the later steps t >= 2 have median 0.03 over
+ * frames 0..4 and 0.035 over 0..5. */
+static void two_hands(rg_real *p)
+{
+    static const double rx[6] = {0, 0.06, 0.08, 0.11, 0.13, 0.18},
+                        ry[6] = {0, 0.08, 0.08, 0.08, 0.08, 0.08},
+                        ly[6] = {0, 0.03, 0.07, 0.08, 0.09, 0.09};
+    moving_joint(6, 8, 0, 0, p);
+    for (int t = 0; t < 6; t++) {
+        p[(t * 8 + 7) * 3] += (rg_real)rx[t];
+        p[(t * 8 + 7) * 3 + 1] += (rg_real)ry[t];
+        p[(t * 8 + 6) * 3 + 1] += (rg_real)ly[t];
+    }
+}
+
+static void test_start_step(void)
+{
+    enum { J = 8 };
+    rg_real p[6 * J * 3], still[6 * J * 3];
+    int hands[RG_MAX_JOINTS], nh = rg_hand_joints(hh8(), hands);
+    two_hands(p);
+    CHECK_NEAR(rg_start_step(5, J, p, hands, nh), 0.10, 1e-6);
+    CHECK_NEAR(rg_hand_step(5, J, p, hands, nh, 2), 0.04, 1e-6);
+    CHECK_NEAR(rg_hand_step(5, J, p, hands, nh, 0), 0, 0); /* no step into frame 0 */
+    CHECK_NEAR(rg_later_step_median(5, J, p, hands, nh), 0.03, 1e-6);
+    CHECK_NEAR(rg_later_step_median(6, J, p, hands, nh), 0.035, 1e-6);
+    CHECK(isnan(rg_later_step_median(2, J, p, hands, nh)), "no later step in 2 frames");
+    /* pooled: generated still then as real, against real; a window too
+     * short for a later step is left out of both sums */
+    rg_motion m = {0};
+    moving_joint(6, J, 7, 0, still);
+    rg_motion_add(&m, hh8(), 5, still, p, NULL, 0);
+    rg_motion_add(&m, hh8(), 5, p, p, NULL, 0);
+    rg_motion_add(&m, hh8(), 2, p, still, NULL, 0);
+    CHECK(m.n == 3 && m.n_start == 2, "counts %ld %ld", m.n, m.n_start);
+    CHECK_NEAR(m.start_gen, 0.10, 1e-6);
+    CHECK_NEAR(m.start_real, 0.20, 1e-6);
+    CHECK_NEAR(rg_motion_start_ratio(&m), 0.5, 1e-6);
+    CHECK_NEAR(rg_motion_start_vs_later(&m), 0.10 / 0.03, 1e-5);
+    rg_motion merged = {0};
+    rg_motion_merge(&merged, &m);
+    rg_motion_merge(&merged, &m);
+    CHECK(merged.n_start == 4, "merged %ld", merged.n_start);
+    CHECK_NEAR(rg_motion_start_vs_later(&merged), 0.10 / 0.03, 1e-5);
+    rg_motion none = {0}; /* still against still: nothing to divide by */
+    rg_motion_add(&none, hh8(), 5, still, still, NULL, 0);
+    CHECK(isnan(rg_motion_start_ratio(&none)) && isnan(rg_motion_start_vs_later(&none)),
+          "0/0 is not measured");
+}
+
 static void test_attention_sharpness(void)
 {
     enum { T = 4 };
@@ -621,6 +677,7 @@ static void test_afd_placed(void)
 int main(void)
 {
     RUN(test_speed_and_hands);
+    RUN(test_start_step);
     RUN(test_attention_sharpness);
     RUN(test_velocity_loss);
     RUN(test_mirror_map);

@@ -37,12 +37,18 @@ typedef struct ev_row {
     char pattern[512]; /* model path with {k} for the fold; empty for a baseline */
     int trained_on_test; /* a fold's model lists its test subject in train.subjects */
     ev_acc acc[RG_MAX_CLASSES + 1]; /* per class, then overall */
+    double *prof; /* --profile: [EV_PROF][T] sums over windows, else NULL */
 } ev_row;
+
+/* The per-frame profile (--profile): where in the window a row's error and
+ * its hand's steps are, so that a first frame unlike the others shows. */
+enum { PROF_AFD, PROF_AFD_ROOT, PROF_STEP, PROF_STEP_REAL, PROF_ROOT, PROF_ROOT_REAL, EV_PROF };
 
 typedef struct ev_run {
     rg_dataset ds;
     int n_rows, window, stride, causal;
     rg_precision precision; /* of every generator loaded (--precision) */
+    double *profile;        /* the rows' prof, one allocation; NULL without --profile */
     const char *classifier; /* path pattern with {k}, or NULL */
     rg_classifier *cls;     /* this fold's */
     ev_row rows[EV_MAX_ROWS];
@@ -141,6 +147,40 @@ static int recognize(ev_row *row, const rg_classifier *cls, const rg_windows *te
     return 0;
 }
 
+/* ‖p + off − x‖ over one frame's J joints. */
+static double frame_dist(int J, const rg_real *p, const rg_real *x, const double off[3])
+{
+    double sum = 0;
+    for (int j = 0; j < 3 * J; j++) {
+        double d = p[j] + off[j % 3] - x[j];
+        sum += d * d;
+    }
+    return sqrt(sum);
+}
+
+/* One window into a row's profile: each frame's distance to the truth as
+ * it is and with that frame's root put on the truth's (what is left is
+ * the pose, not where it stands), the faster hand's step and the root's
+ * (a hand that steps with its root is the whole body moving). */
+static void profile_add(double *prof, const rg_skeleton *s, int T, const rg_real *p,
+                        const rg_real *x)
+{
+    const int J = s->n_joints, D = 3 * J;
+    int hands[RG_MAX_JOINTS], nh = rg_hand_joints(s, hands);
+    for (int t = 0; t < T; t++) {
+        const rg_real *pt = p + (size_t)t * D, *xt = x + (size_t)t * D;
+        double none[3] = {0, 0, 0}, off[3];
+        for (int a = 0; a < 3; a++)
+            off[a] = (double)xt[3 * s->root + a] - pt[3 * s->root + a];
+        prof[PROF_AFD * T + t] += frame_dist(J, pt, xt, none);
+        prof[PROF_AFD_ROOT * T + t] += frame_dist(J, pt, xt, off);
+        prof[PROF_STEP * T + t] += rg_hand_step(T, J, p, hands, nh, t);
+        prof[PROF_STEP_REAL * T + t] += rg_hand_step(T, J, x, hands, nh, t);
+        prof[PROF_ROOT * T + t] += rg_hand_step(T, J, p, &s->root, 1, t);
+        prof[PROF_ROOT_REAL * T + t] += rg_hand_step(T, J, x, &s->root, 1, t);
+    }
+}
+
 /* Measure pred [n][T][D] (and attn [n][T][T] when not NULL) against the
  * test windows into a row. */
 static void score(ev_row *row, const rg_windows *test, const rg_skeleton *s, const rg_real *pred,
@@ -162,6 +202,8 @@ static void score(ev_row *row, const rg_windows *test, const rg_skeleton *s, con
         acc_add(&row->acc[n_classes], &m, placed, bone, jit, &mo);
         if (test->label[i] >= 0 && test->label[i] < n_classes)
             acc_add(&row->acc[test->label[i]], &m, placed, bone, jit, &mo);
+        if (row->prof)
+            profile_add(row->prof, s, test->T, p, test->b + i * per);
     }
 }
 
@@ -360,6 +402,16 @@ static double get_speed_ratio(const ev_acc *a) { return rg_motion_speed_ratio(&a
 static double get_hand_ratio(const ev_acc *a) { return rg_motion_hand_ratio(&a->motion); }
 static double get_jitter_ratio(const ev_acc *a) { return rg_motion_jitter_ratio(&a->motion); }
 static double get_slow_ratio(const ev_acc *a) { return rg_motion_slow_ratio(&a->motion); }
+static double get_start_step(const ev_acc *a)
+{
+    return 1000 * rg_motion_mean(a->motion.start_gen, a->motion.n_start);
+}
+static double get_start_step_real(const ev_acc *a)
+{
+    return 1000 * rg_motion_mean(a->motion.start_real, a->motion.n_start);
+}
+static double get_start_ratio(const ev_acc *a) { return rg_motion_start_ratio(&a->motion); }
+static double get_start_vs_later(const ev_acc *a) { return rg_motion_start_vs_later(&a->motion); }
 static double get_att_entropy(const ev_acc *a)
 {
     return rg_motion_mean(a->motion.att_entropy, a->motion.n_att);
@@ -436,6 +488,9 @@ static void json_acc(FILE *f, const ev_acc *a)
     } motion[] = {{"speed_mm", get_speed},           {"hand_speed_mm", get_hand},
                   {"speed_ratio", get_speed_ratio},  {"hand_ratio", get_hand_ratio},
                   {"jitter_ratio", get_jitter_ratio}, {"slow_hand_ratio", get_slow_ratio},
+                  {"start_step_mm", get_start_step}, {"start_step_real_mm", get_start_step_real},
+                  {"start_step_ratio", get_start_ratio},
+                  {"start_step_vs_later", get_start_vs_later},
                   {"att_entropy", get_att_entropy},
                   {"att_variation", get_att_variation}, {"diversity_m", get_diversity},
                   {"sample_hand_ratio", get_sample_hand_ratio},
@@ -473,6 +528,50 @@ static int write_json(const ev_run *r, const char *path, char *err, size_t errle
     }
     fprintf(f, "\n]}\n");
     return fclose(f) == 0 ? 0 : rg_fail(err, errlen, "%s: write failed", path);
+}
+
+/* The per-frame profile as JSON: per row, each quantity's mean over the
+ * windows at frames 0..T-1 (a step into frame 0 is null). */
+static int write_profile(const ev_run *r, const char *path, char *err, size_t errlen)
+{
+    static const char *keys[EV_PROF] = {"afd_m",        "afd_root_placed_m",
+                                        "hand_step_mm", "hand_step_real_mm",
+                                        "root_step_mm", "root_step_real_mm"};
+    static const double scale[EV_PROF] = {1, 1, 1000, 1000, 1000, 1000};
+    const int T = r->window;
+    FILE *f = fopen(path, "w");
+    if (!f)
+        return rg_fail(err, errlen, "%s: cannot write", path);
+    fprintf(f, "{\"window\": %d, \"stride\": %d, \"rows\": [", T, r->stride);
+    for (int i = 0; i < r->n_rows; i++) {
+        const ev_row *row = &r->rows[i];
+        long n = row->acc[r->ds.n_classes].n;
+        fprintf(f, "%s\n  {\"name\": \"%s\", \"windows\": %ld", i ? "," : "", row->name, n);
+        for (int q = 0; q < EV_PROF; q++) {
+            fprintf(f, ", \"%s\": [", keys[q]);
+            for (int t = 0; t < T; t++) {
+                int step = q >= PROF_STEP; /* a step into frame t >= 1 */
+                fprintf(f, "%s", t ? ", " : "");
+                json_num(f, n && !(step && t == 0) ? scale[q] * row->prof[q * T + t] / n : NAN);
+            }
+            fprintf(f, "]");
+        }
+        fprintf(f, "}");
+    }
+    fprintf(f, "\n]}\n");
+    return fclose(f) == 0 ? 0 : rg_fail(err, errlen, "%s: write failed", path);
+}
+
+/* Give every row its share of one profile allocation (--profile). */
+static int profile_alloc(ev_run *r, char *err, size_t errlen)
+{
+    size_t per = (size_t)EV_PROF * r->window;
+    r->profile = calloc((size_t)r->n_rows * per, sizeof *r->profile);
+    if (!r->profile)
+        return rg_fail(err, errlen, "out of memory for the per-frame profile");
+    for (int i = 0; i < r->n_rows; i++)
+        r->rows[i].prof = r->profile + i * per;
+    return 0;
 }
 
 /* "gen=runs/gen/fold{k}.safetensors,l1=..." into rows after the baselines. */
@@ -542,6 +641,8 @@ int cmd_eval(int argc, char **argv)
         {"--precision", NULL, "f32|bf16|int8", "f32", "the generators' step products from bf16 "
          "or int8 weights (as reactgan infer --precision)", NULL},
         {"--json", NULL, "FILE", NULL, "also write the results as JSON", NULL},
+        {"--profile", NULL, "FILE", NULL, "also write each row's per-frame error and hand step "
+         "(frames 0..T-1, over every window) as JSON", NULL},
         {0},
     };
     int rc = opts_parse("usage: reactgan eval --data DIR --format hh|sbu --models "
@@ -575,7 +676,8 @@ int cmd_eval(int argc, char **argv)
     if (rg_data_load(opts_get(o, "--data"), opts_get(o, "--format"), NULL, &r->ds, err, sizeof err) <
             0 ||
         (opts_get(o, "--models") && parse_models(r, opts_get(o, "--models"), err, sizeof err) < 0) ||
-        parse_folds(r, opts_get(o, "--folds"), err, sizeof err) < 0)
+        parse_folds(r, opts_get(o, "--folds"), err, sizeof err) < 0 ||
+        (opts_get(o, "--profile") && profile_alloc(r, err, sizeof err) < 0))
         goto done;
     for (int i = 0; i < r->n_folds; i++)
         if (eval_fold(r, r->folds[i], err, sizeof err) < 0)
@@ -596,6 +698,11 @@ int cmd_eval(int argc, char **argv)
     print_table(r, "hand-speed ratio over 5 frames (1/6 s: the motion without the sensor's tremble)",
                 get_slow_ratio, 1);
     print_table(r, "joint-speed ratio (this B / real B)", get_speed_ratio, 1);
+    print_table(r, "start step (mm: the faster hand's move from frame 0 to frame 1)",
+                get_start_step, 0);
+    print_table(r, "start-step ratio (this B / real B)", get_start_ratio, 1);
+    print_table(r, "start step / median later step (1 = the first step is a typical one)",
+                get_start_vs_later, 0);
     print_table(r, "jitter ratio (this B / real B)", get_jitter_ratio, 1);
     print_table(r, "attention row entropy (1 = uniform rows)", get_att_entropy, 2);
     print_table(r, "attention row-to-mean variation (0 = every row the same)", get_att_variation, 2);
@@ -610,12 +717,16 @@ int cmd_eval(int argc, char **argv)
                     0);
     if (opts_get(o, "--json") && write_json(r, opts_get(o, "--json"), err, sizeof err) < 0)
         goto done;
+    if (opts_get(o, "--profile") &&
+        write_profile(r, opts_get(o, "--profile"), err, sizeof err) < 0)
+        goto done;
     status = 0;
 done:
     if (status)
         fprintf(stderr, "reactgan: %s\n", err);
 done_quiet:
     rg_dataset_free(&r->ds);
+    free(r->profile);
     free(r);
     return status;
 }
