@@ -4,9 +4,11 @@ CI-sized: one held-out pair, a small generator trained for a few epochs,
 `reactgan eval` with every baseline; and the shipped models load and answer
 in `reactgan infer`."""
 import json
+import math
 import os
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -35,9 +37,9 @@ def test_short_evaluation_on_real_hh(tmp_path):
     run("train", "--data", data, "--format", "hh", "--he", "16", "--ha", "32", "--hd", "64",
         "--hdisc", "16", "--epochs", "3", "--lr", "0.003", "--stride", "10", "--holdout", "5",
         "--threads", "2", "--out", runs / "fold5.safetensors")
-    out = tmp_path / "eval.json"
+    out, prof = tmp_path / "eval.json", tmp_path / "profile.json"
     p = run("eval", "--data", data, "--format", "hh", "--folds", "5",
-            "--models", f"gen={runs}/fold{{k}}.safetensors", "--json", out)
+            "--models", f"gen={runs}/fold{{k}}.safetensors", "--json", out, "--profile", prof)
     for title in ("AFD", "MPJPE", "bone-length error", "jitter"):
         assert title in p.stdout
     res = json.loads(out.read_text())
@@ -79,6 +81,15 @@ def test_short_evaluation_on_real_hh(tmp_path):
     assert zv["afd_start_placed_m"] == pytest.approx(zv["afd_m"], rel=1e-9)
     assert "AFD with B's place at the first frame given" in p.stdout
     assert "AFD with B's placement given" in p.stdout
+    check_start_step(rows, p.stdout)
+    check_profile(rows, json.loads(prof.read_text()))
+    # the per-frame picture and table of docs/results.md from that profile
+    png = tmp_path / "start_step.png"
+    sp = script("plot_start_step.py", "--profile", prof, "--rows", "gen", "-o", png)
+    assert sp.returncode == 0, sp.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert re.search(r"plot_start_step: gen: start step \d+\.\d mm \(real \d+\.\d\), "
+                     r"\d+\.\dx its median later step; frame 0 error", sp.stdout), sp.stdout
     # the nearest neighbour is a real baseline: better than the mean pose
     assert rows["nearest neighbour"]["overall"]["afd_m"] < rows["mean pose"]["overall"]["afd_m"]
     # the hand-trace picture of docs/results.md, from the same fold's model
@@ -104,6 +115,98 @@ def test_short_evaluation_on_real_hh(tmp_path):
                           "--models", f"gen={runs}/fold5.safetensors", "-o", str(png)],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "the window ends at 5040" in bad.stderr
+
+
+START_KEYS = ("start_step_mm", "start_step_real_mm", "start_step_ratio", "start_step_vs_later")
+
+
+def check_start_step(rows, stdout):
+    """The start step (the faster hand's move from frame 0 to frame 1) of
+    every row: measured against the same real reactor, 0 for the baselines
+    that stand still, real B's own ratio 1."""
+    real = rows["real B"]["overall"]
+    for name in ("gen", "nearest neighbour", "nn sequence", "seeded linear", "real B",
+                 "real B smoothed"):
+        for part in [rows[name]["overall"], *rows[name]["classes"].values()]:
+            for key in START_KEYS:
+                v = part[key]  # null (None) where it was not measured
+                assert isinstance(v, (int, float)) and math.isfinite(v) and v > 0, (name, key, v)
+        o = rows[name]["overall"]
+        assert o["start_step_real_mm"] == real["start_step_real_mm"], name
+        assert o["start_step_ratio"] == pytest.approx(o["start_step_mm"] / o["start_step_real_mm"],
+                                                      rel=1e-5)
+    assert real["start_step_mm"] == real["start_step_real_mm"] and real["start_step_ratio"] == 1
+    for name in ("mean pose", "zero velocity"):  # no step at all: no later step to divide by
+        o = rows[name]["overall"]
+        assert o["start_step_mm"] == 0 and o["start_step_ratio"] == 0, name
+        assert o["start_step_vs_later"] is None, name
+    # the smoothed copy takes the sensor's tremble out of the first step too
+    assert rows["real B smoothed"]["overall"]["start_step_ratio"] < 1
+    for title in ("start step (mm: the faster hand's move from frame 0 to frame 1)",
+                  "start-step ratio (this B / real B)", "start step / median later step"):
+        assert title in stdout
+
+
+def check_profile(rows, prof):
+    """--profile: each row's frames 0..T-1; its step into frame 1 is the
+    start step, real B's errors are 0."""
+    assert prof["window"] == 40
+    by_name = {r["name"]: r for r in prof["rows"]}
+    assert set(by_name) == set(rows)
+    for name, r in by_name.items():
+        assert r["windows"] == rows[name]["overall"]["windows"]
+        for key in ("afd_m", "afd_root_placed_m", "hand_step_mm", "hand_step_real_mm",
+                    "root_step_mm", "root_step_real_mm"):
+            assert len(r[key]) == 40, (name, key)
+        assert r["hand_step_mm"][0] is None and r["root_step_mm"][0] is None
+        assert r["hand_step_mm"][1] == pytest.approx(rows[name]["overall"]["start_step_mm"],
+                                                     rel=1e-4, abs=1e-9), name
+    assert all(v == 0 for v in by_name["real B"]["afd_m"] + by_name["real B"]["afd_root_placed_m"])
+    # zero velocity holds B's true first pose: frame 0 exact, later frames not
+    zv = by_name["zero velocity"]
+    assert zv["afd_m"][0] == 0 and zv["afd_root_placed_m"][0] == 0 and zv["afd_m"][39] > 0
+    assert all(v == 0 for v in zv["hand_step_mm"][1:])
+    # the mean pose stands where B's mean stands: placing its root at
+    # every frame takes out most of its error (as the window's placement)
+    mp = by_name["mean pose"]
+    assert all(p < 0.7 * a for p, a in zip(mp["afd_root_placed_m"], mp["afd_m"]))
+    assert by_name["gen"]["afd_m"][0] > 0
+
+
+def test_start_step_of_real_b_matches_the_windows(tmp_path):
+    """The real reactor's start step in reactgan eval against numpy on the
+    recordings themselves (scripts/hh_recordings.py): pair 5's windows of 40
+    frames every 20 inside each annotated interaction, the faster of hh8's
+    hands (joints 6 and 7) from the window's frame 0 to frame 1, in mm.
+    The distance needs no canonical frame (a rotation and a shift keep it)."""
+    np = pytest.importorskip("numpy")
+    data = Path(real_data("hh", "annotation.txt")).parent
+    out = tmp_path / "eval.json"
+    run("eval", "--data", data, "--format", "hh", "--folds", "5", "--json", out)
+    rows = {r["name"]: r for r in json.loads(out.read_text())["rows"]}
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from hh_recordings import recordings
+    first, later, by_class = [], [], {}
+    for cls, pair, _, reactor in recordings(data):
+        if pair != 5:
+            continue
+        b = np.asarray(reactor, dtype=float)
+        for t0 in range(0, len(b) - 40 + 1, 20):
+            hands = b[t0:t0 + 40, 6:8]
+            steps = np.linalg.norm(np.diff(hands, axis=0), axis=2).max(axis=1)
+            first.append(steps[0])
+            later.append(np.median(steps[1:]))
+            by_class.setdefault(cls, []).append(steps[0])
+    real = rows["real B"]
+    assert real["overall"]["windows"] == len(first)
+    assert real["overall"]["start_step_mm"] == pytest.approx(np.mean(first), rel=1e-4)
+    assert real["overall"]["start_step_vs_later"] == pytest.approx(np.sum(first) / np.sum(later),
+                                                                   rel=1e-4)
+    for cls, v in by_class.items():
+        assert real["classes"][cls]["start_step_mm"] == pytest.approx(np.mean(v), rel=1e-4), cls
+    # every row is measured against that same real reactor
+    for r in rows.values():
+        assert r["overall"]["start_step_real_mm"] == pytest.approx(np.mean(first), rel=1e-4)
 
 
 SHIPPED = ["hh8", "hh8-seeded", "hh8-online", "hh8-sampled", "sbu15-synth"]
@@ -168,6 +271,12 @@ def test_scripts_name_a_missing_dataset(tmp_path):
         assert p.returncode == 1, (name, p.stderr)
         assert f"{name}: {tmp_path / 'nothing' / 'annotation.txt'}: No such file" in p.stderr
         assert "Traceback" not in p.stderr, p.stderr
+
+
+def test_start_step_names_a_missing_profile(tmp_path):
+    p = script("plot_start_step.py", "--profile", tmp_path / "none.json")
+    assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
+    assert f"plot_start_step.py: {tmp_path / 'none.json'}: No such file" in p.stderr
 
 
 def test_placement_names_a_bad_model(tmp_path):
