@@ -27,7 +27,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-FIRST = 6  # frames the table shows before the median of the rest
+FIRST = 6  # frames the table shows before the mean of the rest
 
 
 def load(path):
@@ -40,13 +40,14 @@ def load(path):
 
 
 def later(values):
-    """The median over frames 2..T-1: a typical frame after the start."""
-    return statistics.median(values[2:])
+    """The mean over frames 2..T-1, as reactgan eval's start_step_vs_later
+    takes it: the frames after the start."""
+    return statistics.mean(values[2:])
 
 
 def table(rows):
     head = " ".join(f"{t:>7}" for t in range(FIRST))
-    lines = [f"{'row':<24} {'quantity':<18} {head} {'median 2+':>9}"]
+    lines = [f"{'row':<24} {'quantity':<18} {head} {'mean 2+':>9}"]
     for r in rows:
         for key, fmt in (("afd_m", "{:7.3f}"), ("afd_root_placed_m", "{:7.3f}"),
                          ("hand_step_mm", "{:7.1f}"), ("root_step_mm", "{:7.1f}")):
@@ -109,7 +110,7 @@ def main():
     for r in rows:
         print(f"plot_start_step: {r['name']}: start step {r['hand_step_mm'][1]:.1f} mm "
               f"(real {r['hand_step_real_mm'][1]:.1f}), {r['hand_step_mm'][1] / later(r['hand_step_mm']):.1f}x "
-              f"its median later step; frame 0 error {r['afd_m'][0]:.3f} m "
+              f"its mean later step; frame 0 error {r['afd_m'][0]:.3f} m "
               f"(root placed {r['afd_root_placed_m'][0]:.3f}) against {later(r['afd_m']):.3f} "
               f"({later(r['afd_root_placed_m']):.3f}) later")
 

@@ -48,35 +48,23 @@ double rg_start_step(int T, int J, const rg_real *pose, const int *joints, int n
     return rg_hand_step(T, J, pose, joints, n_joints, 1);
 }
 
-static int cmp_double(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
-double rg_later_step_median(int T, int J, const rg_real *pose, const int *joints, int n_joints)
+double rg_later_step_mean(int T, int J, const rg_real *pose, const int *joints, int n_joints)
 {
     if (T < 3)
         return NAN;
-    int n = T - 2;
-    double *step = malloc((size_t)n * sizeof *step);
-    if (!step) /* the measure is optional: say "not measured" */
-        return NAN;
+    double sum = 0;
     for (int t = 2; t < T; t++)
-        step[t - 2] = rg_hand_step(T, J, pose, joints, n_joints, t);
-    qsort(step, (size_t)n, sizeof *step, cmp_double);
-    double med = n % 2 ? step[n / 2] : 0.5 * (step[n / 2 - 1] + step[n / 2]);
-    free(step);
-    return med;
+        sum += rg_hand_step(T, J, pose, joints, n_joints, t);
+    return sum / (T - 2);
 }
 
-/* The start and later steps of one window, generated and real, added only
- * when all four were measured so that the sums cover the same windows. */
+/* The start and later steps of one window, generated and real; a window
+ * without a later step (T < 3) is left out of all four sums alike. */
 static void add_start(rg_motion *acc, int T, int J, const rg_real *gen, const rg_real *real,
                       const int *hands, int nh)
 {
-    double lg = rg_later_step_median(T, J, gen, hands, nh),
-           lr = rg_later_step_median(T, J, real, hands, nh);
+    double lg = rg_later_step_mean(T, J, gen, hands, nh),
+           lr = rg_later_step_mean(T, J, real, hands, nh);
     if (!isfinite(lg) || !isfinite(lr))
         return;
     acc->start_gen += rg_start_step(T, J, gen, hands, nh);

@@ -33,9 +33,11 @@ double rg_hand_step(int T, int J, const rg_real *pose, const int *joints, int n_
  * attention has a query, and a large start step is the pop a viewer sees
  * when the reaction begins. */
 double rg_start_step(int T, int J, const rg_real *pose, const int *joints, int n_joints);
-/* The median of rg_hand_step over t = 2..T−1, the window's typical later
- * step; NAN when T < 3 or its T − 2 values cannot be allocated. */
-double rg_later_step_median(int T, int J, const rg_real *pose, const int *joints, int n_joints);
+/* The mean of rg_hand_step over t = 2..T−1, the window's later steps;
+ * NAN when T < 3.  A mean, as the start step's is over windows: against a
+ * median, a reactor whose steps are mostly small with rare big ones (the
+ * frame nearest neighbour) would read as jumping at its start. */
+double rg_later_step_mean(int T, int J, const rg_real *pose, const int *joints, int n_joints);
 
 /* One attention map alpha [T][T] (row t = weights over actor frames s for
  * reaction frame t; causal rows span s <= t only).  entropy: the mean over
@@ -53,8 +55,8 @@ typedef struct rg_motion {
     double hand_gen, hand_real;   /* mean hand speed, m/frame */
     double slow_gen, slow_real;   /* hand speed over RG_SLOW_LAG frames, m/frame */
     double jitter_gen, jitter_real; /* mean ‖p_{t+1} − 2p_t + p_{t−1}‖, m/frame² */
-    /* rg_start_step and rg_later_step_median, summed over the n_start
-     * windows where both were measured for both reactors */
+    /* rg_start_step and rg_later_step_mean, summed over the n_start
+     * windows long enough for a later step */
     double start_gen, start_real, later_gen, later_real;
     double att_entropy, att_variation;
     long n, n_att, n_start;
@@ -69,8 +71,8 @@ double rg_motion_speed_ratio(const rg_motion *m);
 double rg_motion_hand_ratio(const rg_motion *m);
 double rg_motion_jitter_ratio(const rg_motion *m);
 double rg_motion_slow_ratio(const rg_motion *m); /* hand speed over RG_SLOW_LAG frames */
-/* Start step generated / real, and generated start step / its own later
- * step (the mean start step over the mean of the windows' medians). */
+/* Start step generated / real, and the generated start step over the
+ * same reactor's mean later step (1: the first step is a typical one). */
 double rg_motion_start_ratio(const rg_motion *m);
 double rg_motion_start_vs_later(const rg_motion *m);
 double rg_motion_mean(double sum, long n);

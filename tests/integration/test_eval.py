@@ -89,7 +89,10 @@ def test_short_evaluation_on_real_hh(tmp_path):
     assert sp.returncode == 0, sp.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert re.search(r"plot_start_step: gen: start step \d+\.\d mm \(real \d+\.\d\), "
-                     r"\d+\.\dx its median later step; frame 0 error", sp.stdout), sp.stdout
+                     r"\d+\.\dx its mean later step; frame 0 error", sp.stdout), sp.stdout
+    # that ratio is eval's start_step_vs_later: both are means over windows and frames
+    m = re.search(r"(\d+\.\d)x its mean later step", sp.stdout)
+    assert float(m.group(1)) == pytest.approx(rows["gen"]["overall"]["start_step_vs_later"], abs=0.051)
     # the nearest neighbour is a real baseline: better than the mean pose
     assert rows["nearest neighbour"]["overall"]["afd_m"] < rows["mean pose"]["overall"]["afd_m"]
     # the hand-trace picture of docs/results.md, from the same fold's model
@@ -143,7 +146,7 @@ def check_start_step(rows, stdout):
     # the smoothed copy takes the sensor's tremble out of the first step too
     assert rows["real B smoothed"]["overall"]["start_step_ratio"] < 1
     for title in ("start step (mm: the faster hand's move from frame 0 to frame 1)",
-                  "start-step ratio (this B / real B)", "start step / median later step"):
+                  "start-step ratio (this B / real B)", "start step / mean later step"):
         assert title in stdout
 
 
@@ -195,7 +198,7 @@ def test_start_step_of_real_b_matches_the_windows(tmp_path):
             hands = b[t0:t0 + 40, 6:8]
             steps = np.linalg.norm(np.diff(hands, axis=0), axis=2).max(axis=1)
             first.append(steps[0])
-            later.append(np.median(steps[1:]))
+            later.append(np.mean(steps[1:]))
             by_class.setdefault(cls, []).append(steps[0])
     real = rows["real B"]
     assert real["overall"]["windows"] == len(first)

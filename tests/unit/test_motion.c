@@ -67,15 +67,15 @@ static void test_speed_and_hands(void)
 
 /* Both hands of hh8 moving, steps worked out by hand (metres):
  *   t          1     2     3     4     5
- *   hand_r   0.10  0.02  0.03  0.02  0.05   (frame 1 along (0.6, 0.8, 0))
+ *   hand_r   0.10  0.02  0.03  0.02  0.09   (frame 1 along (0.6, 0.8, 0))
  *   hand_l   0.03  0.04  0.01  0.01  0
- *   faster   0.10  0.04  0.03  0.02  0.05
+ *   faster   0.10  0.04  0.03  0.02  0.09
  * The start step is 0.10 (hand_r's, not the hands' mean 0.065, nor the
- * 0.04 of frame 1 -> 2); the later steps t >= 2 have median 0.03 over
- * frames 0..4 and 0.035 over 0..5. */
+ * 0.04 of frame 1 -> 2); the later steps t >= 2 have mean 0.03 over
+ * frames 0..4 and 0.045 over 0..5 (where their median is 0.035). */
 static void two_hands(rg_real *p)
 {
-    static const double rx[6] = {0, 0.06, 0.08, 0.11, 0.13, 0.18},
+    static const double rx[6] = {0, 0.06, 0.08, 0.11, 0.13, 0.22},
                         ry[6] = {0, 0.08, 0.08, 0.08, 0.08, 0.08},
                         ly[6] = {0, 0.03, 0.07, 0.08, 0.09, 0.09};
     moving_joint(6, 8, 0, 0, p);
@@ -95,9 +95,9 @@ static void test_start_step(void)
     CHECK_NEAR(rg_start_step(5, J, p, hands, nh), 0.10, 1e-6);
     CHECK_NEAR(rg_hand_step(5, J, p, hands, nh, 2), 0.04, 1e-6);
     CHECK_NEAR(rg_hand_step(5, J, p, hands, nh, 0), 0, 0); /* no step into frame 0 */
-    CHECK_NEAR(rg_later_step_median(5, J, p, hands, nh), 0.03, 1e-6);
-    CHECK_NEAR(rg_later_step_median(6, J, p, hands, nh), 0.035, 1e-6);
-    CHECK(isnan(rg_later_step_median(2, J, p, hands, nh)), "no later step in 2 frames");
+    CHECK_NEAR(rg_later_step_mean(5, J, p, hands, nh), 0.03, 1e-6);
+    CHECK_NEAR(rg_later_step_mean(6, J, p, hands, nh), 0.045, 1e-6);
+    CHECK(isnan(rg_later_step_mean(2, J, p, hands, nh)), "no later step in 2 frames");
     /* pooled: generated still then as real, against real; a window too
      * short for a later step is left out of both sums */
     rg_motion m = {0};

@@ -701,7 +701,7 @@ int cmd_eval(int argc, char **argv)
     print_table(r, "start step (mm: the faster hand's move from frame 0 to frame 1)",
                 get_start_step, 0);
     print_table(r, "start-step ratio (this B / real B)", get_start_ratio, 1);
-    print_table(r, "start step / median later step (1 = the first step is a typical one)",
+    print_table(r, "start step / mean later step (frames 2..T-1; 1 = the first step is a typical one)",
                 get_start_vs_later, 0);
     print_table(r, "jitter ratio (this B / real B)", get_jitter_ratio, 1);
     print_table(r, "attention row entropy (1 = uniform rows)", get_att_entropy, 2);
