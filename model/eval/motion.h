@@ -4,7 +4,7 @@
  * well against a reactor who moves about it.  These measures compare the
  * motion itself with the real reactor's: mean joint speed, hand speed and
  * jitter (second difference), each as a ratio generated / real over pooled
- * windows; and how sharp the attention is (normalized row entropy, and how
+ * windows; the start step (the jump out of the first frame); and how sharp the attention is (normalized row entropy, and how
  * far each row is from the mean row -- a map of identical rows attends to
  * the same actor frames whatever it generates).  All poses are canonical
  * metres [T][J][3]. */
