@@ -4,9 +4,10 @@
  * well against a reactor who moves about it.  These measures compare the
  * motion itself with the real reactor's: mean joint speed, hand speed and
  * jitter (second difference), each as a ratio generated / real over pooled
- * windows; the start step (the jump out of the first frame); and how sharp the attention is (normalized row entropy, and how
- * far each row is from the mean row -- a map of identical rows attends to
- * the same actor frames whatever it generates).  All poses are canonical
+ * windows; the start step (the jump out of the first frame); and how
+ * sharp the attention is (normalized row entropy, and how far each row is
+ * from the mean row -- a map of identical rows attends to the same actor
+ * frames whatever it generates).  All poses are canonical
  * metres [T][J][3]. */
 #ifndef RG_MOTION_H
 #define RG_MOTION_H
@@ -29,9 +30,10 @@ int rg_hand_joints(const rg_skeleton *s, int *out);
  * given joints of ‖p_t − p_{t−1}‖, metres; 0 outside the window. */
 double rg_hand_step(int T, int J, const rg_real *pose, const int *joints, int n_joints, int t);
 /* The start step, rg_hand_step at t = 1: how far the reactor jumps out of
- * its first frame.  A zero-start decoder makes frame 0 before its
- * attention has a query, and a large start step is the pop a viewer sees
- * when the reaction begins. */
+ * its first frame.  A zero-start decoder starts from a zero state with B's
+ * mean pose as its input, and settles into place over its first frames
+ * (docs/results.md); a large start step is the pop a viewer sees when the
+ * reaction begins. */
 double rg_start_step(int T, int J, const rg_real *pose, const int *joints, int n_joints);
 /* The mean of rg_hand_step over t = 2..T−1, the window's later steps;
  * NAN when T < 3.  A mean, as the start step's is over windows: against a
