@@ -208,20 +208,33 @@ static rg_status i8_quantize(const rg_real *src, int N, int K, rg_i8_mat *dst, c
     return RG_OK;
 }
 
-/* The four int8 copies in one allocation, 64-byte aligned: the kernels'
+/* One matrix to copy at int8: N rows of K values at w, its column
+ * segments split at split (rg_i8_mat). */
+typedef struct i8_src {
+    const rg_real *w;
+    int N, K, split;
+    rg_i8_mat *o;
+    const char *what;
+} i8_src;
+
+/* The int8 copies in one allocation, 64-byte aligned: the kernels'
  * layouts first (rg_i8_pack, each a multiple of 64 bytes, so each starts
  * aligned), then the values as stored, then the scales. */
 static rg_status set_int8(rg_model *m, char *err, size_t errlen)
 {
     const rg_dims *d = &m->lay.d;
     const int G = 4 * d->hd, U = d->D + d->E;
-    struct { const rg_real *w; int N, K, split; rg_i8_mat *o; const char *what; } mats[4] = {
+    i8_src mats[4 + RG_MAX_PARTS] = {
         {m->w.dec.w_hh, G, d->hd, d->hd, &m->i8.dec_whh, "decoder W_hh"},
         {m->w.att_wd, d->ha, d->hd, d->hd, &m->i8.att_wd, "attention W_d"},
         {m->w.dec.w_ih, G, U, d->D, &m->i8.dec_wih, "decoder W_ih"},
         {m->w.att_wh, d->ha, d->E, d->E, &m->i8.att_wh, "attention W_h"}};
+    const int n = 4 + d->K;
+    for (int k = 0; k < d->K; k++)
+        mats[4 + k] = (i8_src){m->w.enc[k].w_hh, 4 * d->he, d->he, d->he, &m->i8.enc_whh[k],
+                               "encoder W_hh"};
     size_t np = 0, nq = 0, ns = 0;
-    for (int i = 0; i < 4; i++) {
+    for (int i = 0; i < n; i++) {
         np += rg_i8_pack_len(mats[i].N, mats[i].split) +
               rg_i8_pack_len(mats[i].N, mats[i].K - mats[i].split);
         nq += (size_t)mats[i].N * mats[i].K, ns += (size_t)mats[i].N;
@@ -232,7 +245,7 @@ static rg_status set_int8(rg_model *m, char *err, size_t errlen)
         return rg_errorf(err, errlen, RG_ENOMEM, "out of memory for the int8 weights");
     unsigned char *pk = m->i8_buf = mem, *buf = pk + np;
     float *s = (float *)(void *)(buf + nq);
-    for (int i = 0; i < 4; i++) {
+    for (int i = 0; i < n; i++) {
         rg_i8_mat *o = mats[i].o;
         int N = mats[i].N, K = mats[i].K, split = mats[i].split;
         *o = (rg_i8_mat){buf, s, pk, N, K, split};

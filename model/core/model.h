@@ -36,6 +36,10 @@ typedef struct rg_bf16_weights {
  * offline decoder too (generator.c's i8_gates), not only the stream. */
 typedef struct rg_i8_weights {
     rg_i8_mat dec_whh, att_wd, dec_wih, att_wh;
+    /* the encoder parts' W_hh [4He][He]: 200 per-step products of a
+     * sequence at hh8's sizes, which as f32 GEMVs through the BLAS were a
+     * sixth of a sequence at int8 (docs/performance.md, step 10) */
+    rg_i8_mat enc_whh[RG_MAX_PARTS];
 } rg_i8_weights;
 
 struct rg_model {

@@ -158,10 +158,13 @@ static void stream_encode(rg_stream *st, const rg_real *x)
         for (int i = 0; i < d->part_in[k] / 3; i++)
             memcpy(px + 3 * i, x + 3 * d->part_joint[k][i], 3 * sizeof *px);
         lstm_input_forward(&w->enc[k], d->part_in[k], H, 1, px, d->part_in[k], st->z);
-        lstm_step_forward(&w->enc[k], H, 1, st->z,
-                          t ? st->henc + (size_t)(t - 1) * E + k * H : NULL, E,
-                          t ? st->enc_c[!cur] + k * H : NULL, st->enc_c[cur] + k * H,
-                          st->henc + (size_t)t * E + k * H, E);
+        const rg_real *h_prev = t ? st->henc + (size_t)(t - 1) * E + k * H : NULL;
+        const rg_real *c_prev = t ? st->enc_c[!cur] + k * H : NULL;
+        rg_real *c = st->enc_c[cur] + k * H, *h = st->henc + (size_t)t * E + k * H;
+        if (st->m->precision == RG_PRECISION_INT8) /* as the offline encoder at int8 */
+            lstm_step_forward_i8(&st->m->i8.enc_whh[k], H, 1, st->z, h_prev, E, c_prev, c, h, E);
+        else
+            lstm_step_forward(&w->enc[k], H, 1, st->z, h_prev, E, c_prev, c, h, E);
     }
     memcpy(st->keys + (size_t)t * d->ha, w->att_b, (size_t)d->ha * sizeof *st->keys);
     if (st->m->precision == RG_PRECISION_BF16)
