@@ -67,7 +67,10 @@ class Daemon:
                 break
             time.sleep(0.05)
         self.stop()
-        raise SystemExit(f"reactd did not start; see {self.log.name}")
+        with open(self.log.name, errors="replace") as f:
+            tail = f.read()[-1500:].strip()
+        raise SystemExit(f"reactd did not start ({' '.join(extra) or 'no extra flags'});"
+                         f" its log, {self.log.name}, ends:\n{tail}")
 
     def stop(self):
         if self.proc.poll() is None:
@@ -260,7 +263,11 @@ def main():
     shutil.copy(args.model, os.path.join(models, "hh8.safetensors"))
     actor = make_actor(args.frames)
     body = json.dumps({"model": "hh8", "actor": actor})
-    d = Daemon(args.reactd, models, args.threads, args.reactd_arg, args.user_env)
+    try:
+        d = Daemon(args.reactd, models, args.threads, args.reactd_arg, args.user_env)
+    except SystemExit:
+        shutil.rmtree(models, ignore_errors=True)
+        raise
     try:
         c = http.client.HTTPConnection("127.0.0.1", d.port, timeout=30)
         c.request("POST", "/v1/react", body, {"Content-Type": "application/json"})
