@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 BENCH = ROOT / "tests" / "bench"
-REACTD = Path(os.environ.get("REACTD", ROOT / "build" / "reactd"))
+REACTD = Path(os.environ.get("REACTD_BIN") or ROOT / "build" / "reactd")
 MODEL = ROOT / "model" / "weights" / "hh8.safetensors"
 
 

@@ -293,6 +293,7 @@ static void test_pack_layout(void)
  * anywhere (a split decoder step's chunks), with beta 0 and 1, over the
  * shapes above (tails of 16 rows, of 4 and 64 columns, past a chunk of x).
  * A range that starts inside a block takes q (the same bits). */
+#ifndef RG_DOUBLE /* rg_i8_xwt takes float rows; the double build has no int8 */
 #define PK_MAXM 11
 static void check_packed(const rg_kern_ops *v, int N, int K, int ldw, rg_rng *r)
 {
@@ -353,8 +354,13 @@ out:
     free(y0);
 }
 
+#endif
+
 static void test_packed_gemv(void)
 {
+#ifdef RG_DOUBLE
+    test_cur_skipped++;
+#else
     int tried = 0;
     for (int id = 0; id < RG_KERN_COUNT; id++) {
         const rg_kern_ops *v = rg_kern_get((rg_kern_id)id);
@@ -372,6 +378,7 @@ static void test_packed_gemv(void)
     }
     if (!tried)
         printf("  no table here has gemm_i8p (AVX512_VNNI): nothing to compare\n");
+#endif
 }
 
 /* n copies of the actor (slightly moved) in one batch: the worst |batch -
