@@ -65,6 +65,11 @@ SEEDED_SMALL+=" --augment swap,warp --vel 1 --guide 5 --skip actor"
 SEEDED_MEDIAN="${SEEDED_SMALL/--skip actor/--skip actor-median3}"
 declare -A RECIPE=(
     [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED"
+    # folds only: hh8 with the velocity term (docs/results.md, "Tried: the
+    # velocity term on the zero-start recipe"): better on the folds'
+    # 40-frame windows, not shipped (its shipped candidate jittered on
+    # long sequences and moved less in the viewer's examples)
+    [hh8-vel1]="$SIZES --lr 0.01 --guide 5 $SPEED --vel 1"
     [hh8-seeded]="$SEEDED_MEDIAN --speed 8 --speed-lag 5 --out-decay 300"
     [hh8-online]="--causal $SEEDED_MEDIAN $SPEED --out-decay 100"
     # folds only: the same without the median
@@ -89,7 +94,7 @@ declare -A RECIPE=(
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-vel1 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
