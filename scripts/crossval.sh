@@ -63,8 +63,13 @@ SEEDED_REF="$SIZES --start seeded --output residual --lr 0.001 --augment swap,wa
 SEEDED_SMALL="--he 60 --ha 128 --hd 128 --hdisc 64 --start seeded --output residual --lr 0.001"
 SEEDED_SMALL+=" --augment swap,warp --vel 1 --guide 5 --skip actor"
 SEEDED_MEDIAN="${SEEDED_SMALL/--skip actor/--skip actor-median3}"
+# hh8 trains on 80-frame windows since this session's long-window study
+# (docs/results.md, "Tried: training on 80-frame windows"), guided
+# attention's free band kept at 8 frames (0.1 of 80, as 0.2 of 40 was).
 declare -A RECIPE=(
-    [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED"
+    [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED --window 80 --guide-width 0.1"
+    # folds only: hh8 as shipped until then, on 40-frame windows
+    [hh8-w40]="$SIZES --lr 0.01 --guide 5 $SPEED"
     # folds only: hh8 with the velocity term (docs/results.md, "Tried: the
     # velocity term on the zero-start recipe"): better on the folds'
     # 40-frame windows, not shipped (its shipped candidate jittered on
@@ -94,7 +99,7 @@ declare -A RECIPE=(
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-vel1 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
@@ -173,7 +178,7 @@ DECAYS=(h128 h64 h128_d5 h128_d30 h128_d100 h128_d300 h128_d100_speed8 h300_d100
 # towards B's mean pose plus that reaction.
 ZERO_SMALL="--he 60 --ha 128 --hd 128 --hdisc 64 --lr 0.003 --guide 5 --output anchored --skip actor-median3"
 declare -A ZERO=(
-    [z_skip]="${RECIPE[hh8]} --skip actor-median3"
+    [z_skip]="${RECIPE[hh8-w40]} --skip actor-median3"
     [z_h128_skip_d30]="$ZERO_SMALL $SPEED --out-decay 30"
     [z_h128_skip_d30_speed8]="$ZERO_SMALL --speed 8 --speed-lag 5 --out-decay 30"
     [z_h128_skip_d100]="$ZERO_SMALL $SPEED --out-decay 100"
