@@ -159,6 +159,7 @@ async function shot(page, name) {
             path[who] += Math.hypot(h[who][k][0] - prev[who][k][0], h[who][k][1] - prev[who][k][1]);
       prev = h;
     }
+    console.log(`  the reactor's hands travel ${path.reactor.toFixed(0)} px, the actor's ${path.actor.toFixed(0)} px`);
     assert(path.reactor > 0.5 * path.actor,
       `the reactor's hands travel ${path.reactor.toFixed(0)} px, the actor's ${path.actor.toFixed(0)} px`);
     // and playback itself advances the frames and moves them
