@@ -753,8 +753,14 @@ static inline Z_VNNI_TARGET float zv_quantize(const float *x, int kn, int8_t *xq
         amax = _mm512_max_ps(amax, a);
     }
     float am = _mm512_reduce_max_ps(amax);
-    if (bad || am == 0) /* all zero, or NaN: the scalar function's answer */
-        return rg_i8_quantize_chunk(x, kn, xq, sum);
+    if (bad || am == 0) { /* all zero, or NaN: the scalar function's answer, padded
+                           * (then sx is 0 or NaN: the padding keeps only the sign
+                           * of a zero output the scalar path's) */
+        float sx = rg_i8_quantize_chunk(x, kn, xq, sum);
+        for (int k = kn; k < ((kn + 63) & ~63); k++)
+            xq[k] = 0;
+        return sx;
+    }
     __m512 inv = _mm512_set1_ps(127.0f / am);
     __m512i lo = _mm512_set1_epi32(-127), hi = _mm512_set1_epi32(127), acc = _mm512_setzero_si512();
     int kp = (kn + 63) & ~63;
@@ -778,8 +784,6 @@ static Z_VNNI_TARGET void zv_gemv_i8(int N, int K, const rg_q8 *W, int ldw, cons
         int kn = K - k0 < RG_I8_CHUNK ? K - k0 : RG_I8_CHUNK;
         int32_t sum;
         float sx = zv_quantize(x + k0, kn, xq, &sum);
-        for (int k = kn; k < ((kn + 63) & ~63); k++) /* the scalar path's padding */
-            xq[k] = 0;
         int32_t corr = 128 * sum;
         const rg_q8 *w = W + k0;
         int n = 0;
@@ -880,8 +884,6 @@ static Z_VNNI_TARGET void zv_gemm_i8p(int M, const rg_q8 *P, int kn, int r0, int
             for (int m = 0; m < mr; m++) {
                 int32_t sum;
                 x.sx[m] = zv_quantize(X + (size_t)(m0 + m) * ldx + k0, kc, x.q[m], &sum);
-                for (int k = kc; k < ((kc + 63) & ~63); k++) /* the scalar path's padding */
-                    x.q[m][k] = 0;
                 x.corr[m] = 128 * sum;
             }
             const int g0 = k0 / 4, gc = (kc + 3) / 4;

@@ -120,7 +120,7 @@ static void encoder_part_forward(const rg_lstm_w *w, const rg_dims *d, gen_acts 
         rg_real *z = a->enc_gates[k] + row * G;
         if (pk && h_prev)
             rg_kern->xwt_packed(B, 0, G, H, h_prev, E, pk, 1, z, G);
-        else if (a->i8 && h_prev) /* the int8 copy, row by row of h at every B */
+        else if (a->i8 && h_prev) /* the int8 copy: each row of h the same sums at every B */
             rg_i8_xwt(B, 0, G, 0, h_prev, E, &a->i8->enc_whh[k], 1, z, G);
         lstm_step_forward(w, H, B, z, pk || a->i8 ? NULL : h_prev, E, c_prev,
                           a->enc_c[k] + row * H, a->henc + row * E + (size_t)k * H, E);
@@ -194,8 +194,7 @@ static void dec_xwt(const dec_w *w, int B, int n0, int n1, int K, const rg_real 
         return;
 #ifndef RG_DOUBLE
     if (w->w8) {
-        (void)K; /* the copy's own */
-        rg_i8_xwt(B, n0, n1, 0, x, ldx, w->w8, beta, y, ldy);
+        rg_i8_xwt(B, n0, n1, 0, x, ldx, w->w8, beta, y, ldy); /* K: the copy's own */
         return;
     }
     if (w->p16) {

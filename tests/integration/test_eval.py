@@ -302,3 +302,16 @@ def test_glitch_count_on_real_hh():
     assert m, p.stdout
     frames, one, two = map(int, m.groups())
     assert frames > 8000 and one > two > 0 and one < frames // 20
+
+
+def test_profile_names_a_file_it_cannot_write(tmp_path):
+    """--profile into a folder that is not there: a named error and a failing
+    status after the tables, as --json gives (the evaluation itself ran)."""
+    data = Path(real_data("hh", "annotation.txt")).parent
+    bad = tmp_path / "no-such-folder" / "profile.json"
+    p = subprocess.run([str(TOOL), "eval", "--data", str(data), "--format", "hh", "--folds", "5",
+                        "--models", f"gen={WEIGHTS / 'hh8.safetensors'}", "--profile", str(bad)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 1, p.stderr
+    assert f"{bad}: cannot write" in p.stderr, p.stderr
+    assert "start step" in p.stdout and not bad.exists()

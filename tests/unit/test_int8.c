@@ -292,7 +292,8 @@ static void test_pack_layout(void)
  * W_ih's pose and context), for row ranges that start at a block and end
  * anywhere (a split decoder step's chunks), with beta 0 and 1, over the
  * shapes above (tails of 16 rows, of 4 and 64 columns, past a chunk of x).
- * A range that starts inside a block takes q (the same bits). */
+ * A range that starts inside a block, or a copy without the packed layout,
+ * takes q (the same bits). */
 #ifndef RG_DOUBLE /* rg_i8_xwt takes float rows; the double build has no int8 */
 #define PK_MAXM 11
 static void check_packed(const rg_kern_ops *v, int N, int K, int ldw, rg_rng *r)
@@ -340,6 +341,13 @@ static void check_packed(const rg_kern_ops *v, int N, int K, int ldw, rg_rng *r)
                                    x + (size_t)row * ldw + k0, y + r0);
                     }
                     rg_i8_xwt(M, r0, r1, seg, x + k0, ldw, &m, beta, y1, N);
+                    nbad += memcmp(y0, y1, sizeof *y0 * N * M) != 0;
+                    /* a copy without the packed layout takes q, the same bits */
+                    rg_i8_mat rows_only = m;
+                    rows_only.p = NULL;
+                    for (int n = 0; n < N * M; n++)
+                        y1[n] = (float)(n % 7) - 3;
+                    rg_i8_xwt(M, r0, r1, seg, x + k0, ldw, &rows_only, beta, y1, N);
                     rg_kern = saved;
                     nbad += memcmp(y0, y1, sizeof *y0 * N * M) != 0;
                 }
