@@ -304,14 +304,25 @@ def test_glitch_count_on_real_hh():
     assert frames > 8000 and one > two > 0 and one < frames // 20
 
 
-def test_profile_names_a_file_it_cannot_write(tmp_path):
-    """--profile into a folder that is not there: a named error and a failing
-    status after the tables, as --json gives (the evaluation itself ran)."""
+@pytest.mark.parametrize("flag,where,code", [
+    ("--profile", "missing-folder", 4),  # ENOENT: "no such file or directory"
+    ("--json", "a-folder", 3),           # EISDIR: "a file could not be read or written"
+])
+def test_eval_names_a_file_it_cannot_write(tmp_path, flag, where, code):
+    """--profile or --json where no file can be written: a named error after
+    the tables (the evaluation itself ran) and the exit status of its kind
+    that reactgan --help lists."""
     data = Path(real_data("hh", "annotation.txt")).parent
-    bad = tmp_path / "no-such-folder" / "profile.json"
+    bad = tmp_path / "no-such-folder" / "out.json"
+    if where == "a-folder":
+        bad = tmp_path / "a-folder"
+        bad.mkdir()
     p = subprocess.run([str(TOOL), "eval", "--data", str(data), "--format", "hh", "--folds", "5",
-                        "--models", f"gen={WEIGHTS / 'hh8.safetensors'}", "--profile", str(bad)],
+                        "--models", f"gen={WEIGHTS / 'hh8.safetensors'}", flag, str(bad)],
                        capture_output=True, text=True, timeout=600)
-    assert p.returncode == 1, p.stderr
-    assert f"{bad}: cannot write" in p.stderr, p.stderr
-    assert "start step" in p.stdout and not bad.exists()
+    assert p.returncode == code, p.stderr
+    assert f"{bad}: cannot write: " in p.stderr, p.stderr
+    assert "start step" in p.stdout
+    assert bad.is_dir() if where == "a-folder" else not bad.exists()
+    assert f"  {code}  " in subprocess.run([str(TOOL), "--help"], capture_output=True,
+                                          text=True).stdout

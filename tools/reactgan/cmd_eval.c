@@ -9,6 +9,7 @@
 #include "tool.h"
 #include "windows.h"
 
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -506,7 +507,8 @@ static int write_json(const ev_run *r, const char *path, char *err, size_t errle
 {
     FILE *f = fopen(path, "w");
     if (!f)
-        return rg_fail(err, errlen, "%s: cannot write", path);
+        return rg_errorf(err, errlen, rg_status_of_errno(errno), "%s: cannot write: %s", path,
+                         strerror(errno));
     int N = r->ds.n_classes;
     fprintf(f, "{\"skeleton\": \"%s\", \"window\": %d, \"stride\": %d, \"folds\": [", r->ds.skeleton,
             r->window, r->stride);
@@ -527,7 +529,7 @@ static int write_json(const ev_run *r, const char *path, char *err, size_t errle
         fprintf(f, "}}");
     }
     fprintf(f, "\n]}\n");
-    return fclose(f) == 0 ? 0 : rg_fail(err, errlen, "%s: write failed", path);
+    return fclose(f) == 0 ? 0 : rg_errorf(err, errlen, RG_EIO, "%s: write failed", path);
 }
 
 /* The per-frame profile as JSON: per row, each quantity's mean over the
@@ -541,7 +543,8 @@ static int write_profile(const ev_run *r, const char *path, char *err, size_t er
     const int T = r->window;
     FILE *f = fopen(path, "w");
     if (!f)
-        return rg_fail(err, errlen, "%s: cannot write", path);
+        return rg_errorf(err, errlen, rg_status_of_errno(errno), "%s: cannot write: %s", path,
+                         strerror(errno));
     fprintf(f, "{\"window\": %d, \"stride\": %d, \"rows\": [", T, r->stride);
     for (int i = 0; i < r->n_rows; i++) {
         const ev_row *row = &r->rows[i];
@@ -559,7 +562,7 @@ static int write_profile(const ev_run *r, const char *path, char *err, size_t er
         fprintf(f, "}");
     }
     fprintf(f, "\n]}\n");
-    return fclose(f) == 0 ? 0 : rg_fail(err, errlen, "%s: write failed", path);
+    return fclose(f) == 0 ? 0 : rg_errorf(err, errlen, RG_EIO, "%s: write failed", path);
 }
 
 /* Give every row its share of one profile allocation (--profile). */
@@ -715,11 +718,14 @@ int cmd_eval(int argc, char **argv)
     if (r->classifier)
         print_table(r, "recognition accuracy (real A + this B; real B = prototype)", get_accuracy,
                     0);
-    if (opts_get(o, "--json") && write_json(r, opts_get(o, "--json"), err, sizeof err) < 0)
+    /* a file that cannot be written exits with its kind (reactgan --help) */
+    int st = 0;
+    if ((opts_get(o, "--json") && (st = write_json(r, opts_get(o, "--json"), err, sizeof err)) < 0) ||
+        (opts_get(o, "--profile") &&
+         (st = write_profile(r, opts_get(o, "--profile"), err, sizeof err)) < 0)) {
+        status = tool_exit(st);
         goto done;
-    if (opts_get(o, "--profile") &&
-        write_profile(r, opts_get(o, "--profile"), err, sizeof err) < 0)
-        goto done;
+    }
     status = 0;
 done:
     if (status)
