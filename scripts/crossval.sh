@@ -66,8 +66,11 @@ SEEDED_MEDIAN="${SEEDED_SMALL/--skip actor/--skip actor-median3}"
 # hh8 trains on 80-frame windows since this session's long-window study
 # (docs/results.md, "Tried: training on 80-frame windows"), guided
 # attention's free band kept at 8 frames (0.1 of 80, as 0.2 of 40 was).
+W80="--window 80 --guide-width 0.1"
+SEEDED_SHIP="$SEEDED_MEDIAN --speed 8 --speed-lag 5 --out-decay 300"
+ONLINE_SHIP="--causal $SEEDED_MEDIAN $SPEED --out-decay 100"
 declare -A RECIPE=(
-    [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED --window 80 --guide-width 0.1"
+    [hh8]="$SIZES --lr 0.01 --guide 5 $SPEED $W80"
     # folds only: hh8 as shipped until then, on 40-frame windows
     [hh8-w40]="$SIZES --lr 0.01 --guide 5 $SPEED"
     # folds only: hh8 with the velocity term (docs/results.md, "Tried: the
@@ -75,8 +78,14 @@ declare -A RECIPE=(
     # 40-frame windows, not shipped (its shipped candidate jittered on
     # long sequences and moved less in the viewer's examples)
     [hh8-vel1]="$SIZES --lr 0.01 --guide 5 $SPEED --vel 1"
-    [hh8-seeded]="$SEEDED_MEDIAN --speed 8 --speed-lag 5 --out-decay 300"
-    [hh8-online]="--causal $SEEDED_MEDIAN $SPEED --out-decay 100"
+    [hh8-seeded]="$SEEDED_SHIP"
+    [hh8-online]="$ONLINE_SHIP"
+    # folds only: the seeded and online recipes on 80-frame windows, as hh8
+    # (docs/results.md, "Tried: the seeded and online models on 80-frame
+    # windows"); the online one also with the stronger speed term
+    [hh8-seeded-w80]="$SEEDED_SHIP $W80"
+    [hh8-online-w80]="$ONLINE_SHIP $W80"
+    [hh8-online-w80-speed5]="${ONLINE_SHIP/--speed 3/--speed 5} $W80"
     # folds only: the same without the median
     [hh8-seeded-v3]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
     [hh8-online-v2]="--causal $SEEDED_SMALL $SPEED --out-decay 100"

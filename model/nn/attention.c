@@ -8,6 +8,19 @@
 /* The score, the context sum and their backward are the kernels of kern.h:
  * AVX-512, AVX2 + FMA or portable C, whichever rg_kernels_init chose. */
 
+/* The rows of s + 1, ahead of their use.  At each step the backward reads
+ * every (s, b) row of keys, dkeys, henc and dhenc: [T][B][.] arrays of
+ * 1-2 MB a worker, past L2, in runs of 0.7-1.2 KB that jump B rows from
+ * one s to the next, which the hardware prefetchers do not follow. */
+#ifndef ATT_PF
+#define ATT_PF 2
+#endif
+static inline void prefetch_row(const rg_real *p, int n)
+{
+    for (int o = 0; o < n; o += 64 / (int)sizeof *p)
+        __builtin_prefetch(p + o);
+}
+
 void att_step_forward(const att_dims *d, const rg_real *keys, const rg_real *henc,
                       const rg_real *q, const rg_real *v, rg_real *alpha, rg_real *r, int ldr)
 {
@@ -18,7 +31,10 @@ void att_step_forward(const att_dims *d, const rg_real *keys, const rg_real *hen
         const rg_real *qb = q + (size_t)b * Ha;
         rg_real mx = 0;
         for (int s = 0; s < S; s++) {
-            al[s] = k->att_score(Ha, keys + ((size_t)s * B + b) * Ha, qb, v);
+            const rg_real *ks = keys + ((size_t)s * B + b) * Ha;
+            if (s + ATT_PF < S)
+                prefetch_row(ks + (size_t)ATT_PF * B * Ha, Ha);
+            al[s] = k->att_score(Ha, ks, qb, v);
             if (s == 0 || al[s] > mx)
                 mx = al[s];
         }
@@ -31,8 +47,12 @@ void att_step_forward(const att_dims *d, const rg_real *keys, const rg_real *hen
             al[s] = 0;
         rg_real *rb = r + (size_t)b * ldr;
         memset(rb, 0, (size_t)E * sizeof *rb);
-        for (int s = 0; s < S; s++)
-            k->axpy(E, al[s], henc + ((size_t)s * B + b) * E, rb);
+        for (int s = 0; s < S; s++) {
+            const rg_real *h = henc + ((size_t)s * B + b) * E;
+            if (s + ATT_PF < S)
+                prefetch_row(h + (size_t)ATT_PF * B * E, E);
+            k->axpy(E, al[s], h, rb);
+        }
     }
 }
 
@@ -54,6 +74,10 @@ void att_step_backward(const att_dims *d, const rg_real *keys, const rg_real *he
         for (int s = 0; s < S; s++) {
             const rg_real *h = henc + ((size_t)s * B + b) * E;
             rg_real *dh = dhenc + ((size_t)s * B + b) * E;
+            if (s + ATT_PF < S) {
+                prefetch_row(h + (size_t)ATT_PF * B * E, E);
+                prefetch_row(dh + (size_t)ATT_PF * B * E, E);
+            }
             rg_real da = kn->dot_axpy(E, drb, h, al[s], dh);
             if (dalpha_direct)
                 da += dalpha_direct[s];
@@ -64,6 +88,10 @@ void att_step_backward(const att_dims *d, const rg_real *keys, const rg_real *he
             rg_real dscore = al[s] * (dalpha[s] - dot);
             const rg_real *k = keys + ((size_t)s * B + b) * Ha;
             rg_real *dk = dkeys + ((size_t)s * B + b) * Ha;
+            if (s + ATT_PF < S) {
+                prefetch_row(k + (size_t)ATT_PF * B * Ha, Ha);
+                prefetch_row(dk + (size_t)ATT_PF * B * Ha, Ha);
+            }
             kn->score_backward(Ha, k, qb, v, dscore, dv, dk, dqb);
         }
     }

@@ -402,6 +402,71 @@ static void losses_unpack(const double *v, rg_losses *l)
     l->con = v[5], l->l1 = v[6], l->vel = v[7], l->spd = v[8], l->att = v[9];
 }
 
+/* The passes over the whole parameter layout after the workers (their
+ * gradients summed; the RMSprop update) run over the trainer's threads
+ * too: serial, they were a tenth of a two-thread epoch's wall time.  Each
+ * element's arithmetic is the serial one (the workers' gradients added in
+ * worker order, the same update), so the split does not change a bit. */
+typedef struct slice_job {
+    rg_trainer *tr;
+    size_t lo, hi;
+    int op;           /* SLICE_SUM or SLICE_RMSPROP */
+    int nw;           /* SLICE_SUM: the workers to add */
+    double lr, scale; /* SLICE_RMSPROP */
+} slice_job;
+enum { SLICE_SUM, SLICE_RMSPROP };
+/* Below this many values one thread does it: a thread costs tens of µs. */
+#define SLICE_MIN 65536
+
+static void sum_grads(rg_trainer *tr, int nw, size_t lo, size_t hi)
+{
+    memset(tr->grad + lo, 0, (hi - lo) * sizeof *tr->grad);
+    for (int i = 0; i < nw; i++) {
+        const rg_real *g = tr->w[i].grad;
+        if (tr->w[i].count <= 0)
+            continue;
+        for (size_t j = lo; j < hi; j++)
+            tr->grad[j] += g[j];
+    }
+}
+
+/* RMSprop (ρ, ε outside the root, as Keras) over [lo, hi), the gradient
+ * times scale (the clipping's). */
+static void rmsprop_update(rg_trainer *tr, size_t lo, size_t hi, double lr, double scale)
+{
+    const double rho = tr->o.rho, eps = tr->o.eps;
+    rg_real *p = tr->m->buf, *g = tr->grad, *v = tr->rms;
+    for (size_t i = lo; i < hi; i++) {
+        double gi = g[i] * scale;
+        v[i] = (rg_real)(rho * v[i] + (1 - rho) * gi * gi);
+        p[i] -= (rg_real)(lr * gi / (sqrt((double)v[i]) + eps));
+    }
+}
+
+static void *slice_run(void *arg)
+{
+    slice_job *j = arg;
+    if (j->op == SLICE_SUM)
+        sum_grads(j->tr, j->nw, j->lo, j->hi);
+    else
+        rmsprop_update(j->tr, j->lo, j->hi, j->lr, j->scale);
+    return NULL;
+}
+
+/* job's op over [lo, hi), cut into one slice a thread (64-byte aligned). */
+static void run_slices(rg_trainer *tr, slice_job job, size_t lo, size_t hi)
+{
+    slice_job jobs[RG_MAX_THREADS];
+    int n = hi - lo < SLICE_MIN ? 1 : tr->n_workers;
+    size_t per = ((hi - lo + (size_t)n - 1) / n + 15) & ~(size_t)15;
+    for (int i = 0; i < n; i++) {
+        jobs[i] = job;
+        jobs[i].lo = lo + (size_t)i * per < hi ? lo + (size_t)i * per : hi;
+        jobs[i].hi = jobs[i].lo + per < hi ? jobs[i].lo + per : hi;
+    }
+    rg_pool_run(jobs, sizeof jobs[0], n, slice_run);
+}
+
 /* Splits this rank's share of the batch over the workers, runs them, sums
  * losses and gradients (over the ranks too, when distributed).  -1 when a
  * distributed reduce failed. */
@@ -434,7 +499,7 @@ static int run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_gr
     size_t lo = which ? l->g_begin : l->d_begin, hi = which ? l->g_end : l->d_end;
     memset(sum, 0, sizeof *sum);
     if (want_grad)
-        memset(tr->grad + lo, 0, (hi - lo) * sizeof *tr->grad);
+        run_slices(tr, (slice_job){.tr = tr, .op = SLICE_SUM, .nw = nw}, lo, hi);
     for (int i = 0; i < nw; i++) {
         const worker *wk = &tr->w[i];
         if (wk->count <= 0)
@@ -449,9 +514,6 @@ static int run_workers(rg_trainer *tr, const rg_batch *b, int which, int want_gr
         sum->vel += wk->loss.vel;
         sum->spd += wk->loss.spd;
         sum->att += wk->loss.att;
-        if (want_grad)
-            for (size_t j = lo; j < hi; j++)
-                tr->grad[j] += wk->grad[j];
     }
     if (tr->o.n_ranks > 1) {
         double v[N_LOSS];
@@ -514,12 +576,12 @@ double rg_trainer_loss_g(rg_trainer *tr, const rg_batch *b, int want_grad, rg_lo
     return loss_g(tr, b, want_grad, 0, out);
 }
 
-/* RMSprop (ρ, ε outside the root, as Keras) over [lo, hi), after optional
- * clipping of the range's gradient norm. */
+/* RMSprop over [lo, hi) (rmsprop_update), after optional clipping of the
+ * range's gradient norm (its sum in order, on this thread). */
 static void rmsprop(rg_trainer *tr, size_t lo, size_t hi, double lr)
 {
     const rg_train_opts *o = &tr->o;
-    rg_real *p = tr->m->buf, *g = tr->grad, *v = tr->rms;
+    const rg_real *g = tr->grad;
     double scale = 1;
     if (o->clip > 0) {
         double n2 = 0;
@@ -528,11 +590,7 @@ static void rmsprop(rg_trainer *tr, size_t lo, size_t hi, double lr)
         if (n2 > o->clip * o->clip)
             scale = o->clip / sqrt(n2);
     }
-    for (size_t i = lo; i < hi; i++) {
-        double gi = g[i] * scale;
-        v[i] = (rg_real)(o->rho * v[i] + (1 - o->rho) * gi * gi);
-        p[i] -= (rg_real)(lr * gi / (sqrt((double)v[i]) + o->eps));
-    }
+    run_slices(tr, (slice_job){.tr = tr, .op = SLICE_RMSPROP, .lr = lr, .scale = scale}, lo, hi);
 }
 
 /* The output layer's decoupled weight decay (rg_train_opts.out_decay). */
