@@ -78,14 +78,16 @@ declare -A RECIPE=(
     # 40-frame windows, not shipped (its shipped candidate jittered on
     # long sequences and moved less in the viewer's examples)
     [hh8-vel1]="$SIZES --lr 0.01 --guide 5 $SPEED --vel 1"
-    [hh8-seeded]="$SEEDED_SHIP"
-    [hh8-online]="$ONLINE_SHIP"
-    # folds only: the seeded and online recipes on 80-frame windows, as hh8
-    # (docs/results.md, "Tried: the seeded and online models on 80-frame
-    # windows"); the online one also with the stronger speed term
-    [hh8-seeded-w80]="$SEEDED_SHIP $W80"
-    [hh8-online-w80]="$ONLINE_SHIP $W80"
-    [hh8-online-w80-speed5]="${ONLINE_SHIP/--speed 3/--speed 5} $W80"
+    # the seeded and online models train on 80-frame windows too since the
+    # sixth session (docs/results.md, "The seeded and online models on
+    # 80-frame windows"), the online one with the speed term at 5
+    [hh8-seeded]="$SEEDED_SHIP $W80"
+    [hh8-online]="${ONLINE_SHIP/--speed 3/--speed 5} $W80"
+    # folds only: both as shipped until then, on 40-frame windows; and the
+    # online one on 80-frame windows with the speed term at 3
+    [hh8-seeded-w40]="$SEEDED_SHIP"
+    [hh8-online-w40]="$ONLINE_SHIP"
+    [hh8-online-w80-speed3]="$ONLINE_SHIP $W80"
     # folds only: the same without the median
     [hh8-seeded-v3]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
     [hh8-online-v2]="--causal $SEEDED_SMALL $SPEED --out-decay 100"
@@ -108,7 +110,7 @@ declare -A RECIPE=(
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start

@@ -8,13 +8,13 @@
 /* The score, the context sum and their backward are the kernels of kern.h:
  * AVX-512, AVX2 + FMA or portable C, whichever rg_kernels_init chose. */
 
-/* The rows of s + 1, ahead of their use.  At each step the backward reads
- * every (s, b) row of keys, dkeys, henc and dhenc: [T][B][.] arrays of
- * 1-2 MB a worker, past L2, in runs of 0.7-1.2 KB that jump B rows from
- * one s to the next, which the hardware prefetchers do not follow. */
-#ifndef ATT_PF
+/* The rows of s + ATT_PF, fetched ahead of their use.  At each step the
+ * forward and the backward read every (s, b) row of keys, dkeys, henc and
+ * dhenc: [T][B][.] arrays of 1-2 MB a training worker, past L2, in runs
+ * of 0.7-1.2 KB that jump B rows from one s to the next, which the
+ * hardware prefetchers do not follow.  Two rows ahead measured as one
+ * (four: slower); no bits change (docs/performance.md, step 11). */
 #define ATT_PF 2
-#endif
 static inline void prefetch_row(const rg_real *p, int n)
 {
     for (int o = 0; o < n; o += 64 / (int)sizeof *p)
