@@ -204,10 +204,27 @@ void rg_xw_blas(int M, int n0, int n1, int K, const rg_real *X, int ldx, const r
     rg_gemm(0, 0, M, n1 - n0, K, 1, X, ldx, W + n0, ldw, beta ? 1 : 0, Y + n0, ldy);
 }
 
+void rg_lstm_cell_backward_c(int H, const rg_real *gates, const rg_real *c_prev, const rg_real *dh,
+                             rg_real *dc, rg_real *dz)
+{
+    const rg_real *tcv = dz + 3 * H;
+    for (int j = 0; j < H; j++) {
+        rg_real i = gates[j], f = gates[H + j], gg = gates[2 * H + j], o = gates[3 * H + j];
+        rg_real tc = tcv[j];
+        rg_real dct = dc[j] + dh[j] * o * (1 - tc * tc);
+        dz[j] = dct * gg * i * (1 - i);
+        dz[H + j] = c_prev ? dct * c_prev[j] * f * (1 - f) : 0;
+        dz[2 * H + j] = dct * i * (1 - gg * gg);
+        dz[3 * H + j] = dh[j] * tc * o * (1 - o);
+        dc[j] = dct * f;
+    }
+}
+
 static const rg_kern_ops portable = {"portable", p_sigmoid_v,      p_tanh_v,   p_att_score,
                                      p_axpy,     p_dot_axpy,       p_score_backward,
                                      p_gemv_bf16, "portable", p_xwt_packed, p_xwt_packed16,
-                                     rg_atb_blas, rg_xw_blas, p_gemv_i8, "portable", NULL};
+                                     rg_atb_blas, rg_xw_blas, p_gemv_i8, "portable", NULL,
+                                     rg_lstm_cell_backward_c};
 
 const rg_kern_ops *rg_kern_portable(void) { return &portable; }
 

@@ -287,6 +287,15 @@ typedef struct rg_kern_ops {
      * products then take q, one row at a time). */
     void (*gemm_i8p)(int M, const rg_q8 *P, int kn, int r0, int r1, const float *s,
                      const float *X, int ldx, float *Y, int ldy);
+    /* The LSTM cell's backward for one row (lstm.c): gates [4H] (i, f, g, o
+     * after their nonlinearities), c_prev [H] or NULL (the first step),
+     * dh [H]; dc [H] in: dL/dc from the step after, out: dL/dc_prev; dz
+     * [4H] out, the gates' pre-activation gradients, whose o part holds
+     * tanh(c) on entry (each value read before it is overwritten).  Every
+     * product in rg_lstm_cell_backward_c's order, no fused multiply-add,
+     * so every variant gives the same bits. */
+    void (*lstm_cell_backward)(int H, const rg_real *gates, const rg_real *c_prev,
+                               const rg_real *dh, rg_real *dc, rg_real *dz);
 } rg_kern_ops;
 
 /* The table in use; the portable one until rg_kernels_init (react.h) runs.
@@ -368,6 +377,9 @@ static inline void rg_i8_xwt(int M, int r0, int r1, int seg, const rg_real *X, i
 }
 
 /* atb by the BLAS's GEMM (kern.c): the portable and AVX2 tables' */
+/* The portable lstm_cell_backward (also the AVX2 table's). */
+void rg_lstm_cell_backward_c(int H, const rg_real *gates, const rg_real *c_prev, const rg_real *dh,
+                             rg_real *dc, rg_real *dz);
 void rg_atb_blas(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
                  int beta, rg_real *C, int ldc);
 

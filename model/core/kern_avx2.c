@@ -345,7 +345,8 @@ static void a_xwt_packed16(int M, int n0, int n1, int K, const float *X, int ldx
 static const rg_kern_ops avx2 = {"avx2",       a_sigmoid_v,  a_tanh_v,        a_att_score,
                                  a_axpy,       a_dot_axpy,   a_score_backward, a_gemv_bf16,
                                  "avx2",       a_xwt_packed, a_xwt_packed16, rg_atb_blas,
-                                 rg_xw_blas,   a_gemv_i8,    "avx2",          NULL};
+                                 rg_xw_blas,   a_gemv_i8,    "avx2",          NULL,
+                                 rg_lstm_cell_backward_c};
 
 const rg_kern_ops *rg_kern_avx2(void) { return &avx2; }
 

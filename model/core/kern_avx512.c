@@ -144,6 +144,40 @@ static void z_score_backward(int Ha, const float *k, const float *q, const float
     }
 }
 
+/* rg_lstm_cell_backward_c 16 rows of j at a time: the same products in
+ * the same order, each a separate multiply (no FMA), so the same bits. */
+static void z_lstm_cell_backward(int H, const float *gates, const float *c_prev, const float *dh,
+                                 float *dc, float *dz)
+{
+    const __m512 one = _mm512_set1_ps(1.0f);
+    for (int j = 0; j < H; j += 16) {
+        __mmask16 m = H - j >= 16 ? (__mmask16)0xffff : tail(H - j);
+        __m512 i = _mm512_maskz_loadu_ps(m, gates + j);
+        __m512 f = _mm512_maskz_loadu_ps(m, gates + H + j);
+        __m512 gg = _mm512_maskz_loadu_ps(m, gates + 2 * H + j);
+        __m512 o = _mm512_maskz_loadu_ps(m, gates + 3 * H + j);
+        __m512 tc = _mm512_maskz_loadu_ps(m, dz + 3 * H + j);
+        __m512 d = _mm512_maskz_loadu_ps(m, dh + j);
+        /* dct = dc + ((dh * o) * (1 - tc * tc)) */
+        __m512 dct = _mm512_add_ps(_mm512_maskz_loadu_ps(m, dc + j),
+                                   _mm512_mul_ps(_mm512_mul_ps(d, o),
+                                                 _mm512_sub_ps(one, _mm512_mul_ps(tc, tc))));
+        __m512 zi = _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(dct, gg), i), _mm512_sub_ps(one, i));
+        __m512 zf = _mm512_setzero_ps();
+        if (c_prev)
+            zf = _mm512_mul_ps(
+                _mm512_mul_ps(_mm512_mul_ps(dct, _mm512_maskz_loadu_ps(m, c_prev + j)), f),
+                _mm512_sub_ps(one, f));
+        __m512 zg = _mm512_mul_ps(_mm512_mul_ps(dct, i), _mm512_sub_ps(one, _mm512_mul_ps(gg, gg)));
+        __m512 zo = _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(d, tc), o), _mm512_sub_ps(one, o));
+        _mm512_mask_storeu_ps(dz + j, m, zi);
+        _mm512_mask_storeu_ps(dz + H + j, m, zf);
+        _mm512_mask_storeu_ps(dz + 2 * H + j, m, zg);
+        _mm512_mask_storeu_ps(dz + 3 * H + j, m, zo);
+        _mm512_mask_storeu_ps(dc + j, m, _mm512_mul_ps(dct, f));
+    }
+}
+
 /* ---- the bf16 GEMV (kern.h) ------------------------------------------ */
 
 /* 16 bf16 weights widened to f32: a bf16 is the upper half of its f32. */
@@ -908,7 +942,8 @@ static Z_VNNI_TARGET void zv_gemm_i8p(int M, const rg_q8 *P, int kn, int r0, int
     static const rg_kern_ops name = {"avx512",  z_sigmoid_v,  z_tanh_v, z_att_score,            \
                                      z_axpy,    z_dot_axpy,   z_score_backward, gemv16,         \
                                      isa16,     z_xwt_packed, packed16, z_atb,                  \
-                                     z_xw,      gemv8,        isa8,     gemv8p}
+                                     z_xw,      gemv8,        isa8,     gemv8p,                 \
+                                     z_lstm_cell_backward}
 Z_TABLE(avx512, z_gemv_bf16, "avx512f", zw_xwt_packed16, z_gemv_i8, "avx2", NULL);
 Z_TABLE(avx512_bf16, zb_gemv_bf16, "avx512bf16", zd_xwt_packed16, z_gemv_i8, "avx2", NULL);
 Z_TABLE(avx512_vnni, z_gemv_bf16, "avx512f", zw_xwt_packed16, zv_gemv_i8, "avx512vnni",

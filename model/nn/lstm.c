@@ -82,16 +82,7 @@ void lstm_step_backward(const rg_lstm_w *w, rg_lstm_w *g, int H, int B, const rg
         rg_real *tcv = dzb + 3 * H;
         memcpy(tcv, cb, (size_t)H * sizeof *tcv);
         rg_tanh_v(tcv, H);
-        for (int j = 0; j < H; j++) {
-            rg_real i = gb[j], f = gb[H + j], gg = gb[2 * H + j], o = gb[3 * H + j];
-            rg_real tc = tcv[j];
-            rg_real dct = dcb[j] + dhb[j] * o * (1 - tc * tc);
-            dzb[j] = dct * gg * i * (1 - i);
-            dzb[H + j] = cp ? dct * cp[j] * f * (1 - f) : 0;
-            dzb[2 * H + j] = dct * i * (1 - gg * gg);
-            dzb[3 * H + j] = dhb[j] * tc * o * (1 - o);
-            dcb[j] = dct * f;
-        }
+        rg_kern->lstm_cell_backward(H, gb, cp, dhb, dcb, dzb);
     }
     if (!h_prev)
         return;

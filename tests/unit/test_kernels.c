@@ -110,12 +110,66 @@ static void check_variant(const rg_kern_ops *v)
     }
 }
 
+/* The LSTM cell's backward: the same bits as the portable one (no sum, no
+ * FMA: every value is the same products in the same order), with and
+ * without c_prev, and nothing written past each part of 4H. */
+static void check_cell_backward(const rg_kern_ops *v)
+{
+    const rg_kern_ops *p = rg_kern_portable();
+    static const int hs[] = {1, 5, 15, 16, 17, 33, 60, 128, 150, 300};
+    static rg_real gates[4 * NMAX], cp[NMAX], dh[NMAX], dc[2][NMAX], dz[2][4 * NMAX];
+    rg_rng r = {777};
+    for (size_t hi = 0; hi < sizeof hs / sizeof *hs; hi++) {
+        int H = hs[hi];
+        for (int first = 0; first < 2; first++) {
+            fill(&r, gates, 4 * H, 0.01, 0.99);        /* i, f, o sigmoids */
+            fill(&r, gates + 2 * H, H, -0.99, 0.99);   /* g a tanh */
+            fill(&r, cp, H, -2, 2);
+            fill(&r, dh, H, -1, 1);
+            fill(&r, dc[0], H + 1, -1, 1);
+            fill(&r, dz[0], 4 * H + 1, -0.99, 0.99);   /* the o part: tanh(c) */
+            memcpy(dc[1], dc[0], sizeof dc[0]);
+            memcpy(dz[1], dz[0], sizeof dz[0]);
+            p->lstm_cell_backward(H, gates, first ? NULL : cp, dh, dc[0], dz[0]);
+            v->lstm_cell_backward(H, gates, first ? NULL : cp, dh, dc[1], dz[1]);
+            CHECK(memcmp(dc[0], dc[1], sizeof(rg_real) * (H + 1)) == 0,
+                  "%s lstm_cell_backward dc H %d%s: not the portable bits", v->name, H,
+                  first ? " (first step)" : "");
+            CHECK(memcmp(dz[0], dz[1], sizeof(rg_real) * (4 * H + 1)) == 0,
+                  "%s lstm_cell_backward dz H %d%s: not the portable bits", v->name, H,
+                  first ? " (first step)" : "");
+            if (first)
+                for (int j = 0; j < H; j++)
+                    CHECK(dz[1][H + j] == 0, "%s: the forget gate's gradient at the first step",
+                          v->name);
+        }
+    }
+}
+
+/* One hand-worked value of the portable cell backward (docs/model.md §3):
+ * i = 0.5, f = 0.25, g = 0.5, o = 0.5, tanh(c) = 0.5, c_prev = 2, dh = 1,
+ * dc = 0.25: dct = 0.25 + 1 * 0.5 * 0.75 = 0.625; dz_i = 0.625 * 0.5 * 0.5
+ * * 0.5 = 0.078125; dz_f = 0.625 * 2 * 0.25 * 0.75 = 0.234375; dz_g =
+ * 0.625 * 0.5 * 0.75 = 0.234375; dz_o = 1 * 0.5 * 0.5 * 0.5 = 0.125; dc_prev
+ * = 0.625 * 0.25 = 0.15625 (all exact in binary). */
+static void test_cell_backward_value(void)
+{
+    rg_real gates[4] = {0.5, 0.25, 0.5, 0.5}, cp = 2, dh = 1, dc = 0.25;
+    rg_real dz[4] = {0, 0, 0, 0.5};
+    rg_kern_portable()->lstm_cell_backward(1, gates, &cp, &dh, &dc, dz);
+    CHECK(dz[0] == (rg_real)0.078125 && dz[1] == (rg_real)0.234375 &&
+              dz[2] == (rg_real)0.234375 && dz[3] == (rg_real)0.125 && dc == (rg_real)0.15625,
+          "cell backward: dz %g %g %g %g dc %g", (double)dz[0], (double)dz[1], (double)dz[2],
+          (double)dz[3], (double)dc);
+}
+
 static void test_each_kernel(void)
 {
     int checked = 0;
     for (int id = RG_KERN_AVX2; id < RG_KERN_COUNT; id++)
         if (rg_kern_available((rg_kern_id)id)) {
             check_variant(rg_kern_get((rg_kern_id)id));
+            check_cell_backward(rg_kern_get((rg_kern_id)id));
             checked++;
         }
     if (!checked)
@@ -185,6 +239,7 @@ int main(void)
 {
     RUN(test_names);
     RUN(test_each_kernel);
+    RUN(test_cell_backward_value);
     RUN(test_react_each_variant);
     TEST_END();
 }
