@@ -404,7 +404,8 @@ static void losses_unpack(const double *v, rg_losses *l)
 
 /* The passes over the whole parameter layout after the workers (their
  * gradients summed; the RMSprop update) run over the trainer's threads
- * too: serial, they were a tenth of a two-thread epoch's wall time.  Each
+ * too: on one thread the other waited through them (RMSprop alone was 4%
+ * of a two-thread epoch; docs/performance.md, step 11).  Each
  * element's arithmetic is the serial one (the workers' gradients added in
  * worker order, the same update), so the split does not change a bit. */
 typedef struct slice_job {
@@ -453,7 +454,8 @@ static void *slice_run(void *arg)
     return NULL;
 }
 
-/* job's op over [lo, hi), cut into one slice a thread (64-byte aligned). */
+/* job's op over [lo, hi), cut into one slice a thread (a multiple of 16
+ * values each, the last one shorter). */
 static void run_slices(rg_trainer *tr, slice_job job, size_t lo, size_t hi)
 {
     slice_job jobs[RG_MAX_THREADS];
