@@ -80,18 +80,19 @@ declare -A RECIPE=(
     [hh8-vel1]="$SIZES --lr 0.01 --guide 5 $SPEED --vel 1"
     # the seeded and online models train on 80-frame windows too since the
     # sixth session (docs/results.md, "The seeded and online models on
-    # 80-frame windows"), the online one with the speed term at 5
-    [hh8-seeded]="$SEEDED_SHIP $W80"
+    # 80-frame windows"), the online one with the speed term at 5, the
+    # seeded one with hh8-sampled's noise input ("Tried: a noise input on
+    # the seeded and online models")
+    [hh8-seeded]="$SEEDED_SHIP $W80 --noise 8 --noise-k 3"
     [hh8-online]="${ONLINE_SHIP/--speed 3/--speed 5} $W80"
+    # folds only: the seeded one without the noise input
+    [hh8-seeded-w80]="$SEEDED_SHIP $W80"
     # folds only: both as shipped until then, on 40-frame windows; and the
     # online one on 80-frame windows with the speed term at 3
     [hh8-seeded-w40]="$SEEDED_SHIP"
     [hh8-online-w40]="$ONLINE_SHIP"
     [hh8-online-w80-speed3]="$ONLINE_SHIP $W80"
-    # folds only: the shipped seeded and online recipes with hh8-sampled's
-    # noise input and variety loss (docs/results.md, "Tried: a noise input
-    # on the seeded and online models")
-    [hh8-seeded-noise]="$SEEDED_SHIP $W80 --noise 8 --noise-k 3"
+    # folds only: the shipped online recipe with the noise input
     [hh8-online-noise]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --noise 8 --noise-k 3"
     # folds only: the same without the median
     [hh8-seeded-v3]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
@@ -115,7 +116,7 @@ declare -A RECIPE=(
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
