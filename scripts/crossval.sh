@@ -92,8 +92,10 @@ declare -A RECIPE=(
     [hh8-seeded-w40]="$SEEDED_SHIP"
     [hh8-online-w40]="$ONLINE_SHIP"
     [hh8-online-w80-speed3]="$ONLINE_SHIP $W80"
-    # folds only: the shipped online recipe with the noise input
+    # folds only: the shipped online recipe with the noise input, and with
+    # the speed term at 8
     [hh8-online-noise]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --noise 8 --noise-k 3"
+    [hh8-online-w80-speed8]="${ONLINE_SHIP/--speed 3/--speed 8} $W80"
     # folds only: the same without the median
     [hh8-seeded-v3]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
     [hh8-online-v2]="--causal $SEEDED_SMALL $SPEED --out-decay 100"
