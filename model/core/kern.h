@@ -377,11 +377,11 @@ static inline void rg_i8_xwt(int M, int r0, int r1, int seg, const rg_real *X, i
 }
 
 /* atb by the BLAS's GEMM (kern.c): the portable and AVX2 tables' */
-/* The portable lstm_cell_backward (also the AVX2 table's). */
-void rg_lstm_cell_backward_c(int H, const rg_real *gates, const rg_real *c_prev, const rg_real *dh,
-                             rg_real *dc, rg_real *dz);
 void rg_atb_blas(int M, int N, int K, const rg_real *A, int lda, const rg_real *B, int ldb,
                  int beta, rg_real *C, int ldc);
+/* The portable lstm_cell_backward (kern.c): also the AVX2 table's. */
+void rg_lstm_cell_backward_c(int H, const rg_real *gates, const rg_real *c_prev, const rg_real *dh,
+                             rg_real *dc, rg_real *dz);
 
 /* xw by the BLAS's GEMM (kern.c): the portable and AVX2 tables' */
 void rg_xw_blas(int M, int n0, int n1, int K, const rg_real *X, int ldx, const rg_real *W,

@@ -304,25 +304,29 @@ def test_glitch_count_on_real_hh():
     assert frames > 8000 and one > two > 0 and one < frames // 20
 
 
-@pytest.mark.parametrize("flag,where,code", [
-    ("--profile", "missing-folder", 4),  # ENOENT: "no such file or directory"
-    ("--json", "a-folder", 3),           # EISDIR: "a file could not be read or written"
+@pytest.mark.parametrize("flag,where,code,why", [
+    ("--profile", "missing-folder", 4, "No such file or directory"),  # "no such file or directory"
+    ("--json", "a-folder", 3, "Is a directory"),     # "a file could not be read or written"
+    ("--json", "full-disk", 3, "write failed: No space left on device"),  # /dev/full
 ])
-def test_eval_names_a_file_it_cannot_write(tmp_path, flag, where, code):
-    """--profile or --json where no file can be written: a named error after
-    the tables (the evaluation itself ran) and the exit status of its kind
-    that reactgan --help lists."""
+def test_eval_names_a_file_it_cannot_write(tmp_path, flag, where, code, why):
+    """--profile or --json where no file can be written (opened or not): a
+    named error after the tables (the evaluation itself ran) and the exit
+    status of its kind that reactgan --help lists."""
     data = Path(real_data("hh", "annotation.txt")).parent
-    bad = tmp_path / "no-such-folder" / "out.json"
+    bad = {"missing-folder": tmp_path / "no-such-folder" / "out.json",
+           "a-folder": tmp_path / "a-folder", "full-disk": Path("/dev/full")}[where]
     if where == "a-folder":
-        bad = tmp_path / "a-folder"
         bad.mkdir()
+    if where == "full-disk" and not bad.exists():
+        pytest.skip("no /dev/full here")
     p = subprocess.run([str(TOOL), "eval", "--data", str(data), "--format", "hh", "--folds", "5",
                         "--models", f"gen={WEIGHTS / 'hh8.safetensors'}", flag, str(bad)],
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == code, p.stderr
-    assert f"{bad}: cannot write: " in p.stderr, p.stderr
+    assert f"{bad}: {why}" in p.stderr, p.stderr
     assert "start step" in p.stdout
-    assert bad.is_dir() if where == "a-folder" else not bad.exists()
+    if where == "missing-folder":
+        assert not bad.exists()
     assert f"  {code}  " in subprocess.run([str(TOOL), "--help"], capture_output=True,
                                           text=True).stdout

@@ -7,6 +7,9 @@
 #include "test.h"
 #include "train.h"
 
+#include <stdlib.h>
+#include <string.h>
+
 static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 
 enum { NB = 3, NT = 6 };
@@ -115,8 +118,119 @@ static void test_out_decay_refuses_bad_values(void)
     rg_model_free(m);
 }
 
+/* The two-thread trainer's summed gradients (split over the threads by
+ * range) against a one-thread trainer's on the same batch: the same sums in
+ * another order, so within 1e-5 of the largest (1.6e-7 seen), and every
+ * value there (a slice dropped from the sum leaves its values at 0). */
+static void check_split_sum_against_one_thread(rg_model *m, rg_trainer *tr2, const rg_batch *b)
+{
+    rg_train_opts o;
+    rg_train_opts_default(&o);
+    char err[256];
+    rg_trainer *tr1 = rg_trainer_new(m, NB, NT, &o, err, sizeof err);
+    CHECK(tr1, "rg_trainer_new: %s", err);
+    if (!tr1)
+        return;
+    const rg_layout *l = &m->lay;
+    for (int which = 0; which < 2; which++) {
+        if (which) {
+            rg_trainer_loss_g(tr1, b, 1, NULL);
+            rg_trainer_loss_g(tr2, b, 1, NULL);
+        } else {
+            rg_trainer_loss_d(tr1, b, 1, NULL);
+            rg_trainer_loss_d(tr2, b, 1, NULL);
+        }
+        size_t lo = which ? l->g_begin : l->d_begin, hi = which ? l->g_end : l->d_end;
+        const rg_real *g1 = rg_trainer_grad(tr1), *g2 = rg_trainer_grad(tr2);
+        double big = 0, worst = 0;
+        size_t lost = 0; /* a value one thread has and the split sum left at 0 */
+        for (size_t j = lo; j < hi; j++) {
+            big = fmax(big, fabs(g1[j]));
+            worst = fmax(worst, fabs(g1[j] - g2[j]));
+            lost += g1[j] != 0 && g2[j] == 0;
+        }
+        CHECK(big > 0 && worst <= 1e-5 * big, "%s: gradients differ by %g (largest %g)",
+              which ? "G" : "D", worst, big);
+        CHECK(lost == 0, "%s: %zu gradient values missing from the split sum", which ? "G" : "D",
+              lost);
+    }
+    rg_trainer_free(tr1);
+}
+
+/* The RMSprop update of a two-thread step against its formula, value by
+ * value: a generator past train.c's SLICE_MIN (65,536 values), so that
+ * its gradient sum and update are split over the two threads, and a small
+ * discriminator, done on one.  After the step the trainer's gradient holds
+ * D's (the D step) and G's (the G step), each the one its update used; v
+ * starts at 0.  With and without clipping (the norm over each range, in
+ * order, as train.c sums it). */
+static void test_rmsprop_step_matches_its_formula(void)
+{
+    for (int clipped = 0; clipped < 2; clipped++) {
+        rg_config c = {.n_classes = 4, .he = 16, .ha = 64, .hd = 128, .hdisc = 4, .fps = 30};
+        char err[256];
+        rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 3, err, sizeof err);
+        CHECK(m, "rg_model_init: %s", err);
+        if (!m)
+            return;
+        const rg_layout *l = &m->lay;
+        CHECK(l->g_end - l->g_begin > 65536, "G has %zu values: the split is not taken",
+              l->g_end - l->g_begin);
+        rg_real *p0 = malloc(l->total * sizeof *p0);
+        CHECK(p0, "out of memory");
+        if (!p0)
+            return;
+        memcpy(p0, m->buf, l->total * sizeof *p0);
+        const int D = l->d.D;
+        static rg_real xa[NB * NT * 64], xb[NB * NT * 64], x0[NB * 64];
+        static int y[NB] = {0, 2, 3};
+        for (unsigned i = 0; i < (unsigned)(NB * NT * D); i++)
+            xa[i] = wave(i), xb[i] = wave(3 * i + 1);
+        for (unsigned i = 0; i < (unsigned)(NB * D); i++)
+            x0[i] = wave(7 * i + 2);
+        rg_train_opts o;
+        rg_train_opts_default(&o);
+        o.threads = 2;
+        o.clip = clipped ? 0.5 : 0;
+        rg_trainer *tr = rg_trainer_new(m, NB, NT, &o, err, sizeof err);
+        CHECK(tr, "rg_trainer_new: %s", err);
+        rg_batch b = {.B = NB, .T = NT, .xa = xa, .xb = xb, .x0 = x0, .y = y};
+        if (tr && !clipped)
+            check_split_sum_against_one_thread(m, tr, &b);
+        rg_losses loss;
+        if (tr && rg_trainer_step(tr, &b, &loss) == 0) {
+            const rg_real *g = rg_trainer_grad(tr), *v = rg_trainer_rms(tr);
+            const size_t range[2][2] = {{l->d_begin, l->d_end}, {l->g_begin, l->g_end}};
+            size_t bad = 0, moved = 0, scaled = 0;
+            for (int r = 0; r < 2; r++) {
+                double n2 = 0, scale = 1;
+                for (size_t i = range[r][0]; i < range[r][1]; i++)
+                    n2 += (double)g[i] * g[i];
+                if (o.clip > 0 && n2 > o.clip * o.clip)
+                    scale = o.clip / sqrt(n2), scaled++;
+                for (size_t i = range[r][0]; i < range[r][1]; i++) {
+                    double gi = g[i] * scale;
+                    rg_real vi = (rg_real)(o.rho * 0 + (1 - o.rho) * gi * gi);
+                    rg_real pi = p0[i] - (rg_real)(o.lr * gi / (sqrt((double)vi) + o.eps));
+                    bad += v[i] != vi || m->buf[i] != pi;
+                    moved += m->buf[i] != p0[i];
+                }
+            }
+            CHECK(bad == 0, "%zu of %zu values are not the formula's", bad, l->total);
+            CHECK(moved > l->total / 2, "only %zu of %zu values moved", moved, l->total);
+            CHECK(scaled == (size_t)(clipped ? 2 : 0), "%zu ranges clipped", scaled);
+        } else {
+            CHECK(0, "step failed");
+        }
+        rg_trainer_free(tr);
+        free(p0);
+        rg_model_free(m);
+    }
+}
+
 int main(void)
 {
+    RUN(test_rmsprop_step_matches_its_formula);
     RUN(test_out_decay_shrinks_the_output_layer_only);
     RUN(test_out_decay_refuses_bad_values);
     RUN(test_out_decay_clamps_a_raised_rate);

@@ -9,7 +9,6 @@
 #include "tool.h"
 #include "windows.h"
 
-#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -503,12 +502,8 @@ static void json_acc(FILE *f, const ev_acc *a)
     fprintf(f, "}");
 }
 
-static int write_json(const ev_run *r, const char *path, char *err, size_t errlen)
+static void emit_json(const ev_run *r, FILE *f)
 {
-    FILE *f = fopen(path, "w");
-    if (!f)
-        return rg_errorf(err, errlen, rg_status_of_errno(errno), "%s: cannot write: %s", path,
-                         strerror(errno));
     int N = r->ds.n_classes;
     fprintf(f, "{\"skeleton\": \"%s\", \"window\": %d, \"stride\": %d, \"folds\": [", r->ds.skeleton,
             r->window, r->stride);
@@ -529,22 +524,17 @@ static int write_json(const ev_run *r, const char *path, char *err, size_t errle
         fprintf(f, "}}");
     }
     fprintf(f, "\n]}\n");
-    return fclose(f) == 0 ? 0 : rg_errorf(err, errlen, RG_EIO, "%s: write failed", path);
 }
 
 /* The per-frame profile as JSON: per row, each quantity's mean over the
  * windows at frames 0..T-1 (a step into frame 0 is null). */
-static int write_profile(const ev_run *r, const char *path, char *err, size_t errlen)
+static void emit_profile(const ev_run *r, FILE *f)
 {
     static const char *keys[EV_PROF] = {"afd_m",        "afd_root_placed_m",
                                         "hand_step_mm", "hand_step_real_mm",
                                         "root_step_mm", "root_step_real_mm"};
     static const double scale[EV_PROF] = {1, 1, 1000, 1000, 1000, 1000};
     const int T = r->window;
-    FILE *f = fopen(path, "w");
-    if (!f)
-        return rg_errorf(err, errlen, rg_status_of_errno(errno), "%s: cannot write: %s", path,
-                         strerror(errno));
     fprintf(f, "{\"window\": %d, \"stride\": %d, \"rows\": [", T, r->stride);
     for (int i = 0; i < r->n_rows; i++) {
         const ev_row *row = &r->rows[i];
@@ -562,7 +552,26 @@ static int write_profile(const ev_run *r, const char *path, char *err, size_t er
         fprintf(f, "}");
     }
     fprintf(f, "\n]}\n");
-    return fclose(f) == 0 ? 0 : rg_errorf(err, errlen, RG_EIO, "%s: write failed", path);
+}
+
+/* emit's JSON into path by tool_write_file (its statuses: RG_ENOTFOUND,
+ * RG_EIO; "-" is stdout), made in memory first. */
+static int write_json_file(const ev_run *r, void (*emit)(const ev_run *, FILE *),
+                           const char *path, char *err, size_t errlen)
+{
+    char *buf = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&buf, &len);
+    if (!f)
+        return rg_errorf(err, errlen, RG_ENOMEM, "%s: out of memory", path);
+    emit(r, f);
+    if (fclose(f) != 0) {
+        free(buf);
+        return rg_errorf(err, errlen, RG_ENOMEM, "%s: out of memory", path);
+    }
+    int st = tool_write_file(path, buf, len, err, errlen);
+    free(buf);
+    return st;
 }
 
 /* Give every row its share of one profile allocation (--profile). */
@@ -720,9 +729,10 @@ int cmd_eval(int argc, char **argv)
                     0);
     /* a file that cannot be written exits with its kind (reactgan --help) */
     int st = 0;
-    if ((opts_get(o, "--json") && (st = write_json(r, opts_get(o, "--json"), err, sizeof err)) < 0) ||
+    if ((opts_get(o, "--json") &&
+         (st = write_json_file(r, emit_json, opts_get(o, "--json"), err, sizeof err)) < 0) ||
         (opts_get(o, "--profile") &&
-         (st = write_profile(r, opts_get(o, "--profile"), err, sizeof err)) < 0)) {
+         (st = write_json_file(r, emit_profile, opts_get(o, "--profile"), err, sizeof err)) < 0)) {
         status = tool_exit(st);
         goto done;
     }
