@@ -96,6 +96,13 @@ declare -A RECIPE=(
     # the speed term at 8
     [hh8-online-noise]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --noise 8 --noise-k 3"
     [hh8-online-w80-speed8]="${ONLINE_SHIP/--speed 3/--speed 8} $W80"
+    # folds only (seventh session): the speed term at 8 with the noise input
+    [hh8-online-speed8-noise]="${ONLINE_SHIP/--speed 3/--speed 8} $W80 --noise 8 --noise-k 3"
+    # folds only (seventh session): the speed term pooled over the window
+    # (--speed-pool window: how far each joint goes in the window, not when)
+    [hh8-online-spw5]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --speed-pool window"
+    [hh8-online-spw8]="${ONLINE_SHIP/--speed 3/--speed 8} $W80 --speed-pool window"
+    [hh8-seeded-spw]="$SEEDED_SHIP $W80 --noise 8 --noise-k 3 --speed-pool window"
     # folds only: the same without the median
     [hh8-seeded-v3]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
     [hh8-online-v2]="--causal $SEEDED_SMALL $SPEED --out-decay 100"

@@ -163,3 +163,34 @@ double loss_speed(const rg_dims *d, int B, int T, int lag, const rg_real *x,
         }
     return total;
 }
+
+double loss_speed_window(const rg_dims *d, int B, int T, int lag, const rg_real *x,
+                         const rg_real *target, rg_real scale, rg_real *dx)
+{
+    const size_t row = (size_t)B * d->D; /* one frame of every window */
+    const size_t back = (size_t)lag * row;
+    double total = 0;
+    double v[3], u[3];
+    for (size_t i = 0; i + 3 <= row; i += 3) { /* one joint of one window */
+        double e = 0;
+        for (int t = lag; t < T; t++) {
+            size_t k = (size_t)t * row + i;
+            e += joint_step(x + k, x + k - back, v) - joint_step(target + k, target + k - back, u);
+        }
+        total += fabs(e);
+        if (!dx || e == 0)
+            continue;
+        for (int t = lag; t < T; t++) {
+            size_t k = (size_t)t * row + i;
+            double s = joint_step(x + k, x + k - back, v);
+            if (s < 1e-12) /* no direction to move a still joint along */
+                continue;
+            double g = scale * sgn(e) / s;
+            for (int a = 0; a < 3; a++) {
+                dx[k + a] += (rg_real)(g * v[a]);
+                dx[k - back + a] -= (rg_real)(g * v[a]);
+            }
+        }
+    }
+    return total;
+}

@@ -48,4 +48,16 @@ double loss_velocity(const rg_dims *d, int B, int T, const rg_real *x, const rg_
 double loss_speed(const rg_dims *d, int B, int T, int lag, const rg_real *x,
                   const rg_real *target, rg_real scale, rg_real *dx);
 
+/* L_spd pooled over the window (--speed-pool window): each joint's speeds
+ * summed over the window before they are compared,
+ * Σ_j | Σ_{t>=lag} (‖x_t,j − x_{t−lag},j‖ − ‖y_t,j − y_{t−lag},j‖) |.
+ * The reaction pays for moving less (or more) in the window than the real
+ * reactor did, not for moving at other frames than it: when the timing of
+ * a motion is uncertain (a wave's phase), the frame-by-frame term's best
+ * answer is a slower motion at every frame; this one's is the real amount
+ * of motion.  It is at most loss_speed's value (the triangle inequality),
+ * so a weight means about as much in both. */
+double loss_speed_window(const rg_dims *d, int B, int T, int lag, const rg_real *x,
+                         const rg_real *target, rg_real scale, rg_real *dx);
+
 #endif

@@ -29,6 +29,8 @@ typedef struct rg_train_opts {
     double vel;          /* weight of L_vel (RG_TERM_VEL) */
     double speed;        /* weight of L_spd (RG_TERM_SPD) */
     int speed_lag;       /* frames L_spd measures a speed over (>= 1) */
+    int speed_window;    /* 1: L_spd compares each joint's speeds summed over the window
+                          * (loss_speed_window), 0: frame by frame (loss_speed) */
     /* decoupled weight decay (Loshchilov & Hutter 2019) of the output layer
      * W_out, b_out alone: after each G step they shrink by 1 − lr·out_decay.
      * With an actor skip (docs/model.md §3.5) this is a prior on the

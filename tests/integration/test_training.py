@@ -218,6 +218,22 @@ def test_resume_with_every_extension(synth, tmp_path):
     assert meta["output"] == "anchored, with the actor skip through a 3-frame median"
 
 
+def test_speed_pooled_over_the_window(synth, tmp_path):
+    """--speed-pool window trains another model than the frame-by-frame term
+    from the same start, reports its (smaller) term in the curve, and the
+    model's recipe says which it was."""
+    common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
+              "--seed", "5", "--checkpoint-every", "0", "--epochs", "2", "--keep", "last",
+              "--speed", "2", "--speed-lag", "3"]
+    frame, window = tmp_path / "frame.safetensors", tmp_path / "window.safetensors"
+    run("train", *common, "--out", frame)
+    run("train", *common, "--speed-pool", "window", "--out", window)
+    assert weights(frame) != weights(window)
+    f, w = curve(str(frame) + ".curve.jsonl"), curve(str(window) + ".curve.jsonl")
+    assert 0 < w[0]["speed"] <= f[0]["speed"]  # the same first epoch's start: |Σ e| <= Σ |e|
+    assert "--speed-pool window" in info(window)["recipe"]
+
+
 def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     """A run spread over two invocations (--stop-after, then --resume) ends
     where the uninterrupted run ends, the cosine schedule included."""
@@ -244,6 +260,7 @@ def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     ("--skip-init", "lucky", "--skip-init lucky: expected ridge or zero"),
     ("--terms", "adv,spin", "unknown term spin"),
     ("--speed-lag", "0", "bad option"),
+    ("--speed-pool", "joint", "--speed-pool joint: expected frame or window"),
     ("--speed-lag", "40", "--speed-lag 40: expected 1 to 39 (--window 40)"),
     ("--out-decay", "-1", "bad option"),
     ("--out-decay", "200", "output decay 200 at learning rate 0.01, expected 0 <= decay·lr < 1"),

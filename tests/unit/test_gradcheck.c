@@ -35,7 +35,7 @@ static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 
 /* Variants the next fixture_init makes: a noise input of this size, the
  * mean-reduced terms (--reduce mean). */
-static int fx_noise, fx_mean_terms, fx_anchored, fx_force, fx_skip, fx_speed_lag = 1;
+static int fx_noise, fx_mean_terms, fx_anchored, fx_force, fx_skip, fx_speed_lag = 1, fx_speed_window;
 
 typedef struct fixture {
     rg_model *m;
@@ -128,6 +128,7 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     o.vel = 0.9;
     o.speed = 1.1;
     o.speed_lag = fx_speed_lag;
+    o.speed_window = fx_speed_window;
     o.guide = 1.7;
     o.guide_width = 0.3;
     o.mean_terms = fx_mean_terms;
@@ -203,7 +204,8 @@ static void gradcheck(int which, int terms, int causal, int seeded, const char *
     memcpy(grad, rg_trainer_grad(f.tr), total * sizeof *grad);
     char worst[256] = "";
     double rel = check_group(&f, which, grad, worst, sizeof worst);
-    printf("     %-28s max relative error %.2e  (%s)\n", label, rel, worst);
+    printf("     %-28s%s max relative error %.2e  (%s)\n", label,
+           fx_speed_window ? " (speed pooled over the window)" : "", rel, worst);
     CHECK(rel <= FD_TOL, "%s: %s", label, worst);
     free(grad);
     fixture_free(&f);
@@ -233,6 +235,13 @@ static void test_g_speed(void)
     gradcheck(1, RG_TERM_ALL | RG_TERM_SPD, 0, 1, "L_G all + speed/3, mean terms");
     fx_mean_terms = 0;
     fx_speed_lag = 1;
+}
+/* the same, the speed term pooled over the window (--speed-pool window) */
+static void test_g_speed_window(void)
+{
+    fx_speed_window = 1;
+    test_g_speed();
+    fx_speed_window = 0;
 }
 /* --reduce mean divides each term by its count: the same gradients, scaled */
 static void test_g_mean_terms(void)
@@ -449,6 +458,7 @@ int main(void)
     RUN(test_g_vel);
     RUN(test_g_all_vel_seeded);
     RUN(test_g_speed);
+    RUN(test_g_speed_window);
     RUN(test_g_mean_terms);
     RUN(test_g_all_noise);
     RUN(test_g_anchored);

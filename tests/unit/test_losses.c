@@ -115,6 +115,48 @@ static void test_speed(void)
     CHECK_NEAR(dx[(T - 1) * 24 + 1], 0.8, 1e-6);
 }
 
+/* The speed term pooled over the window compares how far each joint went in
+ * the window, not when: a joint that makes the target's two steps of 5 two
+ * frames later costs nothing (frame by frame it costs all four steps); a
+ * still one pays the target's whole path.  Windows are not pooled with each
+ * other: one that moves 20 too far and one 20 too short both pay, and the
+ * gradient of each points along its own motion, forward or back. */
+static void test_speed_window(void)
+{
+    rg_dims d = hh_dims();
+    enum { T = 5, J = 8, D = 24 };
+    rg_real x[T * D], y[T * D], still[T * D] = {0};
+    for (int t = 0; t < T; t++)
+        for (int j = 0; j < J; j++) {
+            rg_real *xt = x + t * D + 3 * j, *yt = y + t * D + 3 * j;
+            xt[0] = xt[1] = yt[0] = yt[1] = 0;
+            yt[2] = (rg_real)(5 * (t < 2 ? t : 2));     /* steps 1, 2 */
+            xt[2] = (rg_real)(5 * (t > 2 ? t - 2 : 0)); /* steps 3, 4 */
+        }
+    CHECK_NEAR(loss_speed_window(&d, 1, T, 1, x, y, 1, NULL), 0, 1e-9);
+    CHECK_NEAR(loss_speed(&d, 1, T, 1, x, y, 1, NULL), 4 * J * 5.0, 1e-4);
+    CHECK_NEAR(loss_speed_window(&d, 1, T, 1, still, y, 1, NULL), J * 10.0, 1e-4);
+
+    /* two windows, [T][B][D]: window 0 moves 10 a step where the target
+     * moves 5, window 1 moves 5 where it moves 10 */
+    rg_real x2[T * 2 * D], y2[T * 2 * D], dx[T * 2 * D] = {0};
+    for (int t = 0; t < T; t++)
+        for (int b = 0; b < 2; b++)
+            for (int i = 0; i < D; i++) {
+                size_t k = ((size_t)t * 2 + b) * D + i;
+                int z = i % 3 == 2;
+                x2[k] = (rg_real)(z * t * (b ? 5 : 10));
+                y2[k] = (rg_real)(z * t * (b ? 10 : 5));
+            }
+    CHECK_NEAR(loss_speed_window(&d, 2, T, 1, x2, y2, 1, dx), 2 * J * 20.0, 1e-4);
+    size_t last = (size_t)(T - 1) * 2 * D;
+    CHECK_NEAR(dx[last + 2], 1, 1e-6);      /* window 0, last frame: go less far */
+    CHECK_NEAR(dx[last + D + 2], -1, 1e-6); /* window 1: further */
+    CHECK_NEAR(dx[2], -1, 1e-6);            /* window 0, frame 0 */
+    CHECK_NEAR(dx[2 * D + 2], 0, 1e-6);     /* window 0, frame 1: +1 and -1 */
+    CHECK_NEAR(dx[last], 0, 1e-6);          /* no motion along x */
+}
+
 int main(void)
 {
     RUN(test_bce);
@@ -123,5 +165,6 @@ int main(void)
     RUN(test_continuity);
     RUN(test_l1);
     RUN(test_speed);
+    RUN(test_speed_window);
     TEST_END();
 }

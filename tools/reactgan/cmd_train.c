@@ -157,7 +157,8 @@ static int parse_word(const char *opt, const char *v, const char *const *words, 
 static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t errlen)
 {
     static const char *const schedules[] = {"constant", "cosine"}, *const keeps[] = {"last", "best"},
-                             *const selects[] = {"afd", "motion"}, *const reduces[] = {"sum", "mean"};
+                             *const selects[] = {"afd", "motion"}, *const reduces[] = {"sum", "mean"},
+                             *const pools[] = {"frame", "window"};
     rg_train_opts_default(&r->to);
     if (opts_int(o, "--epochs", 0, 1000000, &r->epochs) ||
         opts_int(o, "--batch", 1, 4096, &r->batch) || opts_int(o, "--window", 2, 4096, &r->window) ||
@@ -196,6 +197,8 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         parse_word("--select", opts_get(o, "--select"), selects, 2, &r->select, err, errlen) < 0 ||
         parse_word("--reduce", opts_get(o, "--reduce"), reduces, 2, &r->to.mean_terms, err, errlen) <
             0 ||
+        parse_word("--speed-pool", opts_get(o, "--speed-pool"), pools, 2, &r->to.speed_window, err,
+                   errlen) < 0 ||
         rg_augment_parse(opts_get(o, "--augment"), &r->aug, err, errlen) < 0)
         return -1;
     if (opts_get(o, "--actor-noise") &&
@@ -758,6 +761,10 @@ int cmd_train(int argc, char **argv)
         {"--speed", NULL, "W", "0",
          "weight of the speed loss (L1 on each joint's speed, whichever way it moves; 0: off)", NULL},
         {"--speed-lag", NULL, "N", "1", "frames the speed loss measures a speed over", NULL},
+        {"--speed-pool", NULL, "frame|window", "frame",
+         "the speed loss frame by frame, or each joint's speed summed over the window (moving as "
+         "much as the real reactor did, whenever it moves)",
+         NULL},
         {"--out-decay", NULL, "W", "0",
          "decoupled weight decay of the output layer alone (with --skip actor: keeps the decoder's "
          "correction of the linear reaction small; 0: off)", NULL},
