@@ -82,9 +82,13 @@ declare -A RECIPE=(
     # sixth session (docs/results.md, "The seeded and online models on
     # 80-frame windows"), the online one with the speed term at 5, the
     # seeded one with hh8-sampled's noise input ("Tried: a noise input on
-    # the seeded and online models")
+    # the seeded and online models"); since the seventh the online one's
+    # speed term is pooled over the window ("The speed term pooled over the
+    # window"; its folds there are runs/r9/hh8-online-spw5)
     [hh8-seeded]="$SEEDED_SHIP $W80 --noise 8 --noise-k 3"
-    [hh8-online]="${ONLINE_SHIP/--speed 3/--speed 5} $W80"
+    [hh8-online]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --speed-pool window"
+    # folds only: the online one as shipped in the sixth session
+    [hh8-online-w80-speed5]="${ONLINE_SHIP/--speed 3/--speed 5} $W80"
     # folds only: the seeded one without the noise input
     [hh8-seeded-w80]="$SEEDED_SHIP $W80"
     # folds only: both as shipped until then, on 40-frame windows; and the
@@ -100,9 +104,13 @@ declare -A RECIPE=(
     [hh8-online-speed8-noise]="${ONLINE_SHIP/--speed 3/--speed 8} $W80 --noise 8 --noise-k 3"
     # folds only (seventh session): the speed term pooled over the window
     # (--speed-pool window: how far each joint goes in the window, not when)
-    [hh8-online-spw5]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --speed-pool window"
     [hh8-online-spw8]="${ONLINE_SHIP/--speed 3/--speed 8} $W80 --speed-pool window"
     [hh8-seeded-spw]="$SEEDED_SHIP $W80 --noise 8 --noise-k 3 --speed-pool window"
+    [hh8-seeded-spw4]="${SEEDED_SHIP/--speed 8/--speed 4} $W80 --noise 8 --noise-k 3 --speed-pool window"
+    [hh8-seeded-spw2]="${SEEDED_SHIP/--speed 8/--speed 2} $W80 --noise 8 --noise-k 3 --speed-pool window"
+    [hh8-online-spw8-noise]="${ONLINE_SHIP/--speed 3/--speed 8} $W80 --speed-pool window --noise 8 --noise-k 3"
+    [hh8-spw]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --speed-pool window"
+    [hh8-spw1]="$SIZES --lr 0.01 --guide 5 --speed 1 --speed-lag 5 $W80 --speed-pool window"
     # folds only: the same without the median
     [hh8-seeded-v3]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
     [hh8-online-v2]="--causal $SEEDED_SMALL $SPEED --out-decay 100"
