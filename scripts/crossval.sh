@@ -111,6 +111,10 @@ declare -A RECIPE=(
     [hh8-online-spw8-noise]="${ONLINE_SHIP/--speed 3/--speed 8} $W80 --speed-pool window --noise 8 --noise-k 3"
     [hh8-spw]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --speed-pool window"
     [hh8-spw1]="$SIZES --lr 0.01 --guide 5 --speed 1 --speed-lag 5 $W80 --speed-pool window"
+    # folds only: the shipped online recipe and the one it replaced at
+    # another seed (the run-to-run noise of the pooled term's gain)
+    [hh8-online-seed2]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --speed-pool window --seed 2"
+    [hh8-online-w80-speed5-seed2]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --seed 2"
     # folds only: the same without the median
     [hh8-seeded-v3]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
     [hh8-online-v2]="--causal $SEEDED_SMALL $SPEED --out-decay 100"

@@ -763,7 +763,8 @@ int cmd_train(int argc, char **argv)
         {"--speed-lag", NULL, "N", "1", "frames the speed loss measures a speed over", NULL},
         {"--speed-pool", NULL, "frame|window", "frame",
          "the speed loss frame by frame, or each joint's speed summed over the window (moving as "
-         "much as the real reactor did, whenever it moves)",
+         "much as the real reactor did, whenever it moves; with --vel, which keeps it from buying "
+         "speed with a tremble)",
          NULL},
         {"--out-decay", NULL, "W", "0",
          "decoupled weight decay of the output layer alone (with --skip actor: keeps the decoder's "
