@@ -108,7 +108,6 @@ declare -A RECIPE=(
     [hh8-seeded-spw]="$SEEDED_SHIP $W80 --noise 8 --noise-k 3 --speed-pool window"
     [hh8-seeded-spw4]="${SEEDED_SHIP/--speed 8/--speed 4} $W80 --noise 8 --noise-k 3 --speed-pool window"
     [hh8-seeded-spw2]="${SEEDED_SHIP/--speed 8/--speed 2} $W80 --noise 8 --noise-k 3 --speed-pool window"
-    [hh8-online-spw8-noise]="${ONLINE_SHIP/--speed 3/--speed 8} $W80 --speed-pool window --noise 8 --noise-k 3"
     [hh8-spw]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --speed-pool window"
     [hh8-spw1]="$SIZES --lr 0.01 --guide 5 --speed 1 --speed-lag 5 $W80 --speed-pool window"
     # folds only: the shipped online recipe and the one it replaced at
@@ -137,7 +136,7 @@ declare -A RECIPE=(
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start

@@ -140,6 +140,16 @@ static double joint_step(const rg_real *now, const rg_real *then, double v[3])
     return sqrt(n);
 }
 
+/* d‖v‖ = v / ‖v‖ onto the step's two ends, times g (the term's sign and
+ * weight over ‖v‖: the caller's). */
+static void step_backward(rg_real *now, rg_real *then, double g, const double v[3])
+{
+    for (int a = 0; a < 3; a++) {
+        now[a] += (rg_real)(g * v[a]);
+        then[a] -= (rg_real)(g * v[a]);
+    }
+}
+
 double loss_speed(const rg_dims *d, int B, int T, int lag, const rg_real *x,
                   const rg_real *target, rg_real scale, rg_real *dx)
 {
@@ -155,11 +165,7 @@ double loss_speed(const rg_dims *d, int B, int T, int lag, const rg_real *x,
             total += fabs(e);
             if (!dx || s < 1e-12) /* no direction to move a still joint along */
                 continue;
-            double g = scale * sgn(e) / s;
-            for (int a = 0; a < 3; a++) {
-                dx[k + a] += (rg_real)(g * v[a]);
-                dx[k - back + a] -= (rg_real)(g * v[a]);
-            }
+            step_backward(dx + k, dx + k - back, scale * sgn(e) / s, v);
         }
     return total;
 }
@@ -185,11 +191,7 @@ double loss_speed_window(const rg_dims *d, int B, int T, int lag, const rg_real 
             double s = joint_step(x + k, x + k - back, v);
             if (s < 1e-12) /* no direction to move a still joint along */
                 continue;
-            double g = scale * sgn(e) / s;
-            for (int a = 0; a < 3; a++) {
-                dx[k + a] += (rg_real)(g * v[a]);
-                dx[k - back + a] -= (rg_real)(g * v[a]);
-            }
+            step_backward(dx + k, dx + k - back, scale * sgn(e) / s, v);
         }
     }
     return total;

@@ -155,6 +155,22 @@ static void test_speed_window(void)
     CHECK_NEAR(dx[2], -1, 1e-6);            /* window 0, frame 0 */
     CHECK_NEAR(dx[2 * D + 2], 0, 1e-6);     /* window 0, frame 1: +1 and -1 */
     CHECK_NEAR(dx[last], 0, 1e-6);          /* no motion along x */
+
+    /* one step of 10 and then none, against 5 every step: too fast at that
+     * frame but too short over the window, so the gradient asks that step
+     * to grow (its later end -1, its earlier +1: descent moves them apart),
+     * where the frame-by-frame sign would shrink it */
+    rg_real x3[T * D] = {0}, dx3[T * D] = {0};
+    for (int t = 1; t < T; t++)
+        for (int j = 0; j < J; j++)
+            x3[t * D + 3 * j + 2] = 10;
+    for (int t = 0; t < T; t++)
+        for (int j = 0; j < J; j++)
+            y[t * D + 3 * j + 2] = (rg_real)(5 * t), y[t * D + 3 * j] = y[t * D + 3 * j + 1] = 0;
+    CHECK_NEAR(loss_speed_window(&d, 1, T, 1, x3, y, 1, dx3), J * 10.0, 1e-4);
+    CHECK_NEAR(dx3[2], 1, 1e-6);
+    CHECK_NEAR(dx3[D + 2], -1, 1e-6);
+    CHECK_NEAR(dx3[2 * D + 2], 0, 1e-6); /* frame 2 does not move: no direction */
 }
 
 int main(void)
