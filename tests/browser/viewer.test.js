@@ -71,6 +71,30 @@ function reactgan(args, input) {
 }
 const maxdiff = (a, b) => Math.max(...a.flatMap((p, t) => p.flatMap((j, k) => j.map((x, c) => Math.abs(x - b[t][k][c])))));
 
+// The screen path (px) of both figures' hands over frames 0..frames-1,
+// drawn frame by frame as playback draws them; and a function that reads
+// the hands' positions on screen now.
+async function handPaths(page, frames) {
+  const ix = await page.evaluate(() => {
+    const j = viewerState.models.find((m) => m.name === viewerState.model).skeleton.joints;
+    return [j.indexOf("hand_l"), j.indexOf("hand_r")];
+  });
+  const hands = () => page.evaluate((ix) => Object.fromEntries(viewerState.screen.map((f) =>
+    [f.who, ix.map((j) => f.joints[j].slice(0, 2))])), ix);
+  const path = { actor: 0, reactor: 0 };
+  let prev = null;
+  for (let t = 0; t < frames; t++) {
+    await page.evaluate((t) => viewer.setFrame(t), t);
+    const h = await hands();
+    if (prev)
+      for (const who of ["actor", "reactor"])
+        for (let k = 0; k < 2; k++)
+          path[who] += Math.hypot(h[who][k][0] - prev[who][k][0], h[who][k][1] - prev[who][k][1]);
+    prev = h;
+  }
+  return { hands, path };
+}
+
 async function shot(page, name) {
   fs.mkdirSync(ART, { recursive: true });
   await page.screenshot({ path: path.join(ART, `viewer-${name}.png`) });
@@ -142,23 +166,7 @@ async function shot(page, name) {
   // models of the first round extended an arm and froze: their hands moved
   // a fifth as far as a real reactor's).
   await test("during playback the reactor's hands move on screen, as the actor's do", async () => {
-    const ix = await page.evaluate(() => {
-      const j = viewerState.models.find((m) => m.name === viewerState.model).skeleton.joints;
-      return [j.indexOf("hand_l"), j.indexOf("hand_r")];
-    });
-    const hands = () => page.evaluate((ix) => Object.fromEntries(viewerState.screen.map((f) =>
-      [f.who, ix.map((j) => f.joints[j].slice(0, 2))])), ix);
-    const path = { actor: 0, reactor: 0 };
-    let prev = null;
-    for (let t = 0; t < st.frames; t++) { // frame by frame, as playback draws them
-      await page.evaluate((t) => viewer.setFrame(t), t);
-      const h = await hands();
-      if (prev)
-        for (const who of ["actor", "reactor"])
-          for (let k = 0; k < 2; k++)
-            path[who] += Math.hypot(h[who][k][0] - prev[who][k][0], h[who][k][1] - prev[who][k][1]);
-      prev = h;
-    }
+    const { hands, path } = await handPaths(page, st.frames);
     console.log(`  the reactor's hands travel ${path.reactor.toFixed(0)} px, the actor's ${path.actor.toFixed(0)} px`);
     assert(path.reactor > 0.5 * path.actor,
       `the reactor's hands travel ${path.reactor.toFixed(0)} px, the actor's ${path.actor.toFixed(0)} px`);
@@ -542,6 +550,14 @@ async function shot(page, name) {
       assert(s.probabilities && s.probabilities.length === online.labels.length, "summary classes");
       assert(await colourCount(page, "view", REACTOR) > 100, "reactor not drawn");
       await shot(page, "live");
+      // the streamed reactor moves too: its hands travel at least half as
+      // far on screen as the actor's, as in the playback test (measured in
+      // the waving example: the online model of the seventh session 1.5x
+      // the actor's path, the one before it 0.7x; a frozen reactor ~0.2x)
+      const { path } = await handPaths(page, s.frames);
+      console.log(`    ${online.name} live (${s.example}, ${s.frames} frames): the reactor's hands travel ${path.reactor.toFixed(0)} px, the actor's ${path.actor.toFixed(0)} px`);
+      assert(path.reactor > 0.5 * path.actor,
+        `live: the reactor's hands travel ${path.reactor.toFixed(0)} px, the actor's ${path.actor.toFixed(0)} px`);
     });
   } else {
     await test("live mode says clearly that this reactd has no /v1/stream", async () => {
