@@ -309,13 +309,14 @@ static void worker_loss_g(worker *wk)
     wk->loss.l1 = loss_l1(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->gamma * scale / c.l1), dl1) / c.l1;
     wk->loss.vel = loss_velocity(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->vel * scale / c.vel),
                                  dve) / c.vel;
+    wk->loss.spd = 0;
     if (o->terms & RG_TERM_SPD) {
-        double (*speed)(const rg_dims *, int, int, int, const rg_real *, const rg_real *, rg_real,
-                        rg_real *) = o->speed_window ? loss_speed_window : loss_speed;
-        wk->loss.spd = speed(d, n, T, o->speed_lag, wk->ga.xhat, wk->xb,
-                             (rg_real)(o->speed * scale / c.spd), dx) / c.spd;
-    } else
-        wk->loss.spd = 0;
+        rg_real w = (rg_real)(o->speed * scale / c.spd);
+        int lag = o->speed_lag;
+        wk->loss.spd = (o->speed_window ? loss_speed_window(d, n, T, lag, wk->ga.xhat, wk->xb, w, dx)
+                                        : loss_speed(d, n, T, lag, wk->ga.xhat, wk->xb, w, dx)) /
+                       c.spd;
+    }
     int guided = (o->terms & RG_TERM_ATT) && o->guide_width > 0;
     if (guided)
         wk->loss.att = guided_attention(o, n, T, wk->ga.alpha,

@@ -26,6 +26,22 @@ static rg_model *tiny(void)
 
 static rg_real wave(unsigned i) { return (rg_real)sin(0.37 * i + 0.11 * (i % 5)); }
 
+/* The fixed batch of these tests: NB seeded windows of NT frames of D <= 64
+ * values, filled with waves (one buffer set: each test fills it before use). */
+static rg_batch wave_batch(int D)
+{
+    static rg_real xa[NB * NT * 64], xb[NB * NT * 64], x0[NB * 64];
+    static int y[NB] = {0, 2, 3};
+    CHECK(D <= 64, "D %d", D);
+    if (D > 64)
+        D = 64;
+    for (unsigned i = 0; i < (unsigned)(NB * NT * D); i++)
+        xa[i] = wave(i), xb[i] = wave(3 * i + 1);
+    for (unsigned i = 0; i < (unsigned)(NB * D); i++)
+        x0[i] = wave(7 * i + 2);
+    return (rg_batch){.B = NB, .T = NT, .xa = xa, .xb = xb, .x0 = x0, .y = y};
+}
+
 /* One step of a fresh tiny skip model on a fixed batch, the trainer made
  * at lr and the step taken at lr_step (a schedule's rg_trainer_set_lr). */
 static rg_model *stepped_at(double decay, double lr, double lr_step)
@@ -33,14 +49,7 @@ static rg_model *stepped_at(double decay, double lr, double lr_step)
     rg_model *m = tiny();
     if (!m)
         return NULL;
-    const int D = m->lay.d.D;
-    static rg_real xa[NB * NT * 64], xb[NB * NT * 64], x0[NB * 64];
-    static int y[NB] = {0, 2, 3};
-    CHECK(D <= 64, "D %d", D);
-    for (unsigned i = 0; i < (unsigned)(NB * NT * D); i++)
-        xa[i] = wave(i), xb[i] = wave(3 * i + 1);
-    for (unsigned i = 0; i < (unsigned)(NB * D); i++)
-        x0[i] = wave(7 * i + 2);
+    rg_batch b = wave_batch(m->lay.d.D);
     rg_train_opts o;
     rg_train_opts_default(&o);
     o.lr = lr;
@@ -50,7 +59,6 @@ static rg_model *stepped_at(double decay, double lr, double lr_step)
     CHECK(tr, "rg_trainer_new: %s", err);
     if (tr && lr_step != lr)
         rg_trainer_set_lr(tr, lr_step, 0);
-    rg_batch b = {.B = NB, .T = NT, .xa = xa, .xb = xb, .x0 = x0, .y = y};
     rg_losses l;
     CHECK(tr && rg_trainer_step(tr, &b, &l) == 0, "step failed");
     rg_trainer_free(tr);
@@ -181,20 +189,13 @@ static void test_rmsprop_step_matches_its_formula(void)
         if (!p0)
             return;
         memcpy(p0, m->buf, l->total * sizeof *p0);
-        const int D = l->d.D;
-        static rg_real xa[NB * NT * 64], xb[NB * NT * 64], x0[NB * 64];
-        static int y[NB] = {0, 2, 3};
-        for (unsigned i = 0; i < (unsigned)(NB * NT * D); i++)
-            xa[i] = wave(i), xb[i] = wave(3 * i + 1);
-        for (unsigned i = 0; i < (unsigned)(NB * D); i++)
-            x0[i] = wave(7 * i + 2);
+        rg_batch b = wave_batch(l->d.D);
         rg_train_opts o;
         rg_train_opts_default(&o);
         o.threads = 2;
         o.clip = clipped ? 0.5 : 0;
         rg_trainer *tr = rg_trainer_new(m, NB, NT, &o, err, sizeof err);
         CHECK(tr, "rg_trainer_new: %s", err);
-        rg_batch b = {.B = NB, .T = NT, .xa = xa, .xb = xb, .x0 = x0, .y = y};
         if (tr && !clipped)
             check_split_sum_against_one_thread(m, tr, &b);
         rg_losses loss;
