@@ -20,11 +20,11 @@ static int check_config(const rg_config *c, const char *const *classes, char *er
         return rg_fail(err, errlen, "start: expected zero or seeded");
     const int mode = RG_OUTPUT_MODE(c->output);
     if ((mode != RG_OUTPUT_ABSOLUTE && mode != RG_OUTPUT_RESIDUAL && mode != RG_OUTPUT_ANCHORED) ||
-        (c->output & ~(15 | RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN)) ||
+        (c->output & ~(15 | RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN | RG_OUTPUT_DISC_VELOCITY)) ||
         ((c->output & RG_OUTPUT_SKIP_MEDIAN) && !(c->output & RG_OUTPUT_ACTOR_SKIP)))
         return rg_fail(err, errlen,
                        "output: expected absolute, residual or anchored, with or without the "
-                       "actor skip (its median filter only with the skip)");
+                       "actor skip (its median filter only with the skip) and D's velocity input");
     if (!(c->fps > 0 && c->fps <= 1000))
         return rg_fail(err, errlen, "fps: %g, expected a number in (0, 1000]", c->fps);
     if (c->n_classes > 0 && !classes)

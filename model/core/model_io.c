@@ -123,6 +123,21 @@ static int parse_skip(const st_file *f, int *output, char *err, size_t errlen)
     return 0;
 }
 
+/* "disc_input" (docs/model.md §4.1): "pose+velocity" ORs
+ * RG_OUTPUT_DISC_VELOCITY into the output; absent or "pose" = the paper's D. */
+static int parse_disc_input(const st_file *f, int *output, char *err, size_t errlen)
+{
+    const char *v = st_meta_get(f, "disc_input");
+    char buf[80];
+    if (!v || strcmp(v, "pose") == 0)
+        return 0;
+    if (strcmp(v, "pose+velocity") != 0)
+        return rg_fail(err, errlen, "metadata disc_input: \"%s\", expected pose or pose+velocity",
+                       st_printable(v, buf, sizeof buf));
+    *output |= RG_OUTPUT_DISC_VELOCITY;
+    return 0;
+}
+
 static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
 {
     char buf[80];
@@ -144,7 +159,8 @@ static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
             0 ||
         parse_output(f, &mm->cfg.output, err, errlen) < 0)
         return -1;
-    if (parse_noise(f, &mm->cfg.noise, err, errlen) < 0 || parse_skip(f, &mm->cfg.output, err, errlen) < 0)
+    if (parse_noise(f, &mm->cfg.noise, err, errlen) < 0 || parse_skip(f, &mm->cfg.output, err, errlen) < 0 ||
+        parse_disc_input(f, &mm->cfg.output, err, errlen) < 0)
         return -1;
     return parse_fps(f, &mm->cfg.fps, err, errlen);
 }
@@ -304,7 +320,7 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
     const int mode = RG_OUTPUT_MODE(m->cfg.output);
     fmt_double(fps, sizeof fps, m->cfg.fps);
     snprintf(noise, sizeof noise, "%d", m->cfg.noise);
-    st_meta meta[9 + RG_INFO_KEYS + RG_SAVE_MAX_EXTRA] = {
+    st_meta meta[10 + RG_INFO_KEYS + RG_SAVE_MAX_EXTRA] = {
         {"format", RG_FORMAT},
         {"skeleton", skel},
         {"classes", classes},
@@ -323,6 +339,8 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
     if (m->cfg.output & RG_OUTPUT_ACTOR_SKIP)
         meta[n_meta++] = (st_meta){"skip", m->cfg.output & RG_OUTPUT_SKIP_MEDIAN ? "actor-median3"
                                                                                 : "actor"};
+    if (m->cfg.output & RG_OUTPUT_DISC_VELOCITY)
+        meta[n_meta++] = (st_meta){"disc_input", "pose+velocity"};
     for (int i = 0; i < RG_INFO_KEYS; i++)
         if (m->info[i][0])
             meta[n_meta++] = (st_meta){rg_info_keys[i], m->info[i]};

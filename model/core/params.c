@@ -29,6 +29,7 @@ int rg_dims_make(const rg_skeleton *s, const rg_config *c, rg_dims *d, char *err
     d->anchored = RG_OUTPUT_MODE(c->output) == RG_OUTPUT_ANCHORED;
     d->skip = (c->output & RG_OUTPUT_ACTOR_SKIP) != 0;
     d->skip_median = d->skip && (c->output & RG_OUTPUT_SKIP_MEDIAN) != 0;
+    d->disc_vel = (c->output & RG_OUTPUT_DISC_VELOCITY) != 0;
     if (c->noise < 0 || c->noise > RG_MAX_NOISE)
         return rg_fail(err, errlen, "noise = %d, expected 0..%d", c->noise, RG_MAX_NOISE);
     d->nz = c->noise;
@@ -137,6 +138,10 @@ void rg_layout_make(const rg_dims *d, rg_layout *l)
     add(l, "disc.b.bias", 1, 0, RG_GROUP_D);
     add(l, "disc.m.weight", d->N + 1, 2 * d->hdisc, RG_GROUP_D);
     add(l, "disc.m.bias", d->N + 1, 0, RG_GROUP_D);
+    if (d->disc_vel) { /* the velocity input: last of D, as the noise is last of G */
+        add(l, "disc.fwd.weight_vel", 4 * d->hdisc, d->D, RG_GROUP_D);
+        add(l, "disc.bwd.weight_vel", 4 * d->hdisc, d->D, RG_GROUP_D);
+    }
     l->d_end = l->norm_begin = l->total;
     add(l, "norm.a_mean", d->D, 0, RG_GROUP_NORM);
     add(l, "norm.a_std", d->D, 0, RG_GROUP_NORM);
@@ -183,6 +188,8 @@ void rg_weights_bind(const rg_layout *l, rg_real *buf, rg_weights *w)
     w->db_b = at(l, buf, "disc.b.bias");
     w->dm_w = at(l, buf, "disc.m.weight");
     w->dm_b = at(l, buf, "disc.m.bias");
+    w->disc_fwd_wv = at(l, buf, "disc.fwd.weight_vel");
+    w->disc_bwd_wv = at(l, buf, "disc.bwd.weight_vel");
     w->a_mean = at(l, buf, "norm.a_mean");
     w->a_std = at(l, buf, "norm.a_std");
     w->b_mean = at(l, buf, "norm.b_mean");

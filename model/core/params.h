@@ -27,6 +27,7 @@ typedef struct rg_dims {
     int nz;       /* noise input size Z (docs/model.md §3.7); 0: none, the paper's generator */
     int skip;     /* RG_OUTPUT_ACTOR_SKIP: the actor's motion into the pose (§3.5) */
     int skip_median; /* RG_OUTPUT_SKIP_MEDIAN: the skip reads a causal 3-frame median */
+    int disc_vel; /* RG_OUTPUT_DISC_VELOCITY: D also reads x_t - x_{t-1} (§4.1) */
     int part_in[RG_MAX_PARTS]; /* 3 |P_k| */
     int part_joint[RG_MAX_PARTS][RG_MAX_JOINTS];
     int bones[RG_MAX_BONES][2];
@@ -46,6 +47,7 @@ typedef struct rg_weights {
     rg_real *dec_wz;                          /* [4Hd][Z] noise into the decoder gates; NULL: Z = 0 */
     rg_real *out_skip;                        /* [D][D] actor motion into the pose; NULL: no skip */
     rg_lstm_w disc_fwd, disc_bwd;
+    rg_real *disc_fwd_wv, *disc_bwd_wv; /* [4Hdisc][D] B's velocity into D's gates; NULL: none */
     rg_real *db_w, *db_b; /* [1][2Hdisc], [1] */
     rg_real *dm_w, *dm_b; /* [N+1][2Hdisc], [N+1] */
     rg_real *a_mean, *a_std, *b_mean, *b_std; /* [D] */

@@ -175,6 +175,12 @@ enum { RG_OUTPUT_ABSOLUTE = 0, RG_OUTPUT_RESIDUAL = 1, RG_OUTPUT_ANCHORED = 2 };
  * "actor-median3", docs/model.md §3.5), so that a one-frame tracking glitch
  * of the actor does not pass through the skip into the reactor's pose. */
 #define RG_OUTPUT_SKIP_MEDIAN 32
+/* [extension] OR'd into rg_config.output: the discriminator also reads B's
+ * frame-to-frame velocity x_t - x_{t-1} (docs/model.md §4.1, metadata
+ * "disc_input" = "pose+velocity"), so that a reaction slower than real ones
+ * can be told from them.  A flag of output for the same reason as the skip's:
+ * rg_config keeps its size.  Training only; generation is unchanged. */
+#define RG_OUTPUT_DISC_VELOCITY 64
 /* The output layer of an rg_config.output value, without the flags. */
 #define RG_OUTPUT_MODE(o) ((o) & 15)
 

@@ -28,6 +28,7 @@ struct rg_stream {
     rg_real *q;        /* [Ha] */
     rg_real *alpha;    /* [max_t] */
     rg_real *pose;     /* [D] */
+    rg_real *v;        /* [D] x̂_t - x̂_{t-1}, D's velocity input (d->disc_vel) */
     rg_real *zg;       /* [4Hd] the noise's share of the decoder gates (noise models) */
     /* actor skip: [D] each, standardized; the skip's view ã (gen_skip_actor)
      * of frames 0, t-1 and t, and the actor's own frames t-1 and t-2 */
@@ -57,6 +58,7 @@ static size_t stream_walk(rg_stream *st, const rg_dims *d, int T, rg_real *mem)
     SLOT(st->x0, (size_t)d->D);
     SLOT(st->z, (size_t)G);
     SLOT(st->u, (size_t)d->D + d->E);
+    SLOT(st->v, (size_t)d->D);
     SLOT(st->q, (size_t)d->ha);
     SLOT(st->alpha, (size_t)T);
     SLOT(st->pose, (size_t)d->D);
@@ -271,14 +273,22 @@ static void skip_advance(rg_stream *st)
     }
 }
 
-/* One step of D's forward LSTM over x [D]; state slot by parity of t. */
-static void disc_step(const rg_model *m, const rg_lstm_w *lw, rg_real *const h[2],
-                      rg_real *const c[2], int i, const rg_real *x, rg_real *z)
+/* One step of one direction of D over frame f of x̂; state slot by the
+ * parity of the direction's step i.  A velocity D (docs/model.md §4) also
+ * reads x̂_f - x̂_{f-1}, 0 at the first frame, as disc_forward does. */
+static void disc_step(rg_stream *st, const rg_lstm_w *lw, const rg_real *wv, rg_real *const h[2],
+                      rg_real *const c[2], int i, int f)
 {
-    const rg_dims *d = &m->lay.d;
+    const rg_dims *d = &st->m->lay.d;
+    const rg_real *x = st->xhat + (size_t)f * d->D;
     int cur = i & 1;
-    lstm_input_forward(lw, d->D, d->hdisc, 1, x, d->D, z);
-    lstm_step_forward(lw, d->hdisc, 1, z, i ? h[!cur] : NULL, d->hdisc, i ? c[!cur] : NULL,
+    lstm_input_forward(lw, d->D, d->hdisc, 1, x, d->D, st->z);
+    if (wv && f > 0) {
+        for (int j = 0; j < d->D; j++)
+            st->v[j] = x[j] - x[j - d->D];
+        rg_matmul_xwt(1, 4 * d->hdisc, d->D, st->v, d->D, wv, 1, st->z, 4 * d->hdisc);
+    }
+    lstm_step_forward(lw, d->hdisc, 1, st->z, i ? h[!cur] : NULL, d->hdisc, i ? c[!cur] : NULL,
                       c[cur], h[cur], d->hdisc);
 }
 
@@ -310,7 +320,7 @@ rg_status rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reac
     if (d->skip)
         skip_advance(st);
     const rg_real *x = st->xhat + (size_t)st->t * d->D;
-    disc_step(m, &w->disc_fwd, st->disc_h, st->disc_c, st->t, x, st->z);
+    disc_step(st, &w->disc_fwd, w->disc_fwd_wv, st->disc_h, st->disc_c, st->t, st->t);
     rg_destandardize(1, d->D, w->b_mean, w->b_std, x, reactor_pose);
     rg_frame_invert(&st->frame, d->J, reactor_pose, reactor_pose);
     if (attn)
@@ -332,7 +342,7 @@ rg_status rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *real
      * the stream's own (not the stack: a session thread's is not large) */
     rg_real *const *h2 = st->bwd_h, *const *c2 = st->bwd_c;
     for (int i = 0; i < T; i++)
-        disc_step(m, &w->disc_bwd, h2, c2, i, st->xhat + (size_t)(T - 1 - i) * d->D, st->z);
+        disc_step(st, &w->disc_bwd, w->disc_bwd_wv, h2, c2, i, T - 1 - i);
     const rg_real *hf = st->disc_h[(T - 1) & 1], *hbk = h2[(T - 1) & 1];
     rg_real logits[RG_MAX_CLASSES];
     rg_real lb = w->db_b[0];

@@ -19,6 +19,7 @@ static size_t disc_acts_walk(disc_acts *a, const rg_dims *d, int B, int T, rg_re
     SLOT(a->phi, (size_t)B * 2 * H);
     SLOT(a->logit_b, (size_t)B);
     SLOT(a->logit_m, (size_t)B * (d->N + 1));
+    SLOT(a->v, d->disc_vel ? tb * d->D : 0);
     size_t pk = B > RG_GEMV_MAX_ROWS ? rg_pack_len(4 * d->hdisc, d->hdisc) : 0;
     SLOT(a->pk_f, pk);
     SLOT(a->pk_b, pk);
@@ -40,17 +41,39 @@ void disc_acts_bind(disc_acts *a, const rg_dims *d, int max_b, int max_t, rg_rea
     disc_acts_walk(a, d, max_b, max_t, mem);
     if (max_b <= RG_GEMV_MAX_ROWS)
         a->pk_f = a->pk_b = NULL;
+    if (!d->disc_vel)
+        a->v = NULL;
+}
+
+/* v_t = x_t - x_{t-1} over [T][B][D], v_1 = 0: the velocity D reads with
+ * d->disc_vel, from the same normalised features as its pose input. */
+static void disc_velocity(int BD, int T, const rg_real *x, rg_real *v)
+{
+    memset(v, 0, (size_t)BD * sizeof *v);
+    for (size_t i = (size_t)BD; i < (size_t)T * BD; i++)
+        v[i] = x[i] - x[i - BD];
+}
+
+/* Its backward: dx_t += dv_t - dv_{t+1} (v_1 is a constant). */
+static void disc_velocity_backward(int BD, int T, const rg_real *dv, rg_real *dx)
+{
+    for (size_t i = (size_t)BD; i < (size_t)T * BD; i++) {
+        dx[i] += dv[i];
+        dx[i - BD] -= dv[i];
+    }
 }
 
 /* One direction of the BiLSTM; dir = +1 reads x_1..x_T, -1 reads x_T..x_1.
  * pk (B > RG_GEMV_MAX_ROWS): room for W_hh packed, whose per-step product
  * then runs in kern.h's small-M kernel. */
-static void disc_lstm_forward(const rg_lstm_w *w, const rg_dims *d, int B, int T,
-                              const rg_real *x, rg_real *gates, rg_real *c, rg_real *h, int dir,
-                              rg_real *pk)
+static void disc_lstm_forward(const rg_lstm_w *w, const rg_real *wv, const rg_dims *d, int B,
+                              int T, const rg_real *x, const rg_real *v, rg_real *gates, rg_real *c,
+                              rg_real *h, int dir, rg_real *pk)
 {
     int H = d->hdisc, G = 4 * H;
     lstm_input_forward(w, d->D, H, T * B, x, d->D, gates);
+    if (wv) /* gates += v W_vel^T */
+        rg_matmul_xwt(T * B, G, d->D, v, d->D, wv, 1, gates, G);
     if (B <= RG_GEMV_MAX_ROWS)
         pk = NULL;
     if (pk)
@@ -71,8 +94,12 @@ void disc_forward(const rg_weights *w, const rg_dims *d, disc_acts *a, int B, in
 {
     int H = d->hdisc, N1 = d->N + 1;
     a->x = x;
-    disc_lstm_forward(&w->disc_fwd, d, B, T, x, a->gates_f, a->c_f, a->h_f, +1, a->pk_f);
-    disc_lstm_forward(&w->disc_bwd, d, B, T, x, a->gates_b, a->c_b, a->h_b, -1, a->pk_b);
+    if (d->disc_vel)
+        disc_velocity(B * d->D, T, x, a->v);
+    disc_lstm_forward(&w->disc_fwd, w->disc_fwd_wv, d, B, T, x, a->v, a->gates_f, a->c_f, a->h_f,
+                      +1, a->pk_f);
+    disc_lstm_forward(&w->disc_bwd, w->disc_bwd_wv, d, B, T, x, a->v, a->gates_b, a->c_b, a->h_b,
+                      -1, a->pk_b);
     for (int b = 0; b < B; b++) {
         rg_real *phi = a->phi + (size_t)b * 2 * H;
         memcpy(phi, a->h_f + ((size_t)(T - 1) * B + b) * H, (size_t)H * sizeof *phi);
@@ -95,6 +122,7 @@ static size_t disc_grads_walk(disc_grads *g, const rg_dims *d, int B, int T, rg_
     SLOT(g->dh[1], (size_t)B * H);
     SLOT(g->dc, (size_t)B * H);
     SLOT(g->dphi, (size_t)B * 2 * H);
+    SLOT(g->dv, d->disc_vel ? tb * d->D : 0);
     size_t pk = B > RG_GEMV_MAX_ROWS ? rg_pack_len((int)H, 4 * (int)H) : 0;
     SLOT(g->pk_f_t, pk);
     SLOT(g->pk_b_t, pk);
@@ -114,6 +142,8 @@ void disc_grads_bind(disc_grads *g, const rg_dims *d, int max_b, int max_t, rg_r
     disc_grads_walk(g, d, max_b, max_t, mem);
     if (max_b <= RG_GEMV_MAX_ROWS)
         g->pk_f_t = g->pk_b_t = NULL;
+    if (!d->disc_vel)
+        g->dv = NULL;
 }
 
 /* Backward through one direction.  The gradient enters at the direction's
@@ -188,9 +218,18 @@ void disc_backward(const rg_weights *w, rg_weights *gw, const rg_dims *d, const 
                             0, 0);
         lstm_input_backward(&w->disc_bwd, &pw->disc_bwd, D, H, (int)tb, a->x, D, g->dz_b, NULL,
                             0, 0);
+        if (d->disc_vel) { /* dW_vel += dz^T v */
+            rg_wgrad((int)tb, 4 * H, D, g->dz_f, 4 * H, a->v, D, pw->disc_fwd_wv, D);
+            rg_wgrad((int)tb, 4 * H, D, g->dz_b, 4 * H, a->v, D, pw->disc_bwd_wv, D);
+        }
     }
     if (dx) {
         lstm_input_backward(&w->disc_fwd, NULL, D, H, (int)tb, NULL, 0, g->dz_f, dx, D, 0);
         lstm_input_backward(&w->disc_bwd, NULL, D, H, (int)tb, NULL, 0, g->dz_b, dx, D, 1);
+        if (d->disc_vel) { /* dv = dz W_vel over both directions, then into dx */
+            rg_gemm(0, 0, (int)tb, D, 4 * H, 1, g->dz_f, 4 * H, w->disc_fwd_wv, D, 0, g->dv, D);
+            rg_gemm(0, 0, (int)tb, D, 4 * H, 1, g->dz_b, 4 * H, w->disc_bwd_wv, D, 1, g->dv, D);
+            disc_velocity_backward(B * D, T, g->dv, dx);
+        }
     }
 }

@@ -55,6 +55,7 @@ void rg_train_opts_default(rg_train_opts *o)
     o->alpha = 0.01;
     o->beta = 0.01;
     o->gamma = 1;
+    o->adv = 1;
     o->con.delta = 1;
     o->con.k = 5;
     o->con.lambda = 0.1;
@@ -287,7 +288,7 @@ static void worker_loss_g(worker *wk)
                     o->causal);
     disc_forward(&m->w, d, &wk->da, n, T, wk->ga.xhat);
     double adv = 0, ce = 0;
-    disc_head_loss(tr, wk, n, 1, bt->y + wk->first, 0, scale, &adv, &ce);
+    disc_head_loss(tr, wk, n, 1, bt->y + wk->first, 0, (rg_real)(o->adv * scale), &adv, &ce);
     wk->loss.g_adv = adv;
     wk->loss.g_cls = ce;
     rg_real *dx = wk->want_grad ? wk->dx : NULL;
@@ -544,7 +545,7 @@ static double total_d(const rg_train_opts *o, const rg_losses *l)
 
 static double total_g(const rg_train_opts *o, const rg_losses *l)
 {
-    return ((o->terms & RG_TERM_ADV) ? l->g_adv : 0) + ((o->terms & RG_TERM_CLS) ? l->g_cls : 0) +
+    return o->adv * (((o->terms & RG_TERM_ADV) ? l->g_adv : 0) + ((o->terms & RG_TERM_CLS) ? l->g_cls : 0)) +
            ((o->terms & RG_TERM_SKL) ? o->alpha * l->skl : 0) +
            ((o->terms & RG_TERM_CON) ? o->beta * l->con : 0) +
            ((o->terms & RG_TERM_L1) ? o->gamma * l->l1 : 0) +

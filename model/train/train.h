@@ -26,6 +26,7 @@ typedef struct rg_train_opts {
     double clip;         /* gradient-norm clipping per step; <= 0 off */
     double lr_d;         /* D's learning rate; <= 0: lr */
     double alpha, beta, gamma; /* weights of L_skl, L_con, L_1: paper 0.01, 0.01, 1 */
+    double adv;          /* weight of L_adv and L_cls in L_G (D's loss unweighted): paper 1 */
     double vel;          /* weight of L_vel (RG_TERM_VEL) */
     double speed;        /* weight of L_spd (RG_TERM_SPD) */
     int speed_lag;       /* frames L_spd measures a speed over (>= 1) */

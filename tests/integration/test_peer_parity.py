@@ -156,3 +156,28 @@ def test_parity_actor_skip_median(tmp_path, skeleton, attention, start, output):
     seed = req.get("reactor_start")
     other = R.react(plain, np.array(req["actor"]), None if seed is None else np.array(seed))
     assert np.abs(np.asarray(other["reaction"]) - np.asarray(want["reaction"])).max() > 1e-4
+
+
+@pytest.mark.parametrize("skeleton,attention,start", [("hh8", "offline", "zero"),
+                                                      ("sbu15", "causal", "seeded")])
+def test_parity_disc_velocity(tmp_path, skeleton, attention, start):
+    """D reading the velocity too (metadata disc_input = pose+velocity, the
+    peer's D reads [x_t, x_t - x_{t-1}] through one input weight [W_ih |
+    W_vel]): the class probabilities and realism agree; the same file read
+    with the paper's D answers differently, so the velocity is read."""
+    need_tool()
+    R.make_case(str(tmp_path), skeleton, attention=attention, start=start, frames=40,
+                seed=500 + len(skeleton), disc_velocity=True)
+    with open(tmp_path / "expected.json") as f:
+        want = json.load(f)
+    assert_response(run_infer(str(tmp_path)), want)
+    tensors, meta = R.load_safetensors(str(tmp_path / "model.safetensors"))
+    assert meta["disc_input"] == "pose+velocity" and "disc.bwd.weight_vel" in tensors
+    plain = R.Model.from_tensors(tensors, {k: v for k, v in meta.items() if k != "disc_input"})
+    with open(tmp_path / "request.json") as f:
+        req = json.load(f)
+    seed = req.get("reactor_start")
+    other = R.response_json(plain, R.react(plain, np.array(req["actor"]),
+                                           None if seed is None else np.array(seed)))
+    assert np.abs(np.asarray(other["classes"]["probabilities"]) -
+                  np.asarray(want["classes"]["probabilities"])).max() > 1e-3

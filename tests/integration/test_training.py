@@ -234,6 +234,41 @@ def test_speed_pooled_over_the_window(synth, tmp_path):
     assert "--speed-pool window" in info(window)["recipe"]
 
 
+def tensor(path, name):
+    """One tensor's bytes from a model file."""
+    header, data = weights(path)
+    lo, hi = header[name]["data_offsets"]
+    return data[lo:hi]
+
+
+def test_disc_velocity_and_the_adversarial_weight(synth, tmp_path):
+    """--disc-input pose+velocity gives D two more tensors and the metadata
+    key, and trains another model; --adv weighs the adversarial and class
+    terms in G's loss only: at 0 the generator learns exactly what it learns
+    without those terms (--terms bone,con,l1), while D still trains."""
+    common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
+              "--seed", "6", "--checkpoint-every", "0", "--epochs", "2", "--keep", "last"]
+    plain, vel = tmp_path / "plain.safetensors", tmp_path / "vel.safetensors"
+    run("train", *common, "--out", plain)
+    run("train", *common, "--disc-input", "pose+velocity", "--out", vel)
+    hp, hv = weights(plain)[0], weights(vel)[0]
+    assert "disc.fwd.weight_vel" not in hp and "disc_input" not in hp["__metadata__"]
+    assert hv["disc.fwd.weight_vel"]["shape"] == [64, 24] == hv["disc.bwd.weight_vel"]["shape"]
+    assert hv["__metadata__"]["disc_input"] == "pose+velocity"
+    assert info(vel)["D"] == "reads    pose and velocity (training only)"
+    assert tensor(plain, "out.weight") != tensor(vel, "out.weight")
+    off, zero = tmp_path / "off.safetensors", tmp_path / "zero.safetensors"
+    run("train", *common, "--terms", "bone,con,l1", "--out", off)
+    run("train", *common, "--adv", "0", "--out", zero)
+    for name in ("out.weight", "dec.weight_hh", "enc.part0.weight_ih"):
+        assert tensor(off, name) == tensor(zero, name), name
+    assert tensor(off, "disc.m.weight") != tensor(zero, "disc.m.weight")  # D trained at --adv 0
+    weighted = tmp_path / "weighted.safetensors"
+    run("train", *common, "--adv", "3", "--out", weighted)
+    assert tensor(plain, "out.weight") != tensor(weighted, "out.weight")
+    assert "--adv 3" in info(weighted)["recipe"]
+
+
 def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     """A run spread over two invocations (--stop-after, then --resume) ends
     where the uninterrupted run ends, the cosine schedule included."""
@@ -261,6 +296,8 @@ def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     ("--terms", "adv,spin", "unknown term spin"),
     ("--speed-lag", "0", "bad option"),
     ("--speed-pool", "joint", "--speed-pool joint: expected frame or window"),
+    ("--disc-input", "speed", "--disc-input speed: expected pose or pose+velocity"),
+    ("--adv", "-1", "bad option"),
     ("--speed-lag", "40", "--speed-lag 40: expected 1 to 39 (--window 40)"),
     ("--out-decay", "-1", "bad option"),
     ("--out-decay", "200", "output decay 200 at learning rate 0.01, expected 0 <= decay·lr < 1"),

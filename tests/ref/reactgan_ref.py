@@ -161,9 +161,12 @@ class LSTM(nn.Module):
         self.weight_hh = nn.Parameter(torch.zeros(4 * hidden, hidden, dtype=torch.float64))
         self.bias = nn.Parameter(torch.zeros(4 * hidden, dtype=torch.float64))
 
+    def input_weight(self):
+        return self.weight_ih
+
     def cell(self, x, h, c):
         """One step: x [B,in], h,c [B,H] -> h', c'."""
-        z = x @ self.weight_ih.T + h @ self.weight_hh.T + self.bias
+        z = x @ self.input_weight().T + h @ self.weight_hh.T + self.bias
         H = self.hidden
         i = torch.sigmoid(z[:, 0:H])
         f = torch.sigmoid(z[:, H:2 * H])
@@ -278,13 +281,34 @@ class Generator(nn.Module):
 # -------------------------------------------------------- §4 discriminator
 
 
+class VelocityLSTM(LSTM):
+    """The LSTM of a velocity D (metadata disc_input = pose+velocity): it reads
+    [x_t, x_t - x_{t-1}], so its input weight is [W_ih | W_vel] (docs/model.md
+    §4), written here as one concatenated input rather than a second product."""
+
+    def __init__(self, n_in, hidden):
+        super().__init__(n_in, hidden)
+        self.weight_vel = nn.Parameter(torch.zeros(4 * hidden, n_in, dtype=torch.float64))
+
+    def input_weight(self):
+        return torch.cat([self.weight_ih, self.weight_vel], dim=1)
+
+
+def with_velocity(x):
+    """[x_t, x_t - x_{t-1}] of x [B,T,D], the difference 0 at the first frame."""
+    v = torch.cat([torch.zeros_like(x[:, :1]), x[:, 1:] - x[:, :-1]], dim=1)
+    return torch.cat([x, v], dim=2)
+
+
 class Discriminator(nn.Module):
     """BiLSTM over B's features; heads Db (real/fake) and Dm (N+1 classes)."""
 
-    def __init__(self, D, hdisc, n_classes):
+    def __init__(self, D, hdisc, n_classes, velocity=False):
         super().__init__()
-        self.fwd = LSTM(D, hdisc)
-        self.bwd = LSTM(D, hdisc)
+        self.velocity = velocity
+        cell = VelocityLSTM if velocity else LSTM
+        self.fwd = cell(D, hdisc)
+        self.bwd = cell(D, hdisc)
         self.b_weight = nn.Parameter(torch.zeros(1, 2 * hdisc, dtype=torch.float64))
         self.b_bias = nn.Parameter(torch.zeros(1, dtype=torch.float64))
         self.m_weight = nn.Parameter(torch.zeros(n_classes + 1, 2 * hdisc, dtype=torch.float64))
@@ -292,6 +316,8 @@ class Discriminator(nn.Module):
 
     def features(self, x):
         """φ = h_fwd_T ⊕ h_bwd_1 [B,2Hdisc] of x [B,T,D]."""
+        if self.velocity:
+            x = with_velocity(x)
         h_fwd = self.fwd.run(x)[:, -1]
         h_bwd = self.bwd.run(x, reverse=True)[:, 0]
         return torch.cat([h_fwd, h_bwd], dim=1)
@@ -317,7 +343,10 @@ _FIXED_NAMES = [
     ("disc.m.weight", "disc.m_weight"), ("disc.m.bias", "disc.m_bias"),
 ]
 # Init gains that differ from the default 2 (encoder names without "enc.partK.").
-INIT_GAIN = {"weight_ih": 6.0, "att.w_h": 8.0, "att.v": 4.0}
+INIT_GAIN = {"weight_ih": 6.0, "att.w_h": 8.0, "att.v": 4.0,
+             # a frame's difference is small beside the pose: weigh it up, so
+             # that the velocity's share of D's answer shows in a parity test
+             "disc.fwd.weight_vel": 30.0, "disc.bwd.weight_vel": 30.0}
 NORM_NAMES = ["norm.a_mean", "norm.a_std", "norm.b_mean", "norm.b_std", "norm.bone_ref"]
 
 
@@ -325,7 +354,8 @@ class Model(nn.Module):
     """Generator, discriminator, normalization and metadata of one model file."""
 
     def __init__(self, skel, classes, he, ha, hd, hdisc,
-                 attention="offline", start="zero", fps=30, output="absolute", skip=False):
+                 attention="offline", start="zero", fps=30, output="absolute", skip=False,
+                 disc_velocity=False):
         super().__init__()
         assert attention in ("offline", "causal") and start in ("zero", "seeded")
         assert output in ("absolute", "residual", "anchored")
@@ -333,7 +363,7 @@ class Model(nn.Module):
         self.attention, self.start, self.fps, self.output = attention, start, fps, output
         self.skip = skip_kind(skip)
         self.gen = Generator(skel, he, ha, hd, output, skip)
-        self.disc = Discriminator(self.gen.D, hdisc, len(classes))
+        self.disc = Discriminator(self.gen.D, hdisc, len(classes), disc_velocity)
         D, nb = self.gen.D, len(skel.bones)
         for name, shape in zip(NORM_NAMES, [D, D, D, D, nb]):
             self.register_buffer(name.replace(".", "_"),
@@ -360,6 +390,8 @@ class Model(nn.Module):
         if self.skip:  # the last generator tensor (after out.bias: no noise here)
             at = [n for n, _ in fixed].index("out.bias") + 1
             fixed.insert(at, ("out.weight_skip", "gen.out_weight_skip"))
+        if self.disc.velocity:  # the last of D
+            fixed += [(f"disc.{d}.weight_vel", f"disc.{d}.weight_vel") for d in ("fwd", "bwd")]
         return parts + fixed + norms
 
     def _get(self, path):
@@ -380,6 +412,8 @@ class Model(nn.Module):
             meta["output"] = self.output
         if self.skip:
             meta["skip"] = self.skip
+        if self.disc.velocity:
+            meta["disc_input"] = "pose+velocity"
         return meta
 
     def save(self, path):
@@ -405,7 +439,7 @@ class Model(nn.Module):
         m = Model(skel, json.loads(meta["classes"]), he, ha, hd, hdisc,
                   meta.get("attention", "offline"), meta.get("start", "zero"),
                   int(fps) if fps.is_integer() else fps, meta.get("output", "absolute"),
-                  meta.get("skip"))
+                  meta.get("skip"), meta.get("disc_input", "pose") == "pose+velocity")
         with torch.no_grad():
             for name, t in m.tensors().items():
                 if name not in tensors:
@@ -663,13 +697,14 @@ def make_request(skel_name, frames, fps, rng, seeded):
 
 def make_case(out_dir, skeleton="hh8", he=6, ha=5, hd=7, hdisc=4,
               attention="offline", start="zero", frames=40, seed=1, output="absolute",
-              skip=False):
+              skip=False, disc_velocity=False):
     """Write model.safetensors, request.json and expected.json (float64)
     into out_dir; returns the model as read back from the file."""
     os.makedirs(out_dir, exist_ok=True)
     skel = SKELETONS[skeleton]
     model = Model(skel, DEFAULT_CLASSES[skeleton], he, ha, hd, hdisc,
-                  attention, start, DEFAULT_FPS[skeleton], output, skip).randomize(seed)
+                  attention, start, DEFAULT_FPS[skeleton], output, skip,
+                  disc_velocity).randomize(seed)
     path = os.path.join(out_dir, "model.safetensors")
     model.save(path)
     model = Model.load(path)  # the F32-rounded weights the C tool sees

@@ -175,16 +175,33 @@ static void ref_generate(const rg_model *m, int T, const double *xa, const doubl
 }
 
 /* D on x [T][D]: logit_b and logit_m [N+1]. */
+/* e [4H] = W_vel (x_t - x_{t-1}), x_{-1} = x_0; nothing without W_vel. */
+static void ref_disc_vel(const rg_dims *d, const rg_real *wv, const double *x, int t, double *e)
+{
+    for (int r = 0; wv && r < 4 * d->hdisc; r++) {
+        e[r] = 0;
+        for (int i = 0; t > 0 && i < d->D; i++)
+            e[r] += wv[r * d->D + i] * (x[t * d->D + i] - x[(t - 1) * d->D + i]);
+    }
+}
+
 static void ref_disc(const rg_model *m, int T, const double *x, double *lb, double *lm)
 {
     const rg_dims *d = &m->lay.d;
     const rg_weights *w = &m->w;
     int H = d->hdisc;
     double hf[MAXE] = {0}, cf[MAXE] = {0}, hb[MAXE] = {0}, cb[MAXE] = {0};
-    for (int t = 0; t < T; t++)
-        ref_cell(&w->disc_fwd, d->D, H, x + t * d->D, hf, cf);
-    for (int t = T - 1; t >= 0; t--)
-        ref_cell(&w->disc_bwd, d->D, H, x + t * d->D, hb, cb);
+    /* with the velocity input, W_vel (x_t - x_{t-1}) enters the gates too
+     * (0 at the first frame) */
+    double ef[4 * MAXE], eb[4 * MAXE];
+    for (int t = 0; t < T; t++) {
+        ref_disc_vel(d, w->disc_fwd_wv, x, t, ef);
+        ref_cell_extra(&w->disc_fwd, d->D, H, x + t * d->D, hf, cf, w->disc_fwd_wv ? ef : NULL);
+    }
+    for (int t = T - 1; t >= 0; t--) {
+        ref_disc_vel(d, w->disc_bwd_wv, x, t, eb);
+        ref_cell_extra(&w->disc_bwd, d->D, H, x + t * d->D, hb, cb, w->disc_bwd_wv ? eb : NULL);
+    }
     *lb = w->db_b[0];
     for (int j = 0; j < H; j++)
         *lb += w->db_w[j] * hf[j] + w->db_w[H + j] * hb[j];
@@ -396,7 +413,7 @@ static void test_generator_causal(void) { check_generator(1, 0); }
 static void test_generator_offline_seeded(void) { check_generator(0, 1); }
 static void test_generator_causal_seeded(void) { check_generator(1, 1); }
 
-static void test_discriminator(void)
+static void check_discriminator(void)
 {
     rg_model *m = small_model(0, 0, 9);
     const rg_dims *d = &m->lay.d;
@@ -425,6 +442,16 @@ static void test_discriminator(void)
     free(mem);
     free(fx);
     rg_model_free(m);
+}
+
+/* D as the paper has it, and reading B's velocity too (--disc-input
+ * pose+velocity), against the scalar reference */
+static void test_discriminator(void)
+{
+    check_discriminator();
+    small_output = RG_OUTPUT_ABSOLUTE | RG_OUTPUT_DISC_VELOCITY;
+    check_discriminator();
+    small_output = -1;
 }
 
 /* A standing hh8 figure at (px, pz) facing yaw radians from +z, arms moving. */
@@ -558,6 +585,17 @@ static void check_stream(int seeded)
     rg_reaction_free(&whole);
     rg_workspace_free(ws);
     rg_model_free(m);
+}
+
+/* A velocity D's summary: the stream's running D reads x̂_t - x̂_{t-1} as
+ * disc_forward does, in both directions (zero start and seeded residual). */
+static void test_stream_disc_velocity(void)
+{
+    small_output = RG_OUTPUT_ABSOLUTE | RG_OUTPUT_DISC_VELOCITY;
+    check_stream(0);
+    small_output = RG_OUTPUT_RESIDUAL | RG_OUTPUT_DISC_VELOCITY;
+    check_stream(1);
+    small_output = -1;
 }
 
 /* A noise model: the stream of a seed gives the whole-sequence reaction of
@@ -790,6 +828,7 @@ int main(void)
     RUN(test_actor_skip_median);
     RUN(test_skip_median_drops_a_glitch);
     RUN(test_stream_noise);
+    RUN(test_stream_disc_velocity);
     RUN(test_generator_offline);
     RUN(test_generator_causal);
     RUN(test_generator_offline_seeded);

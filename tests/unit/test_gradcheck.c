@@ -36,6 +36,10 @@ static const char *classes[] = {"waving", "shaking", "rocket", "parachute"};
 /* Variants the next fixture_init makes: a noise input of this size, the
  * mean-reduced terms (--reduce mean). */
 static int fx_noise, fx_mean_terms, fx_anchored, fx_force, fx_skip, fx_speed_lag = 1, fx_speed_window;
+/* D reads the velocity too (--disc-input pose+velocity); L_G's adversarial
+ * and class terms weighted by fx_adv (--adv) */
+static int fx_disc_vel;
+static double fx_adv = 1;
 
 typedef struct fixture {
     rg_model *m;
@@ -81,7 +85,8 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
                    .attention = causal, .start = seeded, .fps = 30,
                    .output = (seeded ? (fx_anchored ? RG_OUTPUT_ANCHORED : RG_OUTPUT_RESIDUAL) : 0) |
                              (fx_skip ? RG_OUTPUT_ACTOR_SKIP : 0) |
-                             (fx_skip > 1 ? RG_OUTPUT_SKIP_MEDIAN : 0),
+                             (fx_skip > 1 ? RG_OUTPUT_SKIP_MEDIAN : 0) |
+                             (fx_disc_vel ? RG_OUTPUT_DISC_VELOCITY : 0),
                    .noise = fx_noise};
     char err[256];
     f->m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 77 + causal + seeded, err,
@@ -129,6 +134,7 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     o.speed = 1.1;
     o.speed_lag = fx_speed_lag;
     o.speed_window = fx_speed_window;
+    o.adv = fx_adv;
     o.guide = 1.7;
     o.guide_width = 0.3;
     o.mean_terms = fx_mean_terms;
@@ -204,8 +210,9 @@ static void gradcheck(int which, int terms, int causal, int seeded, const char *
     memcpy(grad, rg_trainer_grad(f.tr), total * sizeof *grad);
     char worst[256] = "";
     double rel = check_group(&f, which, grad, worst, sizeof worst);
-    printf("     %-28s%s max relative error %.2e  (%s)\n", label,
-           fx_speed_window ? " (speed pooled over the window)" : "", rel, worst);
+    printf("     %-28s%s%s max relative error %.2e  (%s)\n", label,
+           fx_speed_window ? " (speed pooled over the window)" : "",
+           fx_disc_vel ? " (D reads the velocity)" : "", rel, worst);
     CHECK(rel <= FD_TOL, "%s: %s", label, worst);
     free(grad);
     fixture_free(&f);
@@ -308,6 +315,22 @@ static void test_d_noise(void)
     fx_noise = 2;
     gradcheck(0, RG_TERM_ALL, 0, 1, "L_D all, noise, seeded");
     fx_noise = 0;
+}
+/* D reads B's velocity too: its disc.*.weight_vel are checked like every D
+ * tensor, and G's gradient reaches x̂ through v_t = x̂_t - x̂_{t-1} as well;
+ * L_G's adversarial and class terms weighted by 2.5 (--adv) */
+static void test_disc_velocity(void)
+{
+    fx_disc_vel = 1;
+    gradcheck(0, RG_TERM_ADV, 0, 0, "L_D adversarial");
+    gradcheck(0, RG_TERM_ALL, 1, 1, "L_D all, causal seeded");
+    gradcheck(1, RG_TERM_ADV, 0, 0, "L_G adversarial");
+    gradcheck(1, RG_TERM_CLS, 0, 1, "L_G class (Dm), seeded");
+    fx_adv = 2.5;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 1, 1, "L_G all + vel, adv 2.5, causal seeded");
+    fx_disc_vel = 0;
+    gradcheck(1, RG_TERM_ALL, 0, 0, "L_G all, adv 2.5");
+    fx_adv = 1;
 }
 static void test_d_adv(void) { gradcheck(0, RG_TERM_ADV, 0, 0, "L_D adversarial"); }
 static void test_d_cls(void) { gradcheck(0, RG_TERM_CLS, 0, 0, "L_D class (Dm)"); }
@@ -469,6 +492,7 @@ int main(void)
     RUN(test_d_cls);
     RUN(test_d_all);
     RUN(test_d_noise);
+    RUN(test_disc_velocity);
     RUN(test_wrong_gradient_is_caught);
     RUN(test_speed_lag_refused);
     RUN(test_threads_agree);

@@ -598,11 +598,24 @@ static void test_model_errors(void)
         {"noise", "4", "missing tensor dec.weight_z"},
         {"skip", "yes", "metadata skip: \"yes\", expected actor or actor-median3"},
         {"skip", "actor", "missing tensor out.weight_skip"},
+        {"disc_input", "velocity", "metadata disc_input: \"velocity\", expected pose or pose+velocity"},
+        {"disc_input", "pose+velocity", "missing tensor disc.fwd.weight_vel"},
+        {"disc_input", "pose", NULL}, /* the paper's D, said out loud: loads */
     };
     for (size_t i = 0; i < sizeof meta / sizeof meta[0]; i++) {
         variant_open(&v);
         variant_meta(&v, meta[i][0], meta[i][1]);
-        variant_expect(&v, meta[i][2], meta[i][2]);
+        if (meta[i][2]) {
+            variant_expect(&v, meta[i][2], meta[i][2]);
+        } else { /* a value that must load */
+            size_t len = 0;
+            unsigned char *buf = variant_build(&v, &len);
+            char err[256] = "";
+            rg_model *m = buf ? rg_model_from_memory(buf, len, err, sizeof err) : NULL;
+            CHECK(m, "%s = %s: %s", meta[i][0], meta[i][1], err);
+            rg_model_free(m);
+            free(buf);
+        }
         variant_close(&v);
     }
 }
@@ -706,13 +719,65 @@ static void test_actor_skip_round_trip(void)
     remove(path);
     rg_model_free(m);
     /* an output value with other bits is refused, and the median without the skip */
-    const int bad[] = {RG_OUTPUT_RESIDUAL | 64, RG_OUTPUT_RESIDUAL | RG_OUTPUT_SKIP_MEDIAN};
+    const int bad[] = {RG_OUTPUT_RESIDUAL | 128, RG_OUTPUT_RESIDUAL | RG_OUTPUT_SKIP_MEDIAN};
     for (int k = 0; k < 2; k++) {
         c.output = bad[k];
         m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
         CHECK(!m && strstr(err, "actor skip"), "output %d accepted: %s", bad[k], err);
         rg_model_free(m);
     }
+}
+
+/* D's velocity input survives a save and a load: two [4 Hdisc, D] tensors
+ * in D's group after disc.m.bias, the metadata key "disc_input"; a model
+ * without it writes no such key. */
+static void test_disc_velocity_round_trip(void)
+{
+    static const char *classes[] = {"wave", "hug", "push"};
+    rg_config c = {.n_classes = 3, .he = 3, .ha = 4, .hd = 5, .hdisc = 6, .fps = 30,
+                   .output = RG_OUTPUT_DISC_VELOCITY};
+    char err[256];
+    rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
+    CHECK(m, "%s", err);
+    if (!m)
+        return;
+    const rg_tensor_spec *vf = rg_layout_find(&m->lay, "disc.fwd.weight_vel"),
+                         *vb = rg_layout_find(&m->lay, "disc.bwd.weight_vel"),
+                         *mb = rg_layout_find(&m->lay, "disc.m.bias");
+    CHECK(vf && vb && mb && vf->rows == 24 && vf->cols == 24 && vf->group == RG_GROUP_D &&
+              vb->group == RG_GROUP_D && vf->offset > mb->offset && vb->offset > vf->offset &&
+              vb->offset + 24 * 24 <= m->lay.d_end,
+          "disc.*.weight_vel spec");
+    CHECK(m->w.disc_fwd_wv && m->w.disc_bwd_wv, "bound");
+    const char *path = tmp_file("discvel");
+    CHECK(rg_model_save(m, path, err, sizeof err) == 0, "%s", err);
+    size_t len = 0;
+    unsigned char *bytes = read_all(path, &len);
+    st_file f = {0};
+    CHECK(bytes && st_parse(bytes, len, &f, err, sizeof err) == 0, "%s", err);
+    const char *v = st_meta_get(&f, "disc_input");
+    CHECK(v && strcmp(v, "pose+velocity") == 0, "metadata disc_input %s", v ? v : "(none)");
+    st_free(&f);
+    free(bytes);
+    rg_model *l = rg_model_load(path, err, sizeof err);
+    CHECK(l && l->cfg.output == RG_OUTPUT_DISC_VELOCITY && l->lay.d.disc_vel, "output %d: %s",
+          l ? l->cfg.output : -1, err);
+    if (l)
+        check_same_model(m, l);
+    rg_model_free(l);
+    rg_model_free(m);
+    /* the paper's D: no key, no tensor */
+    c.output = 0;
+    m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
+    CHECK(m && !rg_layout_find(&m->lay, "disc.fwd.weight_vel") && !m->w.disc_fwd_wv, "plain D");
+    CHECK(m && rg_model_save(m, path, err, sizeof err) == 0, "%s", err);
+    bytes = read_all(path, &len);
+    CHECK(bytes && st_parse(bytes, len, &f, err, sizeof err) == 0, "%s", err);
+    CHECK(st_meta_get(&f, "disc_input") == NULL, "a plain model writes disc_input");
+    st_free(&f);
+    free(bytes);
+    remove(path);
+    rg_model_free(m);
 }
 
 /* What the contract leaves open must load: no "start" (zero), extra
@@ -878,6 +943,7 @@ int main(void)
     RUN(test_extensions);
     RUN(test_noise_and_provenance);
     RUN(test_actor_skip_round_trip);
+    RUN(test_disc_velocity_round_trip);
     RUN(test_truncations_and_flips);
     RUN(test_safetensors_layer);
     RUN(test_file_errors);

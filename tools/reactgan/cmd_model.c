@@ -46,6 +46,10 @@ int cmd_init(int argc, char **argv)
          "a linear skip from the actor's motion to the pose, starting at 0; actor-median3 reads "
          "the actor through a causal 3-frame median (docs/model.md §3.5)",
          NULL},
+        {"--disc-input", NULL, "pose|pose+velocity", "pose",
+         "what the discriminator reads: B's pose (the paper's), or its velocity too "
+         "(docs/model.md §4)",
+         NULL},
         {"--fps", NULL, "F", NULL, "frames per second (default: 30 for hh8, 15 for sbu15)", NULL},
         {"--noise", NULL, "Z", "0",
          "a noise input of Z values, one reaction per draw (docs/model.md §3.7)", NULL},
@@ -85,7 +89,8 @@ int cmd_init(int argc, char **argv)
     c.start = strcmp(start, "seeded") == 0 ? RG_START_SEEDED : RG_START_ZERO;
     c.attention = opts_get(o, "--causal") ? RG_ATT_CAUSAL : RG_ATT_OFFLINE;
     if (tool_parse_output(opts_get(o, "--output"), &c.output) < 0 ||
-        tool_parse_skip(opts_get(o, "--skip"), &c.output) < 0)
+        tool_parse_skip(opts_get(o, "--skip"), &c.output) < 0 ||
+        tool_parse_disc_input(opts_get(o, "--disc-input"), &c.output) < 0)
         return 2;
     char list[RG_MAX_CLASSES * RG_NAME_LEN];
     const char *classes = opts_get(o, "--classes");
@@ -154,6 +159,8 @@ int cmd_info(int argc, char **argv)
                                               : "");
     if (c->noise)
         printf("noise      %d values (one reaction per draw)\n", c->noise);
+    if (c->output & RG_OUTPUT_DISC_VELOCITY)
+        printf("D reads    pose and velocity (training only)\n");
     printf("fps        %g\n", c->fps);
     printf("parameters %zu (generator %zu, discriminator %zu)\n", rg_model_param_count(m),
            l->g_end - l->g_begin, l->d_end - l->d_begin);

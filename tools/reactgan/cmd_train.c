@@ -106,8 +106,9 @@ static rg_model *make_model(const tool_opt *o, const rg_dataset *ds, unsigned lo
         return NULL;
     }
     if (tool_parse_output(opts_get(o, "--output"), &c.output) < 0 ||
-        tool_parse_skip(opts_get(o, "--skip"), &c.output) < 0) {
-        snprintf(err, errlen, "bad --output or --skip");
+        tool_parse_skip(opts_get(o, "--skip"), &c.output) < 0 ||
+        tool_parse_disc_input(opts_get(o, "--disc-input"), &c.output) < 0) {
+        snprintf(err, errlen, "bad --output, --skip or --disc-input");
         return NULL;
     }
     const char *names[RG_MAX_CLASSES];
@@ -178,6 +179,7 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
         opts_double(o, "--alpha", 0, 1e6, &r->to.alpha) ||
         opts_double(o, "--beta", 0, 1e6, &r->to.beta) ||
         opts_double(o, "--gamma", 0, 1e6, &r->to.gamma) ||
+        opts_double(o, "--adv", 0, 1e6, &r->to.adv) ||
         opts_double(o, "--vel", 0, 1e6, &r->to.vel) ||
         opts_double(o, "--speed", 0, 1e6, &r->to.speed) ||
         opts_int(o, "--speed-lag", 1, 4096, &r->to.speed_lag) ||
@@ -757,6 +759,10 @@ int cmd_train(int argc, char **argv)
         {"--alpha", NULL, "A", "0.01", "weight of the bone loss", NULL},
         {"--beta", NULL, "B", "0.01", "weight of the continuity loss", NULL},
         {"--gamma", NULL, "G", "1", "weight of the L1 loss", NULL},
+        {"--adv", NULL, "W", "1",
+         "weight of the adversarial and class terms in the generator's loss (the discriminator's "
+         "own loss is unweighted)",
+         NULL},
         {"--vel", NULL, "W", "0", "weight of the velocity loss (L1 on first differences; 0: off)", NULL},
         {"--speed", NULL, "W", "0",
          "weight of the speed loss (L1 on each joint's speed, whichever way it moves; 0: off)", NULL},
@@ -811,6 +817,11 @@ int cmd_train(int argc, char **argv)
         {"--skip-init", NULL, "ridge|zero", "ridge",
          "the skip's start: the ridge fit of the reactor's motion on the actor's over the "
          "training windows (the seeded linear baseline), or 0",
+         NULL},
+        {"--disc-input", NULL, "pose|pose+velocity", "pose",
+         "new model: what the discriminator reads; pose+velocity adds the reactor's frame-to-frame "
+         "velocity, so that a reaction slower than real ones can be told from them (docs/model.md "
+         "§4.1)",
          NULL},
         {"--noise", NULL, "Z", "0",
          "new model: a noise input of Z values, one reaction per draw (docs/model.md §3.7)", NULL},

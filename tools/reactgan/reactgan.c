@@ -182,6 +182,18 @@ int tool_parse_skip(const char *s, int *out)
     return -1;
 }
 
+int tool_parse_disc_input(const char *s, int *out)
+{
+    if (!s || strcmp(s, "pose") == 0)
+        return 0;
+    if (strcmp(s, "pose+velocity") == 0) {
+        *out |= RG_OUTPUT_DISC_VELOCITY;
+        return 0;
+    }
+    fprintf(stderr, "reactgan: --disc-input %s: expected pose or pose+velocity\n", s);
+    return -1;
+}
+
 int tool_parse_output(const char *s, int *out)
 {
     if (s && strcmp(s, "absolute") == 0)

@@ -46,6 +46,8 @@ int tool_parse_output(const char *s, int *out);
  * "actor-median3" (and RG_OUTPUT_SKIP_MEDIAN); -1 with a
  * message otherwise.  After tool_parse_output. */
 int tool_parse_skip(const char *s, int *out);
+/* --disc-input pose|pose+velocity: ORs RG_OUTPUT_DISC_VELOCITY into *out */
+int tool_parse_disc_input(const char *s, int *out);
 
 int cmd_init(int argc, char **argv);
 int cmd_info(int argc, char **argv);
