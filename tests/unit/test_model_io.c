@@ -302,6 +302,23 @@ static void check_same_model(const rg_model *a, const rg_model *b)
     CHECK(bad == 0, "%zu parameters differ", bad);
 }
 
+/* The metadata value of key in the model file at path, copied into out
+ * ("" when the file has no such key); -1 when the file cannot be parsed. */
+static int saved_meta(const char *path, const char *key, char *out, size_t n)
+{
+    size_t len = 0;
+    char err[256];
+    unsigned char *bytes = read_all(path, &len);
+    st_file f = {0};
+    int rc = bytes && st_parse(bytes, len, &f, err, sizeof err) == 0 ? 0 : -1;
+    const char *v = rc ? NULL : st_meta_get(&f, key);
+    snprintf(out, n, "%s", v ? v : "");
+    if (!rc)
+        st_free(&f);
+    free(bytes);
+    return rc;
+}
+
 static void round_trip(const char *skel, int h, int attention, int start, double fps)
 {
     char err[256];
@@ -703,14 +720,9 @@ static void test_actor_skip_round_trip(void)
     /* the median flag travels in the same key, and reads back as written */
     m->cfg.output |= RG_OUTPUT_SKIP_MEDIAN;
     CHECK(rg_model_save(m, path, err, sizeof err) == 0, "%s", err);
-    size_t len = 0;
-    unsigned char *bytes = read_all(path, &len);
-    st_file f = {0};
-    CHECK(bytes && st_parse(bytes, len, &f, err, sizeof err) == 0, "%s", err);
-    const char *skip = st_meta_get(&f, "skip");
-    CHECK(skip && strcmp(skip, "actor-median3") == 0, "metadata skip %s", skip ? skip : "(none)");
-    st_free(&f);
-    free(bytes);
+    char skip[64];
+    CHECK(saved_meta(path, "skip", skip, sizeof skip) == 0 && strcmp(skip, "actor-median3") == 0,
+          "metadata skip \"%s\"", skip);
     l = rg_model_load(path, err, sizeof err);
     CHECK(l && l->cfg.output == (RG_OUTPUT_RESIDUAL | RG_OUTPUT_ACTOR_SKIP | RG_OUTPUT_SKIP_MEDIAN) &&
               l->lay.d.skip_median,
@@ -751,14 +763,9 @@ static void test_disc_velocity_round_trip(void)
     CHECK(m->w.disc_fwd_wv && m->w.disc_bwd_wv, "bound");
     const char *path = tmp_file("discvel");
     CHECK(rg_model_save(m, path, err, sizeof err) == 0, "%s", err);
-    size_t len = 0;
-    unsigned char *bytes = read_all(path, &len);
-    st_file f = {0};
-    CHECK(bytes && st_parse(bytes, len, &f, err, sizeof err) == 0, "%s", err);
-    const char *v = st_meta_get(&f, "disc_input");
-    CHECK(v && strcmp(v, "pose+velocity") == 0, "metadata disc_input %s", v ? v : "(none)");
-    st_free(&f);
-    free(bytes);
+    char v[64];
+    CHECK(saved_meta(path, "disc_input", v, sizeof v) == 0 && strcmp(v, "pose+velocity") == 0,
+          "metadata disc_input \"%s\"", v);
     rg_model *l = rg_model_load(path, err, sizeof err);
     CHECK(l && l->cfg.output == RG_OUTPUT_DISC_VELOCITY && l->lay.d.disc_vel, "output %d: %s",
           l ? l->cfg.output : -1, err);
@@ -771,11 +778,8 @@ static void test_disc_velocity_round_trip(void)
     m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
     CHECK(m && !rg_layout_find(&m->lay, "disc.fwd.weight_vel") && !m->w.disc_fwd_wv, "plain D");
     CHECK(m && rg_model_save(m, path, err, sizeof err) == 0, "%s", err);
-    bytes = read_all(path, &len);
-    CHECK(bytes && st_parse(bytes, len, &f, err, sizeof err) == 0, "%s", err);
-    CHECK(st_meta_get(&f, "disc_input") == NULL, "a plain model writes disc_input");
-    st_free(&f);
-    free(bytes);
+    CHECK(saved_meta(path, "disc_input", v, sizeof v) == 0 && v[0] == 0,
+          "a plain model writes disc_input \"%s\"", v);
     remove(path);
     rg_model_free(m);
 }
