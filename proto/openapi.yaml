@@ -570,6 +570,7 @@ components:
         parameters: {type: integer}
         max_frames: {type: integer}
         noise: {type: integer, description: '[extension] size of the noise input; 0: one reaction per actor'}
+        preroll: {type: integer, description: '[extension] frames of the first actor pose a zero-start model runs before frame 0, unshown (docs/model.md §3.6); 0: none'}
         precision: {type: string, enum: [f32, bf16, int8], description: '[extension] the weights inference uses (reactd --precision)'}
     TensorMetadata:
       type: object

@@ -240,6 +240,9 @@ static void model_json(pj_buf *b, const reg_model *v, int is_default)
      * "samples" and "seed" draw different ones */
     pj_buf_puts(b, ",\"noise\":");
     pj_buf_int(b, c->noise);
+    /* frames of the first actor pose a zero-start model settles on first */
+    pj_buf_puts(b, ",\"preroll\":");
+    pj_buf_int(b, rg_model_preroll(v->m));
     pj_buf_puts(b, ",\"sizes\":{\"he\":");
     pj_buf_int(b, c->he);
     pj_buf_puts(b, ",\"ha\":");

@@ -168,6 +168,19 @@ rg_status rg_precision_parse(const char *name, rg_precision *p, char *err, size_
 
 rg_precision rg_model_precision(const rg_model *m) { return m->precision; }
 
+int rg_model_preroll(const rg_model *m) { return m->preroll; }
+
+rg_status rg_model_set_preroll(rg_model *m, int frames, char *err, size_t errlen)
+{
+    if (frames < 0 || frames > RG_MAX_PREROLL)
+        return rg_fail(err, errlen, "preroll: %d frames, expected 0..%d", frames, RG_MAX_PREROLL);
+    if (frames && m->cfg.start == RG_START_SEEDED)
+        return rg_fail(err, errlen, "preroll: %d frames for a seeded model, which starts from the "
+                       "given pose (0 only)", frames);
+    m->preroll = frames;
+    return RG_OK;
+}
+
 /* rows x cols values of src as bf16 at *dst; *dst moves past them */
 static rg_bf16 *bf16_copy(rg_bf16 **dst, const rg_real *src, size_t n)
 {

@@ -51,6 +51,7 @@ struct rg_model {
     rg_weights w;
     char info[RG_INFO_KEYS][RG_INFO_LEN]; /* "" when absent */
     rg_precision precision;               /* RG_PRECISION_F32 unless set */
+    int preroll;                          /* frames of pre-roll (metadata "preroll"); 0: none */
     rg_bf16 *bf16_buf;                    /* the copies' one allocation */
     rg_bf16_weights bf16;
     void *i8_buf;                         /* the int8 copies' one allocation */

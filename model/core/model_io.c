@@ -25,6 +25,7 @@ typedef struct model_meta {
     rg_skeleton skel;
     rg_config cfg;
     char classes[RG_MAX_CLASSES][RG_NAME_LEN];
+    int preroll; /* metadata "preroll", 0 when absent */
 } model_meta;
 
 /* ---- metadata ------------------------------------------------------------ */
@@ -138,6 +139,26 @@ static int parse_disc_input(const st_file *f, int *output, char *err, size_t err
     return 0;
 }
 
+/* "preroll" (docs/model.md §3.6): frames of the actor's first pose a
+ * zero-start model settles on before frame 0; absent = 0. */
+static int parse_preroll(const st_file *f, int start, int *preroll, char *err, size_t errlen)
+{
+    const char *v = st_meta_get(f, "preroll");
+    char *end, buf[80];
+    *preroll = 0;
+    if (!v)
+        return 0;
+    errno = 0;
+    long n = strtol(v, &end, 10);
+    if (end == v || *end || errno || n < 0 || n > RG_MAX_PREROLL)
+        return rg_fail(err, errlen, "metadata preroll: \"%s\", expected 0..%d frames",
+                       st_printable(v, buf, sizeof buf), RG_MAX_PREROLL);
+    if (n && start == RG_START_SEEDED)
+        return rg_fail(err, errlen, "metadata preroll: %ld frames for a seeded model (0 only)", n);
+    *preroll = (int)n;
+    return 0;
+}
+
 static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
 {
     char buf[80];
@@ -160,7 +181,8 @@ static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
         parse_output(f, &mm->cfg.output, err, errlen) < 0)
         return -1;
     if (parse_noise(f, &mm->cfg.noise, err, errlen) < 0 || parse_skip(f, &mm->cfg.output, err, errlen) < 0 ||
-        parse_disc_input(f, &mm->cfg.output, err, errlen) < 0)
+        parse_disc_input(f, &mm->cfg.output, err, errlen) < 0 ||
+        parse_preroll(f, mm->cfg.start, &mm->preroll, err, errlen) < 0)
         return -1;
     return parse_fps(f, &mm->cfg.fps, err, errlen);
 }
@@ -258,6 +280,7 @@ rg_model *rg_model_from_memory_ex(const unsigned char *buf, size_t len, rg_statu
         rc = st;
         goto err;
     }
+    m->preroll = mm.preroll;
     if ((rc = load_values(&f, m, err, errlen)) < 0 || (rc = load_info(&f, m, err, errlen)) < 0) {
         rg_model_free(m);
         m = NULL;
@@ -316,11 +339,12 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
                        st_out_tensor *t, const rg_save_extra *x, const char *path, char *err,
                        size_t errlen)
 {
-    char fps[40], noise[16];
+    char fps[40], noise[16], preroll[16];
     const int mode = RG_OUTPUT_MODE(m->cfg.output);
     fmt_double(fps, sizeof fps, m->cfg.fps);
     snprintf(noise, sizeof noise, "%d", m->cfg.noise);
-    st_meta meta[10 + RG_INFO_KEYS + RG_SAVE_MAX_EXTRA] = {
+    snprintf(preroll, sizeof preroll, "%d", m->preroll);
+    st_meta meta[11 + RG_INFO_KEYS + RG_SAVE_MAX_EXTRA] = {
         {"format", RG_FORMAT},
         {"skeleton", skel},
         {"classes", classes},
@@ -341,6 +365,8 @@ static int write_model(const rg_model *m, const char *skel, const char *classes,
                                                                                 : "actor"};
     if (m->cfg.output & RG_OUTPUT_DISC_VELOCITY)
         meta[n_meta++] = (st_meta){"disc_input", "pose+velocity"};
+    if (m->preroll)
+        meta[n_meta++] = (st_meta){"preroll", preroll};
     for (int i = 0; i < RG_INFO_KEYS; i++)
         if (m->info[i][0])
             meta[n_meta++] = (st_meta){rg_info_keys[i], m->info[i]};

@@ -117,6 +117,7 @@ RG_API const char *rg_kernels(void);
 #define RG_MAX_CLASSES 32 /* labels: N real classes + "synthesized", so N <= 31 */
 #define RG_NAME_LEN 48
 #define RG_MAX_NOISE 256
+#define RG_MAX_PREROLL 32 /* frames a zero-start model may settle on before frame 0 */
 
 /* ---- skeletons (docs/model.md §1) ----------------------------------- */
 
@@ -247,6 +248,18 @@ RG_API rg_precision rg_model_precision(const rg_model *m);
 /* "f32", "bf16", "int8"; and back: RG_EINVAL, with a message, for another name. */
 RG_API const char *rg_precision_name(rg_precision p);
 RG_API rg_status rg_precision_parse(const char *name, rg_precision *p, char *err, size_t errlen);
+/* [extension] Pre-roll (docs/model.md §3.6, metadata "preroll"): a
+ * zero-start model runs K frames of the actor's first pose before frame 0
+ * and shows only what follows, so that its reactor has settled when the
+ * sequence starts (without it the first step is about 3 times a real one's,
+ * docs/results.md).  Every path honours it: rg_react, the batch, the stream
+ * (the first rg_stream_step runs K + 1 steps) and reactgan eval; the
+ * attention on the K copies of frame 0 is added to frame 0's, and D judges
+ * the shown frames only.  0..RG_MAX_PREROLL; a seeded model takes only 0
+ * (its start is given).  Set it before the model is shared between threads
+ * and before its workspaces and streams are made. */
+RG_API int rg_model_preroll(const rg_model *m);
+RG_API rg_status rg_model_set_preroll(rg_model *m, int frames, char *err, size_t errlen);
 RG_API const rg_skeleton *rg_model_skeleton(const rg_model *m);
 RG_API const rg_config *rg_model_config(const rg_model *m);
 RG_API const char *rg_model_class(const rg_model *m, int k); /* k < N; k == N is "synthesized" */

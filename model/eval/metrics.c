@@ -1,5 +1,6 @@
 /* metrics.c -- AFD and MPJPE (docs/model.md §6) over windows. */
 #include "metrics.h"
+#include "attention.h"
 #include "generator.h"
 #include "norm.h"
 
@@ -106,41 +107,45 @@ int rg_generate_windows_sampled(const rg_model *m, const rg_windows *w, int caus
                                 size_t errlen)
 {
     const rg_dims *d = &m->lay.d;
-    const int T = w->T, D = d->D, BMAX = 32, Z = d->nz;
-    size_t na = gen_acts_size(d, BMAX, T);
-    rg_real *mem = malloc((na + (size_t)BMAX * T * D + (size_t)BMAX * D + (size_t)BMAX * Z) *
+    /* a model with a pre-roll (rg_model_set_preroll) runs K copies of each
+     * window's first actor frame first, and only the T after are scored */
+    const int K = m->preroll, T = w->T, TT = T + K, D = d->D, BMAX = 32, Z = d->nz;
+    size_t na = gen_acts_size(d, BMAX, TT);
+    rg_real *mem = malloc((na + (size_t)BMAX * TT * D + (size_t)BMAX * D + (size_t)BMAX * Z) *
                           sizeof *mem);
     if (!mem)
         return rg_fail(err, errlen, "out of memory generating %d windows", w->n);
     gen_acts a;
-    gen_acts_bind(&a, d, BMAX, T, mem);
+    gen_acts_bind(&a, d, BMAX, TT, mem);
     /* reactgan eval --precision bf16: the model's copies, as rg_react reads them */
     a.bf16 = m->precision == RG_PRECISION_BF16 ? &m->bf16 : NULL;
     a.i8 = m->precision == RG_PRECISION_INT8 ? &m->i8 : NULL;
-    rg_real *xa = mem + na, *x0 = xa + (size_t)BMAX * T * D, *z = x0 + (size_t)BMAX * D;
+    rg_real *xa = mem + na, *x0 = xa + (size_t)BMAX * TT * D, *z = x0 + (size_t)BMAX * D;
     for (int first = 0; first < w->n; first += BMAX) {
         int B = w->n - first < BMAX ? w->n - first : BMAX;
         for (int b = 0; b < B; b++) {
             const rg_real *wa = w->a + (size_t)(first + b) * T * D;
-            for (int t = 0; t < T; t++)
-                memcpy(xa + ((size_t)t * B + b) * D, wa + (size_t)t * D, D * sizeof *xa);
+            for (int t = 0; t < TT; t++)
+                memcpy(xa + ((size_t)t * B + b) * D, wa + (size_t)(t < K ? 0 : t - K) * D,
+                       D * sizeof *xa);
             memcpy(x0 + (size_t)b * D, w->b + (size_t)(first + b) * T * D, D * sizeof *x0);
             /* window i of sample `seed` draws its own noise */
             if (Z)
                 rg_noise_from_seed(seed ? seed * 1000003ULL + (unsigned long long)(first + b) : 0,
                                    Z, z + (size_t)b * Z);
         }
-        gen_forward(&m->w, d, &a, B, T, xa, m->cfg.start == RG_START_SEEDED ? x0 : NULL,
+        gen_forward(&m->w, d, &a, B, TT, xa, m->cfg.start == RG_START_SEEDED ? x0 : NULL,
                     Z ? z : NULL, causal);
         for (int b = 0; b < B; b++) {
             rg_real *p = pred + (size_t)(first + b) * T * D;
             for (int t = 0; t < T; t++)
-                memcpy(p + (size_t)t * D, a.xhat + ((size_t)t * B + b) * D, D * sizeof *pred);
+                memcpy(p + (size_t)t * D, a.xhat + ((size_t)(t + K) * B + b) * D,
+                       D * sizeof *pred);
             rg_destandardize(T, D, m->w.b_mean, m->w.b_std, p, p);
-            /* alpha holds row t of window b at (t * B + b) * T */
+            /* alpha holds row t of window b at (t * B + b) * TT */
             for (int t = 0; attn && t < T; t++)
-                memcpy(attn + ((size_t)(first + b) * T + t) * T,
-                       a.alpha + ((size_t)t * B + b) * T, (size_t)T * sizeof *attn);
+                att_fold_preroll(K, T, a.alpha + ((size_t)(t + K) * B + b) * TT,
+                                 attn + ((size_t)(first + b) * T + t) * T);
         }
     }
     free(mem);

@@ -1,12 +1,14 @@
 /* react.c -- whole-sequence inference in the caller's world frame:
  * canonicalize, standardize, run G (and D for the class probabilities),
  * then bring the reaction back. */
+#include "attention.h"
 #include "discriminator.h"
 #include "generator.h"
 #include "mathx.h"
 #include "norm.h"
 #include "rng.h"
 
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -14,6 +16,7 @@
 struct rg_workspace {
     const rg_model *m;
     int max_b, max_t;
+    int preroll; /* the model's pre-roll when the workspace was made: room for max_t + preroll */
     gen_acts g;
     disc_acts dsc;
     rg_real *xa;  /* [T][B][D] standardized canonical actor */
@@ -48,11 +51,13 @@ rg_workspace *rg_workspace_new_ex(const rg_model *m, int max_batch, int max_fram
         goto out;
     }
     const rg_dims *d = &m->lay.d;
+    /* the generator runs the pre-roll's frames too (rg_model_set_preroll) */
+    const int K = m->preroll, TT = max_frames > INT_MAX - K ? INT_MAX : max_frames + K;
     /* the attention's values per (sequence, frame pair), the layers' per
      * (sequence, frame): well above what the _size functions add up, and
      * computed in double, so that it cannot overflow itself */
-    double bound = (double)max_batch * max_frames *
-                   (4.0 * max_frames + 16.0 * (d->E + d->ha + d->hd + d->hdisc + d->D + 1));
+    double bound = (double)max_batch * TT *
+                   (4.0 * TT + 16.0 * (d->E + d->ha + d->hd + d->hdisc + d->D + 1));
     if (bound > (double)WS_MAX_VALUES) {
         st = rg_errorf(err, errlen, RG_ERANGE,
                        "workspace: %d sequences of %d frames need more memory than a process "
@@ -60,9 +65,9 @@ rg_workspace *rg_workspace_new_ex(const rg_model *m, int max_batch, int max_fram
                        max_batch, max_frames);
         goto out;
     }
-    size_t ng = gen_acts_size(d, max_batch, max_frames);
+    size_t ng = gen_acts_size(d, max_batch, TT);
     size_t nd = disc_acts_size(d, max_batch, max_frames);
-    size_t nx = (size_t)max_frames * max_batch * d->D, n0 = (size_t)max_batch * d->D,
+    size_t nx = (size_t)TT * max_batch * d->D, n0 = (size_t)max_batch * d->D,
            nz = (size_t)max_batch * d->nz;
     size_t total = ng + nd + nx + n0 + nz + 1;
     if (!(ws = calloc(1, sizeof *ws)) || !(ws->mem = malloc(total * sizeof *ws->mem))) {
@@ -76,7 +81,8 @@ rg_workspace *rg_workspace_new_ex(const rg_model *m, int max_batch, int max_fram
     ws->m = m;
     ws->max_b = max_batch;
     ws->max_t = max_frames;
-    gen_acts_bind(&ws->g, d, max_batch, max_frames, ws->mem);
+    ws->preroll = K;
+    gen_acts_bind(&ws->g, d, max_batch, TT, ws->mem);
     disc_acts_bind(&ws->dsc, d, max_batch, max_frames, ws->mem + ng);
     ws->xa = ws->mem + ng + nd;
     ws->x0 = ws->xa + nx;
@@ -159,6 +165,7 @@ static int prepare_one(const rg_model *m, rg_workspace *ws, int n, int i, int T,
                        const rg_real *actor, const rg_real *reactor_start, rg_frame *f,
                        char *err, size_t errlen)
 {
+    const int K = ws->preroll; /* rows 0..K-1: the pre-roll, copies of frame 0 */
     const rg_dims *d = &m->lay.d;
     const rg_weights *w = &m->w;
     const int D = d->D;
@@ -175,9 +182,9 @@ static int prepare_one(const rg_model *m, rg_workspace *ws, int n, int i, int T,
         return rc;
     if (rg_frame_from_pose(&m->skel, actor, f, why, sizeof why) < 0)
         return rg_fail(err, errlen, "%s[0]: %s", aname, why);
-    for (int t = 0; t < T; t++) {
+    for (int t = 0; t < K + T; t++) {
         rg_real *row = ws->xa + ((size_t)t * n + i) * D;
-        rg_frame_apply(f, d->J, actor + (size_t)t * D, row);
+        rg_frame_apply(f, d->J, actor + (size_t)(t < K ? 0 : t - K) * D, row);
         rg_standardize(1, D, w->a_mean, w->a_std, row, row);
     }
     if (reactor_start) {
@@ -207,8 +214,9 @@ static int finish_one(const rg_model *m, const rg_workspace *ws, int n, int i, i
         goto oom;
     if (!out->reaction)
         goto oom;
+    const int K = ws->preroll, TT = T + K; /* shown: frames K.. of the pass */
     for (int t = 0; t < T; t++)
-        rg_destandardize(1, D, w->b_mean, w->b_std, ws->g.xhat + ((size_t)t * n + i) * D,
+        rg_destandardize(1, D, w->b_mean, w->b_std, ws->g.xhat + ((size_t)(t + K) * n + i) * D,
                          out->reaction + (size_t)t * D);
     rg_frame_invert(f, T * d->J, out->reaction, out->reaction);
     if (want & RG_WANT_CLASSES) {
@@ -217,8 +225,8 @@ static int finish_one(const rg_model *m, const rg_workspace *ws, int n, int i, i
     }
     if (want & RG_WANT_ATTENTION)
         for (int t = 0; t < T; t++)
-            memcpy(out->attention + (size_t)t * T, ws->g.alpha + ((size_t)t * n + i) * T,
-                   (size_t)T * sizeof *out->attention);
+            att_fold_preroll(K, T, ws->g.alpha + ((size_t)(t + K) * n + i) * TT,
+                              out->attention + (size_t)t * T);
     return 0;
 oom:
     rg_reaction_free(out);
@@ -248,6 +256,8 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
         memset(&out[i], 0, sizeof out[i]);
     if (ws->m != m)
         return rg_fail(err, errlen, "workspace: made for another model");
+    if (ws->preroll != m->preroll)
+        return rg_fail(err, errlen, "workspace: made before the model's preroll was set");
     if (n > ws->max_b)
         return rg_errorf(err, errlen, RG_ERANGE,
                          "batch: %d sequences, more than the workspace's %d", n, ws->max_b);
@@ -268,9 +278,11 @@ static int react_n(const rg_model *m, rg_workspace *ws, int n, int T,
     ws->g.bf16 = m->precision == RG_PRECISION_BF16 ? &m->bf16 : NULL;
     ws->g.i8 = m->precision == RG_PRECISION_INT8 ? &m->i8 : NULL;
     ws->g.par = ws->par;
-    gen_forward(w, d, &ws->g, n, T, ws->xa, seeded ? ws->x0 : NULL, d->nz ? ws->z : NULL, causal);
-    if (want & RG_WANT_CLASSES)
-        disc_forward(w, d, &ws->dsc, n, T, ws->g.xhat);
+    const int K = ws->preroll;
+    gen_forward(w, d, &ws->g, n, T + K, ws->xa, seeded ? ws->x0 : NULL, d->nz ? ws->z : NULL,
+                causal);
+    if (want & RG_WANT_CLASSES) /* D judges the frames shown */
+        disc_forward(w, d, &ws->dsc, n, T, ws->g.xhat + (size_t)K * n * d->D);
     for (int i = 0; i < n; i++)
         if ((rc = finish_one(m, ws, n, i, T, &f[i], want, &out[i], err, errlen)) < 0) {
             for (int k = 0; k < i; k++)

@@ -8,12 +8,14 @@
 #include "model.h"
 #include "norm.h"
 
+#include <limits.h>
 #include <stdlib.h>
 #include <string.h>
 
 struct rg_stream {
     const rg_model *m;
-    int max_t, t;
+    int max_t, t; /* t counts the frames run, the pre-roll's included */
+    int preroll;  /* the model's pre-roll when the stream was made (rg_model_set_preroll) */
     rg_frame frame;
     rg_real *henc;     /* [max_t][E] encoder states */
     rg_real *keys;     /* [max_t][Ha] */
@@ -112,15 +114,17 @@ rg_stream *rg_stream_new_ex(const rg_model *m, int max_frames, const rg_real *re
         return NULL;
     }
     const rg_dims *d = &m->lay.d;
-    rg_stream *st = calloc(1, sizeof *st);
+    const int K = m->preroll;
+    rg_stream *st = max_frames <= INT_MAX - K ? calloc(1, sizeof *st) : NULL;
     if (!st)
         goto oom;
-    size_t n = stream_walk(st, d, max_frames, NULL);
+    size_t n = stream_walk(st, d, max_frames + K, NULL);
     if (!(st->mem = calloc(n, sizeof *st->mem)))
         goto oom;
-    stream_walk(st, d, max_frames, st->mem);
+    stream_walk(st, d, max_frames + K, st->mem);
     st->m = m;
     st->max_t = max_frames;
+    st->preroll = K;
     if (reactor_start) /* standardized once the first actor frame fixes the frame */
         memcpy(st->x0, reactor_start, (size_t)d->D * sizeof *st->x0);
     if (d->nz) {
@@ -147,7 +151,10 @@ void rg_stream_free(rg_stream *st)
     free(st);
 }
 
-int rg_stream_frames(const rg_stream *st) { return st->t; }
+/* the frames shown: the pre-roll's are not */
+static int shown(const rg_stream *st) { return st->t > st->preroll ? st->t - st->preroll : 0; }
+
+int rg_stream_frames(const rg_stream *st) { return shown(st); }
 
 /* Encoder step: every part's LSTM reads this frame's features x [D]. */
 static void stream_encode(rg_stream *st, const rg_real *x)
@@ -273,14 +280,15 @@ static void skip_advance(rg_stream *st)
     }
 }
 
-/* One step of one direction of D over frame f of x̂; state slot by the
- * parity of the direction's step i.  A velocity D (docs/model.md §4) also
- * reads x̂_f - x̂_{f-1}, 0 at the first frame, as disc_forward does. */
+/* One step of one direction of D over shown frame f of x̂ (frame
+ * preroll + f of the pass); state slot by the parity of the direction's
+ * step i.  A velocity D (docs/model.md §4) also reads x̂_f - x̂_{f-1}, 0 at
+ * the first shown frame, as disc_forward does. */
 static void disc_step(rg_stream *st, const rg_lstm_w *lw, const rg_real *wv, rg_real *const h[2],
                       rg_real *const c[2], int i, int f)
 {
     const rg_dims *d = &st->m->lay.d;
-    const rg_real *x = st->xhat + (size_t)f * d->D;
+    const rg_real *x = st->xhat + (size_t)(st->preroll + f) * d->D;
     int cur = i & 1;
     lstm_input_forward(lw, d->D, d->hdisc, 1, x, d->D, st->z);
     if (wv && f > 0) {
@@ -292,13 +300,25 @@ static void disc_step(rg_stream *st, const rg_lstm_w *lw, const rg_real *wv, rg_
                       c[cur], h[cur], d->hdisc);
 }
 
+/* One frame of the pass from st->pose: the encoder, the decoder, the skip. */
+static void stream_frame(rg_stream *st)
+{
+    const rg_dims *d = &st->m->lay.d;
+    if (d->skip)
+        skip_view(st);
+    stream_encode(st, st->pose);
+    stream_decode(st);
+    if (d->skip)
+        skip_advance(st);
+}
+
 rg_status rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reactor_pose,
                          rg_real *attn, char *err, size_t errlen)
 {
     const rg_model *m = st->m;
     const rg_dims *d = &m->lay.d;
     const rg_weights *w = &m->w;
-    if (st->t >= st->max_t)
+    if (shown(st) >= st->max_t)
         return rg_errorf(err, errlen, RG_ERANGE,
                          "stream: the session's limit of %d frames is reached", st->max_t);
     if (rg_check_finite(actor_pose, (size_t)d->D, "pose", d->J, err, errlen) < 0)
@@ -313,18 +333,18 @@ rg_status rg_stream_step(rg_stream *st, const rg_real *actor_pose, rg_real *reac
     }
     rg_frame_apply(&st->frame, d->J, actor_pose, st->pose);
     rg_standardize(1, d->D, w->a_mean, w->a_std, st->pose, st->pose);
-    if (d->skip)
-        skip_view(st);
-    stream_encode(st, st->pose);
-    stream_decode(st);
-    if (d->skip)
-        skip_advance(st);
-    const rg_real *x = st->xhat + (size_t)st->t * d->D;
-    disc_step(st, &w->disc_fwd, w->disc_fwd_wv, st->disc_h, st->disc_c, st->t, st->t);
-    rg_destandardize(1, d->D, w->b_mean, w->b_std, x, reactor_pose);
+    if (st->t == 0)
+        for (int k = 0; k < st->preroll; k++) { /* the pre-roll: frame 0, unshown */
+            stream_frame(st);
+            st->t++;
+        }
+    stream_frame(st);
+    const int f = shown(st);
+    disc_step(st, &w->disc_fwd, w->disc_fwd_wv, st->disc_h, st->disc_c, f, f);
+    rg_destandardize(1, d->D, w->b_mean, w->b_std, st->xhat + (size_t)st->t * d->D, reactor_pose);
     rg_frame_invert(&st->frame, d->J, reactor_pose, reactor_pose);
     if (attn)
-        memcpy(attn, st->alpha, (size_t)(st->t + 1) * sizeof *attn);
+        att_fold_preroll(st->preroll, f + 1, st->alpha, attn);
     st->t++;
     return 0;
 }
@@ -335,7 +355,7 @@ rg_status rg_stream_summary(rg_stream *st, rg_real *probabilities, rg_real *real
     const rg_model *m = st->m;
     const rg_dims *d = &m->lay.d;
     const rg_weights *w = &m->w;
-    int T = st->t, H = d->hdisc, N1 = d->N + 1;
+    int T = shown(st), H = d->hdisc, N1 = d->N + 1;
     if (T == 0)
         return rg_fail(err, errlen, "stream: no frames yet");
     /* D's backward LSTM reads x̂_T..x̂_1 from a zero state, in states of

@@ -96,3 +96,12 @@ void att_step_backward(const att_dims *d, const rg_real *keys, const rg_real *he
         }
     }
 }
+
+void att_fold_preroll(int K, int T, const rg_real *in, rg_real *out)
+{
+    out[0] = 0;
+    for (int s = 0; s <= K; s++)
+        out[0] += in[s];
+    for (int s = 1; s < T; s++)
+        out[s] = in[K + s];
+}

@@ -26,4 +26,10 @@ void att_step_backward(const att_dims *d, const rg_real *keys, const rg_real *he
                        const rg_real *dr, int ldr, rg_real *dkeys, rg_real *dhenc, rg_real *dq,
                        rg_real *dv, rg_real *dalpha, const rg_real *dalpha_direct);
 
+/* One attention row over K + T frames, the first K of them a pre-roll of
+ * copies of frame 0 (rg_model_set_preroll), as a row over the T shown
+ * frames: out[0] = in[0] + ... + in[K], out[s] = in[K + s].  It still sums
+ * to 1. */
+void att_fold_preroll(int K, int T, const rg_real *in, rg_real *out);
+
 #endif

@@ -181,3 +181,26 @@ def test_parity_disc_velocity(tmp_path, skeleton, attention, start):
                                            None if seed is None else np.array(seed)))
     assert np.abs(np.asarray(other["classes"]["probabilities"]) -
                   np.asarray(want["classes"]["probabilities"])).max() > 1e-3
+
+
+@pytest.mark.parametrize("skeleton,attention", [("hh8", "offline"), ("sbu15", "causal")])
+def test_parity_preroll(tmp_path, skeleton, attention):
+    """A zero-start model with a pre-roll (metadata preroll = 3: the peer runs
+    three copies of the first actor frame first, drops them, adds their
+    attention to frame 0's and lets D judge the shown frames): reactions,
+    classes and attention agree, and differ from the same file without it."""
+    need_tool()
+    R.make_case(str(tmp_path), skeleton, attention=attention, start="zero", frames=40,
+                seed=600 + len(skeleton), preroll=3)
+    with open(tmp_path / "expected.json") as f:
+        want = json.load(f)
+    got = run_infer(str(tmp_path))
+    assert_response(got, want)
+    assert np.allclose(np.asarray(got["attention"]).sum(axis=1), 1, atol=1e-5)
+    tensors, meta = R.load_safetensors(str(tmp_path / "model.safetensors"))
+    assert meta["preroll"] == "3"
+    plain = R.Model.from_tensors(tensors, {k: v for k, v in meta.items() if k != "preroll"})
+    with open(tmp_path / "request.json") as f:
+        req = json.load(f)
+    other = R.react(plain, np.array(req["actor"]))
+    assert np.abs(np.asarray(other["reaction"]) - np.asarray(want["reaction"])).max() > 1e-3

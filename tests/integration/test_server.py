@@ -88,6 +88,7 @@ def test_models(daemon):
     assert by["sbu15-synth"]["joints"] == 15 and len(by["sbu15-synth"]["skeleton"]["joints"]) == 15
     assert by["hh8"]["skeleton"]["bones"] and by["hh8"]["labels"][-1] == "synthesized"
     assert by["hh8"]["sizes"] == {"he": 8, "ha": 8, "hd": 8, "hdisc": 4}
+    assert by["hh8"]["preroll"] == 0 and by["hh8-online"]["preroll"] == 0
     assert by["hh8"]["default"] is True and by["hh8-online"]["default"] is False
     one = get(daemon, "/v1/models/hh8-online")
     assert one.status_code == 200 and one.json() == by["hh8-online"]

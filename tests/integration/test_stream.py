@@ -338,6 +338,38 @@ def test_parity_with_reactgan_infer(sd, models_dir, tmp_path, model):
     assert close_all(bsum["classes"]["probabilities"], summary["classes"]["probabilities"], 1e-5)
 
 
+def test_preroll_model(start_daemon, tmp_path):
+    """A zero-start model with a pre-roll (`reactgan set --preroll 3`): the
+    model list says so, and a streamed session gives `reactgan infer`'s reaction,
+    attention rows (the pre-roll folded into frame 0) and classes; the same
+    weights without it react otherwise."""
+    d = tmp_path / "models"
+    d.mkdir()
+    plain = make_model(d / "plain.safetensors", "--skeleton", "hh8", seed=4)
+    p = subprocess.run([reactgan_for_daemon(), "set", "--model", plain, "--preroll", "3",
+                        "-o", str(d / "settled.safetensors")], capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 0, p.stderr
+    daemon = start_daemon(["--models", str(d)])
+    models = {m["name"]: m for m in requests.get(daemon.url("/v1/models"), timeout=TIMEOUT).json()["models"]}
+    assert models["settled"]["preroll"] == 3 and models["plain"]["preroll"] == 0
+    seq = actor(30, 8, seed=8)
+    req = {"model": "settled", "actor": seq, "return": ["classes", "attention"]}
+    want = reactgan_infer(d, "settled", req, tmp_path)  # causal, as a stream runs
+    other = reactgan_infer(d, "plain", {**req, "model": "plain"}, tmp_path)
+    assert not close_all(other["reaction"][0], want["reaction"][0], 1e-3)
+    served = requests.post(daemon.url("/v1/react"), json=req, timeout=TIMEOUT).json()
+    assert len(served["reaction"]) == 30 and len(served["attention"]) == 30
+    ready, out, summary = run(stream_text(daemon, "settled", seq))
+    assert [m["t"] for m in out] == list(range(30))
+    for t, m in enumerate(out):
+        assert close_all(m["pose"], want["reaction"][t], 1e-5), t
+        assert len(m["attention"]) == t + 1 and abs(sum(m["attention"]) - 1) < 1e-5
+        assert close_all(m["attention"], want["attention"][t][:t + 1], 1e-5), t
+    assert summary["frames"] == 30
+    assert close_all(summary["classes"]["probabilities"], want["classes"]["probabilities"], 1e-5)
+
+
 # ---- a real client ------------------------------------------------------------------------
 
 

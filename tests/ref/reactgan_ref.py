@@ -355,13 +355,15 @@ class Model(nn.Module):
 
     def __init__(self, skel, classes, he, ha, hd, hdisc,
                  attention="offline", start="zero", fps=30, output="absolute", skip=False,
-                 disc_velocity=False):
+                 disc_velocity=False, preroll=0):
         super().__init__()
         assert attention in ("offline", "causal") and start in ("zero", "seeded")
         assert output in ("absolute", "residual", "anchored")
         self.skel, self.classes = skel, list(classes)
         self.attention, self.start, self.fps, self.output = attention, start, fps, output
         self.skip = skip_kind(skip)
+        assert preroll == 0 or start == "zero"
+        self.preroll = int(preroll)
         self.gen = Generator(skel, he, ha, hd, output, skip)
         self.disc = Discriminator(self.gen.D, hdisc, len(classes), disc_velocity)
         D, nb = self.gen.D, len(skel.bones)
@@ -414,6 +416,8 @@ class Model(nn.Module):
             meta["skip"] = self.skip
         if self.disc.velocity:
             meta["disc_input"] = "pose+velocity"
+        if self.preroll:
+            meta["preroll"] = str(self.preroll)
         return meta
 
     def save(self, path):
@@ -439,7 +443,8 @@ class Model(nn.Module):
         m = Model(skel, json.loads(meta["classes"]), he, ha, hd, hdisc,
                   meta.get("attention", "offline"), meta.get("start", "zero"),
                   int(fps) if fps.is_integer() else fps, meta.get("output", "absolute"),
-                  meta.get("skip"), meta.get("disc_input", "pose") == "pose+velocity")
+                  meta.get("skip"), meta.get("disc_input", "pose") == "pose+velocity",
+                  int(meta.get("preroll", "0")))
         with torch.no_grad():
             for name, t in m.tensors().items():
                 if name not in tensors:
@@ -611,7 +616,11 @@ def react(model, actor_world, reactor_start=None, causal=None):
     if (reactor_start is None) != (model.start == "zero"):
         raise ValueError("reactor_start: required by seeded models only")
     o, rot = canonical_frame(skel, actor[0])
-    a = norm.std_a(torch.tensor(to_canonical(actor, o, rot).reshape(1, T, -1), dtype=dtype))
+    # the pre-roll (metadata preroll, zero start): K copies of the first
+    # actor frame run first and are not shown
+    K = model.preroll
+    run = np.concatenate([np.repeat(actor[:1], K, axis=0), actor]) if K else actor
+    a = norm.std_a(torch.tensor(to_canonical(run, o, rot).reshape(1, T + K, -1), dtype=dtype))
     x0 = None
     if reactor_start is not None:
         seed = to_canonical(reactor_start, o, rot).reshape(1, -1)
@@ -619,6 +628,8 @@ def react(model, actor_world, reactor_start=None, causal=None):
     causal = model.attention == "causal" if causal is None else causal
     with torch.no_grad():
         x_hat, att = model.gen(a, x0, causal)
+        x_hat = x_hat[:, K:]  # shown; D judges these
+        att = torch.cat([att[:, K:, :K + 1].sum(dim=2, keepdim=True), att[:, K:, K + 1:]], dim=2)
         db, dm = model.disc(x_hat)
     pose = norm.unstd_b(x_hat)[0].reshape(T, J, 3).double().numpy()
     probs = torch.softmax(dm[0].double(), dim=0).numpy()
@@ -697,14 +708,14 @@ def make_request(skel_name, frames, fps, rng, seeded):
 
 def make_case(out_dir, skeleton="hh8", he=6, ha=5, hd=7, hdisc=4,
               attention="offline", start="zero", frames=40, seed=1, output="absolute",
-              skip=False, disc_velocity=False):
+              skip=False, disc_velocity=False, preroll=0):
     """Write model.safetensors, request.json and expected.json (float64)
     into out_dir; returns the model as read back from the file."""
     os.makedirs(out_dir, exist_ok=True)
     skel = SKELETONS[skeleton]
     model = Model(skel, DEFAULT_CLASSES[skeleton], he, ha, hd, hdisc,
                   attention, start, DEFAULT_FPS[skeleton], output, skip,
-                  disc_velocity).randomize(seed)
+                  disc_velocity, preroll).randomize(seed)
     path = os.path.join(out_dir, "model.safetensors")
     model.save(path)
     model = Model.load(path)  # the F32-rounded weights the C tool sees

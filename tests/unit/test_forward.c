@@ -473,17 +473,20 @@ static void make_pose(double px, double pz, double yaw, double phase, rg_real *p
 
 /* rg_react in world coordinates: the frame is computed here independently
  * (from the yaw the pose was built with), then the reference runs. */
+static int react_preroll; /* the pre-roll of check_react's model */
+
 static void check_react(int causal_model, int seeded)
 {
     rg_model *m = small_model(causal_model, seeded, 21 + seeded);
     enum { T = 13 };
-    const int D = 24;
+    const int D = 24, K = react_preroll, TK = T + K; /* the reference runs the pre-roll's frames */
+    char err[256];
+    CHECK(rg_model_set_preroll(m, K, err, sizeof err) == 0, "%s", err);
     rg_real actor[T * 24], start[24];
     double yaw = 0.7, px = 1.5, pz = -0.4;
     for (int t = 0; t < T; t++)
         make_pose(px + 0.01 * t, pz, yaw, 0.3 * t, actor + t * D);
     make_pose(px + 1.0, pz + 0.2, yaw + 3.0, 0.0, start);
-    char err[256];
     rg_workspace *ws = rg_workspace_new(m, 1, 64);
     rg_reaction out;
     int rc = rg_react(m, ws, T, actor, seeded ? start : NULL, -1,
@@ -493,11 +496,11 @@ static void check_react(int causal_model, int seeded)
      * forward = (-az, ax)/|.| = (sy, cy): the facing direction is the yaw. */
     double c = cos(-yaw), s = sin(-yaw); /* rotate by -yaw about y */
     double o[3] = {actor[0], actor[1], actor[2]};
-    static double xa[T * 24], x0[24], xhat[T * 24], alpha[T * T];
-    for (int t = 0; t < T; t++)
+    static double xa[MAXT * 24], x0[24], xhat_k[MAXT * 24], alpha_k[MAXT * MAXT];
+    for (int t = 0; t < TK; t++)
         for (int j = 0; j < 8; j++) {
-            double x = actor[t * D + 3 * j] - o[0], y = actor[t * D + 3 * j + 1] - o[1],
-                   z = actor[t * D + 3 * j + 2] - o[2];
+            const rg_real *p = actor + (t < K ? 0 : t - K) * D; /* the pre-roll: frame 0 */
+            double x = p[3 * j] - o[0], y = p[3 * j + 1] - o[1], z = p[3 * j + 2] - o[2];
             double cx = c * x + s * z, cz = -s * x + c * z, cyv = y;
             double v[3] = {cx, cyv, cz};
             for (int a = 0; a < 3; a++)
@@ -510,7 +513,18 @@ static void check_react(int causal_model, int seeded)
         for (int a = 0; a < 3; a++)
             x0[3 * j + a] = (v[a] - m->w.b_mean[3 * j + a]) / m->w.b_std[3 * j + a];
     }
-    ref_generate(m, T, xa, seeded ? x0 : NULL, causal_model, xhat, alpha);
+    ref_generate(m, TK, xa, seeded ? x0 : NULL, causal_model, xhat_k, alpha_k);
+    /* shown: frames K.. of the reference's pass; D judges those; the
+     * attention on the pre-roll's copies of frame 0 counts for frame 0 */
+    const double *xhat = xhat_k + K * D;
+    static double alpha[T * T];
+    for (int t = 0; t < T; t++)
+        for (int s2 = 0; s2 < T; s2++) {
+            const double *row = alpha_k + (t + K) * TK;
+            alpha[t * T + s2] = s2 ? row[s2 + K] : 0;
+            for (int k = 0; !s2 && k <= K; k++)
+                alpha[t * T] += row[k];
+        }
     double lb, lm[RG_MAX_CLASSES];
     ref_disc(m, T, xhat, &lb, lm);
     if (rc == 0) {
@@ -547,8 +561,19 @@ static void check_react(int causal_model, int seeded)
 
 static void test_react_offline(void) { check_react(0, 0); }
 static void test_react_causal_seeded(void) { check_react(1, 1); }
+/* A pre-roll (rg_model_set_preroll) against the reference run on the actor
+ * with K copies of frame 0 in front, offline and causal */
+static void test_react_preroll(void)
+{
+    react_preroll = 3;
+    check_react(0, 0);
+    check_react(1, 0);
+    react_preroll = 0;
+}
 
 /* Streaming frame by frame gives what the whole-sequence causal pass gives. */
+static int stream_preroll; /* the pre-roll of check_stream's model */
+
 static void check_stream(int seeded)
 {
     rg_model *m = small_model(0, seeded, 31 + seeded);
@@ -559,6 +584,7 @@ static void check_stream(int seeded)
         make_pose(-0.5 + 0.02 * t, 2.0, -1.1, 0.25 * t, actor + t * D);
     make_pose(0.4, 2.3, 2.0, 0.0, start);
     char err[256];
+    CHECK(rg_model_set_preroll(m, stream_preroll, err, sizeof err) == 0, "%s", err);
     rg_workspace *ws = rg_workspace_new(m, 1, T);
     rg_reaction whole;
     CHECK(rg_react(m, ws, T, actor, seeded ? start : NULL, 1,
@@ -596,6 +622,20 @@ static void test_stream_disc_velocity(void)
     small_output = RG_OUTPUT_RESIDUAL | RG_OUTPUT_DISC_VELOCITY;
     check_stream(1);
     small_output = -1;
+}
+
+/* A pre-roll: the first step runs it, every step shows one frame, the
+ * attention rows fold it into frame 0 and D judges the shown frames, as the
+ * whole-sequence pass does (the velocity D too); the frame limit counts
+ * the shown frames. */
+static void test_stream_preroll(void)
+{
+    stream_preroll = 4;
+    check_stream(0);
+    small_output = RG_OUTPUT_RESIDUAL | RG_OUTPUT_DISC_VELOCITY;
+    check_stream(0);
+    small_output = -1;
+    stream_preroll = 0;
 }
 
 /* A noise model: the stream of a seed gives the whole-sequence reaction of
@@ -828,6 +868,8 @@ int main(void)
     RUN(test_actor_skip_median);
     RUN(test_skip_median_drops_a_glitch);
     RUN(test_stream_noise);
+    RUN(test_react_preroll);
+    RUN(test_stream_preroll);
     RUN(test_stream_disc_velocity);
     RUN(test_generator_offline);
     RUN(test_generator_causal);

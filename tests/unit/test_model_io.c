@@ -618,6 +618,10 @@ static void test_model_errors(void)
         {"disc_input", "velocity", "metadata disc_input: \"velocity\", expected pose or pose+velocity"},
         {"disc_input", "pose+velocity", "missing tensor disc.fwd.weight_vel"},
         {"disc_input", "pose", NULL}, /* the paper's D, said out loud: loads */
+        {"preroll", "three", "metadata preroll: \"three\", expected 0..32 frames"},
+        {"preroll", "33", "metadata preroll: \"33\", expected 0..32 frames"},
+        {"preroll", "-1", "metadata preroll: \"-1\", expected 0..32 frames"},
+        {"preroll", "3", NULL},
     };
     for (size_t i = 0; i < sizeof meta / sizeof meta[0]; i++) {
         variant_open(&v);
@@ -784,6 +788,54 @@ static void test_disc_velocity_round_trip(void)
     rg_model_free(m);
 }
 
+/* The pre-roll survives a save and a load (metadata "preroll", written only
+ * when set); a seeded model, a value out of range and a workspace made
+ * before it was set are refused with a reason. */
+static void test_preroll(void)
+{
+    static const char *classes[] = {"wave", "hug", "push"};
+    rg_config c = {.n_classes = 3, .he = 3, .ha = 4, .hd = 5, .hdisc = 6, .fps = 30};
+    char err[256], v[64];
+    rg_model *m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
+    CHECK(m, "%s", err);
+    if (!m)
+        return;
+    const char *path = tmp_file("preroll");
+    CHECK(rg_model_save(m, path, err, sizeof err) == 0 &&
+              saved_meta(path, "preroll", v, sizeof v) == 0 && v[0] == 0,
+          "a model without a pre-roll writes preroll \"%s\"", v);
+    rg_workspace *ws = rg_workspace_new(m, 1, 10);
+    CHECK(rg_model_set_preroll(m, 3, err, sizeof err) == RG_OK && rg_model_preroll(m) == 3, "%s", err);
+    rg_real actor[10 * 24] = {0};
+    for (int t = 0; t < 10; t++) /* shoulders apart, so that a facing exists */
+        actor[t * 24 + 6] = 0.2f, actor[t * 24 + 9] = -0.2f;
+    rg_reaction r;
+    CHECK(rg_react(m, ws, 10, actor, NULL, -1, 0, &r, err, sizeof err) == RG_EINVAL &&
+              strstr(err, "before the model's preroll was set"),
+          "old workspace: %s", err);
+    rg_workspace_free(ws);
+    CHECK(rg_model_save(m, path, err, sizeof err) == 0 &&
+              saved_meta(path, "preroll", v, sizeof v) == 0 && strcmp(v, "3") == 0,
+          "metadata preroll \"%s\"", v);
+    rg_model *l = rg_model_load(path, err, sizeof err);
+    CHECK(l && rg_model_preroll(l) == 3, "%s", err);
+    if (l)
+        check_same_model(m, l);
+    rg_model_free(l);
+    CHECK(rg_model_set_preroll(m, RG_MAX_PREROLL + 1, err, sizeof err) == RG_EINVAL &&
+              strstr(err, "expected 0..32") && rg_model_preroll(m) == 3,
+          "%s", err);
+    rg_model_free(m);
+    c.start = RG_START_SEEDED;
+    m = rg_model_init(rg_skeleton_builtin("hh8"), classes, &c, 5, err, sizeof err);
+    CHECK(m && rg_model_set_preroll(m, 2, err, sizeof err) == RG_EINVAL &&
+              strstr(err, "seeded model"),
+          "seeded: %s", err);
+    CHECK(m && rg_model_set_preroll(m, 0, err, sizeof err) == RG_OK, "%s", err);
+    rg_model_free(m);
+    remove(path);
+}
+
 /* What the contract leaves open must load: no "start" (zero), extra
  * tensors and metadata keys. */
 static void test_extensions(void)
@@ -948,6 +1000,7 @@ int main(void)
     RUN(test_noise_and_provenance);
     RUN(test_actor_skip_round_trip);
     RUN(test_disc_velocity_round_trip);
+    RUN(test_preroll);
     RUN(test_truncations_and_flips);
     RUN(test_safetensors_layer);
     RUN(test_file_errors);

@@ -48,6 +48,7 @@ typedef struct ev_run {
     rg_dataset ds;
     int n_rows, window, stride, causal;
     rg_precision precision; /* of every generator loaded (--precision) */
+    int preroll;            /* of every zero-start generator (--preroll); -1: each file's own */
     double *profile;        /* the rows' prof, one allocation; NULL without --profile */
     const char *classifier; /* path pattern with {k}, or NULL */
     rg_classifier *cls;     /* this fold's */
@@ -269,15 +270,17 @@ static int trained_on(const rg_model *m, int k)
 }
 
 static int eval_model(ev_row *row, int k, const rg_windows *test, const rg_skeleton *s,
-                      const rg_real *ref, int causal_flag, rg_precision prec, rg_real *pred,
-                      rg_real *attn, int n_classes, char *err, size_t errlen)
+                      const rg_real *ref, int causal_flag, rg_precision prec, int preroll,
+                      rg_real *pred, rg_real *attn, int n_classes, char *err, size_t errlen)
 {
     char path[600];
     fold_path(row->pattern, k, path, sizeof path);
     rg_model *m = rg_model_load(path, err, errlen);
     if (!m)
         return -1;
-    if (rg_model_set_precision(m, prec, err, errlen) < 0) {
+    if (rg_model_set_precision(m, prec, err, errlen) < 0 ||
+        (preroll >= 0 && rg_model_config(m)->start == RG_START_ZERO &&
+         rg_model_set_preroll(m, preroll, err, errlen) < 0)) {
         rg_model_free(m);
         return -1;
     }
@@ -364,7 +367,8 @@ static int eval_fold(ev_run *r, int k, char *err, size_t errlen)
     RECOGNIZE(&r->rows[ROW_REAL], test.b);
     for (int i = N_BASE; i < r->n_rows; i++) {
         fprintf(stderr, "eval: fold %d: %s\n", k, r->rows[i].name);
-        if (eval_model(&r->rows[i], k, &test, s, ref, r->causal, r->precision, pred, attn, N, err, errlen) < 0)
+        if (eval_model(&r->rows[i], k, &test, s, ref, r->causal, r->precision, r->preroll, pred, attn,
+                       N, err, errlen) < 0)
             goto done;
         RECOGNIZE(&r->rows[i], pred);
     }
@@ -652,6 +656,10 @@ int cmd_eval(int argc, char **argv)
         {"--causal", NULL, NULL, NULL, "run every model with causal attention", NULL},
         {"--precision", NULL, "f32|bf16|int8", "f32", "the generators' step products from bf16 "
          "or int8 weights (as reactgan infer --precision)", NULL},
+        {"--preroll", NULL, "K", NULL,
+         "run every zero-start model with this pre-roll (0..32 frames of the first actor pose, "
+         "unshown; docs/model.md §3.6) instead of its file's",
+         NULL},
         {"--json", NULL, "FILE", NULL, "also write the results as JSON", NULL},
         {"--profile", NULL, "FILE", NULL, "also write each row's per-frame error and hand step "
          "(frames 0..T-1, over every window) as JSON", NULL},
@@ -683,7 +691,9 @@ int cmd_eval(int argc, char **argv)
         return 2;
     }
     r->classifier = opts_get(o, "--classifier");
-    if (opts_int(o, "--window", 2, 4096, &r->window) || opts_int(o, "--stride", 1, 4096, &r->stride))
+    r->preroll = -1;
+    if (opts_int(o, "--window", 2, 4096, &r->window) || opts_int(o, "--stride", 1, 4096, &r->stride) ||
+        (opts_get(o, "--preroll") && opts_int(o, "--preroll", 0, RG_MAX_PREROLL, &r->preroll)))
         goto done_quiet;
     if (rg_data_load(opts_get(o, "--data"), opts_get(o, "--format"), NULL, &r->ds, err, sizeof err) <
             0 ||

@@ -1,4 +1,4 @@
-/* cmd_model.c -- reactgan init and reactgan info. */
+/* cmd_model.c -- reactgan init, reactgan info and reactgan set. */
 #include "model.h"
 #include "opts.h"
 #include "tool.h"
@@ -161,6 +161,8 @@ int cmd_info(int argc, char **argv)
         printf("noise      %d values (one reaction per draw)\n", c->noise);
     if (c->output & RG_OUTPUT_DISC_VELOCITY)
         printf("D reads    pose and velocity (training only)\n");
+    if (rg_model_preroll(m))
+        printf("preroll    %d frames of the first actor pose, unshown\n", rg_model_preroll(m));
     printf("fps        %g\n", c->fps);
     printf("parameters %zu (generator %zu, discriminator %zu)\n", rg_model_param_count(m),
            l->g_end - l->g_begin, l->d_end - l->d_begin);
@@ -171,4 +173,44 @@ int cmd_info(int argc, char **argv)
     }
     rg_model_free(m);
     return 0;
+}
+
+/* reactgan set: a model's inference settings changed without retraining;
+ * every tensor and every other metadata key is written back as read. */
+int cmd_set(int argc, char **argv)
+{
+    tool_opt o[] = {
+        {"--model", "-m", "FILE", NULL, "the model to read", NULL},
+        {"--preroll", NULL, "K", NULL,
+         "frames of the actor's first pose a zero-start model settles on before frame 0, unshown "
+         "(0..32; docs/model.md §3.6)",
+         NULL},
+        {"--out", "-o", "FILE", NULL, "the model file to write (may be --model itself)", NULL},
+        {0},
+    };
+    int rc = opts_parse("usage: reactgan set --model IN.safetensors --preroll K -o OUT.safetensors",
+                        o, argc, argv);
+    if (rc)
+        return rc > 0 ? 0 : 2;
+    const char *in = opts_get(o, "--model"), *out = opts_get(o, "--out");
+    int preroll = 0;
+    if (!in || !out || !opts_get(o, "--preroll")) {
+        fprintf(stderr, "reactgan: set needs --model, --preroll and --out\n");
+        return 2;
+    }
+    if (opts_int(o, "--preroll", 0, RG_MAX_PREROLL, &preroll))
+        return 2;
+    char err[512];
+    rg_status st;
+    rg_model *m = rg_model_load_ex(in, &st, err, sizeof err);
+    if (m)
+        st = rg_model_set_preroll(m, preroll, err, sizeof err);
+    if (m && st == RG_OK)
+        st = rg_model_save(m, out, err, sizeof err);
+    if (st != RG_OK)
+        fprintf(stderr, "reactgan: %s\n", err);
+    else
+        fprintf(stderr, "reactgan: wrote %s (preroll %d)\n", out, preroll);
+    rg_model_free(m);
+    return tool_exit(st);
 }

@@ -16,6 +16,7 @@ static const struct {
 } commands[] = {
     {"init", cmd_init, "write a randomly initialized model"},
     {"info", cmd_info, "print a model's skeleton, classes and sizes"},
+    {"set", cmd_set, "change a model's inference settings (its pre-roll) without retraining"},
     {"infer", cmd_infer, "generate the reaction to a POST /v1/react request"},
     {"synth", cmd_synth, "write synthetic two-person interactions in a dataset's layout"},
     {"train", cmd_train, "train a model on a dataset"},

@@ -51,6 +51,7 @@ int tool_parse_disc_input(const char *s, int *out);
 
 int cmd_init(int argc, char **argv);
 int cmd_info(int argc, char **argv);
+int cmd_set(int argc, char **argv);
 int cmd_infer(int argc, char **argv);
 int cmd_synth(int argc, char **argv);
 int cmd_train(int argc, char **argv);
