@@ -232,9 +232,18 @@ async function shot(page, name) {
       return screen.map((f) => f.joints.map((p) => Array.from(g.getImageData(Math.round(p[0]), Math.round(p[1]), 1, 1).data.slice(0, 3))));
     }, s.screen);
     const white = (c) => c.every((v) => v > 235);
-    const near = seen[1].filter((c, j) => j !== ix.head && white(c)).length, far = seen[0].filter((c, j) => j !== ix.head && white(c)).length;
+    // a marker drawn later on the same figure covers one whose joint falls
+    // inside its ring on screen (a hand in front of its elbow): that joint is
+    // shown too (the viewer's marker radius, max(3.5, 22 / depth), and half
+    // its ring)
+    const covered = (f, j) => f.joints.some((p, k) => k > j && k !== ix.head &&
+      Math.hypot(p[0] - f.joints[j][0], p[1] - f.joints[j][1]) < 1.25 * Math.max(3.5, 22 / p[2]));
+    const near = seen[1].filter((c, j) => j !== ix.head && (white(c) || covered(s.screen[1], j))).length;
+    const far = seen[0].filter((c, j) => j !== ix.head && white(c)).length;
     const J = s.joints.length - 1;
-    assert(near === J, `${label}: ${near} of ${J} joint markers of the nearer figure`);
+    const hidden = seen[1].map((c, j) => [j, c]).filter(([j, c]) => j !== ix.head && !white(c) && !covered(s.screen[1], j))
+      .map(([j, c]) => `${s.joints[j]} at (${s.screen[1].joints[j].map((v) => v.toFixed(0))}) is rgb(${c})`);
+    assert(near === J, `${label}: ${near} of ${J} joint markers of the nearer figure (hidden: ${hidden.join("; ")})`);
     assert(far >= 0.7 * J, `${label}: ${far} of ${J} joint markers of the farther figure`);
   }
 
