@@ -144,6 +144,11 @@ declare -A RECIPE=(
     [hh8-seeded-skip-best]="$SEEDED_REF $SPEED --skip actor --keep best --val VAL"
     [hh8-online-skip-best]="--causal $SEEDED_REF $SPEED --skip actor --keep best --val VAL"
 )
+# Inference settings the ship stage adds to a trained file (reactgan set):
+# hh8's pre-roll since the eighth session (docs/results.md, "A discriminator
+# that reads velocities, and a pre-roll"); the folds are scored with it by
+# reactgan eval --preroll 6
+declare -A SET=([hh8]="--preroll 6")
 # The models the ship stage trains (SHIP_RECIPES="..." to choose)
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
@@ -376,6 +381,10 @@ if [[ " $STAGES " == *" ship "* ]]; then
     pool cls 0 "$RUNS/ship/hh8-classifier.safetensors"
     wait
     for c in "${SHIPPED[@]}"; do
+        if [ -n "${SET[$c]:-}" ]; then
+            # shellcheck disable=SC2086
+            "$TOOL" set --model "$RUNS/ship/$c.safetensors" ${SET[$c]} -o "$RUNS/ship/$c.safetensors"
+        fi
         cp "$RUNS/ship/$c.safetensors" "model/weights/$c.safetensors"
         cp "$RUNS/ship/$c.log" "model/weights/$c.log"
         cp "$RUNS/ship/$c.safetensors.curve.jsonl" "model/weights/$c.curve.jsonl"
