@@ -89,21 +89,29 @@ static int parse_output(const st_file *f, int *out, char *err, size_t errlen)
                    st_printable(v, buf, sizeof buf));
 }
 
-/* "noise": the size of the noise input (docs/model.md §3.7); absent = 0. */
-static int parse_noise(const st_file *f, int *noise, char *err, size_t errlen)
+/* A decimal integer lo..hi under key (absent: *out = 0); what is expected
+ * is named in the refusal ("a size 1..256"). */
+static int meta_int(const st_file *f, const char *key, long lo, long hi, const char *expected,
+                    int *out, char *err, size_t errlen)
 {
-    const char *v = st_meta_get(f, "noise");
+    const char *v = st_meta_get(f, key);
     char *end, buf[80];
-    *noise = 0;
+    *out = 0;
     if (!v)
         return 0;
     errno = 0;
     long n = strtol(v, &end, 10);
-    if (end == v || *end || errno || n < 1 || n > RG_MAX_NOISE)
-        return rg_fail(err, errlen, "metadata noise: \"%s\", expected a size 1..%d",
-                       st_printable(v, buf, sizeof buf), RG_MAX_NOISE);
-    *noise = (int)n;
+    if (end == v || *end || errno || n < lo || n > hi)
+        return rg_fail(err, errlen, "metadata %s: \"%s\", expected %s %ld..%ld", key,
+                       st_printable(v, buf, sizeof buf), expected, lo, hi);
+    *out = (int)n;
     return 0;
+}
+
+/* "noise": the size of the noise input (docs/model.md §3.7); absent = 0. */
+static int parse_noise(const st_file *f, int *noise, char *err, size_t errlen)
+{
+    return meta_int(f, "noise", 1, RG_MAX_NOISE, "a size", noise, err, errlen);
 }
 
 /* "skip" (docs/model.md §3.5): "actor" ORs RG_OUTPUT_ACTOR_SKIP into the
@@ -143,19 +151,11 @@ static int parse_disc_input(const st_file *f, int *output, char *err, size_t err
  * zero-start model settles on before frame 0; absent = 0. */
 static int parse_preroll(const st_file *f, int start, int *preroll, char *err, size_t errlen)
 {
-    const char *v = st_meta_get(f, "preroll");
-    char *end, buf[80];
-    *preroll = 0;
-    if (!v)
-        return 0;
-    errno = 0;
-    long n = strtol(v, &end, 10);
-    if (end == v || *end || errno || n < 0 || n > RG_MAX_PREROLL)
-        return rg_fail(err, errlen, "metadata preroll: \"%s\", expected 0..%d frames",
-                       st_printable(v, buf, sizeof buf), RG_MAX_PREROLL);
-    if (n && start == RG_START_SEEDED)
-        return rg_fail(err, errlen, "metadata preroll: %ld frames for a seeded model (0 only)", n);
-    *preroll = (int)n;
+    if (meta_int(f, "preroll", 0, RG_MAX_PREROLL, "frames", preroll, err, errlen) < 0)
+        return -1;
+    if (*preroll && start == RG_START_SEEDED)
+        return rg_fail(err, errlen, "metadata preroll: %d frames for a seeded model (0 only)",
+                       *preroll);
     return 0;
 }
 

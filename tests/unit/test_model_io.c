@@ -618,9 +618,9 @@ static void test_model_errors(void)
         {"disc_input", "velocity", "metadata disc_input: \"velocity\", expected pose or pose+velocity"},
         {"disc_input", "pose+velocity", "missing tensor disc.fwd.weight_vel"},
         {"disc_input", "pose", NULL}, /* the paper's D, said out loud: loads */
-        {"preroll", "three", "metadata preroll: \"three\", expected 0..32 frames"},
-        {"preroll", "33", "metadata preroll: \"33\", expected 0..32 frames"},
-        {"preroll", "-1", "metadata preroll: \"-1\", expected 0..32 frames"},
+        {"preroll", "three", "metadata preroll: \"three\", expected frames 0..32"},
+        {"preroll", "33", "metadata preroll: \"33\", expected frames 0..32"},
+        {"preroll", "-1", "metadata preroll: \"-1\", expected frames 0..32"},
         {"preroll", "3", NULL},
     };
     for (size_t i = 0; i < sizeof meta / sizeof meta[0]; i++) {
