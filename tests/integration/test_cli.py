@@ -143,6 +143,45 @@ def test_exit_status_names_the_kind(model, tmp_path):
         assert p.returncode == EXIT[kind] and want in p.stderr, (args, p.returncode, p.stderr)
 
 
+def test_set_preroll(model, tmp_path):
+    """reactgan set adds a pre-roll without touching the weights: every
+    tensor byte and every other metadata key is what it read; `info` and
+    `infer` see it (the reaction differs, still 40 frames); what it refuses
+    it names, with the kind's exit status."""
+    out = tmp_path / "settled.safetensors"
+    run("set", "--model", model, "--preroll", "4", "-o", out)
+    assert "preroll    4 frames of the first actor pose, unshown" in run("info", out).stdout
+
+    def parts(path):
+        b = Path(path).read_bytes()
+        n = int.from_bytes(b[:8], "little")
+        header = json.loads(b[8:8 + n])
+        return header.pop("__metadata__"), header, b[8 + n:]
+    m0, h0, d0 = parts(model)
+    m1, h1, d1 = parts(out)
+    assert d0 == d1 and h0 == h1 and m1.pop("preroll") == "4" and m0 == m1
+    (tmp_path / "req.json").write_text(json.dumps({"actor": [pose(t) for t in range(40)]}))
+    a = json.loads(run("infer", "-m", model, "-i", tmp_path / "req.json").stdout)
+    b = json.loads(run("infer", "-m", out, "-i", tmp_path / "req.json").stdout)
+    assert len(b["reaction"]) == 40 and b["reaction"] != a["reaction"]
+    run("set", "--model", out, "--preroll", "0", "-o", tmp_path / "back.safetensors")
+    assert Path(tmp_path / "back.safetensors").read_bytes() == Path(model).read_bytes()
+    seeded = tmp_path / "seeded.safetensors"
+    run("init", "--skeleton", "hh8", "--start", "seeded", "--seed", "2", "-o", seeded)
+    cases = [
+        (("set", "--model", seeded, "--preroll", "2", "-o", tmp_path / "x.safetensors"), "invalid",
+         "for a seeded model"),
+        (("set", "--model", model, "--preroll", "33", "-o", tmp_path / "x.safetensors"), "usage",
+         "--preroll 33"),
+        (("set", "--model", tmp_path / "missing.safetensors", "--preroll", "2", "-o",
+          tmp_path / "x.safetensors"), "not found", "No such file"),
+        (("set", "--model", model, "-o", tmp_path / "x.safetensors"), "usage", "--preroll"),
+    ]
+    for args, kind, want in cases:
+        p = run(*args, check=False)
+        assert p.returncode == EXIT[kind] and want in p.stderr, (args, p.returncode, p.stderr)
+
+
 def test_help_lists_the_exit_statuses():
     out = run("--help").stdout
     listed = {}
