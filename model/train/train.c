@@ -17,10 +17,13 @@ typedef struct worker {
     gen_grads gg;
     disc_acts da;
     disc_grads dg;
-    rg_real *xa, *xb, *x0; /* time-major slices [T][b][D], [b][D] */
-    rg_real *dx;           /* [T][b][D] gradient reaching x̂ */
+    /* TT = T + the model's pre-roll K (rg_model_set_preroll): G runs K
+     * copies of the actor's first frame first; every loss and D see the T
+     * frames after them */
+    rg_real *xa, *xb, *x0; /* time-major slices [TT][b][D], [T][b][D], [b][D] */
+    rg_real *dx;           /* [TT][b][D] gradient reaching x̂ (0 over the pre-roll) */
     rg_real *dlb, *dlm;    /* [b], [b][N+1] */
-    rg_real *guide;        /* [T][T] the guided-attention gradient of one window */
+    rg_real *guide;        /* [TT][TT] the guided-attention gradient of one window */
     unsigned char *force;  /* [T][b] time-major slice of the batch's teacher forcing */
     rg_real *grad;         /* a full parameter layout */
     rg_weights gw;
@@ -41,6 +44,7 @@ struct rg_trainer {
     rg_model *m;
     rg_train_opts o;
     int max_b, T, n_workers;
+    int preroll; /* the model's, when the trainer was made */
     worker w[RG_MAX_THREADS];
     rg_real *grad, *rms; /* full layout */
     int lost;            /* a distributed reduce failed */
@@ -68,25 +72,26 @@ void rg_train_opts_default(rg_train_opts *o)
 static int worker_alloc(worker *wk, const rg_model *m, int b, int T)
 {
     const rg_dims *d = &m->lay.d;
-    size_t tbd = (size_t)T * b * d->D;
-    size_t ng = gen_acts_size(d, b, T), ngg = gen_grads_size(d, b, T);
+    const int TT = T + m->preroll;
+    size_t tbd = (size_t)T * b * d->D, ttbd = (size_t)TT * b * d->D;
+    size_t ng = gen_acts_size(d, b, TT), ngg = gen_grads_size(d, b, TT);
     size_t nd = disc_acts_size(d, b, T), ndg = disc_grads_size(d, b, T);
-    size_t n = ng + ngg + nd + ndg + 3 * tbd + (size_t)b * d->D + (size_t)b * (d->N + 2) +
-               m->lay.total + (size_t)b + (size_t)T * T;
+    size_t n = ng + ngg + nd + ndg + tbd + 2 * ttbd + (size_t)b * d->D + (size_t)b * (d->N + 2) +
+               m->lay.total + (size_t)b + (size_t)TT * TT;
     if (!(wk->mem = calloc(n, sizeof *wk->mem)) || !(wk->force = calloc((size_t)T * b, 1)))
         return -1;
     rg_real *p = wk->mem;
-    gen_acts_bind(&wk->ga, d, b, T, p);
+    gen_acts_bind(&wk->ga, d, b, TT, p);
     p += ng;
-    gen_grads_bind(&wk->gg, d, b, T, p);
+    gen_grads_bind(&wk->gg, d, b, TT, p);
     p += ngg;
     disc_acts_bind(&wk->da, d, b, T, p);
     p += nd;
     disc_grads_bind(&wk->dg, d, b, T, p);
     p += ndg;
-    wk->xa = p, p += tbd;
+    wk->xa = p, p += ttbd;
     wk->xb = p, p += tbd;
-    wk->dx = p, p += tbd;
+    wk->dx = p, p += ttbd;
     wk->x0 = p, p += (size_t)b * d->D;
     wk->dlb = p, p += b;
     wk->dlm = p, p += (size_t)b * (d->N + 1);
@@ -119,6 +124,7 @@ rg_trainer *rg_trainer_new(rg_model *m, int max_b, int T, const rg_train_opts *o
         goto oom;
     tr->m = m;
     tr->o = *o;
+    tr->preroll = m->preroll;
     tr->max_b = max_b;
     tr->T = T;
     int nt = o->threads < 1 ? 1 : o->threads > RG_MAX_THREADS ? RG_MAX_THREADS : o->threads;
@@ -189,14 +195,17 @@ static void disc_head_loss(const rg_trainer *tr, worker *wk, int n, rg_real targ
 static void slice_inputs(worker *wk, const rg_dims *d)
 {
     const rg_batch *bt = wk->batch;
-    int n = wk->count, T = bt->T;
-    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa);
+    int n = wk->count, T = bt->T, K = wk->tr->preroll;
+    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa + (size_t)K * n * d->D);
+    for (int t = 0; t < K; t++) /* the pre-roll: copies of the actor's first frame */
+        memcpy(wk->xa + (size_t)t * n * d->D, wk->xa + (size_t)K * n * d->D,
+               (size_t)n * d->D * sizeof *wk->xa);
     to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
     if (bt->x0)
         memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
     wk->ga.teacher = NULL;
     wk->ga.force = NULL;
-    if (!bt->force)
+    if (!bt->force || K) /* no teacher forcing with a pre-roll (rg_batch) */
         return;
     for (int b = 0; b < n; b++)
         for (int t = 0; t < T; t++)
@@ -211,24 +220,30 @@ static const rg_real *slice_z(const rg_dims *d, const rg_batch *bt, const worker
     return d->nz && bt->z ? bt->z + (size_t)wk->first * d->nz : NULL;
 }
 
+/* The frames of G's pass that the losses and D see: after the pre-roll. */
+static rg_real *shown(const worker *wk, const rg_dims *d, int K)
+{
+    return wk->ga.xhat + (size_t)K * wk->count * d->D;
+}
+
 static void worker_loss_d(worker *wk)
 {
     rg_trainer *tr = wk->tr;
     const rg_model *m = tr->m;
     const rg_dims *d = &m->lay.d;
     const rg_batch *bt = wk->batch;
-    int n = wk->count, T = bt->T;
+    int n = wk->count, T = bt->T, K = tr->preroll;
     rg_real scale = (rg_real)(1.0 / bt->B);
     rg_weights *gw = wk->want_grad ? &wk->gw : NULL;
     slice_inputs(wk, d);
-    gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, slice_z(d, bt, wk),
+    gen_forward(&m->w, d, &wk->ga, n, T + K, wk->xa, bt->x0 ? wk->x0 : NULL, slice_z(d, bt, wk),
                 tr->o.causal);
     double real_adv = 0, real_ce = 0, fake_adv = 0, fake_ce = 0;
     disc_forward(&m->w, d, &wk->da, n, T, wk->xb);
     disc_head_loss(tr, wk, n, (rg_real)0.9, bt->y + wk->first, 0, scale, &real_adv, &real_ce);
     if (gw)
         disc_backward(&m->w, gw, d, &wk->da, &wk->dg, n, T, wk->dlb, wk->dlm, NULL);
-    disc_forward(&m->w, d, &wk->da, n, T, wk->ga.xhat);
+    disc_forward(&m->w, d, &wk->da, n, T, shown(wk, d, K));
     disc_head_loss(tr, wk, n, 0, NULL, d->N, scale, &fake_adv, &fake_ce);
     if (gw)
         disc_backward(&m->w, gw, d, &wk->da, &wk->dg, n, T, wk->dlb, wk->dlm, NULL);
@@ -280,19 +295,22 @@ static void worker_loss_g(worker *wk)
     const rg_dims *d = &m->lay.d;
     const rg_batch *bt = wk->batch;
     const rg_train_opts *o = &tr->o;
-    int n = wk->count, T = bt->T;
+    int n = wk->count, T = bt->T, K = tr->preroll;
     rg_real scale = (rg_real)(1.0 / bt->B);
     slice_inputs(wk, d);
     if (!wk->g_fresh) /* the D step before this G step left the same pass */
-        gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, slice_z(d, bt, wk),
-                    o->causal);
-    disc_forward(&m->w, d, &wk->da, n, T, wk->ga.xhat);
+        gen_forward(&m->w, d, &wk->ga, n, T + K, wk->xa, bt->x0 ? wk->x0 : NULL,
+                    slice_z(d, bt, wk), o->causal);
+    rg_real *xs = shown(wk, d, K);
+    disc_forward(&m->w, d, &wk->da, n, T, xs);
     double adv = 0, ce = 0;
     disc_head_loss(tr, wk, n, 1, bt->y + wk->first, 0, (rg_real)(o->adv * scale), &adv, &ce);
     wk->loss.g_adv = adv;
     wk->loss.g_cls = ce;
-    rg_real *dx = wk->want_grad ? wk->dx : NULL;
+    /* dx over the whole pass; the losses write its shown rows only */
+    rg_real *dx_all = wk->want_grad ? wk->dx : NULL, *dx = dx_all ? dx_all + (size_t)K * n * d->D : NULL;
     if (dx) {
+        memset(dx_all, 0, (size_t)K * n * d->D * sizeof *dx_all);
         if (o->terms & (RG_TERM_ADV | RG_TERM_CLS))
             disc_backward(&m->w, NULL, d, &wk->da, &wk->dg, n, T, wk->dlb, wk->dlm, dx);
         else
@@ -304,27 +322,30 @@ static void worker_loss_g(worker *wk)
     rg_real *dve = (o->terms & RG_TERM_VEL) ? dx : NULL;
     term_counts c;
     counts_of(d, o, T, &c);
-    wk->loss.skl = loss_bone(d, &m->w, n, T, wk->ga.xhat, (rg_real)(o->alpha * scale / c.skl), dsk) / c.skl;
-    wk->loss.con = loss_continuity(d, &o->con, n, T, wk->ga.xhat,
-                                   (rg_real)(o->beta * scale / c.con), dco) / c.con;
-    wk->loss.l1 = loss_l1(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->gamma * scale / c.l1), dl1) / c.l1;
-    wk->loss.vel = loss_velocity(d, n, T, wk->ga.xhat, wk->xb, (rg_real)(o->vel * scale / c.vel),
-                                 dve) / c.vel;
+    if (o->mean_terms) /* guided attention runs over the pre-roll's rows too */
+        c.att = T + K;
+    wk->loss.skl = loss_bone(d, &m->w, n, T, xs, (rg_real)(o->alpha * scale / c.skl), dsk) / c.skl;
+    wk->loss.con = loss_continuity(d, &o->con, n, T, xs, (rg_real)(o->beta * scale / c.con), dco) /
+                   c.con;
+    wk->loss.l1 = loss_l1(d, n, T, xs, wk->xb, (rg_real)(o->gamma * scale / c.l1), dl1) / c.l1;
+    wk->loss.vel = loss_velocity(d, n, T, xs, wk->xb, (rg_real)(o->vel * scale / c.vel), dve) /
+                   c.vel;
     wk->loss.spd = 0;
     if (o->terms & RG_TERM_SPD) {
         rg_real w = (rg_real)(o->speed * scale / c.spd);
         int lag = o->speed_lag;
-        wk->loss.spd = (o->speed_window ? loss_speed_window(d, n, T, lag, wk->ga.xhat, wk->xb, w, dx)
-                                        : loss_speed(d, n, T, lag, wk->ga.xhat, wk->xb, w, dx)) /
+        wk->loss.spd = (o->speed_window ? loss_speed_window(d, n, T, lag, xs, wk->xb, w, dx)
+                                        : loss_speed(d, n, T, lag, xs, wk->xb, w, dx)) /
                        c.spd;
     }
+    /* guided attention over the whole pass: the pre-roll's rows too */
     int guided = (o->terms & RG_TERM_ATT) && o->guide_width > 0;
     if (guided)
-        wk->loss.att = guided_attention(o, n, T, wk->ga.alpha,
+        wk->loss.att = guided_attention(o, n, T + K, wk->ga.alpha,
                                         (rg_real)(o->guide * scale / c.att), wk->guide) / c.att;
     if (dx)
-        gen_backward(&m->w, &wk->gw, d, &wk->ga, &wk->gg, n, T, dx, guided ? wk->guide : NULL,
-                     o->causal);
+        gen_backward(&m->w, &wk->gw, d, &wk->ga, &wk->gg, n, T + K, dx_all,
+                     guided ? wk->guide : NULL, o->causal);
 }
 
 /* The reconstruction a noise draw is judged by: γ L_1 + vel L_vel of one
@@ -355,13 +376,14 @@ static void worker_pick(worker *wk)
     const rg_model *m = tr->m;
     const rg_dims *d = &m->lay.d;
     const rg_batch *bt = wk->batch;
-    int n = wk->count, T = bt->T, Z = d->nz;
+    int n = wk->count, T = bt->T, Z = d->nz, P = tr->preroll;
     slice_inputs(wk, d);
     for (int k = 0; k < wk->K; k++) {
         const rg_real *zk = wk->cand + ((size_t)k * bt->B + wk->first) * Z;
-        gen_forward(&m->w, d, &wk->ga, n, T, wk->xa, bt->x0 ? wk->x0 : NULL, zk, tr->o.causal);
+        gen_forward(&m->w, d, &wk->ga, n, T + P, wk->xa, bt->x0 ? wk->x0 : NULL, zk,
+                    tr->o.causal);
         for (int b = 0; b < n; b++) {
-            double r = window_recon(d, &tr->o, n, T, wk->ga.xhat, wk->xb, b);
+            double r = window_recon(d, &tr->o, n, T, shown(wk, d, P), wk->xb, b);
             if (k == 0 || r < wk->best[b]) {
                 wk->best[b] = (rg_real)r;
                 memcpy(wk->pick + ((size_t)wk->first + b) * Z, zk + (size_t)b * Z,

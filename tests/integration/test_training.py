@@ -269,6 +269,27 @@ def test_disc_velocity_and_the_adversarial_weight(synth, tmp_path):
     assert "--adv 3" in info(weighted)["recipe"]
 
 
+def test_training_with_a_preroll(synth, tmp_path):
+    """--preroll K trains a zero-start model with K unshown frames of the
+    actor's first pose before each window (so it learns to start from a
+    settled state) and writes the key; it trains other weights than without;
+    a seeded model and teacher forcing are refused with a reason."""
+    common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
+              "--seed", "7", "--checkpoint-every", "0", "--epochs", "2", "--keep", "last"]
+    plain, pre = tmp_path / "plain.safetensors", tmp_path / "pre.safetensors"
+    run("train", *common, "--out", plain)
+    run("train", *common, "--preroll", "3", "--out", pre)
+    assert weights(pre)[0]["__metadata__"]["preroll"] == "3"
+    assert "preroll" not in weights(plain)[0]["__metadata__"]
+    assert tensor(plain, "out.weight") != tensor(pre, "out.weight")
+    p = run("train", *common, "--preroll", "3", "--start", "seeded", "--out", tmp_path / "s.safetensors",
+            check=False)
+    assert p.returncode != 0 and "for a seeded model" in p.stderr
+    p = run("train", *common, "--preroll", "3", "--teacher", "0.5", "--out", tmp_path / "t.safetensors",
+            check=False)
+    assert p.returncode != 0 and "teacher forcing is not run with a pre-roll" in p.stderr
+
+
 def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     """A run spread over two invocations (--stop-after, then --resume) ends
     where the uninterrupted run ends, the cosine schedule included."""
@@ -298,6 +319,7 @@ def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     ("--speed-pool", "joint", "--speed-pool joint: expected frame or window"),
     ("--disc-input", "speed", "--disc-input speed: expected pose or pose+velocity"),
     ("--adv", "-1", "bad option"),
+    ("--preroll", "40", "--preroll 40: expected an integer in 0..32"),
     ("--speed-lag", "40", "--speed-lag 40: expected 1 to 39 (--window 40)"),
     ("--out-decay", "-1", "bad option"),
     ("--out-decay", "200", "output decay 200 at learning rate 0.01, expected 0 <= decay·lr < 1"),

@@ -40,6 +40,8 @@ static int fx_noise, fx_mean_terms, fx_anchored, fx_force, fx_skip, fx_speed_lag
  * and class terms weighted by fx_adv (--adv) */
 static int fx_disc_vel;
 static double fx_adv = 1;
+/* a pre-roll of this many frames (zero start): G runs them, no loss sees them */
+static int fx_preroll;
 
 typedef struct fixture {
     rg_model *m;
@@ -57,22 +59,22 @@ typedef struct fixture {
 static void keep_targets_off_kinks(fixture *f, rg_rng *r, int causal, int seeded)
 {
     const rg_dims *d = &f->m->lay.d;
-    int D = d->D;
+    int D = d->D, K = fx_preroll, TT = T + K; /* the targets face the shown frames */
     gen_acts a;
-    rg_real *mem = malloc(gen_acts_size(d, B, T) * sizeof *mem);
-    rg_real *xa = malloc((size_t)T * B * D * sizeof *xa);
+    rg_real *mem = malloc(gen_acts_size(d, B, TT) * sizeof *mem);
+    rg_real *xa = malloc((size_t)TT * B * D * sizeof *xa);
     for (int b = 0; b < B; b++)
-        for (int t = 0; t < T; t++)
-            memcpy(xa + ((size_t)t * B + b) * D, f->xa + ((size_t)b * T + t) * D,
+        for (int t = 0; t < TT; t++)
+            memcpy(xa + ((size_t)t * B + b) * D, f->xa + ((size_t)b * T + (t < K ? 0 : t - K)) * D,
                    D * sizeof *xa);
-    gen_acts_bind(&a, d, B, T, mem);
-    gen_forward(&f->m->w, d, &a, B, T, xa, seeded ? f->x0 : NULL, fx_noise ? f->z : NULL, causal);
+    gen_acts_bind(&a, d, B, TT, mem);
+    gen_forward(&f->m->w, d, &a, B, TT, xa, seeded ? f->x0 : NULL, fx_noise ? f->z : NULL, causal);
     for (int b = 0; b < B; b++)
         for (int t = 0; t < T; t++)
             for (int i = 0; i < D; i++) {
                 double off = rg_rng_range(r, 0.2, 1.0) * ((t + i + b) % 2 ? -1 : 1);
                 f->xb[((size_t)b * T + t) * D + i] =
-                    (rg_real)(a.xhat[((size_t)t * B + b) * D + i] + off);
+                    (rg_real)(a.xhat[((size_t)(t + K) * B + b) * D + i] + off);
             }
     free(xa);
     free(mem);
@@ -97,6 +99,10 @@ static void fixture_init(fixture *f, int causal, int seeded, int terms, int thre
     }
     rg_rng r = {1234};
     const rg_dims *d = &f->m->lay.d;
+    if (rg_model_set_preroll(f->m, fx_preroll, err, sizeof err) < 0) {
+        fprintf(stderr, "%s\n", err);
+        exit(1);
+    }
     /* a residual output layer starts at zero; give it weights to check */
     for (int i = 0; seeded && i < d->D * (d->hd + 1); i++)
         f->m->w.out_w[i] = (rg_real)rg_rng_range(&r, -0.45, 0.45); /* out.bias follows */
@@ -213,6 +219,8 @@ static void gradcheck(int which, int terms, int causal, int seeded, const char *
     printf("     %-28s%s%s max relative error %.2e  (%s)\n", label,
            fx_speed_window ? " (speed pooled over the window)" : "",
            fx_disc_vel ? " (D reads the velocity)" : "", rel, worst);
+    if (fx_preroll)
+        printf("     (with a pre-roll of %d frames)\n", fx_preroll);
     CHECK(rel <= FD_TOL, "%s: %s", label, worst);
     free(grad);
     fixture_free(&f);
@@ -331,6 +339,26 @@ static void test_disc_velocity(void)
     fx_disc_vel = 0;
     gradcheck(1, RG_TERM_ALL, 0, 0, "L_G all, adv 2.5");
     fx_adv = 1;
+}
+/* A pre-roll (zero start): G runs two unshown frames first; every loss, D
+ * and guided attention's shown rows see the frames after them, and the
+ * gradient reaches the weights through the pre-roll's steps too.  (The
+ * fixture keeps the targets off the kinks of L_1 and L_vel only; the speed
+ * term's, the bones' and the continuity's kinks fall where the draws put
+ * them, and with a pre-roll of 1 or 3 one of them lands within a step of a
+ * sampled entry in the causal case, which is why these run at 2.) */
+static void test_preroll(void)
+{
+    fx_preroll = 2;
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL | RG_TERM_ATT, 0, 0, "L_G all + vel + guided");
+    gradcheck(1, RG_TERM_ALL | RG_TERM_VEL, 1, 0, "L_G all + vel, causal");
+    fx_disc_vel = 1;
+    gradcheck(0, RG_TERM_ALL, 0, 0, "L_D all");
+    fx_disc_vel = 0;
+    fx_noise = 2;
+    gradcheck(1, RG_TERM_ALL, 0, 0, "L_G all, noise");
+    fx_noise = 0;
+    fx_preroll = 0;
 }
 static void test_d_adv(void) { gradcheck(0, RG_TERM_ADV, 0, 0, "L_D adversarial"); }
 static void test_d_cls(void) { gradcheck(0, RG_TERM_CLS, 0, 0, "L_D class (Dm)"); }
@@ -493,6 +521,7 @@ int main(void)
     RUN(test_d_all);
     RUN(test_d_noise);
     RUN(test_disc_velocity);
+    RUN(test_preroll);
     RUN(test_wrong_gradient_is_caught);
     RUN(test_speed_lag_refused);
     RUN(test_threads_agree);

@@ -677,6 +677,15 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
         r->m = make_model(o, &r->ds, r->seed, err, errlen);
     if (!r->m)
         return -1;
+    if (opts_get(o, "--preroll") && !resume) { /* a resumed run keeps its model's */
+        int k = 0;
+        if (opts_int(o, "--preroll", 0, RG_MAX_PREROLL, &k) ||
+            rg_model_set_preroll(r->m, k, err, errlen) < 0)
+            return err[0] ? -1 : rg_fail(err, errlen, "bad --preroll");
+        if (k && r->teacher > 0)
+            return rg_fail(err, errlen, "--preroll %d with --teacher %g: teacher forcing is not "
+                           "run with a pre-roll", k, r->teacher);
+    }
     r->to.causal = rg_model_config(r->m)->attention == RG_ATT_CAUSAL;
     if (dist_size() > 1) { /* every rank its slice of every batch (dist.h) */
         r->to.rank = dist_rank();
@@ -817,6 +826,10 @@ int cmd_train(int argc, char **argv)
         {"--skip-init", NULL, "ridge|zero", "ridge",
          "the skip's start: the ridge fit of the reactor's motion on the actor's over the "
          "training windows (the seeded linear baseline), or 0",
+         NULL},
+        {"--preroll", NULL, "K", NULL,
+         "zero-start models: train (and validate) with K frames of the actor's first pose run "
+         "before each window, unshown, and write the model with that pre-roll (docs/model.md §3.6)",
          NULL},
         {"--disc-input", NULL, "pose|pose+velocity", "pose",
          "new model: what the discriminator reads; pose+velocity adds the reactor's frame-to-frame "
