@@ -94,6 +94,9 @@ static int check_new(const rg_model *m, int max_frames, const rg_real *reactor_s
         return rg_fail(err, errlen, "stream: no model");
     if (max_frames < 1)
         return rg_fail(err, errlen, "max_frames: %d, expected at least 1", max_frames);
+    if (max_frames > INT_MAX - m->preroll)
+        return rg_errorf(err, errlen, RG_ERANGE, "max_frames: %d, more than a stream can count "
+                         "with the model's pre-roll of %d", max_frames, m->preroll);
     if (m->cfg.start == RG_START_SEEDED && !reactor_start)
         return rg_fail(err, errlen, "reactor_start: required by this seeded model");
     if (m->cfg.start == RG_START_ZERO && reactor_start)
@@ -115,7 +118,7 @@ rg_stream *rg_stream_new_ex(const rg_model *m, int max_frames, const rg_real *re
     }
     const rg_dims *d = &m->lay.d;
     const int K = m->preroll;
-    rg_stream *st = max_frames <= INT_MAX - K ? calloc(1, sizeof *st) : NULL;
+    rg_stream *st = calloc(1, sizeof *st);
     if (!st)
         goto oom;
     size_t n = stream_walk(st, d, max_frames + K, NULL);

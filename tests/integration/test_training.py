@@ -290,6 +290,29 @@ def test_training_with_a_preroll(synth, tmp_path):
     assert p.returncode != 0 and "teacher forcing is not run with a pre-roll" in p.stderr
 
 
+def test_preroll_with_a_checkpoint_and_a_start_model(synth, tmp_path):
+    """A checkpoint keeps its pre-roll: --resume with another is refused, as
+    is teacher forcing on a start model that has one; reactgan set refuses
+    a checkpoint (its training state would be lost in the rewrite)."""
+    common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
+              "--seed", "8", "--checkpoint-every", "0", "--epochs", "2", "--keep", "last"]
+    out = tmp_path / "m.safetensors"
+    run("train", *common, "--preroll", "2", "--stop-after", "1", "--out", out)
+    ckpt = str(out) + ".ckpt"
+    p = run("train", *common, "--resume", ckpt, "--preroll", "3", "--out", out, check=False)
+    assert p.returncode != 0 and "the checkpoint's model has 2" in p.stderr
+    run("train", *common, "--resume", ckpt, "--preroll", "2", "--out", out)
+    assert weights(out)[0]["__metadata__"]["preroll"] == "2"
+    p = run("train", *common, "--model", out, "--teacher", "0.5", "--out", tmp_path / "t.safetensors",
+            check=False)
+    assert p.returncode != 0 and "teacher forcing is not run with a pre-roll" in p.stderr
+    run("train", *common, "--preroll", "2", "--stop-after", "1", "--out", tmp_path / "c.safetensors")
+    p = run("set", "--model", str(tmp_path / "c.safetensors") + ".ckpt", "--preroll", "0", "-o",
+            tmp_path / "x.safetensors", check=False)
+    assert p.returncode == 1 and "is not the model's (a checkpoint keeps" in p.stderr, p.stderr
+    assert not (tmp_path / "x.safetensors").exists()
+
+
 def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     """A run spread over two invocations (--stop-after, then --resume) ends
     where the uninterrupted run ends, the cosine schedule included."""

@@ -40,6 +40,10 @@ class _Forward(torch.nn.Module):
 def export(model_path, out_path, T=40, causal=None):
     """Write out_path; returns the float32 model it was traced from."""
     model = R.Model.load(model_path, dtype=torch.float32)
+    if model.preroll:  # the graph runs the shown frames only
+        raise ValueError(f"{model_path}: a pre-roll of {model.preroll} frames (metadata preroll); "
+                         "the exported graph would not run it: export the file with "
+                         "`reactgan set --preroll 0` and prepend the frames yourself")
     model.eval()
     causal = model.attention == "causal" if causal is None else causal
     D = model.gen.D

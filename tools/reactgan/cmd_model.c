@@ -1,5 +1,7 @@
 /* cmd_model.c -- reactgan init, reactgan info and reactgan set. */
 #include "model.h"
+#include "model_io.h"
+#include "safetensors.h"
 #include "opts.h"
 #include "tool.h"
 
@@ -175,8 +177,58 @@ int cmd_info(int argc, char **argv)
     return 0;
 }
 
+/* What reactgan set writes back: the model's own keys (docs/model.md §7.3). */
+static int model_key(const char *key)
+{
+    static const char *const keys[] = {"format", "skeleton", "classes",  "attention", "fps",
+                                       "start",  "output",   "noise",    "skip",
+                                       "disc_input", "preroll"};
+    for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
+        if (strcmp(key, keys[i]) == 0)
+            return 1;
+    for (int i = 0; i < RG_INFO_KEYS; i++)
+        if (strcmp(key, rg_info_keys[i]) == 0)
+            return 1;
+    return 0;
+}
+
+/* A file that holds more than the model (a training checkpoint's state, another
+ * tool's keys or tensors, or a provenance value too long to keep) would lose
+ * it in a rewrite: refused, naming the first such key or tensor. */
+static rg_status only_the_model(const char *path, const rg_model *m, char *err, size_t errlen)
+{
+    size_t len = 0;
+    rg_status st = RG_OK;
+    unsigned char *buf = rg_model_file_read(path, &len, err, errlen);
+    st_file f;
+    if (!buf)
+        return RG_EIO;
+    if (st_parse(buf, len, &f, err, errlen) < 0) {
+        free(buf);
+        return RG_EINVAL;
+    }
+    for (int i = 0; st == RG_OK && i < f.n_tensors; i++)
+        if (!rg_layout_find(&m->lay, f.tensors[i].name))
+            st = rg_fail(err, errlen, "%s: tensor %s is not the model's (a checkpoint keeps its "
+                         "training state in such tensors; set rewrites models only)", path,
+                         f.tensors[i].name);
+    for (int i = 0; st == RG_OK && i < f.n_meta; i++) {
+        const char *k = f.meta[i].key, *v = f.meta[i].value;
+        if (!model_key(k))
+            st = rg_fail(err, errlen, "%s: metadata %s is not the model's (a checkpoint keeps its "
+                         "training state in such keys; set rewrites models only)", path, k);
+        else if (strncmp(k, "train.", 6) == 0 && !rg_model_info(m, k) && v[0])
+            st = rg_fail(err, errlen, "%s: metadata %s (%zu bytes) is too long to be kept", path, k,
+                         strlen(v));
+    }
+    st_free(&f);
+    free(buf);
+    return st;
+}
+
 /* reactgan set: a model's inference settings changed without retraining;
- * every tensor and every other metadata key is written back as read. */
+ * every tensor and every other metadata key is written back as read (a
+ * file with more than the model in it is refused, only_the_model). */
 int cmd_set(int argc, char **argv)
 {
     tool_opt o[] = {
@@ -204,6 +256,8 @@ int cmd_set(int argc, char **argv)
     rg_status st;
     rg_model *m = rg_model_load_ex(in, &st, err, sizeof err);
     if (m)
+        st = only_the_model(in, m, err, sizeof err);
+    if (m && st == RG_OK)
         st = rg_model_set_preroll(m, preroll, err, sizeof err);
     if (m && st == RG_OK)
         st = rg_model_save(m, out, err, sizeof err);

@@ -677,15 +677,20 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
         r->m = make_model(o, &r->ds, r->seed, err, errlen);
     if (!r->m)
         return -1;
-    if (opts_get(o, "--preroll") && !resume) { /* a resumed run keeps its model's */
+    if (opts_get(o, "--preroll")) {
         int k = 0;
-        if (opts_int(o, "--preroll", 0, RG_MAX_PREROLL, &k) ||
-            rg_model_set_preroll(r->m, k, err, errlen) < 0)
-            return err[0] ? -1 : rg_fail(err, errlen, "bad --preroll");
-        if (k && r->teacher > 0)
-            return rg_fail(err, errlen, "--preroll %d with --teacher %g: teacher forcing is not "
-                           "run with a pre-roll", k, r->teacher);
+        err[0] = 0;
+        if (opts_int(o, "--preroll", 0, RG_MAX_PREROLL, &k))
+            return rg_fail(err, errlen, "bad --preroll");
+        if (resume && k != rg_model_preroll(r->m)) /* a resumed run is the run it was */
+            return rg_fail(err, errlen, "--preroll %d: the checkpoint's model has %d; a resumed "
+                           "run keeps its pre-roll", k, rg_model_preroll(r->m));
+        if (rg_model_set_preroll(r->m, k, err, errlen) < 0)
+            return -1;
     }
+    if (rg_model_preroll(r->m) && r->teacher > 0) /* the option's, or --model's or the checkpoint's */
+        return rg_fail(err, errlen, "--teacher %g with a pre-roll of %d: teacher forcing is not "
+                       "run with a pre-roll", r->teacher, rg_model_preroll(r->m));
     r->to.causal = rg_model_config(r->m)->attention == RG_ATT_CAUSAL;
     if (dist_size() > 1) { /* every rank its slice of every batch (dist.h) */
         r->to.rank = dist_rank();
