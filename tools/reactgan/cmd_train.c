@@ -520,10 +520,14 @@ static void report_baseline(const train_run *r)
     if (rg_eval_mean_pose(m, w, &mp, NULL, err, sizeof err) == 0 &&
         rg_eval_zero_velocity(m, w, &zv, NULL, err, sizeof err) == 0 &&
         rg_eval_windows(m, w, r->to.causal, &gm, NULL, err, sizeof err) == 0)
-        fprintf(stderr, "%s (%d windows): AFD %.4f m, MPJPE %.1f mm; mean-pose baseline "
+        fprintf(stderr, "%s (%d windows): AFD %.4f m, MPJPE %.1f mm%s; mean-pose baseline "
                         "AFD %.4f m, MPJPE %.1f mm; zero-velocity AFD %.4f m\n",
-                r->test.n ? "held out" : "validation", w->n, gm.afd, gm.mpjpe, mp.afd, mp.mpjpe,
-                zv.afd);
+                r->test.n ? "held out" : "validation", w->n, gm.afd, gm.mpjpe,
+                /* rg_validate judged the epochs on a drawn sample */
+                m->lay.d.nz ? " (the mean reaction, noise 0; the epochs were judged on a drawn "
+                              "sample)"
+                            : "",
+                mp.afd, mp.mpjpe, zv.afd);
     rg_model_free(kept);
 }
 
