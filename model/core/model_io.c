@@ -159,6 +159,23 @@ static int parse_preroll(const st_file *f, int start, int *preroll, char *err, s
     return 0;
 }
 
+/* Every key write_model can write; rg_model_meta_key and the provenance
+ * (rg_info_keys) are the rest. */
+static const char *const model_keys[] = {"format", "skeleton", "classes", "attention", "fps",
+                                         "start",  "output",   "noise",   "skip",      "disc_input",
+                                         "preroll"};
+
+int rg_model_meta_key(const char *key)
+{
+    for (size_t i = 0; i < sizeof model_keys / sizeof model_keys[0]; i++)
+        if (strcmp(key, model_keys[i]) == 0)
+            return 1;
+    for (int i = 0; i < RG_INFO_KEYS; i++)
+        if (strcmp(key, rg_info_keys[i]) == 0)
+            return 1;
+    return 0;
+}
+
 static int read_meta(const st_file *f, model_meta *mm, char *err, size_t errlen)
 {
     char buf[80];

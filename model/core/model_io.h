@@ -19,6 +19,11 @@ typedef struct rg_save_extra {
  * file of at most RG_MAX_FILE bytes (rg_tf_read).  NULL with the reason in err. */
 unsigned char *rg_model_file_read(const char *path, size_t *len, char *err, size_t errlen);
 
+/* 1 when key is one a model file's reader keeps and its writer writes
+ * (docs/model.md §7.3: the contract's keys, the extensions', provenance);
+ * a checkpoint's and other tools' keys are not. */
+int rg_model_meta_key(const char *key);
+
 int rg_model_save_ex(const rg_model *m, const rg_save_extra *extra, const char *path, char *err,
                      size_t errlen);
 

@@ -119,3 +119,13 @@ void rg_windows_standardize(rg_windows *w, const rg_model *m)
     rg_standardize((int)rows, w->D, m->w.a_mean, m->w.a_std, w->a, w->a);
     rg_standardize((int)rows, w->D, m->w.b_mean, m->w.b_std, w->b, w->b);
 }
+
+void rg_windows_time_major(const rg_real *src, int first, int n, int T, int K, int D,
+                           rg_real *dst)
+{
+    for (int b = 0; b < n; b++)
+        for (int t = 0; t < K + T; t++)
+            memcpy(dst + ((size_t)t * n + b) * D,
+                   src + ((size_t)(first + b) * T + (t < K ? 0 : t - K)) * D,
+                   (size_t)D * sizeof *dst);
+}

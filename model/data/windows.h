@@ -27,5 +27,11 @@ void rg_windows_free(rg_windows *w);
 void rg_windows_stats(const rg_windows *w, const rg_skeleton *s, rg_model *m);
 /* Standardize a and b in place with m's statistics. */
 void rg_windows_standardize(rg_windows *w, const rg_model *m);
+/* Window-major [.][T][D] windows first..first+n of src into time-major
+ * [K + T][n][D] dst, the first K rows copies of each window's frame 0: the
+ * generator's actor input with a pre-roll of K (rg_model_set_preroll; K = 0:
+ * the plain reordering). */
+void rg_windows_time_major(const rg_real *src, int first, int n, int T, int K, int D,
+                           rg_real *dst);
 
 #endif

@@ -123,11 +123,8 @@ int rg_generate_windows_sampled(const rg_model *m, const rg_windows *w, int caus
     rg_real *xa = mem + na, *x0 = xa + (size_t)BMAX * TT * D, *z = x0 + (size_t)BMAX * D;
     for (int first = 0; first < w->n; first += BMAX) {
         int B = w->n - first < BMAX ? w->n - first : BMAX;
+        rg_windows_time_major(w->a, first, B, T, K, D, xa);
         for (int b = 0; b < B; b++) {
-            const rg_real *wa = w->a + (size_t)(first + b) * T * D;
-            for (int t = 0; t < TT; t++)
-                memcpy(xa + ((size_t)t * B + b) * D, wa + (size_t)(t < K ? 0 : t - K) * D,
-                       D * sizeof *xa);
             memcpy(x0 + (size_t)b * D, w->b + (size_t)(first + b) * T * D, D * sizeof *x0);
             /* window i of sample `seed` draws its own noise */
             if (Z)

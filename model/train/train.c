@@ -5,6 +5,7 @@
 #include "generator.h"
 #include "mathx.h"
 #include "pool.h"
+#include "windows.h"
 
 #include <math.h>
 #include <stddef.h>
@@ -162,15 +163,6 @@ rg_real *rg_trainer_grad(rg_trainer *tr) { return tr->grad; }
 rg_real *rg_trainer_rms(rg_trainer *tr) { return tr->rms; }
 size_t rg_trainer_rms_len(const rg_trainer *tr) { return tr->m->lay.total; }
 
-/* Window-major [B][T][D] rows first..first+n into time-major [T][n][D]. */
-static void to_time_major(const rg_real *src, int first, int n, int T, int D, rg_real *dst)
-{
-    for (int b = 0; b < n; b++)
-        for (int t = 0; t < T; t++)
-            memcpy(dst + ((size_t)t * n + b) * D, src + ((size_t)(first + b) * T + t) * D,
-                   (size_t)D * sizeof *dst);
-}
-
 /* D on x for the slice, with the adversarial target and class; gradient
  * of the (scaled) loss into dlb/dlm.  Returns the two loss sums. */
 static void disc_head_loss(const rg_trainer *tr, worker *wk, int n, rg_real target,
@@ -196,11 +188,8 @@ static void slice_inputs(worker *wk, const rg_dims *d)
 {
     const rg_batch *bt = wk->batch;
     int n = wk->count, T = bt->T, K = wk->tr->preroll;
-    to_time_major(bt->xa, wk->first, n, T, d->D, wk->xa + (size_t)K * n * d->D);
-    for (int t = 0; t < K; t++) /* the pre-roll: copies of the actor's first frame */
-        memcpy(wk->xa + (size_t)t * n * d->D, wk->xa + (size_t)K * n * d->D,
-               (size_t)n * d->D * sizeof *wk->xa);
-    to_time_major(bt->xb, wk->first, n, T, d->D, wk->xb);
+    rg_windows_time_major(bt->xa, wk->first, n, T, K, d->D, wk->xa); /* with the pre-roll */
+    rg_windows_time_major(bt->xb, wk->first, n, T, 0, d->D, wk->xb);
     if (bt->x0)
         memcpy(wk->x0, bt->x0 + (size_t)wk->first * d->D, (size_t)n * d->D * sizeof *wk->x0);
     wk->ga.teacher = NULL;

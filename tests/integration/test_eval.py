@@ -282,6 +282,30 @@ def test_start_step_names_a_missing_profile(tmp_path):
     assert f"plot_start_step.py: {tmp_path / 'none.json'}: No such file" in p.stderr
 
 
+def test_eval_preroll(tmp_path):
+    """--preroll K scores a zero-start model with K unshown frames first: its
+    reaction changes and the baselines stay; a value out of range is
+    refused, naming the option."""
+    data = Path(real_data("hh", "annotation.txt")).parent
+    m = tmp_path / "m.safetensors"
+    subprocess.run([str(TOOL), "init", "--skeleton", "hh8", "--he", "8", "--ha", "8", "--hd", "8",
+                    "--hdisc", "4", "-o", str(m)], check=True, capture_output=True)
+    common = ["eval", "--data", data, "--format", "hh", "--folds", "5", "--models", f"m={m}"]
+    rows = {}
+    for k in ("0", "3"):
+        out = tmp_path / f"e{k}.json"
+        p = subprocess.run([str(TOOL), *map(str, common), "--preroll", k, "--json", str(out)],
+                           capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stderr
+        rows[k] = {r["name"]: r for r in json.loads(out.read_text())["rows"]}
+    assert rows["0"]["m"]["overall"]["afd_m"] != rows["3"]["m"]["overall"]["afd_m"]
+    assert rows["0"]["nearest neighbour"] == rows["3"]["nearest neighbour"]
+    p = subprocess.run([str(TOOL), *map(str, common), "--preroll", "33"], capture_output=True,
+                       text=True, timeout=60)
+    # eval answers 1 for a bad number, as for --window (docs/architecture.md)
+    assert p.returncode == 1 and "--preroll 33: expected an integer in 0..32" in p.stderr, p.stderr
+
+
 def test_placement_names_a_bad_model(tmp_path):
     data = Path(real_data("hh", "annotation.txt")).parent
     p = script("plot_placement.py", "--data", data, "--model", f"x={tmp_path}/none.safetensors",

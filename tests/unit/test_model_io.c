@@ -2,12 +2,14 @@
  * skeleton JSON, and the rejection of corrupt files with a message that says
  * what is wrong. */
 #include "model.h"
+#include "model_io.h"
 #include "rng.h"
 #include "safetensors.h"
 #include "test.h"
 
 #include <cjson/cJSON.h>
 
+#include <limits.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <unistd.h>
@@ -822,6 +824,25 @@ static void test_preroll(void)
     if (l)
         check_same_model(m, l);
     rg_model_free(l);
+    /* every key the writer wrote is one rg_model_meta_key knows (reactgan set
+     * refuses files with others): the list and the writer agree */
+    m->cfg.output |= RG_OUTPUT_DISC_VELOCITY; /* a key more: a save reads cfg only */
+    CHECK(rg_model_save(m, path, err, sizeof err) == 0, "%s", err);
+    m->cfg.output &= ~RG_OUTPUT_DISC_VELOCITY;
+    size_t len = 0;
+    unsigned char *bytes = read_all(path, &len);
+    st_file f = {0};
+    CHECK(bytes && st_parse(bytes, len, &f, err, sizeof err) == 0, "%s", err);
+    for (int i = 0; i < f.n_meta; i++)
+        CHECK(rg_model_meta_key(f.meta[i].key), "written key %s unknown", f.meta[i].key);
+    CHECK(!rg_model_meta_key("train.epoch") && !rg_model_meta_key("optim.rms"), "checkpoint keys");
+    /* a stream whose frames and pre-roll together overflow its count */
+    rg_status sst = RG_OK;
+    CHECK(!rg_stream_new_ex(m, INT_MAX, NULL, 0, &sst, err, sizeof err) && sst == RG_ERANGE &&
+              strstr(err, "pre-roll of 3"),
+          "stream of INT_MAX frames: %d %s", sst, err);
+    st_free(&f);
+    free(bytes);
     CHECK(rg_model_set_preroll(m, RG_MAX_PREROLL + 1, err, sizeof err) == RG_EINVAL &&
               strstr(err, "expected 0..32") && rg_model_preroll(m) == 3,
           "%s", err);

@@ -177,21 +177,6 @@ int cmd_info(int argc, char **argv)
     return 0;
 }
 
-/* What reactgan set writes back: the model's own keys (docs/model.md §7.3). */
-static int model_key(const char *key)
-{
-    static const char *const keys[] = {"format", "skeleton", "classes",  "attention", "fps",
-                                       "start",  "output",   "noise",    "skip",
-                                       "disc_input", "preroll"};
-    for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
-        if (strcmp(key, keys[i]) == 0)
-            return 1;
-    for (int i = 0; i < RG_INFO_KEYS; i++)
-        if (strcmp(key, rg_info_keys[i]) == 0)
-            return 1;
-    return 0;
-}
-
 /* A file that holds more than the model (a training checkpoint's state, another
  * tool's keys or tensors, or a provenance value too long to keep) would lose
  * it in a rewrite: refused, naming the first such key or tensor. */
@@ -214,7 +199,7 @@ static rg_status only_the_model(const char *path, const rg_model *m, char *err, 
                          f.tensors[i].name);
     for (int i = 0; st == RG_OK && i < f.n_meta; i++) {
         const char *k = f.meta[i].key, *v = f.meta[i].value;
-        if (!model_key(k))
+        if (!rg_model_meta_key(k))
             st = rg_fail(err, errlen, "%s: metadata %s is not the model's (a checkpoint keeps its "
                          "training state in such keys; set rewrites models only)", path, k);
         else if (strncmp(k, "train.", 6) == 0 && !rg_model_info(m, k) && v[0])

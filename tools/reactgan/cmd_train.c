@@ -683,7 +683,6 @@ static int setup(const tool_opt *o, train_run *r, int argc, char **argv, char *e
         return -1;
     if (opts_get(o, "--preroll")) {
         int k = 0;
-        err[0] = 0;
         if (opts_int(o, "--preroll", 0, RG_MAX_PREROLL, &k))
             return rg_fail(err, errlen, "bad --preroll");
         if (resume && k != rg_model_preroll(r->m)) /* a resumed run is the run it was */
