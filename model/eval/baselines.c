@@ -60,6 +60,29 @@ void rg_baseline_smoothed(const rg_windows *test, double sigma, rg_real *pred)
     }
 }
 
+static rg_real median3(rg_real a, rg_real b, rg_real c)
+{
+    rg_real lo = a < b ? a : b, hi = a < b ? b : a;
+    return c < lo ? lo : c > hi ? hi : c;
+}
+
+void rg_baseline_despiked(const rg_windows *test, rg_real *pred)
+{
+    const int T = test->T, D = test->D;
+    const size_t per = (size_t)T * D;
+    for (int w = 0; w < test->n; w++) {
+        const rg_real *b = test->b + w * per;
+        rg_real *out = pred + w * per;
+        for (int t = 0; t < T; t++)
+            for (int i = 0; i < D; i++)
+                out[(size_t)t * D + i] =
+                    t == 0 || t == T - 1
+                        ? b[(size_t)t * D + i]
+                        : median3(b[(size_t)(t - 1) * D + i], b[(size_t)t * D + i],
+                                  b[(size_t)(t + 1) * D + i]);
+    }
+}
+
 /* Actor features standardized with the training mean and std. */
 static void standardize_a(const rg_windows *w, const double *mean, const double *inv_std,
                           rg_real *out)

@@ -53,5 +53,11 @@ void rg_baseline_still(const rg_windows *test, rg_real *pred);
  * real one, but without the sensor's frame-to-frame noise, scores on the
  * speed and jitter measures. */
 void rg_baseline_smoothed(const rg_windows *test, double sigma, rg_real *pred);
+/* A reference, not a predictor: the real B of each test window through a
+ * 3-frame median, coordinate by coordinate (the window's first and last
+ * frames kept).  A one-frame tracking glitch goes and a hand's wave keeps
+ * its shape, which the Gaussian above flattens: the speed its motion has
+ * without the sensor's one-frame jumps. */
+void rg_baseline_despiked(const rg_windows *test, rg_real *pred);
 
 #endif

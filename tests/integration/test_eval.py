@@ -57,6 +57,14 @@ def test_short_evaluation_on_real_hh(tmp_path):
     assert 0 < smooth["afd_m"] < 0.05
     assert 0.3 < smooth["hand_ratio"] < smooth["slow_hand_ratio"] < 1
     assert smooth["jitter_ratio"] < 0.5
+    # the despiked one (a 3-frame median) takes out only the one-frame
+    # glitches: closer to the truth than the Gaussian, faster than it frame
+    # to frame and over 1/6 s, slower than the recording (pair 5: 0.78 and
+    # 0.97 of its hand speed, against the Gaussian's 0.59 and 0.86)
+    despiked = rows["real B despiked"]["overall"]
+    assert 0 < despiked["afd_m"] < smooth["afd_m"]
+    assert smooth["hand_ratio"] < despiked["hand_ratio"] < 1
+    assert smooth["slow_hand_ratio"] < despiked["slow_hand_ratio"] < 1
     # the seeded linear regression of B's motion on A's: on real pairs it
     # beats holding the first pose still (pair 5: 0.185 against 0.252 m)
     lin = rows["seeded linear"]["overall"]

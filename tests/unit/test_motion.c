@@ -624,6 +624,34 @@ static void test_smoothed_reference(void)
     CHECK_NEAR(pred[0], num / den, 1e-5);
 }
 
+/* The despiked reference: a one-frame glitch goes; a ramp and a square
+ * wave of three-frame plateaus (a median's fixed points) stay; the window's
+ * first and last frames are kept as they are, glitch or not. */
+static void test_despiked_reference(void)
+{
+    enum { T = 12, D = 24 };
+    rg_real b[T * D], a[T * D] = {0}, pred[T * D];
+    int lab[1] = {0}, seq[1] = {0}, st[1] = {0};
+    for (int t = 0; t < T; t++)
+        for (int i = 0; i < D; i++)
+            b[t * D + i] = (rg_real)(i == 0   ? t              /* a ramp */
+                                     : i == 1 ? (t == 5 ? 9 : 1) /* a glitch at frame 5 */
+                                     : i == 2 ? (t % 6 < 3)      /* 1,1,1,0,0,0,... */
+                                              : 0);
+    b[3] = -7;               /* glitches at the first and last frames */
+    b[(T - 1) * D + 3] = 7;
+    rg_windows test = {1, T, D, a, b, lab, seq, st};
+    rg_baseline_despiked(&test, pred);
+    for (int t = 0; t < T; t++) {
+        CHECK_NEAR(pred[t * D], t, 0);
+        CHECK_NEAR(pred[t * D + 1], 1, 0);
+        CHECK_NEAR(pred[t * D + 2], b[t * D + 2], 0);
+    }
+    CHECK_NEAR(pred[3], -7, 0);
+    CHECK_NEAR(pred[(T - 1) * D + 3], 7, 0);
+    CHECK_NEAR(pred[1 * D + 3], 0, 0); /* next to the glitch: the median of -7, 0, 0 */
+}
+
 /* AFD with B's placement given: a reactor standing in the wrong place
  * scores 0; one whose arm is off keeps that error; a root that sways about
  * the truth with zero mean is not moved, so the figure is the plain AFD.
@@ -685,6 +713,7 @@ int main(void)
     RUN(test_nn_baselines);
     RUN(test_linear_baseline);
     RUN(test_smoothed_reference);
+    RUN(test_despiked_reference);
     RUN(test_afd_placed);
     RUN(test_skip_init_median);
     TEST_END();

@@ -15,7 +15,7 @@
 #include <string.h>
 
 /* The 9 baselines and up to 16 model sets (a table row each). */
-#define EV_MAX_ROWS 25
+#define EV_MAX_ROWS 26
 
 typedef struct ev_acc {
     double afd, mpjpe, bone, jitter; /* sums over windows */
@@ -61,7 +61,8 @@ typedef struct ev_run {
 enum {
     ROW_MEAN, ROW_NN, ROW_NN_SEQ, ROW_STILL, ROW_NN_SEEDED, ROW_NN_SEQ_SEEDED, ROW_LINEAR_SEEDED,
     ROW_REAL,
-    ROW_REAL_SMOOTH, /* a reference: how a noiseless copy of real B scores */
+    ROW_REAL_SMOOTH,   /* a reference: how a noiseless copy of real B scores */
+    ROW_REAL_DESPIKED, /* one: real B without its one-frame glitches */
     N_BASE
 };
 _Static_assert(EV_MAX_ROWS - N_BASE == 16, "EV_MAX_ROWS: 16 model sets after the baselines");
@@ -69,7 +70,7 @@ static const char *base_names[N_BASE] = {"mean pose",         "nearest neighbour
                                          "nn sequence",       "zero velocity",
                                          "seeded nn",         "seeded nn sequence",
                                          "seeded linear",     "real B",
-                                         "real B smoothed"};
+                                         "real B smoothed",   "real B despiked"};
 /* The linear baseline's ridge, in m^2: light, against the 44,000
  * training frames of an hh fold. */
 #define EV_LINEAR_LAMBDA 1.0
@@ -362,6 +363,7 @@ static int eval_fold(ev_run *r, int k, char *err, size_t errlen)
     BASELINE(ROW_LINEAR_SEEDED,
              rg_baseline_linear_seeded(&dense, &test, EV_LINEAR_LAMBDA, pred, err, errlen));
     BASELINE(ROW_REAL_SMOOTH, (rg_baseline_smoothed(&test, EV_SMOOTH_SIGMA, pred), 0));
+    BASELINE(ROW_REAL_DESPIKED, (rg_baseline_despiked(&test, pred), 0));
 #undef BASELINE
     score(&r->rows[ROW_REAL], &test, s, test.b, NULL, 0, ref, N);
     RECOGNIZE(&r->rows[ROW_REAL], test.b);
