@@ -132,6 +132,11 @@ declare -A RECIPE=(
     [hh8-seeded-v3]="$SEEDED_SMALL --speed 8 --speed-lag 5 --out-decay 300"
     [hh8-online-v2]="--causal $SEEDED_SMALL $SPEED --out-decay 100"
     [hh8-sampled]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3 $SPEED"
+    # folds only (ninth session): hh8's recipe with hh8-sampled's noise input
+    # (hh8-sampled on 80-frame windows: the waving reactor's phase is not in
+    # the actor's motion, and a noise model's reaction commits to one;
+    # docs/results.md, "The hand-speed band against the recording itself")
+    [hh8-noise]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --noise 8 --noise-k 3"
     # folds only (shipped until the speed term): the noise recipe without it
     [hh8-sampled-v1]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
     # folds only: hh8-seeded as shipped until the skip; the skip on the
@@ -148,14 +153,15 @@ declare -A RECIPE=(
 )
 # Inference settings the ship stage adds to a trained file (reactgan set):
 # hh8's pre-roll since the eighth session (docs/results.md, "A discriminator
-# that reads velocities, and a pre-roll"); the folds are scored with it by
-# reactgan eval --preroll 6
-declare -A SET=([hh8]="--preroll 6")
+# that reads velocities, and a pre-roll"), hh8-sampled's since the ninth
+# ("hh8-sampled's pre-roll"); the folds are scored with it by reactgan eval
+# --preroll 6 (3)
+declare -A SET=([hh8]="--preroll 6" [hh8-sampled]="--preroll 3")
 # The models the ship stage trains (SHIP_RECIPES="..." to choose)
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-preroll6 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-preroll6 hh8-noise hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start

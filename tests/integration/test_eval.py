@@ -275,7 +275,7 @@ def script(name, *args):
 
 def test_scripts_name_a_missing_dataset(tmp_path):
     # no annotation.txt: a one-line error naming the file, not a traceback
-    for name, extra in (("count_glitches.py", []),
+    for name, extra in (("count_glitches.py", []), ("phase_coupling.py", []),
                         ("plot_placement.py", ["--model", "x=m.safetensors", "-o",
                                                tmp_path / "p.png"])):
         p = script(name, "--data", tmp_path / "nothing", *extra)
@@ -334,6 +334,47 @@ def test_glitch_count_on_real_hh():
     assert m, p.stdout
     frames, one, two = map(int, m.groups())
     assert frames > 8000 and one > two > 0 and one < frames // 20
+
+
+def test_plot_motion(tmp_path):
+    """scripts/plot_motion.py draws rows of eval's JSON; a row or file that
+    is not there is one line naming it, and no picture."""
+    cls = {"waving": {"hand_ratio": 0.5, "slow_hand_ratio": 0.7},
+           "shaking": {"hand_ratio": 0.9, "slow_hand_ratio": None}}
+    res = {"rows": [{"name": n, "classes": cls, "overall": {"hand_ratio": 0.6, "slow_hand_ratio": 0.8}}
+                    for n in ("a", "real B despiked")]}
+    js = tmp_path / "e.json"
+    js.write_text(json.dumps(res))
+    png = tmp_path / "m.png"
+    p = script("plot_motion.py", "--rows", f"a={js},despiked={js}:real B despiked", "-o", png)
+    assert p.returncode == 0, p.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    png.unlink()
+    for rows, why in ((f"b={js}", f"{js}: no row 'b' (it has: a, real B despiked)"),
+                      (f"a={tmp_path}/none.json", f"{tmp_path}/none.json: No such file"),
+                      ("a", "--rows: 'a': expected LABEL=FILE or LABEL=FILE:ROW")):
+        p = script("plot_motion.py", "--rows", rows, "-o", png)
+        assert p.returncode == 1 and why in p.stderr and "Traceback" not in p.stderr, p.stderr
+        assert not png.exists()
+    js.write_text("[1, 2]")
+    p = script("plot_motion.py", "--rows", f"a={js}", "-o", png)
+    assert p.returncode == 1 and "not the JSON of reactgan eval --json" in p.stderr, p.stderr
+
+
+def test_phase_coupling_on_real_hh():
+    # docs/results.md quotes this table: at lag 0 the shaking reactor's hand
+    # follows the actor's far beyond chance (the hands meet), the waving
+    # reactor's no more than another pair's waving reactor does
+    data = Path(real_data("hh", "annotation.txt")).parent
+    p = script("phase_coupling.py", "--data", data, "--max-lag", 0)
+    assert p.returncode == 0, p.stderr
+    rows = {f[1].strip(): [float(v) for v in f[3:5]]
+            for f in (line.split("|") for line in p.stdout.splitlines()[2:])}
+    assert set(rows) == {"waving", "shaking", "rocket", "parachute"}, p.stdout
+    paired, other = rows["shaking"]
+    assert paired > 2 * other, p.stdout
+    paired, other = rows["waving"]
+    assert paired < 0.3 and other < 0.3, p.stdout
 
 
 @pytest.mark.parametrize("flag,where,code,why", [
