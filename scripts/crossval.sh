@@ -136,7 +136,11 @@ declare -A RECIPE=(
     # (hh8-sampled on 80-frame windows: the waving reactor's phase is not in
     # the actor's motion, and a noise model's reaction commits to one;
     # docs/results.md, "The hand-speed band against the recording itself")
+    # (not adopted: it trembles, jitter 2.1); the same with the velocity
+    # term, and at half the learning rate, against the tremble
     [hh8-noise]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --noise 8 --noise-k 3"
+    [hh8-noise-vel1]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --noise 8 --noise-k 3 --vel 1"
+    [hh8-noise-lr5]="$SIZES --lr 0.005 --guide 5 $SPEED $W80 --noise 8 --noise-k 3"
     # folds only (shipped until the speed term): the noise recipe without it
     [hh8-sampled-v1]="$SIZES --lr 0.01 --guide 5 --noise 8 --noise-k 3"
     # folds only: hh8-seeded as shipped until the skip; the skip on the
@@ -161,7 +165,7 @@ declare -A SET=([hh8]="--preroll 6" [hh8-sampled]="--preroll 3")
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-preroll6 hh8-noise hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-preroll6 hh8-noise hh8-noise-vel1 hh8-noise-lr5 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start

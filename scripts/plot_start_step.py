@@ -86,11 +86,16 @@ def plot(rows, real, out):
     fig.savefig(out, dpi=100)
 
 
+# eval's last baseline rows, after which it writes the models (files from
+# before the ninth session end with the first)
+REFERENCES = ("real B smoothed", "real B despiked")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--profile", required=True, help="reactgan eval --profile's JSON")
     ap.add_argument("--rows", default="", help="rows to show, comma-separated (default: the "
-                    "rows after real B smoothed, the models)")
+                    "rows after the reference rows, the models)")
     ap.add_argument("-o", "--out", help="also draw the picture here (PNG)")
     a = ap.parse_args()
     prof = load(a.profile)
@@ -98,7 +103,8 @@ def main():
     names = [n for n in a.rows.split(",") if n]
     if not names:  # the models: eval writes them after its baselines
         all_names = [r["name"] for r in prof["rows"]]
-        names = all_names[all_names.index("real B smoothed") + 1:]
+        last = max(all_names.index(n) for n in REFERENCES if n in all_names)
+        names = all_names[last + 1:]
     missing = [n for n in names if n not in by_name]
     if missing or not names:
         raise SystemExit(f"plot_start_step.py: {a.profile}: no row {', '.join(missing) or '(none)'}"

@@ -98,6 +98,10 @@ def test_short_evaluation_on_real_hh(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert re.search(r"plot_start_step: gen: start step \d+\.\d mm \(real \d+\.\d\), "
                      r"\d+\.\dx its mean later step; frame 0 error", sp.stdout), sp.stdout
+    # without --rows it shows the models, the rows after the references
+    dp = script("plot_start_step.py", "--profile", prof)
+    assert dp.returncode == 0, dp.stderr
+    assert re.findall(r"^plot_start_step: ([^:]+):", dp.stdout, re.M) == ["gen"], dp.stdout
     # that ratio is eval's start_step_vs_later: both are means over windows and frames
     m = re.search(r"(\d+\.\d)x its mean later step", sp.stdout)
     assert float(m.group(1)) == pytest.approx(rows["gen"]["overall"]["start_step_vs_later"], abs=0.051)
