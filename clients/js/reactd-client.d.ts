@@ -138,12 +138,16 @@ export interface ReactOptions {
   model?: string;
   want?: Iterable<"classes" | "attention">;
   reactorStart?: Pose | null;
+  /** a noise model's draw, 0 .. 2^53 - 1; 0 (the default) is its mean reaction; other models ignore it */
+  seed?: number;
 }
 
 export interface StreamOptions {
   model?: string;
   want?: Iterable<"attention" | "classes">;
   reactorStart?: Pose | null;
+  /** as ReactOptions.seed, for the whole session */
+  seed?: number;
   encoding?: "json" | "f32";
 }
 

@@ -115,13 +115,15 @@ export class Client {
       encodeURIComponent(cls) + (q.length ? "?" + q.join("&") : ""));
   }
 
-  /** POST /v1/react.  opts: model, want (["classes", "attention"]), reactorStart. */
+  /** POST /v1/react.  opts: model, want (["classes", "attention"]), reactorStart,
+   * seed (a noise model's draw; 0, the default, is its mean reaction). */
   react(actor, opts = {}) {
     const body = { actor };
     if (opts.model != null) body.model = opts.model;
     if (opts.want && opts.want.length) body.return = Array.from(opts.want);
     const rs = opts.reactorStart !== undefined ? opts.reactorStart : opts.reactor_start;
     if (rs != null) body.reactor_start = rs;
+    if (opts.seed != null) body.seed = opts.seed;
     return this.request("POST", "/v1/react", body);
   }
 
@@ -132,7 +134,7 @@ export class Client {
   }
 
   /** A started streaming session: opts model, want (["attention"]),
-   * reactorStart, encoding ("json" or "f32").  Stream.ready is the ready message. */
+   * reactorStart, seed, encoding ("json" or "f32").  Stream.ready is the ready message. */
   async stream(opts = {}) {
     const s = await Stream.connect(this);
     try {
@@ -241,6 +243,7 @@ export class Stream {
     if (opts.want && opts.want.length) msg.return = Array.from(opts.want);
     const rs = opts.reactorStart !== undefined ? opts.reactorStart : opts.reactor_start;
     if (rs != null) msg.reactor_start = rs;
+    if (opts.seed != null) msg.seed = opts.seed;
     if (opts.encoding && opts.encoding !== "json") msg.encoding = opts.encoding;
     const ready = await this._send(JSON.stringify(msg));
     this.ready = ready;

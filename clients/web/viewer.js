@@ -117,6 +117,26 @@ function fillExamples() {
       " attention · " + m.start + " start · " + m.fps + " fps";
   }
   fillStarts();
+  fillSeed();
+}
+
+/* ---- the sample, for noise models -------------------------------------------- */
+
+/* A model with a noise input ("noise" > 0 in /v1/models) gives one reaction
+ * per seed; the box shows only for those, and a model without one is sent
+ * no seed.  The seed stays when the model changes, as the start does. */
+function fillSeed() {
+  const m = currentModel();
+  $("seed-box").hidden = !(m && m.noise > 0);
+}
+
+/* The seed in the box, or an error naming what is wrong with it (the API
+ * takes integers 0 .. 2^53 - 1). */
+function seedValue() {
+  const text = $("seed").value.trim(), v = Number(text);
+  if (text === "" || !Number.isSafeInteger(v) || v < 0)
+    throw new Error("sample: the seed must be a whole number from 0 to " + Number.MAX_SAFE_INTEGER + ", not '" + text + "'");
+  return v;
 }
 
 /* The example select names what is shown: a dropped file gets an option of
@@ -271,6 +291,7 @@ async function requestBody(want) {
   const m = currentModel();
   const b = { model: state.model, actor: state.request.actor, return: want };
   if (m && m.start === "seeded") b.reactor_start = await reactorStart();
+  if (m && m.noise > 0) b.seed = seedValue();
   return b;
 }
 
@@ -291,7 +312,8 @@ async function react() {
     state.lastRequest = b0;
     $("save-bvh").disabled = false;
     state.currentFrame = 0;
-    message("reaction: " + r.frames + " frames · predicted " + (r.classes ? r.classes.predicted : "?"), "info");
+    message("reaction: " + r.frames + " frames" + (b0.seed !== undefined ? " · seed " + b0.seed : "") +
+      " · predicted " + (r.classes ? r.classes.predicted : "?"), "info");
     fitCamera();
     defaultView(r.reaction[0]);
     drawAttention();
@@ -341,7 +363,7 @@ async function live() {
   let start;
   try {
     const b = await requestBody([]);
-    start = { model: state.model, want: ["attention"], reactorStart: b.reactor_start };
+    start = { model: state.model, want: ["attention"], reactorStart: b.reactor_start, seed: b.seed };
   } catch (e) { message(e.message, "error"); return; }
   const token = {};
   liveToken = token;
@@ -867,6 +889,12 @@ async function init() {
     if (state.start === "partner" && !state.partnerStart) $("start-file").click();
   });
   $("start-file").addEventListener("change", (e) => { if (e.target.files[0]) loadPartner(e.target.files[0]); });
+  $("seed-next").addEventListener("click", () => {
+    let v;
+    try { v = seedValue(); } catch (e) { message(e.message, "error"); return; }
+    $("seed").value = String(Math.min(v + 1, Number.MAX_SAFE_INTEGER));
+    if (state.mode === "live") { stopLive(); live(); } else react();
+  });
   $("save-bvh").addEventListener("click", saveBVH);
   $("react").addEventListener("click", react);
   $("live").addEventListener("click", live);

@@ -543,6 +543,67 @@ async function shot(page, name) {
     assert(!(await page.$$eval("#example option", (o) => o.some((x) => x.textContent.startsWith("file:")))), "the file's option stayed");
   });
 
+  // A noise model gives one reaction per seed (docs/api.md): the Sample box
+  // shows for those models only, and what it sends is the API's answer for
+  // that seed, offline and live.
+  await test("a noise model: the Sample box chooses the seed, each seed's reaction is the API's", async () => {
+    await page.selectOption("#model", models.default);
+    await page.waitForFunction((m) => viewerState.model === m && viewerState.example, models.default);
+    const plain = models.models.find((m) => m.name === models.default);
+    assert(await page.isHidden("#seed-box") === !(plain.noise > 0), "the box for " + plain.name);
+    const noisy = models.models.find((m) => m.noise > 0 && m.start === "zero");
+    assert(noisy, "no zero-start noise model served (model/weights has hh8-sampled)");
+    await page.selectOption("#model", noisy.name);
+    await page.waitForFunction((m) => viewerState.model === m && viewerState.example, noisy.name);
+    assert(await page.isVisible("#seed-box"), "no Sample box for " + noisy.name);
+    const body = (await api((await page.evaluate(() => viewerState.example)) + "?model=" + noisy.name)).json;
+    const direct = async (seed) => (await api("/v1/react", { model: noisy.name, actor: body.actor, seed })).json.reaction;
+    const reactOnce = async () => {
+      const n = await page.evaluate(() => viewerState.reactCount);
+      await page.click("#react");
+      await page.waitForFunction((n) => viewerState.reactCount === n + 1, n, { timeout: 20000 });
+      return page.evaluate(() => viewerState.reaction);
+    };
+    await page.fill("#seed", "0");
+    const r0 = await reactOnce();
+    assert(JSON.stringify(r0) === JSON.stringify(await direct(0)), "seed 0: not the API's");
+    await page.fill("#seed", "5");
+    const r5 = await reactOnce();
+    assert(JSON.stringify(r5) === JSON.stringify(await direct(5)), "seed 5: not the API's");
+    assert(maxdiff(r0, r5) > 0.01, "seeds 0 and 5 gave the same reaction");
+    assert(/seed 5/.test(await page.textContent("#message")), "the message does not name the seed");
+    await shot(page, "sample");
+    // "another": the next seed, reacted to at once
+    const n = await page.evaluate(() => viewerState.reactCount);
+    await page.click("#seed-next");
+    await page.waitForFunction((n) => viewerState.reactCount === n + 1, n, { timeout: 20000 });
+    assert(await page.inputValue("#seed") === "6", "another: seed " + await page.inputValue("#seed"));
+    assert(JSON.stringify(await page.evaluate(() => viewerState.reaction)) === JSON.stringify(await direct(6)), "seed 6");
+    // a seed the API would refuse is refused here, naming it
+    await page.fill("#seed", "-1");
+    await page.click("#react");
+    await page.waitForFunction(() => viewerState.lastError !== null);
+    assert(/sample: the seed must be a whole number/.test(await page.textContent("#message")), "bad seed message");
+    if (streaming) { // live: the start message carries the seed
+      const liveOnce = async (seed) => {
+        await page.fill("#seed", String(seed));
+        await page.selectOption("#speed", "4");
+        await page.click("#live");
+        await page.waitForFunction(() => viewerState.liveStatus === "done" || viewerState.liveStatus === "error",
+          null, { timeout: 60000 });
+        const s = await page.evaluate(() => viewerState);
+        assert(s.liveStatus === "done", "live seed " + seed + ": " + s.liveStatus + " " + s.lastError);
+        return s.reaction;
+      };
+      const l0 = await liveOnce(0), l5 = await liveOnce(5);
+      assert(maxdiff(l0, l5) > 0.01, "live: seeds 0 and 5 gave the same reaction");
+      assert(JSON.stringify(l0) === JSON.stringify(await liveOnce(0)), "live: seed 0 twice differs");
+    }
+    await page.fill("#seed", "0");
+    await page.selectOption("#model", models.default);
+    await page.waitForFunction((m) => viewerState.model === m && viewerState.example, models.default);
+  });
+
   if (streaming) {
     await test("live mode streams every frame over /v1/stream and draws the answers", async () => {
       const online = models.models.find((m) => m.attention === "causal") || models.models[0];

@@ -54,8 +54,9 @@ def node_test(args, env):
 def test_node_with_ws_package(npm_deps, env):
     assert os.path.isdir(DATA), f"{DATA} is missing: CI must provide ../shared/data"
     out, counts = node_test([], env)
-    assert "ok 4 - stream with the ws package" in out
-    assert counts["pass"] >= 12
+    assert re.search(r"^ok \d+ - stream with the ws package$", out, re.M), out[-3000:]
+    assert re.search(r"^ok \d+ - seed: sent on react and in the stream's start message$", out, re.M), out[-3000:]
+    assert counts["pass"] >= 13
 
 
 def test_node_with_global_websocket(npm_deps, env):

@@ -59,6 +59,31 @@ test("react is the raw POST /v1/react", async () => {
   await assert.rejects(new Client("http://127.0.0.1:9").health(), TypeError); // no server
 });
 
+test("seed: sent on react and in the stream's start message", async () => {
+  // the test daemons' models have no noise input, which ignores a seed
+  // (docs/api.md): what is checked is what the client sends, through a
+  // fetch and a WebSocket that record it, to the real daemon
+  const bodies = [], sent = [];
+  const recFetch = (url, init) => { if (init && init.body) bodies.push(JSON.parse(init.body)); return fetch(url, init); };
+  class RecWS extends WsWebSocket { send(d) { sent.push(d); super.send(d); } }
+  const c = new Client({ url: URL_, fetch: recFetch, WebSocket: RecWS });
+  const b = await c.example("hh8", "waving", { frames: 6 });
+  const r7 = await c.react(b.actor, { model: "hh8", seed: 7 });
+  assert.equal(bodies.at(-1).seed, 7);
+  const r = await c.react(b.actor, { model: "hh8" });
+  assert.equal("seed" in bodies.at(-1), false);
+  assert.deepEqual(r7.reaction, r.reaction);
+  const s = await c.stream({ model: "hh8", seed: 9 });
+  assert.equal(JSON.parse(sent[0]).seed, 9);
+  assert.equal(s.ready.type, "ready");
+  s.close();
+  const s2 = await c.stream({ model: "hh8" });
+  assert.equal("seed" in JSON.parse(sent.at(-1)), false);
+  s2.close();
+  await assert.rejects(c.react(b.actor, { model: "hh8", seed: -1 }), (e) =>
+    e instanceof ReactdError && e.status === 400 && /seed/.test(e.message));
+});
+
 test("no WebSocket: a TypeError that says what to pass", async (t) => {
   const c = new Client({ url: URL_ });
   c._WebSocket = null;

@@ -16,7 +16,7 @@ async function offline(): Promise<number> {
   const m: ModelInfo | undefined = models.models.find((x) => x.start === "seeded");
   const ex = await c.example("hh8", "waving", { model: m?.name, frames: 40 });
   const r: ReactResponse = await c.react(ex.actor, { model: ex.model, want: ["classes", "attention"],
-    reactorStart: ex.reactor_start as Pose | undefined });
+    reactorStart: ex.reactor_start as Pose | undefined, seed: 7 });
   const p: number = r.classes ? r.classes.probabilities[0] : 0;
   const a: number[][] | undefined = r.attention;
   return p + (a ? a.length : 0) + r.reaction[0][0][0] + VERSION.length;
@@ -24,7 +24,7 @@ async function offline(): Promise<number> {
 
 async function streaming(actor: Motion, start: Pose): Promise<SummaryMessage> {
   const c = new Client({ WebSocket: WS });
-  const s: Stream = await c.stream({ model: "hh8-online", want: ["attention"], reactorStart: start });
+  const s: Stream = await c.stream({ model: "hh8-online", want: ["attention"], reactorStart: start, seed: 3 });
   const fps: number = s.ready ? s.ready.fps : 30;
   for (const pose of actor) {
     const m = (await s.step(pose)) as ReactionMessage;
