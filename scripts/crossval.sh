@@ -406,11 +406,24 @@ if [[ " $STAGES " == *" ship "* ]]; then
 fi
 
 if [[ " $STAGES " == *" eval "* ]]; then
-    models=""
-    for c in "${CV_SET[@]}"; do models+="${models:+,}$c=$RUNS/$c/fold{k}.safetensors"; done
+    # reactgan eval takes at most 16 model sets at once: the shipped recipes'
+    # folds in eval.json (the full tables), every other recipe whose five
+    # folds are done in cv-N.json, 16 at a time (compact tables)
+    models=$(done_folds "$RUNS" "${SHIPPED[@]}")
+    [ -n "$models" ] || { echo "crossval: eval: no shipped recipe has its five folds in $RUNS" >&2; exit 1; }
     "$TOOL" eval --data "$DATA" --format hh --models "$models" \
         --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/eval.json" | tee "$RUNS/eval.txt"
     lever_json=()
+    rest=()
+    for c in "${CV_SET[@]}"; do [[ " ${SHIPPED[*]} " == *" $c "* ]] || rest+=("$c"); done
+    for ((i = 0; i < ${#rest[@]}; i += 16)); do
+        models=$(done_folds "$RUNS" "${rest[@]:i:16}")
+        [ -n "$models" ] || continue
+        "$TOOL" eval --data "$DATA" --format hh --models "$models" \
+            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/cv-$((i / 16 + 1)).json" \
+            > "$RUNS/cv-$((i / 16 + 1)).txt"
+        lever_json+=("$RUNS/cv-$((i / 16 + 1)).json")
+    done
     if [ -d "$RUNS/levers" ]; then
         # the levers whose five folds are done, zero-start and seeded apart
         # (reactgan eval takes at most 16 model sets at once)

@@ -6,7 +6,8 @@ against issue #13's band: where the reactors move as much as people do.
         --rows "hh8=runs/zero.json:hh8,real B despiked=runs/zero.json" -o docs/img/motion.png
 
 Each --rows entry is LABEL=FILE or LABEL=FILE:ROW (ROW: the row's name in
-that file, LABEL by default). Two panels, frame to frame (`hand_ratio`) and
+that file, LABEL by default; split at the last colon unless FILE:ROW is
+itself a file). The rows must be of one dataset (the same classes). Two panels, frame to frame (`hand_ratio`) and
 over 5 frames, 1/6 s (`slow_hand_ratio`): one bar per row in each class and
 overall, the band 0.8-1.25 shaded. Uses matplotlib (Debian's
 python3-matplotlib).
@@ -35,7 +36,9 @@ def load_rows(spec):
         label, eq, where = item.partition("=")
         if not eq or not label or not where:
             fail(f"--rows: '{item}': expected LABEL=FILE or LABEL=FILE:ROW")
-        path, _, row = where.partition(":")
+        # FILE:ROW split at the last colon, unless the whole is a file (a
+        # path with a colon in it)
+        path, row = (where, "") if os.path.isfile(where) or ":" not in where else where.rsplit(":", 1)
         if path not in files:
             try:
                 with open(path) as f:
@@ -47,7 +50,15 @@ def load_rows(spec):
         name = row or label
         if name not in files[path]:
             fail(f"{path}: no row '{name}' (it has: {', '.join(files[path])})")
-        out.append((label, files[path][name]))
+        r = files[path][name]
+        if not isinstance(r.get("classes"), dict) or not isinstance(r.get("overall"), dict):
+            fail(f"{path}: row '{name}' has no per-class and overall figures")
+        out.append((label, r))
+    classes = list(out[0][1]["classes"])
+    for label, r in out:
+        if list(r["classes"]) != classes:
+            fail(f"--rows: '{label}' has the classes {', '.join(r['classes'])}, "
+                 f"the first row {', '.join(classes)}: rows of one dataset only")
     return out
 
 

@@ -103,7 +103,10 @@ def main():
     names = [n for n in a.rows.split(",") if n]
     if not names:  # the models: eval writes them after its baselines
         all_names = [r["name"] for r in prof["rows"]]
-        last = max(all_names.index(n) for n in REFERENCES if n in all_names)
+        last = max((all_names.index(n) for n in REFERENCES if n in all_names), default=None)
+        if last is None:
+            raise SystemExit(f"plot_start_step.py: {a.profile}: no reference row ({', '.join(REFERENCES)})"
+                             f" to find the models after; name them with --rows (rows: {', '.join(all_names)})")
         names = all_names[last + 1:]
     missing = [n for n in names if n not in by_name]
     if missing or not names:

@@ -50,6 +50,10 @@ export interface ModelInfo {
   attention: "offline" | "causal";
   start: "zero" | "seeded";
   fps: number;
+  /** the size of the noise input; 0: one reaction per actor (a seed is ignored) */
+  noise: number;
+  /** frames of the first actor pose a zero-start model runs before frame 0, unshown */
+  preroll: number;
   default?: boolean;
   [key: string]: unknown;
 }

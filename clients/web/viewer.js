@@ -133,9 +133,12 @@ function fillSeed() {
 /* The seed in the box, or an error naming what is wrong with it (the API
  * takes integers 0 .. 2^53 - 1). */
 function seedValue() {
-  const text = $("seed").value.trim(), v = Number(text);
-  if (text === "" || !Number.isSafeInteger(v) || v < 0)
-    throw new Error("sample: the seed must be a whole number from 0 to " + Number.MAX_SAFE_INTEGER + ", not '" + text + "'");
+  const box = $("seed"), text = box.value.trim(), v = Number(text);
+  if (text === "" || !Number.isSafeInteger(v) || v < 0) {
+    // a number input reports "" for what it cannot read as a number
+    const what = box.validity && box.validity.badInput ? "not a number" : text === "" ? "empty" : "'" + text + "'";
+    throw new Error("sample: the seed must be a whole number from 0 to " + Number.MAX_SAFE_INTEGER + ", not " + what);
+  }
   return v;
 }
 
@@ -892,7 +895,8 @@ async function init() {
   $("seed-next").addEventListener("click", () => {
     let v;
     try { v = seedValue(); } catch (e) { message(e.message, "error"); return; }
-    $("seed").value = String(Math.min(v + 1, Number.MAX_SAFE_INTEGER));
+    if (v === Number.MAX_SAFE_INTEGER) { message("sample: " + v + " is the last seed; choose a smaller one", "error"); return; }
+    $("seed").value = String(v + 1);
     if (state.mode === "live") { stopLive(); live(); } else react();
   });
   $("save-bvh").addEventListener("click", saveBVH);

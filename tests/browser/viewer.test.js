@@ -584,6 +584,13 @@ async function shot(page, name) {
     await page.click("#react");
     await page.waitForFunction(() => viewerState.lastError !== null);
     assert(/sample: the seed must be a whole number/.test(await page.textContent("#message")), "bad seed message");
+    await page.fill("#seed", "");
+    await page.click("#react");
+    await page.waitForFunction(() => /not empty/.test(viewerState.lastError || ""));
+    await page.fill("#seed", "9007199254740991"); // 2^53 - 1: the last seed, no next one
+    await page.click("#seed-next");
+    await page.waitForFunction(() => /is the last seed/.test(viewerState.lastError || ""));
+    assert(await page.inputValue("#seed") === "9007199254740991", "the last seed changed");
     if (streaming) { // live: the start message carries the seed
       const liveOnce = async (seed) => {
         await page.fill("#seed", String(seed));

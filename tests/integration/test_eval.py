@@ -102,6 +102,12 @@ def test_short_evaluation_on_real_hh(tmp_path):
     dp = script("plot_start_step.py", "--profile", prof)
     assert dp.returncode == 0, dp.stderr
     assert re.findall(r"^plot_start_step: ([^:]+):", dp.stdout, re.M) == ["gen"], dp.stdout
+    # a profile without the reference rows: a message, not a traceback
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps({"rows": [r for r in json.loads(prof.read_text())["rows"]
+                                         if not r["name"].startswith("real B ")]}))
+    bp = script("plot_start_step.py", "--profile", bare)
+    assert bp.returncode == 1 and "no reference row" in bp.stderr and "Traceback" not in bp.stderr, bp.stderr
     # that ratio is eval's start_step_vs_later: both are means over windows and frames
     m = re.search(r"(\d+\.\d)x its mean later step", sp.stdout)
     assert float(m.group(1)) == pytest.approx(rows["gen"]["overall"]["start_step_vs_later"], abs=0.051)
@@ -363,6 +369,16 @@ def test_plot_motion(tmp_path):
     js.write_text("[1, 2]")
     p = script("plot_motion.py", "--rows", f"a={js}", "-o", png)
     assert p.returncode == 1 and "not the JSON of reactgan eval --json" in p.stderr, p.stderr
+    # a row without per-class figures, and rows of two datasets
+    js.write_text(json.dumps({"rows": [{"name": "a"}] + res["rows"][1:]}))
+    p = script("plot_motion.py", "--rows", f"a={js}", "-o", png)
+    assert p.returncode == 1 and "row 'a' has no per-class and overall figures" in p.stderr, p.stderr
+    other = tmp_path / "o:ther.json"  # a colon in the path
+    other.write_text(json.dumps({"rows": [{"name": "b", "classes": {"x": {}}, "overall": {}}]}))
+    js.write_text(json.dumps(res))
+    p = script("plot_motion.py", "--rows", f"a={js},b={other}", "-o", png)
+    assert p.returncode == 1 and "'b' has the classes x, the first row waving, shaking" in p.stderr, p.stderr
+    assert not png.exists()
 
 
 def test_phase_coupling_on_real_hh():

@@ -14,7 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* The 9 baselines and up to 16 model sets (a table row each). */
+/* The 10 baselines and up to 16 model sets (a table row each). */
 #define EV_MAX_ROWS 26
 
 typedef struct ev_acc {

@@ -13,7 +13,7 @@ declare const WS: WebSocketConstructor;
 async function offline(): Promise<number> {
   const c = new Client({ url: "http://127.0.0.1:8080", apiKey: null, timeoutMs: 5000 });
   const models = await c.models();
-  const m: ModelInfo | undefined = models.models.find((x) => x.start === "seeded");
+  const m: ModelInfo | undefined = models.models.find((x) => x.start === "seeded" && x.noise >= 0 && x.preroll >= 0);
   const ex = await c.example("hh8", "waving", { model: m?.name, frames: 40 });
   const r: ReactResponse = await c.react(ex.actor, { model: ex.model, want: ["classes", "attention"],
     reactorStart: ex.reactor_start as Pose | undefined, seed: 7 });
