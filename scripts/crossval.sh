@@ -137,7 +137,8 @@ declare -A RECIPE=(
     # the actor's motion, and a noise model's reaction commits to one;
     # docs/results.md, "The hand-speed band against the recording itself")
     # (not adopted: it trembles, jitter 2.1); the same with the velocity
-    # term, and at half the learning rate, against the tremble
+    # term, and at half the learning rate, against the tremble (neither
+    # adopted: the first loses the motion, the second the error)
     [hh8-noise]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --noise 8 --noise-k 3"
     [hh8-noise-vel1]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --noise 8 --noise-k 3 --vel 1"
     [hh8-noise-lr5]="$SIZES --lr 0.005 --guide 5 $SPEED $W80 --noise 8 --noise-k 3"
