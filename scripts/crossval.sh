@@ -99,6 +99,12 @@ declare -A RECIPE=(
     # folds only: the shipped online recipe with the noise input, and with
     # the speed term at 8
     [hh8-online-noise]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --noise 8 --noise-k 3"
+    # folds only (ninth session): the shipped online recipe with the noise
+    # input and a tenth of the output decay, so that the decoder, where the
+    # noise enters, has more of the pose (does the streamed reactor then wave
+    # as hh8-sampled does? A little more, 0.72 against 0.68, at 0.814x zero
+    # velocity: not adopted)
+    [hh8-online-noise-d10]="--causal $SEEDED_MEDIAN --speed 5 --speed-lag 5 --out-decay 10 $W80 --speed-pool window --noise 8 --noise-k 3"
     [hh8-online-w80-speed8]="${ONLINE_SHIP/--speed 3/--speed 8} $W80"
     # folds only (seventh session): the speed term at 8 with the noise input
     [hh8-online-speed8-noise]="${ONLINE_SHIP/--speed 3/--speed 8} $W80 --noise 8 --noise-k 3"
@@ -166,7 +172,7 @@ declare -A SET=([hh8]="--preroll 6" [hh8-sampled]="--preroll 3")
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-preroll6 hh8-noise hh8-noise-vel1 hh8-noise-lr5 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-noise-d10 hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-preroll6 hh8-noise hh8-noise-vel1 hh8-noise-lr5 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
