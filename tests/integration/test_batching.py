@@ -16,6 +16,7 @@ from test_server import J, actor, error_of, flat, pose, post, slow_model
 
 TIMEOUT = 60
 TOL = 1e-5
+BF16_TOL = 1e-3  # a quarter of a bf16 step (2^-8): see test_batched_answers_equal_unbatched
 
 
 def close(a, b, path="$", tol=TOL, worst=None):
@@ -116,14 +117,29 @@ def test_batched_answers_equal_unbatched(start_daemon, models_dir, precision):
         t.start()
     for t in threads:
         t.join()
-    worst = []
+    # bf16: a batch's f32 products (the encoders' input SGEMM over T.B rows,
+    # the packed kernels above RG_GEMV_MAX_ROWS) differ from one sequence's
+    # by float rounding, and now and then that moves a value across a bf16
+    # rounding boundary of the next product's input (2^-8 apart), which the
+    # recurrence carries: measured up to 7.5e-5 (ninth session, under load;
+    # 4.8e-7 in the eighth round's 5 runs). int8 makes the same sums at every
+    # batch size (docs/performance.md, step 9), f32 has no such rounding.
+    tol = BF16_TOL if precision == "bf16" else TOL
+    worst, per_request = [], []
     for i, ((ws, wb), (gs, gb)) in enumerate(zip(want, got)):
         assert gs == ws, f"request {i}: {gs} {gb} vs {ws} {wb}"
         if ws == 200:
-            close(wb, gb, f"request {i}", TOL, worst)
+            mine = []
+            close(wb, gb, f"request {i}", tol, mine)
+            worst += mine
+            per_request.append(max(mine))
         else:
             assert gb == wb, f"request {i}"
-    print(f"{precision}: largest batched - unbatched difference {max(worst):.3g}")
+    print(f"{precision}: largest batched - unbatched difference {max(worst):.3g}, "
+          f"{sum(e > TOL for e in per_request)} of {len(per_request)} answers beyond {TOL:g}")
+    # a flip is rare: most answers stay within the f32 tolerance (a batch that
+    # mixed up its requests' rows would move every answer by far more)
+    assert sum(e > TOL for e in per_request) <= len(per_request) // 10, per_request
     ones, count, total = batch_sizes(batched)
     assert total == len(reqs) and count < total and ones < count, (ones, count, total)
     # batching is off by default: no batch metric at all
