@@ -412,6 +412,14 @@ if [[ " $STAGES " == *" ship "* ]]; then
     cp "$RUNS/ship/hh8-classifier.safetensors" "$RUNS/ship/hh8-classifier.log" model/weights/classifier/
 fi
 
+# score NAME MODELS: reactgan eval of MODELS (at most 16 sets) with the fold
+# classifiers into RUNS/NAME.json and RUNS/NAME.txt, a compact table's input
+score() {
+    "$TOOL" eval --data "$DATA" --format hh --models "$2" \
+        --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/$1.json" > "$RUNS/$1.txt"
+    lever_json+=("$RUNS/$1.json")
+}
+
 if [[ " $STAGES " == *" eval "* ]]; then
     # reactgan eval takes at most 16 model sets at once: the shipped recipes'
     # folds in eval.json (the full tables), every other recipe whose five
@@ -425,46 +433,26 @@ if [[ " $STAGES " == *" eval "* ]]; then
     for c in "${CV_SET[@]}"; do [[ " ${SHIPPED[*]} " == *" $c "* ]] || rest+=("$c"); done
     for ((i = 0; i < ${#rest[@]}; i += 16)); do
         models=$(done_folds "$RUNS" "${rest[@]:i:16}")
-        [ -n "$models" ] || continue
-        "$TOOL" eval --data "$DATA" --format hh --models "$models" \
-            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/cv-$((i / 16 + 1)).json" \
-            > "$RUNS/cv-$((i / 16 + 1)).txt"
-        lever_json+=("$RUNS/cv-$((i / 16 + 1)).json")
+        [ -z "$models" ] || score "cv-$((i / 16 + 1))" "$models"
     done
     if [ -d "$RUNS/levers" ]; then
         # the levers whose five folds are done, zero-start and seeded apart
-        # (reactgan eval takes at most 16 model sets at once)
         for group in z s; do
             group_levers=()
             for c in "${LEVERS[@]}"; do [[ $c == "${group}"_* ]] && group_levers+=("$c"); done
             models=$(done_folds "$RUNS/levers" "${group_levers[@]}")
-            [ -n "$models" ] || continue
-            "$TOOL" eval --data "$DATA" --format hh --models "$models" \
-                --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/levers-$group.json" \
-                > "$RUNS/levers-$group.txt"
-            lever_json+=("$RUNS/levers-$group.json")
+            [ -z "$models" ] || score "levers-$group" "$models"
         done
     fi
-    # the decay and zero-start studies' rows whose five folds are done; the
-    # zero-start rows beside hh8's folds
+    # the decay, zero-start and online studies' rows whose five folds are
+    # done; the zero-start rows beside hh8's folds, the online ones beside
+    # hh8-online's
     models=$(done_folds "$RUNS/decay" "${DECAYS[@]}")
-    if [ -n "$models" ]; then
-        "$TOOL" eval --data "$DATA" --format hh --models "$models" \
-            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/decay.json" > "$RUNS/decay.txt"
-        lever_json+=("$RUNS/decay.json")
-    fi
+    [ -z "$models" ] || score decay "$models"
     models=$(done_folds "$RUNS/zero" "${ZEROS[@]}")
-    if [ -n "$models" ]; then
-        "$TOOL" eval --data "$DATA" --format hh --models "hh8=$RUNS/hh8/fold{k}.safetensors,$models" \
-            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/zero.json" > "$RUNS/zero.txt"
-        lever_json+=("$RUNS/zero.json")
-    fi
+    [ -z "$models" ] || score zero "hh8=$RUNS/hh8/fold{k}.safetensors,$models"
     models=$(done_folds "$RUNS/online" "${ONLINES[@]}")
-    if [ -n "$models" ]; then
-        "$TOOL" eval --data "$DATA" --format hh --models "hh8-online=$RUNS/hh8-online/fold{k}.safetensors,$models" \
-            --classifier "$RUNS/cls/fold{k}.safetensors" --json "$RUNS/online.json" > "$RUNS/online.txt"
-        lever_json+=("$RUNS/online.json")
-    fi
+    [ -z "$models" ] || score online "hh8-online=$RUNS/hh8-online/fold{k}.safetensors,$models"
     "$PY" scripts/results_tables.py "$RUNS/eval.json" "${lever_json[@]}" > "$RUNS/tables.md"
 fi
 

@@ -18,7 +18,6 @@ then holds the middle of a wave instead of waving. docs/results.md
 ("Why waving stays under the band") quotes the output.
 """
 import argparse
-import math
 import random
 import statistics
 
@@ -45,12 +44,11 @@ def active_velocity(frames):
 
 
 def corr(a, b):
-    ma, mb = statistics.fmean(a), statistics.fmean(b)
-    sa = math.sqrt(sum((x - ma) ** 2 for x in a))
-    sb = math.sqrt(sum((y - mb) ** 2 for y in b))
-    if sa == 0 or sb == 0:
+    """Pearson's r; 0 for a hand that did not move on that axis."""
+    try:
+        return statistics.correlation(a, b)
+    except statistics.StatisticsError:  # a constant series
         return 0.0
-    return sum((x - ma) * (y - mb) for x, y in zip(a, b)) / (sa * sb)
 
 
 def coupling(va, vb, max_lag):

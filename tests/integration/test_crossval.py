@@ -39,6 +39,9 @@ def test_eval_stage_groups_of_16(tmp_path):
         (runs / c).mkdir(parents=True)
         for k in range(1, 6):
             (runs / c / f"fold{k}.safetensors").write_bytes(b"")
+    for k in range(1, 6):  # a study's row: scored on its own, into decay.json
+        (runs / "decay" / "h128").mkdir(parents=True, exist_ok=True)
+        (runs / "decay" / "h128" / f"fold{k}.safetensors").write_bytes(b"")
     (runs / cv[1]).mkdir(parents=True, exist_ok=True)
     (runs / cv[1] / "fold1.safetensors").write_bytes(b"")  # four folds short: left out
     env = dict(os.environ, CALLS=str(calls), TOOL=str(tool), STAGES="eval",
@@ -47,6 +50,10 @@ def test_eval_stage_groups_of_16(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     evals = [l.split() for l in calls.read_text().splitlines() if l.startswith("eval ")]
+    jsons = [l[l.index("--json") + 1] for l in evals]
+    assert jsons[-1] == str(runs / "decay.json") and evals[-1][evals[-1].index("--models") + 1] == \
+        f"h128={runs}/decay/h128/fold{{k}}.safetensors"
+    evals = evals[:-1]
     sets = [l[l.index("--models") + 1].split(",") for l in evals]
     assert all(len(s) <= 16 for s in sets), [len(s) for s in sets]
     named = [m.split("=")[0] for s in sets for m in s]
