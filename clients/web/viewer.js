@@ -785,6 +785,26 @@ function drawClasses() {
     box.appendChild(row);
   });
   $("realism").textContent = state.realism === null ? "" : "realism (D_b): " + state.realism.toFixed(3);
+  box.prepend(classSummary());
+}
+
+/* The API's predicted class is the most probable of the real classes, while
+ * the last label, "synthesized", is D_m's verdict that the reaction was
+ * generated and often takes nearly all the mass: without this line the
+ * highlighted bar can read 0.0% beside a full "synthesized" bar. */
+function classSummary() {
+  const n = state.labels.length - 1, p = state.probabilities;
+  let real = 0;
+  for (let k = 0; k < n; k++) real += p[k];
+  const k = state.labels.indexOf(state.predicted);
+  const div = document.createElement("div");
+  div.id = "class-summary";
+  div.className = "hint";
+  const share = k < 0 || k >= n ? "not one of the real classes"
+    : real > 0 ? (100 * p[k] / real).toFixed(1) + "% of the " + n + " real classes' mass" : "no mass on the real classes";
+  div.textContent = "predicted: " + state.predicted + " (" + share + ")" +
+    (p[n] > real ? " · D_m puts " + (100 * p[n]).toFixed(1) + "% on \"synthesized\": it tells this reaction from a recorded one" : "");
+  return div;
 }
 
 /* ---- camera drag, wheel, keys ---------------------------------------------- */

@@ -321,6 +321,15 @@ async function shot(page, name) {
     });
   });
 
+  await test("the classes panel says which class is predicted and what the synthesized bar means", async () => {
+    const text = await page.$eval("#class-summary", (d) => d.textContent);
+    const p = direct.classes.probabilities, n = p.length - 1, k = direct.classes.labels.indexOf(direct.classes.predicted);
+    const real = p.slice(0, n).reduce((a, b) => a + b, 0);
+    assert(text.startsWith("predicted: " + direct.classes.predicted + " ("), text);
+    assert(text.includes((100 * p[k] / real).toFixed(1) + "% of the " + n + " real classes"), text);
+    assert(text.includes("synthesized") === (p[n] > real), `synthesized ${p[n]} against ${real}: ${text}`);
+  });
+
   await test("play, pause, scrub and speed", async () => {
     await page.evaluate(() => viewer.setFrame(0));
     await page.selectOption("#speed", "2");
@@ -587,6 +596,16 @@ async function shot(page, name) {
     await page.fill("#seed", "");
     await page.click("#react");
     await page.waitForFunction(() => /not empty/.test(viewerState.lastError || ""));
+    await page.fill("#seed", "2.5");
+    await page.click("#react");
+    await page.waitForFunction(() => /not '2\.5'/.test(viewerState.lastError || ""));
+    // typed text the number box cannot read: it reports "" and badInput
+    await page.fill("#seed", "");
+    await page.focus("#seed");
+    await page.keyboard.type("1e");
+    assert(await page.$eval("#seed", (b) => b.validity.badInput), "'1e' is not bad input to Chromium");
+    await page.click("#react");
+    await page.waitForFunction(() => /not a number/.test(viewerState.lastError || ""));
     await page.fill("#seed", "9007199254740991"); // 2^53 - 1: the last seed, no next one
     await page.click("#seed-next");
     await page.waitForFunction(() => /is the last seed/.test(viewerState.lastError || ""));
