@@ -106,6 +106,13 @@ declare -A RECIPE=(
     # velocity: not adopted)
     [hh8-online-noise-d10]="--causal $SEEDED_MEDIAN --speed 5 --speed-lag 5 --out-decay 10 $W80 --speed-pool window --noise 8 --noise-k 3"
     [hh8-online-w80-speed8]="${ONLINE_SHIP/--speed 3/--speed 8} $W80"
+    # folds only (tenth session): the same with eight draws a window for the
+    # variety loss instead of three (does a reaction commit to a wave's phase
+    # when the best of eight is trained?), at the shipped decay and at a tenth
+    # of it; and the seeded recipe with eight draws
+    [hh8-online-noise-k8]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --speed-pool window --noise 8 --noise-k 8"
+    [hh8-online-noise-k8-d10]="--causal $SEEDED_MEDIAN --speed 5 --speed-lag 5 --out-decay 10 $W80 --speed-pool window --noise 8 --noise-k 8"
+    [hh8-seeded-noise-k8]="$SEEDED_SHIP $W80 --noise 8 --noise-k 8"
     # folds only (seventh session): the speed term at 8 with the noise input
     [hh8-online-speed8-noise]="${ONLINE_SHIP/--speed 3/--speed 8} $W80 --noise 8 --noise-k 3"
     # folds only (seventh session): the speed term pooled over the window
@@ -172,7 +179,7 @@ declare -A SET=([hh8]="--preroll 6" [hh8-sampled]="--preroll 3")
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-noise-d10 hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-preroll6 hh8-noise hh8-noise-vel1 hh8-noise-lr5 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-noise-d10 hh8-online-noise-k8 hh8-online-noise-k8-d10 hh8-seeded-noise-k8 hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-preroll6 hh8-noise hh8-noise-vel1 hh8-noise-lr5 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
@@ -462,7 +469,10 @@ if [[ " $STAGES " == *" plot "* ]]; then
     for c in "${SHIPPED[@]}"; do
         curves+=("$RUNS/ship/$c.safetensors.curve.jsonl")
     done
-    for c in "${CV_SET[@]}"; do folds+=("$RUNS/$c/fold5.safetensors.curve.jsonl"); done
+    # fold 5 of the shipped recipes only: the CV set has dozens of folds-only
+    # recipes, and a picture of all of them is unreadable (docs/results.md
+    # shows "fold 5 of the four recipes")
+    for c in "${SHIPPED[@]}"; do folds+=("$RUNS/$c/fold5.safetensors.curve.jsonl"); done
     "$PY" scripts/plot_curves.py "${curves[@]}" -o docs/img/curves-shipped.png
     "$PY" scripts/plot_curves.py "${folds[@]}" -o docs/img/curves-fold5.png
 fi

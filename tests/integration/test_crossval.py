@@ -73,3 +73,23 @@ def test_eval_stage_without_shipped_folds(tmp_path):
     p = subprocess.run(["bash", str(ROOT / "scripts" / "crossval.sh"), str(tmp_path / "runs")],
                        env=env, capture_output=True, text=True, timeout=120)
     assert p.returncode == 1 and "no shipped recipe has its five folds" in p.stderr, p.stderr
+
+
+def test_plot_stage_draws_the_shipped_recipes(tmp_path):
+    """The plot stage's fold-5 picture has the shipped recipes' curves, not
+    one per folds-only recipe (there are dozens)."""
+    py, calls = tmp_path / "python", tmp_path / "calls"
+    py.write_text('#!/usr/bin/env bash\necho "$*" >> "$CALLS"\n')
+    py.chmod(0o755)
+    env = dict(os.environ, CALLS=str(calls), STAGES="plot", DATA=str(tmp_path), PYTHON=str(py))
+    runs = tmp_path / "runs"
+    p = subprocess.run(["bash", str(ROOT / "scripts" / "crossval.sh"), str(runs)], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    lines = calls.read_text().splitlines()
+    assert len(lines) == 2 and all(l.startswith("scripts/plot_curves.py ") for l in lines), lines
+    shipped = ["hh8", "hh8-seeded", "hh8-online", "hh8-sampled"]
+    assert lines[0].split()[1:] == [f"{runs}/ship/{c}.safetensors.curve.jsonl" for c in shipped] + \
+        ["-o", "docs/img/curves-shipped.png"]
+    assert lines[1].split()[1:] == [f"{runs}/{c}/fold5.safetensors.curve.jsonl" for c in shipped] + \
+        ["-o", "docs/img/curves-fold5.png"]
