@@ -60,12 +60,6 @@ void rg_baseline_smoothed(const rg_windows *test, double sigma, rg_real *pred)
     }
 }
 
-static rg_real median3(rg_real a, rg_real b, rg_real c)
-{
-    rg_real lo = a < b ? a : b, hi = a < b ? b : a;
-    return c < lo ? lo : c > hi ? hi : c;
-}
-
 void rg_baseline_despiked(const rg_windows *test, rg_real *pred)
 {
     const int T = test->T, D = test->D;
@@ -78,7 +72,7 @@ void rg_baseline_despiked(const rg_windows *test, rg_real *pred)
                 out[(size_t)t * D + i] =
                     t == 0 || t == T - 1
                         ? b[(size_t)t * D + i]
-                        : median3(b[(size_t)(t - 1) * D + i], b[(size_t)t * D + i],
+                        : rg_median3(b[(size_t)(t - 1) * D + i], b[(size_t)t * D + i],
                                   b[(size_t)(t + 1) * D + i]);
     }
 }

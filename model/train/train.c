@@ -22,6 +22,7 @@ typedef struct worker {
      * copies of the actor's first frame first; every loss and D see the T
      * frames after them */
     rg_real *xa, *xb, *x0; /* time-major slices [TT][b][D], [T][b][D], [b][D] */
+    rg_real *xd;           /* xb through the 3-frame median, [T][b][D] (disc_real_despiked) */
     rg_real *dx;           /* [TT][b][D] gradient reaching x̂ (0 over the pre-roll) */
     rg_real *dlb, *dlm;    /* [b], [b][N+1] */
     rg_real *guide;        /* [TT][TT] the guided-attention gradient of one window */
@@ -77,7 +78,7 @@ static int worker_alloc(worker *wk, const rg_model *m, int b, int T)
     size_t tbd = (size_t)T * b * d->D, ttbd = (size_t)TT * b * d->D;
     size_t ng = gen_acts_size(d, b, TT), ngg = gen_grads_size(d, b, TT);
     size_t nd = disc_acts_size(d, b, T), ndg = disc_grads_size(d, b, T);
-    size_t n = ng + ngg + nd + ndg + tbd + 2 * ttbd + (size_t)b * d->D + (size_t)b * (d->N + 2) +
+    size_t n = ng + ngg + nd + ndg + 2 * tbd + 2 * ttbd + (size_t)b * d->D + (size_t)b * (d->N + 2) +
                m->lay.total + (size_t)b + (size_t)TT * TT;
     if (!(wk->mem = calloc(n, sizeof *wk->mem)) || !(wk->force = calloc((size_t)T * b, 1)))
         return -1;
@@ -92,6 +93,7 @@ static int worker_alloc(worker *wk, const rg_model *m, int b, int T)
     p += ndg;
     wk->xa = p, p += ttbd;
     wk->xb = p, p += tbd;
+    wk->xd = p, p += tbd;
     wk->dx = p, p += ttbd;
     wk->x0 = p, p += (size_t)b * d->D;
     wk->dlb = p, p += b;
@@ -215,6 +217,23 @@ static rg_real *shown(const worker *wk, const rg_dims *d, int K)
     return wk->ga.xhat + (size_t)K * wk->count * d->D;
 }
 
+/* The real windows D is shown: B's as recorded, or through a 3-frame median
+ * in time with the ends kept (disc_real_despiked).  xb is [T][n][D], so
+ * frame t's values are the row t * n * D. */
+static const rg_real *real_for_d(worker *wk, int n, int T, int D)
+{
+    if (!wk->tr->o.disc_real_despiked)
+        return wk->xb;
+    const size_t row = (size_t)n * D;
+    for (int t = 0; t < T; t++) {
+        const rg_real *x = wk->xb + t * row;
+        rg_real *y = wk->xd + t * row;
+        for (size_t i = 0; i < row; i++)
+            y[i] = t == 0 || t == T - 1 ? x[i] : rg_median3(x[i - row], x[i], x[i + row]);
+    }
+    return wk->xd;
+}
+
 static void worker_loss_d(worker *wk)
 {
     rg_trainer *tr = wk->tr;
@@ -228,7 +247,7 @@ static void worker_loss_d(worker *wk)
     gen_forward(&m->w, d, &wk->ga, n, T + K, wk->xa, bt->x0 ? wk->x0 : NULL, slice_z(d, bt, wk),
                 tr->o.causal);
     double real_adv = 0, real_ce = 0, fake_adv = 0, fake_ce = 0;
-    disc_forward(&m->w, d, &wk->da, n, T, wk->xb);
+    disc_forward(&m->w, d, &wk->da, n, T, real_for_d(wk, n, T, d->D));
     disc_head_loss(tr, wk, n, (rg_real)0.9, bt->y + wk->first, 0, scale, &real_adv, &real_ce);
     if (gw)
         disc_backward(&m->w, gw, d, &wk->da, &wk->dg, n, T, wk->dlb, wk->dlm, NULL);

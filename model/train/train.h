@@ -38,6 +38,12 @@ typedef struct rg_train_opts {
      * decoder's share of the pose: the network's correction of the linear
      * reaction stays small unless the data keep asking for it.  0: off */
     double out_decay;
+    /* 1: the real windows D is shown go through a 3-frame median in time,
+     * coordinate by coordinate, the first and last frames kept (as `reactgan
+     * eval`'s "real B despiked" row): the recording's one-frame tracking
+     * glitches are then no sign of a real reaction to D, and a generator
+     * that wobbles frame to frame looks generated.  0: the recording as it is */
+    int disc_real_despiked;
     /* guided attention (RG_TERM_ATT, Tachibana et al. 2017): Σ_t Σ_s α(s,t) W(s,t)
      * with W = 1 − exp(−((s − t)/T)² / (2 g²)), g = guide_width: attention
      * far from the concurrent actor frame costs, near it is free */

@@ -234,6 +234,23 @@ def test_speed_pooled_over_the_window(synth, tmp_path):
     assert "--speed-pool window" in info(window)["recipe"]
 
 
+def test_disc_shown_the_despiked_reactions(synth, tmp_path):
+    """--disc-real despiked changes what D learns from (the median moves the
+    synthetic recordings' noisy frames), so D's and,
+    through it, G's weights differ from the same run on the recording; the
+    model's recipe says which it was. (tests/unit/test_train_step.c checks
+    D's real input against a median of its own.)"""
+    common = ["--data", synth, "--format", "hh", *SMALL, "--stride", "20", "--threads", "2",
+              "--seed", "7", "--checkpoint-every", "0", "--epochs", "2", "--keep", "last"]
+    rec, desp = tmp_path / "recorded.safetensors", tmp_path / "despiked.safetensors"
+    run("train", *common, "--out", rec)
+    run("train", *common, "--disc-real", "despiked", "--out", desp)
+    assert tensor(rec, "disc.m.weight") != tensor(desp, "disc.m.weight")
+    assert tensor(rec, "out.weight") != tensor(desp, "out.weight")
+    assert "--disc-real despiked" in info(desp)["recipe"]
+    assert "--disc-real" not in info(rec)["recipe"]
+
+
 def tensor(path, name):
     """One tensor's bytes from a model file."""
     header, data = weights(path)
@@ -341,6 +358,7 @@ def test_stop_and_resume_a_scheduled_run(synth, tmp_path):
     ("--speed-lag", "0", "bad option"),
     ("--speed-pool", "joint", "--speed-pool joint: expected frame or window"),
     ("--disc-input", "speed", "--disc-input speed: expected pose or pose+velocity"),
+    ("--disc-real", "smoothed", "--disc-real smoothed: expected recorded or despiked"),
     ("--adv", "-1", "bad option"),
     ("--preroll", "40", "--preroll 40: expected an integer in 0..32"),
     ("--speed-lag", "40", "--speed-lag 40: expected 1 to 39 (--window 40)"),

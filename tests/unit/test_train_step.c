@@ -2,7 +2,8 @@
  * decoupled weight decay (rg_train_opts.out_decay) shrinks W_out and b_out
  * by exactly 1 − lr·decay after the RMSprop step and leaves every other
  * parameter bit for bit as the same step without it; a learning rate
- * raised past 1/decay after the trainer's check clears the layer. */
+ * raised past 1/decay after the trainer's check clears the layer.  And the
+ * despiked real windows D is shown (rg_train_opts.disc_real_despiked). */
 #include "model.h"
 #include "test.h"
 #include "train.h"
@@ -229,8 +230,83 @@ static void test_rmsprop_step_matches_its_formula(void)
     }
 }
 
+/* L_D with D shown B and, for its gradient's range, a copy of the trainer's
+ * gradient (the caller frees it); NULL when the trainer cannot be made. */
+static rg_real *loss_d_of(rg_model *m, int despiked, const rg_batch *b, double *ld, double *lg)
+{
+    rg_train_opts o;
+    rg_train_opts_default(&o);
+    o.disc_real_despiked = despiked;
+    char err[256];
+    rg_trainer *tr = rg_trainer_new(m, NB, NT, &o, err, sizeof err);
+    CHECK(tr, "rg_trainer_new: %s", err);
+    if (!tr)
+        return NULL;
+    rg_losses l;
+    *ld = rg_trainer_loss_d(tr, b, 1, &l);
+    rg_real *g = malloc(m->lay.total * sizeof *g);
+    CHECK(g, "out of memory");
+    if (g)
+        memcpy(g, rg_trainer_grad(tr), m->lay.total * sizeof *g);
+    *lg = rg_trainer_loss_g(tr, b, 0, &l);
+    rg_trainer_free(tr);
+    return g;
+}
+
+/* --disc-real despiked: D's real windows are B through a 3-frame median in
+ * time, ends kept.  Against this test's own median: L_D and D's gradient
+ * with the option on a batch with a one-frame glitch are, bit for bit, those
+ * without it on the batch the test despiked itself; the glitch does change
+ * L_D as recorded; and G's loss still sees the recording (the option is D's
+ * real input only). */
+static void test_disc_real_despiked(void)
+{
+    rg_model *m = tiny();
+    if (!m)
+        return;
+    const rg_layout *l = &m->lay;
+    const int D = l->d.D;
+    rg_batch b = wave_batch(D);
+    static rg_real spiky[NB * NT * 64], med[NB * NT * 64];
+    memcpy(spiky, b.xb, (size_t)NB * NT * D * sizeof *spiky);
+    spiky[(1 * NT + 2) * D + 3] += 4; /* window 1, frame 2: a one-frame jump */
+    spiky[(2 * NT + 0) * D + 5] -= 3; /* window 2, frame 0: an end, kept */
+    for (int w = 0; w < NB; w++)
+        for (int t = 0; t < NT; t++)
+            for (int i = 0; i < D; i++) {
+                const rg_real *x = spiky + ((size_t)w * NT + t) * D + i;
+                rg_real v = x[0];
+                if (t > 0 && t < NT - 1) {
+                    rg_real a = x[-D], c = x[D];
+                    v = a > v ? (v > c ? v : (a > c ? c : a)) : (a > c ? a : (v > c ? c : v));
+                }
+                med[((size_t)w * NT + t) * D + i] = v;
+            }
+    CHECK(med[(2 * NT + 0) * D + 5] == spiky[(2 * NT + 0) * D + 5], "the test's median moved an end");
+    rg_batch bs = b, bm = b;
+    bs.xb = spiky, bm.xb = med;
+    double ld_on, lg_on, ld_ref, lg_ref, ld_rec, lg_rec;
+    rg_real *g_on = loss_d_of(m, 1, &bs, &ld_on, &lg_on);
+    rg_real *g_ref = loss_d_of(m, 0, &bm, &ld_ref, &lg_ref);
+    rg_real *g_rec = loss_d_of(m, 0, &bs, &ld_rec, &lg_rec);
+    if (g_on && g_ref && g_rec) {
+        CHECK(ld_on == ld_ref, "L_D %.9g despiked against %.9g on the test's median", ld_on, ld_ref);
+        size_t bad = 0;
+        for (size_t i = l->d_begin; i < l->d_end; i++)
+            bad += g_on[i] != g_ref[i];
+        CHECK(bad == 0, "%zu of D's %zu gradient values differ from the test's median's", bad,
+              l->d_end - l->d_begin);
+        CHECK(ld_rec != ld_on, "the glitch changed nothing in L_D as recorded (%.9g)", ld_rec);
+        CHECK(lg_on == lg_rec && lg_on != lg_ref, "L_G %.9g: not the recording's %.9g (median %.9g)",
+              lg_on, lg_rec, lg_ref);
+    }
+    free(g_on), free(g_ref), free(g_rec);
+    rg_model_free(m);
+}
+
 int main(void)
 {
+    RUN(test_disc_real_despiked);
     RUN(test_rmsprop_step_matches_its_formula);
     RUN(test_out_decay_shrinks_the_output_layer_only);
     RUN(test_out_decay_refuses_bad_values);

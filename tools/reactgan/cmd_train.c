@@ -159,7 +159,8 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
 {
     static const char *const schedules[] = {"constant", "cosine"}, *const keeps[] = {"last", "best"},
                              *const selects[] = {"afd", "motion"}, *const reduces[] = {"sum", "mean"},
-                             *const pools[] = {"frame", "window"};
+                             *const pools[] = {"frame", "window"},
+                             *const reals[] = {"recorded", "despiked"};
     rg_train_opts_default(&r->to);
     if (opts_int(o, "--epochs", 0, 1000000, &r->epochs) ||
         opts_int(o, "--batch", 1, 4096, &r->batch) || opts_int(o, "--window", 2, 4096, &r->window) ||
@@ -201,6 +202,8 @@ static int read_train_opts(const tool_opt *o, train_run *r, char *err, size_t er
             0 ||
         parse_word("--speed-pool", opts_get(o, "--speed-pool"), pools, 2, &r->to.speed_window, err,
                    errlen) < 0 ||
+        parse_word("--disc-real", opts_get(o, "--disc-real"), reals, 2, &r->to.disc_real_despiked,
+                   err, errlen) < 0 ||
         rg_augment_parse(opts_get(o, "--augment"), &r->aug, err, errlen) < 0)
         return -1;
     if (opts_get(o, "--actor-noise") &&
@@ -788,6 +791,11 @@ int cmd_train(int argc, char **argv)
          "the speed loss frame by frame, or each joint's speed summed over the window (moving as "
          "much as the real reactor did, whenever it moves; with --vel, which keeps it from buying "
          "speed with a tremble)",
+         NULL},
+        {"--disc-real", NULL, "recorded|despiked", "recorded",
+         "the real reactions the discriminator is shown: as recorded, or through a 3-frame median "
+         "(the sensor's one-frame glitches taken out, so that a generator does not win by "
+         "wobbling like them)",
          NULL},
         {"--out-decay", NULL, "W", "0",
          "decoupled weight decay of the output layer alone (with --skip actor: keeps the decoder's "
