@@ -11,7 +11,7 @@
 #include "errors.h"
 #include "metrics.h"
 
-/* One request, on its HTTP thread's stack while it waits. */
+/* One request, on its work thread's stack while it waits. */
 typedef struct job {
     struct job *next;     /* in the queue, oldest first */
     reg_model *v;         /* the key: version, frames, attention mode */
@@ -259,7 +259,7 @@ int bat_react(batcher *b, reg_model *v, int frames, const rg_real *actor,
     }
     clock_gettime(CLOCK_MONOTONIC, &me.arrived);
     pthread_mutex_lock(&b->mu);
-    if (b->stop) { /* not expected: the HTTP threads stop first */
+    if (b->stop) { /* not expected: the work threads stop first */
         pthread_mutex_unlock(&b->mu);
         pthread_cond_destroy(&me.cv);
         snprintf(err, errlen, "server: the batcher has stopped");

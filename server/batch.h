@@ -2,13 +2,14 @@
  * of one model version, length and attention mode that are queued within
  * --batch-delay-us of the oldest run as one rg_react_batch.  Prefix bat_.
  *
- * --batch-threads batcher threads own the inference: an HTTP thread only
- * queues its job and waits for the answer.  One batcher at a time collects:
+ * --batch-threads batcher threads own the inference: a work thread
+ * (work.h, running the request's handler) only queues its job and waits
+ * for the answer.  One batcher at a time collects:
  * it takes the oldest job's key, waits until --batch-max jobs of that key
- * are queued, the delay since the oldest job's arrival is up or every HTTP
+ * are queued, the delay since the oldest job's arrival is up or every work
  * thread waits in the batcher (no more can come), takes them
  * and hands collecting on, so the next batch fills while this one runs.  A
- * job's HTTP thread holds its --max-inflight slot while it waits, so the
+ * job's work thread holds its --max-inflight slot while it waits, so the
  * queue is bounded by --max-inflight and a drain waits for queued jobs like
  * any other request in flight. */
 #ifndef RD_BATCH_H
@@ -22,7 +23,7 @@ typedef struct batcher batcher;
 
 /* NULL when max_batch < 2 (batching off) or when out of memory or a thread
  * fails to start (*failed set).  threads: batcher threads, >= 1;
- * http_threads: the HTTP threads that can queue jobs (--threads). */
+ * http_threads: the work threads that can queue jobs (--threads). */
 batcher *bat_new(int max_batch, int delay_us, int threads, int http_threads, int *failed);
 /* Answers every job still queued, joins the batcher threads, frees. */
 void bat_free(batcher *b);

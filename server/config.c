@@ -35,7 +35,7 @@ static const opt opts[] = {
      T_STR, STR(host, sizeof ((cfg *)0)->host), 0},
     {"--port", "REACTD_PORT", "N", "8080", NULL, "port; 0 picks a free one (printed at startup)",
      T_INT, offsetof(cfg, port), 65535, 0},
-    {"--threads", "REACTD_THREADS", "N", "2", NULL, "HTTP worker threads (each runs inferences)",
+    {"--threads", "REACTD_THREADS", "N", "2", NULL, "HTTP worker threads, and as many work threads that run the inferences (a probe is never queued behind one)",
      T_INT, offsetof(cfg, threads), 256, 1},
     {"--models", "REACTD_MODELS", "DIR", "model/weights", NULL, "directory of *.safetensors models",
      T_STR, STR(models, sizeof ((cfg *)0)->models), 0},
@@ -107,7 +107,7 @@ static const opt opts[] = {
      "with --batch-max > 1, how long a batch's first request waits for more", T_INT,
      offsetof(cfg, batch_delay_us), 1000000, 0},
     {"--batch-threads", "REACTD_BATCH_THREADS", "N", NULL, "the number of cores",
-     "with --batch-max > 1, threads that run the batches (HTTP threads only wait)", T_INT,
+     "with --batch-max > 1, threads that run the batches (the work threads only wait)", T_INT,
      offsetof(cfg, batch_threads), 256, 1},
 };
 #define N_OPTS (sizeof opts / sizeof opts[0])

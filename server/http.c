@@ -28,6 +28,7 @@
 #include "routes.h"
 #include "spread.h"
 #include "stream.h"
+#include "work.h"
 
 /* A query string with more parameters than this is refused (400):
  * libmicrohttpd 0.9.75 stores each in its 128 KiB connection pool and, when
@@ -46,32 +47,33 @@ typedef struct route {
     int method;
     handler_fn fn;
     int public;          /* exempt from the API key: health probes */
+    int heavy;           /* runs a model: on the work pool, not the HTTP thread (work.h) */
 } route;
 
 static const route routes[] = {
     /* the web viewer (routes_web.c): static files, public like the probes,
      * so a browser can load the page; its API calls still need the key */
-    {"/", EP_ROOT, M_GET, web_root, 1},
-    {"/web/*", EP_OTHER, M_GET, web_file, 1},
-    {"/openapi.yaml", EP_OTHER, M_GET, web_openapi, 1}, /* the schema: public, as the page */
-    {"/v1/examples", EP_OTHER, M_GET, web_examples, 0},
-    {"/v1/examples/*/*", EP_OTHER, M_GET, web_example, 0},
-    {"/v1/react", EP_V1_REACT, M_POST, v1_react, 0},
-    {"/v1/models", EP_V1_MODELS, M_GET, v1_models, 0},
-    {"/v1/models/*", EP_V1_MODEL, M_GET, v1_model, 0},
-    {"/healthz", EP_HEALTHZ, M_GET, v1_healthz, 1},
-    {"/metrics", EP_METRICS, M_GET, v1_metrics, 0},
-    {"/v2", EP_V2, M_GET, v2_server, 0},
-    {"/v2/health/live", EP_V2_LIVE, M_GET, v2_live, 1},
-    {"/v2/health/ready", EP_V2_READY, M_GET, v2_ready, 1},
-    {"/v2/models/*", EP_V2_MODEL, M_GET, v2_model, 0},
-    {"/v2/models/*/ready", EP_V2_MODEL_READY, M_GET, v2_model_ready, 0},
-    {"/v2/models/*/infer", EP_V2_INFER, M_POST, v2_infer, 0},
+    {"/", EP_ROOT, M_GET, web_root, 1, 0},
+    {"/web/*", EP_WEB, M_GET, web_file, 1, 0},
+    {"/openapi.yaml", EP_OPENAPI, M_GET, web_openapi, 1, 0}, /* the schema: public, as the page */
+    {"/v1/examples", EP_V1_EXAMPLES, M_GET, web_examples, 0, 0},
+    {"/v1/examples/*/*", EP_V1_EXAMPLE, M_GET, web_example, 0, 0},
+    {"/v1/react", EP_V1_REACT, M_POST, v1_react, 0, 1},
+    {"/v1/models", EP_V1_MODELS, M_GET, v1_models, 0, 0},
+    {"/v1/models/*", EP_V1_MODEL, M_GET, v1_model, 0, 0},
+    {"/healthz", EP_HEALTHZ, M_GET, v1_healthz, 1, 0},
+    {"/metrics", EP_METRICS, M_GET, v1_metrics, 0, 0},
+    {"/v2", EP_V2, M_GET, v2_server, 0, 0},
+    {"/v2/health/live", EP_V2_LIVE, M_GET, v2_live, 1, 0},
+    {"/v2/health/ready", EP_V2_READY, M_GET, v2_ready, 1, 0},
+    {"/v2/models/*", EP_V2_MODEL, M_GET, v2_model, 0, 0},
+    {"/v2/models/*/ready", EP_V2_MODEL_READY, M_GET, v2_model_ready, 0, 0},
+    {"/v2/models/*/infer", EP_V2_INFER, M_POST, v2_infer, 0, 1},
     /* the same three for one version: {version} must be the loaded one */
-    {"/v2/models/*/versions/*", EP_V2_MODEL, M_GET, v2_model, 0},
-    {"/v2/models/*/versions/*/ready", EP_V2_MODEL_READY, M_GET, v2_model_ready, 0},
-    {"/v2/models/*/versions/*/infer", EP_V2_INFER, M_POST, v2_infer, 0},
-    {"/v1/stream", EP_V1_STREAM, M_GET, stream_http, 0}, /* WebSocket (stream.c) */
+    {"/v2/models/*/versions/*", EP_V2_MODEL, M_GET, v2_model, 0, 0},
+    {"/v2/models/*/versions/*/ready", EP_V2_MODEL_READY, M_GET, v2_model_ready, 0, 0},
+    {"/v2/models/*/versions/*/infer", EP_V2_INFER, M_POST, v2_infer, 0, 1},
+    {"/v1/stream", EP_V1_STREAM, M_GET, stream_http, 0, 0}, /* WebSocket (stream.c) */
 };
 #define N_ROUTES (sizeof routes / sizeof routes[0])
 
@@ -79,6 +81,8 @@ static const route routes[] = {
  * (on_uri), filled when the headers are (the access handler's first call). */
 typedef struct conn_ctx {
     http_req rq;
+    work_item work;     /* a heavy route's handler, queued on the work pool */
+    int worked;         /* the pool ran it: the answer is in rq, to be sent */
     const route *route;
     guard_conn *gc;
     int started;        /* the access handler has seen the headers */
@@ -753,6 +757,21 @@ drop:
     return MHD_YES;
 }
 
+/* A heavy route's handler on a pool thread (work.h); the connection is
+ * suspended until it is done, and its HTTP thread then sends the answer. */
+static void run_heavy(work_item *it, int cancelled)
+{
+    conn_ctx *c = (conn_ctx *)((char *)it - offsetof(conn_ctx, work));
+    if (cancelled)
+        rd_error(&c->rq, RD_E_OVERLOADED, "server: shutting down");
+    else
+        c->route->fn(&c->rq);
+    if (!c->rq.status)
+        rd_error(&c->rq, RD_E_INTERNAL, "server: no answer");
+    c->worked = 1; /* seen by the HTTP thread after the resume (its lock orders them) */
+    MHD_resume_connection(c->rq.conn);
+}
+
 static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const char *url,
                                   const char *method, const char *version,
                                   const char *upload_data, size_t *upload_data_size,
@@ -776,6 +795,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
     if (c->answered)
         return MHD_YES;
     guard_phase(s->guard, c->gc, GP_BUSY);
+    if (c->worked)
+        return send_reply(s, c, conn, NULL, 0);
     if (c->deferred && c->upgrade)
         return send_upgrade(s, c, conn);
     if (c->deferred)
@@ -795,6 +816,17 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
     }
     c->rq.body = c->body ? c->body : "";
     c->rq.body_len = c->len;
+    if (c->route->heavy && s->work) {
+        /* suspended before it is queued, so the pool's resume always
+         * follows the suspend */
+        MHD_suspend_connection(conn);
+        c->work.run = run_heavy;
+        if (work_submit(s->work, &c->work) == 0)
+            return MHD_YES; /* the pool resumes it; then the branch above */
+        MHD_resume_connection(conn);
+        rd_error(&c->rq, RD_E_OVERLOADED, "server: shutting down");
+        return send_reply(s, c, conn, NULL, 0);
+    }
     c->route->fn(&c->rq);
     if (!c->rq.status)
         rd_error(&c->rq, RD_E_INTERNAL, "server: no answer");
@@ -945,7 +977,8 @@ static struct MHD_Daemon *start_worker(server *s, int i)
 {
     const cfg *c = s->cfg;
     unsigned flags = MHD_USE_EPOLL_INTERNAL_THREAD | MHD_USE_ITC | MHD_USE_ERROR_LOG |
-                     MHD_USE_NO_LISTEN_SOCKET | MHD_ALLOW_UPGRADE; /* GET /v1/stream */
+                     MHD_USE_NO_LISTEN_SOCKET | MHD_ALLOW_UPGRADE /* GET /v1/stream */ |
+                     MHD_ALLOW_SUSPEND_RESUME; /* the heavy routes, on the work pool */
     return MHD_start_daemon(
         flags, 0, NULL, NULL, on_request, s, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
         /* the acceptor keeps the limit for all the workers together, so one
@@ -1014,6 +1047,10 @@ int http_start(server *s, int *port, char *err, size_t errlen)
         goto fail;
     if (!(s->guard = guard_new(c, err, errlen)))
         goto fail;
+    if (!(s->work = work_new(c->threads))) {
+        snprintf(err, errlen, "cannot start %d work threads (out of memory or threads)", c->threads);
+        goto fail;
+    }
     if ((fd = listen_on(c, ai, err, errlen)) < 0)
         goto fail;
     *port = bound_port(fd, c->port);
@@ -1034,11 +1071,17 @@ void http_quiesce(server *s)
 void http_stop(server *s)
 {
     spread_quiesce(s->spread);
+    /* before the workers stop: every suspended connection is resumed
+     * (answered, or told the server is shutting down), since libmicrohttpd
+     * must not be stopped with one still suspended */
+    work_stop(s->work);
     for (int i = 0; s->spread && i < spread_workers(s->spread); i++)
         if (spread_daemon(s->spread, i))
             MHD_stop_daemon(spread_daemon(s->spread, i));
     spread_free(s->spread);
     s->spread = NULL;
+    work_free(s->work); /* no HTTP thread is left to queue on it */
+    s->work = NULL;
     guard_free(s->guard); /* every connection it watched is closed now */
     s->guard = NULL;
     for (int i = 0; i < s->n_cors; i++)

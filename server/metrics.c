@@ -17,7 +17,8 @@
 static const char *const ep_names[EP_COUNT] = {
     "/", "/v1/react", "/v1/models", "/v1/models/{name}", "/healthz", "/metrics", "/v2",
     "/v2/health/live", "/v2/health/ready", "/v2/models/{m}", "/v2/models/{m}/ready",
-    "/v2/models/{m}/infer", "/v1/stream", "other",
+    "/v2/models/{m}/infer", "/v1/stream", "/web/{file}", "/openapi.yaml", "/v1/examples",
+    "/v1/examples/{skeleton}/{class}", "other",
 };
 
 /* Status codes the daemon answers with; anything else counts as "other". */

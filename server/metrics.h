@@ -10,7 +10,8 @@
 enum {
     EP_ROOT, EP_V1_REACT, EP_V1_MODELS, EP_V1_MODEL, EP_HEALTHZ, EP_METRICS, EP_V2,
     EP_V2_LIVE, EP_V2_READY, EP_V2_MODEL, EP_V2_MODEL_READY, EP_V2_INFER, EP_V1_STREAM,
-    EP_OTHER, EP_COUNT
+    EP_WEB, EP_OPENAPI, EP_V1_EXAMPLES, EP_V1_EXAMPLE,
+    EP_OTHER, EP_COUNT /* EP_OTHER: a path no route has */
 };
 
 /* The "model" label: an id per model name the registry loaded (never a

@@ -25,6 +25,7 @@
 
 #include <microhttpd.h>
 
+#include "metrics.h"
 #include "react.h"
 #include "routes.h"
 
@@ -246,6 +247,7 @@ void web_example(http_req *rq)
             return;
         }
     }
+    rq->met_model = met_model_id(v->name); /* a loaded model's name, never the client's */
     rg_sequence s;
     if (rg_synth_sequence(skeleton, k, EXAMPLE_SEED, &s, err, sizeof err) < 0) {
         rd_error(rq, RD_E_INTERNAL, "%s", err);

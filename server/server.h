@@ -29,6 +29,7 @@ typedef struct server {
     struct streams *streams; /* WebSocket sessions (stream.c) */
     struct batcher *batcher; /* dynamic batching (batch.c); NULL: off */
     struct guard *guard;     /* deadlines, connection limit, bytes budget (guard.c) */
+    struct work_pool *work;  /* the heavy routes' handlers, off the HTTP threads (work.c) */
 } server;
 
 typedef struct http_req {

@@ -291,6 +291,13 @@ void spread_quiesce(spread *sp)
         wake(sp);
         pthread_join(sp->th, NULL);
         sp->started = 0;
+        /* Connections the kernel completed are in the backlog: their clients
+         * have sent, or are sending, a request.  Closing the socket would
+         * reset them (the client cannot tell whether the request ran), so
+         * they are taken and served first, with "Connection: close"; only
+         * one that arrives in the microseconds before the close is reset. */
+        if (sp->listen_fd >= 0)
+            (void)accept_all(sp);
     }
     if (sp->listen_fd >= 0)
         close(sp->listen_fd);

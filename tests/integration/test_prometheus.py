@@ -89,6 +89,24 @@ def test_model_label(busy):
     assert labels <= {"", "hh8", "hh8-online", "sbu15-synth"}, labels
 
 
+def test_every_route_has_its_own_endpoint_label(daemon):
+    """The viewer's routes and the examples count under their patterns, not
+    under "other" with unknown paths; an example named by ?model= carries its
+    model; a path no route has is "other"."""
+    for path in ("/v1/examples", "/v1/examples/hh8/waving?frames=3&model=hh8", "/openapi.yaml",
+                 "/web/viewer.js", "/no/such/path"):
+        requests.get(daemon.url(path), timeout=TIMEOUT)
+    text = metrics(daemon)
+    for ep, model, status in (("/v1/examples", "", 200),
+                              ("/v1/examples/{skeleton}/{class}", "hh8", 200),
+                              ("/openapi.yaml", "", 200), ("/web/{file}", "", 200),
+                              ("other", "", 404)):
+        assert re.search(r'^reactd_requests_total\{endpoint="%s",model="%s",status="%d"\} [1-9]'
+                         % (re.escape(ep), model, status), text, re.M), (ep, model, status)
+    assert not re.search(r'^reactd_requests_total\{endpoint="other",model="",status="200"\}', text,
+                         re.M), "a known route counted as other"
+
+
 def test_process_metrics(busy):
     t0 = time.time()
     text = metrics(busy)
