@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 /* ---- errors ------------------------------------------------------------------ */
 
@@ -151,6 +152,62 @@ static size_t count_values(const char *body, size_t len)
     return n;
 }
 
+/* What cJSON lets through but another JSON reader (RFC 8259) would read
+ * otherwise or refuse, so that no two readers of one body disagree (as
+ * duplicate keys are refused): a \u0000 escape (cJSON's strings end at a
+ * NUL, so "hh8\u0000zzz" would name hh8 here and something else elsewhere),
+ * a raw control byte in a string, a byte below 0x20 other than space, tab,
+ * CR and LF between values (cJSON skips them all as space); and nesting
+ * deeper than cJSON's own limit, whose failure would name no reason. */
+static int lexical_check(const char *body, size_t len, pj_error *e)
+{
+    int in_str = 0;
+    size_t depth = 0;
+    for (size_t i = 0; i < len; i++) {
+        unsigned char c = (unsigned char)body[i];
+        if (in_str) {
+            if (c == '\\') {
+                if (i + 5 < len && memcmp(body + i + 1, "u0000", 5) == 0)
+                    return pj_bad(e, "body: a string holds \\u0000 (a NUL character) near byte "
+                                     "%zu; no field takes one",
+                                  i);
+                i++;
+            } else if (c == '"') {
+                in_str = 0;
+            } else if (c < 0x20) {
+                return pj_bad(e, "body: not valid JSON near byte %zu: a raw control character "
+                                 "(byte 0x%02x) in a string; escape it",
+                              i, c);
+            }
+        } else if (c == '"') {
+            in_str = 1;
+        } else if (c == '[' || c == '{') {
+            if (++depth > CJSON_NESTING_LIMIT)
+                return pj_bad(e, "body: not valid JSON near byte %zu: nested more than %d levels "
+                                 "deep",
+                              i, CJSON_NESTING_LIMIT);
+        } else if (c == ']' || c == '}') {
+            depth -= depth > 0;
+        } else if (c < 0x20 && !is_ws((char)c)) {
+            return pj_bad(e, "body: not valid JSON near byte %zu: a control character (byte "
+                             "0x%02x) between values, where JSON allows only space, tab, CR and LF",
+                          i, c);
+        }
+    }
+    return 0;
+}
+
+/* "near byte pos" and, where the text there says why, the reason. */
+static int syntax_error(const char *body, size_t len, size_t pos, pj_error *e)
+{
+    size_t k = pos < len && (body[pos] == '-' || body[pos] == '+') ? pos + 1 : pos;
+    if (k + 3 <= len && (strncasecmp(body + k, "nan", 3) == 0 || strncasecmp(body + k, "inf", 3) == 0))
+        return pj_bad(e, "body: not valid JSON near byte %zu: NaN and Infinity are not JSON "
+                         "numbers (every number must be finite)",
+                      pos);
+    return pj_bad(e, "body: not valid JSON near byte %zu", pos);
+}
+
 int pj_parse_json(const char *body, size_t len, const pj_limits *lim, cJSON **out, pj_error *e)
 {
     const char *end = NULL;
@@ -171,6 +228,8 @@ int pj_parse_json(const char *body, size_t len, const pj_limits *lim, cJSON **ou
         ;
     if (i == len)
         return pj_bad(e, "body: empty, expected a JSON object");
+    if (lexical_check(body, len, e) < 0)
+        return -1;
     if (lim != NULL && lim->max_values > 0 && count_values(body, len) > lim->max_values)
         return pj_fail(e, RG_ERANGE,
                        "body: more than %zu JSON values, more than a request within the limits "
@@ -187,7 +246,7 @@ int pj_parse_json(const char *body, size_t len, const pj_limits *lim, cJSON **ou
     pos = (end != NULL && end >= copy && end <= copy + len) ? (size_t)(end - copy) : 0;
     free(copy);
     if (root == NULL)
-        return pj_bad(e, "body: not valid JSON near byte %zu", pos);
+        return syntax_error(body, len, pos, e);
     for (i = pos; i < len && is_ws(body[i]); i++)
         ;
     if (i < len) {

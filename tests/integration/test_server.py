@@ -147,7 +147,13 @@ A8 = json.dumps(actor(3))
     ('{"actor": [', 400, "body: not valid JSON near byte 10"),
     ('', 400, "body: empty, expected a JSON object"),
     ('[1, 2]', 400, "body: expected a JSON object, got a list"),
-    ('{"actor": [[[0, 1, NaN]]]}', 400, "body: not valid JSON near byte 19"),
+    ('{"actor": [[[0, 1, NaN]]]}', 400, "body: not valid JSON near byte 19: NaN and Infinity "
+     "are not JSON numbers (every number must be finite)"),
+    # one reader's string must be every reader's: cJSON's would end at the NUL
+    ('{"model": "hh8\\u0000zzz", "actor": []}', 400,
+     "body: a string holds \\u0000 (a NUL character) near byte 14; no field takes one"),
+    ('{"actor": [[[0, 1, 2]]],\x01"model": "hh8"}', 400, "body: not valid JSON near byte 24: a "
+     "control character (byte 0x01) between values, where JSON allows only space, tab, CR and LF"),
     ('{"actor": [[1, 2, 3]]}', 400, "actor[0]: expected 8 joints, got 3"),
     ('{"actor": 5}', 400, "actor: expected a non-empty list of frames, got a number"),
     ('{"actor": []}', 400, "actor: expected a non-empty list of frames"),

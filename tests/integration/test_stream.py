@@ -458,7 +458,8 @@ def test_bad_messages(sd):
     r.text({"type": "frame", "pose": bad})
     assert r.error() == "pose[3]: expected 3 numbers, got 2"
     r.text('{"type":"frame","pose":[[NaN,1,0]]}')
-    assert r.error() == "message: not valid JSON near byte 25"
+    assert r.error() == "message: not valid JSON near byte 25: NaN and Infinity are not JSON " \
+        "numbers (every number must be finite)"
     r.text('{"type":"frame","type":"end"}')
     assert r.error() == "type: duplicate key"
     big = pose()

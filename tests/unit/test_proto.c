@@ -187,10 +187,10 @@ static void test_body_errors(void)
     EXPECT_ERR("\"actor\"", RG_EINVAL, "body: expected a JSON object, got a string");
     EXPECT_ERR("null", RG_EINVAL, "body: expected a JSON object, got null");
     /* NaN and Infinity are not JSON */
-    EXPECT_ERR("{\"actor\":[[[NaN,0,0]]]}", RG_EINVAL, "body: not valid JSON near byte 12");
-    EXPECT_ERR("{\"actor\":[[[0,Infinity,0]]]}", RG_EINVAL, "body: not valid JSON near byte 14");
-    EXPECT_ERR("{\"actor\":[[[0,0,-Infinity]]]}", RG_EINVAL, "body: not valid JSON near byte 16");
-    EXPECT_ERR("{\"actor\":[[[nan,0,0]]]}", RG_EINVAL, "body: not valid JSON near byte 12");
+    EXPECT_ERR("{\"actor\":[[[NaN,0,0]]]}", RG_EINVAL, "body: not valid JSON near byte 12: NaN and Infinity are not JSON numbers (every number must be finite)");
+    EXPECT_ERR("{\"actor\":[[[0,Infinity,0]]]}", RG_EINVAL, "body: not valid JSON near byte 14: NaN and Infinity are not JSON numbers (every number must be finite)");
+    EXPECT_ERR("{\"actor\":[[[0,0,-Infinity]]]}", RG_EINVAL, "body: not valid JSON near byte 16: NaN and Infinity are not JSON numbers (every number must be finite)");
+    EXPECT_ERR("{\"actor\":[[[nan,0,0]]]}", RG_EINVAL, "body: not valid JSON near byte 12: NaN and Infinity are not JSON numbers (every number must be finite)");
     /* too big */
     {
         pj_limits lim = {10, 0, 0, 0};
@@ -216,7 +216,9 @@ static void test_body_errors(void)
             sb_add(&b, "]");
         sb_add(&b, "}");
         CHECK(run_req(b.s, J8, -1, &LIM, &e) == -1, "deep nesting");
-        CHECK(strncmp(e.message, "body: not valid JSON near byte ", 31) == 0, "%s", e.message);
+        CHECK(strcmp(e.message, "body: not valid JSON near byte 1008: nested more than 1000 "
+                                "levels deep") == 0,
+              "%s", e.message);
         free(b.s);
     }
     /* the error offset counts from the start of the body, not a copy */
@@ -479,7 +481,41 @@ static void test_parse_json_generic(void)
     cJSON_Delete(root);
     /* a NUL inside the length is not whitespace */
     CHECK(pj_parse_json("{}\0", 3, NULL, &root, &e) == -1 && root == NULL, "NUL");
-    CHECK(strcmp(e.message, "body: not valid JSON near byte 2") == 0, "%s", e.message);
+    CHECK(strcmp(e.message, "body: not valid JSON near byte 2: a control character (byte 0x00) "
+                            "between values, where JSON allows only space, tab, CR and LF") == 0,
+          "%s", e.message);
+    /* what cJSON would read otherwise than other readers: a \u0000 escape
+     * (its string would end there), raw control bytes, and the nesting past
+     * its limit named as such */
+    {
+        static const struct {
+            const char *body, *want;
+        } bad[] = {
+            {"{\"model\":\"hh8\\u0000zzz\"}",
+             "body: a string holds \\u0000 (a NUL character) near byte 13; no field takes one"},
+            {"{\"model\":\"h\x01h8\"}",
+             "body: not valid JSON near byte 11: a raw control character (byte 0x01) in a string; "
+             "escape it"},
+            {"{\x01\"model\":\"hh8\"}",
+             "body: not valid JSON near byte 1: a control character (byte 0x01) between values, "
+             "where JSON allows only space, tab, CR and LF"},
+        };
+        for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+            CHECK(pj_parse_json(bad[k].body, strlen(bad[k].body), NULL, &root, &e) == -1 &&
+                      root == NULL,
+                  "accepted %s", bad[k].body);
+            CHECK(strcmp(e.message, bad[k].want) == 0, "%s: %s", bad[k].body, e.message);
+        }
+        /* an escaped backslash followed by "u0000" is text, not a NUL; other escapes stay */
+        const char *ok = "{\"a\":\"x\\\\u0000\",\"b\":\"\\u0041\\t\"}";
+        CHECK(pj_parse_json(ok, strlen(ok), NULL, &root, &e) == 0, "%s: %s", ok, e.message);
+        if (root) {
+            CHECK(strcmp(cJSON_GetObjectItem(root, "a")->valuestring, "x\\u0000") == 0 &&
+                      strcmp(cJSON_GetObjectItem(root, "b")->valuestring, "A\t") == 0,
+                  "escapes");
+            cJSON_Delete(root);
+        }
+    }
     /* a UTF-8 BOM is refused, by name (JSON text has none; cJSON would
      * skip it, other readers of the same body would not) */
     CHECK(pj_parse_json("\xef\xbb\xbf{}", 5, NULL, &root, &e) == -1 && root == NULL, "BOM");
