@@ -200,9 +200,16 @@ static int parse_shape(const cJSON *t, const char *f, long long *dims, int *nd, 
         double d = it->valuedouble;
         if (n == KS_MAX_DIMS)
             return pj_bad(e, "%s.shape: more than %d dimensions", f, KS_MAX_DIMS);
-        if (!cJSON_IsNumber(it) || !isfinite(d) || d < 0 || d != floor(d) || d > (1 << 30))
+        if (!cJSON_IsNumber(it))
             return pj_bad(e, "%s.shape[%d]: expected an integer >= 0, got %s", f, n,
-                          cJSON_IsNumber(it) ? "another number" : pj_type_name(it));
+                          pj_type_name(it));
+        if (!isfinite(d) || d != floor(d))
+            return pj_bad(e, "%s.shape[%d]: expected an integer >= 0, got %.9g", f, n, d);
+        if (d < 0)
+            return pj_bad(e, "%s.shape[%d]: %.0f is negative, expected an integer >= 0", f, n, d);
+        if (d > (1 << 30))
+            return pj_fail(e, RG_ERANGE, "%s.shape[%d]: %.0f is over the limit of %d", f, n, d,
+                           1 << 30);
         dims[n++] = (long long)d;
     }
     *nd = n;

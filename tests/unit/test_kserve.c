@@ -123,7 +123,16 @@ static void test_errors(void)
                  0, RG_EINVAL, "inputs[0].shape: expected [T, 2, 3] or [N, T, 2, 3], got [2, 3, 3]");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1.5,2,3],"
                  "\"data\":[]}]}",
-                 0, RG_EINVAL, "inputs[0].shape[0]: expected an integer >= 0, got another number");
+                 0, RG_EINVAL, "inputs[0].shape[0]: expected an integer >= 0, got 1.5");
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[-1,2,3],"
+                 "\"data\":[]}]}",
+                 0, RG_EINVAL, "inputs[0].shape[0]: -1 is negative, expected an integer >= 0");
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[9999999999,2,3],"
+                 "\"data\":[]}]}",
+                 0, RG_ERANGE, "inputs[0].shape[0]: 9999999999 is over the limit of 1073741824");
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[\"2\",2,3],"
+                 "\"data\":[]}]}",
+                 0, RG_EINVAL, "inputs[0].shape[0]: expected an integer >= 0, got a string");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[11,2,3],"
                  "\"data\":[]}]}",
                  0, RG_ERANGE, "inputs[0].shape: 11 frames, more than the limit of 10");
