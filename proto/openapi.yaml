@@ -544,7 +544,7 @@ components:
       properties:
         name: {type: string}
         default: {type: boolean}
-        version: {type: integer, description: 'load generation; grows on each reload of a changed file'}
+        version: {type: integer, description: 'load generation, one counter for the whole daemon: each load of any model takes the next number, so it grows on each reload of a changed file'}
         joints: {type: integer}
         skeleton:
           type: object

@@ -161,8 +161,12 @@ int pj_parse_seed(const cJSON *node, const char *field, unsigned long long *seed
     double d = cJSON_IsNumber(node) ? node->valuedouble : -1;
     /* an integer in a double's exact range: the seed a client sent is the
      * seed it gets back, whatever its JSON library does with numbers */
+    if (!cJSON_IsNumber(node))
+        return pj_bad(e, "%s: expected an integer from 0 to %llu, got %s", field, PJ_MAX_SEED,
+                      pj_type_name(node));
     if (!(d >= 0 && d <= (double)PJ_MAX_SEED && d == floor(d)))
-        return pj_bad(e, "%s: expected an integer from 0 to %llu", field, PJ_MAX_SEED);
+        return pj_bad(e, "%s: expected an integer from 0 to %llu, got %.17g", field, PJ_MAX_SEED,
+                      d);
     *seed = (unsigned long long)d;
     return 0;
 }
@@ -172,8 +176,11 @@ static int parse_samples(const cJSON *node, int *samples, pj_error *e)
     if (node == NULL)
         return 0;
     double d = cJSON_IsNumber(node) ? node->valuedouble : 0;
-    if (!cJSON_IsNumber(node) || d != floor(d) || d < 1)
-        return pj_bad(e, "samples: expected an integer from 1 to %d", PJ_MAX_SAMPLES);
+    if (!cJSON_IsNumber(node))
+        return pj_bad(e, "samples: expected an integer from 1 to %d, got %s", PJ_MAX_SAMPLES,
+                      pj_type_name(node));
+    if (d != floor(d) || d < 1)
+        return pj_bad(e, "samples: expected an integer from 1 to %d, got %.17g", PJ_MAX_SAMPLES, d);
     if (d > PJ_MAX_SAMPLES)
         return pj_bad(e, "samples: %g is more than the limit of %d reactions a request", d,
                       PJ_MAX_SAMPLES);

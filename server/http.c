@@ -462,7 +462,7 @@ static int early_checks(server *s, conn_ctx *c, struct MHD_Connection *conn, con
         rd_quote(q, sizeof q, c->method);
         *allow = allow_of(r);
         rd_error(rq, RD_E_METHOD, "method: %s not allowed on %s (allowed: %s)", q, r->pattern,
-                 r->method == M_POST ? "POST" : "GET, HEAD");
+                 allow_of(r)); /* the same list as the Allow header */
         return 1;
     }
     if (s->cfg->api_key[0] && !r->public) {

@@ -328,10 +328,14 @@ static int split_file(const unsigned char *buf, size_t len, uint64_t *hlen, char
                        len);
     uint64_t n = get_le64(buf);
     if (n > ST_MAX_HEADER)
-        return rg_fail(err, errlen, "header length %llu exceeds the limit of %llu bytes",
+        return rg_fail(err, errlen,
+                       "header length %llu exceeds the limit of %llu bytes (not a safetensors "
+                       "file?)",
                        (unsigned long long)n, (unsigned long long)ST_MAX_HEADER);
     if (n > len - 8)
-        return rg_fail(err, errlen, "header length %llu is past the end of the file (%zu bytes)",
+        return rg_fail(err, errlen,
+                       "header length %llu is past the end of the file (%zu bytes; truncated, or "
+                       "not a safetensors file?)",
                        (unsigned long long)n, len);
     *hlen = n;
     return 0;

@@ -257,5 +257,14 @@ def replay(code, doc, line):
                 for key, val in re.findall(r'"(\w+)":("[^"…]*"|-?\d+)(?=[,}])', want):
                     if key in got and key != "session":
                         assert got[key] == json.loads(val), f"{where}: {key} should be {val}"
+                # the numbers shown are the model's: a number to the digits it has,
+                # and the first joint of a pose to 1e-4 (kernels differ in the last bits; a retrained file shows)
+                for key, val in re.findall(r'"(\w+)":(-?\d+\.\d+)(?=[,}])', want):
+                    tol = 0.5 * 10 ** -len(val.split(".")[1])
+                    assert abs(got[key] - float(val)) <= tol, f"{where}: {key} should be {val}"
+                m = re.search(r'"pose":\[\[([-\d.e+]+),([-\d.e+]+),([-\d.e+]+)\]', want)
+                if m:
+                    for a, b in zip(got["pose"][0], map(float, m.groups())):
+                        assert abs(a - b) <= 1e-4 * max(1, abs(b)), f"{where}: pose[0] should be {m.groups()}"
     finally:
         ws.close()

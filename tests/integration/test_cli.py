@@ -109,6 +109,35 @@ def test_bad_model_file(tmp_path):
         assert expect in p.stderr, p.stderr
 
 
+def test_what_a_wrong_file_is_called(model, tmp_path):
+    """A text file given as a model is said not to be a safetensors file, not
+    only that its 'header length' is huge; a directory given as a request is
+    called a directory."""
+    (tmp_path / "notes.txt").write_text("root:x:0:0:root:/root:/bin/bash\n" * 4)
+    p = run("info", tmp_path / "notes.txt", check=False)
+    assert p.returncode != 0 and "(not a safetensors file?)" in p.stderr, p.stderr
+    p = run("infer", "-m", model, "-i", tmp_path, check=False)
+    assert p.returncode != 0 and f"{tmp_path}: read error (a directory, not a file)" in p.stderr, \
+        p.stderr
+
+
+def test_long_option_names_keep_the_help_column():
+    """An option whose name and argument pass the 28-column gutter gets a
+    line of its own; the help text starts in column 31 on every line."""
+    out = run("train", "--help").stdout
+    lines = out[out.index("options:"):].splitlines()[1:]
+    for k, line in enumerate(lines):
+        if line.startswith("  --output "):
+            assert line.strip() == "--output absolute|residual|anchored", line
+            assert lines[k + 1].startswith(" " * 31 + "new model:"), lines[k + 1]
+            break
+    else:
+        raise AssertionError("no --output in train --help")
+    for line in lines:
+        if line.startswith("  -") and len(line) > 31 and line[30] == " ":
+            assert line[31] != " ", line
+
+
 def test_bad_options(tmp_path):
     p = run("init", "--skeleton", "nope", "-o", tmp_path / "x", check=False)
     assert p.returncode == 2 and "hh8 or sbu15" in p.stderr

@@ -86,9 +86,9 @@ def test_model_without_noise(nd):
 
 @pytest.mark.parametrize("extra, msg", [
     ({"samples": 17}, "samples: 17 is more than the limit of 16 reactions a request"),
-    ({"samples": 0}, "samples: expected an integer from 1 to 16"),
-    ({"seed": -3}, "seed: expected an integer from 0 to 9007199254740991"),
-    ({"seed": "7"}, "seed: expected an integer from 0 to 9007199254740991"),
+    ({"samples": 0}, "samples: expected an integer from 1 to 16, got 0"),
+    ({"seed": -3}, "seed: expected an integer from 0 to 9007199254740991, got -3"),
+    ({"seed": "7"}, "seed: expected an integer from 0 to 9007199254740991, got a string"),
 ])
 def test_bad_fields(nd, extra, msg):
     e = react(nd, {"model": "hh8-noise", "actor": ACTOR, **extra}, 400).json()["error"]
@@ -128,7 +128,12 @@ def test_reactgan_same_bytes(nd, noise_models, tmp_path):
     p = subprocess.run([reactgan_for_daemon(), "infer", "-m",
                         os.path.join(noise_models, "hh8.safetensors"), "-i", str(req)],
                        capture_output=True, text=True, timeout=TIMEOUT)
-    assert p.returncode == 1 and "has no noise input" in p.stderr, p.stderr
+    assert p.returncode == 1 and "the request's \"samples\" 4: " in p.stderr and \
+        "has no noise input" in p.stderr, p.stderr  # the body's field is named, not a flag
+    p = subprocess.run([reactgan_for_daemon(), "infer", "-m",
+                        os.path.join(noise_models, "hh8.safetensors"), "-i", str(req),
+                        "--samples", "3"], capture_output=True, text=True, timeout=TIMEOUT)
+    assert p.returncode == 1 and "--samples 3: " in p.stderr, p.stderr
 
 
 def test_batched_samples(start_daemon, noise_models):
@@ -179,4 +184,4 @@ def test_stream_seed(nd):
             return json.loads(await ws.recv())
     m = asyncio.run(asyncio.wait_for(bad(), TIMEOUT))
     assert m["type"] == "error" and m["error"]["message"] == \
-        "seed: expected an integer from 0 to 9007199254740991", m
+        "seed: expected an integer from 0 to 9007199254740991, got 1.5", m

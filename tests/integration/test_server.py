@@ -279,11 +279,11 @@ def test_not_found_and_method(daemon):
     assert error_of(get(daemon, "/v2/models/hh8/nope"), 404) == \
         'path: no endpoint "/v2/models/hh8/nope"'
     r = get(daemon, "/v1/react")
-    assert error_of(r, 405) == "method: GET not allowed on /v1/react (allowed: POST)"
-    assert "POST" in r.headers["Allow"]
+    assert error_of(r, 405) == "method: GET not allowed on /v1/react (allowed: POST, OPTIONS)"
+    assert r.headers["Allow"] == "POST, OPTIONS"  # the message's list
     r = post(daemon, "/v1/models", {})
-    assert error_of(r, 405) == "method: POST not allowed on /v1/models (allowed: GET, HEAD)"
-    assert "GET" in r.headers["Allow"]
+    assert error_of(r, 405) == "method: POST not allowed on /v1/models (allowed: GET, HEAD, OPTIONS)"
+    assert r.headers["Allow"] == "GET, HEAD, OPTIONS"
     r = requests.delete(daemon.url("/v2/models/hh8/infer"), timeout=TIMEOUT)
     assert error_of(r, 405).startswith("method: DELETE not allowed")
 

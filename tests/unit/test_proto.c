@@ -873,16 +873,16 @@ static void test_samples_and_seed(void)
     static const struct {
         const char *body, *msg;
     } bad[] = {
-        {"{\"samples\":0}", "samples: expected an integer from 1 to 16"},
-        {"{\"samples\":2.5}", "samples: expected an integer from 1 to 16"},
-        {"{\"samples\":\"3\"}", "samples: expected an integer from 1 to 16"},
+        {"{\"samples\":0}", "samples: expected an integer from 1 to 16, got 0"},
+        {"{\"samples\":2.5}", "samples: expected an integer from 1 to 16, got 2.5"},
+        {"{\"samples\":\"3\"}", "samples: expected an integer from 1 to 16, got a string"},
         {"{\"samples\":17}", "samples: 17 is more than the limit of 16 reactions a request"},
         {"{\"samples\":1e300}", "samples: 1e+300 is more than the limit of 16 reactions a request"},
         {"{\"samples\":1,\"samples\":2}", "samples: duplicate key"},
-        {"{\"seed\":-1}", "seed: expected an integer from 0 to 9007199254740991"},
-        {"{\"seed\":1.5}", "seed: expected an integer from 0 to 9007199254740991"},
-        {"{\"seed\":9007199254740992}", "seed: expected an integer from 0 to 9007199254740991"},
-        {"{\"seed\":null}", "seed: expected an integer from 0 to 9007199254740991"},
+        {"{\"seed\":-1}", "seed: expected an integer from 0 to 9007199254740991, got -1"},
+        {"{\"seed\":1.5}", "seed: expected an integer from 0 to 9007199254740991, got 1.5"},
+        {"{\"seed\":9007199254740992}", "seed: expected an integer from 0 to 9007199254740991, got 9007199254740992"},
+        {"{\"seed\":null}", "seed: expected an integer from 0 to 9007199254740991, got null"},
         {"{\"seed\":1,\"seed\":1}", "seed: duplicate key"},
     };
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
@@ -942,7 +942,7 @@ static void test_samples_and_seed(void)
     const char *bad_start = "{\"type\":\"start\",\"seed\":\"x\"}";
     CHECK(sm_parse(bad_start, strlen(bad_start), 4096, &m, &e) == 0, "%s", e.message);
     CHECK(sm_parse_start(&m, &st, &e) == -1 &&
-              strcmp(e.message, "seed: expected an integer from 0 to 9007199254740991") == 0,
+              strcmp(e.message, "seed: expected an integer from 0 to 9007199254740991, got a string") == 0,
           "%s", e.message);
     sm_msg_free(&m);
     txt = sm_encode_ready("s1", "m", 8, 30, 1024, 0, 8, 42, "mm", &len);

@@ -132,17 +132,20 @@ int cmd_infer(int argc, char **argv)
     }
     st = RG_EINVAL; /* what the refusals below are (the file reads left RG_OK) */
     /* the flags win over the request's own "samples" and "seed" */
-    if (!samples)
+    const char *samples_from = "--samples";
+    if (!samples) {
         samples = rq.samples;
+        samples_from = "the request's \"samples\"";
+    }
     if (!seed_given)
         seed = rq.seed;
     if (samples > 1 && c->noise == 0) {
-        snprintf(err, sizeof err, "--samples %d: %s has no noise input, so it has one reaction "
-                 "per actor", samples, mpath);
+        snprintf(err, sizeof err, "%s %d: %s has no noise input, so it has one reaction "
+                 "per actor", samples_from, samples, mpath);
         goto fail;
     }
     if (samples > 1 && bvh_out) {
-        snprintf(err, sizeof err, "--samples %d: a BVH output holds one reaction", samples);
+        snprintf(err, sizeof err, "%s %d: a BVH output holds one reaction", samples_from, samples);
         goto fail;
     }
     if (!(ws = rg_workspace_new_ex(m, 1, rq.frames, &st, err, sizeof err)) ||

@@ -14,7 +14,12 @@ static void print_usage(const char *usage, const tool_opt *opts)
         char left[64];
         snprintf(left, sizeof left, "%s%s%s%s%s", o->alias ? o->alias : "", o->alias ? ", " : "",
                  o->name, o->arg ? " " : "", o->arg ? o->arg : "");
-        printf("  %-28s %s", left, o->help);
+        /* a long left column gets a line of its own, so that the help
+         * text always starts in the same column */
+        if (strlen(left) > 28)
+            printf("  %s\n  %-28s %s", left, "", o->help);
+        else
+            printf("  %-28s %s", left, o->help);
         if (o->def)
             printf(" (default: %s)", o->def);
         printf("\n");

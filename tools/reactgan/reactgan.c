@@ -123,7 +123,9 @@ char *tool_read_file_ex(const char *path, size_t max, size_t *len, rg_status *st
     }
     if (ferror(f)) {
         *st = RG_EIO;
-        snprintf(err, errlen, "%s: read error", is_stdin ? "stdin" : path);
+        int e = errno;
+        snprintf(err, errlen, "%s: read error (%s)", is_stdin ? "stdin" : path,
+                 e == EISDIR ? "a directory, not a file" : strerror(e));
         goto fail;
     }
     if (!is_stdin)
