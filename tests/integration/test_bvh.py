@@ -4,6 +4,7 @@ unit at 120 fps, a Mixamo-named one in centimetres at 30 fps): frames
 resampled to the model's rate, units told, joints where a body has them,
 and one line naming the file and line for each broken file."""
 import json
+import re
 import math
 import os
 import subprocess
@@ -158,7 +159,11 @@ def test_usage_errors(tmp_path):
 
 def test_infer_bvh_in_and_out(tmp_path):
     out = tmp_path / "r.bvh"
-    run("infer", "-m", WEIGHTS / "hh8.safetensors", "-i", CMU, "-o", out)
+    p = run("infer", "-m", WEIGHTS / "hh8.safetensors", "-i", CMU, "-o", out)
+    # as bvh export: how far the fixed bones put the joints (README, "Out")
+    m = re.search(r"r\.bvh: 31 frames of hh8 at 30 fps; positions back from it within (\S+) m\n",
+                  p.stderr)
+    assert m and 0 < float(m.group(1)) < 1, p.stderr
     text = out.read_text()
     assert text.startswith("HIERARCHY\nROOT torso\n") and "Frames: 31\n" in text
     r = json.loads(run("infer", "-m", WEIGHTS / "hh8.safetensors", "-i", CMU).stdout)

@@ -64,6 +64,7 @@ int cmd_infer(int argc, char **argv)
     int status = 1, samples = 0;
     rg_status st = RG_EINVAL; /* the kind of a failure below, for the exit status */
     unsigned long long seed = 0;
+    double bvh_err = 0; /* the BVH output's largest position difference (m) */
     int seed_given = opts_get(o, "--seed") != NULL;
     memset(r, 0, sizeof r);
     if (opts_get(o, "--samples") && opts_int(o, "--samples", 1, PJ_MAX_SAMPLES, &samples))
@@ -170,7 +171,7 @@ int cmd_infer(int argc, char **argv)
         double bl[RG_MAX_BONES];
         tool_model_bone_lengths(m, bl);
         resp = tool_bvh_text(sk, bl, r[0].frames, r[0].reaction, c->fps, RG_BVH_CENTIMETRES,
-                             opts_get(o, "--stretch") != NULL, &len, NULL, err, sizeof err);
+                             opts_get(o, "--stretch") != NULL, &len, &bvh_err, err, sizeof err);
         if (!resp)
             goto fail;
     } else if (!(resp = samples ? pj_encode_react_samples(rq.model ? rq.model : name, r, samples,
@@ -183,6 +184,10 @@ int cmd_infer(int argc, char **argv)
     }
     if ((st = tool_write_file(out, resp, len, err, sizeof err)) < 0)
         goto fail;
+    if (bvh_out) /* as bvh export says it: how far the fixed bones put the joints */
+        fprintf(stderr, "reactgan: %s: %d frames of %s at %.4g fps; positions back from it within "
+                "%.3g m%s\n", strcmp(out, "-") == 0 ? "stdout" : out, r[0].frames, sk->name,
+                (double)c->fps, bvh_err, opts_get(o, "--stretch") ? " (--stretch)" : "");
     status = 0;
 fail:
     if (status) {
