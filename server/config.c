@@ -35,7 +35,7 @@ static const opt opts[] = {
      T_STR, STR(host, sizeof ((cfg *)0)->host), 0},
     {"--port", "REACTD_PORT", "N", "8080", NULL, "port; 0 picks a free one (printed at startup)",
      T_INT, offsetof(cfg, port), 65535, 0},
-    {"--threads", "REACTD_THREADS", "N", "2", NULL, "HTTP worker threads, and as many work threads that run the inferences (a probe is never queued behind one)",
+    {"--threads", "REACTD_THREADS", "N", "2", NULL, "HTTP worker threads, and as many work threads that run the inferences (a probe is never queued behind one; with --batch-max, at least --batch-max x --batch-threads work threads)",
      T_INT, offsetof(cfg, threads), 256, 1},
     {"--models", "REACTD_MODELS", "DIR", "model/weights", NULL, "directory of *.safetensors models",
      T_STR, STR(models, sizeof ((cfg *)0)->models), 0},
@@ -52,7 +52,7 @@ static const opt opts[] = {
      "largest request body (413 above)", T_SIZE, offsetof(cfg, max_body), 0, 1},
     {"--max-frames", "REACTD_MAX_FRAMES", "N", "1024", NULL, "longest actor sequence (413 above)",
      T_INT, offsetof(cfg, max_frames), 1 << 16, 1},
-    {"--max-inflight", "REACTD_MAX_INFLIGHT", "N", NULL, "2 x --threads",
+    {"--max-inflight", "REACTD_MAX_INFLIGHT", "N", NULL, "2 x the work threads",
      "concurrent inferences; more get 503 at once", T_INT, offsetof(cfg, max_inflight), 4096, 1},
     {"--timeout", "REACTD_TIMEOUT", "SECONDS", "30", NULL, "idle timeout of a connection", T_INT,
      offsetof(cfg, timeout), 86400, 1},
@@ -99,8 +99,7 @@ static const opt opts[] = {
      "a WebSocket session with no frame for this long is closed (1008)", T_INT,
      offsetof(cfg, stream_idle_timeout), 86400, 0},
     {"--batch-max", "REACTD_BATCH_MAX", "N", "1", "(off)",
-     "run up to N requests of one model and length as one batch (batches hold at most "
-     "--threads requests)",
+     "run up to N requests of one model and length as one batch",
      T_INT,
      offsetof(cfg, batch_max), 256, 1},
     {"--batch-delay-us", "REACTD_BATCH_DELAY_US", "US", "2000", NULL,
@@ -325,18 +324,21 @@ int cfg_parse(cfg *c, int argc, char **argv)
         if (set(c, &opts[k], v, opts[k].flag) < 0)
             return -1;
     }
+    if (c->batch_threads == 0) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        c->batch_threads = n < 1 ? 1 : n > 256 ? 256 : (int)n;
+    }
+    c->work_threads = c->threads;
+    if (c->batch_max > 1 && c->batch_max * c->batch_threads > c->work_threads)
+        c->work_threads = c->batch_max * c->batch_threads;
     if (c->max_inflight == 0)
-        c->max_inflight = 2 * c->threads;
+        c->max_inflight = 2 * c->work_threads;
     if (c->max_inflight_bytes == 0)
         c->max_inflight_bytes = 8 * c->max_body;
     if (c->max_inflight_bytes < c->max_body) {
         fprintf(stderr, "reactd: --max-inflight-bytes %zu is less than --max-body %zu: no body "
                         "that large could ever be taken\n", c->max_inflight_bytes, c->max_body);
         return -1;
-    }
-    if (c->batch_threads == 0) {
-        long n = sysconf(_SC_NPROCESSORS_ONLN);
-        c->batch_threads = n < 1 ? 1 : n > 256 ? 256 : (int)n;
     }
     return 0;
 }

@@ -26,6 +26,11 @@ typedef struct cfg {
     int batch_max;      /* requests run as one batch at most; 1: no batching */
     int batch_delay_us; /* how long a batch's first request waits for more */
     int batch_threads;  /* batcher threads (--batch-max > 1); default: the cores */
+    /* derived: the work threads that run the model routes' handlers
+     * (server/work.h): --threads, and with batching enough for every
+     * batcher thread's batch to fill (each request's work thread waits in
+     * the batcher for its answer), --batch-max x --batch-threads */
+    int work_threads;
     int header_timeout; /* seconds a request's headers may take in all */
     int body_timeout;   /* seconds a request's body may take in all */
     size_t max_inflight_bytes; /* request bodies and responses held at once */

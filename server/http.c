@@ -1047,8 +1047,9 @@ int http_start(server *s, int *port, char *err, size_t errlen)
         goto fail;
     if (!(s->guard = guard_new(c, err, errlen)))
         goto fail;
-    if (!(s->work = work_new(c->threads))) {
-        snprintf(err, errlen, "cannot start %d work threads (out of memory or threads)", c->threads);
+    if (!(s->work = work_new(c->work_threads))) {
+        snprintf(err, errlen, "cannot start %d work threads (out of memory or threads)",
+                 c->work_threads);
         goto fail;
     }
     if ((fd = listen_on(c, ai, err, errlen)) < 0)

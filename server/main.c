@@ -177,9 +177,9 @@ int main(int argc, char **argv)
         goto out;
     }
     /* The workspace pool needs no more than the inferences that can run at
-     * once: each HTTP thread runs one at a time, --max-inflight caps them;
+     * once: each work thread runs one at a time, --max-inflight caps them;
      * with batching only the batcher threads run them. */
-    int pool = c.threads < c.max_inflight ? c.threads : c.max_inflight, bat_failed;
+    int pool = c.work_threads < c.max_inflight ? c.work_threads : c.max_inflight, bat_failed;
     if (c.batch_max > 1)
         pool = c.batch_threads;
     /* batching: every pooled workspace holds a whole batch */
@@ -188,18 +188,15 @@ int main(int argc, char **argv)
         log_msg("error", "%s", err);
         goto out;
     }
-    s.batcher = bat_new(c.batch_max, c.batch_delay_us, c.batch_threads, c.threads,
+    s.batcher = bat_new(c.batch_max, c.batch_delay_us, c.batch_threads, c.work_threads,
                         &bat_failed);
     if (bat_failed) {
         log_msg("error", "cannot start the batcher (out of memory or threads)");
         goto out;
     }
     if (s.batcher)
-        log_msg("info", "dynamic batching: up to %d requests, %d us delay, %d batcher threads%s",
-                c.batch_max, c.batch_delay_us, c.batch_threads,
-                c.threads < c.batch_max ? " (fewer --threads than --batch-max: batches "
-                                          "stay smaller)"
-                                        : "");
+        log_msg("info", "dynamic batching: up to %d requests, %d us delay, %d batcher threads, "
+                "%d work threads", c.batch_max, c.batch_delay_us, c.batch_threads, c.work_threads);
     met_set_models(reg_count(s.reg));
     if (stream_init(&s, err, sizeof err) < 0 || http_start(&s, &port, err, sizeof err) < 0) {
         log_msg("error", "%s", err);

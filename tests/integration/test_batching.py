@@ -190,3 +190,30 @@ def test_drain_answers_queued(start_daemon, tmp_path_factory, blas):
     assert len(answered) + len(refused) == 5 and len(answered) >= 1, results
     assert d.wait(60) == 0
     d.check()
+
+
+def test_batches_fill_at_the_default_threads(start_daemon, models_dir):
+    """Each batched request's work thread waits in the batcher for its answer,
+    so the daemon starts --batch-max x --batch-threads work threads: at the
+    default --threads 2, four requests sent together run as one batch of 4
+    (before the work pool, batches held at most --threads requests, and a
+    user had to raise --threads to 16 for batches of 8)."""
+    d = start_daemon(["--models", models_dir, "--batch-max", "4", "--batch-threads", "1",
+                      "--batch-delay-us", "1000000"], env=BLAS_ENVS["user-env"])
+    assert "dynamic batching: up to 4 requests, 1000000 us delay, 1 batcher threads, " \
+        "4 work threads" in d.log(), d.log()
+    body = json.dumps({"actor": actor(20)})
+    results = []
+
+    def one():
+        r = requests.post(d.url("/v1/react"), data=body, timeout=TIMEOUT)
+        results.append(r.status_code)
+
+    threads = [threading.Thread(target=one) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert results == [200] * 4, results
+    ones, count, total = batch_sizes(d)
+    assert (count, total) == (1, 4), f"{count} batches, {total} requests, {ones} alone"
