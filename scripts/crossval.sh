@@ -109,7 +109,8 @@ declare -A RECIPE=(
     # folds only (tenth session): the same with eight draws a window for the
     # variety loss instead of three (does a reaction commit to a wave's phase
     # when the best of eight is trained?), at the shipped decay and at a tenth
-    # of it; and the seeded recipe with eight draws
+    # of it; and the seeded recipe with eight draws. Not adopted: waving 0.68-0.71
+    # over 1/6 s, the rest within the seed's spread (docs/results.md)
     [hh8-online-noise-k8]="${ONLINE_SHIP/--speed 3/--speed 5} $W80 --speed-pool window --noise 8 --noise-k 8"
     [hh8-online-noise-k8-d10]="--causal $SEEDED_MEDIAN --speed 5 --speed-lag 5 --out-decay 10 $W80 --speed-pool window --noise 8 --noise-k 8"
     [hh8-seeded-noise-k8]="$SEEDED_SHIP $W80 --noise 8 --noise-k 8"
@@ -141,11 +142,13 @@ declare -A RECIPE=(
     [hh8-adv10]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --adv 10"
     # folds only (tenth session): D shown the real reactions through a 3-frame
     # median (--disc-real despiked), so that the recording's one-frame glitches
-    # are no sign of realness and a wobble looks generated: on hh8's recipe, at
-    # --adv 10 (which bought a tremble with the recorded ones), and with the noise input
+    # are no sign of realness and a wobble looks generated: on hh8's recipe and
+    # at --adv 10 (which bought a tremble with the recorded ones). Not adopted:
+    # the tremble stayed at --adv 10 (jitter 1.46) and AFD rose 6%; on hh8's
+    # recipe jitter tripled (docs/results.md, "Eight draws ... and D shown the
+    # despiked recording")
     [hh8-despiked]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --disc-real despiked"
     [hh8-adv10-despiked]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --adv 10 --disc-real despiked"
-    [hh8-noise-despiked]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --noise 8 --noise-k 3 --disc-real despiked"
     # folds only (eighth session): hh8 trained with the pre-roll it is served with
     [hh8-preroll6]="$SIZES --lr 0.01 --guide 5 $SPEED $W80 --preroll 6"
     # folds only: the same without the median
@@ -186,7 +189,7 @@ declare -A SET=([hh8]="--preroll 6" [hh8-sampled]="--preroll 3")
 read -r -a SHIPPED <<< "${SHIP_RECIPES:-hh8 hh8-seeded hh8-online hh8-sampled}"
 # The recipes the folds run (CV_RECIPES="..." to choose; hh8-sampled's
 # variety loss makes three forward passes a window, 3-4x the time of hh8).
-read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-noise-d10 hh8-online-noise-k8 hh8-online-noise-k8-d10 hh8-seeded-noise-k8 hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-despiked hh8-adv10-despiked hh8-noise-despiked hh8-preroll6 hh8-noise hh8-noise-vel1 hh8-noise-lr5 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
+read -r -a CV_SET <<< "${CV_RECIPES:-hh8 hh8-w40 hh8-vel1 hh8-seeded hh8-online hh8-seeded-w40 hh8-online-w40 hh8-online-w80-speed3 hh8-seeded-w80 hh8-online-noise hh8-online-noise-d10 hh8-online-noise-k8 hh8-online-noise-k8-d10 hh8-seeded-noise-k8 hh8-online-w80-speed5 hh8-online-w80-speed8 hh8-online-speed8-noise hh8-online-spw8 hh8-seeded-spw hh8-seeded-spw4 hh8-seeded-spw2 hh8-spw hh8-spw1 hh8-online-seed2 hh8-online-w80-speed5-seed2 hh8-online-dv hh8-online-dv-adv10 hh8-online-dv-adv30 hh8-online-adv10 hh8-online-dv-adv10-lrd hh8-dv hh8-dv-adv10 hh8-adv10 hh8-despiked hh8-adv10-despiked hh8-preroll6 hh8-noise hh8-noise-vel1 hh8-noise-lr5 hh8-sampled hh8-sampled-v1 hh8-seeded-v3 hh8-online-v2 hh8-seeded-v2 hh8-online-v1 hh8-seeded-noskip hh8-online-skip hh8-seeded-skip-best hh8-online-skip-best}"
 
 # The levers, each alone against its own reference row, at a smaller size
 # (as the paper's loss ablations were run) and fewer epochs: zero start
