@@ -2,6 +2,7 @@
 #include "json_read.h"
 #include "base.h"
 
+#include <ctype.h>
 #include <float.h>
 #include <math.h>
 #include <stdarg.h>
@@ -200,8 +201,12 @@ static int lexical_check(const char *body, size_t len, pj_error *e)
 /* "near byte pos" and, where the text there says why, the reason. */
 static int syntax_error(const char *body, size_t len, size_t pos, pj_error *e)
 {
-    size_t k = pos < len && (body[pos] == '-' || body[pos] == '+') ? pos + 1 : pos;
-    if (k + 3 <= len && (strncasecmp(body + k, "nan", 3) == 0 || strncasecmp(body + k, "inf", 3) == 0))
+    size_t k = pos < len && (body[pos] == '-' || body[pos] == '+') ? pos + 1 : pos, w = k;
+    while (w < len && isalpha((unsigned char)body[w]))
+        w++;
+    /* the word there, as a whole: nan, inf or infinity in any case ("info" is not) */
+    if ((w - k == 3 && (strncasecmp(body + k, "nan", 3) == 0 || strncasecmp(body + k, "inf", 3) == 0)) ||
+        (w - k == 8 && strncasecmp(body + k, "infinity", 8) == 0))
         return pj_bad(e, "body: not valid JSON near byte %zu: NaN and Infinity are not JSON "
                          "numbers (every number must be finite)",
                       pos);

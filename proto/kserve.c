@@ -206,9 +206,9 @@ static int parse_shape(const cJSON *t, const char *f, long long *dims, int *nd, 
         if (!isfinite(d) || d != floor(d))
             return pj_bad(e, "%s.shape[%d]: expected an integer >= 0, got %.9g", f, n, d);
         if (d < 0)
-            return pj_bad(e, "%s.shape[%d]: %.0f is negative, expected an integer >= 0", f, n, d);
+            return pj_bad(e, "%s.shape[%d]: %.15g is negative, expected an integer >= 0", f, n, d);
         if (d > (1 << 30))
-            return pj_fail(e, RG_ERANGE, "%s.shape[%d]: %.0f is over the limit of %d", f, n, d,
+            return pj_fail(e, RG_ERANGE, "%s.shape[%d]: %.15g is over the limit of %d", f, n, d,
                            1 << 30);
         dims[n++] = (long long)d;
     }

@@ -159,11 +159,11 @@ int pj_parse_seed(const cJSON *node, const char *field, unsigned long long *seed
     if (node == NULL)
         return 0;
     double d = cJSON_IsNumber(node) ? node->valuedouble : -1;
-    /* an integer in a double's exact range: the seed a client sent is the
-     * seed it gets back, whatever its JSON library does with numbers */
     if (!cJSON_IsNumber(node))
         return pj_bad(e, "%s: expected an integer from 0 to %llu, got %s", field, PJ_MAX_SEED,
                       pj_type_name(node));
+    /* an integer in a double's exact range: the seed a client sent is the
+     * seed it gets back, whatever its JSON library does with numbers */
     if (!(d >= 0 && d <= (double)PJ_MAX_SEED && d == floor(d)))
         return pj_bad(e, "%s: expected an integer from 0 to %llu, got %.17g", field, PJ_MAX_SEED,
                       d);

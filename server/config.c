@@ -35,7 +35,7 @@ static const opt opts[] = {
      T_STR, STR(host, sizeof ((cfg *)0)->host), 0},
     {"--port", "REACTD_PORT", "N", "8080", NULL, "port; 0 picks a free one (printed at startup)",
      T_INT, offsetof(cfg, port), 65535, 0},
-    {"--threads", "REACTD_THREADS", "N", "2", NULL, "HTTP worker threads, and as many work threads that run the inferences (a probe is never queued behind one; with --batch-max, at least --batch-max x --batch-threads work threads)",
+    {"--threads", "REACTD_THREADS", "N", "2", NULL, "HTTP worker threads, and as many work threads that run the inferences (a probe is never queued behind one; with --batch-max, --batch-max x --batch-threads of them if more, up to 256)",
      T_INT, offsetof(cfg, threads), 256, 1},
     {"--models", "REACTD_MODELS", "DIR", "model/weights", NULL, "directory of *.safetensors models",
      T_STR, STR(models, sizeof ((cfg *)0)->models), 0},
@@ -328,9 +328,13 @@ int cfg_parse(cfg *c, int argc, char **argv)
         long n = sysconf(_SC_NPROCESSORS_ONLN);
         c->batch_threads = n < 1 ? 1 : n > 256 ? 256 : (int)n;
     }
+    /* each waits on a condition variable when batching, but a thread is
+     * still a stack: at most WORK_THREADS_MAX, whatever the product */
     c->work_threads = c->threads;
     if (c->batch_max > 1 && c->batch_max * c->batch_threads > c->work_threads)
         c->work_threads = c->batch_max * c->batch_threads;
+    if (c->work_threads > WORK_THREADS_MAX)
+        c->work_threads = c->threads > WORK_THREADS_MAX ? c->threads : WORK_THREADS_MAX;
     if (c->max_inflight == 0)
         c->max_inflight = 2 * c->work_threads;
     if (c->max_inflight_bytes == 0)

@@ -36,6 +36,8 @@
 #define MAX_QUERY_PARAMS 64
 /* Responses at least this large count against --max-inflight-bytes. */
 #define RESP_CHARGE_MIN (64 * 1024)
+/* At stop, how long the answers the work pool finished may take to go out. */
+#define HELD_WAIT_MS 2000
 
 enum { M_GET = 1, M_POST = 2 };
 
@@ -83,6 +85,7 @@ typedef struct conn_ctx {
     http_req rq;
     work_item work;     /* a heavy route's handler, queued on the work pool */
     int worked;         /* the pool ran it: the answer is in rq, to be sent */
+    int held;           /* counted in server.held until on_completed */
     const route *route;
     guard_conn *gc;
     int started;        /* the access handler has seen the headers */
@@ -769,6 +772,7 @@ static void run_heavy(work_item *it, int cancelled)
     if (!c->rq.status)
         rd_error(&c->rq, RD_E_INTERNAL, "server: no answer");
     c->worked = 1; /* seen by the HTTP thread after the resume (its lock orders them) */
+    atomic_fetch_sub(&c->rq.srv->pooled, 1);
     MHD_resume_connection(c->rq.conn);
 }
 
@@ -817,12 +821,25 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
     c->rq.body = c->body ? c->body : "";
     c->rq.body_len = c->len;
     if (c->route->heavy && s->work) {
+        /* --max-inflight bounds what waits and runs on the pool: past it a
+         * request is refused at once rather than queued */
+        if (atomic_fetch_add(&s->pooled, 1) >= s->cfg->max_inflight) {
+            atomic_fetch_sub(&s->pooled, 1);
+            rd_error(&c->rq, RD_E_OVERLOADED,
+                     "server: %d inferences running or waiting, the limit (--max-inflight); "
+                     "retry later",
+                     s->cfg->max_inflight);
+            return send_reply(s, c, conn, NULL, 0);
+        }
+        c->held = 1;
+        atomic_fetch_add(&s->held, 1);
         /* suspended before it is queued, so the pool's resume always
          * follows the suspend */
         MHD_suspend_connection(conn);
         c->work.run = run_heavy;
         if (work_submit(s->work, &c->work) == 0)
             return MHD_YES; /* the pool resumes it; then the branch above */
+        atomic_fetch_sub(&s->pooled, 1);
         MHD_resume_connection(conn);
         rd_error(&c->rq, RD_E_OVERLOADED, "server: shutting down");
         return send_reply(s, c, conn, NULL, 0);
@@ -863,6 +880,8 @@ static void on_completed(void *cls, struct MHD_Connection *conn, void **con_cls,
             stream_release_slot(s);
     }
     guard_bytes_give(s->guard, c->cap + c->resp_charged);
+    if (c->held)
+        atomic_fetch_sub(&s->held, 1);
     free(c->rq.resp);
     free(c->body);
     free(c->path);
@@ -1076,6 +1095,13 @@ void http_stop(server *s)
      * (answered, or told the server is shutting down), since libmicrohttpd
      * must not be stopped with one still suspended */
     work_stop(s->work);
+    /* The pool has resumed every connection it had; libmicrohttpd sends
+     * their answers on its next turns, but once stopping it closes what is
+     * still open without sending.  So wait, a bounded time (a client that
+     * does not read its answer must not hold the exit), until each is
+     * completed. */
+    for (int ms = 0; ms < HELD_WAIT_MS && atomic_load(&s->held) > 0; ms += 5)
+        nanosleep(&(struct timespec){0, 5 * 1000 * 1000}, NULL);
     for (int i = 0; s->spread && i < spread_workers(s->spread); i++)
         if (spread_daemon(s->spread, i))
             MHD_stop_daemon(spread_daemon(s->spread, i));

@@ -71,7 +71,7 @@ int rd_infer(server *s, reg_model *v, int frames, const rg_real *actor,
     struct timespec t0, t1;
     if (!rd_inference_begin(s))
         return pj_fail(e, RD_E_OVERLOADED,
-                       "server: %d inferences in flight, the limit; retry later",
+                       "server: %d inferences running, the limit (--max-inflight); retry later",
                        s->cfg->max_inflight);
     int rc;
     if (s->batcher) {

@@ -23,6 +23,10 @@ typedef struct server {
     atomic_int draining;   /* SIGTERM seen: not ready, Connection: close */
     atomic_int inferences; /* rg_react calls running now */
     atomic_int active;     /* requests between first callback and completion */
+    atomic_int pooled;     /* model requests queued on or running in the work pool */
+    atomic_int held;       /* model requests handed to the pool and not yet completed
+                            * (answer sent, or the connection gone): http_stop waits
+                            * for them before libmicrohttpd stops */
     struct spread *spread; /* the HTTP workers and their acceptor (spread.c) */
     char **cors;           /* allowed origins */
     int n_cors;

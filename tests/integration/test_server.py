@@ -614,7 +614,7 @@ def test_overload(start_daemon, tmp_path_factory):
     assert set(codes) <= {200, 503} and 200 in codes and 503 in codes, codes
     msg = [json.loads(t)["error"] for c, t in results if c == 503][0]
     assert msg == {"code": 503, "type": "overloaded",
-                   "message": "server: 1 inferences in flight, the limit; retry later"}
+                   "message": "server: 1 inferences running or waiting, the limit (--max-inflight); retry later"}
 
 
 @pytest.mark.parametrize("blas", list(BLAS_ENVS))

@@ -9,6 +9,7 @@ times: the probes and the light routes come back while the heavy requests
 are still running."""
 import json
 import os
+import signal
 import threading
 import time
 
@@ -65,3 +66,51 @@ def test_probes_answer_while_every_worker_has_a_long_request(start_daemon):
         assert done[name][1] == 200, (path, done[name])
         assert done[name][0] < first_heavy, f"{path} waited for a long inference to finish"
     assert all(done[f"heavy{k}"][1] == 200 for k in range(4)), done
+
+
+def post_all(d, bodies):
+    """POST each body at once from its own thread: [(status, message) or repr(error)]."""
+    out = [None] * len(bodies)
+
+    def one(k):
+        try:
+            r = requests.post(d.url("/v1/react"), data=bodies[k], timeout=TIMEOUT,
+                              headers={"Content-Type": "application/json"})
+            out[k] = (r.status_code, r.json().get("error", {}).get("message", ""))
+        except Exception as e:  # noqa: BLE001 -- every failure is reported
+            out[k] = repr(e)
+
+    threads = [threading.Thread(target=one, args=(k,)) for k in range(len(bodies))]
+    for t in threads:
+        t.start()
+    return out, threads
+
+
+def test_max_inflight_bounds_what_waits(start_daemon):
+    """--max-inflight counts the requests running or waiting for a work
+    thread: with one work thread and a limit of 2, of four long requests sent
+    together one runs, one waits and two are refused at once."""
+    d = start_daemon(["--models", WEIGHTS, "--threads", "1", "--max-inflight", "2"],
+                     env=BLAS_ENVS["user-env"])
+    out, threads = post_all(d, [heavy_body(k) for k in range(4)])
+    for t in threads:
+        t.join()
+    assert sorted(o[0] for o in out) == [200, 200, 503, 503], out
+    assert all("running or waiting, the limit (--max-inflight)" in o[1] for o in out if o[0] == 503)
+
+
+def test_sigterm_answers_every_request_the_pool_held(start_daemon):
+    """SIGTERM with a drain timeout shorter than the work: the running
+    inferences finish, the waiting ones are told the server is shutting down,
+    and every client gets a whole answer (libmicrohttpd closes what is still
+    open when it stops, so the daemon waits for the answers to go out first)."""
+    d = start_daemon(["--models", WEIGHTS, "--drain-timeout", "1"], env=BLAS_ENVS["user-env"])
+    out, threads = post_all(d, [heavy_body(k) for k in range(6)])
+    d.wait_inflight()
+    time.sleep(0.3)
+    d.signal(signal.SIGTERM)
+    for t in threads:
+        t.join()
+    assert all(isinstance(o, tuple) for o in out), out  # an answer each, no dropped connection
+    assert {o[0] for o in out} <= {200, 503} and 200 in {o[0] for o in out}, out
+    assert d.wait(120) == 0

@@ -130,6 +130,9 @@ static void test_errors(void)
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[9999999999,2,3],"
                  "\"data\":[]}]}",
                  0, RG_ERANGE, "inputs[0].shape[0]: 9999999999 is over the limit of 1073741824");
+    expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[1e300,2,3],"
+                 "\"data\":[]}]}",
+                 0, RG_ERANGE, "inputs[0].shape[0]: 1e+300 is over the limit of 1073741824");
     expect_error("{\"inputs\":[{\"name\":\"actor\",\"datatype\":\"FP32\",\"shape\":[\"2\",2,3],"
                  "\"data\":[]}]}",
                  0, RG_EINVAL, "inputs[0].shape[0]: expected an integer >= 0, got a string");

@@ -190,6 +190,7 @@ static void test_body_errors(void)
     EXPECT_ERR("{\"actor\":[[[NaN,0,0]]]}", RG_EINVAL, "body: not valid JSON near byte 12: NaN and Infinity are not JSON numbers (every number must be finite)");
     EXPECT_ERR("{\"actor\":[[[0,Infinity,0]]]}", RG_EINVAL, "body: not valid JSON near byte 14: NaN and Infinity are not JSON numbers (every number must be finite)");
     EXPECT_ERR("{\"actor\":[[[0,0,-Infinity]]]}", RG_EINVAL, "body: not valid JSON near byte 16: NaN and Infinity are not JSON numbers (every number must be finite)");
+    EXPECT_ERR("{\"actor\": info}", RG_EINVAL, "body: not valid JSON near byte 10");
     EXPECT_ERR("{\"actor\":[[[nan,0,0]]]}", RG_EINVAL, "body: not valid JSON near byte 12: NaN and Infinity are not JSON numbers (every number must be finite)");
     /* too big */
     {

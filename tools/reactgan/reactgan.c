@@ -92,6 +92,7 @@ char *tool_read_file_ex(const char *path, size_t max, size_t *len, rg_status *st
         snprintf(err, errlen, "%s: %s", path, strerror(errno));
         return NULL;
     }
+    errno = 0;
     for (;;) {
         if (n + 1 >= cap) {
             size_t ncap = cap ? 2 * cap : 65536;
@@ -123,9 +124,9 @@ char *tool_read_file_ex(const char *path, size_t max, size_t *len, rg_status *st
     }
     if (ferror(f)) {
         *st = RG_EIO;
-        int e = errno;
-        snprintf(err, errlen, "%s: read error (%s)", is_stdin ? "stdin" : path,
-                 e == EISDIR ? "a directory, not a file" : strerror(e));
+        int e = errno; /* fread's, cleared before the loop: 0 if it set none */
+        snprintf(err, errlen, "%s: read error%s%s%s", is_stdin ? "stdin" : path, e ? " (" : "",
+                 e == EISDIR ? "a directory, not a file" : e ? strerror(e) : "", e ? ")" : "");
         goto fail;
     }
     if (!is_stdin)
