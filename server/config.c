@@ -52,8 +52,8 @@ static const opt opts[] = {
      "largest request body (413 above)", T_SIZE, offsetof(cfg, max_body), 0, 1},
     {"--max-frames", "REACTD_MAX_FRAMES", "N", "1024", NULL, "longest actor sequence (413 above)",
      T_INT, offsetof(cfg, max_frames), 1 << 16, 1},
-    {"--max-inflight", "REACTD_MAX_INFLIGHT", "N", NULL, "2 x the work threads",
-     "concurrent inferences; more get 503 at once", T_INT, offsetof(cfg, max_inflight), 4096, 1},
+    {"--max-inflight", "REACTD_MAX_INFLIGHT", "N", NULL, "--max-connections",
+     "inferences running or waiting for a work thread; more get 503 at once", T_INT, offsetof(cfg, max_inflight), 4096, 1},
     {"--timeout", "REACTD_TIMEOUT", "SECONDS", "30", NULL, "idle timeout of a connection", T_INT,
      offsetof(cfg, timeout), 86400, 1},
     {"--header-timeout", "REACTD_HEADER_TIMEOUT", "SECONDS", "10", NULL,
@@ -335,8 +335,11 @@ int cfg_parse(cfg *c, int argc, char **argv)
         c->work_threads = c->batch_max * c->batch_threads;
     if (c->work_threads > WORK_THREADS_MAX)
         c->work_threads = c->threads > WORK_THREADS_MAX ? c->threads : WORK_THREADS_MAX;
+    /* by default every open connection's request may wait for a work
+     * thread, as it waited for its HTTP thread before the pool; a lower
+     * --max-inflight refuses the rest at once */
     if (c->max_inflight == 0)
-        c->max_inflight = 2 * c->work_threads;
+        c->max_inflight = c->max_connections;
     if (c->max_inflight_bytes == 0)
         c->max_inflight_bytes = 8 * c->max_body;
     if (c->max_inflight_bytes < c->max_body) {

@@ -222,7 +222,7 @@ def test_batches_fill_at_the_default_threads(start_daemon, models_dir):
 def test_work_threads_are_capped(start_daemon, models_dir):
     """--batch-max 256 --batch-threads 256 are within each flag's limits; the
     work threads their product asks for are capped at 256 (not 65,536: the
-    daemon failed to start), and --max-inflight's default follows."""
+    daemon failed to start)."""
     d = start_daemon(["--models", models_dir, "--batch-max", "256", "--batch-threads", "256"])
     assert "256 batcher threads, 256 work threads" in d.log(), d.log()
     s, b = answer(d, "/v1/react", {"actor": actor(5)})
