@@ -675,6 +675,8 @@ static enum MHD_Result on_headers(server *s, conn_ctx *c, struct MHD_Connection 
         new_id(c->request_id, sizeof c->request_id);
     c->rq.srv = s;
     c->rq.conn = conn;
+    c->rq.binary_tensors = MHD_lookup_connection_value(conn, MHD_HEADER_KIND,
+                                                       "Inference-Header-Content-Length") != NULL;
     c->rq.method = c->method;
     c->rq.path = c->path;
     c->route = find_route(c->path, c->rq.param, sizeof c->rq.param, c->rq.param2,

@@ -163,8 +163,7 @@ void v2_infer(http_req *rq)
     if (!v)
         return;
     /* the binary tensor extension's framing: a JSON header, then raw tensors */
-    if (MHD_lookup_connection_value(rq->conn, MHD_HEADER_KIND,
-                                    "Inference-Header-Content-Length")) {
+    if (rq->binary_tensors) {
         rd_error(rq, RD_E_INVALID,
                  "Inference-Header-Content-Length: the binary tensor extension is not "
                  "supported; send the tensors as JSON \"data\"");

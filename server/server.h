@@ -44,6 +44,9 @@ typedef struct http_req {
     char param2[64];  /* a second one ({version} of /v2/models/{m}/versions/{v}); "" if none */
     int met_model;    /* the "model" label of its metrics (met_model_id); 0: none */
     const char *body; /* the whole request body (not NUL-terminated) */
+    /* read from the headers on the HTTP thread, so that a handler on the
+     * work pool need not look at its suspended connection */
+    int binary_tensors; /* Inference-Header-Content-Length given (KServe's binary extension) */
     size_t body_len;
     /* the answer, filled by rd_reply */
     int status;
