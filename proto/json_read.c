@@ -130,40 +130,22 @@ static int is_ws(char c)
     return c == ' ' || c == '\t' || c == '\n' || c == '\r';
 }
 
-/* An upper bound on the values cJSON would make of body: the root, and one
- * per '[', '{' or ',' outside strings (every list item and object member
- * follows one of those). */
-static size_t count_values(const char *body, size_t len)
-{
-    size_t n = 1;
-    int in_str = 0;
-    for (size_t i = 0; i < len; i++) {
-        char c = body[i];
-        if (in_str) {
-            if (c == '\\')
-                i++;
-            else if (c == '"')
-                in_str = 0;
-        } else if (c == '"') {
-            in_str = 1;
-        } else if (c == '[' || c == '{' || c == ',') {
-            n++;
-        }
-    }
-    return n;
-}
-
 /* What cJSON lets through but another JSON reader (RFC 8259) would read
  * otherwise or refuse, so that no two readers of one body disagree (as
  * duplicate keys are refused): a \u0000 escape (cJSON's strings end at a
  * NUL, so "hh8\u0000zzz" would name hh8 here and something else elsewhere),
  * a raw control byte in a string, a byte below 0x20 other than space, tab,
  * CR and LF between values (cJSON skips them all as space); and nesting
- * deeper than cJSON's own limit, whose failure would name no reason. */
-static int lexical_check(const char *body, size_t len, pj_error *e)
+ * deeper than cJSON's own limit, whose failure would name no reason.  One
+ * pass, before any tree is built. */
+static int scan_body(const char *body, size_t len, size_t *values, pj_error *e)
 {
     int in_str = 0;
     size_t depth = 0;
+    /* and, on the way, an upper bound on the values cJSON would make of the
+     * body: the root, and one per '[', '{' or ',' outside strings (every list
+     * item and object member follows one of those) */
+    *values = 1;
     for (size_t i = 0; i < len; i++) {
         unsigned char c = (unsigned char)body[i];
         if (in_str) {
@@ -182,7 +164,10 @@ static int lexical_check(const char *body, size_t len, pj_error *e)
             }
         } else if (c == '"') {
             in_str = 1;
+        } else if (c == ',') {
+            ++*values;
         } else if (c == '[' || c == '{') {
+            ++*values;
             if (++depth > CJSON_NESTING_LIMIT)
                 return pj_bad(e, "body: not valid JSON near byte %zu: nested more than %d levels "
                                  "deep",
@@ -233,9 +218,10 @@ int pj_parse_json(const char *body, size_t len, const pj_limits *lim, cJSON **ou
         ;
     if (i == len)
         return pj_bad(e, "body: empty, expected a JSON object");
-    if (lexical_check(body, len, e) < 0)
+    size_t values;
+    if (scan_body(body, len, &values, e) < 0)
         return -1;
-    if (lim != NULL && lim->max_values > 0 && count_values(body, len) > lim->max_values)
+    if (lim != NULL && lim->max_values > 0 && values > lim->max_values)
         return pj_fail(e, RG_ERANGE,
                        "body: more than %zu JSON values, more than a request within the limits "
                        "holds",

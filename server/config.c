@@ -36,7 +36,7 @@ static const opt opts[] = {
     {"--port", "REACTD_PORT", "N", "8080", NULL, "port; 0 picks a free one (printed at startup)",
      T_INT, offsetof(cfg, port), 65535, 0},
     {"--threads", "REACTD_THREADS", "N", "2", NULL, "HTTP worker threads, and as many work threads that run the inferences (a probe is never queued behind one; with --batch-max, --batch-max x --batch-threads of them if more, up to 256)",
-     T_INT, offsetof(cfg, threads), 256, 1},
+     T_INT, offsetof(cfg, threads), WORK_THREADS_MAX, 1},
     {"--models", "REACTD_MODELS", "DIR", "model/weights", NULL, "directory of *.safetensors models",
      T_STR, STR(models, sizeof ((cfg *)0)->models), 0},
     {"--default-model", "REACTD_DEFAULT_MODEL", "NAME", NULL, "hh8 or the first",
@@ -333,8 +333,8 @@ int cfg_parse(cfg *c, int argc, char **argv)
     c->work_threads = c->threads;
     if (c->batch_max > 1 && c->batch_max * c->batch_threads > c->work_threads)
         c->work_threads = c->batch_max * c->batch_threads;
-    if (c->work_threads > WORK_THREADS_MAX)
-        c->work_threads = c->threads > WORK_THREADS_MAX ? c->threads : WORK_THREADS_MAX;
+    if (c->work_threads > WORK_THREADS_MAX) /* never below --threads: its own limit is 256 too */
+        c->work_threads = WORK_THREADS_MAX;
     /* by default every open connection's request may wait for a work
      * thread, as it waited for its HTTP thread before the pool; a lower
      * --max-inflight refuses the rest at once */

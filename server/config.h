@@ -33,7 +33,7 @@ typedef struct cfg {
      * (server/work.h): --threads, and with batching enough for every
      * batcher thread's batch to fill (each request's work thread waits in
      * the batcher for its answer), --batch-max x --batch-threads */
-    int work_threads;   /* at most WORK_THREADS_MAX (or --threads, if more) */
+    int work_threads;   /* at most WORK_THREADS_MAX */
     int header_timeout; /* seconds a request's headers may take in all */
     int body_timeout;   /* seconds a request's body may take in all */
     size_t max_inflight_bytes; /* request bodies and responses held at once */

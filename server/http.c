@@ -84,7 +84,6 @@ static const route routes[] = {
 typedef struct conn_ctx {
     http_req rq;
     work_item work;     /* a heavy route's handler, queued on the work pool */
-    int worked;         /* the pool ran it: the answer is in rq, to be sent */
     int held;           /* counted in server.held until on_completed */
     const route *route;
     guard_conn *gc;
@@ -773,7 +772,7 @@ static void run_heavy(work_item *it, int cancelled)
         c->route->fn(&c->rq);
     if (!c->rq.status)
         rd_error(&c->rq, RD_E_INTERNAL, "server: no answer");
-    c->worked = 1; /* seen by the HTTP thread after the resume (its lock orders them) */
+    c->deferred = 1; /* sent by the HTTP thread after the resume (its lock orders them) */
     atomic_fetch_sub(&c->rq.srv->pooled, 1);
     MHD_resume_connection(c->rq.conn);
 }
@@ -801,8 +800,6 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *conn, const 
     if (c->answered)
         return MHD_YES;
     guard_phase(s->guard, c->gc, GP_BUSY);
-    if (c->worked)
-        return send_reply(s, c, conn, NULL, 0);
     if (c->deferred && c->upgrade)
         return send_upgrade(s, c, conn);
     if (c->deferred)

@@ -32,6 +32,26 @@ static inline rg_real rg_median3(rg_real x, rg_real y, rg_real z)
     return z < lo ? lo : z > hi ? hi : z;
 }
 
+/* T frames of row values each (x[t * row + i]) through a 3-frame median in
+ * time, value by value, the first and last frames kept: the recording
+ * without its one-frame glitches (reactgan eval's "real B despiked" row,
+ * train's --disc-real despiked).  y must not overlap x. */
+static inline void rg_despike3(const rg_real *x, int T, size_t row, rg_real *y)
+{
+    for (int t = 0; t < T; t++) {
+        const rg_real *c = x + (size_t)t * row;
+        rg_real *out = y + (size_t)t * row;
+        if (t == 0 || t == T - 1) {
+            for (size_t i = 0; i < row; i++)
+                out[i] = c[i];
+            continue;
+        }
+        const rg_real *prev = c - row, *next = c + row;
+        for (size_t i = 0; i < row; i++)
+            out[i] = rg_median3(prev[i], c[i], next[i]);
+    }
+}
+
 #if defined(__AVX2__) && defined(__FMA__) && !defined(RG_DOUBLE)
 #include <immintrin.h>
 

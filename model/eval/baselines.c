@@ -62,19 +62,9 @@ void rg_baseline_smoothed(const rg_windows *test, double sigma, rg_real *pred)
 
 void rg_baseline_despiked(const rg_windows *test, rg_real *pred)
 {
-    const int T = test->T, D = test->D;
-    const size_t per = (size_t)T * D;
-    for (int w = 0; w < test->n; w++) {
-        const rg_real *b = test->b + w * per;
-        rg_real *out = pred + w * per;
-        for (int t = 0; t < T; t++)
-            for (int i = 0; i < D; i++)
-                out[(size_t)t * D + i] =
-                    t == 0 || t == T - 1
-                        ? b[(size_t)t * D + i]
-                        : rg_median3(b[(size_t)(t - 1) * D + i], b[(size_t)t * D + i],
-                                  b[(size_t)(t + 1) * D + i]);
-    }
+    const size_t per = (size_t)test->T * test->D;
+    for (int w = 0; w < test->n; w++)
+        rg_despike3(test->b + w * per, test->T, (size_t)test->D, pred + w * per);
 }
 
 /* Actor features standardized with the training mean and std. */

@@ -224,15 +224,7 @@ static const rg_real *real_for_d(worker *wk, int n, int T, int D)
 {
     if (!wk->tr->o.disc_real_despiked)
         return wk->xb;
-    const size_t row = (size_t)n * D;
-    memcpy(wk->xd, wk->xb, row * sizeof *wk->xd);                       /* frame 0 */
-    memcpy(wk->xd + (T - 1) * row, wk->xb + (T - 1) * row, row * sizeof *wk->xd); /* T - 1 */
-    for (int t = 1; t < T - 1; t++) {
-        const rg_real *prev = wk->xb + (t - 1) * row, *x = prev + row, *next = x + row;
-        rg_real *y = wk->xd + t * row;
-        for (size_t i = 0; i < row; i++)
-            y[i] = rg_median3(prev[i], x[i], next[i]);
-    }
+    rg_despike3(wk->xb, T, (size_t)n * D, wk->xd);
     return wk->xd;
 }
 
